@@ -1,0 +1,36 @@
+# Every target builds .venv by itself from a fresh clone.
+PYTHON ?= python3
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed
+
+.PHONY: demo test lint bench testbed clean sysdeps
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install -q --disable-pip-version-check -e '.[dev,plot]'
+	touch $(STAMP)
+
+# System packages the namespace tests need (babeld, nftables, iproute2); installs
+# them only when running as root and they are missing.
+sysdeps:
+	@tools/install-sysdeps
+
+demo: $(STAMP)
+	$(BIN)/manetd sim configs/scenarios/corridor.yaml --out report
+
+test: $(STAMP) sysdeps
+	$(BIN)/pytest -q
+
+lint: $(STAMP)
+	$(BIN)/ruff check manetd tests tools
+	$(BIN)/mypy
+
+bench: $(STAMP)
+	$(BIN)/python tools/bench.py
+
+testbed: $(STAMP) sysdeps
+	$(BIN)/python tools/testbed configs/scenarios/corridor.yaml --out report-testbed
+
+clean:
+	rm -rf $(VENV) report report-testbed .pytest_cache .mypy_cache .ruff_cache

@@ -1,0 +1,52 @@
+"""The ``manetd`` command: one subcommand per module that owns it.
+
+Each subcommand lives in the module named in :data:`SUBCOMMANDS`, which provides
+``add_arguments(parser)`` and ``run(args) -> int``. Modules are imported lazily, so
+that a subcommand's dependencies load only when it is chosen.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from collections.abc import Sequence
+
+SUBCOMMANDS: dict[str, tuple[str, str]] = {
+    "sim": ("manetd.sim.cli", "run a mission scenario in the in-process simulator"),
+    "run": ("manetd.daemon_cli", "run the robot daemon (--config FILE)"),
+    "status": ("manetd.status_cli", "show a running daemon's state"),
+    "check-config": ("manetd.config_cli", "validate a robot configuration file"),
+    "routes": ("manetd.net.cli", "print the routing view from the kernel table"),
+    "laser": ("manetd.hw.cli_laser", "bring-up: print a URG laser's VV/PP and scans"),
+    "drive": ("manetd.hw.cli_drive", "bring-up: drive a Khepera III's wheels and print sensors"),
+}
+
+
+def build_parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParser]]:
+    parser = argparse.ArgumentParser(prog="manetd", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    subs = {name: sub.add_parser(name, help=helptext, description=helptext)
+            for name, (_, helptext) in SUBCOMMANDS.items()}
+    return parser, subs
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args_list = list(sys.argv[1:] if argv is None else argv)
+    parser, subs = build_parser()
+    if not args_list or args_list[0] not in SUBCOMMANDS:
+        parser.parse_args(args_list)  # prints help / error for unknown commands
+        parser.print_help()
+        return 2
+    name = args_list[0]
+    module = importlib.import_module(SUBCOMMANDS[name][0])
+    module.add_arguments(subs[name])
+    args = parser.parse_args(args_list)
+    try:
+        return int(module.run(args))
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

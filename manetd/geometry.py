@@ -1,0 +1,132 @@
+"""Plane geometry shared by control, simulation and localization (SI units: m, rad).
+
+Walls and segment obstacles are arrays of shape (n, 4): rows ``x1, y1, x2, y2`` in m.
+Functions here are pure and vectorised with numpy where they run per scan or per tick.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import numpy.typing as npt
+
+FloatArray = npt.NDArray[np.float64]
+
+
+def wrap_angle(a: float) -> float:
+    """Angle ``a`` (rad) wrapped into (-pi, pi]."""
+    w = math.remainder(a, 2.0 * math.pi)
+    return math.pi if w == -math.pi else w
+
+
+def closest_point_on_segment(
+    px: float, py: float, x1: float, y1: float, x2: float, y2: float
+) -> tuple[float, float]:
+    """Closest point (m) to ``(px, py)`` on segment ``(x1, y1)-(x2, y2)``; a
+    zero-length segment is its single point."""
+    dx, dy = x2 - x1, y2 - y1
+    ll = dx * dx + dy * dy
+    if ll <= 0.0:
+        return x1, y1
+    t = ((px - x1) * dx + (py - y1) * dy) / ll
+    t = 0.0 if t < 0.0 else 1.0 if t > 1.0 else t
+    return x1 + t * dx, y1 + t * dy
+
+
+def distance_to_segments(px: float, py: float, segs: FloatArray) -> FloatArray:
+    """Distance (m) from point ``(px, py)`` to each segment row of ``segs`` (n, 4)."""
+    x1, y1, x2, y2 = segs[:, 0], segs[:, 1], segs[:, 2], segs[:, 3]
+    dx, dy = x2 - x1, y2 - y1
+    ll = dx * dx + dy * dy
+    with np.errstate(invalid="ignore", divide="ignore"):
+        t = np.where(ll > 0.0, ((px - x1) * dx + (py - y1) * dy) / np.where(ll > 0, ll, 1.0), 0.0)
+    t = np.clip(t, 0.0, 1.0)
+    cx, cy = x1 + t * dx, y1 + t * dy
+    return np.asarray(np.hypot(px - cx, py - cy), dtype=np.float64)
+
+
+def raycast(
+    ox: float, oy: float, angles: FloatArray, segs: FloatArray, max_range: float
+) -> FloatArray:
+    """Range (m) along each ray from ``(ox, oy)`` at world ``angles`` (rad) to the first
+    segment hit; ``inf`` where nothing lies within ``max_range``.
+
+    Vectorised over rays x segments (the simulated laser's 682 steps at once).
+    """
+    n = angles.shape[0]
+    if segs.shape[0] == 0:
+        return np.full(n, np.inf)
+    dx = np.cos(angles)[:, None]
+    dy = np.sin(angles)[:, None]
+    x1, y1 = segs[None, :, 0], segs[None, :, 1]
+    ex, ey = segs[None, :, 2] - x1, segs[None, :, 3] - y1
+    wx, wy = x1 - ox, y1 - oy
+    den = dx * ey - dy * ex
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = (wx * ey - wy * ex) / den  # along the ray
+        u = (wx * dy - wy * dx) / den  # along the segment
+    hit = (np.abs(den) > 1e-12) & (t >= 0.0) & (u >= 0.0) & (u <= 1.0) & (t <= max_range)
+    t = np.where(hit, t, np.inf)
+    return np.asarray(t.min(axis=1), dtype=np.float64)
+
+
+def raycast_circles(
+    ox: float, oy: float, angles: FloatArray, centres: FloatArray, radius: float,
+    max_range: float,
+) -> FloatArray:
+    """Range (m) along each ray to the first of the circles (robot bodies) of
+    ``radius`` (m) at ``centres`` (k, 2); ``inf`` where none is hit."""
+    n = angles.shape[0]
+    if centres.shape[0] == 0:
+        return np.full(n, np.inf)
+    dx = np.cos(angles)[:, None]
+    dy = np.sin(angles)[:, None]
+    cx = centres[None, :, 0] - ox
+    cy = centres[None, :, 1] - oy
+    b = dx * cx + dy * cy
+    c = cx * cx + cy * cy - radius * radius
+    disc = b * b - c
+    with np.errstate(invalid="ignore"):
+        t = b - np.sqrt(disc)
+    hit = (disc >= 0.0) & (t >= 0.0) & (t <= max_range)
+    t = np.where(hit, t, np.inf)
+    return np.asarray(t.min(axis=1), dtype=np.float64)
+
+
+def segments_crossed(
+    ax: float, ay: float, bx: float, by: float, segs: FloatArray
+) -> int:
+    """How many segments of ``segs`` (n, 4) the segment ``a-b`` crosses (walls between
+    two radios)."""
+    if segs.shape[0] == 0:
+        return 0
+    rx, ry = bx - ax, by - ay
+    x1, y1 = segs[:, 0], segs[:, 1]
+    ex, ey = segs[:, 2] - x1, segs[:, 3] - y1
+    wx, wy = x1 - ax, y1 - ay
+    den = rx * ey - ry * ex
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = (wx * ey - wy * ex) / den
+        u = (wx * ry - wy * rx) / den
+    hit = (np.abs(den) > 1e-12) & (t > 0.0) & (t < 1.0) & (u >= 0.0) & (u <= 1.0)
+    return int(np.count_nonzero(hit))
+
+
+def segments_crossed_many(
+    a: FloatArray, b: FloatArray, segs: FloatArray
+) -> npt.NDArray[np.int64]:
+    """Vectorised :func:`segments_crossed` for k links: ``a``, ``b`` of shape (k, 2)."""
+    if segs.shape[0] == 0 or a.shape[0] == 0:
+        return np.zeros(a.shape[0], dtype=np.int64)
+    rx = (b[:, 0] - a[:, 0])[:, None]
+    ry = (b[:, 1] - a[:, 1])[:, None]
+    x1, y1 = segs[None, :, 0], segs[None, :, 1]
+    ex, ey = segs[None, :, 2] - x1, segs[None, :, 3] - y1
+    wx, wy = x1 - a[:, 0:1], y1 - a[:, 1:2]
+    den = rx * ey - ry * ex
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = (wx * ey - wy * ex) / den
+        u = (wx * ry - wy * rx) / den
+    hit = (np.abs(den) > 1e-12) & (t > 0.0) & (t < 1.0) & (u >= 0.0) & (u <= 1.0)
+    return np.asarray(hit.sum(axis=1), dtype=np.int64)

@@ -1,0 +1,1 @@
+"""The robot's decisions, sans-IO: ``Brain.step(now, inputs) -> outputs``."""

@@ -1,0 +1,126 @@
+"""Messages between nodes, as frozen dataclasses (the sans-IO core's vocabulary).
+
+Every message names its ``sender`` (the node that put it on the air; a forwarder
+puts its own id). Units: m, rad, m/s, s. Times are the sender's clock (s).
+
+Wire form is generic (see ``manetd.net.beacons``): a message is encoded as its type
+tag followed by its fields in declaration order. Field types are limited to
+``float``, ``int``, ``bool``, ``str``, ``Role``, ``str | None`` and ``tuple[str, ...]``
+so that the codec can validate every field of every message from this module alone.
+Adding a field or a message type here is all the codec needs.
+
+Protocol (see README "Mission protocol"):
+
+- ``Beacon``: periodic, to every one-hop neighbour.
+- ``PathMsg``: the agent emits one per period to its first hop towards the base;
+  each receiver forwards it (new ``sender``, same ``origin``/``seq``, ``hops`` grown)
+  to its own first hop towards the base. A receiver is on the path; its successor is
+  the sender, its predecessor its own first hop towards the base.
+- ``HelpRequest`` / ``HelpOffer`` / ``HelpAssign`` / ``HelpRelease``: an on-path robot
+  whose link to predecessor or successor is stretched asks its off-path one-hop
+  neighbours; those free offer (with their distance to the midpoint); the requester
+  assigns exactly one, which goes to the midpoint until released or timed out.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from manetd.mission.role import Role
+
+NodeId = str
+"""A node's name in the team roster (for example ``"base"``, ``"r1"``, ``"agent"``)."""
+
+
+@dataclass(frozen=True, slots=True)
+class Beacon:
+    """Position beacon, broadcast to one-hop neighbours."""
+
+    sender: NodeId
+    time_s: float
+    x_m: float
+    y_m: float
+    heading_rad: float
+    vx_mps: float
+    vy_mps: float
+    role: Role
+    on_path: bool
+    predecessor: NodeId | None
+    """First hop towards the base while on the path."""
+    successor: NodeId | None
+    """Node the path message came from while on the path."""
+    hop_to_base: NodeId | None
+    """Own first hop towards the base (routing table)."""
+    hop_to_agent: NodeId | None
+    """Own first hop towards the agent (routing table)."""
+
+
+@dataclass(frozen=True, slots=True)
+class PathMsg:
+    """The agent's path message, forwarded hop by hop towards the base."""
+
+    sender: NodeId
+    origin: NodeId
+    seq: int
+    time_s: float
+    hops: tuple[NodeId, ...]
+    """Nodes the message went through so far, agent first."""
+
+
+@dataclass(frozen=True, slots=True)
+class HelpRequest:
+    """A stretched link ``a-b`` (m apart) asks off-path neighbours to come to its midpoint."""
+
+    sender: NodeId
+    request_id: int
+    a: NodeId
+    b: NodeId
+    x_m: float
+    y_m: float
+    """Midpoint of the stretched link."""
+    time_s: float
+
+
+@dataclass(frozen=True, slots=True)
+class HelpOffer:
+    """An off-path robot offers to answer ``request_id``; ``distance_m`` to the midpoint."""
+
+    sender: NodeId
+    requester: NodeId
+    request_id: int
+    distance_m: float
+
+
+@dataclass(frozen=True, slots=True)
+class HelpAssign:
+    """The requester picks ``helper`` for ``request_id``; target is the link's midpoint."""
+
+    sender: NodeId
+    request_id: int
+    helper: NodeId
+    a: NodeId
+    b: NodeId
+    x_m: float
+    y_m: float
+
+
+@dataclass(frozen=True, slots=True)
+class HelpRelease:
+    """The requester no longer needs ``helper`` for ``request_id``."""
+
+    sender: NodeId
+    request_id: int
+    helper: NodeId
+
+
+Message = Beacon | PathMsg | HelpRequest | HelpOffer | HelpAssign | HelpRelease
+
+MESSAGE_TYPES: dict[int, type[Message]] = {
+    1: Beacon,
+    2: PathMsg,
+    3: HelpRequest,
+    4: HelpOffer,
+    5: HelpAssign,
+    6: HelpRelease,
+}
+"""Wire type tag -> message class. Never renumber a tag."""

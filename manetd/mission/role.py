@@ -1,0 +1,26 @@
+"""Roles of the finite state system (DESIGN.md), carried in beacons."""
+
+from __future__ import annotations
+
+import enum
+
+
+class Role(enum.IntEnum):
+    """What a node is doing now. Values are on the wire: never renumber."""
+
+    BASE = 0
+    """Fixed base station: stationary, beacons only."""
+    AGENT = 1
+    """Agent following its own waypoints with a route to the base."""
+    AGENT_HALTED = 2
+    """Agent that lost its route to the base: stopped, announcing its position."""
+    AGENT_RETURNING = 3
+    """Agent not reconnected within the timeout: back towards its predecessor."""
+    ON_PATH = 4
+    """Support robot on the agent->base path: equal distance from predecessor and successor."""
+    LOST_PREDECESSOR = 5
+    """On-path robot whose predecessor vanished: going to its last known position."""
+    HELPER = 6
+    """Off-path robot assigned to a help request: going to the stretched link's midpoint."""
+    OFF_PATH = 7
+    """Support robot not on the path: staying connected and ready."""

@@ -1,0 +1,1 @@
+"""Networking: routing view from the kernel table, beacon codec and transports."""

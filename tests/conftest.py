@@ -1,0 +1,1 @@
+"""Shared fixtures. Subsystem fixtures live in each tests/<area>/conftest.py."""
