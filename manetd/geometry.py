@@ -7,11 +7,40 @@ Functions here are pure and vectorised with numpy where they run per scan or per
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
 
 FloatArray = npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True, slots=True)
+class Pose:
+    """Planar pose in the world frame: position (m) and heading (rad, (-pi, pi],
+    counter-clockwise from +x, REP 103)."""
+
+    x_m: float
+    y_m: float
+    theta_rad: float
+
+
+@dataclass(frozen=True, slots=True)
+class Obstacle:
+    """A point (``x1 == x2 and y1 == y2``) or segment obstacle in the world frame (m)."""
+
+    x1_m: float
+    y1_m: float
+    x2_m: float
+    y2_m: float
+
+    @classmethod
+    def point(cls, x_m: float, y_m: float) -> Obstacle:
+        return cls(x_m, y_m, x_m, y_m)
+
+    def closest_point(self, x_m: float, y_m: float) -> tuple[float, float]:
+        """Closest point (m) of the obstacle to ``(x_m, y_m)``."""
+        return closest_point_on_segment(x_m, y_m, self.x1_m, self.y1_m, self.x2_m, self.y2_m)
 
 
 def wrap_angle(a: float) -> float:
