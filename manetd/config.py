@@ -1,0 +1,321 @@
+"""A robot's YAML configuration as one frozen, typed object (:class:`DaemonConfig`).
+
+Loaded with :func:`load_config` through :mod:`manetd.yamlconf`, so that every error
+names the file, the key and the fix. Sections (see ``configs/robot.yaml``):
+
+``node``
+    this node's ``id`` and ``kind`` (``base``, ``agent`` or ``robot``).
+``team``
+    the ids of the ``base`` and the ``agent`` and the ``roster``: every node's id and
+    its mesh address (IPv4 or IPv6); the routing view names nodes through it.
+``mesh``
+    the mesh ``interface`` and the ``routing`` filter: kernel ``table`` and route
+    ``protocol`` (olsrd: its ``RtProto``; babeld: 42), or ``source: static`` with
+    fixed ``static_routes`` (bench and tests).
+``beacons``
+    UDP ``port``, ``key_file`` (the team key), datagram and rate limits. Beacons go
+    by unicast to each one-hop neighbour's roster address at ``port``.
+``control``
+    the control loop's ``rate_hz``, what to do without a fresh laser scan.
+``drive``
+    the differential drive's geometry (wheel radius, axle length, look-ahead).
+``hardware``
+    the ``laser`` and the ``base`` (wheels): backend names and pyserial URLs.
+``localization``
+    ``odometry`` (default) or ``ekf`` on a known map.
+``status``
+    the Unix status socket.
+``brain``
+    :class:`manetd.mission.params.BrainParams` (gains, thresholds, beacon period).
+``waypoints``, ``initial_pose``
+    the agent's waypoints (m) and the pose (m, rad) odometry starts from.
+
+SI units throughout; the unit is in each key's name.
+"""
+
+from __future__ import annotations
+
+import ipaddress
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Literal
+
+from manetd.mission.params import BrainParams
+from manetd.yamlconf import ConfigError, load_file
+
+NodeKind = Literal["base", "agent", "robot"]
+LaserBackend = Literal["urg", "sim", "none"]
+BaseBackend = Literal["khepera3", "sim", "none"]
+
+DEFAULT_STATUS_SOCKET = "/run/manetd/status.sock"
+DEFAULT_BEACON_PORT = 7070
+KEY_BYTES_MIN = 16
+"""Shortest accepted team key (bytes); ``head -c 32 /dev/urandom`` makes a good one."""
+
+
+@dataclass(frozen=True)
+class NodeSection:
+    """This node: ``id`` (a roster name) and ``kind``."""
+
+    id: str
+    kind: NodeKind = "robot"
+
+
+@dataclass(frozen=True)
+class TeamSection:
+    """The team: ids of the base and the agent, and ``roster`` id -> mesh address."""
+
+    base: str
+    agent: str
+    roster: dict[str, str]
+
+    def validate(self) -> None:
+        if not self.roster:
+            raise ConfigError("", "roster", "is empty", "list every node as 'id: address'")
+        seen: dict[str, str] = {}
+        for node, addr in self.roster.items():
+            if not node:
+                raise ConfigError("", "roster", "a node id is empty", "give every node a name")
+            try:
+                canonical = str(ipaddress.ip_address(addr))
+            except ValueError as exc:
+                raise ConfigError("", f"roster.{node}", f"{addr!r} is not an IPv4 or IPv6 address",
+                                  "write the node's mesh address, e.g. 10.42.0.11") from exc
+            if canonical in seen:
+                raise ConfigError("", f"roster.{node}",
+                                  f"address {addr} is also the address of {seen[canonical]!r}",
+                                  "give every node its own address")
+            seen[canonical] = node
+        for key in ("base", "agent"):
+            value = getattr(self, key)
+            if value not in self.roster:
+                raise ConfigError("", key, f"{value!r} is not in the roster",
+                                  f"add '{value}: ADDRESS' to team.roster or fix team.{key}")
+        if self.base == self.agent:
+            raise ConfigError("", "agent", "is the same node as the base", "name two different nodes")
+
+
+@dataclass(frozen=True)
+class RoutingSection:
+    """Which kernel routes make the routing view.
+
+    ``source``: ``netlink`` (the kernel table, on robots) or ``static``
+    (``static_routes``: destination id -> first-hop id, for bench and tests).
+    ``daemon``: the mesh routing daemon the unit is ordered after.
+    """
+
+    source: Literal["netlink", "static"] = "netlink"
+    daemon: Literal["olsrd", "babeld"] = "olsrd"
+    table: int = field(default=254, metadata={"ge": 1, "le": 2**32 - 1, "doc": "kernel table"})
+    protocol: int = field(default=100, metadata={"ge": 0, "le": 255,
+                                                 "doc": "rtm_protocol (olsrd RtProto; babeld 42)"})
+    static_routes: dict[str, str] = field(default_factory=dict)
+
+    def validate(self) -> None:
+        if self.source == "static" and not self.static_routes:
+            raise ConfigError("", "static_routes", "is empty with source: static",
+                              "list 'destination: first_hop' pairs or use source: netlink")
+        if self.daemon == "babeld" and self.protocol != 42 and self.source == "netlink":
+            raise ConfigError("", "protocol", f"babeld installs routes with protocol 42, got {self.protocol}",
+                              "set protocol: 42")
+        if self.daemon == "olsrd" and self.protocol in (2, 3) and self.source == "netlink":
+            raise ConfigError("", "protocol",
+                              f"protocol {self.protocol} is the kernel's/boot's: other routes share it",
+                              "set RtProto in olsrd.conf to a number of its own (e.g. 100) and use it here")
+
+
+@dataclass(frozen=True)
+class MeshSection:
+    """Mesh interface name and the routing filter."""
+
+    interface: str = "wlan0"
+    routing: RoutingSection = field(default_factory=RoutingSection)
+
+
+@dataclass(frozen=True)
+class BeaconSection:
+    """UDP messaging with one-hop neighbours (beacons, path and help messages)."""
+
+    port: int = field(default=DEFAULT_BEACON_PORT, metadata={"ge": 1, "le": 65535})
+    key_file: str = "/etc/manetd/team.key"
+    bind_address: str = ""
+    """Local address to bind (empty: this node's roster address)."""
+    max_datagram_bytes: int = field(default=512, metadata={"ge": 64, "le": 65507})
+    max_rate_per_source_hz: float = field(
+        default=100.0, metadata={"gt": 0.0, "unit": "Hz", "doc": "datagrams/s accepted from one source"})
+    inbox_max: int = field(default=256, metadata={"gt": 0, "doc": "messages kept between two ticks"})
+
+    def validate(self) -> None:
+        if self.bind_address:
+            try:
+                ipaddress.ip_address(self.bind_address)
+            except ValueError as exc:
+                raise ConfigError("", "bind_address", f"{self.bind_address!r} is not an IP address",
+                                  "leave it empty to bind the roster address") from exc
+
+
+@dataclass(frozen=True)
+class ControlSection:
+    """The fixed-rate control loop.
+
+    ``rate_hz``: control rate (Hz). Without a laser scan newer than
+    ``laser_stale_s`` (s) the robot does not drive blind: ``blind: stop`` halts it,
+    ``blind: creep`` caps its point speed at ``creep_speed_mps`` (m/s).
+    """
+
+    rate_hz: float = field(default=20.0, metadata={"gt": 0.0, "le": 200.0, "unit": "Hz"})
+    laser_stale_s: float = field(default=0.5, metadata={"gt": 0.0, "unit": "s"})
+    blind: Literal["stop", "creep"] = "stop"
+    creep_speed_mps: float = field(default=0.02, metadata={"ge": 0.0, "le": 0.1, "unit": "m/s"})
+    max_obstacles: int = field(default=16, metadata={"gt": 0})
+
+
+@dataclass(frozen=True)
+class DriveSection:
+    """Differential drive (Khepera III defaults; calibrate: sources disagree)."""
+
+    wheel_radius_m: float = field(default=0.0205, metadata={"gt": 0.0, "lt": 1.0, "unit": "m"})
+    axle_length_m: float = field(default=0.0885, metadata={"gt": 0.0, "lt": 2.0, "unit": "m"})
+    lookahead_m: float = field(default=0.05, metadata={"gt": 0.0, "lt": 1.0, "unit": "m"})
+    max_wheel_speed_radps: float = field(default=14.5, metadata={"gt": 0.0, "unit": "rad/s"})
+
+
+@dataclass(frozen=True)
+class LaserSection:
+    """The laser: ``backend`` (``urg``, ``sim``, ``none``), pyserial ``url``, scan rate."""
+
+    backend: LaserBackend = "urg"
+    url: str = "/dev/urg"
+    rate_hz: float = field(default=10.0, metadata={"gt": 0.0, "le": 10.0, "unit": "Hz"})
+    max_range_m: float = field(default=5.6, metadata={"gt": 0.0, "unit": "m"})
+    mount_x_m: float = 0.0
+    mount_y_m: float = 0.0
+    mount_theta_rad: float = 0.0
+
+    def validate(self) -> None:
+        if self.backend != "none" and not self.url:
+            raise ConfigError("", "url", "is empty", "name the laser's port, e.g. /dev/urg")
+
+
+@dataclass(frozen=True)
+class BaseSection:
+    """The wheels: ``backend`` (``khepera3``, ``sim``, ``none``), pyserial ``url``."""
+
+    backend: BaseBackend = "khepera3"
+    url: str = "/dev/ttyS1"
+    baudrate: int = field(default=115200, metadata={"gt": 0})
+    motor_timeout_s: float = field(default=0.5, metadata={"gt": 0.0, "unit": "s"})
+
+    def validate(self) -> None:
+        if self.backend != "none" and not self.url:
+            raise ConfigError("", "url", "is empty", "name the robot's serial port")
+
+
+@dataclass(frozen=True)
+class HardwareSection:
+    laser: LaserSection = field(default_factory=LaserSection)
+    base: BaseSection = field(default_factory=BaseSection)
+
+
+@dataclass(frozen=True)
+class LocalizationSection:
+    """Pose source: ``odometry`` (wheel encoders) or ``ekf`` (line features on ``map``)."""
+
+    mode: Literal["odometry", "ekf"] = "odometry"
+    map: str = ""
+
+    def validate(self) -> None:
+        if self.mode == "ekf" and not self.map:
+            raise ConfigError("", "map", "is empty with mode: ekf", "name a map file or use mode: odometry")
+
+
+@dataclass(frozen=True)
+class StatusSection:
+    """The Unix status socket (``manetd status``)."""
+
+    socket: str = DEFAULT_STATUS_SOCKET
+    request_timeout_s: float = field(default=1.0, metadata={"gt": 0.0, "unit": "s"})
+    max_clients: int = field(default=8, metadata={"gt": 0})
+
+
+@dataclass(frozen=True)
+class PoseSection:
+    x_m: float = 0.0
+    y_m: float = 0.0
+    theta_rad: float = 0.0
+
+
+@dataclass(frozen=True)
+class DaemonConfig:
+    """Everything ``manetd run`` needs; see the module docstring for the sections."""
+
+    node: NodeSection
+    team: TeamSection
+    mesh: MeshSection = field(default_factory=MeshSection)
+    beacons: BeaconSection = field(default_factory=BeaconSection)
+    control: ControlSection = field(default_factory=ControlSection)
+    drive: DriveSection = field(default_factory=DriveSection)
+    hardware: HardwareSection = field(default_factory=HardwareSection)
+    localization: LocalizationSection = field(default_factory=LocalizationSection)
+    status: StatusSection = field(default_factory=StatusSection)
+    brain: BrainParams = field(default_factory=BrainParams)
+    initial_pose: PoseSection = field(default_factory=PoseSection)
+    waypoints: tuple[tuple[float, float], ...] = ()
+
+    def validate(self) -> None:
+        nid, kind = self.node.id, self.node.kind
+        if nid not in self.team.roster:
+            raise ConfigError("", "node.id", f"{nid!r} is not in team.roster",
+                              f"add '{nid}: ADDRESS' to team.roster")
+        if kind == "base" and nid != self.team.base:
+            raise ConfigError("", "node.kind", f"kind base but team.base is {self.team.base!r}",
+                              f"set team.base: {nid} or node.kind: robot")
+        if kind == "agent" and nid != self.team.agent:
+            raise ConfigError("", "node.kind", f"kind agent but team.agent is {self.team.agent!r}",
+                              f"set team.agent: {nid} or node.kind: robot")
+        if kind == "robot" and nid in (self.team.base, self.team.agent):
+            role = "base" if nid == self.team.base else "agent"
+            raise ConfigError("", "node.kind", f"{nid!r} is the team's {role} but kind is robot",
+                              f"set node.kind: {role}")
+        if self.waypoints and kind != "agent":
+            raise ConfigError("", "waypoints", f"only the agent follows waypoints (this is a {kind})",
+                              "remove waypoints:")
+        for dest, hop in self.mesh.routing.static_routes.items():
+            for name in (dest, hop):
+                if name not in self.team.roster:
+                    raise ConfigError("", f"mesh.routing.static_routes.{dest}",
+                                      f"{name!r} is not in team.roster", "use roster names")
+        if self.beacons.bind_address:
+            own = ipaddress.ip_address(self.team.roster[nid])
+            if ipaddress.ip_address(self.beacons.bind_address).version != own.version:
+                raise ConfigError("", "beacons.bind_address", "is not the same IP version as the roster",
+                                  "bind an address of the roster's family")
+        if kind != "base" and self.hardware.base.backend == "none":
+            raise ConfigError("", "hardware.base.backend", f"a {kind} needs wheels, got none",
+                              "use khepera3 or sim")
+
+    @property
+    def own_address(self) -> str:
+        """This node's mesh address from the roster."""
+        return self.team.roster[self.node.id]
+
+    @property
+    def mobile(self) -> bool:
+        """True when this node has wheels to drive."""
+        return self.hardware.base.backend != "none"
+
+
+def load_config(path: str | Path) -> DaemonConfig:
+    """Read and validate a robot configuration; :class:`ConfigError` names file, key, fix.
+
+    A relative ``beacons.key_file`` or ``localization.map`` is taken relative to the
+    configuration file's folder.
+    """
+    cfg = load_file(DaemonConfig, path)
+    here = Path(path).parent
+    beacons, loc = cfg.beacons, cfg.localization
+    if not Path(beacons.key_file).is_absolute():
+        beacons = replace(beacons, key_file=str(here / beacons.key_file))
+    if loc.map and not Path(loc.map).is_absolute():
+        loc = replace(loc, map=str(here / loc.map))
+    return replace(cfg, beacons=beacons, localization=loc)
