@@ -1,0 +1,317 @@
+"""Null-Space-based Behavioural (NSB) priority stack in the plane (SI units).
+
+For tasks 1..n (highest priority first) with Jacobians J_i and errors e_i
+(:class:`manetd.control.tasks.Task`) the commanded point velocity (m/s) is
+
+    v = v_1 + N_1 v_2 + N_12 v_3 + ...,   v_i = J_i^+ e_i,
+    N_1k = I - J_1k^+ J_1k,
+
+with J_1k the rows of tasks 1..k stacked. A lower task thus never changes what
+the higher tasks see: J_1k N_1k = 0.
+
+:func:`nsb` is the hot-path form, in plain Python floats and closed forms:
+
+- a 1-row task: J^+ e = J^T e / |J|^2;
+- a 2-row task: J^-1 e by Cramer's rule when well conditioned, else the rank-1
+  truncated pseudo-inverse n (n . J^T e) / s_1^2 with n the top right singular
+  vector (top eigenvector of J^T J, in closed form) and s_1 its singular value;
+- an m-row task (m > 2) of full rank: the least-squares solution as the
+  det^2-weighted mean of the solutions of its 2x2 sub-systems (Jacobi's
+  theorem), which never forms (J^T J)^-1;
+- the null projector is tracked as I, I - n n^T (n unit) or 0; once the
+  stack fills R^2 later tasks get nothing.
+
+Rank is decided exactly as ``numpy.linalg.pinv(J, rcond=RCOND)`` does: a
+singular value counts when it is larger than ``RCOND`` times the largest one.
+For a stack J (M x 2) with Gram matrix G = J^T J, s_1^2 is the top eigenvalue
+of G and s_1 s_2 = sqrt(det G), where det G = sum over row pairs of
+(r_i x r_j)^2 (Cauchy-Binet) is accumulated without cancellation, so the
+decision holds on near-singular stacks too. :func:`nsb_reference` computes
+the same thing with ``numpy.linalg.pinv`` and the same ``rcond``: it is the
+test oracle and the benchmark reference.
+
+``RCOND = 1e-6``: two unit rows less than ~2e-6 rad apart count as one
+direction. Above it the closed forms and the SVD agree to ~1e-10 relative
+(error ~ machine epsilon x condition number <= 1e6); below it the
+near-singular direction is dropped instead of amplified by up to 1e6.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+
+from manetd.control.tasks import Task, avoidance_task
+from manetd.geometry import Obstacle
+
+__all__ = [
+    "RCOND",
+    "AvoidanceParams",
+    "AvoidanceResult",
+    "nsb",
+    "nsb_reference",
+    "nsb_with_avoidance",
+    "nsb_with_avoidance_detail",
+    "task_velocity",
+]
+
+RCOND = 1e-6
+"""Relative singular-value cutoff (dimensionless), as ``rcond`` of ``numpy.linalg.pinv``."""
+
+_hypot = math.hypot
+_sqrt = math.sqrt
+
+
+def _top_direction(ga: float, gb: float, gc: float, hd: float, h: float) -> tuple[float, float]:
+    """Unit top eigenvector of the Gram matrix [[ga, gb], [gb, gc]] with
+    ``hd = (ga - gc) / 2`` and ``h = hypot(hd, gb)`` (computed by the caller).
+    Chooses the cancellation-free of the two eigenvector forms."""
+    if hd >= 0.0:
+        x, y = hd + h, gb
+    else:
+        x, y = gb, h - hd
+    n = _hypot(x, y)
+    if n == 0.0:  # isotropic Gram matrix: any direction; unreachable for rank 1
+        return 1.0, 0.0
+    return x / n, y / n
+
+
+def task_velocity(task: Task, rcond: float = RCOND) -> tuple[float, float]:
+    """v_i = J_i^+ e_i (m/s) of one task alone, closed form (see module doc)."""
+    J = task.J
+    e = task.e
+    m = len(J)
+    if m == 1:
+        jx, jy = J[0]
+        nn = jx * jx + jy * jy
+        if nn == 0.0:
+            return 0.0, 0.0
+        k = e[0] / nn
+        return k * jx, k * jy
+    if m == 2:
+        (a11, a12), (a21, a22) = J
+        e1, e2 = e
+        det = a11 * a22 - a12 * a21
+        ga = a11 * a11 + a21 * a21
+        gb = a11 * a12 + a21 * a22
+        gc = a12 * a12 + a22 * a22
+        hd = 0.5 * (ga - gc)
+        h = _hypot(hd, gb)
+        lmax = 0.5 * (ga + gc) + h
+        if abs(det) > rcond * lmax:
+            return (a22 * e1 - a12 * e2) / det, (a11 * e2 - a21 * e1) / det
+        if lmax == 0.0:
+            return 0.0, 0.0
+        tx = a11 * e1 + a21 * e2
+        ty = a12 * e1 + a22 * e2
+        nx, ny = _top_direction(ga, gb, gc, hd, h)
+        k = (nx * tx + ny * ty) / lmax
+        return k * nx, k * ny
+    if m == 0:
+        return 0.0, 0.0
+    return _task_velocity_general(J, e, rcond)
+
+
+def _task_velocity_general(
+    J: tuple[tuple[float, float], ...], e: tuple[float, ...], rcond: float
+) -> tuple[float, float]:
+    """J^+ e for m > 2 rows (see module doc: Jacobi's weighted sub-system form)."""
+    ga = gb = gc = 0.0
+    tx = ty = 0.0
+    detg = 0.0
+    sx = sy = 0.0
+    m = len(J)
+    for i in range(m):
+        ax, ay = J[i]
+        ei = e[i]
+        ga += ax * ax
+        gb += ax * ay
+        gc += ay * ay
+        tx += ax * ei
+        ty += ay * ei
+        for j in range(i + 1, m):
+            bx, by = J[j]
+            ej = e[j]
+            d = ax * by - ay * bx
+            detg += d * d
+            sx += d * (by * ei - ay * ej)
+            sy += d * (ax * ej - bx * ei)
+    hd = 0.5 * (ga - gc)
+    h = _hypot(hd, gb)
+    lmax = 0.5 * (ga + gc) + h
+    if lmax == 0.0:
+        return 0.0, 0.0
+    if _sqrt(detg) > rcond * lmax:
+        return sx / detg, sy / detg
+    nx, ny = _top_direction(ga, gb, gc, hd, h)
+    k = (nx * tx + ny * ty) / lmax
+    return k * nx, k * ny
+
+
+def nsb(tasks: Sequence[Task], rcond: float = RCOND) -> tuple[float, float]:
+    """Point velocity (m/s) ``v = v_1 + N_1 v_2 + N_12 v_3 + ...`` of a priority stack.
+
+    Parameters
+    ----------
+    tasks:
+        Tasks, highest priority first; any number, any mix of 1-row and 2-row
+        (or longer) tasks; zero rows, colinear rows and stacks that already
+        fill R^2 are all handled (tasks below a full stack get nothing).
+    rcond:
+        Relative singular-value cutoff, as in ``numpy.linalg.pinv``.
+    """
+    vx = vy = 0.0
+    rank = 0  # of the stack so far: N = I (0), I - n n^T (1)
+    nx = ny = 0.0
+    ga = gb = gc = 0.0  # Gram matrix J_1k^T J_1k of the stack
+    detg = 0.0  # det of the Gram matrix, Cauchy-Binet
+    rows: list[tuple[float, float]] = []
+    last = len(tasks) - 1
+    for idx, task in enumerate(tasks):
+        ux, uy = task_velocity(task, rcond)
+        if rank == 0:
+            vx += ux
+            vy += uy
+        else:
+            k = nx * ux + ny * uy
+            vx += ux - k * nx
+            vy += uy - k * ny
+        if idx == last:
+            break
+        for row in task.J:
+            jx, jy = row
+            for qx, qy in rows:
+                c = qx * jy - qy * jx
+                detg += c * c
+            rows.append(row)
+            ga += jx * jx
+            gb += jx * jy
+            gc += jy * jy
+        hd = 0.5 * (ga - gc)
+        h = _hypot(hd, gb)
+        lmax = 0.5 * (ga + gc) + h
+        if lmax == 0.0:
+            continue  # all rows so far are zero: N = I
+        if _sqrt(detg) > rcond * lmax:
+            break  # the stack fills R^2: N = 0
+        rank = 1
+        nx, ny = _top_direction(ga, gb, gc, hd, h)
+    return vx, vy
+
+
+def nsb_reference(tasks: Sequence[Task], rcond: float = RCOND) -> npt.NDArray[np.float64]:
+    """The same velocity (m/s, shape (2,)) as :func:`nsb`, computed the textbook way
+    with ``numpy.linalg.pinv(., rcond)``: the test oracle and benchmark reference."""
+    v = np.zeros(2)
+    eye = np.eye(2)
+    N = eye.copy()
+    stack = np.zeros((0, 2))
+    for task in tasks:
+        J = np.array(task.J, dtype=np.float64).reshape(-1, 2)
+        e = np.array(task.e, dtype=np.float64)
+        v = v + N @ (np.linalg.pinv(J, rcond=rcond) @ e)
+        stack = np.vstack([stack, J])
+        N = eye - np.linalg.pinv(stack, rcond=rcond) @ stack
+    return v
+
+
+@dataclass(frozen=True, slots=True)
+class AvoidanceParams:
+    """Obstacle avoidance settings.
+
+    Attributes
+    ----------
+    threshold_m:
+        An obstacle closer than this (m, closest point) may activate its task.
+    d_safe_m:
+        Desired distance (m) sigma_d of an active avoidance task.
+    gain_per_s:
+        Gain Lambda (1/s) of the avoidance tasks.
+    """
+
+    threshold_m: float = field(default=0.3, metadata={"gt": 0.0, "doc": "m"})
+    d_safe_m: float = field(default=0.15, metadata={"ge": 0.0, "doc": "m"})
+    gain_per_s: float = field(default=2.0, metadata={"gt": 0.0, "doc": "1/s"})
+
+    def __post_init__(self) -> None:
+        checks = (
+            ("threshold_m", self.threshold_m, self.threshold_m > 0.0, "> 0 m"),
+            ("d_safe_m", self.d_safe_m, self.d_safe_m >= 0.0, ">= 0 m"),
+            ("gain_per_s", self.gain_per_s, self.gain_per_s > 0.0, "> 0 1/s"),
+        )
+        for name, value, ok, want in checks:
+            if not (math.isfinite(value) and ok):
+                raise ValueError(f"AvoidanceParams.{name} must be a finite number {want}, got {value!r}")
+
+
+@dataclass(frozen=True, slots=True)
+class AvoidanceResult:
+    """Outcome of :func:`nsb_with_avoidance_detail`: velocity ``vx, vy`` (m/s) and the
+    indices (into the obstacle sequence) of the obstacles whose avoidance task was
+    active, closest first."""
+
+    vx: float
+    vy: float
+    active: tuple[int, ...]
+
+
+def nsb_with_avoidance_detail(
+    px: float, py: float, tasks: Sequence[Task], obstacles: Sequence[Obstacle], params: AvoidanceParams,
+    rcond: float = RCOND,
+) -> AvoidanceResult:
+    """:func:`nsb_with_avoidance`, also telling which obstacles were active."""
+    vx, vy = nsb(tasks, rcond)
+    if not obstacles:
+        return AvoidanceResult(vx, vy, ())
+    threshold = params.threshold_m
+    near: list[tuple[float, int, float, float]] = []
+    for i, ob in enumerate(obstacles):
+        qx, qy = ob.closest_point(px, py)
+        rx = px - qx
+        ry = py - qy
+        d = _hypot(rx, ry)
+        if d < threshold:
+            near.append((d, i, rx, ry))
+    if not near:
+        return AvoidanceResult(vx, vy, ())
+    near.sort()
+    active = [False] * len(near)
+    for _ in range(len(near)):
+        new = False
+        for k, (_d, _i, rx, ry) in enumerate(near):
+            if not active[k] and rx * vx + ry * vy < 0.0:
+                active[k] = True
+                new = True
+        if not new:
+            break
+        stack = [
+            avoidance_task(px, py, obstacles[i], params.d_safe_m, params.gain_per_s, f"avoid[{i}]")
+            for k, (_d, i, _rx, _ry) in enumerate(near)
+            if active[k]
+        ]
+        stack.extend(tasks)
+        vx, vy = nsb(stack, rcond)
+    return AvoidanceResult(vx, vy, tuple(i for k, (_d, i, _rx, _ry) in enumerate(near) if active[k]))
+
+
+def nsb_with_avoidance(
+    px: float, py: float, tasks: Sequence[Task], obstacles: Sequence[Obstacle], params: AvoidanceParams,
+    rcond: float = RCOND,
+) -> tuple[float, float]:
+    """Point velocity (m/s) of ``tasks`` with obstacle avoidance at top priority.
+
+    The nominal v = nsb(tasks) is computed first. Every obstacle whose closest
+    point is nearer than ``params.threshold_m`` to the robot at ``(px, py)`` (m)
+    AND that v moves towards (r_hat . v < 0, r_hat from the obstacle to the
+    robot) gets an avoidance task (:func:`manetd.control.tasks.avoidance_task`)
+    at top priority, closest first; v is recomputed, and this repeats until no
+    new obstacle activates (at most once per near obstacle). An activated
+    obstacle stays active within the call. A robot exactly on an obstacle
+    (no direction away from it) does not activate it.
+    """
+    r = nsb_with_avoidance_detail(px, py, tasks, obstacles, params, rcond)
+    return r.vx, r.vy

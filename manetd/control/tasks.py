@@ -1,0 +1,161 @@
+"""NSB tasks: task functions sigma(p), their Jacobians J and task errors e (SI units).
+
+A robot's controlled point p = (px, py) (m) moves with velocity v (m/s). A task i
+has a task function sigma_i(p), desired value sigma_d, desired rate sigma_d_dot
+and gain Lambda_i (1/s). What the priority stack (:mod:`manetd.control.nsb`)
+needs from it is
+
+- J_i: the m x 2 Jacobian d sigma_i / d p (rows), and
+- e_i = sigma_d_dot + Lambda_i (sigma_d - sigma_i): the m task errors
+  (units of sigma per second),
+
+so that v_i = J_i^+ e_i drives sigma_i towards sigma_d. Every function here is
+pure and uses plain floats (no numpy): they run on every control tick.
+
+A degenerate geometry (robot exactly on the centre of a distance task, two
+coincident points of an equal-distance or line task, robot on an obstacle)
+gives a zero Jacobian row: the task then asks for nothing and its null space
+is the whole plane.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from manetd.geometry import Obstacle
+
+__all__ = [
+    "Task",
+    "TaskError",
+    "avoidance_task",
+    "distance_task",
+    "equal_distance_task",
+    "goal_task",
+    "line_task",
+]
+
+_isfinite = math.isfinite
+
+
+class TaskError(ValueError):
+    """A task was built from malformed or non-finite values; ``str()`` names the
+    task and what was wrong."""
+
+
+@dataclass(frozen=True, slots=True)
+class Task:
+    """One NSB task.
+
+    Attributes
+    ----------
+    J:
+        m x 2 Jacobian rows ``((dsigma_1/dx, dsigma_1/dy), ...)`` (units of sigma per m).
+    e:
+        m task errors ``e = sigma_d_dot + Lambda (sigma_d - sigma)`` (units of sigma per s).
+    name:
+        Label for logs and reports.
+
+    Raises :class:`TaskError` when ``J`` and ``e`` disagree in length, a row is not
+    2 long, or a value is not a finite number.
+    """
+
+    J: tuple[tuple[float, float], ...]
+    e: tuple[float, ...]
+    name: str = ""
+
+    def __post_init__(self) -> None:
+        J, e = self.J, self.e
+        if len(J) != len(e):
+            raise TaskError(f"task {self.name!r}: {len(J)} Jacobian rows but {len(e)} errors")
+        for i, row in enumerate(J):
+            if len(row) != 2:
+                raise TaskError(f"task {self.name!r}: Jacobian row {i} has {len(row)} values, needs 2")
+            if not (_isfinite(row[0]) and _isfinite(row[1]) and _isfinite(e[i])):
+                raise TaskError(f"task {self.name!r}: row {i} is not finite: J={row!r} e={e[i]!r}")
+
+    @property
+    def rows(self) -> int:
+        """Number m of task rows (dimension of sigma)."""
+        return len(self.J)
+
+
+def distance_task(
+    px: float, py: float, cx: float, cy: float, d_des_m: float, gain_per_s: float,
+    d_des_dot_mps: float = 0.0, name: str = "distance",
+) -> Task:
+    """Keep distance ``d_des_m`` (m) from the point ``(cx, cy)`` (m).
+
+    sigma = |p - c| (m), J = r_hat^T with r_hat = (p - c) / |p - c|,
+    e = d_des_dot + Lambda (d_des - sigma) (m/s). With p == c the row is (0, 0).
+    """
+    rx = px - cx
+    ry = py - cy
+    d = math.hypot(rx, ry)
+    e = d_des_dot_mps + gain_per_s * (d_des_m - d)
+    if d > 0.0:
+        return Task(((rx / d, ry / d),), (e,), name)
+    return Task(((0.0, 0.0),), (e,), name)
+
+
+def equal_distance_task(
+    px: float, py: float, x1: float, y1: float, x2: float, y2: float, gain_per_s: float,
+    name: str = "equal_distance",
+) -> Task:
+    """Stay as far from point 1 as from point 2 (on their perpendicular bisector).
+
+    sigma = |p - p1|^2 - |p - p2|^2 (m^2), sigma_d = 0,
+    J = 2 [(x2 - x1)  (y2 - y1)] (m), e = -Lambda sigma (m^2/s).
+    """
+    ax, ay = px - x1, py - y1
+    bx, by = px - x2, py - y2
+    sigma = (ax * ax + ay * ay) - (bx * bx + by * by)
+    return Task(((2.0 * (x2 - x1), 2.0 * (y2 - y1)),), (-gain_per_s * sigma,), name)
+
+
+def goal_task(px: float, py: float, gx: float, gy: float, gain_per_s: float, name: str = "goal") -> Task:
+    """Move to the goal point ``(gx, gy)`` (m).
+
+    sigma = p (m), J = I (2 rows), e = Lambda (g - p) (m/s).
+    """
+    return Task(((1.0, 0.0), (0.0, 1.0)), (gain_per_s * (gx - px), gain_per_s * (gy - py)), name)
+
+
+def line_task(
+    px: float, py: float, x1: float, y1: float, x2: float, y2: float, gain_per_s: float,
+    name: str = "line",
+) -> Task:
+    """Stay on the (infinite) line through p1 and p2.
+
+    sigma = n . (p - p1) (m), the signed distance from the line with unit normal
+    n = (-(y2 - y1), x2 - x1) / |p2 - p1|; sigma_d = 0; J = n^T; e = -Lambda sigma (m/s).
+    With p1 == p2 the row is (0, 0) and e = 0.
+    Used after an equal-distance task on the same two points, it keeps an on-path
+    robot on the segment between them: together they converge to the midpoint.
+    """
+    dx, dy = x2 - x1, y2 - y1
+    ll = math.hypot(dx, dy)
+    if ll <= 0.0:
+        return Task(((0.0, 0.0),), (0.0,), name)
+    nx, ny = -dy / ll, dx / ll
+    sigma = nx * (px - x1) + ny * (py - y1)
+    return Task(((nx, ny),), (-gain_per_s * sigma,), name)
+
+
+def avoidance_task(
+    px: float, py: float, obstacle: Obstacle, d_safe_m: float, gain_per_s: float, name: str = "avoid",
+) -> Task:
+    """Keep at least ``d_safe_m`` (m) from a point or segment obstacle.
+
+    sigma = |p - q| (m) with q the closest point of the obstacle to p, sigma_d = d_safe,
+    J = r_hat^T with r_hat = (p - q) / |p - q| (from obstacle to robot),
+    e = Lambda (d_safe - sigma) (m/s). With p == q the row is (0, 0).
+    """
+    qx, qy = obstacle.closest_point(px, py)
+    rx = px - qx
+    ry = py - qy
+    d = math.hypot(rx, ry)
+    e = gain_per_s * (d_safe_m - d)
+    if d > 0.0:
+        return Task(((rx / d, ry / d),), (e,), name)
+    return Task(((0.0, 0.0),), (e,), name)
