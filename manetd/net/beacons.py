@@ -1,0 +1,527 @@
+"""Authenticated wire form of the mission messages (sans-IO): codec, verifier, team key.
+
+Wire format (version 1)::
+
+    datagram = body || mac
+    body     = msgpack array [version, tag, counter, field_1, ..., field_n]
+    mac      = HMAC-SHA256(team_key, body)[:16]          (128 bits kept)
+
+- ``version`` is 1; ``tag`` the message type (``manetd.mission.messages.MESSAGE_TYPES``);
+  ``counter`` the sender's per-message counter (uint64, strictly increasing);
+  fields follow the message dataclass in declaration order (``sender`` first).
+- Generic over the dataclasses: each field's annotation gives its check.
+  ``float`` fields whose name ends in ``_m``, ``_rad``, ``_mps`` or ``_radps`` go on
+  the wire as float32 (resolution 61 um at 1 km, 0.1 urad at pi: far below what the
+  robots measure); every other float (times ``*_s``: the sender's clock may read
+  1e9 s) as float64. Floats must be finite. ``int`` must fit int64; ``str`` at most
+  :data:`MAX_STR_CHARS` characters; ``Role`` (any ``IntEnum``) by value;
+  ``str | None``; ``tuple[str, ...]`` at most :data:`MAX_TUPLE_ITEMS` items.
+- A Beacon is about 80 bytes on the wire.
+
+Counter: starts at ``counter_start`` (by default the wall clock in microseconds
+at construction, :func:`counter_start_from_clock`), so a restarted sender continues
+above what it sent before and is accepted again without the receivers keeping any
+history. This needs a clock that does not go back across a restart (NTP or an RTC);
+without one, persist the last counter and pass a higher ``counter_start``.
+
+Receiver (:class:`BeaconVerifier`), in order, cheapest first; nothing before the
+MAC check touches per-sender state, and per-sender state changes only for a
+message that passed every check:
+
+1. size (``undersized``/``oversized``), 2. per-source token bucket
+(``rate_limited``), 3. MAC (``bad_mac``), 4. msgpack decode with limits
+(``malformed``), 5. version/tag/counter/field checks (``bad_version``,
+``unknown_type``, ``bad_counter``, ``bad_field_count``, ``bad_field``),
+6. sender known (``unknown_sender``, ``own_message``, ``address_mismatch``),
+7. replay window (``replayed``, ``too_old``).
+"""
+
+from __future__ import annotations
+
+import enum
+import hmac
+import logging
+import math
+import os
+import stat
+import struct
+import time
+import types
+import typing
+from collections import Counter
+from collections.abc import Callable, Iterable, Mapping
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Any
+
+import msgpack
+
+from manetd.mission.messages import MESSAGE_TYPES, Message, NodeId
+
+log = logging.getLogger(__name__)
+
+WIRE_VERSION = 1
+MAC_BYTES = 16
+"""Truncated HMAC-SHA256 length on the wire (bytes)."""
+MIN_KEY_BYTES = 16
+"""Shortest team key accepted (bytes, 128 bits)."""
+MAX_DATAGRAM_BYTES = 512
+"""Largest datagram accepted or produced (bytes)."""
+MIN_DATAGRAM_BYTES = MAC_BYTES + 4
+MAX_STR_CHARS = 32
+MAX_TUPLE_ITEMS = 32
+REPLAY_WINDOW = 64
+"""Counters accepted out of order behind the highest one seen, per sender."""
+COUNTER_MAX = 2**64 - 1
+INT_MIN, INT_MAX = -(2**63), 2**63 - 1
+FLOAT32_SUFFIXES = ("_m", "_rad", "_mps", "_radps")
+F32_MAX = 3.4028234663852886e38
+
+REJECT_REASONS = (
+    "undersized", "oversized", "rate_limited", "bad_mac", "malformed", "bad_version",
+    "unknown_type", "bad_counter", "bad_field_count", "bad_field", "unknown_sender",
+    "own_message", "address_mismatch", "replayed", "too_old", "internal_error",
+)
+"""Every reason :meth:`BeaconVerifier.decode` may count in ``rejected``."""
+
+
+class BeaconError(ValueError):
+    """A message cannot be encoded (bad field value, too large, wrong sender)."""
+
+
+class TeamKeyError(ValueError):
+    """The team key file is missing, unreadable or too short. ``str()`` names the file and the fix."""
+
+
+# --- schema: field checks from the message dataclasses ----------------------------------
+
+
+class _RejectError(Exception):
+    def __init__(self, reason: str, detail: str) -> None:
+        self.reason = reason
+        self.detail = detail
+
+
+_F32 = struct.Struct(">Bf")
+_F64 = struct.Struct(">Bd")
+
+
+@dataclass(frozen=True, slots=True)
+class _Field:
+    name: str
+    encode: Callable[[Any], bytes]
+    check: Callable[[Any], Any]
+
+
+def _bad(name: str, what: str, value: Any) -> _RejectError:
+    text = repr(value)
+    return _RejectError("bad_field", f"{name}: expected {what}, got {text[:40]}")
+
+
+def _field_for(name: str, tp: Any, pack: Callable[[Any], bytes]) -> _Field:
+    """Encoder and checker of one field of annotation ``tp``."""
+    origin = typing.get_origin(tp)
+    args = typing.get_args(tp)
+
+    if tp is float:
+        f32 = name.endswith(FLOAT32_SUFFIXES)
+
+        def enc_float(v: Any) -> bytes:
+            if isinstance(v, bool) or not isinstance(v, float | int) or not math.isfinite(v):
+                raise BeaconError(f"{name}: expected a finite float, got {v!r}")
+            if f32:
+                if abs(v) > F32_MAX:
+                    raise BeaconError(f"{name}: {v!r} does not fit float32")
+                return _F32.pack(0xCA, v)
+            return _F64.pack(0xCB, v)
+
+        def chk_float(v: Any) -> Any:
+            if type(v) is not float or not math.isfinite(v):
+                raise _bad(name, "a finite float", v)
+            return v
+
+        return _Field(name, enc_float, chk_float)
+
+    if tp is bool:
+        def enc_bool(v: Any) -> bytes:
+            if not isinstance(v, bool):
+                raise BeaconError(f"{name}: expected a bool, got {v!r}")
+            return b"\xc3" if v else b"\xc2"
+
+        def chk_bool(v: Any) -> Any:
+            if type(v) is not bool:
+                raise _bad(name, "a bool", v)
+            return v
+
+        return _Field(name, enc_bool, chk_bool)
+
+    if tp is int:
+        def enc_int(v: Any) -> bytes:
+            if isinstance(v, bool) or not isinstance(v, int) or not INT_MIN <= v <= INT_MAX:
+                raise BeaconError(f"{name}: expected an int64, got {v!r}")
+            return pack(v)
+
+        def chk_int(v: Any) -> Any:
+            if type(v) is not int or not INT_MIN <= v <= INT_MAX:
+                raise _bad(name, "an int64", v)
+            return v
+
+        return _Field(name, enc_int, chk_int)
+
+    if tp is str:
+        def enc_str(v: Any) -> bytes:
+            if not isinstance(v, str) or len(v) > MAX_STR_CHARS:
+                raise BeaconError(f"{name}: expected a string of <= {MAX_STR_CHARS} chars, got {v!r}")
+            return pack(v)
+
+        def chk_str(v: Any) -> Any:
+            if type(v) is not str or len(v) > MAX_STR_CHARS:
+                raise _bad(name, f"a string of <= {MAX_STR_CHARS} chars", v)
+            return v
+
+        return _Field(name, enc_str, chk_str)
+
+    if isinstance(tp, type) and issubclass(tp, enum.IntEnum):
+        enum_tp: type[enum.IntEnum] = tp
+        values = {int(m): m for m in enum_tp}
+
+        def enc_enum(v: Any) -> bytes:
+            if not isinstance(v, enum_tp):
+                raise BeaconError(f"{name}: expected a {enum_tp.__name__}, got {v!r}")
+            return pack(int(v))
+
+        def chk_enum(v: Any) -> Any:
+            if type(v) is not int or v not in values:
+                raise _bad(name, f"a {enum_tp.__name__} value", v)
+            return values[v]
+
+        return _Field(name, enc_enum, chk_enum)
+
+    if origin in (typing.Union, types.UnionType) and len(args) == 2 and type(None) in args:
+        inner = _field_for(name, next(a for a in args if a is not type(None)), pack)
+
+        def enc_opt(v: Any) -> bytes:
+            return b"\xc0" if v is None else inner.encode(v)
+
+        def chk_opt(v: Any) -> Any:
+            return None if v is None else inner.check(v)
+
+        return _Field(name, enc_opt, chk_opt)
+
+    if origin is tuple and len(args) == 2 and args[1] is Ellipsis:
+        item = _field_for(f"{name}[]", args[0], pack)
+
+        def enc_tuple(v: Any) -> bytes:
+            if not isinstance(v, tuple) or len(v) > MAX_TUPLE_ITEMS:
+                raise BeaconError(f"{name}: expected a tuple of <= {MAX_TUPLE_ITEMS} items, got {v!r}")
+            head = bytes([0x90 | len(v)]) if len(v) < 16 else b"\xdc" + struct.pack(">H", len(v))
+            return head + b"".join(item.encode(x) for x in v)
+
+        def chk_tuple(v: Any) -> Any:
+            if type(v) is not tuple or len(v) > MAX_TUPLE_ITEMS:
+                raise _bad(name, f"a list of <= {MAX_TUPLE_ITEMS} items", v)
+            return tuple(item.check(x) for x in v)
+
+        return _Field(name, enc_tuple, chk_tuple)
+
+    raise TypeError(f"message field {name!r}: type {tp!r} has no wire form "
+                    "(allowed: float, int, bool, str, IntEnum, X | None, tuple[X, ...])")
+
+
+@dataclass(frozen=True, slots=True)
+class _MessageSpec:
+    tag: int
+    cls: type[Message]
+    fields: tuple[_Field, ...]
+
+
+def _build_schema(message_types: Mapping[int, type[Message]]) -> dict[int, _MessageSpec]:
+    pack = msgpack.Packer(use_bin_type=True).pack
+    out: dict[int, _MessageSpec] = {}
+    for tag, cls in message_types.items():
+        hints = typing.get_type_hints(cls)
+        names = [f.name for f in fields(cls)]
+        if not names or names[0] != "sender":
+            raise TypeError(f"{cls.__name__}: the first field must be 'sender'")
+        out[tag] = _MessageSpec(tag, cls, tuple(_field_for(n, hints[n], pack) for n in names))
+    return out
+
+
+# --- sender side ---------------------------------------------------------------------------
+
+
+def counter_start_from_clock(wall_time_s: float) -> int:
+    """First counter of a process started at ``wall_time_s`` (s since the Unix epoch): microseconds."""
+    return int(wall_time_s * 1e6)
+
+
+class BeaconCodec:
+    """Sender side: message -> signed datagram.
+
+    Parameters
+    ----------
+    team_key:
+        shared secret (>= 16 bytes), see :func:`load_team_key`.
+    sender:
+        this node's id; every encoded message must name it as ``sender``.
+    counter_start:
+        counter of the first message minus one (default: wall clock at
+        construction, microseconds: the only clock read of this module).
+    message_types:
+        tag -> message dataclass (default ``MESSAGE_TYPES``).
+    """
+
+    def __init__(self, team_key: bytes, sender: NodeId, *, counter_start: int | None = None,
+                 message_types: Mapping[int, type[Message]] = MESSAGE_TYPES,
+                 max_datagram_bytes: int = MAX_DATAGRAM_BYTES) -> None:
+        _check_key(team_key)
+        if counter_start is None:
+            counter_start = counter_start_from_clock(time.time())
+        if not 0 <= counter_start < COUNTER_MAX:
+            raise ValueError(f"counter_start {counter_start} outside [0, 2^64-1)")
+        self._key = bytes(team_key)
+        self.sender = sender
+        self.counter = counter_start
+        """Counter of the last message encoded."""
+        self._max = max_datagram_bytes
+        self._specs = {spec.cls: spec for spec in _build_schema(message_types).values()}
+        self._pack = msgpack.Packer(use_bin_type=True).pack
+
+    def encode(self, msg: Message) -> bytes:
+        """Signed datagram of ``msg``; raises :class:`BeaconError` on a field that has no wire form."""
+        spec = self._specs.get(type(msg))
+        if spec is None:
+            raise BeaconError(f"{type(msg).__name__} is not a registered message type")
+        if msg.sender != self.sender:
+            raise BeaconError(f"message sender {msg.sender!r} is not this node ({self.sender!r})")
+        if self.counter >= COUNTER_MAX:
+            raise BeaconError("counter exhausted: restart with a new counter_start")
+        self.counter += 1
+        n = 3 + len(spec.fields)
+        head = bytes([0x90 | n]) if n < 16 else b"\xdc" + struct.pack(">H", n)
+        pack = self._pack
+        body = b"".join([head, pack(WIRE_VERSION), pack(spec.tag), pack(self.counter),
+                         *[f.encode(getattr(msg, f.name)) for f in spec.fields]])
+        if len(body) + MAC_BYTES > self._max:
+            raise BeaconError(f"{type(msg).__name__} is {len(body) + MAC_BYTES} bytes on the wire, "
+                              f"more than {self._max}")
+        return body + hmac.digest(self._key, body, "sha256")[:MAC_BYTES]
+
+
+def sign_body(team_key: bytes, body: bytes) -> bytes:
+    """``body`` followed by its MAC: a datagram with any content (tests of the verifier)."""
+    return body + hmac.digest(team_key, body, "sha256")[:MAC_BYTES]
+
+
+# --- receiver side -------------------------------------------------------------------------
+
+
+@dataclass(slots=True)
+class _Window:
+    high: int
+    mask: int  # bit i set: counter (high - i) seen
+
+
+@dataclass(slots=True)
+class _Bucket:
+    tokens: float
+    last_s: float
+
+
+class BeaconVerifier:
+    """Receiver side: datagram -> message, or None with the reason counted.
+
+    Parameters
+    ----------
+    team_key:
+        shared secret (same as the senders').
+    senders:
+        node ids accepted as ``sender`` (the team roster).
+    self_id:
+        this node's id: its own messages (looped back) are rejected.
+    source_addresses:
+        if given, address -> node id: a message must come from an address of its sender.
+    window:
+        replay window (counters behind the highest seen accepted once).
+    rate_hz, burst:
+        per-source token bucket: sustained datagrams/s and bucket depth.
+    max_sources:
+        source addresses remembered by the rate limiter (oldest forgotten first).
+    """
+
+    def __init__(self, team_key: bytes, senders: Iterable[NodeId], *, self_id: NodeId | None = None,
+                 source_addresses: Mapping[str, NodeId] | None = None, window: int = REPLAY_WINDOW,
+                 rate_hz: float = 50.0, burst: float = 50.0, max_sources: int = 1024,
+                 message_types: Mapping[int, type[Message]] = MESSAGE_TYPES,
+                 max_datagram_bytes: int = MAX_DATAGRAM_BYTES) -> None:
+        _check_key(team_key)
+        if not 1 <= window <= 1024:
+            raise ValueError(f"window {window} outside [1, 1024]")
+        self._key = bytes(team_key)
+        self._senders = frozenset(senders)
+        self._self_id = self_id
+        self._addresses = None if source_addresses is None else {
+            _host(a): n for a, n in source_addresses.items()}
+        self._window = window
+        self._window_mask = (1 << window) - 1
+        self._rate_hz = rate_hz
+        self._burst = burst
+        self._max_sources = max_sources
+        self.max_datagram_bytes = max_datagram_bytes
+        self._specs = _build_schema(message_types)
+        self._max_fields = max(len(s.fields) for s in self._specs.values()) + 3
+        self._windows: dict[NodeId, _Window] = {}
+        self._buckets: dict[str, _Bucket] = {}
+        self.accepted = 0
+        self.rejected: Counter[str] = Counter()
+        """Rejections by reason (see :data:`REJECT_REASONS`)."""
+
+    def reject(self, reason: str, source: tuple[Any, ...] | None = None, detail: str = "") -> None:
+        """Count (and log at debug) a rejected datagram; also used by the transport."""
+        self.rejected[reason] += 1
+        if log.isEnabledFor(logging.DEBUG):
+            log.debug("datagram from %s rejected: %s%s", source, reason, f" ({detail})" if detail else "")
+
+    def last_counter(self, sender: NodeId) -> int | None:
+        """Highest counter accepted from ``sender``, or None."""
+        w = self._windows.get(sender)
+        return None if w is None else w.high
+
+    def decode(self, datagram: bytes, source: tuple[Any, ...], now_s: float) -> Message | None:
+        """The message in ``datagram`` from ``source`` (host, port[, ...]) at ``now_s`` (s, receiver
+        clock), or None after counting the reason. Never raises."""
+        try:
+            return self._decode(datagram, source, now_s)
+        except _RejectError as rej:
+            self.reject(rej.reason, source, rej.detail)
+        except Exception as exc:  # a bug, not bad input: keep receiving, but say so
+            log.exception("beacon decode failed on a datagram from %s", source)
+            self.reject("internal_error", source, str(exc))
+        return None
+
+    def _decode(self, datagram: bytes, source: tuple[Any, ...], now_s: float) -> Message:
+        if not isinstance(datagram, bytes | bytearray | memoryview):
+            raise _RejectError("malformed", f"not bytes: {type(datagram).__name__}")
+        n = len(datagram)
+        if n < MIN_DATAGRAM_BYTES:
+            raise _RejectError("undersized", f"{n} bytes")
+        if n > self.max_datagram_bytes:
+            raise _RejectError("oversized", f"{n} bytes")
+        host = _host(source[0]) if source else ""
+        if not self._take_token(host, now_s):
+            raise _RejectError("rate_limited", host)
+        data = bytes(datagram)
+        body, mac = data[:-MAC_BYTES], data[-MAC_BYTES:]
+        if not hmac.compare_digest(hmac.digest(self._key, body, "sha256")[:MAC_BYTES], mac):
+            raise _RejectError("bad_mac", "")
+        try:
+            items = msgpack.unpackb(body, use_list=False, raw=False, strict_map_key=True,
+                                    max_str_len=4 * MAX_STR_CHARS, max_bin_len=0, max_ext_len=0,
+                                    max_map_len=0, max_array_len=max(self._max_fields, MAX_TUPLE_ITEMS))
+        except Exception as exc:  # msgpack raises several types (ValueError, StackError, ...)
+            raise _RejectError("malformed", f"{type(exc).__name__}: {exc}") from None
+        if type(items) is not tuple or len(items) < 3:
+            raise _RejectError("malformed", "not an array of >= 3 items")
+        version, tag, counter = items[0], items[1], items[2]
+        if type(version) is not int or version != WIRE_VERSION:
+            raise _RejectError("bad_version", repr(version)[:20])
+        spec = self._specs.get(tag) if type(tag) is int else None
+        if spec is None:
+            raise _RejectError("unknown_type", repr(tag)[:20])
+        if type(counter) is not int or not 0 < counter <= COUNTER_MAX:
+            raise _RejectError("bad_counter", repr(counter)[:30])
+        values = items[3:]
+        if len(values) != len(spec.fields):
+            raise _RejectError("bad_field_count", f"{spec.cls.__name__}: {len(values)} != {len(spec.fields)}")
+        kwargs = {f.name: f.check(v) for f, v in zip(spec.fields, values, strict=True)}
+        sender = kwargs["sender"]
+        if sender not in self._senders:
+            raise _RejectError("unknown_sender", sender)
+        if sender == self._self_id:
+            raise _RejectError("own_message", sender)
+        if self._addresses is not None and self._addresses.get(host) != sender:
+            raise _RejectError("address_mismatch", f"{sender} from {host}")
+        self._accept_counter(sender, counter)
+        msg = spec.cls(**kwargs)
+        self.accepted += 1
+        return msg
+
+    def _take_token(self, host: str, now_s: float) -> bool:
+        b = self._buckets.get(host)
+        if b is None:
+            if len(self._buckets) >= self._max_sources:
+                del self._buckets[next(iter(self._buckets))]
+            b = self._buckets[host] = _Bucket(self._burst, now_s)
+        else:
+            b.tokens = min(self._burst, b.tokens + max(0.0, now_s - b.last_s) * self._rate_hz)
+            b.last_s = max(b.last_s, now_s)
+        if b.tokens < 1.0:
+            return False
+        b.tokens -= 1.0
+        return True
+
+    def _accept_counter(self, sender: NodeId, counter: int) -> None:
+        w = self._windows.get(sender)
+        if w is None:
+            self._windows[sender] = _Window(counter, 1)
+            return
+        if counter > w.high:
+            shift = counter - w.high
+            w.mask = ((w.mask << shift) | 1) & self._window_mask if shift < self._window else 1
+            w.high = counter
+            return
+        back = w.high - counter
+        if back >= self._window:
+            raise _RejectError("too_old", f"{sender}: counter {counter} < {w.high - self._window + 1}")
+        if (w.mask >> back) & 1:
+            raise _RejectError("replayed", f"{sender}: counter {counter}")
+        w.mask |= 1 << back
+
+
+def _host(addr: Any) -> str:
+    """Host part of a socket address: zone (``%wlan0``) dropped, IPv4-mapped IPv6 unmapped."""
+    text = str(addr).split("%", 1)[0]
+    if text.startswith("::ffff:") and "." in text:
+        return text[7:]
+    return text
+
+
+# --- team key --------------------------------------------------------------------------------
+
+
+def _check_key(key: bytes) -> None:
+    if not isinstance(key, bytes | bytearray) or len(key) < MIN_KEY_BYTES:
+        raise TeamKeyError(f"team key must be at least {MIN_KEY_BYTES} bytes")
+
+
+def load_team_key(path: str | os.PathLike[str]) -> bytes:
+    """Read the team key from ``path``: hex text (``openssl rand -hex 32 > team.key``).
+
+    Raises :class:`TeamKeyError` naming the file and the fix if it is missing,
+    unreadable, not hex, or shorter than 16 bytes. Logs a warning if other users
+    may read or change it.
+    """
+    p = Path(path)
+    fix_new = f"create it with: openssl rand -hex 32 > {p} && chmod 600 {p}"
+    try:
+        st = p.stat()
+        raw = p.read_bytes()
+    except FileNotFoundError:
+        raise TeamKeyError(f"{p}: team key file not found ({fix_new})") from None
+    except OSError as exc:
+        raise TeamKeyError(f"{p}: cannot read team key file: {exc.strerror} "
+                           "(fix: let the daemon's user read it)") from None
+    if not stat.S_ISREG(st.st_mode):
+        raise TeamKeyError(f"{p}: team key is not a regular file ({fix_new})")
+    if st.st_mode & (stat.S_IROTH | stat.S_IWOTH | stat.S_IWGRP):
+        log.warning("%s: team key file is accessible by other users (mode %o): chmod 600 %s",
+                    p, stat.S_IMODE(st.st_mode), p)
+    try:
+        text = raw.decode("ascii").strip()
+        key = bytes.fromhex(text)
+    except (UnicodeDecodeError, ValueError):
+        raise TeamKeyError(f"{p}: team key is not hex text ({fix_new})") from None
+    if len(key) < MIN_KEY_BYTES:
+        raise TeamKeyError(f"{p}: team key is {len(key)} bytes, at least {MIN_KEY_BYTES} needed "
+                           f"({fix_new})")
+    return key

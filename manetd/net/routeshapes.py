@@ -1,0 +1,63 @@
+"""Route entries shaped as babeld and olsrd write them (PROTOCOLS.md section 4).
+
+For tests, the simulator and :class:`~manetd.net.netlink.FakeRouteSource`: each
+function returns what a netlink dump shows for one route of that daemon.
+"""
+
+from __future__ import annotations
+
+import ipaddress
+
+from manetd.net.routes import (
+    AF_INET,
+    AF_INET6,
+    RT_TABLE_MAIN,
+    RTN_UNICAST,
+    RTN_UNREACHABLE,
+    RTPROT_BABEL,
+    RouteEntry,
+)
+
+
+def _family(addr: str) -> tuple[str, int, int]:
+    ip = ipaddress.ip_address(addr)
+    return (str(ip), AF_INET if ip.version == 4 else AF_INET6, 32 if ip.version == 4 else 128)
+
+
+def babeld_route(dst: str, via: str, oif: int = 2, *, table: int = RT_TABLE_MAIN) -> RouteEntry:
+    """babeld's route to host ``dst`` through neighbour ``via`` (``via == dst``: one hop).
+
+    Protocol 42, kernel metric 0 for IPv4; IPv6 routes carry the kernel's default
+    metric 1024, as ``ip -6 route`` shows for them.
+    """
+    d, fam, plen = _family(dst)
+    return RouteEntry(dst=d, dst_len=plen, gateway=_family(via)[0], oif=oif, table=table,
+                      protocol=RTPROT_BABEL, type=RTN_UNICAST, family=fam,
+                      priority=None if fam == AF_INET else 1024, onlink=False)
+
+
+def babeld_unreachable(dst: str, *, table: int = RT_TABLE_MAIN) -> RouteEntry:
+    """babeld's infinite-metric route (``type unreachable``, no gateway): not a route."""
+    d, fam, plen = _family(dst)
+    return RouteEntry(dst=d, dst_len=plen, gateway=None, oif=1, table=table, protocol=RTPROT_BABEL,
+                      type=RTN_UNREACHABLE, family=fam, priority=None if fam == AF_INET else 1024,
+                      onlink=False)
+
+
+def olsrd_route(dst: str, via: str, oif: int = 2, *, rt_proto: int = 3, table: int = RT_TABLE_MAIN,
+                metric: int = 2) -> RouteEntry:
+    """olsrd's route to host ``dst`` through ``via``: ``RtProto`` protocol (0 -> boot, 3),
+    ``FIBMetric "flat"`` metric 2, gateway == destination (onlink) for a one-hop neighbour."""
+    d, fam, plen = _family(dst)
+    gw = _family(via)[0]
+    return RouteEntry(dst=d, dst_len=plen, gateway=gw, oif=oif, table=table, protocol=rt_proto,
+                      type=RTN_UNICAST, family=fam, priority=metric, onlink=gw == d)
+
+
+def connected_route(prefix: str, oif: int = 2) -> RouteEntry:
+    """The kernel's own subnet route of an interface address (protocol kernel, 2)."""
+    net = ipaddress.ip_network(prefix, strict=False)
+    fam = AF_INET if net.version == 4 else AF_INET6
+    return RouteEntry(dst=str(net.network_address), dst_len=net.prefixlen, gateway=None, oif=oif,
+                      table=RT_TABLE_MAIN, protocol=2, type=RTN_UNICAST, family=fam,
+                      priority=None if fam == AF_INET else 256, onlink=False)

@@ -1,0 +1,157 @@
+"""UDP endpoint for the mission messages: a thin ``asyncio.DatagramProtocol``.
+
+``datagram_received`` checks the size, hands the bytes to
+:meth:`BeaconVerifier.decode <manetd.net.beacons.BeaconVerifier.decode>` with the
+loop's clock, and passes an accepted message to ``on_message``. Sending encodes
+with :class:`~manetd.net.beacons.BeaconCodec`. No decisions here: who gets what is
+the Brain's and the daemon's business.
+
+    ep = await open_endpoint(codec, verifier, on_message, local_addr=("::", 7700))
+    ep.send(beacon, ("10.0.0.2", 7700))
+    await ep.close()
+"""
+
+from __future__ import annotations
+
+import asyncio
+import errno
+import logging
+import socket
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+from manetd.mission.messages import Message
+from manetd.net.beacons import BeaconCodec, BeaconError, BeaconVerifier
+
+log = logging.getLogger(__name__)
+
+Address = tuple[Any, ...]
+"""A socket address as asyncio gives it: (host, port) or (host, port, flowinfo, scope_id)."""
+MessageHandler = Callable[[Message, Address], None]
+
+
+@dataclass
+class TransportStats:
+    """Datagrams sent, send failures (socket errors and unencodable messages), ICMP errors received."""
+
+    sent: int = 0
+    send_errors: int = 0
+    errors_received: int = 0
+
+
+class MessageEndpoint(asyncio.DatagramProtocol):
+    """One UDP socket carrying signed mission messages both ways.
+
+    ``clock`` gives the receive time (s) passed to the verifier (default: the loop's clock).
+    """
+
+    def __init__(self, codec: BeaconCodec, verifier: BeaconVerifier, on_message: MessageHandler,
+                 clock: Callable[[], float] | None = None) -> None:
+        self.codec = codec
+        self.verifier = verifier
+        self.on_message = on_message
+        self._clock = clock
+        self.transport: asyncio.DatagramTransport | None = None
+        self.stats = TransportStats()
+        self._closed: asyncio.Future[None] | None = None
+        self._v6 = False
+
+    # -- asyncio callbacks ---------------------------------------------------------
+
+    def connection_made(self, transport: asyncio.BaseTransport) -> None:
+        assert isinstance(transport, asyncio.DatagramTransport)
+        self.transport = transport
+        sock = transport.get_extra_info("socket")
+        self._v6 = sock is not None and sock.family == socket.AF_INET6
+        self._closed = asyncio.get_running_loop().create_future()
+
+    def datagram_received(self, data: bytes, addr: Address) -> None:
+        if len(data) > self.verifier.max_datagram_bytes:
+            self.verifier.reject("oversized", addr, f"{len(data)} bytes")
+            return
+        now = self._clock() if self._clock is not None else asyncio.get_running_loop().time()
+        msg = self.verifier.decode(data, addr, now)
+        if msg is None:
+            return
+        try:
+            self.on_message(msg, addr)
+        except Exception:
+            log.exception("message handler failed on %s from %s", type(msg).__name__, addr)
+
+    def error_received(self, exc: Exception) -> None:
+        # ICMP port/host unreachable after a send to a neighbour that went away: not fatal.
+        self.stats.errors_received += 1
+        log.debug("UDP error: %s", exc)
+
+    def connection_lost(self, exc: Exception | None) -> None:
+        if self._closed is not None and not self._closed.done():
+            self._closed.set_result(None)
+
+    # -- API -----------------------------------------------------------------------
+
+    @property
+    def local_address(self) -> Address:
+        """The bound (host, port, ...) of the socket."""
+        if self.transport is None:
+            raise RuntimeError("endpoint not open")
+        return tuple(self.transport.get_extra_info("sockname"))
+
+    def send(self, msg: Message, addr: Address) -> bool:
+        """Encode, sign and send ``msg`` to ``addr``; False (counted, logged) if it could not go."""
+        if self.transport is None or self.transport.is_closing():
+            self.stats.send_errors += 1
+            return False
+        try:
+            data = self.codec.encode(msg)
+        except BeaconError as exc:
+            self.stats.send_errors += 1
+            log.warning("cannot encode %s: %s", type(msg).__name__, exc)
+            return False
+        if self._v6 and ":" not in str(addr[0]):
+            addr = (f"::ffff:{addr[0]}", *addr[1:])  # IPv4 peer through a dual-stack socket
+        try:
+            self.transport.sendto(data, addr)
+        except OSError as exc:
+            self.stats.send_errors += 1
+            log.debug("send to %s failed: %s", addr, exc)
+            return False
+        self.stats.sent += 1
+        return True
+
+    async def close(self) -> None:
+        """Close the socket. Idempotent."""
+        if self.transport is not None:
+            self.transport.close()
+        if self._closed is not None:
+            await self._closed
+
+
+async def open_endpoint(codec: BeaconCodec, verifier: BeaconVerifier, on_message: MessageHandler,
+                        local_addr: tuple[str, int], *, clock: Callable[[], float] | None = None,
+                        interface: str | None = None) -> MessageEndpoint:
+    """Bind a UDP socket at ``local_addr`` and return its :class:`MessageEndpoint`.
+
+    ``local_addr`` ``("::", port)`` takes IPv4 and IPv6 (dual stack); ``interface``
+    (a name, e.g. ``"wlan0"``) restricts the socket to the mesh interface (SO_BINDTODEVICE,
+    needs CAP_NET_RAW on older kernels: leave None under the hardened unit).
+    """
+    host, port = local_addr
+    family = socket.AF_INET6 if ":" in host else socket.AF_INET
+    sock = socket.socket(family, socket.SOCK_DGRAM)
+    try:
+        if family == socket.AF_INET6:
+            sock.setsockopt(socket.IPPROTO_IPV6, socket.IPV6_V6ONLY, 0)
+        if interface is not None:
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_BINDTODEVICE, interface.encode())
+        sock.bind((host, port))
+        sock.setblocking(False)
+        loop = asyncio.get_running_loop()
+        _, proto = await loop.create_datagram_endpoint(
+            lambda: MessageEndpoint(codec, verifier, on_message, clock), sock=sock)
+    except OSError as exc:
+        sock.close()
+        if exc.errno == errno.EADDRINUSE:
+            raise OSError(exc.errno, f"UDP port {port} on {host} is in use by another process") from exc
+        raise
+    return proto
