@@ -1,0 +1,549 @@
+"""``Brain.step(now, inputs) -> outputs``: one node's mission decisions, sans-IO.
+
+The daemon, the simulator and the testbed call :meth:`Brain.step` at the control
+rate with the time (s, any monotonic clock), the pose, the routing view, the
+messages received since the last call and the obstacles seen. It returns the point
+velocity (m/s, world frame, saturated to ``v_max_mps``) and the messages to send.
+No I/O, no clock, no randomness: the same inputs give the same outputs.
+
+Roles (DESIGN.md "Roles", the finite state system):
+
+- base: stationary, beacons only;
+- agent: follows its waypoints out and back, sending a :class:`PathMsg` every
+  ``path_period_s`` to its first hop towards the base; without a route to the base
+  it halts (beacons go on), and after ``agent_reconnect_timeout_s`` it goes back to
+  its predecessor's last known position;
+- robot: on the path (it forwards path messages): equal distance from predecessor
+  and successor (priority 1) and on the line between them (priority 2), asking for
+  help when a link is stretched; lost predecessor: to its last known position;
+  helper: to the stretched link's midpoint; off the path: one of the two policies of
+  :data:`manetd.mission.params.OffPathPolicy`.
+
+Obstacle avoidance (laser obstacles) and collision avoidance (neighbours' beacon
+positions) are always on top (:mod:`manetd.mission.avoidance`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Literal
+
+from manetd.control.tasks import Task, distance_task, equal_distance_task, goal_task, line_task
+from manetd.control.unicycle import saturate
+from manetd.geometry import Obstacle, Pose
+from manetd.mission.avoidance import compose_velocity
+from manetd.mission.help import HelpRequester, HelpResponder
+from manetd.mission.messages import (
+    Beacon,
+    HelpAssign,
+    HelpOffer,
+    HelpRelease,
+    HelpRequest,
+    Message,
+    NodeId,
+    PathMsg,
+)
+from manetd.mission.neighbours import NeighbourTable
+from manetd.mission.params import BrainParams
+from manetd.mission.path import PathMembership
+from manetd.mission.role import Role
+from manetd.mission.waypoints import WaypointRoute
+from manetd.net.routeview import RouteView
+
+NodeKind = Literal["base", "agent", "robot"]
+
+_isfinite = math.isfinite
+_hypot = math.hypot
+_MIN_SEPARATION_M = 0.05
+"""Two reference points closer than this (m) define no bisector."""
+_SLACK = 1e-9
+"""Tolerance (s) on periodic deadlines, against float drift of the caller's clock."""
+
+
+@dataclass(frozen=True)
+class BrainInputs:
+    """What one tick knows: pose (m, rad), routing view, messages received since the
+    last tick, obstacles (world frame, m) from the laser."""
+
+    pose: Pose
+    routes: RouteView
+    inbox: Sequence[Message] = ()
+    obstacles: Sequence[Obstacle] = ()
+
+
+@dataclass(frozen=True, slots=True)
+class Outgoing:
+    """A message to send: to ``dest``, or to every one-hop neighbour when None."""
+
+    dest: NodeId | None
+    msg: Message
+
+
+@dataclass(frozen=True, slots=True)
+class BrainOutputs:
+    """What one tick decided.
+
+    ``vx_mps``, ``vy_mps``: point velocity (m/s, world frame, saturated);
+    ``target``: where the active behaviour wants to go (m), None if nowhere;
+    ``help_requests_sent``: cumulative count of help requests this node made.
+    """
+
+    vx_mps: float
+    vy_mps: float
+    outbox: tuple[Outgoing, ...]
+    role: Role
+    on_path: bool
+    predecessor: NodeId | None
+    successor: NodeId | None
+    target: tuple[float, float] | None
+    help_requests_sent: int
+
+
+_HANDLED = (Beacon, PathMsg, HelpRequest, HelpOffer, HelpAssign, HelpRelease)
+_FLOAT_FIELDS: dict[type, tuple[str, ...]] = {
+    cls: tuple(f.name for f in dataclasses.fields(cls) if f.type in ("float", float)) for cls in _HANDLED
+}
+"""Float fields of each message type (checked for finiteness on receipt)."""
+
+
+def _finite_message(msg: Message, limit_m: float) -> bool:
+    """True if every float field of ``msg`` is finite and positions are within
+    ``limit_m`` (m) of the origin."""
+    if type(msg) is Beacon:
+        return (_isfinite(msg.time_s) and _isfinite(msg.heading_rad) and _isfinite(msg.vx_mps)
+                and _isfinite(msg.vy_mps) and abs(msg.x_m) <= limit_m and abs(msg.y_m) <= limit_m)
+    for name in _FLOAT_FIELDS[type(msg)]:
+        v = getattr(msg, name)
+        if not _isfinite(v) or (name in ("x_m", "y_m") and abs(v) > limit_m):
+            return False
+    return True
+
+
+class Brain:
+    """One node's decisions. See the module docstring for the behaviour.
+
+    Parameters
+    ----------
+    node_id, kind:
+        This node's name and what it is.
+    base_id, agent_id:
+        Names of the base station and of the agent.
+    params:
+        Gains, thresholds, timeouts and rates.
+    waypoints:
+        The agent's waypoints (m), visited in order then back; ignored otherwise.
+    """
+
+    def __init__(
+        self, node_id: NodeId, kind: Literal["base", "agent", "robot"], base_id: NodeId, agent_id: NodeId,
+        params: BrainParams, waypoints: Sequence[tuple[float, float]] = (),
+    ) -> None:
+        if kind not in ("base", "agent", "robot"):
+            raise ValueError(f"Brain: kind must be 'base', 'agent' or 'robot', got {kind!r}")
+        if base_id == agent_id:
+            raise ValueError(f"Brain: base_id and agent_id must differ, both are {base_id!r}")
+        params.validate()
+        for i, (wx, wy) in enumerate(waypoints):
+            if not (_isfinite(wx) and _isfinite(wy)
+                    and abs(wx) <= params.max_coordinate_m and abs(wy) <= params.max_coordinate_m):
+                raise ValueError(f"Brain: waypoint {i} is not a usable position: ({wx!r}, {wy!r}) m")
+        self.node_id = node_id
+        self.kind: NodeKind = kind
+        self.base_id = base_id
+        self.agent_id = agent_id
+        self.params = params
+        self.table = NeighbourTable(params.neighbour_timeout_s, params.max_known_nodes)
+        self.path = PathMembership(node_id, agent_id, params.path_timeout_s, params.max_path_hops)
+        self.requester = HelpRequester(node_id, params)
+        self.responder = HelpResponder(node_id, params)
+        self.route = WaypointRoute(waypoints, params.waypoint_tolerance_m)
+        self.role = {"base": Role.BASE, "agent": Role.AGENT, "robot": Role.OFF_PATH}[kind]
+        self.dropped: dict[str, int] = {}
+        """Messages or inputs rejected, by reason (counters)."""
+        self.sent: dict[str, int] = {}
+        """Messages sent, by type name (counters)."""
+        self._next_beacon_s = -math.inf
+        self._next_path_s = -math.inf
+        self._path_seq = 0
+        self._now_s = 0.0
+        self._last_pred: NodeId | None = None
+        self._lost_target: tuple[float, float] | None = None
+        self._lost = False
+        self._lost_since_s = 0.0
+        self._halt_since_s: float | None = None
+        self._first_node: NodeId | None = None
+        self._predecessor: NodeId | None = None
+        self._successor: NodeId | None = None
+        self._target: tuple[float, float] | None = None
+        self._v = (0.0, 0.0)
+        self._hop_base: NodeId | None = None
+        self._hop_agent: NodeId | None = None
+        self._active_avoidance = 0
+
+    # ------------------------------------------------------------------ helpers
+
+    def _drop(self, reason: str) -> None:
+        self.dropped[reason] = self.dropped.get(reason, 0) + 1
+
+    def _send(self, out: list[Outgoing], dest: NodeId | None, msg: Message) -> None:
+        out.append(Outgoing(dest, msg))
+        name = type(msg).__name__
+        self.sent[name] = self.sent.get(name, 0) + 1
+
+    # --------------------------------------------------------------------- step
+
+    def step(self, now_s: float, inputs: BrainInputs) -> BrainOutputs:
+        """Decide one tick at time ``now_s`` (s). Never raises on bad input: it is
+        dropped and counted in :attr:`dropped`."""
+        self._now_s = now_s
+        out: list[Outgoing] = []
+        pose = inputs.pose
+        px, py = pose.x_m, pose.y_m
+        lim = self.params.max_coordinate_m
+        pose_ok = (_isfinite(px) and _isfinite(py) and _isfinite(pose.theta_rad)
+                   and abs(px) <= lim and abs(py) <= lim)
+        routes = inputs.routes
+        self._hop_base = routes.first_hop(self.base_id) if self.kind != "base" else None
+        self._hop_agent = routes.first_hop(self.agent_id) if self.kind != "agent" else None
+
+        for msg in inputs.inbox:
+            self._receive(msg, now_s, px, py, out)
+
+        tasks: list[Task] = []
+        if not pose_ok:
+            self._drop("bad_pose")
+            self._target = None
+            self._decide_without_pose(now_s)
+        elif self.kind == "base":
+            self._target = None
+        elif self.kind == "agent":
+            self._agent(now_s, px, py, tasks, out)
+        else:
+            self._robot(now_s, px, py, tasks, out)
+
+        vx = vy = 0.0
+        self._active_avoidance = 0
+        if pose_ok and self.kind != "base" and self.role is not Role.AGENT_HALTED:
+            try:
+                vx, vy, self._active_avoidance = compose_velocity(
+                    px, py, tasks, inputs.obstacles, self._robot_obstacles(now_s), self.params)
+                vx, vy = saturate(vx, vy, self.params.v_max_mps)
+            except (ValueError, ArithmeticError):
+                self._drop("control_error")
+                vx = vy = 0.0
+        self._v = (vx, vy)
+
+        if pose_ok and now_s + _SLACK >= self._next_beacon_s:
+            self._next_beacon_s = self._next_deadline(self._next_beacon_s, now_s,
+                                                      self.params.beacon_period_s)
+            self._send(out, None, Beacon(
+                sender=self.node_id, time_s=now_s, x_m=px, y_m=py, heading_rad=pose.theta_rad,
+                vx_mps=vx, vy_mps=vy, role=self.role, on_path=self._on_path_flag(now_s),
+                predecessor=self._predecessor, successor=self._successor,
+                hop_to_base=self._hop_base, hop_to_agent=self._hop_agent))
+
+        return BrainOutputs(vx, vy, tuple(out), self.role, self._on_path_flag(now_s),
+                            self._predecessor, self._successor, self._target,
+                            self.requester.requests_sent)
+
+    @staticmethod
+    def _next_deadline(prev_s: float, now_s: float, period_s: float) -> float:
+        nxt = prev_s + period_s
+        return nxt if nxt + _SLACK > now_s and nxt - now_s <= period_s else now_s + period_s
+
+    def _on_path_flag(self, now_s: float) -> bool:
+        if self.kind == "agent":
+            return self._hop_base is not None
+        if self.kind == "robot":
+            return self.role in (Role.ON_PATH, Role.LOST_PREDECESSOR)
+        return False
+
+    def _robot_obstacles(self, now_s: float) -> list[Obstacle]:
+        me = self.node_id
+        return [e.obstacle for e in self.table.fresh_entries(now_s) if e.beacon.sender != me]
+
+    # ------------------------------------------------------------------ inbox
+
+    def _receive(self, msg: Message, now_s: float, px: float, py: float, out: list[Outgoing]) -> None:
+        try:
+            if not isinstance(msg, _HANDLED):
+                self._drop("unknown_message")
+                return
+            if msg.sender == self.node_id:
+                self._drop("own_message")
+                return
+            if not _finite_message(msg, self.params.max_coordinate_m):
+                self._drop("non_finite")
+                return
+            if isinstance(msg, Beacon):
+                self._on_beacon(msg, now_s)
+            elif isinstance(msg, PathMsg):
+                self._on_path_msg(msg, now_s, out)
+            elif self.kind != "robot":
+                self._drop("help_not_a_robot")
+            elif isinstance(msg, HelpRequest):
+                offer = self.responder.on_request(msg, now_s, (px, py), free=self.role is Role.OFF_PATH)
+                if offer is None:
+                    self._drop("help_request_declined")
+                else:
+                    self._send(out, msg.sender, offer)
+            elif isinstance(msg, HelpOffer):
+                self._count(self.requester.on_offer(msg))
+            elif isinstance(msg, HelpAssign):
+                self._count(self.responder.on_assign(
+                    msg, now_s, free=self.role is Role.OFF_PATH and not self.path.on_path(now_s)))
+            else:
+                self._count(self.responder.on_release(msg))
+        except (AttributeError, TypeError, ValueError, ArithmeticError):
+            self._drop("malformed")
+
+    def _count(self, reason: str | None) -> None:
+        if reason is not None:
+            self._drop(reason)
+
+    def _on_beacon(self, b: Beacon, now_s: float) -> None:
+        self.table.update(b, now_s)
+        if b.on_path and b.predecessor == self.base_id and b.sender != self.base_id:
+            self._first_node = b.sender
+        elif b.sender == self._first_node and not (b.on_path and b.predecessor == self.base_id):
+            self._first_node = None
+
+    def _on_path_msg(self, msg: PathMsg, now_s: float, out: list[Outgoing]) -> None:
+        if self.kind == "agent":
+            self._drop("path_at_agent")
+            return
+        reason = self.path.receive(msg, now_s)
+        if reason is not None:
+            self._drop(reason)
+            return
+        if self.kind == "base":
+            return  # the path ends here
+        hop = self._hop_base
+        if hop is None:
+            self._drop("path_no_route")
+        elif hop == msg.sender or hop in msg.hops:
+            self._drop("path_route_loop")
+        else:
+            self._send(out, hop, self.path.forwarded(msg))
+
+    # ------------------------------------------------------------------ roles
+
+    def _decide_without_pose(self, now_s: float) -> None:
+        """Without a usable pose the node stands still; membership still ages."""
+        if self.kind == "robot" and not self.path.on_path(now_s) and self.role is Role.ON_PATH:
+            self.role = Role.OFF_PATH
+
+    def _agent(self, now_s: float, px: float, py: float, tasks: list[Task], out: list[Outgoing]) -> None:
+        p = self.params
+        hop = self._hop_base
+        self._successor = None
+        if hop is not None:
+            self._last_pred = hop
+            self._predecessor = hop
+            self._halt_since_s = None
+            self.role = Role.AGENT
+            if now_s + _SLACK >= self._next_path_s:
+                self._next_path_s = self._next_deadline(self._next_path_s, now_s, p.path_period_s)
+                self._path_seq += 1
+                self._send(out, hop, PathMsg(sender=self.node_id, origin=self.node_id,
+                                             seq=self._path_seq, time_s=now_s, hops=(self.node_id,)))
+            goal = self.route.target(px, py)
+            self._target = goal
+            if goal is not None:
+                tasks.append(goal_task(px, py, goal[0], goal[1], p.goal_gain_per_s))
+            return
+        self._predecessor = self._last_pred
+        if self._halt_since_s is None:
+            self._halt_since_s = now_s
+        if now_s - self._halt_since_s < p.agent_reconnect_timeout_s:
+            self.role = Role.AGENT_HALTED
+            self._target = None
+            return
+        self.role = Role.AGENT_RETURNING
+        goal = self.table.last_position(self._last_pred)
+        self._target = goal
+        if goal is not None:
+            tasks.append(goal_task(px, py, goal[0], goal[1], p.goal_gain_per_s))
+
+    def _robot(self, now_s: float, px: float, py: float, tasks: list[Task], out: list[Outgoing]) -> None:
+        p = self.params
+        on_path = self.path.on_path(now_s)
+        if not on_path and self.path.successor is not None:
+            self.path.leave()
+        self.responder.expire(now_s, on_path)
+        hop = self._hop_base
+        table = self.table
+
+        if on_path or self._lost:
+            pred_ok = hop is not None and table.fresh(hop, now_s) is not None
+            if pred_ok:
+                self._last_pred = hop
+                self._lost = False
+                self._lost_target = None
+            elif not self._lost:
+                self._lost = True
+                self._lost_since_s = now_s
+                vanished = hop if table.last_position(hop) is not None else self._last_pred
+                self._last_pred = vanished
+                self._lost_target = table.last_position(vanished)
+            if self._lost:
+                goal = self._lost_target
+                arrived = goal is None or _hypot(goal[0] - px, goal[1] - py) <= p.waypoint_tolerance_m
+                gave_up = now_s - self._lost_since_s > p.lost_timeout_s
+                if (arrived or gave_up) and not on_path:
+                    self._lost = False
+                    self._lost_target = None
+                else:
+                    self.role = Role.LOST_PREDECESSOR
+                    self._predecessor = self._last_pred
+                    self._successor = self.path.successor
+                    self._target = goal
+                    if goal is not None:
+                        tasks.append(goal_task(px, py, goal[0], goal[1], p.goal_gain_per_s))
+                    self._poll_help(now_s, px, py, None, None, out, on_path=False)
+                    return
+
+        if on_path:
+            self.role = Role.ON_PATH
+            pred = hop
+            succ = self.path.successor
+            self._predecessor = pred
+            self._successor = succ
+            pp = table.last_position(pred)
+            sp = table.last_position(succ)
+            if pp is not None and sp is not None:
+                self._bisector_tasks(px, py, pp, sp, tasks)
+            else:
+                self._target = None
+            self._poll_help(now_s, px, py, pp, sp, out, on_path=True)
+            return
+
+        self._predecessor = None
+        self._successor = None
+        self._poll_help(now_s, px, py, None, None, out, on_path=False)
+        a = self.responder.assignment
+        if a is not None:
+            self.role = Role.HELPER
+            ap = table.fresh(a.a, now_s)
+            bp = table.fresh(a.b, now_s)
+            if ap is not None and bp is not None:
+                goal = (0.5 * (ap.x_m + bp.x_m), 0.5 * (ap.y_m + bp.y_m))
+            else:
+                goal = (a.x_m, a.y_m)
+            self._target = goal
+            tasks.append(goal_task(px, py, goal[0], goal[1], p.goal_gain_per_s))
+            return
+        self.role = Role.OFF_PATH
+        self._off_path(now_s, px, py, tasks)
+
+    def _bisector_tasks(self, px: float, py: float, p1: tuple[float, float], p2: tuple[float, float],
+                        tasks: list[Task]) -> None:
+        """Equal distance from ``p1`` and ``p2`` (priority 1), on their line (priority 2)."""
+        p = self.params
+        mid = (0.5 * (p1[0] + p2[0]), 0.5 * (p1[1] + p2[1]))
+        self._target = mid
+        if _hypot(p1[0] - p2[0], p1[1] - p2[1]) < _MIN_SEPARATION_M:
+            tasks.append(goal_task(px, py, mid[0], mid[1], p.goal_gain_per_s))
+            return
+        tasks.append(equal_distance_task(px, py, p1[0], p1[1], p2[0], p2[1], p.equal_distance_gain_per_s))
+        tasks.append(line_task(px, py, p1[0], p1[1], p2[0], p2[1], p.line_gain_per_s))
+
+    def _off_path(self, now_s: float, px: float, py: float, tasks: list[Task]) -> None:
+        """Stay connected and ready: equal distance from two references (the policy's),
+        else near the one known, else back to the last first hop towards the base."""
+        p = self.params
+        table = self.table
+        me = self.node_id
+        if self._hop_base is not None:
+            self._last_pred = self._hop_base
+        ra: NodeId | None = self._hop_base
+        rb: NodeId | None = self._hop_agent
+        if p.off_path_policy == "base_first_node":
+            first = self._first_node
+            if first is not None and first != me and table.last_position(self.base_id) is not None:
+                ra, rb = self.base_id, first
+        pa = table.last_position(ra) if ra != me else None
+        pb = table.last_position(rb) if rb != me else None
+        if pa is not None and pb is not None and ra != rb:
+            self._bisector_tasks(px, py, pa, pb, tasks)
+            return
+        one = pa if pa is not None else pb
+        if one is None:
+            one = table.last_position(self._last_pred)
+        self._target = one
+        if one is not None and _hypot(one[0] - px, one[1] - py) > p.standby_distance_m:
+            tasks.append(distance_task(px, py, one[0], one[1], p.standby_distance_m, p.goal_gain_per_s))
+
+    def _poll_help(self, now_s: float, px: float, py: float, pp: tuple[float, float] | None,
+                   sp: tuple[float, float] | None, out: list[Outgoing], on_path: bool) -> None:
+        """Run the requester side: start a request on a stretched link, assign, release."""
+        p = self.params
+        req = self.requester
+        dp = _hypot(pp[0] - px, pp[1] - py) if pp is not None else 0.0
+        ds = _hypot(sp[0] - px, sp[1] - py) if sp is not None else 0.0
+        longest = max(dp, ds)
+        if on_path and req.state == "idle" and longest > p.help_fraction * p.r_max_m:
+            other = self._predecessor if dp >= ds else self._successor
+            op = pp if dp >= ds else sp
+            if other is not None and op is not None:
+                me = self.node_id
+                cands = [e.beacon.sender for e in self.table.fresh_entries(now_s)
+                         if e.beacon.role is Role.OFF_PATH and e.beacon.sender not in
+                         (me, self.base_id, self.agent_id)]
+                mid = (0.5 * (px + op[0]), 0.5 * (py + op[1]))
+                for dest, msg in req.start(now_s, me, other, mid, cands):
+                    self._send(out, dest, msg)
+            return
+        if req.state == "idle":
+            return
+        cur_mid: tuple[float, float] | None = None
+        if req.link is not None:
+            far = self.table.last_position(req.link[1])
+            if far is not None:
+                cur_mid = (0.5 * (px + far[0]), 0.5 * (py + far[1]))
+        helper_b = self.table.fresh(req.helper, now_s)
+        helper_on_path = helper_b is not None and helper_b.on_path
+        res = req.poll(now_s, cur_mid, helper_on_path, longest > p.help_release_fraction * p.r_max_m, on_path)
+        if res is not None:
+            self._send(out, res[0], res[1])
+
+    # --------------------------------------------------------------- snapshot
+
+    def snapshot(self) -> dict[str, object]:
+        """JSON-able state for ``manetd status``: role, neighbours with ages (s), path,
+        predecessor/successor, help state, counters."""
+        now = self._now_s
+        neighbours = []
+        for e in self.table.fresh_entries(now):
+            b = e.beacon
+            neighbours.append({"id": b.sender, "age_s": now - e.rx_s, "x_m": b.x_m, "y_m": b.y_m,
+                               "role": b.role.name.lower(), "on_path": b.on_path})
+        neighbours.sort(key=lambda n: str(n["id"]))
+        path = self.path
+        return {
+            "node": self.node_id,
+            "kind": self.kind,
+            "time_s": now,
+            "role": self.role.name.lower(),
+            "on_path": self._on_path_flag(now),
+            "predecessor": self._predecessor,
+            "successor": self._successor,
+            "target": list(self._target) if self._target is not None else None,
+            "velocity_mps": list(self._v),
+            "hop_to_base": self._hop_base,
+            "hop_to_agent": self._hop_agent,
+            "neighbours": neighbours,
+            "known_nodes": self.table.nodes(),
+            "path": {"seq": path.last_seq, "hops": list(path.last_hops),
+                     "age_s": None if path.last_rx_s is None else now - path.last_rx_s},
+            "help": {"requester": self.requester.snapshot(), "responder": self.responder.snapshot()},
+            "waypoint_index": self.route.index if self.kind == "agent" else None,
+            "avoidance_active": self._active_avoidance,
+            "dropped": dict(self.dropped),
+            "sent": dict(self.sent),
+        }
+
+

@@ -1,0 +1,81 @@
+"""What a node knows about the others from their beacons (sans-IO).
+
+A beacon is heard only from a one-hop neighbour, so a node with a beacon younger
+than ``timeout_s`` (receiver's clock, s) is a neighbour; older entries are kept as
+*last known positions* (targets for the lost-predecessor and returning behaviours)
+until the table is full, when the longest-silent node is forgotten.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+
+from manetd.geometry import Obstacle
+from manetd.mission.messages import Beacon, NodeId
+
+
+class NeighbourEntry:
+    """Last beacon of one node, when it arrived (receiver's clock, s), and the node as
+    a point obstacle for collision avoidance (built once per beacon)."""
+
+    __slots__ = ("beacon", "obstacle", "rx_s")
+
+    def __init__(self, beacon: Beacon, rx_s: float) -> None:
+        self.beacon = beacon
+        self.rx_s = rx_s
+        self.obstacle = Obstacle(beacon.x_m, beacon.y_m, beacon.x_m, beacon.y_m)
+
+
+class NeighbourTable:
+    """Beacons by sender, with freshness ``timeout_s`` (s) and at most ``max_nodes``
+    remembered nodes."""
+
+    def __init__(self, timeout_s: float, max_nodes: int) -> None:
+        self.timeout_s = timeout_s
+        self.max_nodes = max_nodes
+        self._entries: dict[NodeId, NeighbourEntry] = {}
+
+    def __len__(self) -> int:
+        return len(self._entries)
+
+    def update(self, beacon: Beacon, now_s: float) -> None:
+        """Remember ``beacon`` heard at ``now_s`` (s); forget the longest-silent node
+        when the table is full."""
+        entries = self._entries
+        old = entries.pop(beacon.sender, None)
+        if old is None and len(entries) >= self.max_nodes:
+            oldest = min(entries, key=lambda n: entries[n].rx_s)
+            del entries[oldest]
+        entries[beacon.sender] = NeighbourEntry(beacon, now_s)
+
+    def fresh(self, node: NodeId | None, now_s: float) -> Beacon | None:
+        """Beacon of ``node`` if it is younger than the timeout, else None."""
+        if node is None:
+            return None
+        e = self._entries.get(node)
+        if e is None or now_s - e.rx_s > self.timeout_s:
+            return None
+        return e.beacon
+
+    def last_position(self, node: NodeId | None) -> tuple[float, float] | None:
+        """Last known position (m) of ``node``, however old, or None if never heard."""
+        if node is None:
+            return None
+        e = self._entries.get(node)
+        return None if e is None else (e.beacon.x_m, e.beacon.y_m)
+
+    def fresh_entries(self, now_s: float) -> Iterator[NeighbourEntry]:
+        """Entries younger than the timeout, in the order they were last heard."""
+        limit = now_s - self.timeout_s
+        for e in self._entries.values():
+            if e.rx_s >= limit:
+                yield e
+
+    def age_s(self, node: NodeId, now_s: float) -> float | None:
+        """Seconds since ``node`` was last heard, or None if never."""
+        e = self._entries.get(node)
+        return None if e is None else now_s - e.rx_s
+
+    def nodes(self) -> list[NodeId]:
+        """Every remembered node, sorted."""
+        return sorted(self._entries)

@@ -1,0 +1,98 @@
+"""All of the Brain's gains, thresholds, timeouts and rates in one typed object.
+
+Loadable from YAML with ``manetd.yamlconf.build(BrainParams, data, source)``; every
+numeric field carries its range in the field metadata, so a wrong value is reported
+with the file, the key and the fix. SI units: m, s, m/s, 1/s.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+from manetd.yamlconf import ConfigError
+
+OffPathPolicy = Literal["base_first_node", "between_first_hops"]
+"""How an off-path robot stays ready (DESIGN.md, the seed paper's two policies).
+
+``base_first_node``: equal distance from the base and the first node of the path
+(the on-path robot next to the base). ``between_first_hops``: equal distance from
+its own first hop towards the base and its own first hop towards the agent.
+"""
+
+
+def _pos(doc: str, unit: str) -> dict[str, object]:
+    return {"gt": 0.0, "unit": unit, "doc": doc}
+
+
+@dataclass(frozen=True)
+class BrainParams:
+    """Configuration of :class:`manetd.mission.brain.Brain` (units in the names)."""
+
+    r_max_m: float = field(default=22.0, metadata=_pos("radio range the mission plans with", "m"))
+    v_max_mps: float = field(default=0.2, metadata=_pos("point velocity saturation", "m/s"))
+    beacon_period_s: float = field(default=0.1, metadata=_pos("period of own beacons", "s"))
+    path_period_s: float = field(default=0.1, metadata=_pos("period of the agent's path messages", "s"))
+    neighbour_timeout_s: float = field(
+        default=1.0, metadata=_pos("a neighbour without a beacon for this long is gone", "s"))
+    path_timeout_s: float = field(
+        default=1.0, metadata=_pos("a robot without path messages for this long leaves the path", "s"))
+    help_fraction: float = field(
+        default=0.75, metadata={"gt": 0.0, "lt": 1.0,
+                                "doc": "a link longer than help_fraction * r_max_m asks for help"})
+    help_release_fraction: float = field(
+        default=0.6, metadata={"gt": 0.0, "lt": 1.0,
+                               "doc": "help is released when both links are below this * r_max_m"})
+    help_offer_window_s: float = field(
+        default=0.3, metadata=_pos("time a requester collects offers before it assigns", "s"))
+    help_retry_s: float = field(
+        default=1.0, metadata=_pos("pause before a new request when no one offered", "s"))
+    help_timeout_s: float = field(
+        default=60.0, metadata=_pos("an assignment ends by itself after this long", "s"))
+    agent_reconnect_timeout_s: float = field(
+        default=5.0, metadata=_pos("a halted agent turns back after this long", "s"))
+    lost_timeout_s: float = field(
+        default=30.0, metadata=_pos("an off-path robot stops seeking a lost predecessor after this", "s"))
+    waypoint_tolerance_m: float = field(
+        default=0.3, metadata=_pos("a waypoint or position counts as reached within this", "m"))
+    standby_distance_m: float = field(
+        default=2.0, metadata=_pos("an off-path robot with one reference stays this close", "m"))
+    equal_distance_gain_per_s: float = field(
+        default=0.5, metadata=_pos("gain of the equal distance task", "1/s"))
+    line_gain_per_s: float = field(
+        default=0.5, metadata=_pos("gain of the stay-on-the-line (midpoint) task", "1/s"))
+    goal_gain_per_s: float = field(
+        default=0.5, metadata=_pos("gain of the move-to-goal task", "1/s"))
+    avoid_gain_per_s: float = field(
+        default=2.0, metadata=_pos("gain of obstacle and collision avoidance", "1/s"))
+    wall_threshold_m: float = field(
+        default=0.5, metadata=_pos("obstacle avoidance is active closer than this", "m"))
+    wall_d_safe_m: float = field(
+        default=0.3, metadata=_pos("distance kept from laser obstacles", "m"))
+    robot_threshold_m: float = field(
+        default=0.8, metadata=_pos("collision avoidance is active closer than this", "m"))
+    robot_d_safe_m: float = field(
+        default=0.5, metadata=_pos("distance kept from other robots' centres", "m"))
+    off_path_policy: OffPathPolicy = "between_first_hops"
+    max_known_nodes: int = field(
+        default=256, metadata={"gt": 0, "doc": "bound on remembered nodes (hostile senders)"})
+    max_path_hops: int = field(
+        default=64, metadata={"gt": 0, "doc": "longer path messages are dropped"})
+    max_coordinate_m: float = field(
+        default=1.0e6, metadata=_pos("positions farther from the origin are rejected as bad", "m"))
+
+    def validate(self) -> None:
+        """Cross-field checks; raise :class:`ConfigError` naming the key."""
+        if self.help_release_fraction >= self.help_fraction:
+            raise ConfigError("BrainParams", "help_release_fraction",
+                              f"must be below help_fraction ({self.help_fraction}), "
+                              f"got {self.help_release_fraction}",
+                              "lower help_release_fraction or raise help_fraction")
+        if self.wall_d_safe_m >= self.wall_threshold_m:
+            raise ConfigError("BrainParams", "wall_d_safe_m",
+                              f"must be below wall_threshold_m ({self.wall_threshold_m})",
+                              "lower wall_d_safe_m")
+        if self.robot_d_safe_m >= self.robot_threshold_m:
+            raise ConfigError("BrainParams", "robot_d_safe_m",
+                              f"must be below robot_threshold_m ({self.robot_threshold_m})",
+                              "lower robot_d_safe_m")
