@@ -1,0 +1,177 @@
+"""Loss statistics of one run from its stored rows (sans-IO, numpy).
+
+Input: the run's rows in arrival order (the database's row order): sequence
+numbers, the sender's send times and the logger's receive times (ns since the Unix
+epoch), and the packets' flags. Definitions match :mod:`manetd.telemetry.seqtrack`:
+
+- ``sent`` = highest sequence number + 1 (packets lost after the last received one
+  cannot be seen); ``received`` = distinct sequence numbers; ``lost`` = sent -
+  received; ``loss_ratio`` = lost / sent;
+- ``duplicates`` = rows - received; ``reordered`` = first copies that arrived
+  after a higher sequence number;
+- ``longest_outage_s``: the longest time (s, on the sender's clock) without a
+  delivered packet: send time of the first packet received after a run of lost
+  ones minus that of the last one received before it (0 without loss);
+- one-way latency = receive time - send time of first copies (s); quoted only when
+  both clocks were synchronised (or the caller says they are).
+
+Send times of lost packets are interpolated from their received neighbours (linear
+in the sequence number) to place them on the time axis.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from manetd.telemetry.wire import FLAG_CLOCK_SYNCED, FLAG_POSE
+
+IntArray = npt.NDArray[np.int64]
+
+
+@dataclass(frozen=True, slots=True)
+class RunSummary:
+    """Summary of one run; times in s, latencies None when the clocks are not synced."""
+
+    run_id: int
+    rows: int
+    sent: int
+    received: int
+    lost: int
+    loss_ratio: float
+    duplicates: int
+    reordered: int
+    longest_outage_s: float
+    duration_s: float
+    period_s: float
+    first_send_ns: int
+    with_pose: int
+    clocks_synced: bool
+    latency_p50_s: float | None
+    latency_p90_s: float | None
+    latency_p99_s: float | None
+    latency_max_s: float | None
+
+
+@dataclass(frozen=True, slots=True)
+class LossSeries:
+    """Per-second counts by send time: bin ``i`` covers ``[t_s[i], t_s[i] + 1)`` s
+    from the estimated send time of sequence number 0."""
+
+    t_s: IntArray
+    sent: IntArray
+    received: IntArray
+    lost: IntArray
+
+
+@dataclass(frozen=True, slots=True)
+class _Distinct:
+    seqs: IntArray  # sorted distinct received sequence numbers
+    send_ns: IntArray  # send time of each one's first copy
+    first_idx: IntArray  # row index of each one's first copy
+    period_ns: float
+
+
+def _distinct(seq: IntArray, send_ns: IntArray) -> _Distinct:
+    seqs, first_idx = np.unique(seq, return_index=True)
+    sends = send_ns[first_idx]
+    period = 0.0
+    if len(seqs) >= 2:
+        step = np.diff(seqs)
+        period = float(np.median(np.diff(sends) / step))
+    return _Distinct(seqs.astype(np.int64), sends.astype(np.int64), first_idx.astype(np.int64), period)
+
+
+def missing_seqs(seq: IntArray) -> IntArray:
+    """Sequence numbers in ``[0, max(seq)]`` that never arrived, sorted."""
+    if len(seq) == 0:
+        return np.zeros(0, dtype=np.int64)
+    present = np.zeros(int(seq.max()) + 1, dtype=bool)
+    present[seq] = True
+    return np.flatnonzero(~present).astype(np.int64)
+
+
+def reordered_count(seq: IntArray) -> int:
+    """First copies (in arrival order) that arrived after a higher sequence number."""
+    if len(seq) < 2:
+        return 0
+    _, first_idx = np.unique(seq, return_index=True)
+    first = np.zeros(len(seq), dtype=bool)
+    first[first_idx] = True
+    prev_max = np.empty(len(seq), dtype=np.int64)
+    prev_max[0] = -1
+    prev_max[1:] = np.maximum.accumulate(seq)[:-1]
+    return int(np.count_nonzero(first & (seq < prev_max)))
+
+
+def send_times_ns(seq_all: IntArray, d: _Distinct) -> npt.NDArray[np.float64]:
+    """Send time (ns) of every sequence number in ``seq_all``: measured for received
+    ones, interpolated (extrapolated with the median period) for lost ones."""
+    xs = d.seqs.astype(np.float64)
+    ys = d.send_ns.astype(np.float64)
+    q = seq_all.astype(np.float64)
+    out = np.interp(q, xs, ys)
+    before = q < xs[0]
+    out[before] = ys[0] - (xs[0] - q[before]) * d.period_ns
+    after = q > xs[-1]
+    out[after] = ys[-1] + (q[after] - xs[-1]) * d.period_ns
+    return out
+
+
+def summarise(run_id: int, seq: IntArray, send_ns: IntArray, recv_ns: IntArray, flags: IntArray,
+              logger_synced: bool, clocks: bool | None = None) -> RunSummary:
+    """The :class:`RunSummary` of one run's rows (arrival order; at least one row).
+
+    ``logger_synced``: every logger session that stored rows of the run had a
+    synchronised clock; ``clocks``: override (True/False) the synchronisation
+    judgement, None = the packets' flags and ``logger_synced`` decide.
+    """
+    if len(seq) == 0:
+        raise ValueError("a run summary needs at least one row")
+    d = _distinct(seq, send_ns)
+    rows = len(seq)
+    sent = int(d.seqs[-1]) + 1
+    received = len(d.seqs)
+    lost = sent - received
+    outage_ns = 0.0
+    if lost:
+        steps = np.diff(d.seqs)
+        gaps = steps > 1
+        if np.any(gaps):
+            outage_ns = float(np.max(np.diff(d.send_ns)[gaps]))
+        if d.seqs[0] > 0:
+            outage_ns = max(outage_ns, (float(d.seqs[0]) + 1.0) * d.period_ns)
+    synced = bool(np.all(flags & FLAG_CLOCK_SYNCED)) and logger_synced if clocks is None else clocks
+    lat: list[float | None] = [None, None, None, None]
+    if synced:
+        lat_s = (recv_ns[d.first_idx] - d.send_ns) / 1e9
+        lat = [float(v) for v in np.percentile(lat_s, [50.0, 90.0, 99.0, 100.0])]
+    first_send = float(send_times_ns(np.zeros(1, dtype=np.int64), d)[0])
+    return RunSummary(
+        run_id=run_id, rows=rows, sent=sent, received=received, lost=lost,
+        loss_ratio=lost / sent, duplicates=rows - received, reordered=reordered_count(seq),
+        longest_outage_s=outage_ns / 1e9,
+        duration_s=(float(d.send_ns[-1]) - first_send) / 1e9 + d.period_ns / 1e9,
+        period_s=d.period_ns / 1e9, first_send_ns=round(first_send),
+        with_pose=int(np.count_nonzero(flags[d.first_idx] & FLAG_POSE)),
+        clocks_synced=synced, latency_p50_s=lat[0], latency_p90_s=lat[1],
+        latency_p99_s=lat[2], latency_max_s=lat[3])
+
+
+def loss_series(seq: IntArray, send_ns: IntArray) -> LossSeries:
+    """Packets sent, received and lost per second of send time (at least one row)."""
+    d = _distinct(seq, send_ns)
+    all_seq = np.arange(int(d.seqs[-1]) + 1, dtype=np.int64)
+    t_all = send_times_ns(all_seq, d)
+    t0 = t_all[0]
+    bins_all = np.floor((t_all - t0) / 1e9).astype(np.int64)
+    bins_all = np.maximum(bins_all, 0)
+    n = int(bins_all.max()) + 1
+    present = np.zeros(len(all_seq), dtype=bool)
+    present[d.seqs] = True
+    sent = np.bincount(bins_all, minlength=n).astype(np.int64)
+    received = np.bincount(bins_all[present], minlength=n).astype(np.int64)
+    return LossSeries(t_s=np.arange(n, dtype=np.int64), sent=sent, received=received,
+                      lost=sent - received)

@@ -1,0 +1,167 @@
+"""``manet-loss``: reports from a logger database.
+
+``manet-loss report DB --out DIR [--run ID] [--clocks auto|synced|unsynced]`` writes,
+for each run (or the one chosen): ``<run>-summary.json``, ``<run>-loss.png``
+(packets lost per second against time, as in the seed paper's figure),
+``<run>-loss_per_second.csv`` and ``<run>-packets.csv`` (every stored row), plus
+``summary.csv`` (one line per run), and prints the summaries.
+``manet-loss runs DB`` lists the runs. Definitions: :mod:`manetd.telemetry.analysis`.
+
+The database is opened read-only, so a report can be made while the logger runs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import dataclasses
+import json
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from manetd.telemetry.analysis import LossSeries, RunSummary, loss_series, summarise
+from manetd.telemetry.store import PacketStore, RunRows, StoreError
+from manetd.telemetry.wire import parse_run_id, run_id_hex
+
+SUMMARY_FIELDS = [f.name for f in dataclasses.fields(RunSummary)]
+
+
+def summarise_run(store: PacketStore, rows: RunRows, clocks: bool | None) -> RunSummary:
+    """The summary of one run read from ``store``."""
+    return summarise(rows.run_id, rows.seq, rows.send_ns, rows.recv_ns, rows.flags,
+                     logger_synced=store.run_logger_synced(rows.run_id), clocks=clocks)
+
+
+def format_summary(s: RunSummary) -> str:
+    """A few human lines for one run."""
+    lines = [
+        f"run {run_id_hex(s.run_id)}: {s.duration_s:.1f} s at {1 / s.period_s if s.period_s else 0:.4g} Hz",
+        f"  sent {s.sent}  received {s.received}  lost {s.lost}  loss ratio {s.loss_ratio:.4%}",
+        f"  duplicates {s.duplicates}  reordered {s.reordered}  longest outage {s.longest_outage_s:.3f} s"
+        f"  with pose {s.with_pose}",
+    ]
+    if s.clocks_synced and s.latency_p50_s is not None:
+        lines.append(f"  one-way latency (clocks synced): p50 {s.latency_p50_s * 1e3:.3f} ms"
+                     f"  p90 {(s.latency_p90_s or 0) * 1e3:.3f} ms  p99 {(s.latency_p99_s or 0) * 1e3:.3f} ms"
+                     f"  max {(s.latency_max_s or 0) * 1e3:.3f} ms")
+    else:
+        lines.append("  one-way latency: not quoted (clocks not known to be synced)")
+    return "\n".join(lines)
+
+
+def plot_loss(series: LossSeries, summary: RunSummary, path: Path) -> None:
+    """PNG of packets lost per second against time (s) since the run's start."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib import pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(8, 3.2), dpi=100)
+    try:
+        ax.bar(series.t_s, series.lost, width=1.0, align="edge", color="tab:red", label="lost")
+        ax.set_xlabel("time (s)")
+        ax.set_ylabel("packets lost per second")
+        ax.set_xlim(0, max(1, len(series.t_s)))
+        ax.set_ylim(0, max(1, int(series.sent.max()) if len(series.sent) else 1))
+        ax.set_title(f"run {run_id_hex(summary.run_id)}: {summary.lost} of {summary.sent} lost "
+                     f"({summary.loss_ratio:.2%})")
+        ax.grid(True, alpha=0.3)
+        fig.tight_layout()
+        fig.savefig(path)
+    finally:
+        plt.close(fig)
+
+
+def write_series_csv(series: LossSeries, path: Path) -> None:
+    with path.open("w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["t_s", "sent", "received", "lost"])
+        for row in zip(series.t_s, series.sent, series.received, series.lost, strict=True):
+            w.writerow([int(v) for v in row])
+
+
+def write_packets_csv(store: PacketStore, run_id: int, path: Path) -> None:
+    with path.open("w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["row_id", "session_id", "seq", "send_ns", "recv_ns", "flags", "x_m", "y_m",
+                    "theta_rad", "size_b", "src"])
+        for row in store.iter_packets(run_id):
+            w.writerow(["" if v is None else v for v in row])
+
+
+def report(db: str, out: Path, run: int | None = None, clocks: bool | None = None,
+           plot: bool = True) -> list[RunSummary]:
+    """Write the report files for ``db`` into ``out``; returns the summaries."""
+    out.mkdir(parents=True, exist_ok=True)
+    summaries: list[RunSummary] = []
+    with PacketStore.open_readonly(db) as store:
+        run_ids = [r.run_id for r in store.runs()]
+        if run is not None:
+            if run not in run_ids:
+                raise StoreError(f"{db}: no run {run_id_hex(run)} (runs: "
+                                 f"{', '.join(run_id_hex(r) for r in run_ids) or 'none'})")
+            run_ids = [run]
+        for rid in run_ids:
+            rows = store.run_rows(rid)
+            s = summarise_run(store, rows, clocks)
+            series = loss_series(rows.seq, rows.send_ns)
+            stem = run_id_hex(rid)
+            (out / f"{stem}-summary.json").write_text(
+                json.dumps({**dataclasses.asdict(s), "run_id": stem}, indent=2) + "\n")
+            write_series_csv(series, out / f"{stem}-loss_per_second.csv")
+            write_packets_csv(store, rid, out / f"{stem}-packets.csv")
+            if plot:
+                plot_loss(series, s, out / f"{stem}-loss.png")
+            summaries.append(s)
+        rejects = store.reject_counts()
+    with (out / "summary.csv").open("w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(SUMMARY_FIELDS)
+        for s in summaries:
+            d = dataclasses.asdict(s)
+            d["run_id"] = run_id_hex(s.run_id)
+            w.writerow(["" if d[k] is None else d[k] for k in SUMMARY_FIELDS])
+    (out / "rejects.json").write_text(json.dumps(rejects, indent=2) + "\n")
+    return summaries
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="manet-loss", description="Reports from a manet-lossd database.")
+    sub = p.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    r = sub.add_parser("report", help="summary, loss-per-second PNG and CSV export")
+    r.add_argument("db", help="the logger's SQLite database")
+    r.add_argument("--out", required=True, type=Path, help="output directory (created)")
+    r.add_argument("--run", default=None, help="only this run id (hex, as printed)")
+    r.add_argument("--clocks", default="auto", choices=("auto", "synced", "unsynced"),
+                   help="quote latency: auto = when sender and logger both report synced clocks")
+    r.add_argument("--no-plot", action="store_true", help="skip the PNG")
+    ls = sub.add_parser("runs", help="list the runs in a database")
+    ls.add_argument("db")
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        if args.command == "runs":
+            with PacketStore.open_readonly(args.db) as store:
+                for info in store.runs():
+                    print(f"{run_id_hex(info.run_id)}  rows {info.rows}  "
+                          f"{(info.last_recv_ns - info.first_recv_ns) / 1e9:.1f} s")
+            return 0
+        run = parse_run_id(args.run) if args.run is not None else None
+        clocks = {"auto": None, "synced": True, "unsynced": False}[args.clocks]
+        summaries = report(args.db, args.out, run=run, clocks=clocks, plot=not args.no_plot)
+    except (StoreError, ValueError, OSError) as exc:
+        print(f"manet-loss: error: {exc}", file=sys.stderr)
+        return 1
+    for s in summaries:
+        print(format_summary(s))
+    if not summaries:
+        print(f"manet-loss: {args.db} holds no runs")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,154 @@
+"""The agent's position from the local manetd status socket, polled off the send path.
+
+Contract (served by the daemon): a Unix stream socket; the client connects, sends
+``status\\n``; the server answers one JSON object and ``\\n`` and closes. The object
+may carry ``"pose": {"x_m": float, "y_m": float, "theta_rad": float}``.
+
+:func:`parse_status_reply` is sans-IO and raises only :class:`StatusError`.
+:class:`PosePoller` queries in its own thread at a low rate (timeout 0.2 s by
+default) and keeps the last known pose, so the sender never waits for the socket.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import socket
+import threading
+import time
+from dataclasses import dataclass
+from typing import Final
+
+from manetd.geometry import Pose
+
+DEFAULT_STATUS_SOCKET: Final = "/run/manetd/status.sock"
+MAX_REPLY_B: Final = 65536
+
+
+class StatusError(ValueError):
+    """The status socket's reply is not what the contract says."""
+
+
+def parse_status_reply(data: bytes) -> Pose | None:
+    """The pose in one status reply (None when the daemon reports no pose).
+
+    Raises :class:`StatusError` on a reply that is not one JSON object, or whose
+    ``pose`` is not three finite numbers ``x_m``, ``y_m``, ``theta_rad``.
+    """
+    text = data.strip()
+    if not text:
+        raise StatusError("empty reply")
+    try:
+        obj = json.loads(text.decode("utf-8"))
+    except (UnicodeDecodeError, ValueError) as exc:
+        raise StatusError(f"reply is not JSON: {exc}") from None
+    if not isinstance(obj, dict):
+        raise StatusError(f"reply is a JSON {type(obj).__name__}, not an object")
+    pose = obj.get("pose")
+    if pose is None:
+        return None
+    if not isinstance(pose, dict):
+        raise StatusError("'pose' is not an object")
+    values: list[float] = []
+    for key in ("x_m", "y_m", "theta_rad"):
+        v = pose.get(key)
+        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+            raise StatusError(f"pose.{key} is {v!r}, not a finite number")
+        values.append(float(v))
+    return Pose(values[0], values[1], values[2])
+
+
+def query_status(path: str, timeout_s: float) -> Pose | None:
+    """Ask the status socket at ``path`` once; the whole exchange within ``timeout_s`` (s).
+
+    Raises ``OSError`` (absent socket, refused, timeout) or :class:`StatusError`.
+    """
+    deadline = time.monotonic() + timeout_s
+    with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as sock:
+        sock.settimeout(timeout_s)
+        sock.connect(path)
+        sock.sendall(b"status\n")
+        chunks: list[bytes] = []
+        size = 0
+        while True:
+            left = deadline - time.monotonic()
+            if left <= 0:
+                raise TimeoutError(f"no complete reply from {path} within {timeout_s} s")
+            sock.settimeout(left)
+            chunk = sock.recv(4096)
+            if not chunk:
+                break
+            chunks.append(chunk)
+            size += len(chunk)
+            if size > MAX_REPLY_B:
+                raise StatusError(f"reply longer than {MAX_REPLY_B} bytes")
+            if chunk.endswith(b"\n"):
+                break
+    return parse_status_reply(b"".join(chunks))
+
+
+@dataclass(frozen=True, slots=True)
+class PoseSample:
+    """A pose and the monotonic time (s) it was read."""
+
+    pose: Pose
+    read_at_s: float
+
+
+class PosePoller:
+    """Polls the status socket every ``interval_s`` (s) in a daemon thread.
+
+    :meth:`latest` returns the last pose read no more than ``max_age_s`` (s) ago, or
+    None; it never blocks on the socket. ``failures`` counts queries that failed
+    (absent socket, timeout, bad reply); ``last_error`` says why the last one did.
+    """
+
+    def __init__(self, path: str, *, interval_s: float = 0.5, timeout_s: float = 0.2,
+                 max_age_s: float = 5.0) -> None:
+        self.path = path
+        self.interval_s = interval_s
+        self.timeout_s = timeout_s
+        self.max_age_s = max_age_s
+        self.queries = 0
+        self.failures = 0
+        self.last_error = ""
+        self._sample: PoseSample | None = None
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+
+    def poll_once(self) -> None:
+        """One query; updates the last known pose on success."""
+        self.queries += 1
+        try:
+            pose = query_status(self.path, self.timeout_s)
+        except (OSError, StatusError) as exc:
+            self.failures += 1
+            self.last_error = str(exc) or type(exc).__name__
+            return
+        if pose is not None:
+            self._sample = PoseSample(pose, time.monotonic())  # one reference swap: atomic
+
+    def latest(self, now_s: float | None = None) -> Pose | None:
+        """The last pose read within ``max_age_s`` before ``now_s`` (monotonic s), else None."""
+        sample = self._sample
+        if sample is None:
+            return None
+        now = time.monotonic() if now_s is None else now_s
+        return sample.pose if now - sample.read_at_s <= self.max_age_s else None
+
+    def start(self) -> None:
+        if self._thread is None:
+            self._thread = threading.Thread(target=self._run, name="pose-poller", daemon=True)
+            self._thread.start()
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            self.poll_once()
+            self._stop.wait(self.interval_s)
+
+    def close(self) -> None:
+        """Stop the thread (idempotent); waits at most one query timeout."""
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(self.timeout_s + 1.0)
+            self._thread = None
