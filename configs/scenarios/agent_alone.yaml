@@ -1,0 +1,17 @@
+# The agent alone with the base (no support robots): it loses the base near r_max.
+# Used by the tests to show that the relays are what make the reach. Units: m, s.
+name: agent_alone
+map: ../maps/corridor.yaml
+seed: 1
+duration_s: 200
+speed_mps: 0.2
+base:
+  position: [1.3, -1.5]
+agent:
+  start: [2.5, -1.5, 0.0]
+  waypoints:
+    - [40.0, -1.5]
+  return_to_start: false
+radio:
+  model: disk
+  r_max_m: 25.0

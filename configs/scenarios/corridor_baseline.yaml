@@ -1,0 +1,49 @@
+# Baseline for the corridor mission: the same agent and team, but the support
+# robots stay where they start (no NSB, no help): the agent loses the base
+# once it walks past their reach. Units: m, s, rad, m/s.
+name: corridor_baseline
+map: ../maps/corridor.yaml
+seed: 1
+# 0.2 m/s over ~101 m out and ~101 m back takes ~1010 s: 700 s only covers the way out
+# and part of the way back, so the mission runs 1100 s.
+duration_s: 1100
+tick_s: 0.1
+speed_mps: 0.2
+support_robots_move: false   # the baseline: support robots never move
+base:
+  id: base
+  position: [1.3, -1.5]
+robots:
+  - {id: r1, start: [2.4, -0.6, 0.0]}
+  - {id: r2, start: [2.4, -2.4, 0.0]}
+  - {id: r3, start: [3.6, -0.6, 0.0]}
+  - {id: r4, start: [3.6, -2.4, 0.0]}
+agent:
+  id: agent
+  start: [4.8, -1.5, 0.0]
+  waypoints:
+    - [25.0, -1.5]
+    - [49.0, -1.5]
+    - [73.4, 12.0]
+    - [96.8, 25.5]       # 99.2 m from the base, past the turn
+  return_to_start: true  # then back by the same waypoints
+radio:
+  model: disk
+  r_max_m: 25.0
+  mac_retries: 3
+routing:                 # olsrd-like link-state daemon
+  hello_interval_s: 1.0
+  hello_jitter_s: 0.1
+  hellos_to_detect: 2
+  neighbour_hold_s: 3.0
+  tc_interval_s: 2.0
+  topology_hold_s: 6.0
+warmup_s: 10.0
+traffic:
+  telemetry_rate_hz: 10.0
+  hop_limit: 16
+laser:
+  period_s: 0.1
+  noise_m: 0.005
+body:
+  diameter_m: 0.12

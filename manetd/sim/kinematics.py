@@ -1,0 +1,44 @@
+"""Differential-drive (unicycle) kinematics of a simulated Khepera III (SI units).
+
+The simulator receives wheel speeds (rad/s) exactly as a real robot's motor driver
+would, and integrates them here. :func:`integrate_wheels` is exact for constant wheel
+speeds over the step (motion along an arc).
+"""
+
+from __future__ import annotations
+
+import math
+
+from manetd.geometry import Pose, wrap_angle
+
+
+def body_twist(left_radps: float, right_radps: float, wheel_radius_m: float,
+               axle_m: float) -> tuple[float, float]:
+    """Forward speed v (m/s) and yaw rate w (rad/s) of wheels turning at
+    ``left_radps``/``right_radps`` (rad/s), wheel radius ``wheel_radius_m`` and axle
+    length ``axle_m`` (m): ``v = r (wR + wL) / 2``, ``w = r (wR - wL) / L``."""
+    v = wheel_radius_m * (right_radps + left_radps) * 0.5
+    w = wheel_radius_m * (right_radps - left_radps) / axle_m
+    return v, w
+
+
+def integrate_twist(pose: Pose, v_mps: float, w_radps: float, dt_s: float) -> Pose:
+    """Pose after moving with constant forward speed ``v_mps`` (m/s) and yaw rate
+    ``w_radps`` (rad/s) for ``dt_s`` (s): an arc, or a straight line when w ~ 0."""
+    th = pose.theta_rad
+    dth = w_radps * dt_s
+    if abs(dth) < 1e-9:
+        dx = v_mps * dt_s * math.cos(th + 0.5 * dth)
+        dy = v_mps * dt_s * math.sin(th + 0.5 * dth)
+    else:
+        rad = v_mps / w_radps
+        dx = rad * (math.sin(th + dth) - math.sin(th))
+        dy = -rad * (math.cos(th + dth) - math.cos(th))
+    return Pose(pose.x_m + dx, pose.y_m + dy, wrap_angle(th + dth))
+
+
+def integrate_wheels(pose: Pose, left_radps: float, right_radps: float,
+                     wheel_radius_m: float, axle_m: float, dt_s: float) -> Pose:
+    """Pose after ``dt_s`` (s) with constant wheel speeds (rad/s)."""
+    v, w = body_twist(left_radps, right_radps, wheel_radius_m, axle_m)
+    return integrate_twist(pose, v, w, dt_s)

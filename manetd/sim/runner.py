@@ -1,0 +1,307 @@
+"""The simulation loop: world, sensors, radio, routing, traffic and one Brain per node.
+
+A thin loop; every tick of ``tick_s`` (s):
+
+1. the radio model gives the delivery matrix from the true positions;
+2. the routing model advances (hellos, TCs, expiries, tables);
+3. the agent's telemetry packets due are forwarded hop by hop;
+4. every node's :class:`~manetd.mission.brain.Brain` steps with its pose, its own
+   routing view, the messages delivered to it and (robots and agent) the obstacles
+   from its last laser scan through :func:`manetd.hw.obstacles.scan_to_obstacles`,
+   exactly as the daemon feeds it; its outbox goes on the air;
+5. the point velocity becomes wheel speeds through
+   :func:`manetd.control.unicycle.point_velocity_to_wheels` (as on a robot) and
+   the world moves; nodes that are not mobile ignore the command.
+
+Before t = 0 the routing model runs alone for ``warmup_s`` (daemons already up).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+
+from manetd.control.unicycle import point_velocity_to_wheels
+from manetd.geometry import Obstacle, Pose
+from manetd.hw.obstacles import scan_to_obstacles
+from manetd.mission.brain import Brain, BrainInputs
+from manetd.mission.role import Role
+from manetd.net.routeview import RouteView
+from manetd.sim.laser import LaserModel
+from manetd.sim.odometry import Odometry
+from manetd.sim.radio import DiskRadio, LogDistanceRadio, RadioModel, links
+from manetd.sim.routing import LinkStateRouting
+from manetd.sim.scenario import LoadedScenario, RadioSpec
+from manetd.sim.trace import Trace
+from manetd.sim.traffic import MessageBus, OutgoingLike, Telemetry
+from manetd.sim.world import World
+
+
+class OutputsLike(Protocol):
+    """What the loop reads of a Brain's outputs."""
+
+    @property
+    def vx_mps(self) -> float: ...
+    @property
+    def vy_mps(self) -> float: ...
+    @property
+    def outbox(self) -> Sequence[OutgoingLike]: ...
+    @property
+    def role(self) -> Role: ...
+    @property
+    def on_path(self) -> bool: ...
+    @property
+    def help_requests_sent(self) -> int: ...
+
+
+class Controller(Protocol):
+    """A node's decision core: :class:`~manetd.mission.brain.Brain` or a test double."""
+
+    def step(self, now_s: float, inputs: BrainInputs) -> OutputsLike: ...
+
+
+ControllerFactory = Callable[[str, str, str, str, Any, Sequence[tuple[float, float]]], Controller]
+"""``(node_id, kind, base_id, agent_id, params, waypoints) -> controller``."""
+
+
+def make_radio(spec: RadioSpec, walls: np.ndarray[Any, np.dtype[np.float64]]) -> RadioModel:
+    """The radio model a scenario asks for."""
+    if spec.model == "disk":
+        return DiskRadio(spec.r_max_m, spec.loss_probability, spec.mac_retries, spec.min_quality)
+    return LogDistanceRadio(spec.r_max_m, walls, spec.path_loss_exponent, spec.wall_loss_db,
+                            spec.fade_db, spec.mac_retries, spec.min_quality)
+
+
+@dataclass
+class Accumulators:
+    """Running figures the metrics are made of."""
+
+    ticks: int = 0
+    connected_ticks: int = 0
+    route_ticks: int = 0
+    max_agent_distance_m: float = 0.0
+    min_clearance_m: float = math.inf
+    help_requests: dict[str, int] = field(default_factory=dict)
+    agent_distance_m: list[float] = field(default_factory=list)
+
+
+def _connected(link: np.ndarray[Any, np.dtype[np.bool_]], a: int, b: int) -> bool:
+    """Whether ``a`` and ``b`` are joined by links in range (breadth-first)."""
+    seen = np.zeros(link.shape[0], dtype=bool)
+    seen[a] = True
+    frontier = np.array([a])
+    while frontier.size:
+        nxt = link[frontier].any(axis=0) & ~seen
+        if nxt[b]:
+            return True
+        seen |= nxt
+        frontier = np.flatnonzero(nxt)
+    return a == b
+
+
+class Simulation:
+    """One mission run of a loaded scenario; deterministic for a seed.
+
+    Parameters
+    ----------
+    loaded:
+        The validated scenario.
+    seed:
+        Overrides the scenario's seed.
+    controller_factory:
+        Builds each node's decision core; default :class:`~manetd.mission.brain.Brain`.
+    """
+
+    def __init__(self, loaded: LoadedScenario, seed: int | None = None,
+                 controller_factory: ControllerFactory | None = None) -> None:
+        scn = loaded.scenario
+        self.loaded = loaded
+        self.scenario = scn
+        self.seed = scn.seed if seed is None else seed
+        rngs = [np.random.default_rng(s) for s in np.random.SeedSequence(self.seed).spawn(5)]
+        self.ids = scn.node_ids
+        self.base_i = 0
+        self.agent_i = len(self.ids) - 1
+        self.kinds = ("base", *("robot" for _ in scn.robots), "agent")
+        poses = {scn.base.id: Pose(scn.base.position[0], scn.base.position[1], 0.0)}
+        for r in scn.robots:
+            poses[r.id] = Pose(*r.start)
+        poses[scn.agent.id] = Pose(*scn.agent.start)
+        mobile = [scn.agent.id] + ([r.id for r in scn.robots] if scn.support_robots_move else [])
+        walls = loaded.world_map.walls
+        laser = LaserModel(noise_m=scn.laser.noise_m, rng=rngs[3])
+        self.world = World(walls, poses, mobile, scn.body, laser)
+        self.radio = make_radio(scn.radio, walls)
+        self.min_quality = scn.radio.min_quality
+        self.routing = LinkStateRouting(self.ids, scn.routing, rngs[1], start_s=-scn.warmup_s)
+        self.bus = MessageBus(self.ids, rngs[0], scn.radio.min_quality, scn.radio.mac_retries)
+        self.telemetry = Telemetry(self.agent_i, self.base_i, scn.traffic.telemetry_rate_hz, rngs[2],
+                                   scn.radio.min_quality, scn.radio.mac_retries,
+                                   scn.traffic.hop_limit)
+        factory = controller_factory if controller_factory is not None else _brain
+        route = scn.agent.route()
+        self.controllers = [factory(nid, kind, scn.base.id, scn.agent.id, loaded.brain_params,
+                                    route if kind == "agent" else ())
+                            for nid, kind in zip(self.ids, self.kinds, strict=True)]
+        self.mobile_idx = [self.world.index[m] for m in mobile]
+        self._mobile = self.world.mobile.copy()
+        self._sensing = [k != "base" for k in self.kinds]
+        self._odo = None
+        if scn.odometry.pose_source == "odometry":
+            d = scn.body.drive
+            self._odo = [Odometry(p, d.wheel_radius_m, d.axle_m, scn.odometry.wheel_noise, rngs[4])
+                         for p in poses.values()]
+        self._obstacles: list[Sequence[Obstacle]] = [() for _ in self.ids]
+        self._next_scan = [0.0 for _ in self.ids]
+        self.trace = Trace(self.ids, self.kinds)
+        self._next_trace_s = 0.0
+        self.acc = Accumulators()
+        self.roles: list[int] = [0 for _ in self.ids]
+        self.on_path: list[bool] = [False for _ in self.ids]
+        self.now_s = 0.0
+        self.tick = 0
+        self.wall_time_s = 0.0
+        self._warm = False
+
+    # ------------------------------------------------------------------------------
+    def warm_up(self) -> None:
+        """Run the routing model alone from ``-warmup_s`` to 0 (daemons already up)."""
+        if self._warm:
+            return
+        self._warm = True
+        dt = self.scenario.tick_s
+        k = math.ceil(self.scenario.warmup_s / dt)
+        for j in range(k, 0, -1):
+            q = self.radio.quality(self.world.xy)
+            self.routing.step(-j * dt, q)
+
+    def step(self) -> None:
+        """Advance one tick."""
+        scn = self.scenario
+        dt = scn.tick_s
+        now = self.tick * dt
+        self.now_s = now
+        world = self.world
+        q = self.radio.quality(world.xy)
+        self.routing.step(now, q)
+        self.telemetry.step(now, self.routing, q)
+        drive = scn.body.drive
+        laser_period = scn.laser.period_s
+        for i, ctl in enumerate(self.controllers):
+            nid = self.ids[i]
+            pose = self._odo[i].pose if self._odo is not None else world.pose(nid)
+            if self._sensing[i] and self._mobile[i] and now + 1e-9 >= self._next_scan[i]:
+                self._next_scan[i] = now + laser_period
+                true = world.pose(nid)
+                ranges = world.scan(nid)
+                # the robot maps its scan with its own pose estimate, as the daemon does
+                self._obstacles[i] = scan_to_obstacles(ranges, world.laser.angles_rad,
+                                                       pose if self._odo is not None else true)
+            out = ctl.step(now, BrainInputs(pose, self.routing.route_view(nid), self.bus.take(i),
+                                            self._obstacles[i]))
+            self.bus.send(i, out.outbox, q)
+            self.roles[i] = int(out.role)
+            self.on_path[i] = out.on_path
+            self.acc.help_requests[nid] = out.help_requests_sent
+            if self._mobile[i]:
+                left, right = point_velocity_to_wheels(out.vx_mps, out.vy_mps, pose.theta_rad, drive)
+                world.set_wheels(nid, left, right)
+        self.bus.deliver()
+        link = links(q, self.min_quality)
+        self._measure(now, link)
+        world.step(dt)
+        if self._odo is not None:
+            for i in self.mobile_idx:
+                left, right = world.wheels[i].tolist()
+                self._odo[i].update(left, right, dt)
+        self.tick += 1
+
+    def _measure(self, now: float, link: np.ndarray[Any, np.dtype[np.bool_]]) -> None:
+        acc = self.acc
+        w = self.world
+        acc.ticks += 1
+        d = w.distance(self.ids[self.agent_i], self.ids[self.base_i])
+        acc.agent_distance_m.append(d)
+        acc.max_agent_distance_m = max(acc.max_agent_distance_m, d)
+        if _connected(link, self.agent_i, self.base_i):
+            acc.connected_ticks += 1
+        if self.routing.next_hop[self.agent_i, self.base_i] >= 0:
+            acc.route_ticks += 1
+        gaps = w.clearances()
+        acc.min_clearance_m = min(acc.min_clearance_m, float(gaps[self._mobile].min())
+                                  if self._mobile.any() else math.inf)
+        if now + 1e-9 >= self._next_trace_s:
+            self._next_trace_s = now + self.scenario.trace_period_s
+            rt = self.routing
+            self.trace.record(now, w.state, self.roles, self.on_path, link,
+                              rt.next_hop[:, self.base_i], rt.next_hop[:, self.agent_i],
+                              rt.hops[:, self.base_i])
+
+    def run(self, progress: Callable[[float, float], None] | None = None) -> dict[str, Any]:
+        """Run to the scenario's duration; ``progress(now_s, duration_s)`` is called
+        about once per simulated second. Returns :meth:`metrics`."""
+        t0 = time.perf_counter()
+        self.warm_up()
+        scn = self.scenario
+        n = round(scn.duration_s / scn.tick_s)
+        every = max(1, round(1.0 / scn.tick_s))
+        while self.tick < n:
+            self.step()
+            if progress is not None and self.tick % every == 0:
+                progress(self.tick * scn.tick_s, scn.duration_s)
+        self.wall_time_s = time.perf_counter() - t0
+        return self.metrics()
+
+    def metrics(self) -> dict[str, Any]:
+        """The ``metrics.json`` contract (see README "Scenario files")."""
+        acc = self.acc
+        tel = self.telemetry
+        sim_time = self.tick * self.scenario.tick_s
+        agent = self.world.pose(self.ids[self.agent_i])
+        sx, sy = self.scenario.agent.start[:2]
+        back = math.hypot(agent.x_m - sx, agent.y_m - sy)
+        wall = self.wall_time_s
+        return {
+            "scenario": self.scenario.name,
+            "seed": self.seed,
+            "max_agent_distance_m": acc.max_agent_distance_m,
+            "packets_sent": tel.sent,
+            "packets_lost": tel.lost,
+            "loss_ratio": tel.lost / tel.sent if tel.sent else 0.0,
+            "longest_outage_s": tel.longest_outage_s(),
+            "connected_fraction": acc.connected_ticks / acc.ticks if acc.ticks else 0.0,
+            "collisions": self.world.collisions,
+            "min_clearance_m": acc.min_clearance_m,
+            "help_requests": sum(acc.help_requests.values()),
+            "sim_time_s": sim_time,
+            "wall_time_s": wall,
+            "realtime_factor": sim_time / wall if wall > 0 else math.inf,
+            # beyond the contract
+            "agent_final_distance_to_start_m": back,
+            "agent_back_at_start": back <= 1.0,
+            "route_fraction": acc.route_ticks / acc.ticks if acc.ticks else 0.0,
+            "packets_lost_by_reason": tel.lost_by_reason(),
+            "telemetry_radio_hops": tel.radio_hops,
+            "routing_table_changes": self.routing.table_changes,
+            "messages": dataclass_dict(self.bus.counters),
+        }
+
+
+def dataclass_dict(obj: object) -> dict[str, Any]:
+    return {k: v for k, v in vars(obj).items() if not k.startswith("_")}
+
+
+def _brain(node_id: str, kind: str, base_id: str, agent_id: str, params: Any,
+           waypoints: Sequence[tuple[float, float]]) -> Controller:
+    if kind not in ("base", "agent", "robot"):
+        raise ValueError(f"unknown node kind {kind!r}")
+    return Brain(node_id, kind, base_id, agent_id, params, waypoints)  # type: ignore[arg-type]
+
+
+def route_of(view: RouteView, dest: str) -> str | None:
+    return view.first_hop(dest)

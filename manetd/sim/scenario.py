@@ -1,0 +1,234 @@
+"""Scenario files: what a simulated mission is made of, loaded and validated.
+
+A scenario (YAML, see README "Scenario files") names a map file (relative to the
+scenario file), the base position, the robots' start poses, the agent's waypoints,
+the radio model, the routing timers, rates, speeds, duration and seed. Loading goes
+through :mod:`manetd.yamlconf` (unknown keys, types, ranges) and then
+:func:`load_scenario` checks the geometry against the map (a start pose inside a
+wall, a waypoint outside the map). Every error is a
+:class:`~manetd.yamlconf.ConfigError` naming the file, the key and the fix.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+from manetd.sim.routing import RoutingTimers
+from manetd.sim.world import BodyGeometry
+from manetd.worldmap import WorldMap, load_map
+from manetd.yamlconf import ConfigError, build, read_yaml
+
+
+@dataclass(frozen=True)
+class RobotSpec:
+    """A support robot: its name and start pose ``[x_m, y_m, theta_rad]``."""
+
+    id: str
+    start: tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class AgentSpec:
+    """The agent: start pose, waypoints ``[x_m, y_m]`` in order, and whether it comes
+    back to its start by the same waypoints in reverse."""
+
+    start: tuple[float, float, float]
+    waypoints: tuple[tuple[float, float], ...]
+    id: str = "agent"
+    return_to_start: bool = True
+
+    def validate(self) -> None:
+        if not self.waypoints:
+            raise ConfigError("", "waypoints", "the agent needs at least one waypoint",
+                              "list waypoints as [x_m, y_m]")
+
+    def route(self) -> tuple[tuple[float, float], ...]:
+        """Waypoints the agent follows (m): out, then back to the start if asked."""
+        out = tuple(self.waypoints)
+        if self.return_to_start:
+            out += tuple(reversed(self.waypoints[:-1])) + ((self.start[0], self.start[1]),)
+        return out
+
+
+@dataclass(frozen=True)
+class BaseSpec:
+    """The base station: fixed at ``position`` ``[x_m, y_m]``."""
+
+    position: tuple[float, float]
+    id: str = "base"
+
+
+@dataclass(frozen=True)
+class RadioSpec:
+    """Radio model (see :mod:`manetd.sim.radio`)."""
+
+    r_max_m: float = field(metadata={"gt": 0.0, "unit": "m"})
+    model: Literal["disk", "log_distance"] = "disk"
+    loss_probability: float = field(default=0.0, metadata={"ge": 0.0, "lt": 1.0})
+    """Disk model: frame loss inside the disk."""
+    path_loss_exponent: float = field(default=3.0, metadata={"gt": 0.0})
+    wall_loss_db: float = field(default=6.0, metadata={"ge": 0.0, "unit": "dB"})
+    fade_db: float = field(default=0.3, metadata={"gt": 0.0, "unit": "dB"})
+    mac_retries: int = field(default=3, metadata={"ge": 0, "le": 15})
+    min_quality: float = field(default=0.05, metadata={"gt": 0.0, "lt": 1.0})
+
+
+@dataclass(frozen=True)
+class TrafficSpec:
+    """Agent telemetry: rate (Hz) and hop limit."""
+
+    telemetry_rate_hz: float = field(default=10.0, metadata={"gt": 0.0, "le": 1000.0, "unit": "Hz"})
+    hop_limit: int = field(default=16, metadata={"ge": 1, "le": 255})
+
+
+@dataclass(frozen=True)
+class LaserSpec:
+    """Simulated URG-04LX: scan period (s) and range noise (m, standard deviation)."""
+
+    period_s: float = field(default=0.1, metadata={"gt": 0.0, "unit": "s"})
+    noise_m: float = field(default=0.0, metadata={"ge": 0.0, "unit": "m"})
+
+
+@dataclass(frozen=True)
+class OdometrySpec:
+    """Which pose the Brain gets: the true pose, or wheel odometry whose wheel speeds
+    carry Gaussian noise of ``wheel_noise`` times the speed (fraction)."""
+
+    pose_source: Literal["true", "odometry"] = "true"
+    wheel_noise: float = field(default=0.0, metadata={"ge": 0.0, "le": 1.0})
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One simulated mission, as written in the scenario file."""
+
+    name: str
+    map: str
+    """Map file, relative to the scenario file."""
+    duration_s: float = field(metadata={"gt": 0.0, "le": 86400.0, "unit": "s"})
+    base: BaseSpec
+    agent: AgentSpec
+    radio: RadioSpec
+    robots: tuple[RobotSpec, ...] = ()
+    seed: int = field(default=1, metadata={"ge": 0})
+    tick_s: float = field(default=0.1, metadata={"gt": 0.0, "le": 1.0, "unit": "s"})
+    """Control period (s): every node's Brain steps once per tick."""
+    speed_mps: float = field(default=0.2, metadata={"gt": 0.0, "le": 1.0, "unit": "m/s"})
+    """Maximum speed (m/s), passed to the Brain as ``v_max_mps`` unless ``brain`` sets it."""
+    support_robots_move: bool = True
+    """False for a baseline: support robots stay where they start (no NSB)."""
+    warmup_s: float = field(default=10.0, metadata={"ge": 0.0, "unit": "s"})
+    """Routing runs alone this long before the mission starts (daemons already up)."""
+    trace_period_s: float = field(default=0.1, metadata={"gt": 0.0, "unit": "s"})
+    routing: RoutingTimers = field(default_factory=RoutingTimers)
+    traffic: TrafficSpec = field(default_factory=TrafficSpec)
+    laser: LaserSpec = field(default_factory=LaserSpec)
+    odometry: OdometrySpec = field(default_factory=OdometrySpec)
+    body: BodyGeometry = field(default_factory=BodyGeometry)
+    brain: dict[str, Any] = field(default_factory=dict)
+    """Overrides of the Brain's parameters (``manetd.mission.params.BrainParams``)."""
+
+    def validate(self) -> None:
+        seen: dict[str, str] = {}
+        for key, nid in [("base.id", self.base.id), ("agent.id", self.agent.id),
+                         *((f"robots[{i}].id", r.id) for i, r in enumerate(self.robots))]:
+            if not nid:
+                raise ConfigError("", key, "empty node id", "give every node a name")
+            if nid in seen:
+                raise ConfigError("", key, f"node id {nid!r} already used by {seen[nid]}",
+                                  "give every node its own name")
+            seen[nid] = key
+        if self.tick_s > self.duration_s:
+            raise ConfigError("", "tick_s", "longer than duration_s", "use a tick of 0.1 s")
+
+    @property
+    def node_ids(self) -> tuple[str, ...]:
+        """Roster order: base, support robots, agent."""
+        return (self.base.id, *(r.id for r in self.robots), self.agent.id)
+
+
+@dataclass(frozen=True)
+class LoadedScenario:
+    """A validated scenario with its map and Brain parameters."""
+
+    scenario: Scenario
+    world_map: WorldMap
+    brain_params: Any
+    """``manetd.mission.params.BrainParams`` built from the scenario."""
+    source: str
+
+
+def brain_params(scn: Scenario, source: str) -> Any:
+    """Build the Brain's parameters: ``brain:`` overrides on top of the defaults, with
+    ``r_max_m`` from the radio and ``v_max_mps`` from ``speed_mps`` unless overridden."""
+    from manetd.mission.params import BrainParams
+
+    names = {f.name for f in dataclasses.fields(BrainParams)}
+    data = dict(scn.brain)
+    if "r_max_m" in names:
+        data.setdefault("r_max_m", scn.radio.r_max_m)
+    if "v_max_mps" in names:
+        data.setdefault("v_max_mps", scn.speed_mps)
+    return build(BrainParams, data, source, "brain")
+
+
+def check_geometry(scn: Scenario, wmap: WorldMap, source: str) -> None:
+    """Start poses and waypoints against the map: inside its bounds, bodies clear of
+    walls and of each other."""
+    r = scn.body.radius_m
+    starts: list[tuple[str, float, float]] = [("base.position", *scn.base.position),
+                                              ("agent.start", *scn.agent.start[:2])]
+    starts += [(f"robots[{i}].start", rb.start[0], rb.start[1]) for i, rb in enumerate(scn.robots)]
+    for key, x, y in starts:
+        if not wmap.contains(x, y):
+            raise ConfigError(source, key, f"({x}, {y}) is outside the map {wmap.name!r} "
+                              f"(bounds {_fmt_bounds(wmap)})", "move it inside the walls")
+        c = wmap.clearance(x, y)
+        if c < r:
+            raise ConfigError(source, key, f"({x}, {y}) is inside a wall: the body (radius "
+                              f"{r} m) is {c:.3f} m from the nearest wall",
+                              f"keep it at least {r} m from every wall")
+    for a in range(len(starts)):
+        for b in range(a + 1, len(starts)):
+            d = math.hypot(starts[a][1] - starts[b][1], starts[a][2] - starts[b][2])
+            if d < 2.0 * r:
+                raise ConfigError(source, starts[b][0], f"overlaps {starts[a][0]} "
+                                  f"({d:.3f} m apart, bodies need {2 * r} m)", "move it apart")
+    for i, (x, y) in enumerate(scn.agent.waypoints):
+        key = f"agent.waypoints[{i}]"
+        if not wmap.contains(x, y):
+            raise ConfigError(source, key, f"({x}, {y}) is outside the map {wmap.name!r} "
+                              f"(bounds {_fmt_bounds(wmap)})", "put waypoints inside the map")
+        if wmap.clearance(x, y) < r:
+            raise ConfigError(source, key, f"({x}, {y}) is inside a wall",
+                              f"keep waypoints at least {r} m from every wall")
+
+
+def _fmt_bounds(wmap: WorldMap) -> str:
+    x0, y0, x1, y1 = wmap.bounds
+    return f"x {x0:g}..{x1:g} m, y {y0:g}..{y1:g} m"
+
+
+def parse_scenario(data: Any, source: str, base_dir: Path) -> LoadedScenario:
+    """Validate scenario data (as YAML gives it); ``base_dir`` resolves the map path."""
+    scn = build(Scenario, data, source)
+    map_path = (base_dir / scn.map).resolve()
+    try:
+        wmap = load_map(map_path)
+    except ConfigError as exc:
+        if exc.key == "<top>" and "cannot read" in exc.problem:
+            raise ConfigError(source, "map", f"{scn.map!r}: {exc.problem}",
+                              "give a map file relative to the scenario file") from exc
+        raise
+    check_geometry(scn, wmap, source)
+    return LoadedScenario(scn, wmap, brain_params(scn, source), source)
+
+
+def load_scenario(path: str | Path) -> LoadedScenario:
+    """Read and validate a scenario file and its map."""
+    p = Path(path)
+    return parse_scenario(read_yaml(p), str(p), p.parent)

@@ -1,0 +1,179 @@
+"""The simulated world: walls from a map, round robot bodies, true poses and physics.
+
+:class:`World` holds every node's true pose (m, rad) and wheel speeds (rad/s), moves
+the mobile ones by unicycle kinematics (:mod:`manetd.sim.kinematics`), stops a body
+that would run into a wall or another body (and counts the contact), and casts the
+laser from any node (:meth:`World.scan`). It knows nothing about radios, routing or
+the Brain, so the simulator and the namespace testbed both drive it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from manetd.control.unicycle import DriveGeometry
+from manetd.geometry import FloatArray, Pose
+from manetd.mission.messages import NodeId
+from manetd.sim.kinematics import integrate_wheels
+from manetd.sim.laser import LaserModel
+
+
+@dataclass(frozen=True)
+class BodyGeometry:
+    """A round robot body of ``diameter_m`` (m; Khepera III: 0.12 m) and its drive
+    (wheel radius, axle, look-ahead (m), wheel limit (rad/s))."""
+
+    diameter_m: float = field(default=0.12, metadata={"gt": 0.0, "unit": "m"})
+    drive: DriveGeometry = field(default_factory=DriveGeometry)
+
+    @property
+    def radius_m(self) -> float:
+        return 0.5 * self.diameter_m
+
+
+def points_to_segments(xy: FloatArray, segs: FloatArray) -> FloatArray:
+    """Distance (m) from each point row of ``xy`` (k, 2) to each segment of ``segs``
+    (n, 4): shape (k, n)."""
+    x1, y1 = segs[:, 0], segs[:, 1]
+    dx, dy = segs[:, 2] - x1, segs[:, 3] - y1
+    ll = dx * dx + dy * dy
+    ll = np.where(ll > 0.0, ll, 1.0)
+    px = xy[:, 0:1] - x1
+    py = xy[:, 1:2] - y1
+    t = np.clip((px * dx + py * dy) / ll, 0.0, 1.0)
+    return np.asarray(np.hypot(px - t * dx, py - t * dy), dtype=np.float64)
+
+
+class World:
+    """True state of every node.
+
+    Parameters
+    ----------
+    walls:
+        Wall segments (n, 4), rows ``x1, y1, x2, y2`` (m).
+    poses:
+        Start pose of every node, in roster order (the order of :attr:`ids`).
+    mobile:
+        Nodes that move when given wheel speeds; the others (the base, the
+        support robots of a baseline scenario) ignore them.
+    body:
+        Body and drive geometry, the same for every node.
+    laser:
+        Laser model used by :meth:`scan`.
+    """
+
+    def __init__(self, walls: FloatArray, poses: Mapping[NodeId, Pose],
+                 mobile: Sequence[NodeId] = (), body: BodyGeometry | None = None,
+                 laser: LaserModel | None = None) -> None:
+        self.walls = np.asarray(walls, dtype=np.float64).reshape(-1, 4)
+        self.ids: tuple[NodeId, ...] = tuple(poses)
+        self.index: dict[NodeId, int] = {n: i for i, n in enumerate(self.ids)}
+        self.body = body if body is not None else BodyGeometry()
+        self.laser = laser if laser is not None else LaserModel()
+        self.state = np.array([[p.x_m, p.y_m, p.theta_rad] for p in poses.values()],
+                              dtype=np.float64).reshape(-1, 3)
+        self.mobile = np.zeros(len(self.ids), dtype=bool)
+        for n in mobile:
+            self.mobile[self.index[n]] = True
+        self.wheels = np.zeros((len(self.ids), 2), dtype=np.float64)
+        self.collisions = 0
+        """Contacts so far: a body that was free and touched a wall or another body."""
+        self._touching = np.zeros(len(self.ids), dtype=bool)
+        self._xy_view = self.state[:, :2]
+
+    # --- state -------------------------------------------------------------------
+    @property
+    def xy(self) -> FloatArray:
+        """Positions (N, 2) in m, roster order (a view: copy it to keep it)."""
+        return self._xy_view
+
+    def pose(self, node: NodeId) -> Pose:
+        x, y, th = self.state[self.index[node]].tolist()
+        return Pose(x, y, th)
+
+    def set_pose(self, node: NodeId, pose: Pose) -> None:
+        """Place a node (tests, teleports); no collision check."""
+        self.state[self.index[node]] = (pose.x_m, pose.y_m, pose.theta_rad)
+
+    def set_wheels(self, node: NodeId, left_radps: float, right_radps: float) -> None:
+        """Command a node's wheel speeds (rad/s), saturated at the wheel limit the way
+        a motor controller does (both scaled, keeping the curvature)."""
+        lim = self.body.drive.wheel_max_radps
+        m = max(abs(left_radps), abs(right_radps))
+        s = lim / m if m > lim else 1.0
+        self.wheels[self.index[node]] = (left_radps * s, right_radps * s)
+
+    # --- physics -----------------------------------------------------------------
+    def step(self, dt_s: float) -> None:
+        """Move every mobile node for ``dt_s`` (s). A body whose new position would
+        overlap a wall or another body stays where it was (its wheels slip) and, if
+        it was free before, counts one collision."""
+        b = self.body
+        r = b.radius_m
+        moved = np.flatnonzero(self.mobile & np.any(self.wheels != 0.0, axis=1))
+        if moved.size == 0:
+            return
+        new = self.state.copy()
+        for i in moved.tolist():
+            x, y, th = self.state[i].tolist()
+            left, right = self.wheels[i].tolist()
+            p = integrate_wheels(Pose(x, y, th), left, right, b.drive.wheel_radius_m,
+                                 b.drive.axle_m, dt_s)
+            new[i] = (p.x_m, p.y_m, p.theta_rad)
+        cand = new[moved, :2]
+        blocked = np.zeros(moved.size, dtype=bool)
+        if self.walls.shape[0]:
+            blocked |= points_to_segments(cand, self.walls).min(axis=1) < r
+        others = new[:, :2]
+        d = np.hypot(cand[:, 0:1] - others[None, :, 0], cand[:, 1:2] - others[None, :, 1])
+        d[np.arange(moved.size), moved] = np.inf
+        blocked |= d.min(axis=1) < 2.0 * r
+        for k, i in enumerate(moved.tolist()):
+            if blocked[k]:
+                if not self._touching[i]:
+                    self.collisions += 1
+                self._touching[i] = True
+                # turning on the spot is always free for a round body
+                self.state[i, 2] = new[i, 2]
+            else:
+                self._touching[i] = False
+                self.state[i] = new[i]
+
+    def clearances(self) -> FloatArray:
+        """Gap (m) from each body's edge to the nearest wall or other body (N,)."""
+        r = self.body.radius_m
+        xy = self.state[:, :2]
+        gap = np.full(len(self.ids), np.inf)
+        if self.walls.shape[0]:
+            gap = points_to_segments(xy, self.walls).min(axis=1) - r
+        if len(self.ids) > 1:
+            d = np.hypot(xy[:, 0:1] - xy[None, :, 0], xy[:, 1:2] - xy[None, :, 1])
+            np.fill_diagonal(d, np.inf)
+            gap = np.minimum(gap, d.min(axis=1) - 2.0 * r)
+        return gap
+
+    # --- sensors -----------------------------------------------------------------
+    def scan(self, node: NodeId) -> FloatArray:
+        """One laser scan from ``node``: ranges (m) of the laser's beams in beam order
+        (:attr:`LaserModel.angles_rad`, sensor at the body centre looking forward),
+        ``np.inf`` where there is no return. Walls and other bodies are seen."""
+        i = self.index[node]
+        x, y, th = self.state[i].tolist()
+        reach = self.laser.max_range_m
+        walls = self.walls
+        if walls.shape[0]:
+            near = points_to_segments(self.state[i:i + 1, :2], walls)[0] < reach
+            walls = walls[near]
+        xy = self.state[:, :2]
+        d2 = (xy[:, 0] - x) ** 2 + (xy[:, 1] - y) ** 2
+        near_b = d2 < (reach + self.body.radius_m) ** 2
+        near_b[i] = False
+        return self.laser.cast(x, y, th, walls, xy[near_b], self.body.radius_m)
+
+    def distance(self, a: NodeId, b: NodeId) -> float:
+        pa, pb = self.state[self.index[a]], self.state[self.index[b]]
+        return math.hypot(float(pa[0] - pb[0]), float(pa[1] - pb[1]))
