@@ -15,9 +15,8 @@ the higher tasks see: J_1k N_1k = 0.
 - a 2-row task: J^-1 e by Cramer's rule when well conditioned, else the rank-1
   truncated pseudo-inverse n (n . J^T e) / s_1^2 with n the top right singular
   vector (top eigenvector of J^T J, in closed form) and s_1 its singular value;
-- an m-row task (m > 2) of full rank: the least-squares solution as the
-  det^2-weighted mean of the solutions of its 2x2 sub-systems (Jacobi's
-  theorem), which never forms (J^T J)^-1;
+- an m-row task (m > 2) of full rank: the least-squares solution by Givens
+  QR in closed form, which never forms (J^T J)^-1;
 - the null projector is tracked as I, I - n n^T (n unit) or 0; once the
   stack fills R^2 later tasks get nothing.
 
@@ -29,6 +28,13 @@ of G and s_1 s_2 = sqrt(det G), where det G = sum over row pairs of
 decision holds on near-singular stacks too. :func:`nsb_reference` computes
 the same thing with ``numpy.linalg.pinv`` and the same ``rcond``: it is the
 test oracle and the benchmark reference.
+
+One rule goes beyond the textbook formula: once the stack fills R^2 it stays
+full (N = 0 for every later task). In exact arithmetic this is automatic
+(null(J_1k) only shrinks as rows are added), but with a relative cutoff a later,
+much larger row can push the stack's second singular value below the cutoff and
+"re-open" a null direction, through which the later tasks would then disturb
+the higher ones. Both :func:`nsb` and :func:`nsb_reference` apply the rule.
 
 ``RCOND = 1e-6``: two unit rows less than ~2e-6 rad apart count as one
 direction. Above it the closed forms and the SVD agree to ~1e-10 relative
@@ -119,34 +125,39 @@ def task_velocity(task: Task, rcond: float = RCOND) -> tuple[float, float]:
 def _task_velocity_general(
     J: tuple[tuple[float, float], ...], e: tuple[float, ...], rcond: float
 ) -> tuple[float, float]:
-    """J^+ e for m > 2 rows (see module doc: Jacobi's weighted sub-system form)."""
+    """J^+ e for m > 2 rows: least squares by Givens QR (R = [[r11, r12], [0, r22]],
+    q = first two entries of Q^T e), rank by |det R| = s_1 s_2 (see module doc)."""
+    r11 = r12 = r22 = 0.0
+    q1 = q2 = 0.0
     ga = gb = gc = 0.0
     tx = ty = 0.0
-    detg = 0.0
-    sx = sy = 0.0
-    m = len(J)
-    for i in range(m):
-        ax, ay = J[i]
-        ei = e[i]
-        ga += ax * ax
-        gb += ax * ay
-        gc += ay * ay
-        tx += ax * ei
-        ty += ay * ei
-        for j in range(i + 1, m):
-            bx, by = J[j]
-            ej = e[j]
-            d = ax * by - ay * bx
-            detg += d * d
-            sx += d * (by * ei - ay * ej)
-            sy += d * (ax * ej - bx * ei)
+    for (x, y), f in zip(J, e, strict=True):
+        ga += x * x
+        gb += x * y
+        gc += y * y
+        tx += x * f
+        ty += y * f
+        rho = _hypot(r11, x)
+        if rho > 0.0:
+            c = r11 / rho
+            s = x / rho
+            r11 = rho
+            r12, y = c * r12 + s * y, c * y - s * r12
+            q1, f = c * q1 + s * f, c * f - s * q1
+        rho = _hypot(r22, y)
+        if rho > 0.0:
+            c = r22 / rho
+            s = y / rho
+            r22 = rho
+            q2 = c * q2 + s * f
     hd = 0.5 * (ga - gc)
     h = _hypot(hd, gb)
     lmax = 0.5 * (ga + gc) + h
     if lmax == 0.0:
         return 0.0, 0.0
-    if _sqrt(detg) > rcond * lmax:
-        return sx / detg, sy / detg
+    if abs(r11 * r22) > rcond * lmax:
+        x2 = q2 / r22
+        return (q1 - r12 * x2) / r11, x2
     nx, ny = _top_direction(ga, gb, gc, hd, h)
     k = (nx * tx + ny * ty) / lmax
     return k * nx, k * ny
@@ -171,8 +182,20 @@ def nsb(tasks: Sequence[Task], rcond: float = RCOND) -> tuple[float, float]:
     detg = 0.0  # det of the Gram matrix, Cauchy-Binet
     rows: list[tuple[float, float]] = []
     last = len(tasks) - 1
-    for idx, task in enumerate(tasks):
-        ux, uy = task_velocity(task, rcond)
+    idx = -1
+    for task in tasks:
+        idx += 1
+        J = task.J
+        if len(J) == 1:
+            jx, jy = J[0]
+            nn = jx * jx + jy * jy
+            if nn == 0.0:
+                continue  # a zero row: no velocity, no change to the stack
+            k = task.e[0] / nn
+            ux = k * jx
+            uy = k * jy
+        else:
+            ux, uy = task_velocity(task, rcond)
         if rank == 0:
             vx += ux
             vy += uy
@@ -182,7 +205,7 @@ def nsb(tasks: Sequence[Task], rcond: float = RCOND) -> tuple[float, float]:
             vy += uy - k * ny
         if idx == last:
             break
-        for row in task.J:
+        for row in J:
             jx, jy = row
             for qx, qy in rows:
                 c = qx * jy - qy * jx
@@ -199,7 +222,16 @@ def nsb(tasks: Sequence[Task], rcond: float = RCOND) -> tuple[float, float]:
         if _sqrt(detg) > rcond * lmax:
             break  # the stack fills R^2: N = 0
         rank = 1
-        nx, ny = _top_direction(ga, gb, gc, hd, h)
+        # unit top eigenvector of the Gram matrix, the cancellation-free form
+        if hd >= 0.0:
+            x = hd + h
+            y = gb
+        else:
+            x = gb
+            y = h - hd
+        n = _hypot(x, y)
+        nx = x / n
+        ny = y / n
     return vx, vy
 
 
@@ -215,6 +247,9 @@ def nsb_reference(tasks: Sequence[Task], rcond: float = RCOND) -> npt.NDArray[np
         e = np.array(task.e, dtype=np.float64)
         v = v + N @ (np.linalg.pinv(J, rcond=rcond) @ e)
         stack = np.vstack([stack, J])
+        s = np.linalg.svd(stack, compute_uv=False)
+        if s.shape[0] == 2 and s[1] > rcond * s[0]:
+            break  # the stack fills R^2 (pinv's own rank rule): N = 0 from here on
         N = eye - np.linalg.pinv(stack, rcond=rcond) @ stack
     return v
 

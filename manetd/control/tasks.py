@@ -43,7 +43,7 @@ class TaskError(ValueError):
     task and what was wrong."""
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(frozen=True, slots=True, init=False)
 class Task:
     """One NSB task.
 
@@ -64,20 +64,34 @@ class Task:
     e: tuple[float, ...]
     name: str = ""
 
-    def __post_init__(self) -> None:
-        J, e = self.J, self.e
+    def __init__(self, J: tuple[tuple[float, float], ...], e: tuple[float, ...], name: str = "") -> None:
+        # Hot path (several tasks per control tick): the slot descriptors store the
+        # fields directly, which the frozen dataclass's generated __init__ does
+        # through a slower object.__setattr__ per field.
+        _set_jac(self, J)
+        _set_e(self, e)
+        _set_name(self, name)
         if len(J) != len(e):
-            raise TaskError(f"task {self.name!r}: {len(J)} Jacobian rows but {len(e)} errors")
-        for i, row in enumerate(J):
-            if len(row) != 2:
-                raise TaskError(f"task {self.name!r}: Jacobian row {i} has {len(row)} values, needs 2")
-            if not (_isfinite(row[0]) and _isfinite(row[1]) and _isfinite(e[i])):
-                raise TaskError(f"task {self.name!r}: row {i} is not finite: J={row!r} e={e[i]!r}")
+            raise TaskError(f"task {name!r}: {len(J)} Jacobian rows but {len(e)} errors")
+        try:
+            for (jx, jy), ei in zip(J, e)  # noqa: B905 (lengths checked above):
+                if not (_isfinite(jx) and _isfinite(jy) and _isfinite(ei)):
+                    raise TaskError(f"task {name!r}: a row is not finite: J={J!r} e={e!r}")
+        except (TypeError, ValueError) as exc:
+            if isinstance(exc, TaskError):
+                raise
+            raise TaskError(f"task {name!r}: J must be rows of 2 numbers and e numbers: "
+                            f"J={J!r} e={e!r}") from exc
 
     @property
     def rows(self) -> int:
         """Number m of task rows (dimension of sigma)."""
         return len(self.J)
+
+
+_set_jac = Task.__dict__["J"].__set__
+_set_e = Task.__dict__["e"].__set__
+_set_name = Task.__dict__["name"].__set__
 
 
 def distance_task(
