@@ -74,7 +74,7 @@ class Task:
         if len(J) != len(e):
             raise TaskError(f"task {name!r}: {len(J)} Jacobian rows but {len(e)} errors")
         try:
-            for (jx, jy), ei in zip(J, e)  # noqa: B905 (lengths checked above):
+            for (jx, jy), ei in zip(J, e):  # noqa: B905 (lengths checked above)
                 if not (_isfinite(jx) and _isfinite(jy) and _isfinite(ei)):
                     raise TaskError(f"task {name!r}: a row is not finite: J={J!r} e={e!r}")
         except (TypeError, ValueError) as exc:
