@@ -145,6 +145,11 @@ class Brain:
             raise ValueError(f"Brain: kind must be 'base', 'agent' or 'robot', got {kind!r}")
         if base_id == agent_id:
             raise ValueError(f"Brain: base_id and agent_id must differ, both are {base_id!r}")
+        own = {"base": base_id, "agent": agent_id}.get(kind)
+        if own is not None and node_id != own:
+            raise ValueError(f"Brain: the {kind}'s node_id must be {own!r}, got {node_id!r}")
+        if kind == "robot" and node_id in (base_id, agent_id):
+            raise ValueError(f"Brain: a robot cannot be named {node_id!r}, that is the base or the agent")
         params.validate()
         for i, (wx, wy) in enumerate(waypoints):
             if not (_isfinite(wx) and _isfinite(wy)
@@ -206,8 +211,11 @@ class Brain:
         pose_ok = (_isfinite(px) and _isfinite(py) and _isfinite(pose.theta_rad)
                    and abs(px) <= lim and abs(py) <= lim)
         routes = inputs.routes
-        self._hop_base = routes.first_hop(self.base_id) if self.kind != "base" else None
-        self._hop_agent = routes.first_hop(self.agent_id) if self.kind != "agent" else None
+        me = self.node_id
+        hop = routes.first_hop(self.base_id) if self.kind != "base" else None
+        self._hop_base = None if hop == me else hop  # a route through oneself is no route
+        hop = routes.first_hop(self.agent_id) if self.kind != "agent" else None
+        self._hop_agent = None if hop == me else hop
 
         for msg in inputs.inbox:
             self._receive(msg, now_s, px, py, out)

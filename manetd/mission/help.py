@@ -132,6 +132,8 @@ class HelpResponder:
         self.offered_s = 0.0
         self.assignment: HelpAssign | None = None
         self.assigned_s = 0.0
+        self.ended: tuple[NodeId, int] | None = None
+        """(requester, request_id) of the assignment that ended by itself last."""
 
     @property
     def helping(self) -> bool:
@@ -170,6 +172,9 @@ class HelpResponder:
     def on_release(self, msg: HelpRelease) -> str | None:
         """End the assignment it names; return None if it did, else a drop reason."""
         a = self.assignment
+        if msg.helper == self.self_id and self.ended == (msg.sender, msg.request_id):
+            self.ended = None
+            return None  # it ended here already (timeout, or on the path)
         if a is None or msg.helper != self.self_id or msg.sender != a.sender \
                 or msg.request_id != a.request_id:
             return "help_release_unknown"
@@ -178,8 +183,9 @@ class HelpResponder:
 
     def expire(self, now_s: float, on_path: bool) -> None:
         """End the assignment on timeout or once this node is on the path itself."""
-        if self.assignment is not None and (
-                on_path or now_s - self.assigned_s > self.params.help_timeout_s):
+        a = self.assignment
+        if a is not None and (on_path or now_s - self.assigned_s > self.params.help_timeout_s):
+            self.ended = (a.sender, a.request_id)
             self.assignment = None
 
     def snapshot(self) -> dict[str, object]:

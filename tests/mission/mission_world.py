@@ -13,11 +13,14 @@ import heapq
 import math
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
+from typing import TypeVar
 
 from manetd.geometry import Obstacle, Pose
 from manetd.mission.brain import Brain, BrainInputs, BrainOutputs, Outgoing
 from manetd.mission.messages import Message, NodeId
 from manetd.net.routeview import RouteView
+
+M = TypeVar("M")
 
 
 def shortest_first_hops(
@@ -113,5 +116,9 @@ class ToyTeam:
             self.tick()
         return self.last
 
-    def messages(self, kind: type, since_s: float = -math.inf) -> list[tuple[float, NodeId, Outgoing]]:
-        return [s for s in self.sent if isinstance(s[2].msg, kind) and s[0] >= since_s]
+    def messages(
+        self, kind: type[M], since_s: float = -math.inf
+    ) -> list[tuple[float, NodeId, NodeId | None, M]]:
+        """Messages of type ``kind`` sent since ``since_s``: (time s, sender, dest, message)."""
+        return [(t, s, og.dest, og.msg) for t, s, og in self.sent
+                if isinstance(og.msg, kind) and t >= since_s]

@@ -4,6 +4,7 @@ beacons: roles, predecessor/successor, path forwarding and where each one heads.
 from __future__ import annotations
 
 import math
+from typing import Any, cast
 
 import pytest
 from mission_world import ToyTeam
@@ -71,19 +72,15 @@ def test_path_message_is_forwarded_hop_by_hop_towards_the_base() -> None:
     team = make_team()
     team.run(1.0)
     paths = team.messages(PathMsg)
-    by_sender = {s: og for _, s, og in paths}
-    assert by_sender["agent"].dest == "r2"
-    assert by_sender["r2"].dest == "r1"
-    assert by_sender["r1"].dest == "base"
-    assert "base" not in by_sender and "r3" not in by_sender
-    last = [og.msg for _, s, og in paths if s == "r1"][-1]
-    assert isinstance(last, PathMsg)
+    dest_of = {s: d for _, s, d, _ in paths}
+    assert dest_of == {"agent": "r2", "r2": "r1", "r1": "base"}  # not base, not r3
+    last = [m for _, s, _, m in paths if s == "r1"][-1]
     assert last.hops == ("agent", "r2", "r1") and last.origin == "agent" and last.sender == "r1"
-    # same sequence number all the way down
-    seqs = {s: {og.msg.seq for _, s2, og in paths if s2 == s} for s in ("agent", "r2", "r1")}
+    # same sequence numbers all the way down
+    seqs = {s: {m.seq for _, s2, _, m in paths if s2 == s} for s in ("agent", "r2", "r1")}
     assert seqs["r1"] <= seqs["r2"] <= seqs["agent"]
     # one path message per 0.1 s period from the agent
-    assert len([1 for _, s, _ in paths if s == "agent"]) == 10
+    assert len(seqs["agent"]) == 10
 
 
 def test_off_path_policy_base_first_node_uses_base_and_the_path_node_next_to_it() -> None:
@@ -99,7 +96,7 @@ def test_beacons_carry_role_and_path_links() -> None:
     team = make_team()
     team.run(1.0)
     snap = team.brains["r3"].snapshot()
-    ids = {n["id"]: n for n in snap["neighbours"]}  # type: ignore[union-attr]
+    ids = {n["id"]: n for n in cast(list[dict[str, Any]], snap["neighbours"])}
     assert set(ids) == {"base", "r1", "r2"}
     assert ids["r1"]["on_path"] is True and ids["r1"]["role"] == "on_path"
     assert ids["base"]["role"] == "base"

@@ -39,17 +39,16 @@ def test_stretched_link_gets_exactly_one_helper_the_closest_offerer() -> None:
     out = team.run(3.0)
     assert out["r1"].role is Role.ON_PATH and out["r1"].successor == "agent"
     requests = team.messages(HelpRequest)
-    assert sorted(og.dest for _, s, og in requests if s == "r1") == ["r2", "r3"]
-    assert len({og.msg.request_id for _, _, og in requests}) == 1
+    assert sorted((s, str(d)) for _, s, d, _ in requests) == [("r1", "r2"), ("r1", "r3")]
+    assert len({m.request_id for _, _, _, m in requests}) == 1
     offers = team.messages(HelpOffer)
-    assert sorted(s for _, s, _ in offers) == ["r2", "r3"]
+    assert sorted(s for _, s, _, _ in offers) == ["r2", "r3"]
     assigns = team.messages(HelpAssign)
     assert len(assigns) == 1
-    _, sender, og = assigns[0]
-    assert isinstance(og.msg, HelpAssign)
-    assert (sender, og.dest, og.msg.helper) == ("r1", "r3", "r3")  # r3 is 7.8 m away, r2 10 m
-    assert (og.msg.a, og.msg.b) == ("r1", "agent")
-    assert (og.msg.x_m, og.msg.y_m) == pytest.approx(MIDPOINT)
+    _, sender, dest, msg = assigns[0]
+    assert (sender, dest, msg.helper) == ("r1", "r3", "r3")  # r3 is 7.8 m away, r2 10 m
+    assert (msg.a, msg.b) == ("r1", "agent")
+    assert (msg.x_m, msg.y_m) == pytest.approx(MIDPOINT)
     assert out["r1"].help_requests_sent == 1
     # the helper heads for the midpoint; the other stays off path
     r3 = out["r3"]
@@ -67,7 +66,7 @@ def test_helper_is_released_when_the_link_is_no_longer_stretched() -> None:
     team.positions["agent"] = (10.0, 0.0)  # 9 m < 0.6 * 22 m
     out = team.run(1.0)
     releases = team.messages(HelpRelease, since_s=t0)
-    assert [(s, og.dest, og.msg.helper) for _, s, og in releases] == [("r1", "r3", "r3")]
+    assert [(s, d, m.helper) for _, s, d, m in releases] == [("r1", "r3", "r3")]
     assert out["r3"].role is Role.OFF_PATH
     assert len(team.messages(HelpAssign)) == 1
     assert out["r1"].help_requests_sent == 1
@@ -87,7 +86,7 @@ def test_helper_is_released_once_it_is_on_the_path() -> None:
     assert out["r3"].role is Role.ON_PATH
     assert (out["r3"].predecessor, out["r3"].successor) == ("r1", "agent")
     releases = team.messages(HelpRelease, since_s=t0)
-    assert [og.dest for _, _, og in releases] == ["r3"]
+    assert [d for _, _, d, _ in releases] == ["r3"]
     assert out["r1"].successor == "r3"
 
 

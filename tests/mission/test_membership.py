@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import Any, cast
 
 from manetd.geometry import Pose
 from manetd.mission.brain import Brain, BrainInputs, BrainOutputs
@@ -23,13 +24,20 @@ def path(seq: int, sender: str = "agent", hops: tuple[str, ...] = ("agent",)) ->
     return PathMsg(sender=sender, origin="agent", seq=seq, time_s=0.0, hops=hops)
 
 
+ORIGIN = Pose(0.0, 0.0, 0.0)
+
+
 def step(b: Brain, t: float, routes: RouteView, inbox: Sequence[Message] = (),
-         pose: Pose = Pose(0.0, 0.0, 0.0)) -> BrainOutputs:
+         pose: Pose = ORIGIN) -> BrainOutputs:
     return b.step(t, BrainInputs(pose, routes, tuple(inbox)))
 
 
 def forwarded(o: BrainOutputs) -> list[tuple[str | None, PathMsg]]:
     return [(og.dest, og.msg) for og in o.outbox if isinstance(og.msg, PathMsg)]
+
+
+def neighbours(snap: dict[str, object]) -> list[dict[str, Any]]:
+    return cast(list[dict[str, Any]], snap["neighbours"])
 
 
 def toward(o: BrainOutputs, to: tuple[float, float], frm: tuple[float, float] = (0.0, 0.0)) -> bool:
@@ -49,13 +57,13 @@ def test_stale_neighbours_expire_from_table_and_collision_avoidance() -> None:
     o = step(r1, 1.0, routes, [beacon("base", 1.0, *base, role=Role.BASE), beacon("r3", 1.0, -3.0, 4.0)])
     assert o.vx_mps < 0.0  # r2 heard 1.0 s ago: still a neighbour
     snap = r1.snapshot()
-    assert {n["id"] for n in snap["neighbours"]} == {"base", "r2", "r3"}  # type: ignore[union-attr]
+    assert {n["id"] for n in neighbours(snap)} == {"base", "r2", "r3"}
     o = step(r1, 1.6, routes, [beacon("base", 1.6, *base, role=Role.BASE)])
     snap = r1.snapshot()
-    ages = {n["id"]: n["age_s"] for n in snap["neighbours"]}  # type: ignore[union-attr]
+    ages = {n["id"]: n["age_s"] for n in neighbours(snap)}
     assert set(ages) == {"base", "r3"} and abs(ages["r3"] - 0.6) < 1e-9
     assert toward(o, base)  # r2 expired: no longer an obstacle
-    assert "r2" in snap["known_nodes"]  # type: ignore[operator]  # last known position kept
+    assert "r2" in cast(list[str], snap["known_nodes"])  # last known position kept
 
 
 def test_path_membership_joins_forwards_and_drops_when_messages_stop() -> None:
