@@ -1,0 +1,170 @@
+"""Health of the line-feature EKF: is the estimate held by the map, or only by
+odometry, or contradicted by the laser?
+
+:class:`HealthMonitor` keeps figures of the last ``window_scans`` scans; the
+estimate is unhealthy (first failing rule gives the reason) when
+
+1. no scan has been processed yet;
+2. no line matched the map for ``max_scans_unmatched`` scans: odometry only;
+3. the position or heading standard deviation exceeds its limit;
+4. the mean normalised innovation squared (NIS, 2 dof, expectation 2) of the
+   matched lines over the window exceeds ``max_mean_nis``;
+5. more than ``max_unmatched_frac`` of the long lines (``long_line_m``) of the
+   window fit no wall (a kidnapped or badly initialised robot sees walls where the
+   map has none);
+6. the lines that would fix the worst-constrained direction fit no wall: with
+   ``I = sum length_i n_i n_i^T`` (m) over the window's lines (``n_i`` the world
+   normal of line ``i``), ``u`` the weakest direction of ``I`` over the matched
+   lines, more than ``max_weak_unmatched_frac`` of ``u^T I_all u`` is unmatched,
+   once ``u^T I_all u >= min_weak_line_m``. In a corridor the side walls fix only
+   the lateral position; a robot whose estimate is off along the corridor still
+   matches them, but not the door jambs and end walls across it.
+
+Figures are in SI units; :meth:`LocHealth.as_dict` gives them to ``manetd status``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from manetd.geometry import FloatArray
+from manetd.loc.params import HealthLimits
+
+
+@dataclass(frozen=True)
+class LocHealth:
+    """Health of the estimate.
+
+    ``healthy``; ``reason`` ("ok" or what is wrong); ``mode`` "map" when lines matched
+    within ``max_scans_unmatched`` scans, else "odometry"; ``matched_lines`` mean
+    matched lines per scan over the window; ``mean_nis`` over the window's matches
+    (nan without); ``unmatched_frac`` share of long lines that fit no wall (nan
+    without long lines); ``weak_unmatched_frac`` rule 6's share (nan below its
+    minimum); ``position_sigma_m`` largest position standard deviation
+    (m); ``heading_sigma_rad`` (rad); ``scans`` processed; ``scans_since_match``;
+    ``invalid_returns`` skipped since start; ``bad_inputs`` scans or odometry
+    rejected as malformed.
+    """
+
+    healthy: bool
+    reason: str
+    mode: str
+    matched_lines: float
+    mean_nis: float
+    unmatched_frac: float
+    weak_unmatched_frac: float
+    position_sigma_m: float
+    heading_sigma_rad: float
+    scans: int
+    scans_since_match: int
+    invalid_returns: int
+    bad_inputs: int
+
+    def as_dict(self) -> dict[str, object]:
+        """Plain values (nan as None) for status output."""
+        return {k: (None if isinstance(v, float) and math.isnan(v) else v)
+                for k, v in asdict(self).items()}
+
+
+@dataclass(frozen=True, slots=True)
+class ScanFigures:
+    """What one update saw: ``lines`` extracted, ``matched``, ``long_lines`` and how
+    many of those matched, sum of the matched lines' NIS, and the direction
+    information ``(xx, xy, yy)`` (m) of all and of the matched lines (rule 6)."""
+
+    lines: int
+    matched: int
+    long_lines: int
+    long_matched: int
+    nis_sum: float
+    info_all: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    info_matched: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+
+class HealthMonitor:
+    """Windowed figures of the last scans and the health rules of this module."""
+
+    def __init__(self, limits: HealthLimits) -> None:
+        self._limits = limits
+        self._window: deque[ScanFigures] = deque(maxlen=limits.window_scans)
+        self.scans = 0
+        self.scans_since_match = 0
+        self.invalid_returns = 0
+        self.bad_inputs = 0
+
+    def record(self, figures: ScanFigures, invalid_returns: int) -> None:
+        """Add one processed scan."""
+        self._window.append(figures)
+        self.scans += 1
+        self.invalid_returns += invalid_returns
+        self.scans_since_match = 0 if figures.matched else self.scans_since_match + 1
+
+    def record_bad_input(self) -> None:
+        """Count a malformed scan or odometry reading."""
+        self.bad_inputs += 1
+
+    def restart(self) -> None:
+        """Forget the window (after a reset of the pose); counters are kept."""
+        self._window.clear()
+        self.scans_since_match = 0
+
+    def health(self, covariance: FloatArray) -> LocHealth:
+        """Health for the filter's current ``covariance`` (3x3)."""
+        lim = self._limits
+        win = list(self._window)
+        n = len(win)
+        matched = sum(f.matched for f in win)
+        nis_sum = sum(f.nis_sum for f in win)
+        long_lines = sum(f.long_lines for f in win)
+        long_matched = sum(f.long_matched for f in win)
+        mean_nis = nis_sum / matched if matched else math.nan
+        unmatched = 1.0 - long_matched / long_lines if long_lines else math.nan
+        weak = self._weak_unmatched(win)
+        pos_sigma = math.sqrt(max(float(np.linalg.eigvalsh(covariance[:2, :2])[-1]), 0.0))
+        head_sigma = math.sqrt(max(float(covariance[2, 2]), 0.0))
+        odometry_only = self.scans == 0 or self.scans_since_match >= lim.max_scans_unmatched
+        if self.scans == 0:
+            reason = "no laser scan yet: odometry only"
+        elif odometry_only:
+            reason = f"no map line matched for {self.scans_since_match} scans: odometry only"
+        elif pos_sigma > lim.max_position_sigma_m:
+            reason = (f"position uncertain: sigma {pos_sigma:.2f} m > "
+                      f"{lim.max_position_sigma_m:.2f} m")
+        elif head_sigma > lim.max_heading_sigma_rad:
+            reason = (f"heading uncertain: sigma {math.degrees(head_sigma):.1f} deg > "
+                      f"{math.degrees(lim.max_heading_sigma_rad):.1f} deg")
+        elif matched and mean_nis > lim.max_mean_nis:
+            reason = f"innovations too large: mean NIS {mean_nis:.1f} > {lim.max_mean_nis:.1f}"
+        elif long_lines and unmatched > lim.max_unmatched_frac:
+            reason = (f"{100.0 * unmatched:.0f} % of long lines fit no wall "
+                      f"(limit {100.0 * lim.max_unmatched_frac:.0f} %)")
+        elif weak > lim.max_weak_unmatched_frac:
+            reason = (f"{100.0 * weak:.0f} % of the lines across the weakest direction fit "
+                      f"no wall (limit {100.0 * lim.max_weak_unmatched_frac:.0f} %)")
+        else:
+            reason = "ok"
+        return LocHealth(
+            healthy=reason == "ok", reason=reason,
+            mode="odometry" if odometry_only else "map",
+            matched_lines=matched / n if n else 0.0, mean_nis=mean_nis,
+            unmatched_frac=unmatched, weak_unmatched_frac=weak, position_sigma_m=pos_sigma,
+            heading_sigma_rad=head_sigma, scans=self.scans,
+            scans_since_match=self.scans_since_match,
+            invalid_returns=self.invalid_returns, bad_inputs=self.bad_inputs)
+
+    def _weak_unmatched(self, win: list[ScanFigures]) -> float:
+        """Rule 6's unmatched share (nan when too little line is seen across)."""
+        if not win:
+            return math.nan
+        ia = np.array([f.info_all for f in win]).sum(axis=0)
+        im = np.array([f.info_matched for f in win]).sum(axis=0)
+        w, v = np.linalg.eigh(np.array([[im[0], im[1]], [im[1], im[2]]]))
+        u = v[:, 0]
+        across_all = float(u[0] * u[0] * ia[0] + 2.0 * u[0] * u[1] * ia[1] + u[1] * u[1] * ia[2])
+        if across_all < self._limits.min_weak_line_m:
+            return math.nan
+        return max(0.0, 1.0 - float(w[0]) / across_all)
