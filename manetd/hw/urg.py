@@ -19,6 +19,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
+import termios
 import threading
 import time
 from collections.abc import Callable
@@ -314,7 +315,7 @@ class UrgDriver:
         self.stop()
         with self._io_lock:
             if self._port is not None:
-                with contextlib.suppress(serial.SerialException, OSError):
+                with contextlib.suppress(serial.SerialException, OSError, termios.error):
                     self._port.write(b"QT\n")
                     self._port.flush()
             self._close_port()
@@ -323,7 +324,7 @@ class UrgDriver:
         port, self._port = self._port, None
         self.connected.clear()
         if port is not None:
-            with contextlib.suppress(serial.SerialException, OSError):
+            with contextlib.suppress(serial.SerialException, OSError, termios.error):
                 port.close()
 
     def _write(self, data: bytes) -> None:
@@ -331,7 +332,7 @@ class UrgDriver:
             raise UrgError(f"{self.url}: not open")
         try:
             self._port.write(data)
-        except (serial.SerialException, OSError) as exc:
+        except (serial.SerialException, OSError, termios.error) as exc:
             raise UrgError(f"{self.url}: write failed: {exc}") from exc
 
     def _read_some(self) -> int:
@@ -341,7 +342,7 @@ class UrgDriver:
             raise UrgError(f"{self.url}: not open")
         try:
             data = self._port.read(max(1, self._port.in_waiting))
-        except (serial.SerialException, OSError, TypeError) as exc:
+        except (serial.SerialException, OSError, TypeError, termios.error) as exc:
             raise UrgError(f"{self.url}: read failed: {exc}") from exc
         if data:
             now = self.clock()

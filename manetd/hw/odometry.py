@@ -1,0 +1,71 @@
+"""Differential-drive odometry from wheel encoder counts (sans-IO; m, rad).
+
+:class:`EncoderOdometry` takes successive absolute encoder readings (counts, as the
+Khepera III ``R`` command returns them), takes the difference modulo the counter
+width (so a wrap of the 32-bit counter is a small step, not a jump of 2**32) and
+integrates the pose at the midpoint heading.
+"""
+
+from __future__ import annotations
+
+import math
+
+from manetd.geometry import Pose, wrap_angle
+
+
+def counter_delta(new: int, old: int, bits: int = 32) -> int:
+    """Signed difference ``new - old`` of two readings of a ``bits``-wide counter."""
+    span = 1 << bits
+    half = span >> 1
+    return ((new - old + half) % span) - half
+
+
+class EncoderOdometry:
+    """Pose (world frame) from encoder counts.
+
+    Parameters
+    ----------
+    m_per_count:
+        Wheel travel per encoder count (m).
+    axle_m:
+        Distance between the wheels' contact points (m).
+    counter_bits:
+        Width of the encoder counters (bits).
+    pose:
+        Starting pose.
+    """
+
+    __slots__ = ("_last", "axle_m", "counter_bits", "distance_m", "m_per_count", "pose")
+
+    def __init__(self, m_per_count: float, axle_m: float, counter_bits: int = 32,
+                 pose: Pose | None = None) -> None:
+        if m_per_count <= 0.0 or axle_m <= 0.0:
+            raise ValueError("m_per_count and axle_m must be > 0")
+        self.m_per_count = m_per_count
+        self.axle_m = axle_m
+        self.counter_bits = counter_bits
+        self.pose = pose or Pose(0.0, 0.0, 0.0)
+        self.distance_m = 0.0
+        self._last: tuple[int, int] | None = None
+
+    def reset(self, pose: Pose | None = None) -> None:
+        """Forget the last reading (the next one only sets the reference)."""
+        self._last = None
+        if pose is not None:
+            self.pose = pose
+
+    def update(self, left_counts: int, right_counts: int) -> Pose:
+        """Integrate the wheel travel since the previous reading; returns the pose."""
+        if self._last is None:
+            self._last = (left_counts, right_counts)
+            return self.pose
+        dl = counter_delta(left_counts, self._last[0], self.counter_bits) * self.m_per_count
+        dr = counter_delta(right_counts, self._last[1], self.counter_bits) * self.m_per_count
+        self._last = (left_counts, right_counts)
+        ds = 0.5 * (dl + dr)
+        dth = (dr - dl) / self.axle_m
+        mid = self.pose.theta_rad + 0.5 * dth
+        self.pose = Pose(self.pose.x_m + ds * math.cos(mid), self.pose.y_m + ds * math.sin(mid),
+                         wrap_angle(self.pose.theta_rad + dth))
+        self.distance_m += abs(ds)
+        return self.pose
