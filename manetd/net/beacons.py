@@ -505,14 +505,14 @@ def load_team_key(path: str | os.PathLike[str]) -> bytes:
     fix_new = f"create it with: openssl rand -hex 32 > {p} && chmod 600 {p}"
     try:
         st = p.stat()
+        if not stat.S_ISREG(st.st_mode):
+            raise TeamKeyError(f"{p}: team key is not a regular file ({fix_new})")
         raw = p.read_bytes()
     except FileNotFoundError:
         raise TeamKeyError(f"{p}: team key file not found ({fix_new})") from None
     except OSError as exc:
         raise TeamKeyError(f"{p}: cannot read team key file: {exc.strerror} "
                            "(fix: let the daemon's user read it)") from None
-    if not stat.S_ISREG(st.st_mode):
-        raise TeamKeyError(f"{p}: team key is not a regular file ({fix_new})")
     if st.st_mode & (stat.S_IROTH | stat.S_IWOTH | stat.S_IWGRP):
         log.warning("%s: team key file is accessible by other users (mode %o): chmod 600 %s",
                     p, stat.S_IMODE(st.st_mode), p)

@@ -17,6 +17,7 @@ import asyncio
 import errno
 import logging
 import socket
+import typing
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -60,9 +61,8 @@ class MessageEndpoint(asyncio.DatagramProtocol):
     # -- asyncio callbacks ---------------------------------------------------------
 
     def connection_made(self, transport: asyncio.BaseTransport) -> None:
-        assert isinstance(transport, asyncio.DatagramTransport)
-        self.transport = transport
-        sock = transport.get_extra_info("socket")
+        self.transport = typing.cast(asyncio.DatagramTransport, transport)
+        sock = transport.get_extra_info("socket")  # asyncio's TransportSocket wrapper
         self._v6 = sock is not None and sock.family == socket.AF_INET6
         self._closed = asyncio.get_running_loop().create_future()
 

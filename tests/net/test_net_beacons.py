@@ -1,0 +1,301 @@
+"""Beacon codec and verifier: round trips, replay window, forgeries, restarts, rate limit, key file."""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import math
+import struct
+import typing
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import msgpack
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from manetd.mission.messages import MESSAGE_TYPES, Beacon, HelpOffer, Message, PathMsg
+from manetd.mission.role import Role
+from manetd.net.beacons import (
+    FLOAT32_SUFFIXES,
+    MAC_BYTES,
+    MAX_STR_CHARS,
+    MAX_TUPLE_ITEMS,
+    REJECT_REASONS,
+    BeaconCodec,
+    BeaconError,
+    BeaconVerifier,
+    TeamKeyError,
+    load_team_key,
+    sign_body,
+)
+
+KEY = bytes(range(32))
+TEAM = ["base", "r1", "r2", "r3", "agent"]
+SRC = ("10.0.0.2", 7070)
+T0 = 1_765_000_000_000_000  # a counter start: wall clock in us
+
+
+def beacon(sender: str = "r1", x: float = 1.5, t: float = 1765000000.25) -> Beacon:
+    return Beacon(sender, t, x, -2.25, 0.5, 0.1, -0.05, Role.ON_PATH, True, "base", "agent", "base", "r2")
+
+
+def f32(v: float) -> float:
+    return float(struct.unpack(">f", struct.pack(">f", v))[0])
+
+
+def on_wire(msg: Message) -> Message:
+    """``msg`` as the receiver sees it: float32 fields rounded."""
+    changes = {f.name: f32(getattr(msg, f.name)) for f in dataclasses.fields(msg)
+               if f.name.endswith(FLOAT32_SUFFIXES) and isinstance(getattr(msg, f.name), float)}
+    return dataclasses.replace(msg, **changes)  # type: ignore[type-var]
+
+
+# --- round trips of every message type, generated from the dataclass annotations -------------
+
+_name = st.text(st.characters(codec="utf-8", exclude_categories=("Cs",)), max_size=MAX_STR_CHARS)
+
+
+def _strategy(name: str, tp: Any) -> st.SearchStrategy[Any]:
+    origin, args = typing.get_origin(tp), typing.get_args(tp)
+    if tp is float:
+        limit = 1e30 if name.endswith(FLOAT32_SUFFIXES) else 1e300
+        return st.floats(-limit, limit, allow_nan=False, allow_infinity=False)
+    if tp is int:
+        return st.integers(-(2**63), 2**63 - 1)
+    if tp is bool:
+        return st.booleans()
+    if tp is str:
+        return _name
+    if tp is Role:
+        return st.sampled_from(Role)
+    if origin is tuple:
+        return st.lists(_strategy(name, args[0]), max_size=6).map(tuple)
+    if type(None) in args:
+        return st.one_of(st.none(), _strategy(name, next(a for a in args if a is not type(None))))
+    raise AssertionError(f"no strategy for {tp}")
+
+
+def _message(cls: type[Message]) -> st.SearchStrategy[Message]:
+    hints = typing.get_type_hints(cls)
+    kw = {f.name: _strategy(f.name, hints[f.name]) for f in dataclasses.fields(cls)}
+    kw["sender"] = st.just("r1")
+    return st.builds(cls, **kw)
+
+
+@settings(max_examples=400, deadline=None)
+@given(st.one_of([_message(cls) for cls in MESSAGE_TYPES.values()]))
+def test_every_message_type_round_trips(msg: Message) -> None:
+    codec = BeaconCodec(KEY, "r1", counter_start=T0)
+    verifier = BeaconVerifier(KEY, TEAM)
+    data = codec.encode(msg)
+    out = verifier.decode(data, SRC, 0.0)
+    assert out == on_wire(msg), verifier.rejected
+    assert type(out) is type(msg)
+    assert verifier.accepted == 1 and not verifier.rejected
+
+
+def test_beacon_is_compact_and_keeps_time_in_float64() -> None:
+    codec = BeaconCodec(KEY, "r1", counter_start=T0)
+    msg = beacon()
+    data = codec.encode(msg)
+    assert len(data) <= 100
+    body = msgpack.unpackb(data[:-MAC_BYTES])
+    assert body[:3] == [1, 1, T0 + 1]
+    out = BeaconVerifier(KEY, TEAM).decode(data, SRC, 0.0)
+    assert isinstance(out, Beacon)
+    assert out.time_s == msg.time_s  # 1.7e9 s to the microsecond: float64
+    assert out.x_m == f32(1.5) and abs(out.heading_rad - 0.5) < 1e-7
+
+
+def test_encode_rejects_values_without_a_wire_form() -> None:
+    codec = BeaconCodec(KEY, "r1", counter_start=T0)
+    for bad in [dataclasses.replace(beacon(), x_m=math.nan), dataclasses.replace(beacon(), time_s=math.inf),
+                dataclasses.replace(beacon(), x_m=1e39), dataclasses.replace(beacon(), role=4),
+                dataclasses.replace(beacon(), predecessor="x" * (MAX_STR_CHARS + 1)),
+                PathMsg("r1", "agent", 2**63, 0.0, ()),
+                PathMsg("r1", "agent", 1, 0.0, tuple(["n"] * (MAX_TUPLE_ITEMS + 1))),
+                PathMsg("r1", "agent", 1, 0.0, tuple(["n" * 30] * MAX_TUPLE_ITEMS)),  # > 512 bytes
+                beacon(sender="r2")]:
+        with pytest.raises(BeaconError):
+            codec.encode(bad)  # type: ignore[arg-type]
+    with pytest.raises(TeamKeyError):
+        BeaconCodec(b"short", "r1")
+
+
+def test_schema_is_generic_over_the_message_dataclasses() -> None:
+    @dataclass(frozen=True)
+    class Extra:
+        sender: str
+        speed_mps: float
+        stamp_s: float
+        n: int
+        flag: bool
+        role: Role
+        note: str | None
+        names: tuple[str, ...]
+
+    types: dict[int, type[Any]] = {**MESSAGE_TYPES, 99: Extra}
+    codec = BeaconCodec(KEY, "r1", counter_start=T0, message_types=types)
+    verifier = BeaconVerifier(KEY, TEAM, message_types=types)
+    msg = Extra("r1", 0.1, 12345678.000001, -7, True, Role.HELPER, None, ("a", "b"))
+    assert verifier.decode(codec.encode(msg), SRC, 0.0) == dataclasses.replace(msg, speed_mps=f32(0.1))
+
+    @dataclass(frozen=True)
+    class Unsupported:
+        sender: str
+        table: dict[str, int]
+
+    with pytest.raises(TypeError, match="table"):
+        BeaconCodec(KEY, "r1", message_types={1: Unsupported})  # type: ignore[dict-item]
+
+
+# --- replay window, forgeries, restarts -------------------------------------------------------
+
+
+def test_replays_rejected_reordered_fresh_accepted_once() -> None:
+    codec = BeaconCodec(KEY, "r1", counter_start=T0)
+    v = BeaconVerifier(KEY, TEAM, window=64)
+    data = [codec.encode(beacon(x=float(i))) for i in range(100)]
+    order = [0, 5, 3, 4, 1, 2, 99, 40, 36, 98]
+    for i in order:
+        assert v.decode(data[i], SRC, 0.0) is not None, (i, v.rejected)
+    for i in order:
+        assert v.decode(data[i], SRC, 0.0) is None
+    # 99, 40, 36, 98 are replays; 0..5 fell out of the 64-wide window behind 99
+    assert v.rejected == {"replayed": 4, "too_old": 6}
+    assert v.decode(data[35], SRC, 0.0) is None and v.rejected["too_old"] == 7  # 99 - 35 == 64
+    assert v.decode(data[36 + 1], SRC, 0.0) is not None
+    assert v.accepted == len(order) + 1 and v.last_counter("r1") == T0 + 100
+
+
+def test_bad_mac_never_changes_sender_state() -> None:
+    codec = BeaconCodec(KEY, "r1", counter_start=T0)
+    v = BeaconVerifier(KEY, TEAM)
+    assert v.decode(codec.encode(beacon()), SRC, 0.0) is not None
+    # a forger without the key: far-future counter, valid structure, wrong key
+    forger = BeaconCodec(b"x" * 32, "r1", counter_start=2**64 - 10)
+    forged = forger.encode(beacon(x=99.0))
+    flipped = bytearray(codec.encode(beacon(x=5.0)))
+    flipped[-1] ^= 1
+    for d in [forged, bytes(flipped), forged[:-MAC_BYTES] + b"\0" * MAC_BYTES]:
+        assert v.decode(d, SRC, 0.0) is None
+    assert v.rejected["bad_mac"] == 3
+    assert v.last_counter("r1") == T0 + 1
+    # the genuine sender is not locked out
+    assert v.decode(codec.encode(beacon(x=6.0)), SRC, 0.0) == on_wire(beacon(x=6.0))
+
+
+def test_restarted_sender_accepted_again_and_old_packets_stay_rejected() -> None:
+    first = BeaconCodec(KEY, "r1", counter_start=T0)
+    v = BeaconVerifier(KEY, TEAM)
+    old = [first.encode(beacon(x=float(i))) for i in range(3)]
+    for d in old:
+        assert v.decode(d, SRC, 0.0) is not None
+    restarted = BeaconCodec(KEY, "r1", counter_start=T0 + 5_000_000)  # 5 s later
+    assert v.decode(restarted.encode(beacon(x=7.0)), SRC, 1.0) is not None
+    for d in old:
+        assert v.decode(d, SRC, 1.0) is None
+    assert v.rejected == {"too_old": 3}
+    # a receiver that restarted knows nothing and accepts the current sender at once
+    assert BeaconVerifier(KEY, TEAM).decode(restarted.encode(beacon()), SRC, 2.0) is not None
+
+
+def test_default_counter_start_is_the_wall_clock_so_a_restart_counts_up() -> None:
+    a = BeaconCodec(KEY, "r1")
+    b = BeaconCodec(KEY, "r1")
+    assert a.counter > 1_600_000_000 * 10**6 and b.counter >= a.counter
+
+
+def test_per_source_rate_limit_token_bucket() -> None:
+    codec = BeaconCodec(KEY, "r1", counter_start=T0)
+    v = BeaconVerifier(KEY, TEAM, rate_hz=10.0, burst=5.0)
+    results = [v.decode(codec.encode(beacon()), SRC, 100.0) is not None for _ in range(8)]
+    assert results == [True] * 5 + [False] * 3 and v.rejected["rate_limited"] == 3
+    # another source has its own bucket; the first refills at 10/s
+    assert v.decode(codec.encode(beacon()), ("10.0.0.3", 7070), 100.0) is not None
+    assert v.decode(codec.encode(beacon()), SRC, 100.05) is None
+    # 0.15 s later 2 tokens are back; the port does not matter: a source is its address
+    later = [v.decode(codec.encode(beacon()), ("10.0.0.2", port), 100.2) is not None for port in (7070, 1, 2)]
+    assert later == [True, True, False]
+
+
+def test_sender_checks() -> None:
+    codec = BeaconCodec(KEY, "r1", counter_start=T0)
+    v = BeaconVerifier(KEY, ["base", "r2"], self_id="r2")
+    assert v.decode(codec.encode(beacon()), SRC, 0.0) is None
+    assert v.rejected == {"unknown_sender": 1}
+    own = BeaconCodec(KEY, "r2", counter_start=T0)
+    assert v.decode(own.encode(beacon(sender="r2")), SRC, 0.0) is None and v.rejected["own_message"] == 1
+    pinned = BeaconVerifier(KEY, TEAM, source_addresses={"10.0.0.2": "r1", "fd00::3": "r2"})
+    assert pinned.decode(codec.encode(beacon()), ("10.0.0.3", 7070), 0.0) is None
+    assert pinned.rejected == {"address_mismatch": 1}
+    assert pinned.decode(codec.encode(beacon()), ("::ffff:10.0.0.2", 7070, 0, 0), 0.0) is not None
+    r2 = BeaconCodec(KEY, "r2", counter_start=T0)
+    assert pinned.decode(r2.encode(beacon(sender="r2")), ("fd00::3%wlan0", 7070, 0, 3), 0.0) is not None
+
+
+def test_rejections_are_logged_at_debug_with_their_reason(caplog: pytest.LogCaptureFixture) -> None:
+    v = BeaconVerifier(KEY, TEAM)
+    with caplog.at_level(logging.DEBUG, logger="manetd.net.beacons"):
+        v.decode(b"\x00" * 40, SRC, 0.0)
+        v.decode(b"\x00" * 4, SRC, 0.0)
+    assert "bad_mac" in caplog.text and "undersized" in caplog.text and "10.0.0.2" in caplog.text
+    assert set(v.rejected) <= set(REJECT_REASONS)
+
+
+def test_signed_but_malformed_bodies_are_rejected_by_reason() -> None:
+    v = BeaconVerifier(KEY, TEAM)
+    good = list(msgpack.unpackb(BeaconCodec(KEY, "r1", counter_start=T0).encode(beacon())[:-MAC_BYTES]))
+    cases = {
+        "malformed": [b"\x91" * 300 + b"\xc0", b"\xc1", b"\x93\x01\x01", msgpack.packb({"a": 1}),
+                      msgpack.packb([1, 1])],
+        "bad_version": [msgpack.packb([2, *good[1:]]), msgpack.packb([True, *good[1:]])],
+        "unknown_type": [msgpack.packb([1, 77, *good[2:]]), msgpack.packb([1, "1", *good[2:]])],
+        "bad_counter": [msgpack.packb([1, 1, -1, *good[3:]]), msgpack.packb([1, 1, 0, *good[3:]]),
+                        msgpack.packb([1, 1, 1.5, *good[3:]])],
+        "bad_field_count": [msgpack.packb([*good, 1]), msgpack.packb(good[:-1])],
+        "bad_field": [msgpack.packb([*good[:4], float("nan"), *good[5:]]),
+                      msgpack.packb([*good[:5], float("inf"), *good[6:]]),
+                      msgpack.packb([*good[:5], 3, *good[6:]]),            # int for a float
+                      msgpack.packb([*good[:10], 42, *good[11:]]),         # bad Role value
+                      msgpack.packb([*good[:11], 1, *good[12:]]),          # int for a bool
+                      msgpack.packb([*good[:12], "x" * 33, *good[13:]]),   # long name
+                      msgpack.packb([*good[:12], b"bytes", *good[13:]]),
+                      msgpack.packb([*good[:12], [1], *good[13:]])],
+    }
+    for reason, bodies in cases.items():
+        for body in bodies:
+            assert v.decode(sign_body(KEY, body), SRC, 0.0) is None, (reason, body)
+            assert v.rejected[reason] >= 1, (reason, body, v.rejected)
+    assert sum(v.rejected.values()) == sum(len(b) for b in cases.values())
+    assert v.last_counter("r1") is None  # none of them touched the sender's window
+
+
+# --- team key file ---------------------------------------------------------------------------
+
+
+def test_load_team_key(tmp_path: Path, caplog: pytest.LogCaptureFixture) -> None:
+    p = tmp_path / "team.key"
+    with pytest.raises(TeamKeyError, match="not found.*openssl rand"):
+        load_team_key(p)
+    p.write_text("zz not hex\n")
+    with pytest.raises(TeamKeyError, match="not hex"):
+        load_team_key(p)
+    p.write_text("00" * 15)
+    with pytest.raises(TeamKeyError, match="15 bytes, at least 16"):
+        load_team_key(p)
+    with pytest.raises(TeamKeyError, match="not a regular file"):
+        load_team_key(tmp_path)
+    p.write_text(KEY.hex() + "\n")
+    p.chmod(0o600)
+    caplog.clear()
+    with caplog.at_level(logging.WARNING):
+        assert load_team_key(p) == KEY
+    assert not caplog.records
+    p.chmod(0o644)
+    with caplog.at_level(logging.WARNING):
+        assert load_team_key(p) == KEY
+    assert "chmod 600" in caplog.text

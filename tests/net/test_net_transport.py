@@ -1,0 +1,113 @@
+"""The UDP endpoint on loopback: messages both ways, size check, handler errors, close."""
+
+from __future__ import annotations
+
+import asyncio
+import socket
+
+import pytest
+
+from manetd.mission.messages import Beacon, HelpOffer, Message
+from manetd.mission.role import Role
+from manetd.net.beacons import BeaconCodec, BeaconVerifier
+from manetd.net.transport import Address, MessageEndpoint, open_endpoint
+
+KEY = b"k" * 32
+TEAM = ["r1", "r2"]
+
+
+def beacon(sender: str) -> Beacon:
+    return Beacon(sender, 12.0, 1.0, 2.0, 0.5, 0.0, 0.0, Role.OFF_PATH, False, None, None, "base", None)
+
+
+class Inbox:
+    def __init__(self) -> None:
+        self.queue: asyncio.Queue[tuple[Message, Address]] = asyncio.Queue()
+
+    def __call__(self, msg: Message, addr: Address) -> None:
+        self.queue.put_nowait((msg, addr))
+
+    async def get(self) -> tuple[Message, Address]:
+        return await asyncio.wait_for(self.queue.get(), 5.0)
+
+
+async def pair(host: str) -> tuple[MessageEndpoint, MessageEndpoint, Inbox, Inbox]:
+    ia, ib = Inbox(), Inbox()
+    a = await open_endpoint(BeaconCodec(KEY, "r1", counter_start=1), BeaconVerifier(KEY, TEAM, self_id="r1"),
+                            ia, (host, 0))
+    b = await open_endpoint(BeaconCodec(KEY, "r2", counter_start=1), BeaconVerifier(KEY, TEAM, self_id="r2"),
+                            ib, (host, 0))
+    return a, b, ia, ib
+
+
+@pytest.mark.parametrize("host", ["127.0.0.1", "::1"])
+async def test_messages_both_ways(host: str) -> None:
+    a, b, ia, ib = await pair(host)
+    try:
+        assert a.send(beacon("r1"), b.local_address[:2])
+        msg, addr = await ib.get()
+        assert msg == beacon("r1") and addr[1] == a.local_address[1]
+        offer = HelpOffer("r2", "r1", 3, 1.25)
+        assert b.send(offer, addr)
+        assert (await ia.get())[0] == offer
+        assert a.stats.sent == 1 and b.stats.sent == 1
+        assert not a.send(beacon("r2"), b.local_address[:2])  # not this node's message: refused
+        assert a.stats.send_errors == 1
+    finally:
+        await a.close()
+        await b.close()
+        await a.close()
+
+
+async def test_dual_stack_socket_talks_to_ipv4_peers() -> None:
+    inbox = Inbox()
+    ep = await open_endpoint(BeaconCodec(KEY, "r2", counter_start=1),
+                             BeaconVerifier(KEY, TEAM, source_addresses={"127.0.0.1": "r1"}), inbox, ("::", 0))
+    v4 = await open_endpoint(BeaconCodec(KEY, "r1", counter_start=1), BeaconVerifier(KEY, TEAM),
+                             Inbox(), ("127.0.0.1", 0))
+    try:
+        port = ep.local_address[1]
+        assert v4.send(beacon("r1"), ("127.0.0.1", port))
+        msg, addr = await inbox.get()
+        assert msg == beacon("r1") and addr[0] == "::ffff:127.0.0.1"  # source check unmapped it
+        assert ep.send(beacon("r2"), ("127.0.0.1", v4.local_address[1]))  # IPv4 peer from a v6 socket
+    finally:
+        await ep.close()
+        await v4.close()
+
+
+async def test_bad_datagrams_are_counted_and_the_endpoint_keeps_working() -> None:
+    a, b, _, ib = await pair("127.0.0.1")
+    raw = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        dest = b.local_address[:2]
+        raw.sendto(b"\0" * 2000, dest)
+        raw.sendto(b"\0" * 5, dest)
+        raw.sendto(b"\1" * 64, dest)
+
+        def boom(msg: Message, addr: Address) -> None:
+            ib(msg, addr)
+            raise RuntimeError("handler bug")
+
+        b.on_message = boom  # a failing handler is logged, not fatal
+        a.send(beacon("r1"), dest)
+        assert (await ib.get())[0] == beacon("r1")
+        assert b.verifier.rejected == {"oversized": 1, "undersized": 1, "bad_mac": 1}
+        a.send(beacon("r1"), dest)
+        assert (await ib.get())[0] == beacon("r1")
+    finally:
+        raw.close()
+        await a.close()
+        await b.close()
+    assert not a.send(beacon("r1"), dest)  # closed
+
+
+async def test_port_in_use_is_a_clear_error() -> None:
+    a, b, _, _ = await pair("127.0.0.1")
+    try:
+        with pytest.raises(OSError, match="in use"):
+            await open_endpoint(BeaconCodec(KEY, "r1", counter_start=1), BeaconVerifier(KEY, TEAM),
+                                Inbox(), ("127.0.0.1", a.local_address[1]))
+    finally:
+        await a.close()
+        await b.close()
