@@ -36,7 +36,8 @@ class Netns:
 
     name: str
 
-    def ip(self, *args: str, check: bool = True, stdin: str | None = None) -> subprocess.CompletedProcess[str]:
+    def ip(self, *args: str, check: bool = True,
+           stdin: str | None = None) -> subprocess.CompletedProcess[str]:
         return ip("-n", self.name, *args, check=check, stdin=stdin)
 
 

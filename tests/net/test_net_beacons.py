@@ -16,7 +16,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from manetd.mission.messages import MESSAGE_TYPES, Beacon, HelpOffer, Message, PathMsg
+from manetd.mission.messages import MESSAGE_TYPES, Beacon, Message, PathMsg
 from manetd.mission.role import Role
 from manetd.net.beacons import (
     FLOAT32_SUFFIXES,
@@ -50,12 +50,13 @@ def on_wire(msg: Message) -> Message:
     """``msg`` as the receiver sees it: float32 fields rounded."""
     changes = {f.name: f32(getattr(msg, f.name)) for f in dataclasses.fields(msg)
                if f.name.endswith(FLOAT32_SUFFIXES) and isinstance(getattr(msg, f.name), float)}
-    return dataclasses.replace(msg, **changes)  # type: ignore[type-var]
+    out: Message = dataclasses.replace(typing.cast(Any, msg), **changes)
+    return out
 
 
 # --- round trips of every message type, generated from the dataclass annotations -------------
 
-_name = st.text(st.characters(codec="utf-8", exclude_categories=("Cs",)), max_size=MAX_STR_CHARS)
+_name = st.text(st.characters(codec="utf-8", exclude_categories=["Cs"]), max_size=MAX_STR_CHARS)
 
 
 def _strategy(name: str, tp: Any) -> st.SearchStrategy[Any]:
@@ -113,7 +114,8 @@ def test_beacon_is_compact_and_keeps_time_in_float64() -> None:
 def test_encode_rejects_values_without_a_wire_form() -> None:
     codec = BeaconCodec(KEY, "r1", counter_start=T0)
     for bad in [dataclasses.replace(beacon(), x_m=math.nan), dataclasses.replace(beacon(), time_s=math.inf),
-                dataclasses.replace(beacon(), x_m=1e39), dataclasses.replace(beacon(), role=4),
+                dataclasses.replace(beacon(), x_m=1e39),
+                dataclasses.replace(beacon(), role=typing.cast(Role, 4)),
                 dataclasses.replace(beacon(), predecessor="x" * (MAX_STR_CHARS + 1)),
                 PathMsg("r1", "agent", 2**63, 0.0, ()),
                 PathMsg("r1", "agent", 1, 0.0, tuple(["n"] * (MAX_TUPLE_ITEMS + 1))),
@@ -140,8 +142,9 @@ def test_schema_is_generic_over_the_message_dataclasses() -> None:
     types: dict[int, type[Any]] = {**MESSAGE_TYPES, 99: Extra}
     codec = BeaconCodec(KEY, "r1", counter_start=T0, message_types=types)
     verifier = BeaconVerifier(KEY, TEAM, message_types=types)
-    msg = Extra("r1", 0.1, 12345678.000001, -7, True, Role.HELPER, None, ("a", "b"))
-    assert verifier.decode(codec.encode(msg), SRC, 0.0) == dataclasses.replace(msg, speed_mps=f32(0.1))
+    msg: Any = Extra("r1", 0.1, 12345678.000001, -7, True, Role.HELPER, None, ("a", "b"))
+    decoded: Any = verifier.decode(codec.encode(msg), SRC, 0.0)
+    assert decoded == dataclasses.replace(msg, speed_mps=f32(0.1))
 
     @dataclass(frozen=True)
     class Unsupported:
@@ -279,7 +282,7 @@ def test_signed_but_malformed_bodies_are_rejected_by_reason() -> None:
 
 def test_load_team_key(tmp_path: Path, caplog: pytest.LogCaptureFixture) -> None:
     p = tmp_path / "team.key"
-    with pytest.raises(TeamKeyError, match="not found.*openssl rand"):
+    with pytest.raises(TeamKeyError, match=r"not found.*openssl rand"):
         load_team_key(p)
     p.write_text("zz not hex\n")
     with pytest.raises(TeamKeyError, match="not hex"):
@@ -299,3 +302,16 @@ def test_load_team_key(tmp_path: Path, caplog: pytest.LogCaptureFixture) -> None
     with caplog.at_level(logging.WARNING):
         assert load_team_key(p) == KEY
     assert "chmod 600" in caplog.text
+
+
+@pytest.mark.parametrize("key_len", [16, 32, 64, 65, 200])
+def test_truncated_hmac_is_hmac_sha256(key_len: int) -> None:
+    import hmac
+
+    from manetd.net.beacons import TruncatedHmac
+
+    key = bytes((i * 7 + 3) % 256 for i in range(key_len))
+    mac = TruncatedHmac(key)
+    for data in [b"", b"a", bytes(range(256)) * 3]:
+        assert mac.mac(data) == hmac.digest(key, data, "sha256")[:MAC_BYTES]
+        assert mac.mac(data) == mac.mac(data)  # the precomputed states are not consumed

@@ -134,7 +134,8 @@ def test_entry_from_netlink_message_shapes() -> None:
     v6 = entry_from_netlink(_rtmsg(family=AF_INET6, dst_len=128, flags=4,
                                    attrs=[("RTA_DST", "FD00:0::2"), ("RTA_GATEWAY", "fe80::1%v0"),
                                           ("RTA_PRIORITY", 1024)]))
-    assert v6 is not None and (v6.dst, v6.gateway, v6.priority, v6.onlink) == ("fd00::2", "fe80::1", 1024, True)
+    assert v6 is not None
+    assert (v6.dst, v6.gateway, v6.priority, v6.onlink) == ("fd00::2", "fe80::1", 1024, True)
     via = entry_from_netlink(_rtmsg(attrs=[("RTA_DST", "10.0.0.2"), ("RTA_VIA", {"addr": "fe80::2"})]))
     assert via is not None and via.gateway == "fe80::2"
     default = entry_from_netlink(_rtmsg(dst_len=0, attrs=[("RTA_GATEWAY", "10.0.0.1")]))
@@ -179,7 +180,7 @@ def test_entry_from_netlink_never_raises(fields: dict[str, Any], attrs: list[tup
     event_from_netlink(msg)
 
 
-_addr = st.sampled_from(sorted(ROSTER4) + ["10.0.0.77"])
+_addr = st.sampled_from([*sorted(ROSTER4), "10.0.0.77"])
 
 
 @settings(max_examples=200, deadline=None)

@@ -61,8 +61,8 @@ async def test_messages_both_ways(host: str) -> None:
 
 async def test_dual_stack_socket_talks_to_ipv4_peers() -> None:
     inbox = Inbox()
-    ep = await open_endpoint(BeaconCodec(KEY, "r2", counter_start=1),
-                             BeaconVerifier(KEY, TEAM, source_addresses={"127.0.0.1": "r1"}), inbox, ("::", 0))
+    pinned = BeaconVerifier(KEY, TEAM, source_addresses={"127.0.0.1": "r1"})
+    ep = await open_endpoint(BeaconCodec(KEY, "r2", counter_start=1), pinned, inbox, ("::", 0))
     v4 = await open_endpoint(BeaconCodec(KEY, "r1", counter_start=1), BeaconVerifier(KEY, TEAM),
                              Inbox(), ("127.0.0.1", 0))
     try:
