@@ -8,6 +8,11 @@ Both give the same interface (:class:`RouteSource`)::
         ...
     await src.close()            # idempotent
 
+``start()`` runs the event follower in a task of its own. An owner of tasks (the
+daemon, whose ``Part`` protocol this also meets) calls ``await src.open()`` (first
+dump) and runs ``src.run()`` (follows events until closed) in a task it names;
+``snapshot()`` gives the counters for the status socket.
+
 :class:`NetlinkRouteSource` binds to the IPv4/IPv6 route multicast groups *before*
 dumping, so no event between the dump and the subscription is lost (events queued
 during the dump are applied after it, in order, which converges on the kernel's
@@ -22,6 +27,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import dataclasses
 import errno
 import logging
 import socket
@@ -54,9 +60,12 @@ ViewCallback = Callable[[RouteView], None]
 class RouteSource(Protocol):
     """What the daemon needs from a route source."""
 
+    async def open(self) -> None: ...
+    async def run(self) -> None: ...
     async def start(self) -> None: ...
     def view(self) -> RouteView: ...
     def routes(self) -> AsyncIterator[RouteView]: ...
+    def snapshot(self) -> dict[str, int]: ...
     async def close(self) -> None: ...
 
 
@@ -144,16 +153,36 @@ class NetlinkRouteSource:
         self._task: asyncio.Task[None] | None = None
         self._last: RouteView = self._table.view()
         self._closed = False
+        self._running = False
         self.stats = RouteSourceStats()
 
     # -- public API --------------------------------------------------------------
 
+    async def open(self) -> None:
+        """Open the socket and do the first dump (raises OSError if netlink is unusable). Idempotent."""
+        if self._ipr is None and not self._closed and not self._running:
+            await self._connect_and_dump()
+
+    async def run(self) -> None:
+        """Follow route events (re-dumping when needed) until :meth:`close`."""
+        if self._running:
+            raise RuntimeError("NetlinkRouteSource.run() is already running")
+        self._running = True
+        try:
+            await self._follow()
+        finally:
+            self._running = False
+
     async def start(self) -> None:
-        """Open the socket and do the first dump (raises OSError if netlink is unusable)."""
+        """:meth:`open`, then :meth:`run` in a task of its own (named ``netlink-routes``)."""
         if self._task is not None or self._closed:
             return
-        await self._connect_and_dump()
-        self._task = asyncio.get_running_loop().create_task(self._follow(), name="netlink-routes")
+        await self.open()
+        self._task = asyncio.get_running_loop().create_task(self.run(), name="netlink-routes")
+
+    def snapshot(self) -> dict[str, int]:
+        """Counters for the status socket."""
+        return {**dataclasses.asdict(self.stats), "destinations": len(self._last.next_hop)}
 
     def view(self) -> RouteView:
         """The latest routing view."""
@@ -220,6 +249,9 @@ class NetlinkRouteSource:
         except BaseException:
             ipr.close()
             raise
+        if self._closed:  # closed while dumping
+            ipr.close()
+            return
         self._ipr = ipr
         self.stats.dumps += 1
         self._table.reset(entries)
@@ -236,7 +268,8 @@ class NetlinkRouteSource:
         while not self._closed:
             try:
                 if self._ipr is None:
-                    self.stats.resyncs += 1
+                    if self.stats.dumps:
+                        self.stats.resyncs += 1
                     await self._connect_and_dump()
                 failures = 0
                 await self._read_events()
@@ -299,9 +332,19 @@ class FakeRouteSource:
         self._closed = False
         self.stats = RouteSourceStats()
 
+    async def open(self) -> None:
+        if not self._started:
+            self._started = True
+            self.stats.dumps += 1
+
+    async def run(self) -> None:
+        """Nothing to follow: changes come from the test's calls."""
+
     async def start(self) -> None:
-        self._started = True
-        self.stats.dumps += 1
+        await self.open()
+
+    def snapshot(self) -> dict[str, int]:
+        return {**dataclasses.asdict(self.stats), "destinations": len(self._last.next_hop)}
 
     def view(self) -> RouteView:
         return self._last

@@ -18,7 +18,7 @@ import errno
 import logging
 import socket
 import typing
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -99,25 +99,32 @@ class MessageEndpoint(asyncio.DatagramProtocol):
 
     def send(self, msg: Message, addr: Address) -> bool:
         """Encode, sign and send ``msg`` to ``addr``; False (counted, logged) if it could not go."""
+        return self.send_many(msg, [addr]) == 1
+
+    def send_many(self, msg: Message, addrs: Sequence[Address]) -> int:
+        """Encode and sign ``msg`` once, send it to each of ``addrs``; how many went out."""
         if self.transport is None or self.transport.is_closing():
-            self.stats.send_errors += 1
-            return False
+            self.stats.send_errors += len(addrs)
+            return 0
         try:
             data = self.codec.encode(msg)
         except BeaconError as exc:
-            self.stats.send_errors += 1
+            self.stats.send_errors += len(addrs)
             log.warning("cannot encode %s: %s", type(msg).__name__, exc)
-            return False
-        if self._v6 and ":" not in str(addr[0]):
-            addr = (f"::ffff:{addr[0]}", *addr[1:])  # IPv4 peer through a dual-stack socket
-        try:
-            self.transport.sendto(data, addr)
-        except OSError as exc:
-            self.stats.send_errors += 1
-            log.debug("send to %s failed: %s", addr, exc)
-            return False
-        self.stats.sent += 1
-        return True
+            return 0
+        sent = 0
+        for addr in addrs:
+            if self._v6 and ":" not in str(addr[0]):
+                addr = (f"::ffff:{addr[0]}", *addr[1:])  # IPv4 peer through a dual-stack socket
+            try:
+                self.transport.sendto(data, addr)
+            except OSError as exc:
+                self.stats.send_errors += 1
+                log.debug("send to %s failed: %s", addr, exc)
+                continue
+            sent += 1
+        self.stats.sent += sent
+        return sent
 
     async def close(self) -> None:
         """Close the socket. Idempotent."""

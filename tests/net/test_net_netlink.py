@@ -155,3 +155,22 @@ async def test_fake_source_same_interface_and_shapes() -> None:
     await src.close()
     assert [v async for v in it] == []  # iterators end on close
     await src.close()
+
+
+@pytest.mark.netns
+async def test_owner_runs_the_follower_and_close_ends_it(netns: Netns) -> None:
+    """The daemon's way: open() dumps, run() in a task the daemon names, close() ends run()."""
+    netns.ip("route", "add", "10.99.0.2", "via", "10.99.0.2", "dev", "v0", "proto", "42")
+    src = NetlinkRouteSource(ROSTER, BABEL, netns=netns.name)
+    await src.open()
+    assert src.view().next_hop == {"r1": "r1"}
+    task = asyncio.get_running_loop().create_task(src.run(), name="routes")
+    try:
+        it = src.routes()
+        netns.ip("route", "add", "10.99.0.9", "via", "10.99.0.2", "dev", "v0", "proto", "42")
+        await wait_view(it, lambda v: v.first_hop("agent") == "r1")
+        snap = src.snapshot()
+        assert snap["dumps"] == 1 and snap["events"] >= 1 and snap["destinations"] == 2
+    finally:
+        await src.close()
+        await asyncio.wait_for(task, TIMEOUT_S)  # returns by itself once closed

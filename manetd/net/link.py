@@ -1,0 +1,125 @@
+"""The daemon's message link: who gets a message, and an inbox between two ticks.
+
+:class:`UdpLink` meets the daemon's ``Link`` part protocol (``open``/``run``/
+``close``/``snapshot``, ``drain``, ``send``, ``rejected``) on top of one
+:class:`~manetd.net.transport.MessageEndpoint`:
+
+- ``send(None, msg, routes)``: to every one-hop neighbour of ``routes`` (beacons);
+- ``send(dest, msg, routes)``: to ``dest`` only (path and help messages: the Brain
+  names the node, which is a one-hop neighbour or its first hop);
+- addresses from the roster (node id -> address) at one UDP ``port``;
+- received messages wait in a bounded inbox (oldest dropped, counted as
+  ``inbox_overflow``) until ``drain()``.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import collections
+import logging
+from collections.abc import Mapping
+from typing import Any
+
+from manetd.mission.messages import Message, NodeId
+from manetd.net.beacons import BeaconCodec, BeaconVerifier
+from manetd.net.routeview import RouteView
+from manetd.net.transport import Address, MessageEndpoint, open_endpoint
+
+log = logging.getLogger(__name__)
+
+
+class UdpLink:
+    """Signed mission messages to and from one-hop neighbours over UDP.
+
+    Parameters
+    ----------
+    codec, verifier:
+        this node's :class:`BeaconCodec` and :class:`BeaconVerifier`.
+    addresses:
+        node id -> address (the team roster) where each node listens on ``port``.
+    bind:
+        local (address, port) to bind; ``("::", port)`` for every address.
+    inbox_max:
+        messages kept between two :meth:`drain` calls.
+    """
+
+    def __init__(self, codec: BeaconCodec, verifier: BeaconVerifier, addresses: Mapping[NodeId, str],
+                 port: int, bind: tuple[str, int], *, inbox_max: int = 256,
+                 interface: str | None = None) -> None:
+        self.codec = codec
+        self.verifier = verifier
+        self.addresses = dict(addresses)
+        self.port = port
+        self.bind = bind
+        self.interface = interface
+        self._inbox: collections.deque[Message] = collections.deque()
+        self._inbox_max = inbox_max
+        self._endpoint: MessageEndpoint | None = None
+        self.arrived: asyncio.Event | None = None
+        """Set when a message enters the inbox (created by :meth:`open`; cleared by the reader)."""
+        self.dropped = collections.Counter[str]()
+        """Messages not sent or not kept, by reason (``no_address``, ``inbox_overflow``, ``send_failed``)."""
+
+    async def open(self) -> None:
+        """Bind the UDP socket. Idempotent."""
+        if self._endpoint is None:
+            self.arrived = asyncio.Event()
+            self._endpoint = await open_endpoint(self.codec, self.verifier, self._received, self.bind,
+                                                 interface=self.interface)
+
+    async def run(self) -> None:
+        """Nothing to run: datagrams arrive through the endpoint's callbacks."""
+
+    async def close(self) -> None:
+        """Close the socket. Idempotent."""
+        ep, self._endpoint = self._endpoint, None
+        if ep is not None:
+            await ep.close()
+
+    @property
+    def local_address(self) -> Address:
+        if self._endpoint is None:
+            raise RuntimeError("link not open")
+        return self._endpoint.local_address
+
+    def _received(self, msg: Message, addr: Address) -> None:
+        if len(self._inbox) >= self._inbox_max:
+            self._inbox.popleft()
+            self.dropped["inbox_overflow"] += 1
+        self._inbox.append(msg)
+        if self.arrived is not None:
+            self.arrived.set()
+
+    def drain(self) -> list[Message]:
+        """Messages accepted since the last call, oldest first."""
+        out = list(self._inbox)
+        self._inbox.clear()
+        return out
+
+    def send(self, dest: NodeId | None, msg: Message, routes: RouteView) -> None:
+        """To ``dest``, or to every one-hop neighbour of ``routes`` when None. Never blocks."""
+        targets = sorted(routes.neighbours) if dest is None else [dest]
+        addrs: list[Address] = []
+        for node in targets:
+            addr = self.addresses.get(node)
+            if addr is None:
+                self.dropped["no_address"] += 1
+                log.debug("no address for %s: %s not sent", node, type(msg).__name__)
+            else:
+                addrs.append((addr, self.port))
+        if not addrs:
+            return
+        sent = 0 if self._endpoint is None else self._endpoint.send_many(msg, addrs)
+        if sent < len(addrs):
+            self.dropped["send_failed"] += len(addrs) - sent
+
+    def rejected(self) -> Mapping[str, int]:
+        """Rejected datagrams by reason (the verifier's and the transport's)."""
+        return dict(self.verifier.rejected)
+
+    def snapshot(self) -> Mapping[str, Any]:
+        """Counters for the status socket."""
+        ep = self._endpoint
+        return {"accepted": self.verifier.accepted, "rejected": dict(self.verifier.rejected),
+                "dropped": dict(self.dropped), "sent": ep.stats.sent if ep else 0,
+                "send_errors": ep.stats.send_errors if ep else 0, "inbox": len(self._inbox)}
