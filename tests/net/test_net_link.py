@@ -21,7 +21,8 @@ def beacon(sender: str, x: float = 0.0) -> Beacon:
 async def links(port: int = 0, inbox_max: int = 256) -> dict[str, UdpLink]:
     out: dict[str, UdpLink] = {}
     for node, addr in ADDRS.items():
-        link = UdpLink(BeaconCodec(KEY, node, counter_start=1), BeaconVerifier(KEY, list(ADDRS), self_id=node),
+        verifier = BeaconVerifier(KEY, list(ADDRS), self_id=node)
+        link = UdpLink(BeaconCodec(KEY, node, counter_start=1), verifier,
                        {**ADDRS, "ghost": "127.0.0.9"} if node == "r1" else ADDRS, port, (addr, port),
                        inbox_max=inbox_max)
         await link.open()
