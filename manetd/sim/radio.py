@@ -26,6 +26,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 
 from manetd.geometry import FloatArray, segments_crossed_many
 from manetd.mission.messages import NodeId
@@ -99,9 +100,9 @@ class LogDistanceRadio:
 RadioModel = DiskRadio | LogDistanceRadio
 
 
-def links(q: FloatArray, min_quality: float) -> FloatArray:
+def links(q: FloatArray, min_quality: float) -> npt.NDArray[np.bool_]:
     """Boolean matrix of pairs in radio range (``q >= min_quality``)."""
-    return np.asarray(q >= min_quality)
+    return np.asarray(q >= min_quality, dtype=bool)
 
 
 def unicast_delivery(q: float | FloatArray, mac_retries: int) -> float | FloatArray:

@@ -94,13 +94,14 @@ class LinkStateRouting:
         self.neighbours: BoolArray = np.zeros((n, n), dtype=bool)
         """[j, i]: j counts i as a symmetric one-hop neighbour."""
         self._topo = np.zeros((n, n, n), dtype=bool)  # [m, o, x]: m holds "o links to x"
-        self._topo_exp = np.full((n, n), -math.inf)  # [m, o]: m's entry for o expires
+        self._topo_exp = np.full((n, n), math.inf)  # [m, o]: m's entry for o expires (inf: none)
         self.next_hop: IntArray = np.full((n, n), -1, dtype=np.int64)
         """[m, d]: index of m's first hop towards d, -1 without a route."""
         self.hops: IntArray = np.full((n, n), -1, dtype=np.int64)
         """[m, d]: hop count of m's route to d, -1 without a route."""
         self._views: list[RouteView | None] = [None] * n
         self._q: FloatArray = np.zeros((n, n))
+        self._next_expiry = -math.inf
         self.hellos_sent = 0
         self.tcs_sent = 0
         self.table_changes = 0
@@ -147,22 +148,26 @@ class LinkStateRouting:
             if self._next_hello[s] <= now_s:  # a long step: do not send a burst
                 self._next_hello[s] = now_s + t.hello_interval_s
             self.hellos_sent += 1
-        nb = ((self._heard_count >= t.hellos_to_detect)
-              & (now_s - self._heard_last <= t.neighbour_hold_s) & self._sym)
-        changed = np.any(nb != self.neighbours, axis=1)
-        dirty |= changed
-        self.neighbours = nb
+        if due.size or now_s >= self._next_expiry:
+            nb = ((self._heard_count >= t.hellos_to_detect)
+                  & (now_s - self._heard_last <= t.neighbour_hold_s) & self._sym)
+            dirty |= np.any(nb != self.neighbours, axis=1)
+            self.neighbours = nb
+            # until the next hello, neighbours change only when one expires
+            last = self._heard_last[nb]
+            self._next_expiry = (float(last.min()) + t.neighbour_hold_s + 1e-9
+                                 if last.size else math.inf)
         for o in np.flatnonzero(self._next_tc <= now_s).tolist():
             self._flood_tc(o, now_s, dirty)
             self._next_tc[o] += t.tc_interval_s + rng.uniform(-t.hello_jitter_s, t.hello_jitter_s)
             if self._next_tc[o] <= now_s:
                 self._next_tc[o] = now_s + t.tc_interval_s
             self.tcs_sent += 1
-        expired = (self._topo_exp < now_s) & np.isfinite(self._topo_exp)
+        expired = self._topo_exp < now_s
         if expired.any():
             mm, oo = np.nonzero(expired)
             self._topo[mm, oo, :] = False
-            self._topo_exp[mm, oo] = -math.inf
+            self._topo_exp[mm, oo] = math.inf
             dirty[mm] = True
         for m in np.flatnonzero(dirty).tolist():
             self._recompute(m)

@@ -151,10 +151,10 @@ class Simulation:
         self.mobile_idx = [self.world.index[m] for m in mobile]
         self._mobile = self.world.mobile.copy()
         self._sensing = [k != "base" for k in self.kinds]
-        self._odo = None
+        self.odometry = None
         if scn.odometry.pose_source == "odometry":
             d = scn.body.drive
-            self._odo = [Odometry(p, d.wheel_radius_m, d.axle_m, scn.odometry.wheel_noise, rngs[4])
+            self.odometry = [Odometry(p, d.wheel_radius_m, d.axle_m, scn.odometry.wheel_noise, rngs[4])
                          for p in poses.values()]
         self._obstacles: list[Sequence[Obstacle]] = [() for _ in self.ids]
         self._next_scan = [0.0 for _ in self.ids]
@@ -190,21 +190,22 @@ class Simulation:
         q = self.radio.quality(world.xy)
         self.routing.step(now, q)
         self.telemetry.step(now, self.routing, q)
+        self.bus.begin_tick(q)
         drive = scn.body.drive
         laser_period = scn.laser.period_s
         for i, ctl in enumerate(self.controllers):
             nid = self.ids[i]
-            pose = self._odo[i].pose if self._odo is not None else world.pose(nid)
+            pose = self.odometry[i].pose if self.odometry is not None else world.pose(nid)
             if self._sensing[i] and self._mobile[i] and now + 1e-9 >= self._next_scan[i]:
                 self._next_scan[i] = now + laser_period
                 true = world.pose(nid)
                 ranges = world.scan(nid)
                 # the robot maps its scan with its own pose estimate, as the daemon does
                 self._obstacles[i] = scan_to_obstacles(ranges, world.laser.angles_rad,
-                                                       pose if self._odo is not None else true)
+                                                       pose if self.odometry is not None else true)
             out = ctl.step(now, BrainInputs(pose, self.routing.route_view(nid), self.bus.take(i),
                                             self._obstacles[i]))
-            self.bus.send(i, out.outbox, q)
+            self.bus.send(i, out.outbox)
             self.roles[i] = int(out.role)
             self.on_path[i] = out.on_path
             self.acc.help_requests[nid] = out.help_requests_sent
@@ -215,10 +216,10 @@ class Simulation:
         link = links(q, self.min_quality)
         self._measure(now, link)
         world.step(dt)
-        if self._odo is not None:
+        if self.odometry is not None:
             for i in self.mobile_idx:
                 left, right = world.wheels[i].tolist()
-                self._odo[i].update(left, right, dt)
+                self.odometry[i].update(left, right, dt)
         self.tick += 1
 
     def _measure(self, now: float, link: np.ndarray[Any, np.dtype[np.bool_]]) -> None:

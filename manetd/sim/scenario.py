@@ -50,7 +50,7 @@ class AgentSpec:
         """Waypoints the agent follows (m): out, then back to the start if asked."""
         out = tuple(self.waypoints)
         if self.return_to_start:
-            out += tuple(reversed(self.waypoints[:-1])) + ((self.start[0], self.start[1]),)
+            out += (*reversed(self.waypoints[:-1]), (self.start[0], self.start[1]))
         return out
 
 

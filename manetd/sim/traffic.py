@@ -62,27 +62,47 @@ class MessageBus:
         self.counters = BusCounters()
         self._inbox: list[list[Message]] = [[] for _ in self.ids]
         self._pending: list[list[Message]] = [[] for _ in self.ids]
+        n = len(self.ids)
+        self._q: FloatArray = np.zeros((n, n))
+        self._in_range: list[npt.NDArray[np.int64]] = [np.zeros(0, dtype=np.int64)] * n
+        self._q_rows: list[FloatArray] = [np.zeros(0)] * n
+        self._lossless = [True] * n
 
-    def send(self, sender: int, outbox: Sequence[OutgoingLike], q: FloatArray) -> None:
+    def begin_tick(self, q: FloatArray) -> None:
+        """Take the tick's delivery matrix ``q`` (N, N): who is in range of whom."""
+        self._q = q
+        inr = q >= self.min_quality
+        self._in_range = [np.flatnonzero(row) for row in inr]
+        self._q_rows = [q[i, r] for i, r in enumerate(self._in_range)]
+        self._lossless = [bool(np.all(qr >= 1.0)) for qr in self._q_rows]
+
+    def send(self, sender: int, outbox: Sequence[OutgoingLike], q: FloatArray | None = None) -> None:
         """Put ``sender``'s outbox on the air; receptions become visible to
         :meth:`take` after the next :meth:`deliver` (the end of the tick), so the
-        order in which nodes step within a tick does not matter."""
+        order in which nodes step within a tick does not matter. ``q`` (N, N) is the
+        tick's delivery matrix, if :meth:`begin_tick` was not called with it."""
         if not outbox:
             return
+        if q is not None and q is not self._q:
+            self.begin_tick(q)
         rng = self._rng
         c = self.counters
-        row = q[sender]
+        row = self._q[sender]
+        inr = self._in_range[sender]
         for out in outbox:
             dest = out.dest
             if dest is None:
                 c.broadcast_frames += 1
-                inr = np.flatnonzero(row >= self.min_quality)
                 if inr.size == 0:
                     continue
-                ok = inr[rng.random(inr.size) < row[inr]]
-                for j in ok.tolist():
-                    self._pending[j].append(out.msg)
-                c.broadcast_receptions += int(ok.size)
+                if self._lossless[sender]:
+                    ok = inr.tolist()
+                else:
+                    ok = inr[rng.random(inr.size) < self._q_rows[sender]].tolist()
+                msg = out.msg
+                for j in ok:
+                    self._pending[j].append(msg)
+                c.broadcast_receptions += len(ok)
                 continue
             c.unicast_sent += 1
             j = self.index.get(dest)
@@ -92,7 +112,7 @@ class MessageBus:
             qj = float(row[j])
             if qj < self.min_quality:
                 c.unicast_lost_out_of_range += 1
-            elif rng.random() < float(unicast_delivery(qj, self.mac_retries)):
+            elif qj >= 1.0 or rng.random() < float(unicast_delivery(qj, self.mac_retries)):
                 self._pending[j].append(out.msg)
             else:
                 c.unicast_lost_radio += 1

@@ -84,6 +84,9 @@ class World:
         """Contacts so far: a body that was free and touched a wall or another body."""
         self._touching = np.zeros(len(self.ids), dtype=bool)
         self._xy_view = self.state[:, :2]
+        self._version = 0
+        self._gaps_version = -1
+        self._gaps: FloatArray = np.zeros(0)
 
     # --- state -------------------------------------------------------------------
     @property
@@ -98,6 +101,7 @@ class World:
     def set_pose(self, node: NodeId, pose: Pose) -> None:
         """Place a node (tests, teleports); no collision check."""
         self.state[self.index[node]] = (pose.x_m, pose.y_m, pose.theta_rad)
+        self._version += 1
 
     def set_wheels(self, node: NodeId, left_radps: float, right_radps: float) -> None:
         """Command a node's wheel speeds (rad/s), saturated at the wheel limit the way
@@ -117,23 +121,29 @@ class World:
         moved = np.flatnonzero(self.mobile & np.any(self.wheels != 0.0, axis=1))
         if moved.size == 0:
             return
+        gaps = self.clearances()
+        # no body moves farther than this in one step: two bodies close in at most twice it
+        reach = 2.0 * b.drive.wheel_radius_m * b.drive.wheel_max_radps * dt_s + 1e-6
         new = self.state.copy()
+        wr, ax = b.drive.wheel_radius_m, b.drive.axle_m
         for i in moved.tolist():
             x, y, th = self.state[i].tolist()
             left, right = self.wheels[i].tolist()
-            p = integrate_wheels(Pose(x, y, th), left, right, b.drive.wheel_radius_m,
-                                 b.drive.axle_m, dt_s)
+            p = integrate_wheels(Pose(x, y, th), left, right, wr, ax, dt_s)
             new[i] = (p.x_m, p.y_m, p.theta_rad)
-        cand = new[moved, :2]
-        blocked = np.zeros(moved.size, dtype=bool)
-        if self.walls.shape[0]:
-            blocked |= points_to_segments(cand, self.walls).min(axis=1) < r
-        others = new[:, :2]
-        d = np.hypot(cand[:, 0:1] - others[None, :, 0], cand[:, 1:2] - others[None, :, 1])
-        d[np.arange(moved.size), moved] = np.inf
-        blocked |= d.min(axis=1) < 2.0 * r
-        for k, i in enumerate(moved.tolist()):
-            if blocked[k]:
+        near = moved[gaps[moved] < reach]
+        blocked = np.zeros(near.size, dtype=bool)
+        if near.size:
+            cand = new[near, :2]
+            if self.walls.shape[0]:
+                blocked |= points_to_segments(cand, self.walls).min(axis=1) < r
+            others = new[:, :2]
+            d = np.hypot(cand[:, 0:1] - others[None, :, 0], cand[:, 1:2] - others[None, :, 1])
+            d[np.arange(near.size), near] = np.inf
+            blocked |= d.min(axis=1) < 2.0 * r
+        stuck = set(near[blocked].tolist())
+        for i in moved.tolist():
+            if i in stuck:
                 if not self._touching[i]:
                     self.collisions += 1
                 self._touching[i] = True
@@ -142,9 +152,17 @@ class World:
             else:
                 self._touching[i] = False
                 self.state[i] = new[i]
+        self._version += 1
 
     def clearances(self) -> FloatArray:
         """Gap (m) from each body's edge to the nearest wall or other body (N,)."""
+        if self._gaps_version == self._version:
+            return self._gaps
+        self._gaps = self._clearances()
+        self._gaps_version = self._version
+        return self._gaps
+
+    def _clearances(self) -> FloatArray:
         r = self.body.radius_m
         xy = self.state[:, :2]
         gap = np.full(len(self.ids), np.inf)

@@ -1,0 +1,104 @@
+"""``manetd sim SCENARIO --out DIR [--seed N]``: run a mission in the simulator.
+
+Shows a progress bar on stderr, prints a summary table, and writes the report
+directory (``metrics.json``, ``trace.npz``, ``telemetry.npz``, PNG plots). A bad
+scenario prints an error naming the file, the key and what is wrong, and exits
+with status 2 without touching ``DIR``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+from pathlib import Path
+from typing import Any, TextIO
+
+from manetd.yamlconf import ConfigError
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("scenario", help="scenario file (YAML), e.g. configs/scenarios/corridor.yaml")
+    parser.add_argument("--out", required=True, help="report directory (replaced if it exists)")
+    parser.add_argument("--seed", type=int, default=None, help="random seed (default: the scenario's)")
+    parser.add_argument("--duration", type=float, default=None,
+                        help="simulated time (s) instead of the scenario's duration_s")
+    parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+class ProgressBar:
+    """A one-line progress bar on ``stream``; plain lines every 10 % when not a terminal."""
+
+    def __init__(self, stream: TextIO, width: int = 40) -> None:
+        self.stream = stream
+        self.width = width
+        self.tty = stream.isatty()
+        self._last_decile = -1
+
+    def __call__(self, now_s: float, total_s: float) -> None:
+        frac = min(1.0, now_s / total_s) if total_s > 0 else 1.0
+        if self.tty:
+            n = int(frac * self.width)
+            self.stream.write(f"\r[{'#' * n}{'.' * (self.width - n)}] {frac * 100:5.1f}% "
+                              f"{now_s:7.1f}/{total_s:.0f} s")
+            if frac >= 1.0:
+                self.stream.write("\n")
+            self.stream.flush()
+            return
+        dec = int(frac * 10)
+        if dec != self._last_decile:
+            self._last_decile = dec
+            self.stream.write(f"sim: {frac * 100:3.0f}% ({now_s:.0f}/{total_s:.0f} s)\n")
+            self.stream.flush()
+
+
+def summary_table(m: dict[str, Any]) -> str:
+    """The terminal summary of a run's metrics."""
+    rows = [
+        ("scenario", f"{m['scenario']} (seed {m['seed']})"),
+        ("max agent distance from base", f"{m['max_agent_distance_m']:.1f} m"),
+        ("agent back at start", f"{m['agent_back_at_start']} "
+                                f"({m['agent_final_distance_to_start_m']:.2f} m from it)"),
+        ("telemetry sent / lost", f"{m['packets_sent']} / {m['packets_lost']}"),
+        ("loss ratio", f"{m['loss_ratio'] * 100:.2f} %"),
+        ("  lost by reason", ", ".join(f"{k} {v}" for k, v in m["packets_lost_by_reason"].items())),
+        ("longest outage", f"{m['longest_outage_s']:.1f} s"),
+        ("connected fraction", f"{m['connected_fraction'] * 100:.1f} %"),
+        ("agent route fraction", f"{m['route_fraction'] * 100:.1f} %"),
+        ("collisions", str(m["collisions"])),
+        ("min clearance", f"{m['min_clearance_m']:.3f} m"),
+        ("help requests", str(m["help_requests"])),
+        ("simulated / wall time", f"{m['sim_time_s']:.0f} s / {m['wall_time_s']:.1f} s"),
+        ("realtime factor", f"{m['realtime_factor']:.0f} x"),
+    ]
+    w = max(len(k) for k, _ in rows)
+    line = "-" * (w + 2 + max(len(v) for _, v in rows))
+    return "\n".join([line, *(f"{k.ljust(w)}  {v}" for k, v in rows), line])
+
+
+def run(args: argparse.Namespace) -> int:
+    from manetd.sim.report import write_report
+    from manetd.sim.runner import Simulation
+    from manetd.sim.scenario import load_scenario
+
+    try:
+        loaded = load_scenario(args.scenario)
+        if args.duration is not None:
+            if not args.duration > 0:
+                raise ConfigError("--duration", "", f"must be > 0 s, got {args.duration}")
+            loaded = dataclasses.replace(
+                loaded, scenario=dataclasses.replace(loaded.scenario, duration_s=args.duration))
+        if args.seed is not None and args.seed < 0:
+            raise ConfigError("--seed", "", f"must be >= 0, got {args.seed}")
+    except ConfigError as exc:
+        print(f"manetd sim: bad scenario: {exc}", file=sys.stderr)
+        return 2
+    sim = Simulation(loaded, seed=args.seed)
+    bar = None if args.quiet else ProgressBar(sys.stderr)
+    metrics = sim.run(progress=bar)
+    out = write_report(sim, metrics, Path(args.out), plots=not args.no_plots)
+    print(summary_table(metrics))
+    print(f"report: {out}/ (metrics.json, trace.npz, telemetry.npz"
+          f"{', plots' if not args.no_plots else ''})")
+    return 0

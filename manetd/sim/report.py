@@ -1,0 +1,65 @@
+"""The report directory of a run: ``metrics.json``, ``trace.npz``, ``telemetry.npz``
+and the PNG plots, written into a temporary sibling directory and renamed into
+place, so a failed run never leaves a half-written report.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from manetd.sim.plots import write_plots
+from manetd.sim.runner import Simulation
+
+METRIC_KEYS = ("max_agent_distance_m", "packets_sent", "packets_lost", "loss_ratio",
+               "longest_outage_s", "connected_fraction", "collisions", "min_clearance_m",
+               "help_requests", "sim_time_s", "wall_time_s", "realtime_factor", "seed", "scenario")
+"""Keys of ``metrics.json`` that are a contract (more may follow them)."""
+
+
+def _jsonable(v: Any) -> Any:
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    if isinstance(v, dict):
+        return {k: _jsonable(x) for k, x in v.items()}
+    return v
+
+
+def write_report(sim: Simulation, metrics: dict[str, Any], out: Path, plots: bool = True) -> Path:
+    """Write the report of a finished run into ``out`` (replacing an older one)."""
+    out = Path(out)
+    parent = out.resolve().parent
+    parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=parent))
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o777 & ~umask)  # mkdtemp makes it private; a report is not
+    try:
+        (tmp / "metrics.json").write_text(json.dumps(_jsonable(metrics), indent=2) + "\n",
+                                          encoding="utf-8")
+        sim.trace.save(tmp / "trace.npz")
+        tel = sim.telemetry
+        np.savez_compressed(tmp / "telemetry.npz", send_s=np.asarray(tel.send_s),
+                            hops=np.asarray(tel.hops, dtype=np.int16),
+                            reason=np.asarray(tel.reason, dtype=np.int8))
+        if plots:
+            write_plots(tmp, sim.trace.arrays(), sim.world.walls,
+                        tel.lost_per_second(sim.tick * sim.scenario.tick_s), sim.scenario.name)
+        old = None
+        if out.exists():
+            old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old.", dir=parent))
+            out.rename(old / out.name)
+        tmp.rename(out)
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return out

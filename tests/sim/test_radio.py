@@ -1,0 +1,64 @@
+"""Radio models: range, walls, symmetry, unicast retries."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from manetd.sim.radio import DiskRadio, LogDistanceRadio, links, pair_delivery, unicast_delivery
+
+
+def test_disk_links_exactly_within_r_max() -> None:
+    xy = np.array([[0.0, 0.0], [24.9, 0.0], [25.1, 0.0], [0.0, -10.0]])
+    q = DiskRadio(25.0).quality(xy)
+    assert q[0, 1] == 1.0 and q[1, 0] == 1.0
+    assert q[0, 2] == 0.0 and q[2, 0] == 0.0
+    assert q[1, 2] == 1.0  # 0.2 m apart
+    assert np.all(np.diag(q) == 0.0)
+    assert np.array_equal(q, q.T)
+
+
+def test_disk_ignores_walls_and_applies_uniform_loss() -> None:
+    xy = np.array([[0.0, 0.0], [10.0, 0.0]])
+    q = DiskRadio(25.0, loss_probability=0.2).quality(xy)
+    assert q[0, 1] == pytest.approx(0.8)
+
+
+def test_log_distance_r_max_is_where_the_link_is_lost() -> None:
+    walls = np.zeros((0, 4))
+    radio = LogDistanceRadio(25.0, walls, fade_db=0.3, min_quality=0.05)
+    d = np.array([5.0, 20.0, 24.0, 25.0, 26.0])
+    xy = np.column_stack([np.concatenate([[0.0], d]), np.zeros(d.size + 1)])
+    q = radio.quality(xy)[0, 1:]
+    assert q[0] > 0.999
+    assert np.all(np.diff(q) < 0)  # fades with distance
+    assert q[3] == pytest.approx(0.05)
+    lk = links(radio.quality(xy), radio.min_quality)
+    assert lk[0, 1:4].all() and not lk[0, 5]
+
+
+def test_a_wall_between_two_radios_cuts_the_range() -> None:
+    wall = np.array([[10.0, -5.0, 10.0, 5.0]])
+    radio = LogDistanceRadio(25.0, wall, wall_loss_db=6.0)
+    free = LogDistanceRadio(25.0, np.zeros((0, 4)), wall_loss_db=6.0)
+    xy = np.array([[0.0, 0.0], [20.0, 0.0], [0.0, 20.0]])  # 0-1 crosses the wall, 0-2 not
+    q, qf = radio.quality(xy), free.quality(xy)
+    assert qf[0, 1] > 0.9
+    assert q[0, 1] < radio.min_quality  # 6 dB less: range ~ 25 * 10**(-6/30) = 15.8 m
+    assert q[0, 2] == pytest.approx(qf[0, 2])
+    assert np.array_equal(q, q.T)
+    # one wall shrinks the range by 10**(-wall_loss / (10 n))
+    short = np.array([[0.0, 0.0], [15.0, 0.0]])
+    assert links(radio.quality(short), radio.min_quality)[0, 1]
+
+
+def test_unicast_retries_raise_delivery() -> None:
+    assert unicast_delivery(0.5, 0) == pytest.approx(0.5)
+    assert unicast_delivery(0.5, 3) == pytest.approx(1 - 0.5**4)
+
+
+def test_pair_delivery_lists_only_pairs_in_range() -> None:
+    xy = np.array([[0.0, 0.0], [10.0, 0.0], [40.0, 0.0]])
+    q = DiskRadio(25.0).quality(xy)
+    pairs = pair_delivery(["a", "b", "c"], q, 0.05)
+    assert pairs == {("a", "b"): 1.0, ("b", "a"): 1.0}

@@ -1,0 +1,109 @@
+"""World physics, kinematics and the simulated URG laser."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from manetd.geometry import Pose, raycast, raycast_circles
+from manetd.sim.kinematics import integrate_wheels
+from manetd.sim.laser import LaserModel, urg_angles_rad
+from manetd.sim.world import World
+
+BOX = np.array([[-5.0, -5.0, 5.0, -5.0], [5.0, -5.0, 5.0, 5.0], [5.0, 5.0, -5.0, 5.0],
+                [-5.0, 5.0, -5.0, -5.0]])
+
+
+def test_urg_has_682_steps_over_240_degrees() -> None:
+    a = urg_angles_rad()
+    assert a.size == 682
+    assert a[0] == pytest.approx((44 - 384) * 2 * math.pi / 1024)
+    assert a[-1] == pytest.approx((725 - 384) * 2 * math.pi / 1024)
+    assert math.degrees(a[-1] - a[0]) == pytest.approx(681 * 360 / 1024)
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_laser_matches_the_brute_force_ray_caster(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    walls = rng.uniform(-5, 5, (8, 4))
+    centres = rng.uniform(-4, 4, (4, 2))
+    ox, oy, th = (*rng.uniform(-3, 3, 2), rng.uniform(-4, 4))
+    if np.any(np.hypot(centres[:, 0] - ox, centres[:, 1] - oy) < 0.3):
+        centres = centres[np.hypot(centres[:, 0] - ox, centres[:, 1] - oy) >= 0.3]
+    laser = LaserModel()
+    got = laser.cast(ox, oy, th, walls, centres, 0.2)
+    ang = laser.angles_rad + th
+    ref = np.minimum(raycast(ox, oy, ang, walls, 5.6), raycast_circles(ox, oy, ang, centres, 0.2, 5.6))
+    ref[ref < 0.02] = np.inf
+    both_inf = np.isinf(got) & np.isinf(ref)
+    assert np.all(both_inf | np.isclose(got, ref, rtol=1e-9, atol=1e-9))
+
+
+def test_scan_sees_walls_and_other_bodies_within_range_only() -> None:
+    walls = np.array([[3.0, -10.0, 3.0, 10.0]])
+    w = World(walls, {"a": Pose(0.0, 0.0, 0.0), "b": Pose(0.0, 2.0, 0.0)})
+    r = w.scan("a")
+    a = w.laser.angles_rad
+    front = np.argmin(np.abs(a))
+    assert r[front] == pytest.approx(3.0)
+    left = np.argmin(np.abs(a - math.pi / 2))
+    assert r[left] == pytest.approx(2.0 - 0.06)
+    back = np.argmin(np.abs(a + math.pi / 2))
+    assert math.isinf(r[back])  # nothing within 5.6 m to the right
+
+
+def test_straight_and_turning_wheels() -> None:
+    p = integrate_wheels(Pose(0.0, 0.0, 0.0), 10.0, 10.0, 0.02, 0.09, 1.0)
+    assert (p.x_m, p.y_m, p.theta_rad) == pytest.approx((0.2, 0.0, 0.0))
+    # spin on the spot: w = r (wR - wL) / L
+    p = integrate_wheels(Pose(1.0, 1.0, 0.0), -5.0, 5.0, 0.02, 0.1, 1.0)
+    assert (p.x_m, p.y_m) == pytest.approx((1.0, 1.0))
+    assert p.theta_rad == pytest.approx(2.0)
+    # a quarter circle of radius v / w
+    v, w = 0.1, 0.5
+    r, axle = 0.02, 0.1
+    wr, wl = (v + w * axle / 2) / r, (v - w * axle / 2) / r
+    p = integrate_wheels(Pose(0.0, 0.0, 0.0), wl, wr, r, axle, math.pi / 2 / w)
+    assert (p.x_m, p.y_m) == pytest.approx((v / w, v / w))
+
+
+def test_a_body_driven_into_a_wall_stops_and_counts_one_collision() -> None:
+    w = World(BOX, {"a": Pose(4.5, 0.0, 0.0)}, mobile=["a"])
+    w.set_wheels("a", 10.0, 10.0)
+    for _ in range(100):
+        w.step(0.1)
+    assert w.collisions == 1
+    assert w.pose("a").x_m <= 5.0 - 0.06 + 1e-9
+    assert w.clearances()[0] >= 0.0
+    x_stop = w.pose("a").x_m
+    w.set_wheels("a", -10.0, -10.0)  # backing off is allowed
+    w.step(0.1)
+    assert w.pose("a").x_m == pytest.approx(x_stop - 10.0 * w.body.drive.wheel_radius_m * 0.1)
+    w.set_wheels("a", 10.0, 10.0)
+    for _ in range(40):
+        w.step(0.1)
+    assert w.collisions == 2
+
+
+def test_bodies_do_not_pass_through_each_other() -> None:
+    w = World(BOX, {"a": Pose(-1.0, 0.0, 0.0), "b": Pose(1.0, 0.0, math.pi)}, mobile=["a", "b"])
+    w.set_wheels("a", 10.0, 10.0)
+    w.set_wheels("b", 10.0, 10.0)
+    for _ in range(60):
+        w.step(0.1)
+    assert w.distance("a", "b") >= 0.12 - 1e-9
+    assert w.collisions == 2
+
+
+def test_static_nodes_ignore_wheel_commands_and_limits_hold() -> None:
+    w = World(BOX, {"base": Pose(0.0, 0.0, 0.0), "a": Pose(-3.0, 0.0, 0.0)}, mobile=["a"])
+    w.set_wheels("base", 10.0, 10.0)
+    w.set_wheels("a", 100.0, 50.0)  # saturated, keeping the curvature
+    left, right = w.wheels[1]
+    lim = w.body.drive.wheel_max_radps
+    assert max(abs(left), abs(right)) == pytest.approx(lim)
+    assert left / right == pytest.approx(2.0)
+    w.step(0.1)
+    assert w.pose("base") == Pose(0.0, 0.0, 0.0)
