@@ -519,11 +519,14 @@ def _check_key(key: bytes) -> None:
 
 
 def load_team_key(path: str | os.PathLike[str]) -> bytes:
-    """Read the team key from ``path``: hex text (``openssl rand -hex 32 > team.key``).
+    """Read the team key from ``path``.
 
+    Two forms: hex text (``openssl rand -hex 32 > team.key``; whitespace around it
+    ignored), or raw bytes (``head -c 32 /dev/urandom > team.key``): a file whose
+    content, stripped, is only hex digits is read as hex, any other as raw bytes.
     Raises :class:`TeamKeyError` naming the file and the fix if it is missing,
-    unreadable, not hex, or shorter than 16 bytes. Logs a warning if other users
-    may read or change it.
+    unreadable, or shorter than 16 bytes (after hex decoding). Logs a warning if
+    other users may read or change it.
     """
     p = Path(path)
     fix_new = f"create it with: openssl rand -hex 32 > {p} && chmod 600 {p}"
@@ -540,12 +543,13 @@ def load_team_key(path: str | os.PathLike[str]) -> bytes:
     if st.st_mode & (stat.S_IROTH | stat.S_IWOTH | stat.S_IWGRP):
         log.warning("%s: team key file is accessible by other users (mode %o): chmod 600 %s",
                     p, stat.S_IMODE(st.st_mode), p)
-    try:
-        text = raw.decode("ascii").strip()
-        key = bytes.fromhex(text)
-    except (UnicodeDecodeError, ValueError):
-        raise TeamKeyError(f"{p}: team key is not hex text ({fix_new})") from None
+    text = raw.strip()
+    is_hex = bool(text) and all(c in b"0123456789abcdefABCDEF" for c in text)
+    if is_hex and len(text) % 2:
+        raise TeamKeyError(f"{p}: team key looks like hex but has an odd number of digits ({fix_new})")
+    key = bytes.fromhex(text.decode("ascii")) if is_hex else raw
     if len(key) < MIN_KEY_BYTES:
-        raise TeamKeyError(f"{p}: team key is {len(key)} bytes, at least {MIN_KEY_BYTES} needed "
+        form = "hex key" if is_hex else "key"
+        raise TeamKeyError(f"{p}: {form} is {len(key)} bytes, at least {MIN_KEY_BYTES} needed "
                            f"({fix_new})")
     return key

@@ -285,11 +285,20 @@ def test_load_team_key(tmp_path: Path, caplog: pytest.LogCaptureFixture) -> None
     with pytest.raises(TeamKeyError, match=r"not found.*openssl rand"):
         load_team_key(p)
     p.write_text("zz not hex\n")
-    with pytest.raises(TeamKeyError, match="not hex"):
+    with pytest.raises(TeamKeyError, match="11 bytes, at least 16"):
         load_team_key(p)
     p.write_text("00" * 15)
-    with pytest.raises(TeamKeyError, match="15 bytes, at least 16"):
+    with pytest.raises(TeamKeyError, match="hex key is 15 bytes, at least 16"):
         load_team_key(p)
+    p.write_text("abc" * 11)
+    with pytest.raises(TeamKeyError, match="odd number"):
+        load_team_key(p)
+    p.write_bytes(b"")
+    with pytest.raises(TeamKeyError, match="0 bytes"):
+        load_team_key(p)
+    raw = bytes(range(200, 232)) + b"\n"  # head -c 32 /dev/urandom: raw bytes, used as they are
+    p.write_bytes(raw)
+    assert load_team_key(p) == raw
     with pytest.raises(TeamKeyError, match="not a regular file"):
         load_team_key(tmp_path)
     p.write_text(KEY.hex() + "\n")

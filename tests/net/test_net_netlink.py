@@ -7,6 +7,7 @@ import json
 import subprocess
 import sys
 from collections.abc import AsyncIterator, Callable
+from pathlib import Path
 
 import pytest
 
@@ -137,6 +138,35 @@ def test_manetd_routes_cli(netns: Netns) -> None:
     assert rows == [["10.99.0.2", "10.99.0.2", "neighbour"], ["10.99.0.9", "10.99.0.2"]]
     bad = subprocess.run([*base, "--node", "oops"], capture_output=True, text=True, timeout=60)
     assert bad.returncode == 1 and "NAME=ADDR" in bad.stderr
+
+
+ROBOT_YAML = """\
+node: {id: me, kind: robot}
+team:
+  base: r1
+  agent: agent
+  roster: {me: 10.99.0.1, r1: 10.99.0.2, agent: 10.99.0.9}
+mesh:
+  interface: v0
+  routing: {daemon: olsrd, protocol: 100}
+hardware:
+  base: {backend: sim}
+"""
+
+
+@pytest.mark.netns
+def test_manetd_routes_cli_with_a_robot_configuration(netns: Netns, tmp_path: Path) -> None:
+    netns.ip("route", "add", "10.99.0.2", "via", "10.99.0.2", "dev", "v0", "proto", "100", "metric", "2")
+    netns.ip("route", "add", "10.99.0.9", "via", "10.99.0.2", "dev", "v0", "proto", "100", "metric", "2")
+    netns.ip("route", "add", "10.99.0.3", "via", "10.99.0.3", "dev", "v0", "proto", "42")
+    cfg = tmp_path / "robot.yaml"
+    cfg.write_text(ROBOT_YAML)
+    base = [sys.executable, "-m", "manetd.cli", "routes", "--netns", netns.name, "--config", str(cfg)]
+    out = subprocess.run([*base, "--json"], capture_output=True, text=True, timeout=60, check=True).stdout
+    assert json.loads(out)["next_hop"] == {"agent": "r1", "r1": "r1"}
+    cfg.write_text(ROBOT_YAML.replace("protocol: 100", "protocol: 3"))
+    bad = subprocess.run(base, capture_output=True, text=True, timeout=60)
+    assert bad.returncode == 1 and "robot.yaml" in bad.stderr and "protocol" in bad.stderr
 
 
 async def test_fake_source_same_interface_and_shapes() -> None:
