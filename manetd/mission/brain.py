@@ -115,6 +115,8 @@ def _finite_message(msg: Message, limit_m: float) -> bool:
     if type(msg) is Beacon:
         return (_isfinite(msg.time_s) and _isfinite(msg.heading_rad) and _isfinite(msg.vx_mps)
                 and _isfinite(msg.vy_mps) and abs(msg.x_m) <= limit_m and abs(msg.y_m) <= limit_m)
+    if type(msg) is PathMsg:
+        return _isfinite(msg.time_s)
     for name in _FLOAT_FIELDS[type(msg)]:
         v = getattr(msg, name)
         if not _isfinite(v) or (name in ("x_m", "y_m") and abs(v) > limit_m):
@@ -168,8 +170,7 @@ class Brain:
         self.role = {"base": Role.BASE, "agent": Role.AGENT, "robot": Role.OFF_PATH}[kind]
         self.dropped: dict[str, int] = {}
         """Messages or inputs rejected, by reason (counters)."""
-        self.sent: dict[str, int] = {}
-        """Messages sent, by type name (counters)."""
+        self._sent: dict[type, int] = {}
         self._next_beacon_s = -math.inf
         self._next_path_s = -math.inf
         self._path_seq = 0
@@ -186,7 +187,10 @@ class Brain:
         self._v = (0.0, 0.0)
         self._hop_base: NodeId | None = None
         self._hop_agent: NodeId | None = None
-        self._active_avoidance = 0
+        self.last_stack: Sequence[Task] = ()
+        self._nominal_tasks = 0
+        """The NSB task stack of the last tick, active avoidance tasks first (for plots
+        and the benchmark)."""
 
     # ------------------------------------------------------------------ helpers
 
@@ -195,8 +199,14 @@ class Brain:
 
     def _send(self, out: list[Outgoing], dest: NodeId | None, msg: Message) -> None:
         out.append(Outgoing(dest, msg))
-        name = type(msg).__name__
-        self.sent[name] = self.sent.get(name, 0) + 1
+        sent = self._sent
+        cls = type(msg)
+        sent[cls] = sent.get(cls, 0) + 1
+
+    @property
+    def sent(self) -> dict[str, int]:
+        """Messages sent, by type name (counters)."""
+        return {cls.__name__: n for cls, n in self._sent.items()}
 
     # --------------------------------------------------------------------- step
 
@@ -218,7 +228,17 @@ class Brain:
         self._hop_agent = None if hop == me else hop
 
         for msg in inputs.inbox:
-            self._receive(msg, now_s, px, py, out)
+            if type(msg) is Beacon:  # the common cases, kept short
+                # one isfinite for four fields: NaN and inf survive the sum
+                if (msg.sender != me and abs(msg.x_m) <= lim and abs(msg.y_m) <= lim
+                        and _isfinite(msg.time_s + msg.heading_rad + msg.vx_mps + msg.vy_mps)):
+                    self._on_beacon(msg, now_s)
+                else:
+                    self._drop("own_message" if msg.sender == me else "non_finite")
+            elif type(msg) is PathMsg and msg.sender != me and _isfinite(msg.time_s):
+                self._on_path_msg(msg, now_s, out)
+            else:
+                self._receive(msg, now_s, px, py, out)
 
         tasks: list[Task] = []
         if not pose_ok:
@@ -233,45 +253,40 @@ class Brain:
             self._robot(now_s, px, py, tasks, out)
 
         vx = vy = 0.0
-        self._active_avoidance = 0
+        self.last_stack = tasks
         if pose_ok and self.kind != "base" and self.role is not Role.AGENT_HALTED:
             try:
-                vx, vy, self._active_avoidance = compose_velocity(
-                    px, py, tasks, inputs.obstacles, self._robot_obstacles(now_s), self.params)
+                vx, vy, self.last_stack = compose_velocity(
+                    px, py, tasks, inputs.obstacles, self.table.fresh_positions(now_s), self.params)
                 vx, vy = saturate(vx, vy, self.params.v_max_mps)
             except (ValueError, ArithmeticError):
                 self._drop("control_error")
                 vx = vy = 0.0
         self._v = (vx, vy)
+        self._nominal_tasks = len(tasks)
+        on_path = self._on_path_flag()
 
         if pose_ok and now_s + _SLACK >= self._next_beacon_s:
             self._next_beacon_s = self._next_deadline(self._next_beacon_s, now_s,
                                                       self.params.beacon_period_s)
-            self._send(out, None, Beacon(
-                sender=self.node_id, time_s=now_s, x_m=px, y_m=py, heading_rad=pose.theta_rad,
-                vx_mps=vx, vy_mps=vy, role=self.role, on_path=self._on_path_flag(now_s),
-                predecessor=self._predecessor, successor=self._successor,
-                hop_to_base=self._hop_base, hop_to_agent=self._hop_agent))
+            self._send(out, None, Beacon(me, now_s, px, py, pose.theta_rad, vx, vy, self.role, on_path,
+                                         self._predecessor, self._successor,
+                                         self._hop_base, self._hop_agent))
 
-        return BrainOutputs(vx, vy, tuple(out), self.role, self._on_path_flag(now_s),
-                            self._predecessor, self._successor, self._target,
-                            self.requester.requests_sent)
+        return BrainOutputs(vx, vy, tuple(out), self.role, on_path, self._predecessor, self._successor,
+                            self._target, self.requester.requests_sent)
 
     @staticmethod
     def _next_deadline(prev_s: float, now_s: float, period_s: float) -> float:
         nxt = prev_s + period_s
         return nxt if nxt + _SLACK > now_s and nxt - now_s <= period_s else now_s + period_s
 
-    def _on_path_flag(self, now_s: float) -> bool:
+    def _on_path_flag(self) -> bool:
         if self.kind == "agent":
             return self._hop_base is not None
         if self.kind == "robot":
             return self.role in (Role.ON_PATH, Role.LOST_PREDECESSOR)
         return False
-
-    def _robot_obstacles(self, now_s: float) -> list[Obstacle]:
-        me = self.node_id
-        return [e.obstacle for e in self.table.fresh_entries(now_s) if e.beacon.sender != me]
 
     # ------------------------------------------------------------------ inbox
 
@@ -378,10 +393,13 @@ class Brain:
 
     def _robot(self, now_s: float, px: float, py: float, tasks: list[Task], out: list[Outgoing]) -> None:
         p = self.params
-        on_path = self.path.on_path(now_s)
-        if not on_path and self.path.successor is not None:
-            self.path.leave()
-        self.responder.expire(now_s, on_path)
+        path = self.path
+        rx = path.last_rx_s
+        on_path = rx is not None and now_s - rx <= p.path_timeout_s
+        if not on_path and path.successor is not None:
+            path.leave()
+        if self.responder.assignment is not None:
+            self.responder.expire(now_s, on_path)
         hop = self._hop_base
         table = self.table
 
@@ -536,7 +554,7 @@ class Brain:
             "kind": self.kind,
             "time_s": now,
             "role": self.role.name.lower(),
-            "on_path": self._on_path_flag(now),
+            "on_path": self._on_path_flag(),
             "predecessor": self._predecessor,
             "successor": self._successor,
             "target": list(self._target) if self._target is not None else None,
@@ -549,7 +567,7 @@ class Brain:
                      "age_s": None if path.last_rx_s is None else now - path.last_rx_s},
             "help": {"requester": self.requester.snapshot(), "responder": self.responder.snapshot()},
             "waypoint_index": self.route.index if self.kind == "agent" else None,
-            "avoidance_active": self._active_avoidance,
+            "avoidance_active": len(self.last_stack) - self._nominal_tasks,
             "dropped": dict(self.dropped),
             "sent": dict(self.sent),
         }

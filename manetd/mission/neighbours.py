@@ -3,27 +3,27 @@
 A beacon is heard only from a one-hop neighbour, so a node with a beacon younger
 than ``timeout_s`` (receiver's clock, s) is a neighbour; older entries are kept as
 *last known positions* (targets for the lost-predecessor and returning behaviours)
-until the table is full, when the longest-silent node is forgotten.
+until the table is full, when the longest-silent node is forgotten. Entries are
+updated in place: a beacon costs no allocation beyond its position tuple.
 """
 
 from __future__ import annotations
 
 from collections.abc import Iterator
 
-from manetd.geometry import Obstacle
 from manetd.mission.messages import Beacon, NodeId
 
 
 class NeighbourEntry:
-    """Last beacon of one node, when it arrived (receiver's clock, s), and the node as
-    a point obstacle for collision avoidance (built once per beacon)."""
+    """Last beacon of one node, when it arrived (receiver's clock, s), and its
+    position ``xy`` (m)."""
 
-    __slots__ = ("beacon", "obstacle", "rx_s")
+    __slots__ = ("beacon", "rx_s", "xy")
 
     def __init__(self, beacon: Beacon, rx_s: float) -> None:
         self.beacon = beacon
         self.rx_s = rx_s
-        self.obstacle = Obstacle(beacon.x_m, beacon.y_m, beacon.x_m, beacon.y_m)
+        self.xy = (beacon.x_m, beacon.y_m)
 
 
 class NeighbourTable:
@@ -42,8 +42,13 @@ class NeighbourTable:
         """Remember ``beacon`` heard at ``now_s`` (s); forget the longest-silent node
         when the table is full."""
         entries = self._entries
-        old = entries.pop(beacon.sender, None)
-        if old is None and len(entries) >= self.max_nodes:
+        e = entries.get(beacon.sender)
+        if e is not None:
+            e.beacon = beacon
+            e.rx_s = now_s
+            e.xy = (beacon.x_m, beacon.y_m)
+            return
+        if len(entries) >= self.max_nodes:
             oldest = min(entries, key=lambda n: entries[n].rx_s)
             del entries[oldest]
         entries[beacon.sender] = NeighbourEntry(beacon, now_s)
@@ -62,14 +67,19 @@ class NeighbourTable:
         if node is None:
             return None
         e = self._entries.get(node)
-        return None if e is None else (e.beacon.x_m, e.beacon.y_m)
+        return None if e is None else e.xy
 
     def fresh_entries(self, now_s: float) -> Iterator[NeighbourEntry]:
-        """Entries younger than the timeout, in the order they were last heard."""
+        """Entries younger than the timeout, in the order first heard."""
         limit = now_s - self.timeout_s
         for e in self._entries.values():
             if e.rx_s >= limit:
                 yield e
+
+    def fresh_positions(self, now_s: float) -> list[tuple[float, float]]:
+        """Positions (m) of the nodes younger than the timeout (the neighbours)."""
+        limit = now_s - self.timeout_s
+        return [e.xy for e in self._entries.values() if e.rx_s >= limit]
 
     def age_s(self, node: NodeId, now_s: float) -> float | None:
         """Seconds since ``node`` was last heard, or None if never."""

@@ -1,0 +1,89 @@
+"""One full control tick of an on-path robot: ``Brain.step`` (5 neighbours in the
+table, a few laser obstacles, its path message and the neighbours' beacons in the
+inbox) then ``point_velocity_to_wheels``; reference in the same run: the same NSB
+stack (the tick's tasks and active avoidance tasks) solved with ``nsb_reference``
+(numpy pinv). Targets: tick <= reference / 5 and <= 50 us median."""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Callable
+
+from tables import Table, median_time_s
+
+from manetd.control.nsb import nsb_reference
+from manetd.control.unicycle import DriveGeometry, point_velocity_to_wheels
+from manetd.geometry import Obstacle, Pose
+from manetd.mission.brain import Brain, BrainInputs
+from manetd.mission.messages import Beacon, Message, PathMsg
+from manetd.mission.params import BrainParams
+from manetd.mission.role import Role
+from manetd.net.routeview import RouteView
+
+REPEAT = 3000
+WARMUP = 300
+DT_S = 0.1
+
+POSE = Pose(10.0, 0.3, 0.2)
+NEIGHBOURS = {  # name -> (x, y, role): predecessor r0, successor r2, three off-path robots
+    "r0": (0.0, 0.0, Role.ON_PATH), "r2": (20.0, 1.0, Role.ON_PATH),
+    "r3": (10.6, 0.6, Role.OFF_PATH), "r4": (8.0, -3.0, Role.OFF_PATH), "r5": (12.0, 4.0, Role.OFF_PATH),
+}
+ROUTES = RouteView({"base": "r0", "r0": "r0", "agent": "r2", "r2": "r2", "r3": "r3", "r4": "r4", "r5": "r5"})
+OBSTACLES = (Obstacle(9.0, 0.0, 11.0, 0.0), Obstacle(9.0, 2.0, 11.0, 2.0),
+             Obstacle(11.5, -1.0, 11.5, 3.0), Obstacle.point(10.2, 0.9))
+GEOM = DriveGeometry()
+
+
+def beacons(t: float) -> tuple[Message, ...]:
+    return tuple(Beacon(n, t, x, y, 0.0, 0.0, 0.0, role, role is Role.ON_PATH, None, None, None, None)
+                 for n, (x, y, role) in NEIGHBOURS.items())
+
+
+def make_tick(with_inbox: bool) -> tuple[Brain, Callable[[], object]]:
+    """A robot on the path with 5 neighbours in its table, and its tick function.
+
+    ``with_inbox``: ticks 0.1 s apart, each with the 5 neighbours' beacons and the
+    path message in the inbox and its own beacon and forwarded path message out (a
+    10 Hz control loop). Otherwise: ticks 0.1 ms apart with an empty inbox, so the
+    table and the path membership stay fresh through the run (Brain.step alone).
+    """
+    brain = Brain("r1", "robot", "base", "agent", BrainParams())
+    clock = itertools.count(5)
+    n = REPEAT + WARMUP + 2 * 5000 + 10
+    inboxes = [(*beacons(0.0), PathMsg("r2", "agent", k + 1, 0.0, ("agent", "r2"))) for k in range(n)]
+    for k in range(5):  # fill the table and join the path
+        brain.step(k * 1e-4, BrainInputs(POSE, ROUTES, inboxes[k], OBSTACLES))
+    quiet: tuple[Message, ...] = ()
+    dt = DT_S if with_inbox else 1e-4
+
+    def tick() -> tuple[float, float]:
+        k = next(clock)
+        o = brain.step(k * dt, BrainInputs(POSE, ROUTES, inboxes[k] if with_inbox else quiet, OBSTACLES))
+        return point_velocity_to_wheels(o.vx_mps, o.vy_mps, POSE.theta_rad, GEOM)
+
+    return brain, tick
+
+
+def run() -> list[Table]:
+    table = Table("control tick: Brain.step (on path, 5 neighbours, 4 obstacles) + wheels")
+    brain, tick = make_tick(with_inbox=True)
+    t_tick = median_time_s(tick, REPEAT, WARMUP)
+    snap = brain.snapshot()
+    assert snap["role"] == "on_path", snap["role"]
+    quiet_brain, quiet_tick = make_tick(with_inbox=False)
+    t_quiet = median_time_s(quiet_tick, REPEAT, WARMUP)
+    assert quiet_brain.snapshot()["role"] == "on_path"
+    stack = list(brain.last_stack)  # the tick's own tasks: avoidance on top, then the on-path pair
+
+    def reference() -> object:
+        v = nsb_reference(stack)
+        return point_velocity_to_wheels(float(v[0]), float(v[1]), POSE.theta_rad, GEOM)
+
+    t_ref = median_time_s(reference, REPEAT, WARMUP)
+    table.add("active avoidance tasks", snap["avoidance_active"], "", "", None, "d")  # type: ignore[arg-type]
+    table.add("tick, inbox of 5 beacons + path message", t_tick * 1e6, "us", "<= 50 us", t_tick <= 50e-6)
+    table.add("tick, table filled, empty inbox", t_quiet * 1e6, "us", "<= 50 us", t_quiet <= 50e-6)
+    table.add(f"reference: nsb_reference on the same {len(stack)} tasks + wheels", t_ref * 1e6, "us")
+    table.add("tick / reference", t_tick / t_ref, "", "<= 0.2", t_tick / t_ref <= 0.2)
+    return [table]
