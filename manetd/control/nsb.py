@@ -24,8 +24,9 @@ Rank is decided exactly as ``numpy.linalg.pinv(J, rcond=RCOND)`` does: a
 singular value counts when it is larger than ``RCOND`` times the largest one.
 For a stack J (M x 2) with Gram matrix G = J^T J, s_1^2 is the top eigenvalue
 of G and s_1 s_2 = sqrt(det G), where det G = sum over row pairs of
-(r_i x r_j)^2 (Cauchy-Binet) is accumulated without cancellation, so the
-decision holds on near-singular stacks too. :func:`nsb_reference` computes
+(r_i x r_j)^2 (Cauchy-Binet) is accumulated without cancellation (and by
+``math.hypot``, without underflow), so the decision holds on near-singular
+stacks too. :func:`nsb_reference` computes
 the same thing with ``numpy.linalg.pinv`` and the same ``rcond``: it is the
 test oracle and the benchmark reference.
 
@@ -69,7 +70,6 @@ RCOND = 1e-6
 """Relative singular-value cutoff (dimensionless), as ``rcond`` of ``numpy.linalg.pinv``."""
 
 _hypot = math.hypot
-_sqrt = math.sqrt
 
 
 def _top_direction(ga: float, gb: float, gc: float, hd: float, h: float) -> tuple[float, float]:
@@ -179,7 +179,7 @@ def nsb(tasks: Sequence[Task], rcond: float = RCOND) -> tuple[float, float]:
     rank = 0  # of the stack so far: N = I (0), I - n n^T (1)
     nx = ny = 0.0
     ga = gb = gc = 0.0  # Gram matrix J_1k^T J_1k of the stack
-    detg = 0.0  # det of the Gram matrix, Cauchy-Binet
+    s12 = 0.0  # s_1 s_2 = sqrt(det of the Gram matrix), Cauchy-Binet, kept by hypot
     rows: list[tuple[float, float]] = []
     last = len(tasks) - 1
     idx = -1
@@ -208,8 +208,7 @@ def nsb(tasks: Sequence[Task], rcond: float = RCOND) -> tuple[float, float]:
         for row in J:
             jx, jy = row
             for qx, qy in rows:
-                c = qx * jy - qy * jx
-                detg += c * c
+                s12 = _hypot(s12, qx * jy - qy * jx)
             rows.append(row)
             ga += jx * jx
             gb += jx * jy
@@ -219,7 +218,7 @@ def nsb(tasks: Sequence[Task], rcond: float = RCOND) -> tuple[float, float]:
         lmax = 0.5 * (ga + gc) + h
         if lmax == 0.0:
             continue  # all rows so far are zero: N = I
-        if _sqrt(detg) > rcond * lmax:
+        if s12 > rcond * lmax:
             break  # the stack fills R^2: N = 0
         rank = 1
         # unit top eigenvector of the Gram matrix, the cancellation-free form
@@ -230,6 +229,8 @@ def nsb(tasks: Sequence[Task], rcond: float = RCOND) -> tuple[float, float]:
             x = gb
             y = h - hd
         n = _hypot(x, y)
+        if n == 0.0:
+            break  # isotropic Gram matrix (s_1 == s_2): the stack fills R^2
         nx = x / n
         ny = y / n
     return vx, vy
