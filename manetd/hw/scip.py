@@ -160,18 +160,33 @@ def encode_values(values: npt.ArrayLike, width: int = 3) -> bytes:
     return chars.astype(np.uint8).tobytes()
 
 
+def _weights(width: int) -> IntArray:
+    w = np.left_shift(1, 6 * np.arange(width - 1, -1, -1, dtype=np.int64))
+    w.flags.writeable = False
+    return w
+
+
+#: byte -> its 6-bit value (``c - 0x30``), or 0xFF for a byte that is no SCIP character.
+_SIX_BIT = bytes((c - 0x30) if 0x30 <= c <= 0x6F else 0xFF for c in range(256))
+_WEIGHTS = (_weights(2), _weights(3), _weights(4))
+_W3_32 = _WEIGHTS[1].astype(np.int32)
+_W3_32.flags.writeable = False
+#: (sum of a line mod 256) -> its checksum character.
+_CHECKSUM_OF_SUM = bytes((b & 0x3F) + 0x30 for b in range(256))
+
+
 def decode_values(data: bytes, width: int = 3) -> IntArray:
     """Vectorised decode of ``width``-char groups (a joined data block) to integers."""
-    if len(data) % width:
+    if width < 1 or len(data) % width:
         raise ScipError(f"{len(data)} data characters is not a multiple of {width}")
-    a = np.frombuffer(data, dtype=np.uint8).astype(np.int64) - 0x30
-    if a.size and (a.min() < 0 or a.max() > 0x3F):
+    six = data.translate(_SIX_BIT)
+    if b"\xff" in six:
         raise ScipError("data holds bytes that are not SCIP characters")
-    a = a.reshape(-1, width)
-    out = a[:, 0]
-    for i in range(1, width):
-        out = (out << 6) | a[:, i]
-    return np.ascontiguousarray(out)
+    a = np.frombuffer(six, dtype=np.uint8).reshape(-1, width)
+    if width == 3:  # 18 bits: exact in int32, half the memory of int64
+        return np.asarray(a.astype(np.int32) @ _W3_32, dtype=np.int64)
+    w = _WEIGHTS[width - 2] if 2 <= width <= 4 else _weights(width)
+    return np.asarray(a.astype(np.int64) @ w, dtype=np.int64)
 
 
 def frame_data(payload: bytes, line_chars: int = LINE_CHARS) -> bytes:
@@ -198,23 +213,24 @@ def join_data_lines(block: bytes) -> bytes:
     stride = LINE_CHARS + 2
     full = n // stride
     rest = n - full * stride
-    buf = np.frombuffer(block, dtype=np.uint8)
-    if full and (rest == 0 or rest >= 3):
-        lines = buf[: full * stride].reshape(full, stride)
-        if bool((lines[:, -1] == LF).all()):
-            body = lines[:, :LINE_CHARS]
-            sums = (body.sum(axis=1, dtype=np.int64) & 0x3F) + 0x30
-            if not bool((sums == lines[:, LINE_CHARS]).all()):
-                bad = int(np.flatnonzero(sums != lines[:, LINE_CHARS])[0])
-                raise ScipChecksumError(f"checksum mismatch on data line {bad}")
-            head = body.tobytes()
-            if rest == 0:
-                return head
-            tail = block[full * stride:]
-            if LF in tail[:-1]:
-                return _join_slow(block)
-            return head + check_line(tail[:-1])
-    return _join_slow(block)
+    end = full * stride
+    if not full or (0 < rest < 3) or block[stride - 1:end:stride] != b"\n" * full:
+        return _join_slow(block)
+    lines = np.frombuffer(block, dtype=np.uint8, count=end).reshape(full, stride)
+    body = lines[:, :LINE_CHARS]
+    # sum mod 256 per line, then (& 0x3F) + 0x30 by table: fewer numpy calls
+    expect = body.sum(axis=1, dtype=np.uint8).tobytes().translate(_CHECKSUM_OF_SUM)
+    if expect != block[LINE_CHARS:end:stride]:
+        got = block[LINE_CHARS:end:stride]
+        bad = next(i for i in range(full) if expect[i] != got[i])
+        raise ScipChecksumError(f"checksum mismatch on data line {bad}")
+    head = body.tobytes()
+    if rest == 0:
+        return head
+    tail = block[end:-1]
+    if LF in tail:
+        return _join_slow(block)
+    return head + check_line(tail)
 
 
 def _join_slow(block: bytes) -> bytes:
@@ -521,13 +537,15 @@ class RawScan:
     values: IntArray
 
 
-def decode_scan(reply: Reply) -> RawScan:
+def decode_scan(reply: Reply, echo: ScanEcho | None = None) -> RawScan:
     """Decode a GD/GS (status 00) or MD/MS (status 99) scan reply.
 
+    ``echo``: the already parsed echo of ``reply`` (see :class:`ScanDecoder`).
     Raises :class:`ScipStatusError` on an error status and :class:`ScipError`
     (:class:`ScipChecksumError` for checksums) when the data is not a whole scan.
     """
-    echo = parse_scan_echo(reply.echo)
+    if echo is None:
+        echo = parse_scan_echo(reply.echo)
     expected = "99" if echo.command in ("MD", "MS") else "00"
     if reply.status != expected:
         raise ScipStatusError(echo.command, reply.status)
@@ -545,6 +563,86 @@ def decode_scan(reply: Reply) -> RawScan:
         raise ScipError(
             f"{echo.command} scan has {len(data)} data chars, expected {echo.count * width}")
     return RawScan(echo=echo, timestamp_ms=ts, values=decode_values(data, width))
+
+
+class ScanDecoder:
+    """Scan decoding for a stream (sans-IO).
+
+    A streamed scan echoes the same line each time (scans ``00``), so the decoder
+    keeps the parsed echo; once told the request with :meth:`expect`, a block that
+    starts with that echo and the scan status is decoded on a fast path straight
+    from the block's bytes (the same checks, fewer copies). Anything else goes
+    through :func:`parse_reply` and :func:`decode_scan`.
+    """
+
+    __slots__ = ("_echo", "_line", "_nchars", "_prefix")
+
+    def __init__(self) -> None:
+        self._line = b""
+        self._echo: ScanEcho | None = None
+        self._prefix = b""
+        self._nchars = 0
+
+    def expect(self, echo_line: bytes) -> ScanEcho:
+        """The request line (without LF) whose scans will follow."""
+        echo = parse_scan_echo(echo_line)
+        self._line, self._echo = echo_line, echo
+        status = b"99b" if echo.command in ("MD", "MS") else b"00P"
+        self._prefix = echo_line + b"\n" + status + b"\n"
+        self._nchars = echo.count * echo.width
+        return echo
+
+    def matches(self, block: bytes) -> bool:
+        """Whether ``block`` is a scan reply of the expected request."""
+        return bool(self._prefix) and block.startswith(self._prefix)
+
+    def decode(self, reply: Reply) -> RawScan:
+        if reply.echo != self._line or self._echo is None:
+            self._echo = parse_scan_echo(reply.echo)
+            self._line = reply.echo
+        return decode_scan(reply, self._echo)
+
+    def decode_block(self, block: bytes) -> RawScan:
+        """Decode a reply block (as :class:`ReplyFramer` gives it)."""
+        echo = self._echo
+        if echo is None or not self.matches(block):
+            return self.decode(parse_reply(block))
+        off = len(self._prefix)
+        if len(block) < off + 6 or block[off + 5] != LF:
+            raise ScipError(f"{echo.command} timestamp line is not 4 chars + checksum")
+        ts = decode_int(check_line(block[off:off + 5]))
+        off += 6
+        data = _data_chars(block, off)
+        if len(data) != self._nchars:
+            raise ScipError(
+                f"{echo.command} scan has {len(data)} data chars, expected {self._nchars}")
+        return RawScan(echo=echo, timestamp_ms=ts, values=decode_values(data, echo.width))
+
+
+def _data_chars(block: bytes, off: int) -> bytes:
+    """:func:`join_data_lines` of ``block[off:]`` without copying it first."""
+    n = len(block) - off
+    stride = LINE_CHARS + 2
+    full = n // stride
+    rest = n - full * stride
+    end = off + full * stride
+    if (not full or 0 < rest < 3 or block[-1] != LF
+            or block[off + stride - 1:end:stride] != b"\n" * full):
+        return join_data_lines(block[off:])
+    lines = np.frombuffer(block, dtype=np.uint8, count=full * stride, offset=off).reshape(
+        full, stride)
+    body = lines[:, :LINE_CHARS]
+    expect = body.sum(axis=1, dtype=np.uint8).tobytes().translate(_CHECKSUM_OF_SUM)
+    got = block[off + LINE_CHARS:end:stride]
+    if expect != got:
+        bad = next(i for i in range(full) if expect[i] != got[i])
+        raise ScipChecksumError(f"checksum mismatch on data line {bad}")
+    if rest == 0:
+        return body.tobytes()
+    tail = block[end:-1]
+    if LF in tail:
+        return join_data_lines(block[off:])
+    return body.tobytes() + check_line(tail)
 
 
 def encode_scan_reply(echo_line: bytes, status: str, timestamp_ms: int,

@@ -124,6 +124,7 @@ class UrgDriver:
         self.info: UrgInfo | None = None
         self._port: serial.SerialBase | None = None
         self._framer = scip.ReplyFramer()
+        self._decoder = scip.ScanDecoder()
         self._pending: list[tuple[bytes, float]] = []
         self._unwrap = scip.TimestampUnwrapper()
         self._clockmap = scip.ClockMapper()
@@ -242,7 +243,7 @@ class UrgDriver:
         start = p.amin if c.start_step is None else c.start_step
         end = p.amax if c.end_step is None else c.end_step
         req = scip.md_command(start, end, c.cluster, c.interval, 0)
-        self._stream_echo = scip.parse_scan_echo(req.rstrip(b"\n"))
+        self._stream_echo = self._decoder.expect(req.rstrip(b"\n"))
         self._angles = p.angles_rad(start, end, c.cluster)
         reply = self.command(req.rstrip(b"\n"))
         if reply.status != "00":
@@ -265,20 +266,18 @@ class UrgDriver:
     def handle_block(self, block: bytes, host_time_s: float) -> Scan | None:
         """Decode one reply block received at ``host_time_s`` (s); ``None`` if it is
         not a good scan of the running stream (counted)."""
-        try:
-            reply = scip.parse_reply(block)
-        except scip.ScipChecksumError as exc:
-            return self._bad("checksum_errors", exc)
-        except scip.ScipError as exc:
-            return self._bad("garbage_replies", exc)
         want = self._stream_echo
-        if want is None or not reply.echo.startswith(want.command.encode()):
-            self.stats.skipped_replies += 1
-            return None
-        if reply.status == "00":
-            return None  # the MD acknowledgement
         try:
-            raw = scip.decode_scan(reply)
+            if want is not None and self._decoder.matches(block):
+                raw = self._decoder.decode_block(block)  # the fast path: a scan of ours
+            else:
+                reply = scip.parse_reply(block)
+                if want is None or not reply.echo.startswith(want.command.encode()):
+                    self.stats.skipped_replies += 1
+                    return None
+                if reply.status == "00":
+                    return None  # the MD acknowledgement
+                raw = self._decoder.decode(reply)
         except scip.ScipChecksumError as exc:
             return self._bad("checksum_errors", exc)
         except scip.ScipStatusError as exc:

@@ -1,0 +1,90 @@
+"""``manetd laser`` / ``manetd drive`` against the fakes, as the README shows them,
+the fakes runner and the backend registry."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from manetd.cli import main
+from manetd.hw.backends import BackendError, load_backend
+from manetd.hw.fake_khepera import FakeKhepera
+from manetd.hw.fake_urg import FakeUrg
+from manetd.hw.khepera import KheperaDriver
+from manetd.hw.urg import UrgDriver
+
+
+def test_laser_json_lines(capsys: pytest.CaptureFixture[str]) -> None:
+    vals = [1500] * 682
+    vals[5] = 0
+    with FakeUrg(lambda: __import__("numpy").array(vals), scan_period_s=0.02) as f:
+        assert main(["laser", f.port, "--scans", "3", "--json"]) == 0
+    lines = [json.loads(x) for x in capsys.readouterr().out.splitlines()]
+    assert len(lines) == 4
+    assert lines[0]["pp"]["AMIN"] == "44" and lines[0]["vv"]["PROT"] == "SCIP 2.0"
+    for s in lines[1:]:
+        assert len(s["ranges_m"]) == 682 and s["ranges_m"][5] is None
+        assert s["ranges_m"][6] == 1.5 and s["error_codes"] == {"5": 0}
+    assert lines[1]["timestamp_ms"] < lines[2]["timestamp_ms"]
+
+
+def test_laser_text_and_bad_port(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["laser", "--fake", "--scans", "1"]) == 0
+    out = capsys.readouterr().out
+    assert "PP AMIN: 44" in out and "steps 44..725 (682)" in out and "scan 1:" in out
+    assert main(["laser", "/nonexistent/ttyACM9"]) == 1
+    assert "cannot open /nonexistent/ttyACM9" in capsys.readouterr().err
+
+
+def test_drive_prints_sensors_and_stops(capsys: pytest.CaptureFixture[str]) -> None:
+    with FakeKhepera() as f:
+        assert main(["drive", f.port, "--speed", "0.1,0.1", "--seconds", "0.4", "--json",
+                     "--rate", "10"]) == 0
+        cmds = f.speed_commands()
+    lines = [json.loads(x) for x in capsys.readouterr().out.splitlines()]
+    assert len(lines) >= 3
+    last = lines[-1]
+    assert last["odometry"]["x_m"] == pytest.approx(0.04, abs=0.015)
+    assert len(last["ir"]) == 11 and last["battery"]["voltage_v"] == pytest.approx(7.4)
+    assert any(c.left_units == 21872 for c in cmds)
+    assert cmds[-1].is_stop
+
+
+def test_drive_rejects_bad_speed(capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit):
+        main(["drive", "--fake", "--speed", "fast"])
+    assert "LEFT,RIGHT" in capsys.readouterr().err
+
+
+def test_fakes_runner_serves_a_port(tmp_path: Path) -> None:
+    proc = subprocess.Popen([sys.executable, "-m", "manetd.hw.fakes", "urg", "--link-dir",
+                             str(tmp_path)], stdout=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout is not None
+        port = proc.stdout.readline().strip()
+        assert port == str(tmp_path / "urg0")
+        d = UrgDriver(port)
+        try:
+            assert d.connect().params.steps == 682
+        finally:
+            d.close()
+    finally:
+        proc.terminate()
+        proc.wait(timeout=10)
+        if proc.stdout is not None:
+            proc.stdout.close()
+    assert proc.returncode == 0
+    assert not (tmp_path / "urg0").exists()
+
+
+def test_backend_registry() -> None:
+    assert load_backend("laser", "urg") is UrgDriver
+    assert load_backend("base", "khepera3") is KheperaDriver
+    with pytest.raises(BackendError, match="known: urg, fake-urg"):
+        load_backend("laser", "sick")
+    with pytest.raises(BackendError, match="unknown device kind"):
+        load_backend("arm", "x")
