@@ -14,6 +14,13 @@ the roster node owning the gateway address, or D itself for a one-hop route
 (gateway == destination, or an onlink host route without gateway). A route whose
 gateway is not a roster address gives no usable first hop and is ignored.
 
+The roster maps *addresses* to nodes, so a node may have several: its node
+address, and every address its neighbours' routes may name as gateway. With
+babeld that is the node address alone when each node announces the address of
+its mesh interface (gateway == destination); when nodes announce another address
+(a loopback /32), babeld's next hop is the neighbour's interface address, and
+for IPv6 always its link-local address: list those too.
+
 When several routes lead to the same node (IPv4 and IPv6, or two addresses), the
 one the kernel would prefer wins: lowest ``priority`` (metric), then IPv4 before
 IPv6, then the lowest address, so the result does not depend on dump order.

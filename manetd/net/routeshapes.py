@@ -25,15 +25,18 @@ def _family(addr: str) -> tuple[str, int, int]:
 
 
 def babeld_route(dst: str, via: str, oif: int = 2, *, table: int = RT_TABLE_MAIN) -> RouteEntry:
-    """babeld's route to host ``dst`` through neighbour ``via`` (``via == dst``: one hop).
+    """babeld's route to host ``dst`` through next hop ``via``.
 
-    Protocol 42, kernel metric 0 for IPv4; IPv6 routes carry the kernel's default
-    metric 1024, as ``ip -6 route`` shows for them.
+    As babeld 1.12 writes them (seen with ``ip route`` in namespaces): protocol 42,
+    ``onlink``, kernel metric 0 for IPv4, 1024 for IPv6. The next hop is the
+    neighbour's address on the link: its node address when nodes announce the
+    address of their mesh interface (then ``via == dst`` for a one-hop neighbour),
+    else its interface address; for IPv6 its link-local address (``fe80::...``).
     """
     d, fam, plen = _family(dst)
     return RouteEntry(dst=d, dst_len=plen, gateway=_family(via)[0], oif=oif, table=table,
                       protocol=RTPROT_BABEL, type=RTN_UNICAST, family=fam,
-                      priority=None if fam == AF_INET else 1024, onlink=False)
+                      priority=None if fam == AF_INET else 1024, onlink=True)
 
 
 def babeld_unreachable(dst: str, *, table: int = RT_TABLE_MAIN) -> RouteEntry:
