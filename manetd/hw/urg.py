@@ -267,12 +267,18 @@ class UrgDriver:
         """Decode one reply block received at ``host_time_s`` (s); ``None`` if it is
         not a good scan of the running stream (counted)."""
         want = self._stream_echo
+        if want is None:
+            self.stats.skipped_replies += 1
+            return None
         try:
-            if want is not None and self._decoder.matches(block):
+            if self._decoder.matches(block):
                 raw = self._decoder.decode_block(block)  # the fast path: a scan of ours
             else:
-                reply = scip.parse_reply(block)
-                if want is None or not reply.echo.startswith(want.command.encode()):
+                try:
+                    reply = scip.parse_reply(block)
+                except scip.ScipError as exc:
+                    return self._bad("garbage_replies", exc)
+                if not reply.echo.startswith(want.command.encode()):
                     self.stats.skipped_replies += 1
                     return None
                 if reply.status == "00":
@@ -285,7 +291,7 @@ class UrgDriver:
         except scip.ScipError as exc:
             return self._bad("bad_scans", exc)
         if not raw.echo.same_request(want):
-            return self._bad("garbage_replies", UrgError(f"echo {reply.echo[:30]!r} of another request"))
+            return self._bad("garbage_replies", UrgError(f"echo of another request: {raw.echo}"))
         if raw.timestamp_ms == self._last_ts:
             return self._bad("repeated_timestamps", UrgError(f"repeated timestamp {raw.timestamp_ms}"))
         self._last_ts = raw.timestamp_ms

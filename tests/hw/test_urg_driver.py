@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pytest
 
+from manetd.hw import scip
 from manetd.hw.fake_urg import FakeUrg, FakeUrgParams
 from manetd.hw.scip import ScipError
 from manetd.hw.urg import AsyncUrg, Scan, UrgConfig, UrgDriver, UrgError
@@ -161,18 +162,31 @@ def test_bad_checksum_drops_that_scan_only(fake: FakeUrg) -> None:
     assert not np.isnan(after[0].ranges_m).all()
 
 
-def test_garbage_back_in_sync_within_1s(fake: FakeUrg) -> None:
-    rng = np.random.default_rng(4)
+GARBAGE = {
+    "random bytes": np.random.default_rng(4).integers(0, 256, 3000, dtype=np.uint8).tobytes()
+    + b"\n\nMD00\n",
+    "no line end": b"\x00\x01noise-without-a-line-end",
+    "truncated scan": scip.encode_scan_reply(b"MD0044072501000", "99", 9, np.full(682, 700))[:900],
+}
+
+
+@pytest.mark.parametrize("kind", sorted(GARBAGE))
+def test_garbage_back_in_sync_within_1s(fake: FakeUrg, kind: str) -> None:
     d = UrgDriver(fake.port)
     try:
         d.connect()
         d.start_streaming()
         _scans(d, 2)
-        garbage = rng.integers(0, 256, 3000, dtype=np.uint8).tobytes() + b"\n\nMD00\n"
+        garbage = GARBAGE[kind]
         t0 = time.monotonic()
         fake.inject(garbage)
         n0 = d.stats.scans
-        while d.stats.scans == n0 or d.stats.garbage_replies + d.stats.checksum_errors == 0:
+
+        def dropped() -> int:
+            st = d.stats
+            return st.garbage_replies + st.checksum_errors + st.bad_scans + st.skipped_replies
+
+        while d.stats.scans == n0 or dropped() == 0:
             d.poll()
             assert time.monotonic() - t0 < 1.0, "not back in sync within 1 s"
         took = time.monotonic() - t0
