@@ -241,7 +241,10 @@ def _build_schema(message_types: Mapping[int, type[Message]]) -> dict[int, _Mess
     out: dict[int, _MessageSpec] = {}
     for tag, cls in message_types.items():
         hints = typing.get_type_hints(cls)
-        names = [f.name for f in fields(cls)]
+        flds = fields(cls)
+        if any(not f.init or f.kw_only for f in flds):
+            raise TypeError(f"{cls.__name__}: every field must be a positional __init__ argument")
+        names = [f.name for f in flds]
         if not names or names[0] != "sender":
             raise TypeError(f"{cls.__name__}: the first field must be 'sender'")
         out[tag] = _MessageSpec(tag, cls, tuple(_field_for(n, hints[n], pack) for n in names))
@@ -457,8 +460,8 @@ class BeaconVerifier:
         values = items[3:]
         if len(values) != len(spec.fields):
             raise _RejectError("bad_field_count", f"{spec.cls.__name__}: {len(values)} != {len(spec.fields)}")
-        kwargs = {f.name: f.check(v) for f, v in zip(spec.fields, values, strict=True)}
-        sender = kwargs["sender"]
+        checked = [f.check(v) for f, v in zip(spec.fields, values, strict=True)]
+        sender = checked[0]
         if sender not in self._senders:
             raise _RejectError("unknown_sender", sender)
         if sender == self._self_id:
@@ -466,7 +469,7 @@ class BeaconVerifier:
         if self._addresses is not None and self._addresses.get(host) != sender:
             raise _RejectError("address_mismatch", f"{sender} from {host}")
         self._accept_counter(sender, counter)
-        msg = spec.cls(**kwargs)
+        msg = spec.cls(*checked)  # fields in declaration order
         self.accepted += 1
         return msg
 
