@@ -212,7 +212,7 @@ class NetlinkRouteSource:
     # -- internals ---------------------------------------------------------------
 
     async def _open(self) -> Any:
-        from pyroute2 import AsyncIPRoute  # imported lazily: `manetd routes` and tests only need it here
+        from pyroute2 import AsyncIPRoute  # imported lazily: loads only when netlink is used
 
         fileno: int | None = None
         if self._netns is not None:
