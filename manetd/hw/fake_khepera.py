@@ -22,6 +22,7 @@ from __future__ import annotations
 import math
 import threading
 import time
+from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -75,9 +76,9 @@ class FakeKhepera(PtyDevice):
         self.battery = tuple(battery)
         self.units_per_mps, self.m_per_count = self.config.factors(firmware[0])
         self._cond = threading.Condition()
-        self._commands: list[SpeedCommand] = []
+        self._commands: deque[SpeedCommand] = deque(maxlen=100_000)
         self._rejected: set[str] = set()
-        self.requests: list[bytes] = []
+        self.requests: deque[bytes] = deque(maxlen=1000)
         self.clock = clock
         self._pose = pose or Pose(0.0, 0.0, 0.0)
         self._travel = [0.0, 0.0]

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -94,7 +95,7 @@ class FakeUrg(PtyDevice):
         self._streaming: _Stream | None = None
         self._corrupt_next = 0
         self.scans_sent = 0
-        self.requests: list[bytes] = []
+        self.requests: deque[bytes] = deque(maxlen=1000)
         self.clock = clock
         self._state_reset()
         super().__init__(name, link_dir=link_dir, clock=clock)

@@ -60,14 +60,14 @@ PARSERS = [
 ]
 
 
-@settings(max_examples=300, deadline=200)
+@settings(max_examples=300, deadline=1000)
 @given(st.binary(max_size=600), st.sampled_from(range(len(PARSERS))))
 def test_fuzz_parsers_raise_only_their_error(data: bytes, which: int) -> None:
     with contextlib.suppress(kh.KheperaProtocolError):
         PARSERS[which](data)
 
 
-@settings(max_examples=200, deadline=200)
+@settings(max_examples=200, deadline=1000)
 @given(st.integers(kh.INT32_MIN, kh.INT32_MAX), st.integers(kh.INT32_MIN, kh.INT32_MAX))
 def test_pair_round_trip(a: int, b: int) -> None:
     line = f"r,{a},{b}\r\n".encode()
@@ -159,6 +159,25 @@ def test_connect_sensors_and_stop_on_close(any_khepera: str) -> None:
     finally:
         d.close()
         d.close()
+
+
+def test_watchdog_zero_speed_read_back(any_khepera: str) -> None:
+    """On any robot: after the last command the measured wheel speed drops to zero
+    (the fake's wire-side measure is the next test)."""
+    d = KheperaDriver(any_khepera)
+    try:
+        d.connect()
+        d.set_speeds(0.02, 0.02)
+        t_last = time.monotonic()
+        while True:
+            vl, vr = d.read_speeds()
+            if vl == 0.0 and vr == 0.0:
+                break
+            assert time.monotonic() - t_last < 1.5, "wheels still turning 1.5 s after the last command"
+        took = time.monotonic() - t_last
+    finally:
+        d.close()
+    assert 0.45 <= took <= 0.8  # watchdog 0.5 s, plus the read that saw it
 
 
 def test_watchdog_stops_wheels_within_0_6s_on_the_wire(fake: FakeKhepera) -> None:

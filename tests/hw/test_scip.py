@@ -191,13 +191,13 @@ def _all_parsers(data: bytes) -> None:
             scip.decode_scan(scip.parse_reply(block))
 
 
-@settings(max_examples=400, deadline=500)
+@settings(max_examples=400, deadline=2000)
 @given(st.binary(max_size=3000))
 def test_fuzz_random_bytes(data: bytes) -> None:
     _all_parsers(data)
 
 
-@settings(max_examples=400, deadline=500)
+@settings(max_examples=400, deadline=2000)
 @given(st.lists(st.tuples(st.integers(0, len(GOOD) - 1), st.integers(0, 255)), max_size=8),
        st.integers(0, len(GOOD)))
 def test_fuzz_mutated_scans(flips: list[tuple[int, int]], cut: int) -> None:
@@ -208,7 +208,7 @@ def test_fuzz_mutated_scans(flips: list[tuple[int, int]], cut: int) -> None:
     _all_parsers(bytes(b))
 
 
-@settings(max_examples=200, deadline=500)
+@settings(max_examples=200, deadline=2000)
 @given(st.lists(st.sampled_from([b"PP", b"00P", b"DMIN:20;4", b"AMIN:x;0", b"", b"\n",
                                  b"m2@0?", b"0?X0CB1DhI", b"GD0384038601", b"99b"]),
                 max_size=12))

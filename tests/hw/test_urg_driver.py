@@ -110,6 +110,31 @@ def test_connect_and_stream(any_urg: str) -> None:
     assert d.stats.scans == 5 and d.stats.checksum_errors == 0
 
 
+def test_reconnect_after_close(any_urg: str) -> None:
+    """A driver that dies without QT leaves the sensor streaming; the next connect
+    (QT and drain) gets clean scans within 2 s."""
+    first = UrgDriver(any_urg)
+    try:
+        first.connect()
+        first.start_streaming()
+        _scans(first, 2)
+    finally:
+        first._close_port()  # no QT: as a killed process
+    d = UrgDriver(any_urg)
+    try:
+        t0 = time.monotonic()
+        d.connect()
+        d.start_streaming()
+        scans = _scans(d, 3)
+        took = time.monotonic() - t0
+    finally:
+        d.close()
+        first.close()
+    assert took < 2.0 + 3 * 0.1
+    assert d.stats.checksum_errors == 0 and d.stats.bad_scans == 0
+    assert all(s.ranges_m.shape == scans[0].ranges_m.shape for s in scans)
+
+
 def test_steps_come_from_pp_not_a_constant() -> None:
     params = FakeUrgParams(amin=100, amax=600, afrt=350, ares=1440, dmax_mm=30000)
     scene = np.linspace(0.5, 3.0, params.steps)
@@ -257,24 +282,6 @@ def test_time_adjust_mode_is_left(fake: FakeUrg) -> None:
     finally:
         d.close()
     assert info.left_time_mode and b"TM2" in fake.requests
-
-
-def test_sensor_left_streaming_by_another_client(fake: FakeUrg) -> None:
-    first = UrgDriver(fake.port)
-    first.connect()
-    first.start_streaming()
-    _scans(first, 1)
-    first._close_port()  # dies without QT: the sensor goes on streaming
-    assert fake.streaming
-    d = UrgDriver(fake.port)
-    try:
-        d.connect()
-        d.start_streaming()
-        scans = _scans(d, 3)
-    finally:
-        d.close()
-        first.close()
-    assert len(scans) == 3 and d.stats.checksum_errors == 0
 
 
 def test_unknown_command_reply_is_a_clear_error(fake: FakeUrg) -> None:
