@@ -24,16 +24,23 @@ above what it sent before and is accepted again without the receivers keeping an
 history. This needs a clock that does not go back across a restart (NTP or an RTC);
 without one, persist the last counter and pass a higher ``counter_start``.
 
-Receiver (:class:`BeaconVerifier`), in order, cheapest first; nothing before the
-MAC check touches per-sender state, and per-sender state changes only for a
-message that passed every check:
+Receiver (:class:`BeaconVerifier`), in order, cheapest first. The receiver keeps
+state only per authenticated sender (replay window, token bucket), and changes it
+only for a message that passed every check before: a forged, replayed or
+malformed datagram changes nothing, whatever source address it claims.
 
-1. size (``undersized``/``oversized``), 2. per-source token bucket
-(``rate_limited``), 3. MAC (``bad_mac``), 4. msgpack decode with limits
-(``malformed``), 5. version/tag/counter/field checks (``bad_version``,
+1. size (``undersized``/``oversized``), 2. MAC (``bad_mac``), 3. msgpack decode
+with limits (``malformed``), 4. version/tag/counter/field checks (``bad_version``,
 ``unknown_type``, ``bad_counter``, ``bad_field_count``, ``bad_field``),
-6. sender known (``unknown_sender``, ``own_message``, ``address_mismatch``),
-7. replay window (``replayed``, ``too_old``).
+5. sender known (``unknown_sender``, ``own_message``, ``address_mismatch``),
+6. replay window (``replayed``, ``too_old``), 7. per-source token bucket on
+``now_s`` (``rate_limited``), the source being the authenticated sender.
+
+The rate limit comes after the MAC on purpose: a limit keyed by the claimed
+source address before it would let anyone on the link, spoofing a neighbour's
+address with garbage, use up that neighbour's budget. The MAC costs about as
+much as the msgpack decode, so the unauthenticated flood a radio can carry is
+cheap to reject anyway.
 """
 
 from __future__ import annotations
@@ -79,9 +86,9 @@ FLOAT32_SUFFIXES = ("_m", "_rad", "_mps", "_radps")
 F32_MAX = 3.4028234663852886e38
 
 REJECT_REASONS = (
-    "undersized", "oversized", "rate_limited", "bad_mac", "malformed", "bad_version",
-    "unknown_type", "bad_counter", "bad_field_count", "bad_field", "unknown_sender",
-    "own_message", "address_mismatch", "replayed", "too_old", "internal_error",
+    "undersized", "oversized", "bad_mac", "malformed", "bad_version", "unknown_type",
+    "bad_counter", "bad_field_count", "bad_field", "unknown_sender", "own_message",
+    "address_mismatch", "replayed", "too_old", "rate_limited", "internal_error",
 )
 """Every reason :meth:`BeaconVerifier.decode` may count in ``rejected``."""
 
@@ -371,14 +378,12 @@ class BeaconVerifier:
     window:
         replay window (counters behind the highest seen accepted once).
     rate_hz, burst:
-        per-source token bucket: sustained datagrams/s and bucket depth.
-    max_sources:
-        source addresses remembered by the rate limiter (oldest forgotten first).
+        per-sender token bucket: sustained messages/s and bucket depth.
     """
 
     def __init__(self, team_key: bytes, senders: Iterable[NodeId], *, self_id: NodeId | None = None,
                  source_addresses: Mapping[str, NodeId] | None = None, window: int = REPLAY_WINDOW,
-                 rate_hz: float = 50.0, burst: float = 50.0, max_sources: int = 1024,
+                 rate_hz: float = 50.0, burst: float = 50.0,
                  message_types: Mapping[int, type[Message]] = MESSAGE_TYPES,
                  max_datagram_bytes: int = MAX_DATAGRAM_BYTES) -> None:
         _check_key(team_key)
@@ -393,7 +398,6 @@ class BeaconVerifier:
         self._window_mask = (1 << window) - 1
         self._rate_hz = rate_hz
         self._burst = burst
-        self._max_sources = max_sources
         self.max_datagram_bytes = max_datagram_bytes
         self._specs = _build_schema(message_types)
         self._max_fields = max(len(s.fields) for s in self._specs.values()) + 3
@@ -435,8 +439,6 @@ class BeaconVerifier:
         if n > self.max_datagram_bytes:
             raise _RejectError("oversized", f"{n} bytes")
         host = _host(source[0]) if source else ""
-        if not self._take_token(host, now_s):
-            raise _RejectError("rate_limited", host)
         data = bytes(datagram)
         body, mac = data[:-MAC_BYTES], data[-MAC_BYTES:]
         if not hmac.compare_digest(self._mac.mac(body), mac):
@@ -468,17 +470,18 @@ class BeaconVerifier:
             raise _RejectError("own_message", sender)
         if self._addresses is not None and self._addresses.get(host) != sender:
             raise _RejectError("address_mismatch", f"{sender} from {host}")
-        self._accept_counter(sender, counter)
+        self._check_counter(sender, counter)
+        if not self._take_token(sender, now_s):
+            raise _RejectError("rate_limited", f"{sender} from {host}")
+        self._commit_counter(sender, counter)
         msg = spec.cls(*checked)  # fields in declaration order
         self.accepted += 1
         return msg
 
-    def _take_token(self, host: str, now_s: float) -> bool:
-        b = self._buckets.get(host)
+    def _take_token(self, sender: NodeId, now_s: float) -> bool:
+        b = self._buckets.get(sender)  # one per roster member: bounded
         if b is None:
-            if len(self._buckets) >= self._max_sources:
-                del self._buckets[next(iter(self._buckets))]
-            b = self._buckets[host] = _Bucket(self._burst, now_s)
+            b = self._buckets[sender] = _Bucket(self._burst, now_s)
         else:
             b.tokens = min(self._burst, b.tokens + max(0.0, now_s - b.last_s) * self._rate_hz)
             b.last_s = max(b.last_s, now_s)
@@ -487,22 +490,28 @@ class BeaconVerifier:
         b.tokens -= 1.0
         return True
 
-    def _accept_counter(self, sender: NodeId, counter: int) -> None:
+    def _check_counter(self, sender: NodeId, counter: int) -> None:
+        """Raise if ``counter`` is a replay or behind the window; changes nothing."""
         w = self._windows.get(sender)
-        if w is None:
-            self._windows[sender] = _Window(counter, 1)
-            return
-        if counter > w.high:
-            shift = counter - w.high
-            w.mask = ((w.mask << shift) | 1) & self._window_mask if shift < self._window else 1
-            w.high = counter
+        if w is None or counter > w.high:
             return
         back = w.high - counter
         if back >= self._window:
             raise _RejectError("too_old", f"{sender}: counter {counter} < {w.high - self._window + 1}")
         if (w.mask >> back) & 1:
             raise _RejectError("replayed", f"{sender}: counter {counter}")
-        w.mask |= 1 << back
+
+    def _commit_counter(self, sender: NodeId, counter: int) -> None:
+        """Remember ``counter`` (checked by :meth:`_check_counter`) as seen."""
+        w = self._windows.get(sender)
+        if w is None:
+            self._windows[sender] = _Window(counter, 1)
+        elif counter > w.high:
+            shift = counter - w.high
+            w.mask = ((w.mask << shift) | 1) & self._window_mask if shift < self._window else 1
+            w.high = counter
+        else:
+            w.mask |= 1 << (w.high - counter)
 
 
 def _host(addr: Any) -> str:

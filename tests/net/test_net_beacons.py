@@ -212,17 +212,37 @@ def test_default_counter_start_is_the_wall_clock_so_a_restart_counts_up() -> Non
     assert a.counter > 1_600_000_000 * 10**6 and b.counter >= a.counter
 
 
-def test_per_source_rate_limit_token_bucket() -> None:
+def test_per_sender_rate_limit_token_bucket() -> None:
     codec = BeaconCodec(KEY, "r1", counter_start=T0)
     v = BeaconVerifier(KEY, TEAM, rate_hz=10.0, burst=5.0)
     results = [v.decode(codec.encode(beacon()), SRC, 100.0) is not None for _ in range(8)]
     assert results == [True] * 5 + [False] * 3 and v.rejected["rate_limited"] == 3
-    # another source has its own bucket; the first refills at 10/s
-    assert v.decode(codec.encode(beacon()), ("10.0.0.3", 7070), 100.0) is not None
+    # another sender has its own bucket; the first refills at 10/s
+    r2 = BeaconCodec(KEY, "r2", counter_start=T0)
+    assert v.decode(r2.encode(beacon("r2")), ("10.0.0.3", 7070), 100.0) is not None
     assert v.decode(codec.encode(beacon()), SRC, 100.05) is None
-    # 0.15 s later 2 tokens are back; the port does not matter: a source is its address
-    later = [v.decode(codec.encode(beacon()), ("10.0.0.2", port), 100.2) is not None for port in (7070, 1, 2)]
+    # 0.15 s later 2 tokens are back; the address does not matter: the source is the sender
+    later = [v.decode(codec.encode(beacon()), (host, 7070), 100.2) is not None
+             for host in ("10.0.0.2", "10.0.0.77", "fd00::5")]
     assert later == [True, True, False]
+
+
+def test_spoofed_floods_do_not_use_up_a_neighbours_budget() -> None:
+    """Garbage, forgeries and replays claiming r1's address change nothing for r1."""
+    codec = BeaconCodec(KEY, "r1", counter_start=T0)
+    v = BeaconVerifier(KEY, TEAM, rate_hz=1.0, burst=2.0)
+    first = codec.encode(beacon())
+    assert v.decode(first, SRC, 0.0) is not None
+    forger = BeaconCodec(b"f" * 32, "r1", counter_start=T0 + 10**9)
+    for _ in range(1000):
+        assert v.decode(b"\xff" * 60, SRC, 0.0) is None
+        assert v.decode(forger.encode(beacon()), SRC, 0.0) is None
+        assert v.decode(first, SRC, 0.0) is None  # replay
+    assert v.rejected == {"bad_mac": 2000, "replayed": 1000}
+    assert v.decode(codec.encode(beacon()), SRC, 0.0) is not None  # the second token is still there
+    assert v.decode(codec.encode(beacon()), SRC, 0.0) is None and v.rejected["rate_limited"] == 1
+    # a rate-limited message was not remembered: the window only holds what was accepted
+    assert v.last_counter("r1") == T0 + 2
 
 
 def test_sender_checks() -> None:

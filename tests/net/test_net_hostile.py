@@ -96,7 +96,7 @@ def signed_hostile_bodies() -> list[tuple[bytes, str]]:
 
 def test_hostile_datagrams_interleaved_with_genuine_beacons() -> None:
     rnd = random.Random(20261213)
-    verifier = BeaconVerifier(KEY, SENDERS, window=WINDOW, rate_hz=5000.0, burst=BURST)
+    verifier = BeaconVerifier(KEY, [*SENDERS, "r9"], window=WINDOW, rate_hz=5000.0, burst=BURST)
     codecs = {s: BeaconCodec(KEY, s, counter_start=rnd.randrange(10**15, 2 * 10**15)) for s in SENDERS}
     forger = BeaconCodec(bytes(32), "r1", counter_start=2**64 - 2**40)
     now = 1000.0
@@ -108,7 +108,8 @@ def test_hostile_datagrams_interleaved_with_genuine_beacons() -> None:
     accepted: dict[str, list[tuple[int, bytes]]] = {s: [] for s in SENDERS}
     high: dict[str, int] = {}
     genuine_sent = genuine_ok = hostile = 0
-    flood_hosts = 0
+    flooder = BeaconCodec(KEY, "r9", counter_start=1)
+    flood_ok = 0
 
     def hostile_datagram() -> tuple[bytes, str]:
         kind = rnd.randrange(10)
@@ -140,13 +141,11 @@ def test_hostile_datagrams_interleaved_with_genuine_beacons() -> None:
 
     for step in range(N_HOSTILE):
         now += 0.0005
-        if step % 25_000 == 12_345:  # a flood from one new source at one instant
-            flood_hosts += 1
-            host = f"10.0.9.{flood_hosts}"
+        if step % 25_000 == 12_345:  # a flood of fresh, signed messages from a buggy member at one instant
             for _ in range(500):
-                assert verifier.decode(rnd.randbytes(60), (host, 9), now) is None
+                verifier.decode(flooder.encode(genuine_beacon("r9", rnd, now)), ("10.0.0.99", 7070), now)
                 hostile += 1
-            expected["bad_mac"] += int(BURST)
+            flood_ok += int(BURST)
             expected["rate_limited"] += 500 - int(BURST)
         data, reason = hostile_datagram()
         assert verifier.decode(data, (rnd.choice(HOSTILE_SOURCES), rnd.randrange(1, 65536)), now) is None, \
@@ -171,7 +170,8 @@ def test_hostile_datagrams_interleaved_with_genuine_beacons() -> None:
             assert verifier.decode(d, (SENDERS[s], 7070), now) == received(m)
             genuine_ok += 1
 
-    assert hostile >= 100_000 and genuine_ok == genuine_sent == verifier.accepted >= 10_000
+    assert hostile >= 100_000 and genuine_ok == genuine_sent >= 10_000
+    assert verifier.accepted == genuine_ok + flood_ok
     assert dict(verifier.rejected) == dict(expected)
     assert set(expected) >= {"oversized", "undersized", "bad_mac", "malformed", "bad_version", "unknown_type",
                              "bad_counter", "bad_field_count", "bad_field", "unknown_sender", "replayed",
