@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import asyncio
 import itertools
 import os
 import subprocess
 import uuid
-from collections.abc import Iterator
+from collections.abc import AsyncIterator, Iterator
 from dataclasses import dataclass
 
 import pytest
@@ -61,3 +62,15 @@ def netns() -> Iterator[Netns]:
     finally:
         ip("netns", "del", name, check=False)
         assert name not in ip("netns", "list").stdout, f"namespace {name} left behind"
+
+
+@pytest.fixture(autouse=True)
+async def no_leaked_tasks() -> AsyncIterator[None]:
+    """Fail a test that leaves asyncio tasks running (route followers, notifiers, ...)."""
+    before = asyncio.all_tasks()
+    yield
+    await asyncio.sleep(0)  # let tasks that were told to end run their last step
+    left = [t for t in asyncio.all_tasks() - before if not t.done() and t is not asyncio.current_task()]
+    for t in left:
+        t.cancel()
+    assert not left, f"tasks left running: {[t.get_name() for t in left]}"
