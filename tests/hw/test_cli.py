@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -88,3 +89,33 @@ def test_backend_registry() -> None:
         load_backend("laser", "sick")
     with pytest.raises(BackendError, match="unknown device kind"):
         load_backend("arm", "x")
+
+
+def test_configs_load_through_yamlconf() -> None:
+    from manetd.hw.khepera import KheperaConfig
+    from manetd.hw.urg import UrgConfig
+    from manetd.yamlconf import ConfigError, build
+
+    k = build(KheperaConfig, {"axle_m": 0.0886, "watchdog_timeout_s": 0.3}, "robot.yaml", "base")
+    assert k.axle_m == 0.0886 and k.watchdog_timeout_s == 0.3
+    u = build(UrgConfig, {"start_step": 100, "end_step": 600}, "robot.yaml", "laser")
+    assert (u.start_step, u.end_step) == (100, 600)
+    with pytest.raises(ConfigError, match=r"base\.axle_m: must be > 0"):
+        build(KheperaConfig, {"axle_m": -1.0}, "robot.yaml", "base")
+
+
+def test_urg_over_spy_url(tmp_path: Path) -> None:
+    """pyserial URLs work unchanged: spy:// logs the traffic of the same driver."""
+    log = tmp_path / "spy.txt"
+    with FakeUrg(scan_period_s=0.02) as f:
+        d = UrgDriver(f"spy://{f.port}?file={log}")
+        try:
+            d.connect()
+            d.start_streaming()
+            deadline = time.monotonic() + 5.0
+            while not d.poll():
+                assert time.monotonic() < deadline, "no scan over spy://"
+        finally:
+            d.close()
+    text = log.read_text()
+    assert "QT" in text and "MD0044072501000" in text
