@@ -37,6 +37,10 @@ much larger row can push the stack's second singular value below the cutoff and
 "re-open" a null direction, through which the later tasks would then disturb
 the higher ones. Both :func:`nsb` and :func:`nsb_reference` apply the rule.
 
+Domain: Jacobian entries are zero or of magnitude >= ~1e-150 (physical
+Jacobians are unit vectors and point differences in m); smaller ones underflow
+in the squares and count as zero.
+
 ``RCOND = 1e-6``: two unit rows less than ~2e-6 rad apart count as one
 direction. Above it the closed forms and the SVD agree to ~1e-10 relative
 (error ~ machine epsilon x condition number <= 1e6); below it the
@@ -52,7 +56,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
-from manetd.control.tasks import Task, avoidance_task
+from manetd.control.tasks import Task
 from manetd.geometry import Obstacle
 
 __all__ = [
@@ -70,6 +74,7 @@ RCOND = 1e-6
 """Relative singular-value cutoff (dimensionless), as ``rcond`` of ``numpy.linalg.pinv``."""
 
 _hypot = math.hypot
+_sqrt = math.sqrt
 
 
 def _top_direction(ga: float, gb: float, gc: float, hd: float, h: float) -> tuple[float, float]:
@@ -175,36 +180,64 @@ def nsb(tasks: Sequence[Task], rcond: float = RCOND) -> tuple[float, float]:
     rcond:
         Relative singular-value cutoff, as in ``numpy.linalg.pinv``.
     """
-    vx = vy = 0.0
-    rank = 0  # of the stack so far: N = I (0), I - n n^T (1)
-    nx = ny = 0.0
-    ga = gb = gc = 0.0  # Gram matrix J_1k^T J_1k of the stack
-    s12 = 0.0  # s_1 s_2 = sqrt(det of the Gram matrix), Cauchy-Binet, kept by hypot
-    rows: list[tuple[float, float]] = []
-    last = len(tasks) - 1
-    idx = -1
-    for task in tasks:
-        idx += 1
+    n_tasks = len(tasks)
+    i = 0
+    # Phase 0: N = I until the first task with a non-zero row.
+    while i < n_tasks:
+        task = tasks[i]
+        i += 1
         J = task.J
-        if len(J) == 1:
+        m = len(J)
+        if m == 1:
             jx, jy = J[0]
             nn = jx * jx + jy * jy
             if nn == 0.0:
                 continue  # a zero row: no velocity, no change to the stack
             k = task.e[0] / nn
-            ux = k * jx
-            uy = k * jy
-        else:
-            ux, uy = task_velocity(task, rcond)
-        if rank == 0:
-            vx += ux
-            vy += uy
-        else:
-            k = nx * ux + ny * uy
-            vx += ux - k * nx
-            vy += uy - k * ny
-        if idx == last:
+            vx = k * jx
+            vy = k * jy
+            if i == n_tasks:
+                return vx, vy
+            nrm = _sqrt(nn)
+            nx = jx / nrm
+            ny = jy / nrm
+            rows = [J[0]]
+            ga = jx * jx
+            gb = jx * jy
+            gc = jy * jy
+            s12 = 0.0
             break
+        if m == 2:
+            (a11, a12), (a21, a22) = J
+            e1, e2 = task.e
+            det = a11 * a22 - a12 * a21
+            ga = a11 * a11 + a21 * a21
+            gb = a11 * a12 + a21 * a22
+            gc = a12 * a12 + a22 * a22
+            hd = 0.5 * (ga - gc)
+            h = _hypot(hd, gb)
+            lmax = 0.5 * (ga + gc) + h
+            if abs(det) > rcond * lmax:
+                # a full-rank first task fills R^2: later tasks get nothing
+                return (a22 * e1 - a12 * e2) / det, (a11 * e2 - a21 * e1) / det
+            if lmax == 0.0:
+                continue
+            nx, ny = _top_direction(ga, gb, gc, hd, h)
+            k = (nx * (a11 * e1 + a21 * e2) + ny * (a12 * e1 + a22 * e2)) / lmax
+            vx = k * nx
+            vy = k * ny
+            if i == n_tasks:
+                return vx, vy
+            rows = [J[0], J[1]]
+            s12 = abs(det)
+            break
+        if m == 0:
+            continue
+        vx, vy = _task_velocity_general(J, task.e, rcond)
+        if i == n_tasks:
+            return vx, vy
+        rows = []
+        ga = gb = gc = s12 = 0.0
         for row in J:
             jx, jy = row
             for qx, qy in rows:
@@ -217,10 +250,47 @@ def nsb(tasks: Sequence[Task], rcond: float = RCOND) -> tuple[float, float]:
         h = _hypot(hd, gb)
         lmax = 0.5 * (ga + gc) + h
         if lmax == 0.0:
-            continue  # all rows so far are zero: N = I
+            continue
+        if s12 > rcond * lmax:
+            return vx, vy
+        nx, ny = _top_direction(ga, gb, gc, hd, h)
+        break
+    else:
+        return 0.0, 0.0  # no task, or only zero rows
+    # Phase 1: the stack spans one direction n, N = I - n n^T. ``rows``, the Gram
+    # matrix (ga, gb, gc) and s12 = s_1 s_2 describe the stack so far.
+    while i < n_tasks:
+        task = tasks[i]
+        i += 1
+        J = task.J
+        if len(J) == 1:
+            jx, jy = J[0]
+            nn = jx * jx + jy * jy
+            if nn == 0.0:
+                continue
+            k = task.e[0] / nn
+            ux = k * jx
+            uy = k * jy
+        else:
+            ux, uy = task_velocity(task, rcond)
+        k = nx * ux + ny * uy
+        vx += ux - k * nx
+        vy += uy - k * ny
+        if i == n_tasks:
+            break
+        for row in J:
+            jx, jy = row
+            for qx, qy in rows:
+                s12 = _hypot(s12, qx * jy - qy * jx)
+            rows.append(row)
+            ga += jx * jx
+            gb += jx * jy
+            gc += jy * jy
+        hd = 0.5 * (ga - gc)
+        h = _hypot(hd, gb)
+        lmax = 0.5 * (ga + gc) + h
         if s12 > rcond * lmax:
             break  # the stack fills R^2: N = 0
-        rank = 1
         # unit top eigenvector of the Gram matrix, the cancellation-free form
         if hd >= 0.0:
             x = hd + h
@@ -304,19 +374,34 @@ def nsb_with_avoidance_detail(
     if not obstacles:
         return AvoidanceResult(vx, vy, ())
     threshold = params.threshold_m
-    near: list[tuple[float, int, float, float]] = []
+    near: list[tuple[float, int, float, float]] = []  # (d, index, r_x, r_y), r from obstacle to robot
     for i, ob in enumerate(obstacles):
-        qx, qy = ob.closest_point(px, py)
-        rx = px - qx
-        ry = py - qy
+        # closest point of the segment (x1, y1)-(x2, y2), inline (hot path)
+        x1 = ob.x1_m
+        y1 = ob.y1_m
+        dx = ob.x2_m - x1
+        dy = ob.y2_m - y1
+        rx = px - x1
+        ry = py - y1
+        ll = dx * dx + dy * dy
+        if ll > 0.0:
+            t = (rx * dx + ry * dy) / ll
+            if t >= 1.0:
+                rx -= dx
+                ry -= dy
+            elif t > 0.0:
+                rx -= t * dx
+                ry -= t * dy
         d = _hypot(rx, ry)
         if d < threshold:
             near.append((d, i, rx, ry))
     if not near:
         return AvoidanceResult(vx, vy, ())
     near.sort()
+    d_safe = params.d_safe_m
+    gain = params.gain_per_s
     active = [False] * len(near)
-    for _ in range(len(near)):
+    while True:
         new = False
         for k, (_d, _i, rx, ry) in enumerate(near):
             if not active[k] and rx * vx + ry * vy < 0.0:
@@ -324,9 +409,10 @@ def nsb_with_avoidance_detail(
                 new = True
         if not new:
             break
+        # the avoidance task of each active obstacle (avoidance_task, from the cached r)
         stack = [
-            avoidance_task(px, py, obstacles[i], params.d_safe_m, params.gain_per_s, f"avoid[{i}]")
-            for k, (_d, i, _rx, _ry) in enumerate(near)
+            Task(((rx / d, ry / d),), (gain * (d_safe - d),), f"avoid[{i}]")
+            for k, (d, i, rx, ry) in enumerate(near)
             if active[k]
         ]
         stack.extend(tasks)

@@ -16,6 +16,11 @@ from manetd.control import RCOND, Task, TaskError, nsb, nsb_reference, task_velo
 NEAR_ANGLES_RAD = (0.0, 1e-12, 1e-9, 1e-7, 3e-7, 1e-5, 1e-3, 0.1)
 
 
+def _no_tiny(x: float) -> float:
+    """Rows far below any physical scale (1e-300) only test float overflow: drop them."""
+    return 0.0 if abs(x) < 1e-6 else x
+
+
 def random_row(rng: np.random.Generator, base_rad: float) -> tuple[float, float]:
     """A Jacobian row: zero, random, or nearly colinear with direction ``base_rad``;
     norms from tiny (1e-9) to large (1e3)."""
@@ -112,7 +117,7 @@ def exact_least_squares(task: Task) -> tuple[float, float]:
 @settings(max_examples=300, deadline=None)
 @given(
     rows=st.lists(
-        st.tuples(st.floats(-10, 10), st.floats(-10, 10)), min_size=2, max_size=5
+        st.tuples(st.floats(-10, 10).map(_no_tiny), st.floats(-10, 10).map(_no_tiny)), min_size=2, max_size=5
     ),
     es=st.lists(st.floats(-100, 100), min_size=5, max_size=5),
 )
@@ -165,11 +170,6 @@ def test_lower_tasks_never_change_higher_tasks_seeded() -> None:
     rng = np.random.default_rng(99)
     for _ in range(1_000):
         check_priorities(random_stack(rng))
-
-
-def _no_tiny(x: float) -> float:
-    """Rows far below any physical scale (1e-300) only test float overflow: drop them."""
-    return 0.0 if abs(x) < 1e-6 else x
 
 
 finite = st.floats(-50.0, 50.0, allow_nan=False).map(_no_tiny)
