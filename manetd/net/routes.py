@@ -146,6 +146,25 @@ def normalize_roster(roster: Mapping[str, NodeId]) -> dict[str, NodeId]:
     return out
 
 
+def roster_by_address(team: Mapping[NodeId, str | Iterable[str]]) -> dict[str, NodeId]:
+    """A team roster (node -> address, or node -> addresses) turned around: canonical address -> node.
+
+    Raises ValueError naming the node for an invalid address, and both nodes for an
+    address given to two of them.
+    """
+    out: dict[str, NodeId] = {}
+    for node, addrs in team.items():
+        for addr in [addrs] if isinstance(addrs, str) else addrs:
+            try:
+                canon = normalize_address(addr)
+            except ValueError:
+                raise ValueError(f"node {node!r}: {addr!r} is not an IP address") from None
+            other = out.setdefault(canon, node)
+            if other != node:
+                raise ValueError(f"address {canon} is given to both {other!r} and {node!r}")
+    return out
+
+
 def _first_hop(entry: RouteEntry, roster: Mapping[str, NodeId]) -> tuple[NodeId, NodeId] | None:
     dest = roster.get(entry.dst)
     if dest is None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 from typing import Any
 
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -200,3 +201,19 @@ def test_incremental_table_matches_a_fresh_view_of_the_final_routes(
     entries = list(final.values())
     rnd.shuffle(entries)  # the view does not depend on the order of a dump
     assert t.view() == route_view(entries, ROSTER4, BABEL)
+
+
+def test_roster_by_address_accepts_several_addresses_per_node() -> None:
+    from manetd.net.routes import roster_by_address
+
+    roster = roster_by_address({"base": "10.0.0.1", "r1": ["10.0.0.2", "10.0.1.2", "FE80::2%wlan0"]})
+    assert roster == {"10.0.0.1": "base", "10.0.0.2": "r1", "10.0.1.2": "r1", "fe80::2": "r1"}
+    # a loopback-announced node: babeld's next hop is its interface address, still one hop
+    entries = [babeld_route("10.0.0.2", "10.0.1.2"), babeld_route("10.0.0.1", "10.0.1.2")]
+    view = route_view(entries, roster, BABEL)
+    assert view.next_hop == {"r1": "r1", "base": "r1"} and view.neighbours == {"r1"}
+    bad: list[tuple[dict[str, Any], str]] = [({"r1": "10.0.0.300"}, "'r1'"),
+                                             ({"a": "10.0.0.1", "b": ["10.0.0.1"]}, "both 'a' and 'b'")]
+    for team, match in bad:
+        with pytest.raises(ValueError, match=match):
+            roster_by_address(team)
