@@ -11,18 +11,20 @@ Wire format (version 1)::
   fields follow the message dataclass in declaration order (``sender`` first).
 - Generic over the dataclasses: each field's annotation gives its check.
   ``float`` fields whose name ends in ``_m``, ``_rad``, ``_mps`` or ``_radps`` go on
-  the wire as float32 (resolution 61 um at 1 km, 0.1 urad at pi: far below what the
+  the wire as float32 (resolution 61 um at 1 km, 0.24 urad at pi: far below what the
   robots measure); every other float (times ``*_s``: the sender's clock may read
   1e9 s) as float64. Floats must be finite. ``int`` must fit int64; ``str`` at most
   :data:`MAX_STR_CHARS` characters; ``Role`` (any ``IntEnum``) by value;
   ``str | None``; ``tuple[str, ...]`` at most :data:`MAX_TUPLE_ITEMS` items.
-- A Beacon is about 80 bytes on the wire.
+- A Beacon is about 80 bytes on the wire with short node names (``r1``, ``base``);
+  each name costs its length + 1 byte.
 
 Counter: starts at ``counter_start`` (by default the wall clock in microseconds
 at construction, :func:`counter_start_from_clock`), so a restarted sender continues
 above what it sent before and is accepted again without the receivers keeping any
 history. This needs a clock that does not go back across a restart (NTP or an RTC);
-without one, persist the last counter and pass a higher ``counter_start``.
+without one, take it from :func:`manetd.net.counterstore.next_counter_start`, which
+also remembers the last start in a file.
 
 Receiver (:class:`BeaconVerifier`), in order, cheapest first. The receiver keeps
 state only per authenticated sender (replay window, token bucket), and changes it
