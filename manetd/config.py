@@ -18,7 +18,8 @@ names the file, the key and the fix. Sections (see ``configs/robot.yaml``):
 ``control``
     the control loop's ``rate_hz``, what to do without a fresh laser scan.
 ``drive``
-    the differential drive's geometry (wheel radius, axle length, look-ahead).
+    :class:`manetd.control.unicycle.DriveGeometry` (wheel radius, axle, look-ahead,
+    wheel speed limit).
 ``hardware``
     the ``laser`` and the ``base`` (wheels): backend names and pyserial URLs.
 ``localization``
@@ -40,6 +41,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Literal
 
+from manetd.control.unicycle import DriveGeometry
 from manetd.mission.params import BrainParams
 from manetd.yamlconf import ConfigError, load_file
 
@@ -171,16 +173,6 @@ class ControlSection:
 
 
 @dataclass(frozen=True)
-class DriveSection:
-    """Differential drive (Khepera III defaults; calibrate: sources disagree)."""
-
-    wheel_radius_m: float = field(default=0.0205, metadata={"gt": 0.0, "lt": 1.0, "unit": "m"})
-    axle_length_m: float = field(default=0.0885, metadata={"gt": 0.0, "lt": 2.0, "unit": "m"})
-    lookahead_m: float = field(default=0.05, metadata={"gt": 0.0, "lt": 1.0, "unit": "m"})
-    max_wheel_speed_radps: float = field(default=14.5, metadata={"gt": 0.0, "unit": "rad/s"})
-
-
-@dataclass(frozen=True)
 class LaserSection:
     """The laser: ``backend`` (``urg``, ``sim``, ``none``), pyserial ``url``, scan rate."""
 
@@ -254,7 +246,7 @@ class DaemonConfig:
     mesh: MeshSection = field(default_factory=MeshSection)
     beacons: BeaconSection = field(default_factory=BeaconSection)
     control: ControlSection = field(default_factory=ControlSection)
-    drive: DriveSection = field(default_factory=DriveSection)
+    drive: DriveGeometry = field(default_factory=DriveGeometry)
     hardware: HardwareSection = field(default_factory=HardwareSection)
     localization: LocalizationSection = field(default_factory=LocalizationSection)
     status: StatusSection = field(default_factory=StatusSection)

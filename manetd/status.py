@@ -117,11 +117,13 @@ class StatusServer:
             self._clients.discard(task)
             writer.close()
             with contextlib.suppress(Exception):
-                await asyncio.wait_for(writer.wait_closed(), self.write_timeout_s)
+                async with asyncio.timeout(self.write_timeout_s):
+                    await writer.wait_closed()
 
     async def _serve(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
         try:
-            line = await asyncio.wait_for(reader.readline(), self.request_timeout_s)
+            async with asyncio.timeout(self.request_timeout_s):
+                line = await reader.readline()
         except TimeoutError:
             self.rejected["request_timeout"] += 1
             return
@@ -143,7 +145,8 @@ class StatusServer:
             answer = encode_answer({"error": f"snapshot failed: {type(exc).__name__}"})
         try:
             writer.write(answer)
-            await asyncio.wait_for(writer.drain(), self.write_timeout_s)
+            async with asyncio.timeout(self.write_timeout_s):
+                await writer.drain()
         except TimeoutError:
             self.rejected["write_timeout"] += 1
             writer.transport.abort()
@@ -210,14 +213,16 @@ def query_status(path: str | Path, timeout_s: float = 2.0) -> dict[str, Any]:
 async def async_query_status(path: str | Path, timeout_s: float = 2.0) -> dict[str, Any]:
     """:func:`query_status` for code running in an event loop."""
     try:
-        reader, writer = await asyncio.wait_for(asyncio.open_unix_connection(str(path)), timeout_s)
+        async with asyncio.timeout(timeout_s):
+            reader, writer = await asyncio.open_unix_connection(str(path))
     except FileNotFoundError as exc:
         raise StatusError(f"{path}: no status socket (is manetd running?)") from exc
     except (OSError, TimeoutError) as exc:
         raise StatusError(f"{path}: cannot connect: {exc}") from exc
     try:
         writer.write(REQUEST)
-        data = await asyncio.wait_for(_read_to_eof(reader), timeout_s)
+        async with asyncio.timeout(timeout_s):
+            data = await _read_to_eof(reader)
     except (OSError, TimeoutError) as exc:
         raise StatusError(f"{path}: no answer within {timeout_s} s") from exc
     finally:

@@ -1,0 +1,494 @@
+"""The robot daemon: one owner of every asyncio task, a fixed-rate control loop.
+
+:class:`Daemon` joins the parts a robot has (:class:`Parts`): the wheels (odometry
+and wheel commands), the laser, the routing view, the message link to one-hop
+neighbours, and the decision core (the Brain). Each part is reached through a
+small protocol defined here, so the same daemon drives real devices, fake devices
+on pseudo-terminals and in-test fakes (``manetd.daemon_wiring`` builds the real
+ones from a configuration).
+
+Each control tick (default 20 Hz, on deadlines from ``loop.time()``, see
+:mod:`manetd.ticker`): latest pose, obstacles of the latest fresh scan, the route
+view and the drained inbox go into ``Brain.step(loop.time())``; its point
+velocity becomes wheel speeds (m/s) for the wheels, its outbox goes to the link;
+a healthy tick sends ``WATCHDOG=1``. Without a fresh laser scan the robot does
+not drive blind (``control.blind``: stop, or creep at ``creep_speed_mps``).
+
+Life cycle: :meth:`Daemon.start` opens the wheels (and stops them), the laser,
+the routes, the link and the status socket, starts the named tasks, then sends
+``READY=1``. :meth:`Daemon.close` (idempotent) ends the control loop, puts zero
+wheel speeds on the wire, then cancels the other tasks and closes link, status
+socket, routes, laser and wheels, in that order.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+import math
+import os
+import time
+from collections import Counter
+from collections.abc import Awaitable, Callable, Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+from manetd.config import DaemonConfig
+from manetd.control.unicycle import point_velocity_to_wheels
+from manetd.geometry import FloatArray, Obstacle, Pose
+from manetd.mission.messages import Message, NodeId
+from manetd.net.routeview import RouteView
+from manetd.sdnotify import Notifier
+from manetd.status import StatusServer
+from manetd.ticker import Ticker
+
+log = logging.getLogger("manetd.daemon")
+
+
+# ----------------------------------------------------------------------------- parts
+
+
+@dataclass(frozen=True, slots=True)
+class LaserScan:
+    """One scan: beam ranges (m) and angles (rad, sensor frame); ``stamp_s`` loop time (s)."""
+
+    ranges_m: FloatArray
+    angles_rad: FloatArray
+    stamp_s: float
+
+
+class Part(Protocol):
+    """What every part provides: ``open`` (ports/sockets ready), ``run`` (background
+    work until cancelled; may return at once) and an idempotent ``close``."""
+
+    async def open(self) -> None: ...
+
+    async def run(self) -> None: ...
+
+    async def close(self) -> None: ...
+
+    def snapshot(self) -> Mapping[str, Any]: ...
+
+
+class Wheels(Part, Protocol):
+    """The robot's base: odometry pose and wheel speed commands (m/s)."""
+
+    def pose(self) -> Pose: ...
+
+    async def command(self, left_mps: float, right_mps: float) -> None: ...
+
+    async def stop(self) -> None:
+        """Zero wheel speed on the wire (also when a command is in flight)."""
+        ...
+
+
+class Laser(Part, Protocol):
+    def latest(self) -> LaserScan | None: ...
+
+
+class Routes(Part, Protocol):
+    def view(self) -> RouteView: ...
+
+
+class Link(Part, Protocol):
+    """Messages to and from nodes (beacons, path, help)."""
+
+    def drain(self) -> list[Message]:
+        """Messages accepted since the last call, oldest first."""
+        ...
+
+    def send(self, dest: NodeId | None, msg: Message, routes: RouteView) -> None:
+        """To ``dest``, or to every one-hop neighbour of ``routes`` when None. Never blocks."""
+        ...
+
+    def rejected(self) -> Mapping[str, int]:
+        """Rejected datagrams by reason."""
+        ...
+
+
+class Outgoing(Protocol):
+    @property
+    def dest(self) -> NodeId | None: ...
+
+    @property
+    def msg(self) -> Message: ...
+
+
+class Decision(Protocol):
+    """What the daemon reads from a Brain step (``BrainOutputs``)."""
+
+    @property
+    def vx_mps(self) -> float: ...
+
+    @property
+    def vy_mps(self) -> float: ...
+
+    @property
+    def outbox(self) -> Sequence[Outgoing]: ...
+
+    @property
+    def role(self) -> Any: ...
+
+    @property
+    def on_path(self) -> bool: ...
+
+    @property
+    def predecessor(self) -> NodeId | None: ...
+
+    @property
+    def successor(self) -> NodeId | None: ...
+
+
+class Decider(Protocol):
+    """The decision core seen from the daemon (``manetd.daemon_wiring.BrainDecider``
+    wraps ``manetd.mission.brain.Brain``)."""
+
+    def step(self, now_s: float, pose: Pose, routes: RouteView, inbox: Sequence[Message],
+             obstacles: Sequence[Obstacle]) -> Decision: ...
+
+    def snapshot(self) -> Mapping[str, Any]: ...
+
+
+ObstacleFn = Callable[[LaserScan, Pose], Sequence[Obstacle]]
+
+
+@dataclass
+class Parts:
+    """The parts one daemon joins. ``wheels``/``laser`` are None on a node without
+    them (the base). ``obstacles`` turns a scan into world-frame obstacles."""
+
+    decider: Decider
+    routes: Routes
+    link: Link
+    wheels: Wheels | None = None
+    laser: Laser | None = None
+    obstacles: ObstacleFn | None = None
+
+
+# ----------------------------------------------------------------------------- daemon
+
+
+class DaemonError(Exception):
+    """The daemon could not start (a port or socket would not open)."""
+
+
+async def _cancel_and_wait(task: asyncio.Task[None]) -> None:
+    """Cancel ``task`` until it is done (a cancellation can be swallowed by code that
+    finished at the same moment) and collect its outcome."""
+    while not task.done():
+        task.cancel()
+        await asyncio.wait([task], timeout=0.5)
+    if not task.cancelled():
+        task.exception()
+
+
+class Daemon:
+    """One robot's daemon. ``start()``, then ``await wait_closed()`` or ``close()``."""
+
+    def __init__(self, config: DaemonConfig, parts: Parts, notifier: Notifier | None = None) -> None:
+        self.cfg = config
+        self.parts = parts
+        self.notifier = notifier if notifier is not None else Notifier({})
+        self._tasks: dict[str, asyncio.Task[None]] = {}
+        self._opened: list[tuple[str, Part]] = []
+        self._closing = False
+        self._closed = asyncio.Event()
+        self._close_lock = asyncio.Lock()
+        self.ticker: Ticker | None = None
+        self.status_server = StatusServer(
+            config.status.socket, self.snapshot,
+            request_timeout_s=config.status.request_timeout_s,
+            write_timeout_s=config.status.request_timeout_s,
+            max_clients=config.status.max_clients)
+        self.errors: Counter[str] = Counter()
+        self.task_failures: dict[str, str] = {}
+        self.started_mono_s = time.monotonic()
+        # latest tick, for status
+        self.pose = Pose(config.initial_pose.x_m, config.initial_pose.y_m,
+                         config.initial_pose.theta_rad)
+        self.last: Decision | None = None
+        self.wheel_cmd_mps = (0.0, 0.0)
+        self.laser_state = "none" if parts.laser is None else "missing"
+        self.healthy = False
+        self.watchdog_sent = 0
+        self._last_watchdog_s = -math.inf
+        self._last_status_line = ""
+        self._last_status_s = -math.inf
+        self._route_view = RouteView()
+        self._closer: asyncio.Future[None] | None = None
+
+    # -- life cycle ------------------------------------------------------------------
+
+    async def start(self) -> None:
+        """Open every port and socket, start the tasks, send ``READY=1``.
+
+        On failure everything opened so far is closed (wheels stopped first) and
+        :class:`DaemonError` is raised.
+        """
+        loop = asyncio.get_running_loop()
+        p = self.parts
+        order: list[tuple[str, Part | None]] = [
+            ("wheels", p.wheels), ("laser", p.laser), ("routes", p.routes), ("link", p.link)]
+        try:
+            for name, part in order:
+                if part is None:
+                    continue
+                await part.open()
+                self._opened.append((name, part))
+                if name == "wheels" and p.wheels is not None:
+                    await p.wheels.stop()
+            await self.status_server.start()
+        except Exception as exc:
+            await self.close()
+            raise DaemonError(f"cannot start: {type(exc).__name__}: {exc}") from exc
+        for name, part in self._opened:
+            self._spawn(name, part.run())
+        self.ticker = Ticker(1.0 / self.cfg.control.rate_hz, loop.time)
+        self.ticker.start()
+        self._spawn("control", self._control_loop())
+        self.notifier.ready(self._status_line())
+        log.info("%s ready: %s", self.cfg.node.id, self._status_line())
+
+    def _spawn(self, name: str, coro: Awaitable[None]) -> None:
+        task = asyncio.ensure_future(coro)
+        task.set_name(name)
+        task.add_done_callback(self._task_done)
+        self._tasks[name] = task
+
+    def _task_done(self, task: asyncio.Task[None]) -> None:
+        if task.cancelled():
+            return
+        exc = task.exception()
+        if exc is not None:
+            self.task_failures[task.get_name()] = f"{type(exc).__name__}: {exc}"
+            self.errors[f"task_{task.get_name()}"] += 1
+            log.error("task %s failed: %s", task.get_name(), exc, exc_info=exc)
+            if task.get_name() == "control" and not self._closing:
+                # the control loop is the daemon's heart: without it, stop and exit
+                self._closer = asyncio.ensure_future(self.close())
+
+    @property
+    def tasks(self) -> Mapping[str, asyncio.Task[None]]:
+        """The named tasks (read-only view)."""
+        return self._tasks
+
+    async def wait_closed(self) -> None:
+        await self._closed.wait()
+
+    async def close(self) -> None:
+        """Stop: control loop first, zero wheel speed on the wire, then cancel the
+        other tasks and close link, status socket, routes, laser, wheels. Idempotent."""
+        async with self._close_lock:
+            if self._closed.is_set():
+                return
+            self._closing = True
+            self.notifier.stopping("stopping")
+            control = self._tasks.pop("control", None)
+            if control is not None:
+                await _cancel_and_wait(control)
+            wheels = dict(self._opened).get("wheels")
+            if wheels is not None:
+                try:
+                    async with asyncio.timeout(1.0):
+                        await self._stop_wheels()
+                except Exception as exc:
+                    self.errors["stop_wheels"] += 1
+                    log.error("could not stop the wheels: %s", exc)
+            for task in self._tasks.values():
+                task.cancel()
+            for task in self._tasks.values():
+                await _cancel_and_wait(task)
+            self._tasks.clear()
+            try:
+                await self.status_server.close()
+            except Exception as exc:
+                self.errors["close_status"] += 1
+                log.error("closing the status socket: %s", exc)
+            for name, part in [x for x in reversed(self._opened) if x[0] != "wheels"] + [
+                    x for x in self._opened if x[0] == "wheels"]:
+                try:
+                    await part.close()
+                except Exception as exc:
+                    self.errors[f"close_{name}"] += 1
+                    log.error("closing %s: %s", name, exc)
+            self._opened.clear()
+            self.notifier.close()
+            self._closed.set()
+
+    async def _stop_wheels(self) -> None:
+        if self.parts.wheels is not None:
+            await self.parts.wheels.stop()
+            self.wheel_cmd_mps = (0.0, 0.0)
+
+    # -- control loop ------------------------------------------------------------------
+
+    async def _control_loop(self) -> None:
+        assert self.ticker is not None
+        ticker = self.ticker
+        while True:
+            now = await ticker.wait()
+            try:
+                await self.tick(now)
+                self.healthy = self._parts_alive()
+            except asyncio.CancelledError:
+                raise
+            except Exception as exc:
+                self.healthy = False
+                self.errors["tick"] += 1
+                log.exception("control tick failed: %s", exc)
+                with contextlib.suppress(Exception):
+                    async with asyncio.timeout(ticker.period_s):
+                        await self._stop_wheels()
+            if self.healthy:
+                self._watchdog(now)
+            self._status_notify(now)
+
+    def _parts_alive(self) -> bool:
+        essential = ["wheels", "routes", "link"]
+        return not any(name in self.task_failures for name in essential)
+
+    async def tick(self, now_s: float) -> None:
+        """One control step at loop time ``now_s`` (s)."""
+        p = self.parts
+        cfg = self.cfg
+        if p.wheels is not None:
+            self.pose = p.wheels.pose()
+        pose = self.pose
+        obstacles: Sequence[Obstacle] = ()
+        fresh = False
+        if p.laser is not None:
+            scan = p.laser.latest()
+            if scan is None or "laser" in self.task_failures:
+                self.laser_state = "missing"
+            elif now_s - scan.stamp_s > cfg.control.laser_stale_s:
+                self.laser_state = "stale"
+            else:
+                fresh = True
+                self.laser_state = "fresh"
+                if p.obstacles is not None:
+                    obstacles = p.obstacles(scan, pose)
+        self._route_view = routes = p.routes.view()
+        inbox = p.link.drain()
+        out = p.decider.step(now_s, pose, routes, inbox, obstacles)
+        self.last = out
+        for item in out.outbox:
+            try:
+                p.link.send(item.dest, item.msg, routes)
+            except Exception as exc:  # one bad message must not stop the robot
+                self.errors["send"] += 1
+                log.warning("send to %s failed: %s", item.dest, exc)
+        if p.wheels is None:
+            return
+        vx, vy = out.vx_mps, out.vy_mps
+        if not (math.isfinite(vx) and math.isfinite(vy)):
+            self.errors["non_finite_velocity"] += 1
+            vx = vy = 0.0
+        if p.laser is not None and not fresh:
+            if cfg.control.blind == "stop":
+                vx = vy = 0.0
+            else:
+                speed = math.hypot(vx, vy)
+                cap = cfg.control.creep_speed_mps
+                if speed > cap:
+                    k = cap / speed
+                    vx, vy = vx * k, vy * k
+        left_radps, right_radps = point_velocity_to_wheels(vx, vy, pose.theta_rad, cfg.drive)
+        r = cfg.drive.wheel_radius_m
+        left, right = left_radps * r, right_radps * r
+        async with asyncio.timeout(self.ticker.period_s if self.ticker else 0.05):
+            await p.wheels.command(left, right)
+        self.wheel_cmd_mps = (left, right)
+
+    def _watchdog(self, now_s: float) -> None:
+        interval = self.notifier.watchdog_s
+        if interval is None:
+            return
+        if now_s - self._last_watchdog_s >= min(interval / 4.0, 1.0):
+            if self.notifier.watchdog():
+                self.watchdog_sent += 1
+            self._last_watchdog_s = now_s
+
+    def _status_line(self) -> str:
+        out = self.last
+        role = getattr(out.role, "name", str(out.role)).lower() if out is not None else "starting"
+        parts = [f"{self.cfg.node.id} {role}"]
+        if out is not None and out.on_path:
+            parts.append(f"path {out.predecessor or '-'}<{self.cfg.node.id}<{out.successor or '-'}")
+        parts.append(f"{len(self._route_view.neighbours)} neighbours")
+        if self.parts.laser is not None and self.laser_state != "fresh":
+            parts.append(f"laser {self.laser_state}: {self.cfg.control.blind}")
+        if not self.healthy and out is not None:
+            parts.append("UNHEALTHY")
+        return ", ".join(parts)
+
+    def _status_notify(self, now_s: float) -> None:
+        if not self.notifier.enabled:
+            return
+        line = self._status_line()
+        if line != self._last_status_line and now_s - self._last_status_s >= 1.0:
+            self.notifier.status(line)
+            self._last_status_line = line
+            self._last_status_s = now_s
+
+    # -- status -----------------------------------------------------------------------
+
+    def snapshot(self) -> dict[str, Any]:
+        """The status socket's answer (JSON-ready; see :mod:`manetd.status`)."""
+        cfg = self.cfg
+        out = self.last
+        routes = self._route_view
+        loop_stats = self.ticker.stats.snapshot().as_dict() if self.ticker else {}
+        role = getattr(out.role, "name", None) if out is not None else None
+        p = self.parts
+        driving = "stopped"
+        if p.wheels is not None and self.wheel_cmd_mps != (0.0, 0.0):
+            driving = "creeping" if self.laser_state != "fresh" and p.laser is not None else "driving"
+        parts_state: dict[str, Any] = {}
+        for name, part in (("wheels", p.wheels), ("laser", p.laser), ("routes", p.routes),
+                           ("link", p.link)):
+            if part is not None:
+                try:
+                    parts_state[name] = dict(part.snapshot())
+                except Exception as exc:
+                    parts_state[name] = {"error": f"{type(exc).__name__}: {exc}"}
+        try:
+            brain = dict(p.decider.snapshot())
+        except Exception as exc:
+            brain = {"error": f"{type(exc).__name__}: {exc}"}
+        return {
+            "node": cfg.node.id,
+            "kind": cfg.node.kind,
+            "pid": os.getpid(),
+            "uptime_s": round(time.monotonic() - self.started_mono_s, 3),
+            "healthy": self.healthy,
+            "role": role.lower() if isinstance(role, str) else None,
+            "pose": {"x_m": self.pose.x_m, "y_m": self.pose.y_m, "theta_rad": self.pose.theta_rad},
+            "on_path": bool(out.on_path) if out is not None else False,
+            "predecessor": out.predecessor if out is not None else None,
+            "successor": out.successor if out is not None else None,
+            "neighbours": sorted(routes.neighbours),
+            "path": {
+                "on_path": bool(out.on_path) if out is not None else False,
+                "predecessor": out.predecessor if out is not None else None,
+                "successor": out.successor if out is not None else None,
+                "hop_to_base": routes.first_hop(cfg.team.base),
+                "hop_to_agent": routes.first_hop(cfg.team.agent),
+            },
+            "routes": dict(routes.next_hop),
+            "laser": self.laser_state,
+            "driving": driving,
+            "blind_policy": cfg.control.blind,
+            "wheels_mps": {"left": self.wheel_cmd_mps[0], "right": self.wheel_cmd_mps[1]},
+            "velocity_mps": ({"vx": out.vx_mps, "vy": out.vy_mps} if out is not None else None),
+            "loop": loop_stats,
+            "rejected": dict(p.link.rejected()),
+            "errors": dict(self.errors),
+            "task_failures": dict(self.task_failures),
+            "tasks": sorted(self._tasks),
+            "watchdog": {"interval_s": self.notifier.watchdog_s, "sent": self.watchdog_sent},
+            "status_socket": {"served": self.status_server.served,
+                              "rejected": dict(self.status_server.rejected)},
+            "parts": parts_state,
+            "brain": brain,
+        }
