@@ -162,6 +162,13 @@ class LossLogger:
                 self.fail(exc)
                 return
 
+    def drain(self) -> None:
+        """Read every datagram already queued on the socket (before the final commit)."""
+        before = -1
+        while self.error is None and self.ingest.total.received + self.ingest.total.rejected != before:
+            before = self.ingest.total.received + self.ingest.total.rejected
+            self.on_readable()
+
     def fail(self, exc: StoreError) -> None:
         if self.error is None:
             self.error = exc
@@ -194,6 +201,8 @@ class LossLogger:
             await self._tick(loop)
         finally:
             loop.remove_reader(self.sock.fileno())
+            if self.error is None:
+                self.drain()
             for sig in (signal.SIGTERM, signal.SIGINT):
                 with contextlib.suppress(RuntimeError, ValueError):
                     loop.remove_signal_handler(sig)
