@@ -21,7 +21,7 @@ import math
 
 import numpy as np
 
-from manetd.geometry import FloatArray, Obstacle, Pose, distance_to_segments
+from manetd.geometry import FloatArray, Obstacle, Pose, closest_point_on_segment
 
 #: URG-04LX maximum range (m): PP ``DMAX`` 5600 mm.
 URG_MAX_RANGE_M = 5.6
@@ -38,7 +38,7 @@ def scan_to_obstacles(
     min_range_m: float = URG_MIN_RANGE_M,
     mount: Pose | None = None,
     gap_m: float = 0.15,
-    tol_m: float = 0.03,
+    tol_m: float = 0.05,
     max_obstacles: int = 16,
 ) -> list[Obstacle]:
     """The closest obstacles (world frame) seen in one scan, closest first.
@@ -99,16 +99,27 @@ def scan_to_obstacles(
     breaks = np.flatnonzero(step > gap_m) + 1
     starts = np.concatenate(([0], breaks))
     ends = np.concatenate((breaks, [idx.size]))  # exclusive
-
-    segs: list[tuple[float, float, float, float]] = []
-    for s0, e0 in zip(starts.tolist(), ends.tolist(), strict=True):
-        _fit_polyline(xw, yw, s0, e0 - 1, tol_m, segs)
-    if not segs:
-        return []
-    arr = np.asarray(segs, dtype=np.float64)
-    dist = distance_to_segments(pose.x_m, pose.y_m, arr)
-    order = np.argsort(dist, kind="stable")[:max_obstacles]
-    return [Obstacle(*map(float, arr[i])) for i in order.tolist()]
+    dist = np.hypot(xw - pose.x_m, yw - pose.y_m)
+    run_min = np.minimum.reduceat(dist, starts)
+    # A segment of a run lies within sqrt(tol^2 + (gap/2)^2) of the run's returns, so
+    # it is no closer than run_min - slack: runs are fitted closest first, and the
+    # rest skipped once max_obstacles are closer than that bound.
+    slack = tol_m + 0.5 * gap_m
+    order = np.argsort(run_min, kind="stable")
+    found: list[tuple[float, tuple[float, float, float, float]]] = []
+    for ri in order.tolist():
+        if len(found) >= max_obstacles:
+            found.sort(key=lambda f: f[0])
+            del found[max_obstacles:]
+            if found[-1][0] <= float(run_min[ri]) - slack:
+                break
+        segs: list[tuple[float, float, float, float]] = []
+        _fit_polyline(xw, yw, int(starts[ri]), int(ends[ri]) - 1, tol_m, segs)
+        for seg in segs:
+            cx, cy = closest_point_on_segment(pose.x_m, pose.y_m, *seg)
+            found.append((math.hypot(cx - pose.x_m, cy - pose.y_m), seg))
+    found.sort(key=lambda f: f[0])
+    return [Obstacle(*seg) for _, seg in found[:max_obstacles]]
 
 
 def _fit_polyline(

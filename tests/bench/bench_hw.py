@@ -20,7 +20,9 @@ from pathlib import Path
 import numpy as np
 from tables import Table, median_time_s
 
+from manetd.geometry import Pose, raycast
 from manetd.hw import scip
+from manetd.hw.obstacles import scan_to_obstacles
 
 ROOT = Path(__file__).resolve().parents[2]
 DEPS = ROOT / ".venv" / "bench-deps"
@@ -94,18 +96,36 @@ def run() -> list[Table]:
     ours = median_time_s(lambda: dec.decode_block(block), repeat=5000, warmup=500)
     generic = median_time_s(lambda: scip.decode_scan(scip.parse_reply(block)), repeat=3000)
 
+    tables = [_obstacles_table()]
     t = Table("hw: SCIP full-scan decode (682 steps, MD reply -> timestamp + values)")
+    tables.insert(0, t)
     t.add("ours, ScanDecoder (what the driver runs)", ours * 1e6, "us", "<= 40 us",
           ours <= 40e-6, fmt=".1f")
     t.add("ours, parse_reply + decode_scan", generic * 1e6, "us", fmt=".1f")
     ref = _reference(reply, 500)
     if isinstance(ref, str):
         t.add("hokuyolx 0.9.0 decoder", f"unavailable: {ref[:60]}", "", ">= 20x slower", False)
-        return [t]
+        return tables
     ref_s = float(ref["median_s"])  # type: ignore[arg-type]
     same = ref["values"] == values.tolist() and ref["timestamp"] == 12_345_678
     t.add("hokuyolx 0.9.0 decoder, same reply", ref_s * 1e6, "us", fmt=".1f")
     t.add("speed-up, ours vs hokuyolx", ref_s / ours, "x", ">= 20x", ref_s / ours >= 20.0,
           fmt=".1f")
     t.add("same values and timestamp as hokuyolx", "yes" if same else "NO", "", "yes", same)
-    return [t]
+    return tables
+
+
+def _obstacles_table() -> Table:
+    """scan_to_obstacles on a simulated room scan (what the Brain's tick takes)."""
+    a = (np.arange(44, 726) - 384) * 2 * np.pi / 1024
+    walls = np.array([[-1, -1, 3, -1], [3, -1, 3, 2], [3, 2, -1, 2], [-1, 2, -1, -1],
+                      [1, 0.2, 1.2, 0.5]], dtype=np.float64)
+    clean = raycast(0.0, 0.0, a, walls, 5.6)
+    noisy = clean + np.random.default_rng(1).normal(0.0, 0.01, clean.shape)  # URG: +-10 mm
+    t = Table("hw: obstacles from a 682-step scan (room 4 x 3 m and a post)")
+    for name, r in (("clean", clean), ("1 cm noise", noisy)):
+        n = len(scan_to_obstacles(r, a, Pose(0.0, 0.0, 0.0)))
+        s = median_time_s(lambda r=r: scan_to_obstacles(r, a, Pose(0.0, 0.0, 0.0)), repeat=300,
+                          warmup=20)
+        t.add(f"scan_to_obstacles, {name}: {n} obstacles", s * 1e6, "us", fmt=".0f")
+    return t

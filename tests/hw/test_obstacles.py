@@ -96,3 +96,17 @@ def test_every_valid_return_is_covered(ranges_l: list[float], theta: float) -> N
         y = pose.y_m + r * math.sin(a + theta)
         assert min(_dist(o, x, y) for o in obs) <= 0.03 + 1e-9
     assert len(obs) <= int(valid.sum())
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.floats(0.05, 6.0), min_size=1, max_size=300), st.integers(1, 20))
+def test_capped_result_is_the_closest_of_all(ranges_l: list[float], cap: int) -> None:
+    ranges = np.array(ranges_l)
+    angles = np.linspace(-2.0, 2.0, ranges.size)
+    pose = Pose(0.0, 0.0, 0.0)
+    full = scan_to_obstacles(ranges, angles, pose, max_obstacles=100_000)
+    capped = scan_to_obstacles(ranges, angles, pose, max_obstacles=cap)
+    want = sorted(_dist(o, 0.0, 0.0) for o in full)[:cap]
+    got = [_dist(o, 0.0, 0.0) for o in capped]
+    assert got == sorted(got)
+    np.testing.assert_allclose(got, want, atol=1e-12)
