@@ -19,11 +19,12 @@ from __future__ import annotations
 import math
 import re
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
-IntArray = npt.NDArray[np.int64]
+IntArray = npt.NDArray[np.signedinteger[Any]]
 FloatArray = npt.NDArray[np.float64]
 
 LF = 0x0A
@@ -184,7 +185,8 @@ def decode_values(data: bytes, width: int = 3) -> IntArray:
         raise ScipError("data holds bytes that are not SCIP characters")
     a = np.frombuffer(six, dtype=np.uint8).reshape(-1, width)
     if width == 3:  # 18 bits: exact in int32, half the memory of int64
-        return np.asarray(a.astype(np.int32) @ _W3_32, dtype=np.int64)
+        out: IntArray = a.astype(np.int32) @ _W3_32
+        return out
     w = _WEIGHTS[width - 2] if 2 <= width <= 4 else _weights(width)
     return np.asarray(a.astype(np.int64) @ w, dtype=np.int64)
 
