@@ -91,8 +91,7 @@ class LaserModel:
             if centres.shape[0]:
                 best = np.minimum(best, _cast_circles(x_m, y_m, dx, dy, centres, radius_m))
         if self.noise_m > 0.0:
-            hit = np.isfinite(best)
-            best[hit] += self._rng.normal(0.0, self.noise_m, int(hit.sum()))
+            best += self._rng.normal(0.0, self.noise_m, best.shape[0])  # inf stays inf
         best[(best < self.min_range_m) | (best > self.max_range_m)] = np.inf
         return best
 
@@ -116,40 +115,79 @@ class LaserModel:
         # world-frame beam directions, as cos/sin of (theta + a_k)
         np.subtract(c * self._cos, s * self._sin, out=cos_b)
         np.add(s * self._cos, c * self._sin, out=sin_b)
+        two_pi = 2.0 * math.pi
+        rem = math.remainder
+        atan2 = math.atan2
+        # one row per (obstacle, beam slice): beams i..j, and the obstacle's constants
+        starts: list[int] = []
+        stops: list[int] = []
+        wall_rows: list[tuple[float, float, float]] = []  # num, ex, ey
         for x1, y1, x2, y2 in walls.tolist():
             ex, ey = x2 - x1, y2 - y1
             wx, wy = x1 - ox, y1 - oy
             num = wx * ey - wy * ex  # (P1 - O) x e: constant along the wall
             if abs(num) < 1e-12:
                 continue  # sensor on the wall's line: the wall is seen edge-on
-            a1 = math.atan2(wy, wx) - theta
-            a2 = math.atan2(y2 - oy, x2 - ox) - theta
-            a1 = math.remainder(a1, 2.0 * math.pi)
-            a2 = math.remainder(a2, 2.0 * math.pi)
+            a1 = rem(atan2(wy, wx) - theta, two_pi)
+            a2 = rem(atan2(y2 - oy, x2 - ox) - theta, two_pi)
             # the wall subtends the shorter arc between its end points' bearings
-            lo, hi = (a1, a2) if math.remainder(a2 - a1, 2.0 * math.pi) >= 0.0 else (a2, a1)
+            lo, hi = (a1, a2) if rem(a2 - a1, two_pi) >= 0.0 else (a2, a1)
             for i, j in self._beam_slices(lo, hi):
-                # inside the arc the hit is ahead (t > 0); an edge beam that rounding
-                # puts behind reads 0, i.e. no return
-                t = num / (ey * cos_b[i:j] - ex * sin_b[i:j])
-                np.maximum(t, 0.0, out=t)
-                np.minimum(best[i:j], t, out=best[i:j])
-        for cx, cy in centres.tolist():
-            qx, qy = cx - ox, cy - oy
-            d2 = qx * qx + qy * qy
-            if d2 <= radius * radius:
-                continue  # inside the body: that is the sensor's own robot
-            d = math.sqrt(d2)
-            g = math.atan2(qy, qx) - theta
-            half = math.asin(radius / d)
-            lo = math.remainder(g - half, 2.0 * math.pi)
-            hi = math.remainder(g + half, 2.0 * math.pi)
-            for i, j in self._beam_slices(lo, hi):
-                b = qx * cos_b[i:j] + qy * sin_b[i:j]
-                disc = b * b - (d2 - radius * radius)
-                np.maximum(disc, 0.0, out=disc)
-                t = b - np.sqrt(disc)
-                np.minimum(best[i:j], t, out=best[i:j])
+                starts.append(i)
+                stops.append(j)
+                wall_rows.append((num, ex, ey))
+        nw = len(starts)
+        # circles, vectorised: a body never straddles the blind sector behind the
+        # sensor (it subtends at most 60 degrees), so no wrap-around piece has beams
+        cq = centres - (ox, oy)
+        d2c = cq[:, 0] * cq[:, 0] + cq[:, 1] * cq[:, 1]
+        r2 = radius * radius
+        keep = d2c > r2  # inside the body: that is the sensor's own robot
+        cq, d2c = cq[keep], d2c[keep]
+        nc = 0
+        if d2c.size:
+            g = np.arctan2(cq[:, 1], cq[:, 0]) - theta
+            half = np.arcsin(radius / np.sqrt(d2c))
+            lo = np.remainder(g - half + math.pi, two_pi) - math.pi
+            hi = lo + 2.0 * half
+            ci = np.maximum(np.ceil((lo - self._a0) / self._da - 1e-9), 0.0)
+            cj = np.minimum(np.floor((hi - self._a0) / self._da + 1e-9) + 1.0, self._n)
+            ok = cj > ci
+            if ok.any():
+                ci_l = ci[ok].astype(np.int64).tolist()
+                cj_l = cj[ok].astype(np.int64).tolist()
+                starts.extend(ci_l)
+                stops.extend(cj_l)
+                cq, d2c = cq[ok], d2c[ok]
+                nc = len(ci_l)
+        if not starts:
+            return best
+        st = np.asarray(starts)
+        ln = np.asarray(stops) - st
+        total = int(ln.sum())
+        if total == 0:
+            return best
+        first = np.cumsum(ln) - ln
+        idx = np.arange(total) - np.repeat(first - st, ln)
+        t = np.empty(total)
+        cb = cos_b[idx]
+        sb = sin_b[idx]
+        split = int(ln[:nw].sum())
+        if nw:
+            num, ex, ey = (np.repeat(col, ln[:nw]) for col in np.asarray(wall_rows).T)
+            # inside the arc the hit is ahead (t > 0); an edge beam that rounding
+            # puts behind reads 0, i.e. no return
+            tw = num / (ey * cb[:split] - ex * sb[:split])
+            np.maximum(tw, 0.0, out=tw)
+            t[:split] = tw
+        if nc:
+            lc = ln[nw:]
+            qx, qy, cc = np.repeat(cq[:, 0], lc), np.repeat(cq[:, 1], lc), np.repeat(d2c - r2, lc)
+            b = qx * cb[split:] + qy * sb[split:]
+            disc = b * b - cc
+            np.maximum(disc, 0.0, out=disc)
+            t[split:] = b - np.sqrt(disc)
+        np.minimum.at(best, idx, t)
         return best
 
 

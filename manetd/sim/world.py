@@ -85,6 +85,8 @@ class World:
         self._touching = np.zeros(len(self.ids), dtype=bool)
         self._xy_view = self.state[:, :2]
         self._version = 0
+        self._wall_lo = np.minimum(self.walls[:, 0:2], self.walls[:, 2:4])
+        self._wall_hi = np.maximum(self.walls[:, 0:2], self.walls[:, 2:4])
         self._gaps_version = -1
         self._gaps: FloatArray = np.zeros(0)
 
@@ -184,11 +186,15 @@ class World:
         reach = self.laser.max_range_m
         walls = self.walls
         if walls.shape[0]:
-            near = points_to_segments(self.state[i:i + 1, :2], walls)[0] < reach
+            # walls whose bounding box comes within range (the cast itself is exact)
+            lo, hi = self._wall_lo, self._wall_hi
+            near = ((x > lo[:, 0] - reach) & (x < hi[:, 0] + reach)
+                    & (y > lo[:, 1] - reach) & (y < hi[:, 1] + reach))
             walls = walls[near]
         xy = self.state[:, :2]
-        d2 = (xy[:, 0] - x) ** 2 + (xy[:, 1] - y) ** 2
-        near_b = d2 < (reach + self.body.radius_m) ** 2
+        dx = xy[:, 0] - x
+        dy = xy[:, 1] - y
+        near_b = dx * dx + dy * dy < (reach + self.body.radius_m) ** 2
         near_b[i] = False
         return self.laser.cast(x, y, th, walls, xy[near_b], self.body.radius_m)
 
