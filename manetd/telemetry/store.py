@@ -21,6 +21,7 @@ Schema (version 1): ``packets`` (rows, in arrival order by ``id``), ``sessions``
 
 from __future__ import annotations
 
+import os
 import socket
 import sqlite3
 from collections.abc import Iterator
@@ -88,11 +89,24 @@ def from_sql_id(value: int) -> int:
     return value + 2**64 if value < 0 else value
 
 
+def _read_only_fs(path: str) -> bool:
+    """True when the file system holding ``path`` (or its directory) is mounted read-only."""
+    for candidate in (path, os.path.dirname(os.path.abspath(path))):
+        try:
+            return bool(os.statvfs(candidate).f_flag & os.ST_RDONLY)
+        except OSError:
+            continue
+    return False
+
+
 def explain(path: str, action: str, exc: sqlite3.Error) -> StoreError:
     """A :class:`StoreError` for ``exc`` raised while doing ``action`` on ``path``."""
     name = getattr(exc, "sqlite_errorname", "")
     text = str(exc)
-    if name.startswith(("SQLITE_BUSY", "SQLITE_LOCKED")) or "locked" in text:
+    if _read_only_fs(path) and not name.startswith(("SQLITE_BUSY", "SQLITE_LOCKED")):
+        why = "the file system holding the database is mounted read-only"
+        fix = "remount it read-write or use a --db on a writable file system"
+    elif name.startswith(("SQLITE_BUSY", "SQLITE_LOCKED")) or "locked" in text:
         why = "the database is locked by another writer (another manet-lossd on the same file?)"
         fix = "stop the other writer or use another --db"
     elif name.startswith("SQLITE_READONLY") or "readonly" in text:

@@ -94,10 +94,12 @@ class Procs:
     started: list[Proc] = field(default_factory=list)
 
     async def start(self, module: str, *args: str, name: str = "") -> Proc:
+        return await self.start_argv([sys.executable, "-m", module, *args], name or module)
+
+    async def start_argv(self, argv: list[str], name: str) -> Proc:
         proc = await asyncio.create_subprocess_exec(
-            sys.executable, "-m", module, *args,
-            stdout=asyncio.subprocess.PIPE, stderr=asyncio.subprocess.PIPE)
-        p = Proc(proc, name or module)
+            *argv, stdout=asyncio.subprocess.PIPE, stderr=asyncio.subprocess.PIPE)
+        p = Proc(proc, name)
         self.started.append(p)
         return p
 
