@@ -21,7 +21,10 @@ names the file, the key and the fix. Sections (see ``configs/robot.yaml``):
     :class:`manetd.control.unicycle.DriveGeometry` (wheel radius, axle, look-ahead,
     wheel speed limit).
 ``hardware``
-    the ``laser`` and the ``base`` (wheels): backend names and pyserial URLs.
+    the ``laser`` and the ``base`` (wheels): backend names (``urg``, ``khepera3``,
+    or ``none``), pyserial URLs (a device, or the pty of a fake device), and the
+    drivers' own settings (:class:`manetd.hw.urg.UrgConfig`,
+    :class:`manetd.hw.khepera.KheperaConfig`).
 ``localization``
     ``odometry`` (default) or ``ekf`` on a known map.
 ``status``
@@ -42,12 +45,14 @@ from pathlib import Path
 from typing import Literal
 
 from manetd.control.unicycle import DriveGeometry
+from manetd.hw.khepera import KheperaConfig
+from manetd.hw.urg import UrgConfig
 from manetd.mission.params import BrainParams
 from manetd.yamlconf import ConfigError, load_file
 
 NodeKind = Literal["base", "agent", "robot"]
-LaserBackend = Literal["urg", "sim", "none"]
-BaseBackend = Literal["khepera3", "sim", "none"]
+LaserBackend = Literal["urg", "none"]
+BaseBackend = Literal["khepera3", "none"]
 
 DEFAULT_STATUS_SOCKET = "/run/manetd/status.sock"
 DEFAULT_BEACON_PORT = 7070
@@ -173,30 +178,45 @@ class ControlSection:
 
 
 @dataclass(frozen=True)
+class PoseSection:
+    """A pose (m, m, rad)."""
+
+    x_m: float = 0.0
+    y_m: float = 0.0
+    theta_rad: float = 0.0
+
+
+@dataclass(frozen=True)
 class LaserSection:
-    """The laser: ``backend`` (``urg``, ``sim``, ``none``), pyserial ``url``, scan rate."""
+    """The laser: ``backend`` (``urg`` or ``none``), pyserial ``url`` (device path,
+    pty, ``socket://``), scan ``rate_hz`` (the URG-04LX scans at 10 Hz; a lower rate
+    skips scans), sensor ``mount`` on the robot (m, rad) and driver settings ``urg``."""
 
     backend: LaserBackend = "urg"
     url: str = "/dev/urg"
     rate_hz: float = field(default=10.0, metadata={"gt": 0.0, "le": 10.0, "unit": "Hz"})
-    max_range_m: float = field(default=5.6, metadata={"gt": 0.0, "unit": "m"})
-    mount_x_m: float = 0.0
-    mount_y_m: float = 0.0
-    mount_theta_rad: float = 0.0
+    max_range_m: float = field(default=5.6, metadata={"gt": 0.0, "le": 30.0, "unit": "m"})
+    mount: PoseSection = field(default_factory=PoseSection)
+    urg: UrgConfig = field(default_factory=UrgConfig)
 
     def validate(self) -> None:
         if self.backend != "none" and not self.url:
             raise ConfigError("", "url", "is empty", "name the laser's port, e.g. /dev/urg")
 
+    @property
+    def scan_interval(self) -> int:
+        """SCIP MD ``interval``: scans skipped between two sent (10 Hz sensor)."""
+        return max(0, min(9, round(10.0 / self.rate_hz) - 1))
+
 
 @dataclass(frozen=True)
 class BaseSection:
-    """The wheels: ``backend`` (``khepera3``, ``sim``, ``none``), pyserial ``url``."""
+    """The wheels: ``backend`` (``khepera3`` or ``none``), pyserial ``url``, driver
+    settings ``khepera`` (units, geometry for odometry, motor watchdog)."""
 
     backend: BaseBackend = "khepera3"
     url: str = "/dev/ttyS1"
-    baudrate: int = field(default=115200, metadata={"gt": 0})
-    motor_timeout_s: float = field(default=0.5, metadata={"gt": 0.0, "unit": "s"})
+    khepera: KheperaConfig = field(default_factory=KheperaConfig)
 
     def validate(self) -> None:
         if self.backend != "none" and not self.url:
@@ -228,13 +248,6 @@ class StatusSection:
     socket: str = DEFAULT_STATUS_SOCKET
     request_timeout_s: float = field(default=1.0, metadata={"gt": 0.0, "unit": "s"})
     max_clients: int = field(default=8, metadata={"gt": 0})
-
-
-@dataclass(frozen=True)
-class PoseSection:
-    x_m: float = 0.0
-    y_m: float = 0.0
-    theta_rad: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -284,7 +297,18 @@ class DaemonConfig:
                                   "bind an address of the roster's family")
         if kind != "base" and self.hardware.base.backend == "none":
             raise ConfigError("", "hardware.base.backend", f"a {kind} needs wheels, got none",
-                              "use khepera3 or sim")
+                              "use khepera3")
+        k = self.hardware.base.khepera
+        if self.hardware.base.backend == "khepera3":
+            if abs(k.axle_m - self.drive.axle_m) > 1e-6:
+                raise ConfigError("", "hardware.base.khepera.axle_m",
+                                  f"{k.axle_m} m differs from drive.axle_m {self.drive.axle_m} m",
+                                  "calibrate once and write the same axle length in both")
+            if abs(k.wheel_diameter_m - 2.0 * self.drive.wheel_radius_m) > 1e-6:
+                raise ConfigError("", "hardware.base.khepera.wheel_diameter_m",
+                                  f"{k.wheel_diameter_m} m is not 2 x drive.wheel_radius_m "
+                                  f"({self.drive.wheel_radius_m} m)",
+                                  "write the same wheel size in both")
 
     @property
     def own_address(self) -> str:

@@ -1,0 +1,73 @@
+"""``manetd check-config FILE...``: validate robot configurations without running.
+
+Checks each file as ``manetd run`` would read it (every key, range and cross-field
+rule; errors name the file, the key and the fix) and, unless ``--no-files``, that
+the team key file is usable. Prints one line per file; exit status 0 when every
+file is accepted, 2 otherwise.
+
+A team key is a shared secret of at least 16 bytes; make one per team with::
+
+    install -d -m 700 /etc/manetd && openssl rand -hex 32 > /etc/manetd/team.key
+    chmod 600 /etc/manetd/team.key      # or: head -c 32 /dev/urandom > team.key
+
+and copy the same file to every node. Never commit a real key.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from manetd.config import DaemonConfig, load_config
+from manetd.yamlconf import ConfigError
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("files", nargs="+", metavar="FILE", help="robot configuration (YAML)")
+    parser.add_argument("--no-files", action="store_true",
+                        help="check the configuration only, not the team key file it names")
+
+
+def summary(cfg: DaemonConfig) -> str:
+    """One line: who this node is and what it drives."""
+    hw = cfg.hardware
+    dev = []
+    if hw.base.backend != "none":
+        dev.append(f"wheels {hw.base.backend} at {hw.base.url}")
+    if hw.laser.backend != "none":
+        dev.append(f"laser {hw.laser.backend} at {hw.laser.url}")
+    r = cfg.mesh.routing
+    routes = (f"routes table {r.table} proto {r.protocol} ({r.daemon})" if r.source == "netlink"
+              else "static routes")
+    return (f"{cfg.node.id} ({cfg.node.kind}), {len(cfg.team.roster)} nodes, {routes}, "
+            f"control {cfg.control.rate_hz:g} Hz, " + (", ".join(dev) or "no devices"))
+
+
+def check_key(cfg: DaemonConfig) -> str | None:
+    """The team key problem, or None when the key file is usable."""
+    from manetd.net.beacons import TeamKeyError, load_team_key
+
+    try:
+        load_team_key(cfg.beacons.key_file)
+    except TeamKeyError as exc:
+        return f"beacons.key_file: {exc}"
+    return None
+
+
+def run(args: argparse.Namespace) -> int:
+    bad = 0
+    for path in args.files:
+        try:
+            cfg = load_config(path)
+        except ConfigError as exc:
+            print(f"REJECTED {exc}", file=sys.stderr)
+            bad += 1
+            continue
+        if not args.no_files:
+            problem = check_key(cfg)
+            if problem is not None:
+                print(f"REJECTED {path}: {problem}", file=sys.stderr)
+                bad += 1
+                continue
+        print(f"ok {path}: {summary(cfg)}")
+    return 2 if bad else 0

@@ -1,0 +1,79 @@
+"""``manetd run --config FILE``: the robot daemon in the foreground (systemd runs it).
+
+Exit status: 0 after SIGTERM/SIGINT (wheels stopped, everything closed); 2 for a
+configuration or team-key error (the message names file, key and fix); 1 when a
+port or socket would not open.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import logging
+import os
+import signal
+import sys
+
+from manetd.config import DaemonConfig, load_config
+from manetd.yamlconf import ConfigError
+
+log = logging.getLogger("manetd")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--config", "-c", required=True, metavar="FILE", help="robot configuration (YAML)")
+    parser.add_argument("--log-level", default="info", choices=["debug", "info", "warning", "error"],
+                        help="log level (default: info)")
+
+
+def _setup_logging(level: str) -> None:
+    # under systemd (JOURNAL_STREAM set) the journal adds the time stamps
+    fmt = "%(levelname)s %(name)s: %(message)s" if os.environ.get("JOURNAL_STREAM") else \
+        "%(asctime)s %(levelname)s %(name)s: %(message)s"
+    logging.basicConfig(level=getattr(logging, level.upper()), format=fmt, stream=sys.stderr)
+
+
+async def serve(cfg: DaemonConfig) -> int:
+    """Run the daemon for ``cfg`` until SIGTERM/SIGINT; the process exit status."""
+    from manetd.daemon import Daemon, DaemonError
+    from manetd.daemon_wiring import build_parts
+    from manetd.net.beacons import TeamKeyError
+    from manetd.sdnotify import Notifier
+
+    try:
+        parts = build_parts(cfg)
+    except (TeamKeyError, ValueError) as exc:
+        print(f"manetd: {exc}", file=sys.stderr)
+        return 2
+    daemon = Daemon(cfg, parts, Notifier())
+    loop = asyncio.get_running_loop()
+    stop = asyncio.Event()
+    for sig in (signal.SIGTERM, signal.SIGINT):
+        loop.add_signal_handler(sig, stop.set)
+    try:
+        try:
+            await daemon.start()
+        except DaemonError as exc:
+            log.error("%s", exc)
+            return 1
+        stopped = asyncio.ensure_future(stop.wait())
+        closed = asyncio.ensure_future(daemon.wait_closed())
+        await asyncio.wait({stopped, closed}, return_when=asyncio.FIRST_COMPLETED)
+        stopped.cancel()
+        closed.cancel()
+        log.info("stopping")
+        await daemon.close()
+        return 0
+    finally:
+        for sig in (signal.SIGTERM, signal.SIGINT):
+            loop.remove_signal_handler(sig)
+
+
+def run(args: argparse.Namespace) -> int:
+    _setup_logging(args.log_level)
+    try:
+        cfg = load_config(args.config)
+    except ConfigError as exc:
+        print(f"manetd: {exc}", file=sys.stderr)
+        return 2
+    return asyncio.run(serve(cfg))

@@ -1,0 +1,225 @@
+"""The real parts of a :class:`manetd.daemon.Daemon`, built from a :class:`DaemonConfig`.
+
+- :class:`BrainDecider`: :class:`manetd.mission.brain.Brain` behind the daemon's
+  ``Decider`` protocol;
+- :class:`KheperaWheels`: a :class:`manetd.hw.khepera.KheperaDriver` (blocking,
+  thread-safe) driven off the event loop: each command sets the wheel speeds and
+  reads the encoders in one worker-thread call, so the next tick has a fresh pose;
+- :class:`UrgLaser`: a :class:`manetd.hw.urg.UrgDriver` reader thread (connects,
+  streams, reconnects by itself) whose latest scan the control tick reads;
+- :class:`StaticRoutes`: a fixed routing view (``mesh.routing.source: static``);
+- routes from :class:`manetd.net.netlink.NetlinkRouteSource`, messages through
+  :class:`manetd.net.link.UdpLink` (beacons unicast to each one-hop neighbour's
+  roster address; path and help messages to the node the Brain names).
+
+:func:`build_parts` joins them. Devices are named by pyserial URL, so a fake device
+on a pseudo-terminal (``manetd.hw.fake_khepera``, ``manetd.hw.fake_urg``) is used
+exactly as a real port.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import dataclasses
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+from manetd.config import DaemonConfig
+from manetd.daemon import Decision, LaserScan, Parts
+from manetd.geometry import Obstacle, Pose
+from manetd.hw.khepera import KheperaConfig, KheperaDriver
+from manetd.hw.urg import Scan, UrgConfig, UrgDriver
+from manetd.mission.messages import Message
+from manetd.net.routeview import RouteView
+
+
+class BrainDecider:
+    """:class:`manetd.mission.brain.Brain` as the daemon's ``Decider``."""
+
+    def __init__(self, cfg: DaemonConfig) -> None:
+        from manetd.mission.brain import Brain, BrainInputs
+
+        self._inputs = BrainInputs
+        self.brain = Brain(cfg.node.id, cfg.node.kind, cfg.team.base, cfg.team.agent, cfg.brain,
+                           waypoints=cfg.waypoints)
+
+    def step(self, now_s: float, pose: Pose, routes: RouteView, inbox: Sequence[Message],
+             obstacles: Sequence[Obstacle]) -> Decision:
+        return self.brain.step(now_s, self._inputs(pose, routes, inbox, obstacles))
+
+    def snapshot(self) -> Mapping[str, Any]:
+        return self.brain.snapshot()
+
+
+class StaticRoutes:
+    """A routing view that never changes (bench, tests, a wired bring-up)."""
+
+    def __init__(self, next_hop: Mapping[str, str]) -> None:
+        self._view = RouteView(dict(next_hop))
+
+    async def open(self) -> None:
+        return None
+
+    async def run(self) -> None:
+        return None
+
+    async def close(self) -> None:
+        return None
+
+    def view(self) -> RouteView:
+        return self._view
+
+    def snapshot(self) -> Mapping[str, Any]:
+        return {"source": "static", "destinations": len(self._view.next_hop)}
+
+
+class KheperaWheels:
+    """A Khepera III through :class:`manetd.hw.khepera.KheperaDriver`.
+
+    ``open`` connects (firmware, stop, encoder reference) and starts the driver's
+    motor watchdog thread (wheels stop when no command came for
+    ``watchdog_timeout_s``); the odometry starts at ``initial_pose``.
+    """
+
+    def __init__(self, url: str, config: KheperaConfig, initial_pose: Pose) -> None:
+        self.driver = KheperaDriver(url, config)
+        self._initial = initial_pose
+        self._pose = initial_pose
+        self.failures = 0
+        self.last_error = ""
+
+    async def open(self) -> None:
+        await asyncio.to_thread(self._connect)
+
+    def _connect(self) -> None:
+        self.driver.connect(watchdog=True)
+        if self.driver.odometry is not None:
+            self.driver.odometry.reset(self._initial)
+        self._pose = self._initial
+
+    async def run(self) -> None:
+        return None
+
+    def pose(self) -> Pose:
+        return self._pose
+
+    def _command(self, left_mps: float, right_mps: float) -> Pose:
+        self.driver.set_speeds(left_mps, right_mps)
+        return self.driver.update_odometry()
+
+    async def command(self, left_mps: float, right_mps: float) -> None:
+        try:
+            self._pose = await asyncio.to_thread(self._command, left_mps, right_mps)
+        except Exception as exc:
+            self.failures += 1
+            self.last_error = str(exc)
+            raise
+
+    async def stop(self) -> None:
+        await asyncio.to_thread(self.driver.stop)
+
+    async def close(self) -> None:
+        await asyncio.to_thread(self.driver.close)
+
+    def snapshot(self) -> Mapping[str, Any]:
+        st = self.driver.stats
+        return {"url": self.driver.url, "firmware": self.driver.firmware, "commands": st.commands,
+                "protocol_errors": st.protocol_errors, "timeouts": st.timeouts,
+                "watchdog_stops": st.watchdog_stops, "failures": self.failures,
+                "last_error": self.last_error or st.last_error}
+
+
+class UrgLaser:
+    """A Hokuyo URG through :class:`manetd.hw.urg.UrgDriver`'s reader thread.
+
+    The driver's clock is the loop's (``loop.time``), so a scan's ``host_time_s`` is
+    comparable with the control tick's time. The thread stores the latest scan (one
+    reference assignment); the loop is not woken per scan.
+    """
+
+    def __init__(self, url: str, config: UrgConfig) -> None:
+        self._url = url
+        self._config = config
+        self.driver: UrgDriver | None = None
+        self._latest: LaserScan | None = None
+        self.state = "starting"
+
+    async def open(self) -> None:
+        loop = asyncio.get_running_loop()
+        self.driver = UrgDriver(self._url, self._config, clock=loop.time)
+        self.driver.start(self._on_scan, self._on_state)
+
+    def _on_scan(self, scan: Scan) -> None:
+        self._latest = LaserScan(scan.ranges_m, scan.angles_rad, scan.host_time_s)
+
+    def _on_state(self, state: str) -> None:
+        self.state = state
+
+    async def run(self) -> None:
+        return None
+
+    def latest(self) -> LaserScan | None:
+        return self._latest
+
+    async def close(self) -> None:
+        drv, self.driver = self.driver, None
+        if drv is not None:
+            await asyncio.to_thread(drv.stop)
+            await asyncio.to_thread(drv.close)
+            self.state = "closed"
+
+    def snapshot(self) -> Mapping[str, Any]:
+        if self.driver is None:
+            return {"state": self.state}
+        return {"url": self._url, "state": self.state, **dataclasses.asdict(self.driver.stats)}
+
+
+def build_parts(cfg: DaemonConfig) -> Parts:
+    """The parts ``cfg`` names. Reads the team key (:class:`TeamKeyError` if unusable);
+    opens nothing (the daemon opens the parts in order)."""
+    from manetd.hw.obstacles import scan_to_obstacles
+    from manetd.net.beacons import BeaconCodec, BeaconVerifier, load_team_key
+    from manetd.net.link import UdpLink
+    from manetd.net.routes import RouteFilter, roster_by_address
+
+    key = load_team_key(cfg.beacons.key_file)
+    roster = cfg.team.roster
+    by_address = roster_by_address(roster)
+    codec = BeaconCodec(key, cfg.node.id, max_datagram_bytes=cfg.beacons.max_datagram_bytes)
+    verifier = BeaconVerifier(key, roster, self_id=cfg.node.id, source_addresses=by_address,
+                              rate_hz=cfg.beacons.max_rate_per_source_hz,
+                              burst=cfg.beacons.max_rate_per_source_hz,
+                              max_datagram_bytes=cfg.beacons.max_datagram_bytes)
+    bind = (cfg.beacons.bind_address or cfg.own_address, cfg.beacons.port)
+    link = UdpLink(codec, verifier, roster, cfg.beacons.port, bind, inbox_max=cfg.beacons.inbox_max)
+
+    routing = cfg.mesh.routing
+    routes: Any
+    if routing.source == "static":
+        routes = StaticRoutes(routing.static_routes)
+    else:
+        from manetd.net.netlink import NetlinkRouteSource
+
+        routes = NetlinkRouteSource(by_address, RouteFilter(routing.table, routing.protocol),
+                                    self_id=cfg.node.id)
+
+    ip = cfg.initial_pose
+    hw = cfg.hardware
+    wheels = None
+    if hw.base.backend == "khepera3":
+        wheels = KheperaWheels(hw.base.url, hw.base.khepera, Pose(ip.x_m, ip.y_m, ip.theta_rad))
+    laser = None
+    obstacles = None
+    if hw.laser.backend == "urg":
+        laser = UrgLaser(hw.laser.url, dataclasses.replace(hw.laser.urg, interval=hw.laser.scan_interval))
+        m = hw.laser.mount
+        mount = Pose(m.x_m, m.y_m, m.theta_rad)
+        max_range = hw.laser.max_range_m
+        max_obstacles = cfg.control.max_obstacles
+
+        def obstacles(scan: LaserScan, pose: Pose) -> Sequence[Obstacle]:
+            return scan_to_obstacles(scan.ranges_m, scan.angles_rad, pose, max_range, mount=mount,
+                                     max_obstacles=max_obstacles)
+
+    return Parts(decider=BrainDecider(cfg), routes=routes, link=link, wheels=wheels, laser=laser,
+                 obstacles=obstacles)
