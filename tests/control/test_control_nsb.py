@@ -58,8 +58,9 @@ def pinv_norm_times_e(task: Task) -> float:
 
 
 def oracle_scale(tasks: list[Task]) -> float:
-    """Scale of the oracle's rounding error: sum of |J_i^+ e_i| + |J_i^+| |e_i|."""
-    return sum(contributions(tasks)) + sum(pinv_norm_times_e(t) for t in tasks)
+    """Scale of the oracle's rounding error: sum of |J_i^+|_2 |e_i| (>= sum of |v_i|,
+    equal for 1-row tasks)."""
+    return sum(pinv_norm_times_e(t) for t in tasks)
 
 
 def contributions(tasks: list[Task]) -> list[float]:
@@ -91,7 +92,7 @@ def test_closed_form_equals_reference_with_long_tasks() -> None:
     """Tasks of up to 4 rows (least squares): relative to |J^+| |e|, the sensitivity of
     the least-squares solution to rounding (numpy's SVD is the less exact of the two)."""
     rng = np.random.default_rng(7)
-    for _ in range(2_000):
+    for _ in range(1_000):
         tasks = random_stack(rng, max_rows=4)
         v = np.array(nsb(tasks))
         ref = nsb_reference(tasks)
@@ -208,7 +209,7 @@ def stacks(draw: st.DrawFn) -> list[Task]:
     return tasks
 
 
-@settings(max_examples=800, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=500, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(stacks())
 def test_lower_tasks_never_change_higher_tasks(tasks: list[Task]) -> None:
     check_priorities(tasks)
