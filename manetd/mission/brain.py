@@ -429,7 +429,8 @@ class Brain:
                     self._target = goal
                     if goal is not None:
                         tasks.append(goal_task(px, py, goal[0], goal[1], p.goal_gain_per_s))
-                    self._poll_help(now_s, px, py, None, None, out, on_path=False)
+                    self._poll_help(now_s, px, py, None, None, out, on_path=False,
+                                    keep=self._hop_agent is None)
                     return
 
         if on_path:
@@ -444,19 +445,21 @@ class Brain:
                 self._bisector_tasks(px, py, pp, sp, tasks)
             else:
                 self._target = None
-            self._poll_help(now_s, px, py, pp, sp, out, on_path=True)
+            self._poll_help(now_s, px, py, pp, sp, out, on_path=True, keep=True)
             return
 
         self._predecessor = None
         self._successor = None
-        self._poll_help(now_s, px, py, None, None, out, on_path=False)
+        self._poll_help(now_s, px, py, None, None, out, on_path=False, keep=self._hop_agent is None)
         a = self.responder.assignment
         if a is not None:
             self.role = Role.HELPER
-            ap = table.fresh(a.a, now_s)
-            bp = table.fresh(a.b, now_s)
+            # the link's ends as last heard: an end that fell silent (a cut-off agent)
+            # stays where the link broke, which is where help is needed
+            ap = table.last_position(a.a)
+            bp = table.last_position(a.b)
             if ap is not None and bp is not None:
-                goal = (0.5 * (ap.x_m + bp.x_m), 0.5 * (ap.y_m + bp.y_m))
+                goal = (0.5 * (ap[0] + bp[0]), 0.5 * (ap[1] + bp[1]))
             else:
                 goal = (a.x_m, a.y_m)
             self._target = goal
@@ -478,34 +481,50 @@ class Brain:
         tasks.append(line_task(px, py, p1[0], p1[1], p2[0], p2[1], p.line_gain_per_s))
 
     def _off_path(self, now_s: float, px: float, py: float, tasks: list[Task]) -> None:
-        """Stay connected and ready: equal distance from two references (the policy's),
-        else near the one known, else back to the last first hop towards the base."""
+        """Stay connected and ready.
+
+        With a route to the agent: equal distance from the policy's two references.
+        Without one (the agent is cut off), or with the references unknown or the same
+        node: hold position while there is a route to the base; without that either,
+        back within ``help_fraction * r_max_m`` of the last first hop towards the base.
+        The chain thus stays where the agent left it, which is where a cut-off agent
+        comes back to.
+        """
         p = self.params
         table = self.table
         me = self.node_id
-        if self._hop_base is not None:
-            self._last_pred = self._hop_base
-        ra: NodeId | None = self._hop_base
-        rb: NodeId | None = self._hop_agent
-        if p.off_path_policy == "base_first_node":
-            first = self._first_node
-            if first is not None and first != me and table.last_position(self.base_id) is not None:
-                ra, rb = self.base_id, first
-        pa = table.last_position(ra) if ra != me else None
-        pb = table.last_position(rb) if rb != me else None
-        if pa is not None and pb is not None and ra != rb:
-            self._bisector_tasks(px, py, pa, pb, tasks)
-            return
-        one = pa if pa is not None else pb
-        if one is None:
-            one = table.last_position(self._last_pred)
-        self._target = one
-        if one is not None and _hypot(one[0] - px, one[1] - py) > p.standby_distance_m:
-            tasks.append(distance_task(px, py, one[0], one[1], p.standby_distance_m, p.goal_gain_per_s))
+        hop_base = self._hop_base
+        if hop_base is not None:
+            self._last_pred = hop_base
+        if self._hop_agent is not None:
+            ra: NodeId | None = hop_base
+            rb: NodeId | None = self._hop_agent
+            if p.off_path_policy == "base_first_node":
+                first = self._first_node
+                if first is not None and first != me and table.last_position(self.base_id) is not None:
+                    ra, rb = self.base_id, first
+            pa = table.last_position(ra)
+            pb = table.last_position(rb)
+            if pa is not None and pb is not None and ra != rb:
+                self._bisector_tasks(px, py, pa, pb, tasks)
+                return
+        self._target = (px, py)
+        if hop_base is None:  # cut off from the base too: back within reach of the last first hop
+            anchor = table.last_position(self._last_pred)
+            reach = p.help_fraction * p.r_max_m
+            if anchor is not None and _hypot(anchor[0] - px, anchor[1] - py) > reach:
+                self._target = anchor
+                tasks.append(distance_task(px, py, anchor[0], anchor[1], reach, p.goal_gain_per_s))
 
     def _poll_help(self, now_s: float, px: float, py: float, pp: tuple[float, float] | None,
-                   sp: tuple[float, float] | None, out: list[Outgoing], on_path: bool) -> None:
-        """Run the requester side: start a request on a stretched link, assign, release."""
+                   sp: tuple[float, float] | None, out: list[Outgoing], on_path: bool,
+                   keep: bool) -> None:
+        """Run the requester side: start a request on a stretched link, assign, release.
+
+        ``pp``/``sp``: predecessor's and successor's positions (m) while on the path;
+        ``keep``: a running request or assignment is still wanted (on the path, or off it
+        only because the agent is cut off: the helper is what will reconnect it).
+        """
         p = self.params
         req = self.requester
         dp = _hypot(pp[0] - px, pp[1] - py) if pp is not None else 0.0
@@ -530,9 +549,12 @@ class Brain:
             far = self.table.last_position(req.link[1])
             if far is not None:
                 cur_mid = (0.5 * (px + far[0]), 0.5 * (py + far[1]))
+                if not on_path:
+                    longest = _hypot(far[0] - px, far[1] - py)
         helper_b = self.table.fresh(req.helper, now_s)
         helper_on_path = helper_b is not None and helper_b.on_path
-        res = req.poll(now_s, cur_mid, helper_on_path, longest > p.help_release_fraction * p.r_max_m, on_path)
+        res = req.poll(now_s, cur_mid, helper_on_path, longest > p.help_release_fraction * p.r_max_m,
+                       keep)
         if res is not None:
             self._send(out, res[0], res[1])
 

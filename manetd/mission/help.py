@@ -8,8 +8,9 @@ longer than ``help_fraction * r_max_m``):
 3. sends exactly one :class:`HelpAssign` to the closest offerer (ties by name), or,
    with no offer, tries again after ``help_retry_s``;
 4. sends :class:`HelpRelease` once the helper is on the path, both links are shorter
-   than ``help_release_fraction * r_max_m``, it left the path, or after
-   ``help_timeout_s``.
+   than ``help_release_fraction * r_max_m``, it left the path while the agent is still
+   reachable (the path moved elsewhere), or after ``help_timeout_s``. An agent cut off
+   from the chain keeps the help going: the helper is what will reconnect it.
 
 Responder (an off-path robot): offers to one request at a time; accepts an assign
 only for a request it offered to; then helps until released, until it is on the path
@@ -76,16 +77,17 @@ class HelpRequester:
         return [(c, req) for c in sorted(candidates)]
 
     def poll(self, now_s: float, midpoint: tuple[float, float] | None, helper_on_path: bool,
-             still_stretched: bool, on_path: bool) -> tuple[NodeId, HelpAssign | HelpRelease] | None:
+             still_stretched: bool, wanted: bool) -> tuple[NodeId, HelpAssign | HelpRelease] | None:
         """Advance in time; return the one message to send now, with its destination.
 
         ``midpoint`` is the current midpoint of the stretched link (m), None if unknown;
         ``helper_on_path`` whether the assigned helper's beacon says it is on the path;
-        ``still_stretched`` whether a link is above the release threshold.
+        ``still_stretched`` whether a link is above the release threshold;
+        ``wanted`` False once the requester has no more use for help (left the path).
         """
         p = self.params
         if self.state == "collecting":
-            if not on_path:
+            if not wanted:
                 self._idle(now_s)
                 return None
             if now_s - self.since_s < p.help_offer_window_s:
@@ -101,7 +103,7 @@ class HelpRequester:
             return helper, HelpAssign(sender=self.self_id, request_id=self.request_id, helper=helper,
                                       a=a, b=b, x_m=midpoint[0], y_m=midpoint[1])
         if self.state == "assigned" and self.helper is not None and (
-                helper_on_path or not still_stretched or not on_path
+                helper_on_path or not still_stretched or not wanted
                 or now_s - self.since_s > p.help_timeout_s):
             helper = self.helper
             self._idle(now_s)

@@ -55,8 +55,6 @@ class BrainParams:
         default=30.0, metadata=_pos("an off-path robot stops seeking a lost predecessor after this", "s"))
     waypoint_tolerance_m: float = field(
         default=0.3, metadata=_pos("a waypoint or position counts as reached within this", "m"))
-    standby_distance_m: float = field(
-        default=2.0, metadata=_pos("an off-path robot with one reference stays this close", "m"))
     equal_distance_gain_per_s: float = field(
         default=0.5, metadata=_pos("gain of the equal distance task", "1/s"))
     line_gain_per_s: float = field(

@@ -48,13 +48,14 @@ def toward(o: BrainOutputs, to: tuple[float, float], frm: tuple[float, float] = 
 
 def test_stale_neighbours_expire_from_table_and_collision_avoidance() -> None:
     r1 = Brain("r1", "robot", "base", "agent", P)
-    routes = RouteView({"base": "base", "agent": "base", "r2": "r2", "r3": "r3"})
-    base = (10.0, 0.0)
-    # r2 sits 0.45 m ahead, inside the 0.5 m safety distance, in the way to the base
+    routes = RouteView({"base": "base", "agent": "r3", "r2": "r2", "r3": "r3"})
+    base, r3 = (10.0, 0.0), (10.0, 4.0)  # off path: heads for their midpoint (10, 2)
+    # r2 sits 0.45 m ahead, inside the 0.5 m safety distance, in the way
     o = step(r1, 0.0, routes, [beacon("base", 0.0, *base, role=Role.BASE), beacon("r2", 0.0, 0.45, 0.0),
-                               beacon("r3", 0.0, -3.0, 4.0)])
+                               beacon("r3", 0.0, *r3)])
+    assert o.target == (10.0, 2.0)
     assert o.vx_mps < 0.0  # backs off from r2 instead of driving into it
-    o = step(r1, 1.0, routes, [beacon("base", 1.0, *base, role=Role.BASE), beacon("r3", 1.0, -3.0, 4.0)])
+    o = step(r1, 1.0, routes, [beacon("base", 1.0, *base, role=Role.BASE), beacon("r3", 1.0, *r3)])
     assert o.vx_mps < 0.0  # r2 heard 1.0 s ago: still a neighbour
     snap = r1.snapshot()
     assert {n["id"] for n in neighbours(snap)} == {"base", "r2", "r3"}
@@ -62,7 +63,7 @@ def test_stale_neighbours_expire_from_table_and_collision_avoidance() -> None:
     snap = r1.snapshot()
     ages = {n["id"]: n["age_s"] for n in neighbours(snap)}
     assert set(ages) == {"base", "r3"} and abs(ages["r3"] - 0.6) < 1e-9
-    assert toward(o, base)  # r2 expired: no longer an obstacle
+    assert toward(o, (10.0, 2.0))  # r2 expired: no longer an obstacle
     assert "r2" in cast(list[str], snap["known_nodes"])  # last known position kept
 
 
