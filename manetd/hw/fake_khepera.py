@@ -78,7 +78,6 @@ class FakeKhepera(PtyDevice):
         self._cond = threading.Condition()
         self._commands: deque[SpeedCommand] = deque(maxlen=100_000)
         self._rejected: set[str] = set()
-        self.requests: deque[bytes] = deque(maxlen=1000)
         self.clock = clock
         self._pose = pose or Pose(0.0, 0.0, 0.0)
         self._travel = [0.0, 0.0]
@@ -175,7 +174,6 @@ class FakeKhepera(PtyDevice):
         self.send(body.encode("ascii") + b"\r\n")
 
     def handle_line(self, line: bytes) -> None:
-        self.requests.append(line)
         now = self.clock()
         try:
             text = line.decode("ascii")

@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import math
 import time
-from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -95,7 +94,6 @@ class FakeUrg(PtyDevice):
         self._streaming: _Stream | None = None
         self._corrupt_next = 0
         self.scans_sent = 0
-        self.requests: deque[bytes] = deque(maxlen=1000)
         self.clock = clock
         self._state_reset()
         super().__init__(name, link_dir=link_dir, clock=clock)
@@ -152,7 +150,6 @@ class FakeUrg(PtyDevice):
     # -- protocol ----------------------------------------------------------------
 
     def handle_line(self, line: bytes) -> None:
-        self.requests.append(line)
         if not self._scip2:
             if line == b"SCIP2.0":
                 self._scip2 = True

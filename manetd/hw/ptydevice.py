@@ -28,6 +28,7 @@ import tempfile
 import threading
 import time
 import tty
+from collections import deque
 from collections.abc import Callable
 
 #: Longest request line (bytes) a fake keeps; longer input is dropped up to the next LF.
@@ -56,6 +57,9 @@ class PtyDevice:
         self._stalled = False
         self._closed = False
         self.dropped_bytes = 0
+        #: The last request lines received (without line end), oldest first.
+        self.requests: deque[bytes] = deque(maxlen=1000)
+        self._req_cond = threading.Condition()
         self._open_pty()
         self._thread = threading.Thread(target=self._run, name=f"fake-{name}", daemon=True)
         self._thread.start()
@@ -89,6 +93,12 @@ class PtyDevice:
         with self._lock:
             self._stalled = False
         self._wake()
+
+    def wait_request(self, pred: Callable[[bytes], bool], timeout_s: float) -> bool:
+        """Wait until a request line for which ``pred`` holds has been answered (or
+        was already); ``False`` after ``timeout_s`` (s)."""
+        with self._req_cond:
+            return self._req_cond.wait_for(lambda: any(pred(r) for r in self.requests), timeout_s)
 
     @property
     def stalled(self) -> bool:
@@ -264,5 +274,8 @@ class PtyDevice:
                     self.handle_line(line[:MAX_LINE_BYTES])
                 except Exception:
                     _log.exception("fake device failed on %r", line[:40])
+                with self._req_cond:
+                    self.requests.append(line[:MAX_LINE_BYTES])
+                    self._req_cond.notify_all()
         if len(self._inbuf) > MAX_LINE_BYTES:
             self._inbuf.clear()

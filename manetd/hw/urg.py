@@ -319,10 +319,7 @@ class UrgDriver:
         """Stop the reader thread, send QT (best effort) and close the port. Idempotent."""
         self.stop()
         with self._io_lock:
-            if self._port is not None:
-                with contextlib.suppress(serial.SerialException, OSError, termios.error):
-                    self._port.write(b"QT\n")
-                    self._port.flush()
+            self._send_qt()
             self._close_port()
 
     def _close_port(self) -> None:
@@ -424,8 +421,17 @@ class UrgDriver:
                 self.stats.last_error = str(exc)
                 _log.warning("%s: %s", self.url, exc)
                 state("disconnected")
+            if self._stop.is_set():
+                self._send_qt()  # leave the sensor quiet, as on close()
             self._close_port()
         self._close_port()
+
+    def _send_qt(self) -> None:
+        port = self._port
+        if port is not None:
+            with contextlib.suppress(serial.SerialException, OSError, termios.error):
+                port.write(b"QT\n")
+                port.flush()
 
 
 class AsyncUrg:

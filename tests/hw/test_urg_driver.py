@@ -243,6 +243,21 @@ def test_device_gone_and_back_reconnects_within_2s(fake: FakeUrg) -> None:
     assert d.stats.disconnects >= 1 and d.stats.connects >= 2
 
 
+def test_close_leaves_the_sensor_quiet(fake: FakeUrg) -> None:
+    c = Collector()
+    d = UrgDriver(fake.port)
+    d.start(c.on_scan, c.on_state)
+    try:
+        c.wait_scan_after(0.0, 5.0)
+        assert fake.streaming and fake.laser_on
+        fake.requests.clear()  # forget the QT of the connect
+    finally:
+        d.close()
+    assert fake.wait_request(lambda r: r == b"QT", 2.0)
+    assert not fake.streaming and not fake.laser_on
+    assert not d.connected.is_set()
+
+
 def test_stall_restarts_stream(fake: FakeUrg) -> None:
     c = Collector()
     d = UrgDriver(fake.port, UrgConfig(stall_timeout_s=0.3, command_timeout_s=0.3))
