@@ -137,8 +137,9 @@ class LaserModel:
                 stops.append(j)
                 wall_rows.append((num, ex, ey))
         nw = len(starts)
-        # circles, vectorised: a body never straddles the blind sector behind the
-        # sensor (it subtends at most 60 degrees), so no wrap-around piece has beams
+        # circles, vectorised: a body that does not overlap the sensor's own (d >= 2 r)
+        # subtends at most 60 degrees, less than the blind sector behind the sensor,
+        # so the piece of an arc that wraps past +-pi never holds a beam
         cq = centres - (ox, oy)
         d2c = cq[:, 0] * cq[:, 0] + cq[:, 1] * cq[:, 1]
         r2 = radius * radius
@@ -148,10 +149,10 @@ class LaserModel:
         if d2c.size:
             g = np.arctan2(cq[:, 1], cq[:, 0]) - theta
             half = np.arcsin(radius / np.sqrt(d2c))
-            lo = np.remainder(g - half + math.pi, two_pi) - math.pi
-            hi = lo + 2.0 * half
-            ci = np.maximum(np.ceil((lo - self._a0) / self._da - 1e-9), 0.0)
-            cj = np.minimum(np.floor((hi - self._a0) / self._da + 1e-9) + 1.0, self._n)
+            c_lo = np.remainder(g - half + math.pi, two_pi) - math.pi
+            c_hi = c_lo + 2.0 * half
+            ci = np.maximum(np.ceil((c_lo - self._a0) / self._da - 1e-9), 0.0)
+            cj = np.minimum(np.floor((c_hi - self._a0) / self._da + 1e-9) + 1.0, self._n)
             ok = cj > ci
             if ok.any():
                 ci_l = ci[ok].astype(np.int64).tolist()

@@ -102,6 +102,7 @@ class LinkStateRouting:
         self._views: list[RouteView | None] = [None] * n
         self._q: FloatArray = np.zeros((n, n))
         self._next_expiry = -math.inf
+        self._next_event = -math.inf
         self.hellos_sent = 0
         self.tcs_sent = 0
         self.table_changes = 0
@@ -127,10 +128,12 @@ class LinkStateRouting:
         """Advance every daemon to ``now_s`` (s): send the hellos and TCs due, expire
         what timed out, recompute the tables that changed. ``q`` (N, N) is the
         radio's broadcast delivery ratio per pair (0 = out of range)."""
+        self._q = q
+        if now_s < self._next_event:
+            return  # nothing sent, nothing expires: every table stays as it is
         t = self.timers
         rng = self._rng
         n = self.n
-        self._q = q
         dirty = np.zeros(n, dtype=bool)
         due = np.flatnonzero(self._next_hello <= now_s)
         for s in due.tolist():
@@ -171,6 +174,8 @@ class LinkStateRouting:
             dirty[mm] = True
         for m in np.flatnonzero(dirty).tolist():
             self._recompute(m)
+        self._next_event = min(float(self._next_hello.min()), float(self._next_tc.min()),
+                               float(self._topo_exp.min()) + 1e-9, self._next_expiry)
 
     def _flood_tc(self, o: int, now_s: float, dirty: BoolArray) -> None:
         """Flood o's neighbour set over symmetric links; each hop is a broadcast."""
@@ -178,18 +183,15 @@ class LinkStateRouting:
         adv = self.neighbours[o].copy()
         got = np.zeros(n, dtype=bool)
         got[o] = True
-        frontier = [o]
+        frontier = np.array([o])
         rng = self._rng
-        q_nb = self.neighbours  # [k, f]: k accepts messages from its neighbour f
-        while frontier:
-            nxt: list[int] = []
-            for f in frontier:
-                heard = (rng.random(n) < self._q[f]) & q_nb[:, f] & ~got
-                new = np.flatnonzero(heard)
-                if new.size:
-                    got[new] = True
-                    nxt.extend(new.tolist())
-            frontier = nxt
+        accepts = self.neighbours.T  # [f, k]: k accepts messages from its neighbour f
+        while frontier.size:
+            # every node of the frontier rebroadcasts once; each copy is its own frame
+            heard = (rng.random((frontier.size, n)) < self._q[frontier]) & accepts[frontier]
+            new = heard.any(axis=0) & ~got
+            got |= new
+            frontier = np.flatnonzero(new)
         got[o] = False
         rx = np.flatnonzero(got)
         if rx.size == 0:

@@ -64,17 +64,24 @@ class MessageBus:
         self._pending: list[list[Message]] = [[] for _ in self.ids]
         n = len(self.ids)
         self._q: FloatArray = np.zeros((n, n))
-        self._in_range: list[npt.NDArray[np.int64]] = [np.zeros(0, dtype=np.int64)] * n
-        self._q_rows: list[FloatArray] = [np.zeros(0)] * n
+        self._in_range: list[list[int]] = [[] for _ in range(n)]
+        self._q_rows: list[list[float]] = [[] for _ in range(n)]
         self._lossless = [True] * n
 
     def begin_tick(self, q: FloatArray) -> None:
         """Take the tick's delivery matrix ``q`` (N, N): who is in range of whom."""
         self._q = q
-        inr = q >= self.min_quality
-        self._in_range = [np.flatnonzero(row) for row in inr]
-        self._q_rows = [q[i, r] for i, r in enumerate(self._in_range)]
-        self._lossless = [bool(np.all(qr >= 1.0)) for qr in self._q_rows]
+        n = q.shape[0]
+        ii, jj = np.nonzero(q >= self.min_quality)
+        qv = q[ii, jj]
+        bounds = np.searchsorted(ii, np.arange(n + 1)).tolist()
+        jl, ql = jj.tolist(), qv.tolist()
+        self._in_range = [jl[bounds[i]:bounds[i + 1]] for i in range(n)]
+        self._q_rows = [ql[bounds[i]:bounds[i + 1]] for i in range(n)]
+        if qv.size and float(qv.min()) >= 1.0:
+            self._lossless = [True] * n
+        else:
+            self._lossless = [all(x >= 1.0 for x in row) for row in self._q_rows]
 
     def send(self, sender: int, outbox: Sequence[OutgoingLike], q: FloatArray | None = None) -> None:
         """Put ``sender``'s outbox on the air; receptions become visible to
@@ -87,33 +94,35 @@ class MessageBus:
             self.begin_tick(q)
         rng = self._rng
         c = self.counters
-        row = self._q[sender]
         inr = self._in_range[sender]
+        pending = self._pending
         for out in outbox:
             dest = out.dest
             if dest is None:
                 c.broadcast_frames += 1
-                if inr.size == 0:
+                if not inr:
                     continue
                 if self._lossless[sender]:
-                    ok = inr.tolist()
+                    ok = inr
                 else:
-                    ok = inr[rng.random(inr.size) < self._q_rows[sender]].tolist()
+                    draws = rng.random(len(inr)).tolist()
+                    ok = [j for j, u, qq in zip(inr, draws, self._q_rows[sender], strict=True)
+                          if u < qq]
                 msg = out.msg
                 for j in ok:
-                    self._pending[j].append(msg)
+                    pending[j].append(msg)
                 c.broadcast_receptions += len(ok)
                 continue
             c.unicast_sent += 1
-            j = self.index.get(dest)
-            if j is None:
+            k = self.index.get(dest)
+            if k is None:
                 c.unknown_dest += 1
                 continue
-            qj = float(row[j])
+            qj = float(self._q[sender, k])
             if qj < self.min_quality:
                 c.unicast_lost_out_of_range += 1
             elif qj >= 1.0 or rng.random() < float(unicast_delivery(qj, self.mac_retries)):
-                self._pending[j].append(out.msg)
+                pending[k].append(out.msg)
             else:
                 c.unicast_lost_radio += 1
 
