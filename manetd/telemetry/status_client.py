@@ -63,6 +63,13 @@ def query_status(path: str, timeout_s: float) -> Pose | None:
 
     Raises ``OSError`` (absent socket, refused, timeout) or :class:`StatusError`.
     """
+    try:
+        return parse_status_reply(_exchange(path, timeout_s))
+    except TimeoutError:
+        raise TimeoutError(f"no complete reply from {path} within {timeout_s} s") from None
+
+
+def _exchange(path: str, timeout_s: float) -> bytes:
     deadline = time.monotonic() + timeout_s
     with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as sock:
         sock.settimeout(timeout_s)
@@ -73,7 +80,7 @@ def query_status(path: str, timeout_s: float) -> Pose | None:
         while True:
             left = deadline - time.monotonic()
             if left <= 0:
-                raise TimeoutError(f"no complete reply from {path} within {timeout_s} s")
+                raise TimeoutError
             sock.settimeout(left)
             chunk = sock.recv(4096)
             if not chunk:
@@ -84,7 +91,7 @@ def query_status(path: str, timeout_s: float) -> Pose | None:
                 raise StatusError(f"reply longer than {MAX_REPLY_B} bytes")
             if chunk.endswith(b"\n"):
                 break
-    return parse_status_reply(b"".join(chunks))
+    return b"".join(chunks)
 
 
 @dataclass(frozen=True, slots=True)
