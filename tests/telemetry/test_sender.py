@@ -99,7 +99,8 @@ def test_each_start_draws_a_new_run_id(receiver: socket.socket) -> None:
     for _ in range(3):
         stop = StopFlag()
         try:
-            ids.add(run_sender(SenderConfig(host=LOOPBACK, port=port, status_socket=None, count=1), stop).run_id)
+            cfg = SenderConfig(host=LOOPBACK, port=port, status_socket=None, count=1)
+            ids.add(run_sender(cfg, stop).run_id)
         finally:
             stop.close()
     assert len(ids) == 3
@@ -195,7 +196,8 @@ async def test_poller_keeps_the_last_pose_when_the_socket_hangs_or_goes(tmp_path
     assert poller.latest(now_s=1e12) is None  # ... but not forever
 
 
-async def test_packets_carry_the_pose_when_the_socket_answers(tmp_path: Path, receiver: socket.socket) -> None:
+async def test_packets_carry_the_pose_when_the_socket_answers(tmp_path: Path,
+                                                               receiver: socket.socket) -> None:
     path = tmp_path / "status.sock"
     reply = json.dumps({"pose": {"x_m": -1.25, "y_m": 0.5, "theta_rad": 3.0}}).encode() + b"\n"
     async with status_server(path, reply):
