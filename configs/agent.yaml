@@ -1,0 +1,65 @@
+# manetd: the agent (a Khepera III following its own waypoints; olsrd mesh).
+# The telemetry sender (systemd/manet-telemetry.service) runs beside it.
+
+node:
+  id: agent
+  kind: agent
+
+team:
+  base: base
+  agent: agent
+  roster:
+    base: 10.42.0.1
+    agent: 10.42.0.2
+    r1: 10.42.0.11
+    r2: 10.42.0.12
+    r3: 10.42.0.13
+    r4: 10.42.0.14
+
+mesh:
+  interface: wlan0
+  routing:
+    source: netlink
+    daemon: olsrd
+    table: 254
+    protocol: 100
+
+beacons:
+  port: 7070
+  key_file: /etc/manetd/team.key   # openssl rand -hex 32 > /etc/manetd/team.key
+
+control:
+  rate_hz: 20.0
+  laser_stale_s: 0.5
+  blind: stop
+
+drive:
+  wheel_radius_m: 0.0205
+  axle_m: 0.0885
+  lookahead_m: 0.05
+
+hardware:
+  laser:
+    backend: urg
+    url: /dev/urg
+    rate_hz: 10.0
+  base:
+    backend: khepera3
+    url: /dev/ttyS1
+    khepera: {wheel_diameter_m: 0.041, axle_m: 0.0885}
+
+status:
+  socket: /run/manetd/status.sock
+
+initial_pose: {x_m: 1.0, y_m: 0.0, theta_rad: 0.0}
+
+waypoints:                     # m, world frame; followed out and back
+  - [5.0, 0.0]
+  - [10.0, 0.0]
+  - [15.0, 1.5]
+  - [20.0, 1.5]
+
+brain:
+  v_max_mps: 0.2
+  path_period_s: 0.1
+  agent_reconnect_timeout_s: 5.0

@@ -1,0 +1,42 @@
+# manetd: the base station (a fixed PC: no wheels, no laser; olsrd mesh).
+# It beacons its position; the packet-loss logger (systemd/manet-lossd.service)
+# runs beside it.
+
+node:
+  id: base
+  kind: base
+
+team:
+  base: base
+  agent: agent
+  roster:
+    base: 10.42.0.1
+    agent: 10.42.0.2
+    r1: 10.42.0.11
+    r2: 10.42.0.12
+    r3: 10.42.0.13
+    r4: 10.42.0.14
+
+mesh:
+  interface: wlan0
+  routing:
+    source: netlink
+    daemon: olsrd
+    table: 254
+    protocol: 100
+
+beacons:
+  port: 7070
+  key_file: /etc/manetd/team.key   # openssl rand -hex 32 > /etc/manetd/team.key
+
+control:
+  rate_hz: 20.0
+
+hardware:
+  laser: {backend: none}
+  base: {backend: none}
+
+status:
+  socket: /run/manetd/status.sock
+
+initial_pose: {x_m: 0.0, y_m: 0.0, theta_rad: 0.0}

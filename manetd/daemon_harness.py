@@ -1,0 +1,304 @@
+"""A daemon rehearsal: ``manetd run`` as a child process with fake devices and peers.
+
+For the daemon's tests, its benchmark and bring-up rehearsals on a PC:
+
+- :class:`FakePeers`: team members on loopback (``127.0.0.k``) sending signed
+  beacons at a fixed rate to the daemon and taking (counting) what it sends them;
+- :class:`DaemonRehearsal`: a fake Khepera III and a fake URG on real
+  pseudo-terminals (``manetd.hw.fake_khepera``, ``manetd.hw.fake_urg``), a team key
+  file, a configuration naming the pty paths and a static routing view, and the
+  daemon started as ``python -m manetd.cli run --config FILE`` with a
+  ``NOTIFY_SOCKET`` of its own. Everything it made is removed by :meth:`close`
+  (the child is stopped by its pid), also after a failure.
+
+Addresses: the daemon is ``127.0.0.2``; the base ``127.0.0.10``, the agent
+``127.0.0.11``, further peers ``127.0.0.12`` on. All on one UDP port.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import select
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from manetd.mission.messages import Beacon
+from manetd.mission.role import Role
+from manetd.net.beacons import BeaconCodec
+from manetd.status import query_status
+
+DAEMON_ADDRESS = "127.0.0.2"
+
+
+def free_udp_port(host: str = "127.0.0.1") -> int:
+    """A UDP port free on ``host`` now (the caller binds it soon after)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind((host, 0))
+        return int(s.getsockname()[1])
+
+
+class FakePeers:
+    """Peers ``{node: (address, (x_m, y_m))}`` beaconing at ``rate_hz`` to ``target``.
+
+    One thread sends every peer's beacon each period (deadline-scheduled) and reads
+    whatever the daemon sent to the peers (counted in :attr:`received`).
+    """
+
+    def __init__(self, key: bytes, peers: Mapping[str, tuple[str, tuple[float, float]]],
+                 target: tuple[str, int], rate_hz: float = 10.0,
+                 roles: Mapping[str, Role] | None = None) -> None:
+        self.target = target
+        self.period_s = 1.0 / rate_hz
+        self.sent = 0
+        self.received = 0
+        self.received_bytes = 0
+        self._peers: list[tuple[str, socket.socket, BeaconCodec, tuple[float, float], Role]] = []
+        roles = roles or {}
+        try:
+            for node, (addr, pos) in peers.items():
+                s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+                self._peers.append((node, s, BeaconCodec(key, node), pos, roles.get(node, Role.OFF_PATH)))
+                s.bind((addr, target[1]))
+                s.setblocking(False)
+        except OSError:
+            self.close()
+            raise
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="fake-peers", daemon=True)
+
+    def start(self) -> FakePeers:
+        self._thread.start()
+        return self
+
+    def _run(self) -> None:
+        socks = [p[1] for p in self._peers]
+        t0 = time.monotonic()
+        k = 0
+        while not self._stop.is_set():
+            now = time.monotonic()
+            for node, s, codec, (x, y), role in self._peers:
+                msg = Beacon(node, now, x, y, 0.0, 0.0, 0.0, role, False, None, None, None, None)
+                with contextlib.suppress(OSError):
+                    s.sendto(codec.encode(msg), self.target)
+                    self.sent += 1
+            k += 1
+            deadline = t0 + k * self.period_s
+            while True:
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    break
+                ready, _, _ = select.select(socks, [], [], left)
+                for s in ready:
+                    with contextlib.suppress(OSError):
+                        while True:
+                            data = s.recv(65536)
+                            self.received += 1
+                            self.received_bytes += len(data)
+                if self._stop.is_set():
+                    return
+
+    def __enter__(self) -> FakePeers:
+        return self.start()
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        self._stop.set()
+        if self._thread.is_alive():
+            self._thread.join(5.0)
+        for _, s, _, _, _ in self._peers:
+            s.close()
+
+
+class NotifyListener:
+    """A Unix datagram socket standing in for systemd's ``NOTIFY_SOCKET``; a thread
+    stamps each datagram with ``time.monotonic()`` on arrival."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        self.sock = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
+        self.sock.bind(str(path))
+        self.sock.settimeout(0.05)
+        self.messages: list[tuple[float, dict[str, str]]] = []
+        self._cond = threading.Condition()
+        self._stop = False
+        self._thread = threading.Thread(target=self._recv, name="notify-listener", daemon=True)
+        self._thread.start()
+
+    def _recv(self) -> None:
+        while not self._stop:
+            try:
+                data = self.sock.recv(4096)
+            except TimeoutError:
+                continue
+            except OSError:
+                return
+            t = time.monotonic()
+            fields = dict(line.split("=", 1) for line in data.decode(errors="replace").splitlines()
+                          if "=" in line)
+            with self._cond:
+                self.messages.append((t, fields))
+                self._cond.notify_all()
+
+    def times(self, key: str) -> list[float]:
+        with self._cond:
+            return [t for t, f in self.messages if key in f]
+
+    def wait_for(self, key: str, timeout_s: float = 20.0) -> dict[str, str]:
+        """The first datagram carrying ``key``; AssertionError after ``timeout_s``."""
+        deadline = time.monotonic() + timeout_s
+        with self._cond:
+            while True:
+                for _, f in self.messages:
+                    if key in f:
+                        return f
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    raise AssertionError(f"no {key}= datagram within {timeout_s} s: {self.messages}")
+                self._cond.wait(left)
+
+    def close(self) -> None:
+        self._stop = True
+        self._thread.join(2.0)
+        self.sock.close()
+
+
+class DaemonRehearsal:
+    """``manetd run`` in a child process on fake devices; see the module docstring.
+
+    ``overrides``: configuration sections merged over the defaults (one level deep);
+    ``watchdog_usec``: passed as ``WATCHDOG_USEC``; ``cpu``: pin the child to it.
+    """
+
+    def __init__(self, *, overrides: Mapping[str, Any] | None = None, watchdog_usec: int | None = 1_000_000,
+                 cpu: int | None = None, with_laser: bool = True) -> None:
+        from manetd.hw.fake_khepera import FakeKhepera
+        from manetd.hw.fake_urg import FakeUrg
+
+        self.dir = Path(tempfile.mkdtemp(prefix="mnd-run-"))
+        self.proc: subprocess.Popen[bytes] | None = None
+        self.khepera: FakeKhepera | None = None
+        self.urg: FakeUrg | None = None
+        self.notify: NotifyListener | None = None
+        self.log_path = self.dir / "daemon.log"
+        try:
+            self.key = os.urandom(32)
+            self.key_path = self.dir / "team.key"
+            self.key_path.write_bytes(self.key)
+            self.key_path.chmod(0o600)
+            self.khepera = FakeKhepera(link_dir=str(self.dir))
+            if with_laser:
+                self.urg = FakeUrg(link_dir=str(self.dir))
+            self.port = free_udp_port(DAEMON_ADDRESS)
+            self.status_path = self.dir / "status.sock"
+            self.config = self._config(overrides or {})
+            self.config_path = self.dir / "robot.yaml"
+            self.config_path.write_text(yaml.safe_dump(self.config, sort_keys=False))
+            self.notify = NotifyListener(self.dir / "notify.sock")
+            self._watchdog_usec = watchdog_usec
+            self._cpu = cpu
+        except BaseException:
+            self.close()
+            raise
+
+    def _config(self, overrides: Mapping[str, Any]) -> dict[str, Any]:
+        roster = {"base": "127.0.0.10", "agent": "127.0.0.11", "r1": DAEMON_ADDRESS}
+        roster.update({f"p{i}": f"127.0.0.{12 + i}" for i in range(8)})
+        assert self.khepera is not None
+        laser: dict[str, Any] = ({"backend": "urg", "url": self.urg.port, "rate_hz": 10.0}
+                                 if self.urg is not None else {"backend": "none"})
+        cfg: dict[str, Any] = {
+            "node": {"id": "r1", "kind": "robot"},
+            "team": {"base": "base", "agent": "agent", "roster": roster},
+            "mesh": {"routing": {"source": "static",
+                                 "static_routes": {"base": "base", "agent": "agent"}}},
+            "beacons": {"port": self.port, "key_file": str(self.key_path)},
+            "control": {"rate_hz": 20.0},
+            "hardware": {"laser": laser, "base": {"backend": "khepera3", "url": self.khepera.port}},
+            "status": {"socket": str(self.status_path)},
+            "initial_pose": {"x_m": 2.0, "y_m": 0.5, "theta_rad": 0.0},
+        }
+        for k, v in overrides.items():
+            if isinstance(v, Mapping) and isinstance(cfg.get(k), dict):
+                cfg[k] = {**cfg[k], **v}
+            else:
+                cfg[k] = v
+        return cfg
+
+    def start(self, timeout_s: float = 20.0) -> dict[str, str]:
+        """Start the child and wait for ``READY=1``; returns that datagram's fields."""
+        assert self.notify is not None
+        env = {k: v for k, v in os.environ.items() if k not in ("NOTIFY_SOCKET", "WATCHDOG_USEC",
+                                                                 "WATCHDOG_PID")}
+        env["NOTIFY_SOCKET"] = str(self.notify.path)
+        if self._watchdog_usec is not None:
+            env["WATCHDOG_USEC"] = str(self._watchdog_usec)
+        cmd = [sys.executable, "-m", "manetd.cli", "run", "--config", str(self.config_path)]
+        cpu = self._cpu
+        with open(self.log_path, "wb") as log:
+            self.proc = subprocess.Popen(
+                cmd, env=env, stdout=log, stderr=subprocess.STDOUT, cwd=str(self.dir),
+                preexec_fn=(lambda: os.sched_setaffinity(0, {cpu})) if cpu is not None else None)
+        try:
+            return self.notify.wait_for("READY", timeout_s)
+        except AssertionError:
+            raise AssertionError(f"daemon not ready; exit {self.proc.poll()}; log:\n{self.log()}") from None
+
+    def log(self) -> str:
+        try:
+            return self.log_path.read_text(errors="replace")
+        except OSError:
+            return ""
+
+    def status(self) -> dict[str, Any]:
+        return query_status(self.status_path)
+
+    def terminate(self, timeout_s: float = 10.0) -> int:
+        """SIGTERM the child (by pid) and wait for its exit status."""
+        assert self.proc is not None
+        if self.proc.poll() is None:
+            os.kill(self.proc.pid, signal.SIGTERM)
+        return self.proc.wait(timeout_s)
+
+    def peers(self, names: Sequence[str], rate_hz: float = 10.0) -> FakePeers:
+        """Fake peers ``names`` (roster ids) beaconing to the daemon; base at (0, 0),
+        agent at (10, 0), others spread on y = 1 m."""
+        addrs = self.config["team"]["roster"]
+        where = {"base": (0.0, 0.0), "agent": (10.0, 0.0)}
+        peers = {n: (addrs[n], where.get(n, (float(i), 1.0))) for i, n in enumerate(names)}
+        roles = {"base": Role.BASE, "agent": Role.AGENT}
+        return FakePeers(self.key, peers, (DAEMON_ADDRESS, self.port), rate_hz, roles)
+
+    def close(self) -> None:
+        """Stop the child (SIGTERM, then SIGKILL, by pid) and remove everything made."""
+        if self.proc is not None and self.proc.poll() is None:
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(self.proc.pid, signal.SIGTERM)
+            try:
+                self.proc.wait(10.0)
+            except subprocess.TimeoutExpired:
+                os.kill(self.proc.pid, signal.SIGKILL)
+                self.proc.wait(5.0)
+        for dev in (self.urg, self.khepera, self.notify):
+            if dev is not None:
+                dev.close()
+        shutil.rmtree(self.dir, ignore_errors=True)
+
+    def __enter__(self) -> DaemonRehearsal:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

@@ -1,0 +1,95 @@
+"""``manetd run`` as a child process on fake devices (real ptys), static routes and
+fake peers over loopback UDP: readiness, status, rate, watchdog, SIGTERM."""
+
+from __future__ import annotations
+
+import socket
+import subprocess
+import sys
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from manetd.daemon_harness import DAEMON_ADDRESS, DaemonRehearsal
+from manetd.status import StatusError, query_status
+
+
+@pytest.fixture
+def rehearsal() -> Iterator[DaemonRehearsal]:
+    r = DaemonRehearsal(watchdog_usec=400_000)
+    try:
+        yield r
+    finally:
+        r.close()
+
+
+def test_daemon_process_ready_status_rate_and_sigterm_stops_wheels(rehearsal: DaemonRehearsal) -> None:
+    r = rehearsal
+    assert r.khepera is not None and r.notify is not None
+    ready = r.start()
+    assert ready["READY"] == "1"
+    first = r.status()  # READY is sent only once the status socket serves
+    assert first["node"] == "r1" and first["kind"] == "robot"
+    assert set(first["pose"]) == {"x_m", "y_m", "theta_rad"}
+
+    with r.peers(["base", "agent"]):
+        # base at (0, 0) and agent at (10, 0) beacon; off the path, r1 (at x = 2 m)
+        # heads for equal distance from its first hops: the wheels turn
+        moving = r.khepera.wait_for_command(lambda c: not c.is_stop, 0.0, 15.0)
+        assert moving is not None, r.log()
+        # one more second of control ticks, measured on the fake robot's wire
+        later = r.khepera.wait_for_command(lambda c: True, moving.time_s + 1.0, 5.0)
+        assert later is not None
+        cmds = [c for c in r.khepera.speed_commands() if moving.time_s <= c.time_s <= later.time_s]
+        # forged datagram: counted, nothing else changes
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+            s.bind(("127.0.0.11", 0))  # the agent's address, wrong key
+            s.sendto(b"\x9e" + bytes(60), (DAEMON_ADDRESS, r.port))
+        st = r.status()
+    # 20 Hz control: one wheel command per tick
+    assert 17 <= len(cmds) - 1 <= 23
+    assert st["role"] == "off_path"
+    assert st["neighbours"] == ["agent", "base"]
+    assert st["path"]["hop_to_base"] == "base" and st["path"]["hop_to_agent"] == "agent"
+    assert st["laser"] == "fresh" and st["driving"] == "driving"
+    assert st["loop"]["rate_hz"] == pytest.approx(20.0, rel=0.1)
+    assert st["loop"]["period_s"] == 0.05 and st["loop"]["ticks"] >= 20
+    assert sum(st["rejected"].values()) >= 1
+    assert st["healthy"] is True and not st["task_failures"]
+    assert st["pose"]["x_m"] != first["pose"]["x_m"]  # odometry follows the wheels
+    # WATCHDOG=1 pings from the control loop (every 0.1 s for WATCHDOG_USEC 0.4 s)
+    assert len(r.notify.times("WATCHDOG")) >= 5
+
+    sent_before = len(r.khepera.speed_commands())
+    assert r.terminate() == 0
+    after = r.khepera.speed_commands()[sent_before - 1:]
+    stops = [i for i, c in enumerate(after) if c.is_stop]
+    assert stops, "no stop command after SIGTERM"
+    assert after[-1].is_stop and all(c.is_stop for c in after[stops[0]:])
+    assert r.khepera.wheel_speeds_mps == (0.0, 0.0)
+    assert r.notify.times("STOPPING")
+    assert not r.status_path.exists()
+    with pytest.raises(StatusError):
+        query_status(r.status_path, 0.5)
+
+
+def test_run_rejects_a_broken_configuration(tmp_path: Path) -> None:
+    bad = tmp_path / "robot.yaml"
+    bad.write_text("node: {id: r1, kind: robot}\n"
+                   "team: {base: base, agent: agent, roster: {base: 10.0.0.1}}\n")
+    p = subprocess.run([sys.executable, "-m", "manetd.cli", "run", "--config", str(bad)],
+                       capture_output=True, text=True, timeout=60)
+    assert p.returncode == 2
+    assert f"{bad}: team.agent: 'agent' is not in the roster" in p.stderr
+    assert "fix:" in p.stderr
+
+
+def test_run_refuses_a_missing_team_key(tmp_path: Path) -> None:
+    cfg = tmp_path / "robot.yaml"
+    cfg.write_text((Path(__file__).parents[2] / "configs" / "robot.yaml").read_text().replace(
+        "/etc/manetd/team.key", str(tmp_path / "none.key")))
+    p = subprocess.run([sys.executable, "-m", "manetd.cli", "run", "--config", str(cfg)],
+                       capture_output=True, text=True, timeout=60)
+    assert p.returncode == 2
+    assert "none.key: team key file not found" in p.stderr and "openssl rand" in p.stderr
