@@ -190,10 +190,9 @@ class LineEkf:
         corr_m = corr_rad = 0.0
         if obs.shape[0]:
             corr_m, corr_rad = self._correct(lines, obs, walls, *pred)
-        length = lines.length_m
-        long_mask = length >= self.params.health.long_line_m
+        long_mask = lines.length_m >= self.params.health.long_line_m
         matched_nis = nis[obs]
-        info_all, info_matched = self._direction_info(lines, length, best >= 0)
+        info_all, info_matched = self._direction_info(lines, best >= 0)
         figures = ScanFigures(
             lines=k, matched=int(obs.shape[0]), long_lines=int(np.count_nonzero(long_mask)),
             long_matched=int(np.count_nonzero(long_mask & (best >= 0))),
@@ -209,14 +208,20 @@ class LineEkf:
         self.last_report = report
         return report
 
-    def _direction_info(self, lines: LineSet, length: FloatArray,
+    def _direction_info(self, lines: LineSet,
                         matched: npt.NDArray[np.bool_]) -> tuple[tuple[float, float, float],
                                                                  tuple[float, float, float]]:
-        """``sum length n n^T`` as ``(xx, xy, yy)`` (m) over all and over the matched
-        lines, ``n`` the world normal of each line (health rule 6)."""
+        """Position information ``sum n n^T / var(r)`` as ``(xx, xy, yy)`` (1/m^2) over
+        all and over the matched lines whose direction is known to
+        ``health.weak_max_sigma_alpha_rad``, ``n`` the world normal of each line
+        (health rule 6)."""
         phi = lines.alpha_rad + (float(self._x[2]) + self.params.laser.mount_theta_rad)
         c, s = np.cos(phi), np.sin(phi)
-        terms = np.stack((length * c * c, length * c * s, length * s * s))
+        w = 1.0 / (lines.cov[:, 1, 1] + self.params.matching.map_sigma_r_m ** 2)
+        # lines of uncertain direction (short, far) do not say which way they constrain
+        w = np.where(lines.cov[:, 0, 0] <= self.params.health.weak_max_sigma_alpha_rad ** 2,
+                     w, 0.0)
+        terms = np.stack((w * c * c, w * c * s, w * s * s))
         a = terms.sum(axis=1).tolist()
         m = terms[:, matched].sum(axis=1).tolist()
         return (a[0], a[1], a[2]), (m[0], m[1], m[2])

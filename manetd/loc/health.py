@@ -13,10 +13,13 @@ estimate is unhealthy (first failing rule gives the reason) when
    window fit no wall (a kidnapped or badly initialised robot sees walls where the
    map has none);
 6. the lines that would fix the worst-constrained direction fit no wall: with
-   ``I = sum length_i n_i n_i^T`` (m) over the window's lines (``n_i`` the world
-   normal of line ``i``), ``u`` the weakest direction of ``I`` over the matched
-   lines, more than ``max_weak_unmatched_frac`` of ``u^T I_all u`` is unmatched,
-   once ``u^T I_all u >= min_weak_line_m``. In a corridor the side walls fix only
+   the position information ``I = sum n_i n_i^T / var(r_i)`` (1/m^2) over the
+   window's lines of well-known direction (``weak_max_sigma_alpha_rad``; ``n_i``
+   the world normal of line ``i``), ``u`` the weakest
+   direction of ``I`` over the matched lines, more than
+   ``max_weak_unmatched_frac`` of ``u^T I_all u`` is unmatched, once the window's
+   lines would fix that direction to ``min_weak_sigma_m`` or better
+   (``u^T I_all u >= 1 / min_weak_sigma_m^2``). In a corridor the side walls fix only
    the lateral position; a robot whose estimate is off along the corridor still
    matches them, but not the door jambs and end walls across it.
 
@@ -74,7 +77,7 @@ class LocHealth:
 class ScanFigures:
     """What one update saw: ``lines`` extracted, ``matched``, ``long_lines`` and how
     many of those matched, sum of the matched lines' NIS, and the direction
-    information ``(xx, xy, yy)`` (m) of all and of the matched lines (rule 6)."""
+    information ``(xx, xy, yy)`` (1/m^2) of all and of the matched lines (rule 6)."""
 
     lines: int
     matched: int
@@ -165,6 +168,6 @@ class HealthMonitor:
         w, v = np.linalg.eigh(np.array([[im[0], im[1]], [im[1], im[2]]]))
         u = v[:, 0]
         across_all = float(u[0] * u[0] * ia[0] + 2.0 * u[0] * u[1] * ia[1] + u[1] * u[1] * ia[2])
-        if across_all < self._limits.min_weak_line_m:
+        if across_all * self._limits.min_weak_sigma_m ** 2 < 1.0:
             return math.nan
         return max(0.0, 1.0 - float(w[0]) / across_all)

@@ -11,17 +11,22 @@ Steps (all thresholds in :class:`manetd.loc.params.LineExtraction`):
    0..19 mm) or above ``max_range_m``;
 2. cut the scan into clusters where neighbouring points are farther apart than
    ``break_gap_m + break_gap_frac * range``;
-3. split each cluster recursively at the point farthest from the chord while that
-   distance exceeds ``split_dist_m`` and ``split_sigmas`` times that point's range
-   sigma (iterative end-point fit);
-4. merge neighbouring pieces whose joint fit has an rms residual below
-   ``merge_rms_m`` or ``merge_sigmas`` times the pieces' rms range sigma;
-5. fit each piece by total least squares (its two end points dropped: they are
-   often corners or mixed pixels), keep those with ``min_points`` points and
-   ``min_length_m`` length.
+3. a piece is a line when all its points but one lie within their tolerance of
+   the piece's total-least-squares line: ``max(split_dist_m, split_sigmas * sigma_perp)`` with
+   ``sigma_perp`` the point's range noise seen across the line (below);
+   otherwise split it at the point farthest from its chord (relative to its range
+   noise) and repeat (iterative end-point fit);
+4. merge neighbouring pieces whose joint fit holds by the same test;
+5. drop each piece's end points (split points are shared by two pieces), then,
+   up to 4 at each end, those farther than 2 sigma from the refitted line (corner
+   points of the other wall, mixed pixels); fit each piece by total least squares
+   and keep those with ``min_points`` points and ``min_length_m`` length.
 
-Covariance of a fit of ``n`` points with isotropic point variance ``sigma^2`` (the
-mean of the laser's range variance over the points), along-line spread
+A point's noise across a line of normal ``alpha`` is its range noise projected on
+the normal: ``sigma_perp^2 = sigma_r^2 (cos^2 beta + 0.3^2)``, ``beta`` the angle
+between the beam and the normal (the floor keeps grazing returns from looking
+exact). Covariance of a fit of ``n`` points with ``sigma^2`` the mean of
+``sigma_perp^2`` over the points, along-line spread
 ``S = sum (t_i - t_mean)^2`` and centroid at along-line coordinate ``t_c``::
 
     var(alpha) = sigma^2 / S
@@ -120,145 +125,194 @@ def extract_lines(ranges_m: object, angles_rad: object, laser: LaserModel,
     n_invalid = int(r_all.shape[0] - n_valid)
     if n_valid < cfg.min_points:
         return empty_lines(n_valid, n_invalid)
-    r = r_all[ok]
-    a = a_all[ok]
-    x = r * np.cos(a)
-    y = r * np.sin(a)
-    sig = np.maximum(laser.sigma_range_m, laser.sigma_range_frac * r)
-    mom = _Moments(x, y, sig * sig)
-    pieces = _split_and_merge(x, y, r, sig, mom, cfg)
+    pts = _Points(r_all[ok], a_all[ok], laser, cfg)
+    pieces = pts.split_and_merge()
     if not pieces:
         return empty_lines(n_valid, n_invalid)
-    return _fit(x, y, mom, pieces, cfg, n_valid, n_invalid)
+    return pts.fit(pieces, n_valid, n_invalid)
 
 
-class _Moments:
-    """Prefix sums of the point moments: sums over any index range in O(1)."""
+class _Points:
+    """The valid points of one scan with prefix sums of their moments, so that the
+    line through any index range ``lo..hi`` costs O(1).
 
-    def __init__(self, x: FloatArray, y: FloatArray, var: FloatArray) -> None:
-        z = np.zeros((6, x.shape[0] + 1))
-        np.cumsum(np.stack((x, y, x * x, y * y, x * y, var)), axis=1, out=z[:, 1:])
+    Each point's noise perpendicular to a line of normal ``alpha`` is its range
+    noise projected on the normal, ``sigma^2 (cos^2 beta + MIN_COS^2)`` with ``beta``
+    the angle between beam and normal (the floor keeps grazing returns from
+    looking exact).
+    """
+
+    MIN_COS = 0.3
+    END_SIGMAS = 2.0
+    OUTLIERS = 1
+    MAX_END_DROP = 4
+
+    def __init__(self, r: FloatArray, a: FloatArray, laser: LaserModel,
+                 cfg: LineExtraction) -> None:
+        self.cfg = cfg
+        self.r = r
+        self.ux, self.uy = np.cos(a), np.sin(a)
+        self.x, self.y = r * self.ux, r * self.uy
+        sig = np.maximum(laser.sigma_range_m, laser.sigma_range_frac * r)
+        self.var = sig * sig
+        self.lim_iso = np.maximum(cfg.split_dist_m, cfg.split_sigmas * sig)
+        x, y, v, ux, uy = self.x, self.y, self.var, self.ux, self.uy
+        z = np.zeros((9, r.shape[0] + 1))
+        np.cumsum(np.stack((x, y, x * x, y * y, x * y, v, v * ux * ux, v * ux * uy,
+                            v * uy * uy)), axis=1, out=z[:, 1:])
         self.c = z
 
-    def sums(self, lo: IntArray, hi: IntArray) -> FloatArray:
-        """(6, k) sums of x, y, xx, yy, xy, var over inclusive ranges ``lo..hi``."""
-        return np.asarray(self.c[:, hi + 1] - self.c[:, lo], dtype=np.float64)
-
-    def rms_and_sigma(self, lo: int, hi: int) -> tuple[float, float]:
-        """Rms perpendicular residual (m) of the total-least-squares line through
-        points ``lo..hi`` and the rms range sigma (m) of those points."""
+    def line(self, lo: int, hi: int) -> tuple[float, float, float]:
+        """``cos alpha, sin alpha, r`` (m) of the total-least-squares line through
+        points ``lo..hi``."""
         c = self.c
         n = hi - lo + 1
-        sx, sy, sxx, syy, sxy, sv = (c[:, hi + 1] - c[:, lo]).tolist()
+        sx, sy, sxx, syy, sxy = (c[:5, hi + 1] - c[:5, lo]).tolist()
         mx, my = sx / n, sy / n
         cxx, cyy, cxy = sxx - n * mx * mx, syy - n * my * my, sxy - n * mx * my
-        lam = 0.5 * (cxx + cyy) - math.sqrt(0.25 * (cxx - cyy) ** 2 + cxy * cxy)
-        return math.sqrt(max(lam, 0.0) / n), math.sqrt(sv / n)
+        alpha = 0.5 * math.atan2(-2.0 * cxy, cyy - cxx)
+        ca, sa = math.cos(alpha), math.sin(alpha)
+        return ca, sa, mx * ca + my * sa
 
+    def fits_line(self, lo: int, hi: int) -> bool:
+        """Whether the points ``lo..hi`` lie within their tolerance of the
+        total-least-squares line through them, ``max(split_dist_m, split_sigmas *``
+        perpendicular sigma ``)``, all but ``OUTLIERS`` of them (a single stray
+        return does not split a wall; a corner's other leg has several)."""
+        ca, sa, rr = self.line(lo, hi)
+        sl = slice(lo, hi + 1)
+        d = np.abs(self.x[sl] * ca + self.y[sl] * sa - rr)
+        cosb = self.ux[sl] * ca + self.uy[sl] * sa
+        k = self.cfg.split_sigmas
+        tol2 = np.maximum(self.cfg.split_dist_m ** 2,
+                          k * k * self.var[sl] * (cosb * cosb + self.MIN_COS ** 2))
+        return int(np.count_nonzero(d * d > tol2)) <= self.OUTLIERS
 
-def _clusters(x: FloatArray, y: FloatArray, r: FloatArray,
-              cfg: LineExtraction) -> list[tuple[int, int]]:
-    """Inclusive index ranges of runs of neighbouring points."""
-    gap = np.hypot(np.diff(x), np.diff(y))
-    limit = cfg.break_gap_m + cfg.break_gap_frac * np.minimum(r[:-1], r[1:])
-    cuts = np.flatnonzero(gap > limit)
-    starts = np.concatenate(([0], cuts + 1))
-    ends = np.concatenate((cuts, [x.shape[0] - 1]))
-    return [(int(s), int(e)) for s, e in zip(starts, ends, strict=True)
-            if e - s + 1 >= cfg.min_points]
+    def _end_is_off(self, i: int, ca: float, sa: float, rr: float) -> bool:
+        """Whether point ``i`` lies farther than ``END_SIGMAS`` perpendicular sigmas
+        from the line ``(ca, sa, rr)``."""
+        d = float(self.x[i]) * ca + float(self.y[i]) * sa - rr
+        cosb = float(self.ux[i]) * ca + float(self.uy[i]) * sa
+        tol2 = self.END_SIGMAS ** 2 * float(self.var[i]) * (cosb * cosb + self.MIN_COS ** 2)
+        return d * d > tol2
 
-
-def _split_and_merge(x: FloatArray, y: FloatArray, r: FloatArray, sig: FloatArray,
-                     mom: _Moments, cfg: LineExtraction) -> list[tuple[int, int]]:
-    """Inclusive index ranges of the pieces of every cluster after split and merge."""
-    out: list[tuple[int, int]] = []
-    min_pts = cfg.min_points
-    split_m, split_k = cfg.split_dist_m, cfg.split_sigmas
-    for c0, c1 in _clusters(x, y, r, cfg):
-        pieces: list[tuple[int, int]] = []
-        stack = [(c0, c1)]
-        while stack:
-            i0, i1 = stack.pop()
-            if i1 - i0 + 1 < min_pts:
-                continue
-            x0, y0 = x[i0], y[i0]
-            ex, ey = x[i1] - x0, y[i1] - y0
-            cross = (x[i0:i1 + 1] - x0) * ey - (y[i0:i1 + 1] - y0) * ex
-            cross *= cross  # squared distance from the chord times |chord|^2
-            k = int(cross.argmax())
-            limit = max(split_m, split_k * float(sig[i0 + k]))
-            if 0 < k < i1 - i0 and cross[k] > limit * limit * (ex * ex + ey * ey):
-                stack.append((i0 + k, i1))
-                stack.append((i0, i0 + k))
+    def refine_ends(self, lo: int, hi: int) -> tuple[int, int]:
+        """Drop the piece's end points (always the first and last: split points are
+        shared with the neighbouring piece), then while an end lies off the refitted
+        line (a corner's other wall or a mixed pixel), up to ``MAX_END_DROP`` points
+        at each end."""
+        min_pts = self.cfg.min_points
+        if hi - lo + 1 >= min_pts + 2:
+            lo, hi = lo + 1, hi - 1
+        for _ in range(2 * self.MAX_END_DROP):
+            if hi - lo + 1 <= min_pts:
+                break
+            ca, sa, rr = self.line(lo, hi)
+            if self._end_is_off(lo, ca, sa, rr):
+                lo += 1
+            elif self._end_is_off(hi, ca, sa, rr):
+                hi -= 1
             else:
-                pieces.append((i0, i1))
-        pieces.sort()
-        out.extend(_merge(mom, pieces, cfg))
-    return out
+                break
+        return lo, hi
 
+    def clusters(self) -> list[tuple[int, int]]:
+        """Inclusive index ranges of runs of neighbouring points."""
+        x, y, r, cfg = self.x, self.y, self.r, self.cfg
+        gap = np.hypot(np.diff(x), np.diff(y))
+        limit = cfg.break_gap_m + cfg.break_gap_frac * np.minimum(r[:-1], r[1:])
+        cuts = np.flatnonzero(gap > limit)
+        starts = np.concatenate(([0], cuts + 1))
+        ends = np.concatenate((cuts, [x.shape[0] - 1]))
+        return [(int(s), int(e)) for s, e in zip(starts, ends, strict=True)
+                if e - s + 1 >= cfg.min_points]
 
-def _merge(mom: _Moments, pieces: list[tuple[int, int]],
-           cfg: LineExtraction) -> list[tuple[int, int]]:
-    """Join neighbouring pieces (sharing their split point) whose joint fit is good."""
-    if len(pieces) < 2:
-        return pieces
-    merged = [pieces[0]]
-    for p0, p1 in pieces[1:]:
-        q0, q1 = merged[-1]
-        if p0 <= q1 + 1:
-            rms, sigma = mom.rms_and_sigma(q0, p1)
-            if rms < max(cfg.merge_rms_m, cfg.merge_sigmas * sigma):
+    def split_and_merge(self) -> list[tuple[int, int]]:
+        """Inclusive index ranges of the pieces of every cluster after split and merge."""
+        out: list[tuple[int, int]] = []
+        x, y, lim = self.x, self.y, self.lim_iso
+        min_pts = self.cfg.min_points
+        for c0, c1 in self.clusters():
+            pieces: list[tuple[int, int]] = []
+            stack = [(c0, c1)]
+            while stack:
+                i0, i1 = stack.pop()
+                if i1 - i0 + 1 < min_pts:
+                    continue
+                if self.fits_line(i0, i1):
+                    pieces.append((i0, i1))
+                    continue
+                x0, y0 = x[i0], y[i0]
+                ex, ey = x[i1] - x0, y[i1] - y0
+                cross = np.abs((x[i0:i1 + 1] - x0) * ey - (y[i0:i1 + 1] - y0) * ex)
+                # distance from the chord times |chord|, relative to each point's noise
+                k = int((cross / lim[i0:i1 + 1]).argmax())
+                if 0 < k < i1 - i0:
+                    stack.append((i0 + k, i1))
+                    stack.append((i0, i0 + k))
+                # else: no interior point to split at and no line: dropped
+            pieces.sort()
+            out.extend(self._merge(pieces))
+        return out
+
+    def _merge(self, pieces: list[tuple[int, int]]) -> list[tuple[int, int]]:
+        """Join neighbouring pieces (sharing their split point) whose joint fit holds."""
+        if len(pieces) < 2:
+            return pieces
+        merged = [pieces[0]]
+        for p0, p1 in pieces[1:]:
+            q0, q1 = merged[-1]
+            if p0 <= q1 + 1 and self.fits_line(q0, p1):
                 merged[-1] = (q0, p1)
-                continue
-        merged.append((p0, p1))
-    return merged
+            else:
+                merged.append((p0, p1))
+        return merged
 
+    def fit(self, pieces: list[tuple[int, int]], n_valid: int, n_invalid: int) -> LineSet:
+        """Total-least-squares fits of all pieces at once from the prefix sums."""
+        cfg = self.cfg
+        refined = [self.refine_ends(p0, p1) for p0, p1 in pieces]
+        seg = np.asarray([p for p in refined if p[1] - p[0] + 1 >= cfg.min_points],
+                         dtype=np.int64).reshape(-1, 2)
+        if seg.shape[0] == 0:
+            return empty_lines(n_valid, n_invalid)
+        lo, hi = seg[:, 0], seg[:, 1]
+        n = (hi - lo + 1).astype(np.float64)
+        sx, sy, sxx_, syy_, sxy_, sv, vcc, vcs, vss = self.c[:, hi + 1] - self.c[:, lo]
+        mx, my = sx / n, sy / n
+        sxx = sxx_ - n * mx * mx
+        syy = syy_ - n * my * my
+        sxy = sxy_ - n * mx * my
+        alpha = 0.5 * np.arctan2(-2.0 * sxy, syy - sxx)
+        rr = mx * np.cos(alpha) + my * np.sin(alpha)
+        neg = rr < 0.0
+        rr = np.abs(rr)
+        alpha = np.where(neg, alpha + math.pi, alpha)
+        alpha = np.where(alpha > math.pi, alpha - 2.0 * math.pi, alpha)
+        ca, sa = np.cos(alpha), np.sin(alpha)
+        # mean perpendicular variance: sigma^2 (cos^2 beta + MIN_COS^2)
+        sig2 = (ca * ca * vcc + 2.0 * ca * sa * vcs + sa * sa * vss
+                + self.MIN_COS ** 2 * sv) / n
+        half = 0.5 * (sxx + syy)
+        root = np.sqrt(0.25 * (sxx - syy) ** 2 + sxy * sxy)
+        spread = np.maximum(half + root, 1e-12)  # sum (t_i - t_mean)^2, m^2
+        t_c = -mx * sa + my * ca
+        var_a = sig2 / spread
+        cov = np.empty((lo.shape[0], 2, 2))
+        cov[:, 0, 0] = var_a
+        cov[:, 0, 1] = cov[:, 1, 0] = t_c * var_a
+        cov[:, 1, 1] = sig2 / n + t_c * t_c * var_a
+        x, y = self.x, self.y
 
-def _fit(x: FloatArray, y: FloatArray, mom: _Moments, pieces: list[tuple[int, int]],
-         cfg: LineExtraction, n_valid: int, n_invalid: int) -> LineSet:
-    """Total-least-squares fits of all pieces at once from the prefix sums."""
-    seg = np.asarray(pieces, dtype=np.int64)
-    lo, hi = seg[:, 0].copy(), seg[:, 1].copy()
-    trim = (hi - lo + 1) >= cfg.min_points + 2
-    lo[trim] += 1
-    hi[trim] -= 1
-    keep = (hi - lo + 1) >= cfg.min_points
-    lo, hi = lo[keep], hi[keep]
-    if lo.shape[0] == 0:
-        return empty_lines(n_valid, n_invalid)
-    n = (hi - lo + 1).astype(np.float64)
-    sx, sy, sxx_, syy_, sxy_, sv = mom.sums(lo, hi)
-    mx, my = sx / n, sy / n
-    sxx = sxx_ - n * mx * mx
-    syy = syy_ - n * my * my
-    sxy = sxy_ - n * mx * my
-    sig2 = sv / n
-    alpha = 0.5 * np.arctan2(-2.0 * sxy, syy - sxx)
-    rr = mx * np.cos(alpha) + my * np.sin(alpha)
-    neg = rr < 0.0
-    rr = np.abs(rr)
-    alpha = np.where(neg, alpha + math.pi, alpha)
-    alpha = np.where(alpha > math.pi, alpha - 2.0 * math.pi, alpha)
-    ca, sa = np.cos(alpha), np.sin(alpha)
-    half = 0.5 * (sxx + syy)
-    root = np.sqrt(0.25 * (sxx - syy) ** 2 + sxy * sxy)
-    spread = np.maximum(half + root, 1e-12)  # sum (t_i - t_mean)^2, m^2
-    t_c = -mx * sa + my * ca
-    var_a = sig2 / spread
-    cov = np.empty((lo.shape[0], 2, 2))
-    cov[:, 0, 0] = var_a
-    cov[:, 0, 1] = cov[:, 1, 0] = t_c * var_a
-    cov[:, 1, 1] = sig2 / n + t_c * t_c * var_a
+        def foot(i: IntArray) -> tuple[FloatArray, FloatArray]:
+            """Point ``i`` projected on its line."""
+            off = x[i] * ca + y[i] * sa - rr
+            return x[i] - off * ca, y[i] - off * sa
 
-    def foot(i: IntArray) -> tuple[FloatArray, FloatArray]:
-        """Point ``i`` projected on its line."""
-        off = x[i] * ca + y[i] * sa - rr
-        return x[i] - off * ca, y[i] - off * sa
-
-    x1, y1 = foot(lo)
-    x2, y2 = foot(hi)
-    ends = np.stack((x1, y1, x2, y2), axis=1)
-    length = np.hypot(x2 - x1, y2 - y1)
-    good = length >= cfg.min_length_m
-    return LineSet(alpha[good], rr[good], cov[good], ends[good],
-                   (hi - lo + 1)[good].astype(np.int64), n_valid, n_invalid)
+        x1, y1 = foot(lo)
+        x2, y2 = foot(hi)
+        ends = np.stack((x1, y1, x2, y2), axis=1)
+        length = np.hypot(x2 - x1, y2 - y1)
+        good = length >= cfg.min_length_m
+        return LineSet(alpha[good], rr[good], cov[good], ends[good],
+                       (hi - lo + 1)[good].astype(np.int64), n_valid, n_invalid)

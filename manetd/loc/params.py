@@ -73,13 +73,9 @@ class LineExtraction:
                                       "(plus break_gap_frac * range) starts a new cluster"})
     break_gap_frac: float = field(default=0.05, metadata={"ge": 0.0})
     split_dist_m: float = field(default=0.04, metadata={"gt": 0.0, "unit": "m",
-                                "doc": "split where a point lies farther from the chord "
-                                       "than this and split_sigmas range sigmas"})
-    split_sigmas: float = field(default=3.0, metadata={"ge": 0.0})
-    merge_rms_m: float = field(default=0.02, metadata={"gt": 0.0, "unit": "m",
-                               "doc": "merge neighbours whose joint fit has an rms "
-                                      "residual below this or merge_sigmas range sigmas"})
-    merge_sigmas: float = field(default=2.0, metadata={"ge": 0.0})
+                                "doc": "a point farther from its piece's line than this "
+                                       "and split_sigmas range sigmas splits the piece"})
+    split_sigmas: float = field(default=4.0, metadata={"ge": 0.0})
     min_points: int = field(default=8, metadata={"ge": 3})
     min_length_m: float = field(default=0.25, metadata={"gt": 0.0, "unit": "m"})
 
@@ -115,9 +111,12 @@ class HealthLimits:
     max_weak_unmatched_frac: float = field(default=0.7, metadata={
         "gt": 0.0, "le": 1.0, "doc": "share of the lines across the weakest matched "
                                      "direction that fit no wall"})
-    min_weak_line_m: float = field(default=1.0, metadata={
-        "gt": 0.0, "unit": "m", "doc": "length of line across the weakest direction "
-                                      "in the window before that share counts"})
+    min_weak_sigma_m: float = field(default=0.02, metadata={
+        "gt": 0.0, "unit": "m", "doc": "the share counts once the window's lines would "
+                                      "fix the weakest direction this well"})
+    weak_max_sigma_alpha_rad: float = field(default=math.radians(2.0), metadata={
+        "gt": 0.0, "unit": "rad", "doc": "only lines whose direction is known this well "
+                                        "count in max_weak_unmatched_frac"})
     max_position_sigma_m: float = field(default=0.3, metadata={"gt": 0.0, "unit": "m"})
     max_heading_sigma_rad: float = field(default=math.radians(10.0), metadata={
         "gt": 0.0, "unit": "rad"})
