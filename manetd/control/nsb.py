@@ -56,7 +56,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
-from manetd.control.tasks import Task
+from manetd.control.tasks import Task, _task_unchecked
 from manetd.geometry import Obstacle
 
 __all__ = [
@@ -365,17 +365,17 @@ class AvoidanceResult:
     active: tuple[int, ...]
 
 
-def nsb_with_avoidance_detail(
+def _avoid(
     px: float, py: float, tasks: Sequence[Task], obstacles: Sequence[Obstacle], params: AvoidanceParams,
-    rcond: float = RCOND,
-) -> AvoidanceResult:
-    """:func:`nsb_with_avoidance`, also telling which obstacles were active."""
+    rcond: float,
+) -> tuple[float, float, list[tuple[float, int, Task]]]:
+    """Velocity (m/s) and the active obstacles as (d, index, task), closest first."""
     vx, vy = nsb(tasks, rcond)
-    if not obstacles:
-        return AvoidanceResult(vx, vy, ())
     threshold = params.threshold_m
-    near: list[tuple[float, int, float, float]] = []  # (d, index, r_x, r_y), r from obstacle to robot
-    for i, ob in enumerate(obstacles):
+    pending: list[tuple[float, int, float, float]] = []  # (d, index, r_x, r_y), r from obstacle to robot
+    i = -1
+    for ob in obstacles:
+        i += 1
         # closest point of the segment (x1, y1)-(x2, y2), inline (hot path)
         x1 = ob.x1_m
         y1 = ob.y1_m
@@ -394,30 +394,43 @@ def nsb_with_avoidance_detail(
                 ry -= t * dy
         d = _hypot(rx, ry)
         if d < threshold:
-            near.append((d, i, rx, ry))
-    if not near:
-        return AvoidanceResult(vx, vy, ())
-    near.sort()
+            pending.append((d, i, rx, ry))
+    active: list[tuple[float, int, Task]] = []
+    if not pending:
+        return vx, vy, active
     d_safe = params.d_safe_m
     gain = params.gain_per_s
-    active = [False] * len(near)
-    while True:
-        new = False
-        for k, (_d, _i, rx, ry) in enumerate(near):
-            if not active[k] and rx * vx + ry * vy < 0.0:
-                active[k] = True
-                new = True
-        if not new:
-            break
-        # the avoidance task of each active obstacle (avoidance_task, from the cached r)
-        stack = [
-            Task(((rx / d, ry / d),), (gain * (d_safe - d),), f"avoid[{i}]")
-            for k, (d, i, rx, ry) in enumerate(near)
-            if active[k]
-        ]
+    while pending:
+        still = []
+        for item in pending:
+            d, i, rx, ry = item
+            if rx * vx + ry * vy < 0.0:
+                # avoidance_task(px, py, obstacles[i], d_safe, gain), from the cached r
+                active.append((d, i, _task_unchecked(((rx / d, ry / d),), (gain * (d_safe - d),), "avoid")))
+            else:
+                still.append(item)
+        if len(still) == len(pending):
+            break  # nothing new activated
+        pending = still
+        if len(active) > 1:
+            active.sort(key=_first_two)
+        stack = [a[2] for a in active]
         stack.extend(tasks)
         vx, vy = nsb(stack, rcond)
-    return AvoidanceResult(vx, vy, tuple(i for k, (_d, i, _rx, _ry) in enumerate(near) if active[k]))
+    return vx, vy, active
+
+
+def _first_two(a: tuple[float, int, Task]) -> tuple[float, int]:
+    return a[0], a[1]
+
+
+def nsb_with_avoidance_detail(
+    px: float, py: float, tasks: Sequence[Task], obstacles: Sequence[Obstacle], params: AvoidanceParams,
+    rcond: float = RCOND,
+) -> AvoidanceResult:
+    """:func:`nsb_with_avoidance`, also telling which obstacles were active."""
+    vx, vy, active = _avoid(px, py, tasks, obstacles, params, rcond)
+    return AvoidanceResult(vx, vy, tuple(a[1] for a in active))
 
 
 def nsb_with_avoidance(
@@ -435,5 +448,5 @@ def nsb_with_avoidance(
     obstacle stays active within the call. A robot exactly on an obstacle
     (no direction away from it) does not activate it.
     """
-    r = nsb_with_avoidance_detail(px, py, tasks, obstacles, params, rcond)
-    return r.vx, r.vy
+    vx, vy, _active = _avoid(px, py, tasks, obstacles, params, rcond)
+    return vx, vy

@@ -92,6 +92,17 @@ class Task:
 _set_jac = Task.__dict__["J"].__set__
 _set_e = Task.__dict__["e"].__set__
 _set_name = Task.__dict__["name"].__set__
+_new_task = object.__new__
+
+
+def _task_unchecked(J: tuple[tuple[float, float], ...], e: tuple[float, ...], name: str) -> Task:
+    """A :class:`Task` without the checks, for this package's own hot paths that
+    build J and e from values already known to be finite and well shaped."""
+    t: Task = _new_task(Task)
+    _set_jac(t, J)
+    _set_e(t, e)
+    _set_name(t, name)
+    return t
 
 
 def distance_task(
