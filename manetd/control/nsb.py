@@ -7,7 +7,8 @@ For tasks 1..n (highest priority first) with Jacobians J_i and errors e_i
     N_1k = I - J_1k^+ J_1k,
 
 with J_1k the rows of tasks 1..k stacked. A lower task thus never changes what
-the higher tasks see: J_1k N_1k = 0.
+the higher tasks see: J_1k N_1k = 0 (when the cutoff below drops a tiny singular
+value s_2 of J_1k, up to s_2 times the lower task's velocity).
 
 :func:`nsb` is the hot-path form, in plain Python floats and closed forms:
 
@@ -26,9 +27,11 @@ For a stack J (M x 2) with Gram matrix G = J^T J, s_1^2 is the top eigenvalue
 of G and s_1 s_2 = sqrt(det G), where det G = sum over row pairs of
 (r_i x r_j)^2 (Cauchy-Binet) is accumulated without cancellation (and by
 ``math.hypot``, without underflow), so the decision holds on near-singular
-stacks too. :func:`nsb_reference` computes
-the same thing with ``numpy.linalg.pinv`` and the same ``rcond``: it is the
-test oracle and the benchmark reference.
+stacks too. :func:`nsb_reference` computes the same thing with
+``numpy.linalg.pinv`` and the same ``rcond``: it is the test oracle and the
+benchmark reference. Tests: closed forms == reference within 1e-9 relative to
+sum |J_i^+| |e_i| on 10^4 random stacks (zero, tiny, colinear and
+near-colinear rows); m-row tasks == exact rational least squares.
 
 One rule goes beyond the textbook formula: once the stack fills R^2 it stays
 full (N = 0 for every later task). In exact arithmetic this is automatic

@@ -70,6 +70,11 @@ def unicycle_to_wheels(
     """Wheel speeds ``(left, right)`` (rad/s) for forward speed ``v_mps`` (m/s) and turn
     rate ``w_radps`` (rad/s, counter-clockwise positive), scaled down together so
     that neither exceeds ``wheel_max_radps`` (rad/s); the curvature w/v is kept."""
+    if not (wheel_radius_m > 0.0 and wheel_max_radps > 0.0):
+        raise ValueError(
+            f"unicycle_to_wheels: wheel_radius_m ({wheel_radius_m!r} m) and wheel_max_radps "
+            f"({wheel_max_radps!r} rad/s) must be > 0"
+        )
     two_r = 2.0 * wheel_radius_m
     wl = w_radps * axle_m
     right = (2.0 * v_mps + wl) / two_r
@@ -87,6 +92,8 @@ def wheels_to_unicycle(
     left_radps: float, right_radps: float, wheel_radius_m: float, axle_m: float
 ) -> tuple[float, float]:
     """Forward kinematics: ``(v m/s, w rad/s)`` of wheel speeds ``(left, right)`` (rad/s)."""
+    if not axle_m > 0.0:
+        raise ValueError(f"wheels_to_unicycle: axle_m must be > 0 m, got {axle_m!r}")
     return (
         0.5 * wheel_radius_m * (right_radps + left_radps),
         wheel_radius_m * (right_radps - left_radps) / axle_m,

@@ -127,9 +127,18 @@ def test_clipping_each_wheel_alone_would_bend_the_path() -> None:
     assert abs(w_c / v_c - w / v) > 0.1 * (w / v)
 
 
-def test_unicycle_to_wheels_rejects_non_finite() -> None:
+def test_unicycle_to_wheels_rejects_bad_input() -> None:
     with pytest.raises(ValueError, match="not finite"):
         unicycle_to_wheels(float("nan"), 0.0, R, L, W_MAX)
+    with pytest.raises(ValueError, match="not finite"):
+        unicycle_to_wheels(0.1, float("inf"), R, L, W_MAX)
+    # a non-positive limit would flip the wheels instead of bounding them
+    with pytest.raises(ValueError, match="wheel_max_radps"):
+        unicycle_to_wheels(0.1, 0.0, R, L, -1.0)
+    with pytest.raises(ValueError, match="wheel_radius_m"):
+        unicycle_to_wheels(0.1, 0.0, 0.0, L, W_MAX)
+    with pytest.raises(ValueError, match="axle_m"):
+        wheels_to_unicycle(1.0, 1.0, R, 0.0)
 
 
 @settings(max_examples=200, deadline=None)
