@@ -10,6 +10,7 @@ maps to "no return". Optional Gaussian range noise (m, standard deviation).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -62,8 +63,6 @@ class LaserModel:
                              and self.angles_rad[-1] - self.angles_rad[0] < 2.0 * math.pi)
         self._a0 = float(self.angles_rad[0]) if self._n else 0.0
         self._da = float(steps[0]) if self._n >= 2 else 1.0
-        self._cos_w = np.empty(self._n)
-        self._sin_w = np.empty(self._n)
 
     def cast(self, x_m: float, y_m: float, theta_rad: float, walls: FloatArray,
              centres: FloatArray, radius_m: float) -> FloatArray:
@@ -71,27 +70,39 @@ class LaserModel:
         ``theta_rad`` against ``walls`` (n, 4) and circles of ``radius_m`` at
         ``centres`` (k, 2). Callers may pass only walls and bodies that can be in
         range (see :meth:`manetd.sim.world.World.scan`); the result does not depend
-        on it.
+        on it."""
+        sensors = np.array([[x_m, y_m, theta_rad]], dtype=np.float64)
+        return np.asarray(self.cast_many(sensors, [walls], [centres], radius_m)[0])
+
+    def cast_many(self, sensors: FloatArray, walls: Sequence[FloatArray],
+                  centres: Sequence[FloatArray], radius_m: float) -> FloatArray:
+        """Scans (S, beams) of S sensors at once: row s from ``sensors[s]`` =
+        ``x_m, y_m, theta_rad`` against ``walls[s]`` (n_s, 4) and circles of
+        ``radius_m`` at ``centres[s]`` (k_s, 2).
 
         Each wall and circle is cast only on the beams inside the angle it
         subtends, where the range has a closed form (the numerator of the
-        ray/segment intersection is constant per wall), so one scan costs a few
-        vector operations per nearby obstacle instead of beams x obstacles.
+        ray/segment intersection is constant per wall); the beams of every
+        obstacle of every sensor are then evaluated in one vector pass, so a tick's
+        scans cost a few array operations in all.
         """
+        ns = sensors.shape[0]
         if self._uniform:
             with np.errstate(divide="ignore", invalid="ignore"):
-                best = self._cast_uniform(x_m, y_m, theta_rad, walls, centres, radius_m)
+                best = self._cast_uniform(sensors, walls, centres, radius_m)
         else:
-            c, s = math.cos(theta_rad), math.sin(theta_rad)
-            dx = c * self._cos - s * self._sin  # world-frame beam directions
-            dy = s * self._cos + c * self._sin
-            best = np.full(dx.shape[0], np.inf)
-            if walls.shape[0]:
-                best = np.minimum(best, _cast_segments(x_m, y_m, dx, dy, walls))
-            if centres.shape[0]:
-                best = np.minimum(best, _cast_circles(x_m, y_m, dx, dy, centres, radius_m))
+            best = np.full((ns, self._n), np.inf)
+            for k in range(ns):
+                x, y, th = sensors[k].tolist()
+                c, s = math.cos(th), math.sin(th)
+                dx = c * self._cos - s * self._sin  # world-frame beam directions
+                dy = s * self._cos + c * self._sin
+                if walls[k].shape[0]:
+                    best[k] = np.minimum(best[k], _cast_segments(x, y, dx, dy, walls[k]))
+                if centres[k].shape[0]:
+                    best[k] = np.minimum(best[k], _cast_circles(x, y, dx, dy, centres[k], radius_m))
         if self.noise_m > 0.0:
-            best += self._rng.normal(0.0, self.noise_m, best.shape[0])  # inf stays inf
+            best += self._rng.normal(0.0, self.noise_m, best.shape)  # inf stays inf
         best[(best < self.min_range_m) | (best > self.max_range_m)] = np.inf
         return best
 
@@ -107,72 +118,76 @@ class LaserModel:
                 out.append((i, j))
         return out
 
-    def _cast_uniform(self, ox: float, oy: float, theta: float, walls: FloatArray,
-                      centres: FloatArray, radius: float) -> FloatArray:
-        best = np.full(self._n, np.inf)
-        cos_b, sin_b = self._cos_w, self._sin_w
-        c, s = math.cos(theta), math.sin(theta)
-        # world-frame beam directions, as cos/sin of (theta + a_k)
-        np.subtract(c * self._cos, s * self._sin, out=cos_b)
-        np.add(s * self._cos, c * self._sin, out=sin_b)
+    def _cast_uniform(self, sensors: FloatArray, walls: Sequence[FloatArray],
+                      centres: Sequence[FloatArray], radius: float) -> FloatArray:
+        n = self._n
+        ns = sensors.shape[0]
+        best = np.full(ns * n, np.inf)
         two_pi = 2.0 * math.pi
         rem = math.remainder
         atan2 = math.atan2
-        # one row per (obstacle, beam slice): beams i..j, and the obstacle's constants
+        # one row per (sensor, obstacle, beam slice): flat beams i..j, the constants
         starts: list[int] = []
         stops: list[int] = []
         wall_rows: list[tuple[float, float, float]] = []  # num, ex, ey
-        for x1, y1, x2, y2 in walls.tolist():
-            ex, ey = x2 - x1, y2 - y1
-            wx, wy = x1 - ox, y1 - oy
-            num = wx * ey - wy * ex  # (P1 - O) x e: constant along the wall
-            if abs(num) < 1e-12:
-                continue  # sensor on the wall's line: the wall is seen edge-on
-            a1 = rem(atan2(wy, wx) - theta, two_pi)
-            a2 = rem(atan2(y2 - oy, x2 - ox) - theta, two_pi)
-            # the wall subtends the shorter arc between its end points' bearings
-            lo, hi = (a1, a2) if rem(a2 - a1, two_pi) >= 0.0 else (a2, a1)
-            for i, j in self._beam_slices(lo, hi):
-                starts.append(i)
-                stops.append(j)
-                wall_rows.append((num, ex, ey))
+        for k in range(ns):
+            ox, oy, theta = sensors[k].tolist()
+            base = k * n
+            for x1, y1, x2, y2 in walls[k].tolist():
+                ex, ey = x2 - x1, y2 - y1
+                wx, wy = x1 - ox, y1 - oy
+                num = wx * ey - wy * ex  # (P1 - O) x e: constant along the wall
+                if abs(num) < 1e-12:
+                    continue  # sensor on the wall's line: the wall is seen edge-on
+                a1 = rem(atan2(wy, wx) - theta, two_pi)
+                a2 = rem(atan2(y2 - oy, x2 - ox) - theta, two_pi)
+                # the wall subtends the shorter arc between its end points' bearings
+                lo, hi = (a1, a2) if rem(a2 - a1, two_pi) >= 0.0 else (a2, a1)
+                for i, j in self._beam_slices(lo, hi):
+                    starts.append(base + i)
+                    stops.append(base + j)
+                    wall_rows.append((num, ex, ey))
         nw = len(starts)
-        # circles, vectorised: a body that does not overlap the sensor's own (d >= 2 r)
-        # subtends at most 60 degrees, less than the blind sector behind the sensor,
-        # so the piece of an arc that wraps past +-pi never holds a beam
-        cq = centres - (ox, oy)
-        d2c = cq[:, 0] * cq[:, 0] + cq[:, 1] * cq[:, 1]
-        r2 = radius * radius
-        keep = d2c > r2  # inside the body: that is the sensor's own robot
-        cq, d2c = cq[keep], d2c[keep]
+        # circles, vectorised over every (sensor, body) pair: a body that does not
+        # overlap the sensor's own (d >= 2 r) subtends at most 60 degrees, less than
+        # the blind sector behind the sensor, so the piece of an arc that wraps past
+        # +-pi never holds a beam
+        counts = [c.shape[0] for c in centres]
         nc = 0
-        if d2c.size:
-            g = np.arctan2(cq[:, 1], cq[:, 0]) - theta
-            half = np.arcsin(radius / np.sqrt(d2c))
+        if sum(counts):
+            owner = np.repeat(np.arange(ns), counts)
+            cq = np.concatenate([c for c in centres if c.shape[0]]) - sensors[owner, :2]
+            d2c = cq[:, 0] * cq[:, 0] + cq[:, 1] * cq[:, 1]
+            r2 = radius * radius
+            keep = d2c > r2  # inside the body: that is the sensor's own robot
+            g = np.arctan2(cq[:, 1], cq[:, 0]) - sensors[owner, 2]
+            half = np.arcsin(radius / np.sqrt(np.where(keep, d2c, 1.0)))
             c_lo = np.remainder(g - half + math.pi, two_pi) - math.pi
-            c_hi = c_lo + 2.0 * half
             ci = np.maximum(np.ceil((c_lo - self._a0) / self._da - 1e-9), 0.0)
-            cj = np.minimum(np.floor((c_hi - self._a0) / self._da + 1e-9) + 1.0, self._n)
-            ok = cj > ci
+            cj = np.minimum(np.floor((c_lo + 2.0 * half - self._a0) / self._da + 1e-9) + 1.0, n)
+            ok = (cj > ci) & keep
             if ok.any():
-                ci_l = ci[ok].astype(np.int64).tolist()
-                cj_l = cj[ok].astype(np.int64).tolist()
-                starts.extend(ci_l)
-                stops.extend(cj_l)
-                cq, d2c = cq[ok], d2c[ok]
-                nc = len(ci_l)
+                off = owner[ok] * n
+                starts.extend((ci[ok].astype(np.int64) + off).tolist())
+                stops.extend((cj[ok].astype(np.int64) + off).tolist())
+                cq, d2c = cq[ok], d2c[ok] - r2
+                nc = int(cq.shape[0])
         if not starts:
-            return best
+            return best.reshape(ns, n)
         st = np.asarray(starts)
         ln = np.asarray(stops) - st
         total = int(ln.sum())
         if total == 0:
-            return best
+            return best.reshape(ns, n)
         first = np.cumsum(ln) - ln
-        idx = np.arange(total) - np.repeat(first - st, ln)
+        idx = np.arange(total) - np.repeat(first - st, ln)  # flat (sensor, beam) index
+        sensor, beam = np.divmod(idx, n)
+        # world-frame beam direction cos/sin(theta + a_k), from the angle-sum identity
+        c_th, s_th = np.cos(sensors[:, 2])[sensor], np.sin(sensors[:, 2])[sensor]
+        ca, sa = self._cos[beam], self._sin[beam]
+        cb = c_th * ca - s_th * sa
+        sb = s_th * ca + c_th * sa
         t = np.empty(total)
-        cb = cos_b[idx]
-        sb = sin_b[idx]
         split = int(ln[:nw].sum())
         if nw:
             num, ex, ey = (np.repeat(col, ln[:nw]) for col in np.asarray(wall_rows).T)
@@ -183,13 +198,13 @@ class LaserModel:
             t[:split] = tw
         if nc:
             lc = ln[nw:]
-            qx, qy, cc = np.repeat(cq[:, 0], lc), np.repeat(cq[:, 1], lc), np.repeat(d2c - r2, lc)
+            qx, qy, cc = np.repeat(cq[:, 0], lc), np.repeat(cq[:, 1], lc), np.repeat(d2c, lc)
             b = qx * cb[split:] + qy * sb[split:]
             disc = b * b - cc
             np.maximum(disc, 0.0, out=disc)
             t[split:] = b - np.sqrt(disc)
         np.minimum.at(best, idx, t)
-        return best
+        return best.reshape(ns, n)
 
 
 def _cast_segments(ox: float, oy: float, dx: FloatArray, dy: FloatArray,

@@ -1,6 +1,8 @@
 """The report directory of a run: ``metrics.json``, ``trace.npz``, ``telemetry.npz``
-and the PNG plots, written into a temporary sibling directory and renamed into
-place, so a failed run never leaves a half-written report.
+and the PNG plots (of a simulated run, :func:`write_report`, or of any run's parts,
+:func:`write_report_dir`, e.g. the namespace testbed's), written into a temporary
+sibling directory and renamed into place, so a failed run never leaves a
+half-written report.
 """
 
 from __future__ import annotations
@@ -10,13 +12,17 @@ import math
 import os
 import shutil
 import tempfile
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
+from manetd.geometry import FloatArray
 from manetd.sim.plots import write_plots
 from manetd.sim.runner import Simulation
+from manetd.sim.trace import Trace
 
 METRIC_KEYS = ("max_agent_distance_m", "packets_sent", "packets_lost", "loss_ratio",
                "longest_outage_s", "connected_fraction", "collisions", "min_clearance_m",
@@ -34,6 +40,22 @@ def _jsonable(v: Any) -> Any:
 
 def write_report(sim: Simulation, metrics: dict[str, Any], out: Path, plots: bool = True) -> Path:
     """Write the report of a finished run into ``out`` (replacing an older one)."""
+    tel = sim.telemetry
+    telemetry = {"send_s": np.asarray(tel.send_s), "hops": np.asarray(tel.hops, dtype=np.int16),
+                 "reason": np.asarray(tel.reason, dtype=np.int8)}
+    return write_report_dir(out, metrics, sim.trace, telemetry, sim.world.walls,
+                            tel.lost_per_second(sim.tick * sim.scenario.tick_s), sim.scenario.name,
+                            plots=plots)
+
+
+def write_report_dir(out: Path, metrics: dict[str, Any], trace: Trace,
+                     telemetry: Mapping[str, npt.NDArray[Any]], walls: FloatArray,
+                     lost_per_s: npt.NDArray[np.int64], title: str, plots: bool = True,
+                     extra: Callable[[Path], None] | None = None) -> Path:
+    """Write a report into ``out`` from its parts (a simulated run or a testbed run):
+    ``metrics.json``, ``trace.npz``, ``telemetry.npz`` (the arrays of ``telemetry``),
+    the plots from the trace, ``walls`` and the packets lost per second; ``extra(dir)``
+    adds files before the directory is renamed into place."""
     out = Path(out)
     parent = out.resolve().parent
     parent.mkdir(parents=True, exist_ok=True)
@@ -44,14 +66,12 @@ def write_report(sim: Simulation, metrics: dict[str, Any], out: Path, plots: boo
     try:
         (tmp / "metrics.json").write_text(json.dumps(_jsonable(metrics), indent=2) + "\n",
                                           encoding="utf-8")
-        sim.trace.save(tmp / "trace.npz")
-        tel = sim.telemetry
-        np.savez_compressed(tmp / "telemetry.npz", send_s=np.asarray(tel.send_s),
-                            hops=np.asarray(tel.hops, dtype=np.int16),
-                            reason=np.asarray(tel.reason, dtype=np.int8))
+        trace.save(tmp / "trace.npz")
+        np.savez_compressed(tmp / "telemetry.npz", **telemetry)  # type: ignore[arg-type]
         if plots:
-            write_plots(tmp, sim.trace.arrays(), sim.world.walls,
-                        tel.lost_per_second(sim.tick * sim.scenario.tick_s), sim.scenario.name)
+            write_plots(tmp, trace.arrays(), walls, lost_per_s, title)
+        if extra is not None:
+            extra(tmp)
         old = None
         if out.exists():
             old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old.", dir=parent))

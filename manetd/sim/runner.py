@@ -41,6 +41,12 @@ from manetd.sim.trace import Trace
 from manetd.sim.traffic import MessageBus, OutgoingLike, Telemetry
 from manetd.sim.world import World
 
+STAGES = ("radio", "routing", "traffic", "laser", "obstacles", "brain", "metrics", "physics")
+"""Stages of a tick timed in :attr:`Simulation.stage_s`: radio matrix, routing model,
+telemetry and message delivery (``traffic``), ray casting (``laser``),
+``scan_to_obstacles`` (``obstacles``), ``Brain.step`` (``brain``), metrics and trace,
+physics."""
+
 
 class OutputsLike(Protocol):
     """What the loop reads of a Brain's outputs."""
@@ -167,6 +173,8 @@ class Simulation:
         self.tick = 0
         self.wall_time_s = 0.0
         self._warm = False
+        self.stage_s: dict[str, float] = dict.fromkeys(STAGES, 0.0)
+        """Wall time (s) spent in each stage of :meth:`step` so far."""
 
     # ------------------------------------------------------------------------------
     def warm_up(self) -> None:
@@ -181,46 +189,79 @@ class Simulation:
             self.routing.step(-j * dt, q)
 
     def step(self) -> None:
-        """Advance one tick."""
+        """Advance one tick. Wall time per stage accumulates in :attr:`stage_s`."""
+        clock = time.perf_counter
+        st = self.stage_s
+        t0 = clock()
         scn = self.scenario
         dt = scn.tick_s
         now = self.tick * dt
         self.now_s = now
         world = self.world
         q = self.radio.quality(world.xy)
+        t1 = clock()
         self.routing.step(now, q)
+        t2 = clock()
         self.telemetry.step(now, self.routing, q)
         self.bus.begin_tick(q)
+        t3 = clock()
+        st["radio"] += t1 - t0
+        st["routing"] += t2 - t1
+        st["traffic"] += t3 - t2
         drive = scn.body.drive
         laser_period = scn.laser.period_s
+        routes = self.routing
+        bus = self.bus
+        due = [i for i in range(len(self.ids)) if self._sensing[i] and self._mobile[i]
+               and now + 1e-9 >= self._next_scan[i]]
+        if due:
+            ta = clock()
+            scans = world.scan_many([self.ids[i] for i in due])
+            st["laser"] += clock() - ta
+            angles = world.laser.angles_rad
+            for k, i in enumerate(due):
+                self._next_scan[i] = now + laser_period
+                ta = clock()
+                # the robot maps its scan with its own pose estimate, as the daemon does
+                self._obstacles[i] = scan_to_obstacles(scans[k], angles, self._pose_of(i))
+                st["obstacles"] += clock() - ta
         for i, ctl in enumerate(self.controllers):
             nid = self.ids[i]
-            pose = self.odometry[i].pose if self.odometry is not None else world.pose(nid)
-            if self._sensing[i] and self._mobile[i] and now + 1e-9 >= self._next_scan[i]:
-                self._next_scan[i] = now + laser_period
-                true = world.pose(nid)
-                ranges = world.scan(nid)
-                # the robot maps its scan with its own pose estimate, as the daemon does
-                self._obstacles[i] = scan_to_obstacles(ranges, world.laser.angles_rad,
-                                                       pose if self.odometry is not None else true)
-            out = ctl.step(now, BrainInputs(pose, self.routing.route_view(nid), self.bus.take(i),
+            pose = self._pose_of(i)
+            ta = clock()
+            out = ctl.step(now, BrainInputs(pose, routes.route_view(nid), bus.take(i),
                                             self._obstacles[i]))
-            self.bus.send(i, out.outbox)
+            tb = clock()
+            st["brain"] += tb - ta
+            bus.send(i, out.outbox)
             self.roles[i] = int(out.role)
             self.on_path[i] = out.on_path
             self.acc.help_requests[nid] = out.help_requests_sent
             if self._mobile[i]:
                 left, right = point_velocity_to_wheels(out.vx_mps, out.vy_mps, pose.theta_rad, drive)
                 world.set_wheels(nid, left, right)
-        self.bus.deliver()
+            st["traffic"] += clock() - tb
+        t4 = clock()
+        bus.deliver()
         link = links(q, self.min_quality)
         self._measure(now, link)
+        t5 = clock()
         world.step(dt)
         if self.odometry is not None:
             for i in self.mobile_idx:
                 left, right = world.wheels[i].tolist()
                 self.odometry[i].update(left, right, dt)
         self.tick += 1
+        t6 = clock()
+        st["metrics"] += t5 - t4
+        st["physics"] += t6 - t5
+
+    def _pose_of(self, i: int) -> Pose:
+        """The pose node ``i`` believes it has: odometry or the true pose."""
+        if self.odometry is not None:
+            return self.odometry[i].pose
+        x, y, th = self.world.state[i].tolist()
+        return Pose(x, y, th)
 
     def _measure(self, now: float, link: np.ndarray[Any, np.dtype[np.bool_]]) -> None:
         acc = self.acc

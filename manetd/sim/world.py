@@ -181,22 +181,34 @@ class World:
         """One laser scan from ``node``: ranges (m) of the laser's beams in beam order
         (:attr:`LaserModel.angles_rad`, sensor at the body centre looking forward),
         ``np.inf`` where there is no return. Walls and other bodies are seen."""
-        i = self.index[node]
-        x, y, th = self.state[i].tolist()
+        return np.asarray(self.scan_many([node])[0])
+
+    def scan_many(self, nodes: Sequence[NodeId]) -> FloatArray:
+        """Scans of several nodes at once (rows in the order of ``nodes``), the same
+        as :meth:`scan` of each, cheaper."""
         reach = self.laser.max_range_m
-        walls = self.walls
-        if walls.shape[0]:
-            # walls whose bounding box comes within range (the cast itself is exact)
-            lo, hi = self._wall_lo, self._wall_hi
-            near = ((x > lo[:, 0] - reach) & (x < hi[:, 0] + reach)
-                    & (y > lo[:, 1] - reach) & (y < hi[:, 1] + reach))
-            walls = walls[near]
+        idx = [self.index[n] for n in nodes]
+        sensors = self.state[idx]
         xy = self.state[:, :2]
-        dx = xy[:, 0] - x
-        dy = xy[:, 1] - y
-        near_b = dx * dx + dy * dy < (reach + self.body.radius_m) ** 2
-        near_b[i] = False
-        return self.laser.cast(x, y, th, walls, xy[near_b], self.body.radius_m)
+        lo, hi = self._wall_lo, self._wall_hi
+        walls: list[FloatArray] = []
+        bodies: list[FloatArray] = []
+        grow = (reach + self.body.radius_m) ** 2
+        for k, i in enumerate(idx):
+            x, y = sensors[k, 0], sensors[k, 1]
+            if self.walls.shape[0]:
+                # walls whose bounding box comes within range (the cast itself is exact)
+                near = ((x > lo[:, 0] - reach) & (x < hi[:, 0] + reach)
+                        & (y > lo[:, 1] - reach) & (y < hi[:, 1] + reach))
+                walls.append(self.walls[near])
+            else:
+                walls.append(self.walls)
+            dx = xy[:, 0] - x
+            dy = xy[:, 1] - y
+            near_b = dx * dx + dy * dy < grow
+            near_b[i] = False
+            bodies.append(xy[near_b])
+        return self.laser.cast_many(sensors, walls, bodies, self.body.radius_m)
 
     def distance(self, a: NodeId, b: NodeId) -> float:
         pa, pb = self.state[self.index[a]], self.state[self.index[b]]

@@ -107,3 +107,14 @@ def test_static_nodes_ignore_wheel_commands_and_limits_hold() -> None:
     assert left / right == pytest.approx(2.0)
     w.step(0.1)
     assert w.pose("base") == Pose(0.0, 0.0, 0.0)
+
+
+def test_batched_scans_equal_single_scans() -> None:
+    rng = np.random.default_rng(11)
+    walls = rng.uniform(-6, 6, (10, 4))
+    poses = {f"n{k}": Pose(*rng.uniform(-4, 4, 2), rng.uniform(-3, 3)) for k in range(6)}
+    w = World(walls, poses)
+    many = w.scan_many(list(poses))
+    for k, n in enumerate(poses):
+        assert np.array_equal(many[k], w.scan(n))
+    assert np.isfinite(many).any()
