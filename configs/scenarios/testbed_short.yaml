@@ -1,0 +1,45 @@
+# The namespace testbed's short mission (issue 7): base, 2 support robots and the
+# agent in a straight 60 m corridor; the agent walks out to 56 m from the base.
+# Faster than the paper (0.5 m/s instead of 0.2 m/s) so that the real-time run
+# takes about two minutes. Units: m, s, rad, m/s.
+name: testbed_short
+map: ../maps/testbed_straight60.yaml
+seed: 1
+duration_s: 170
+tick_s: 0.1
+speed_mps: 0.5
+base:
+  id: base
+  position: [1.3, -1.5]
+robots:
+  - {id: r1, start: [2.4, -0.6, 0.0]}
+  - {id: r2, start: [2.4, -2.4, 0.0]}
+agent:
+  id: agent
+  start: [3.6, -1.5, 0.0]
+  waypoints:
+    - [30.0, -1.5]
+    - [57.5, -1.5]       # 56.2 m from the base
+  return_to_start: false
+radio:
+  model: disk
+  r_max_m: 25.0
+  mac_retries: 3
+routing:                 # babeld in the testbed: hello_interval_s is its hello interval
+  hello_interval_s: 0.5
+  hello_jitter_s: 0.05
+  hellos_to_detect: 2
+  neighbour_hold_s: 1.5
+  tc_interval_s: 1.0
+  topology_hold_s: 3.0
+warmup_s: 8.0
+traffic:
+  telemetry_rate_hz: 10.0
+  hop_limit: 16
+laser:
+  period_s: 0.1
+  noise_m: 0.005
+body:
+  diameter_m: 0.12
+  drive:
+    wheel_max_radps: 30.0  # 0.62 m/s rim speed: room for 0.5 m/s plus turning

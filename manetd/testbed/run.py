@@ -1,0 +1,703 @@
+"""One testbed run: namespaces, links, babeld, the world, ``manetd`` per node, the
+agent's telemetry and the base's logger, in real time.
+
+:class:`TestbedRun` is a context manager; :meth:`TestbedRun.start` brings the run
+up in this order: the mesh (:class:`~manetd.testbed.netns.Mesh`, recorded before
+each creation), the link emulator with the radio model's delivery ratios, babeld
+in every namespace (until the agent and every robot have a route to the base, or
+``warmup_timeout_s``), ``manet-lossd`` in the base's namespace, ``manetd run`` in
+every node's namespace (base, robots, then the agent; until every status socket
+answers) and ``manet-telemetry`` in the agent's. Mission time 0 is when the
+telemetry starts.
+
+:meth:`TestbedRun.run_until` is the real-time loop: physics at ``physics_hz``
+(>= 20 Hz), link emulation at ``links_hz`` (>= 10 Hz; nft only when a quantised
+loss changed), faults at their mission times, the trace every ``trace_period_s``,
+process exits collected every 0.5 s. The daemons' status (role, path, first hops)
+comes from a poller thread on their status sockets.
+
+:meth:`TestbedRun.finish` stops telemetry, logger, daemons and babeld (SIGTERM by
+pid), reads the logger's database, and returns the metrics (the simulator's keys,
+see :data:`manetd.sim.report.METRIC_KEYS`, plus the testbed's own).
+:meth:`TestbedRun.close` tears everything down; idempotent, also on failure.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+import signal
+import sys
+import tempfile
+import threading
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import TracebackType
+from typing import Any, Literal
+
+import numpy as np
+
+from manetd.mission.role import Role
+from manetd.sim.scenario import LoadedScenario
+from manetd.sim.trace import Trace
+from manetd.status import StatusError, query_status
+from manetd.testbed.babel import BABEL_PROTO, babeld_command
+from manetd.testbed.configgen import daemon_config, node_kind, write_config, write_team_key
+from manetd.testbed.linkemu import LinkEmulator
+from manetd.testbed.netns import Mesh, TestbedError, sh
+from manetd.testbed.procs import Exit, ManagedProcess
+from manetd.testbed.world import TestbedWorld, start_poses
+
+Pair = tuple[str, str]
+FaultAction = Literal["restart_babeld", "kill_manetd", "mesh_loss", "mesh_loss_clear"]
+DEFAULT_STATE_DIR = Path("/run/manetd-testbed")
+"""Where run records are kept for ``tools/testbed --cleanup``."""
+TELEMETRY_PORT = 5005
+
+
+@dataclass(frozen=True)
+class Fault:
+    """A fault at mission time ``at_s`` (s).
+
+    ``restart_babeld`` / ``kill_manetd`` act on ``node`` (SIGTERM and start again /
+    SIGKILL and start again after ``restart_after_s`` s); ``mesh_loss`` adds
+    ``loss`` (fraction) of frame loss on every link of the mesh (the link
+    emulator's loss: the testbed kernel may have no netem), ``mesh_loss_clear``
+    removes it.
+    """
+
+    at_s: float
+    action: FaultAction
+    node: str | None = None
+    loss: float = 0.2
+    restart_after_s: float = 1.0
+
+
+@dataclass(frozen=True)
+class RunOptions:
+    """How a run goes; rates in Hz, times in s."""
+
+    duration_s: float | None = None
+    """Mission time limit; None: the scenario's ``duration_s``."""
+    physics_hz: float = 50.0
+    links_hz: float = 10.0
+    status_hz: float = 4.0
+    stop_when_finished: bool = True
+    """End the run once the agent has reached its last waypoint (plus ``finished_grace_s``)."""
+    finished_grace_s: float = 3.0
+    finish_tolerance_m: float = 1.0
+    faults: tuple[Fault, ...] = ()
+    warmup_timeout_s: float = 30.0
+    startup_timeout_s: float = 60.0
+    prefix: str | None = None
+    state_dir: Path = DEFAULT_STATE_DIR
+    progress: Callable[[float, float], None] | None = None
+    """``progress(mission_s, duration_s)`` about once per second."""
+
+    def __post_init__(self) -> None:
+        if self.physics_hz < 20.0:
+            raise ValueError(f"physics_hz {self.physics_hz} < 20 Hz")
+        if self.links_hz < 10.0:
+            raise ValueError(f"links_hz {self.links_hz} < 10 Hz")
+
+
+class StatusPoller:
+    """Latest ``manetd status`` answer of every node, polled on a thread."""
+
+    def __init__(self, sockets: Mapping[str, Path], interval_s: float) -> None:
+        self.sockets = dict(sockets)
+        self.interval_s = interval_s
+        self._latest: dict[str, dict[str, Any]] = {}
+        self._when: dict[str, float] = {}
+        self.failures: dict[str, int] = dict.fromkeys(self.sockets, 0)
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="status-poller", daemon=True)
+
+    def start(self) -> None:
+        self._thread.start()
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            t0 = time.monotonic()
+            for node, path in self.sockets.items():
+                self.poll_one(node, path)
+            self._stop.wait(max(0.0, self.interval_s - (time.monotonic() - t0)))
+
+    def poll_one(self, node: str, path: Path) -> dict[str, Any] | None:
+        try:
+            st = query_status(path, timeout_s=0.5)
+        except (StatusError, OSError, ValueError):
+            with self._lock:
+                self.failures[node] += 1
+            return None
+        with self._lock:
+            self._latest[node] = st
+            self._when[node] = time.monotonic()
+        return st
+
+    def latest(self, node: str, max_age_s: float = math.inf) -> dict[str, Any] | None:
+        with self._lock:
+            if node not in self._latest or time.monotonic() - self._when[node] > max_age_s:
+                return None
+            return self._latest[node]
+
+    def close(self) -> None:
+        self._stop.set()
+        if self._thread.is_alive():
+            self._thread.join(timeout=5)
+
+
+@dataclass
+class Accum:
+    """Running figures of the mission (true world, link graph, daemons' status)."""
+
+    ticks: int = 0
+    connected_ticks: int = 0
+    route_ticks: int = 0
+    max_agent_distance_m: float = 0.0
+    min_clearance_m: float = math.inf
+    physics_steps: int = 0
+    link_checks: int = 0
+    max_step_s: float = 0.0
+    faults_done: list[dict[str, Any]] = field(default_factory=list)
+
+
+def connected(link: np.ndarray[Any, np.dtype[np.bool_]], a: int, b: int) -> bool:
+    """Whether nodes ``a`` and ``b`` are joined by links (breadth-first)."""
+    seen = {a}
+    frontier = [a]
+    while frontier:
+        nxt = []
+        for i in frontier:
+            for j in np.flatnonzero(link[i]).tolist():
+                if j not in seen:
+                    seen.add(j)
+                    nxt.append(j)
+        frontier = nxt
+    return b in seen
+
+
+class TestbedRun:
+    """One run of ``loaded`` in namespaces; see the module docstring."""
+
+    def __init__(self, loaded: LoadedScenario, seed: int | None = None,
+                 options: RunOptions | None = None) -> None:
+        self.loaded = loaded
+        self.scn = loaded.scenario
+        self.seed = self.scn.seed if seed is None else seed
+        self.opt = options or RunOptions()
+        self.ids = list(self.scn.node_ids)
+        self.index = {n: i for i, n in enumerate(self.ids)}
+        self.kinds = tuple(node_kind(loaded, n) for n in self.ids)
+        self.base = self.scn.base.id
+        self.agent = self.scn.agent.id
+        self.work = Path(tempfile.mkdtemp(prefix="mtb-", dir="/tmp"))
+        """Short path (Unix socket names): configs, logs, status sockets, ptys, database."""
+        self.logs = self.work / "logs"
+        self.logs.mkdir()
+        self.db = self.work / "loss.sqlite"
+        self.mesh: Mesh | None = None
+        self.emu: LinkEmulator | None = None
+        self.world: TestbedWorld | None = None
+        self.poller: StatusPoller | None = None
+        self.babeld: dict[str, ManagedProcess] = {}
+        self.manetd: dict[str, ManagedProcess] = {}
+        self.lossd: ManagedProcess | None = None
+        self.telemetry: ManagedProcess | None = None
+        self.blocked: set[frozenset[str]] = set()
+        self.extra_loss = 0.0
+        self.trace = Trace(tuple(self.ids), self.kinds)
+        self.acc = Accum()
+        self.t0: float | None = None
+        self.wall_start = time.monotonic()
+        self.unexpected_exits: list[tuple[str, Exit]] = []
+        self._pending: list[tuple[float, Callable[[], None]]] = []
+        self._faults = sorted(self.opt.faults, key=lambda f: f.at_s)
+        self._next_trace = 0.0
+        self._last_step: float | None = None
+        self._next_links = 0.0
+        self._next_health = 0.0
+        self._next_progress = 0.0
+        self._finished_at: float | None = None
+        self.delivery: dict[Pair, float] = {}
+        self.summary: dict[str, Any] | None = None
+        self._closed = False
+
+    # -- context manager ----------------------------------------------------------------
+    def __enter__(self) -> TestbedRun:
+        return self
+
+    def __exit__(self, et: type[BaseException] | None, ev: BaseException | None,
+                 tb: TracebackType | None) -> None:
+        self.close()
+
+    # -- bring-up ---------------------------------------------------------------------
+    @property
+    def mission_s(self) -> float:
+        """Mission time (s) since the telemetry started; negative before."""
+        return -1.0 if self.t0 is None else time.monotonic() - self.t0
+
+    @property
+    def duration_s(self) -> float:
+        return self.opt.duration_s if self.opt.duration_s is not None else self.scn.duration_s
+
+    def _proc(self, name: str, ns_node: str | None, cmd: list[str]) -> ManagedProcess:
+        assert self.mesh is not None
+        p = ManagedProcess(name=name, cmd=cmd, log_path=self.logs / f"{name}.log",
+                           record=self.mesh.record,
+                           ns=self.mesh.ns(ns_node) if ns_node is not None else None)
+        return p
+
+    def _start(self, p: ManagedProcess) -> None:
+        p.start()
+
+    @property
+    def all_pids(self) -> list[int]:
+        """Every pid this run started (for the leftover check)."""
+        return [pid for p in self._procs() for pid in p.started_pids]
+
+    def start(self) -> None:
+        """Bring the whole run up (see the module docstring); on failure the caller's
+        :meth:`close` (or the context manager) tears down what exists."""
+        scn = self.scn
+        self.mesh = Mesh.create(self.ids, state_dir=self.opt.state_dir, prefix=self.opt.prefix)
+        self.world = TestbedWorld(self.loaded, self.work / "dev", seed=self.seed)
+        self.emu = LinkEmulator(self.mesh)
+        self._apply_links()
+        hello = scn.routing.hello_interval_s
+        for n in self.ids:
+            cmd = babeld_command(self.mesh, n, self.work, hello)
+            # keep babeld's log in logs/ and its pid/state files in the work dir
+            cmd[cmd.index("-L") + 1] = str(self.logs / f"babeld-{n}.log")
+            self.babeld[n] = self._proc(f"babeld-{n}", n, cmd)
+            self._start(self.babeld[n])
+        self._wait_routes()
+        self.lossd = self._proc("lossd", self.base, [
+            sys.executable, "-m", "manetd.telemetry.lossd", "--db", str(self.db),
+            "--listen", self.mesh.address(self.base), "--port", str(TELEMETRY_PORT),
+            "--quiet", "--clock-synced", "yes"])
+        self._start(self.lossd)
+        key = write_team_key(self.work / "team.key")
+        roster = {n: self.mesh.address(n) for n in self.ids}
+        sockets = {n: self.work / "status" / f"{n}.sock" for n in self.ids}
+        (self.work / "status").mkdir()
+        poses = start_poses(self.loaded)
+        for n in self.ids:  # base, robots, then the agent
+            p = poses[n]
+            mobile = n in self.world.urg
+            cfg = daemon_config(self.loaded, n, roster, key, sockets[n],
+                                self.world.urg_port(n) if mobile else None,
+                                self.world.khepera_port(n) if mobile else None,
+                                (p.x_m, p.y_m, p.theta_rad))
+            path = write_config(self.work / f"manetd-{n}.yaml", cfg)
+            self.manetd[n] = self._proc(f"manetd-{n}", n, [
+                sys.executable, "-m", "manetd.cli", "run", "--config", str(path)])
+            self._start(self.manetd[n])
+        self.poller = StatusPoller(sockets, 1.0 / self.opt.status_hz)
+        self.poller.start()
+        ok = self.run_until(lambda: all(self.poller is not None and self.poller.latest(n) is not None
+                                        for n in self.ids), self.opt.startup_timeout_s)
+        if not ok:
+            missing = [n for n in self.ids if self.poller.latest(n) is None]
+            raise TestbedError(f"manetd status never answered for {missing} within "
+                               f"{self.opt.startup_timeout_s:g} s; logs in {self.logs}: "
+                               + self.manetd[missing[0]].log_tail(1500))
+        self.telemetry = self._proc("telemetry", self.agent, [
+            sys.executable, "-m", "manetd.telemetry.sender",
+            f"{self.mesh.address(self.base)}:{TELEMETRY_PORT}",
+            "--rate", f"{scn.traffic.telemetry_rate_hz:g}", "--status-socket", str(sockets[self.agent]),
+            "--quiet", "--clock-synced", "yes"])
+        self._start(self.telemetry)
+        self.t0 = time.monotonic()
+        self._next_trace = 0.0
+
+    def babel_routes(self, node: str) -> dict[str, str]:
+        """Destination address -> gateway of ``node``'s babeld routes (kernel table)."""
+        assert self.mesh is not None
+        out = sh(["ip", "netns", "exec", self.mesh.ns(node), "ip", "-json", "-4", "route", "show",
+                  "proto", str(BABEL_PROTO)], check=False)
+        routes = {}
+        try:
+            entries = json.loads(out or "[]")
+        except ValueError:
+            return {}
+        for r in entries:
+            if r.get("type", "unicast") == "unicast":
+                routes[str(r.get("dst", "")).split("/")[0]] = str(r.get("gateway", r.get("dst", "")))
+        return routes
+
+    def _wait_routes(self) -> None:
+        assert self.mesh is not None
+        base_addr = self.mesh.address(self.base)
+        t_end = time.monotonic() + self.opt.warmup_timeout_s
+        nodes = [n for n in self.ids if n != self.base]
+        while time.monotonic() < t_end:
+            self._check_health()
+            if all(base_addr in self.babel_routes(n) for n in nodes):
+                return
+            time.sleep(0.2)
+        raise TestbedError(f"babeld: no route to the base after {self.opt.warmup_timeout_s:g} s "
+                           f"(logs in {self.logs})")
+
+    # -- links and faults ---------------------------------------------------------------
+    def block(self, a: str, b: str) -> None:
+        """Cut the link between ``a`` and ``b`` (both directions) until :meth:`unblock`."""
+        self.blocked.add(frozenset((a, b)))
+        self._apply_links()
+
+    def unblock(self, a: str, b: str) -> None:
+        self.blocked.discard(frozenset((a, b)))
+        self._apply_links()
+
+    def _apply_links(self) -> bool:
+        assert self.world is not None and self.emu is not None
+        pdr = self.world.delivery()
+        keep = 1.0 - self.extra_loss
+        out = {}
+        for pair, v in pdr.items():
+            out[pair] = 0.0 if frozenset(pair) in self.blocked else v * keep
+        self.delivery = out
+        self.acc.link_checks += 1
+        return self.emu.apply(out)
+
+    def _do_fault(self, f: Fault) -> None:
+        now = self.mission_s
+        rec: dict[str, Any] = {"at_s": round(now, 2), "action": f.action, "node": f.node}
+        if f.action == "restart_babeld":
+            assert f.node is not None
+            self.babeld[f.node].restart()
+        elif f.action == "kill_manetd":
+            assert f.node is not None
+            proc = self.manetd[f.node]
+            proc.kill()
+            self._pending.append((now + f.restart_after_s, proc.start))
+        elif f.action == "mesh_loss":
+            self.extra_loss = f.loss
+            rec["loss"] = f.loss
+            self._apply_links()
+        elif f.action == "mesh_loss_clear":
+            self.extra_loss = 0.0
+            self._apply_links()
+        self.acc.faults_done.append(rec)
+
+    def _procs(self) -> list[ManagedProcess]:
+        procs = [*self.babeld.values(), *self.manetd.values(), self.lossd, self.telemetry]
+        return [p for p in procs if p is not None]
+
+    def _check_health(self) -> None:
+        for p in self._procs():
+            ex = p.poll()
+            if ex is not None and ex.crash:
+                self.unexpected_exits.append((p.name, ex))
+
+    # -- the real-time loop -------------------------------------------------------------
+    def agent_finished(self) -> bool:
+        """The agent's true position is within ``finish_tolerance_m`` of its last waypoint."""
+        assert self.world is not None
+        goal = self.scn.agent.route()[-1]
+        with self.world.lock:
+            p = self.world.world.pose(self.agent)
+        return math.hypot(p.x_m - goal[0], p.y_m - goal[1]) <= self.opt.finish_tolerance_m
+
+    def run_until(self, pred: Callable[[], bool] | None, timeout_s: float) -> bool:
+        """Run the loop until ``pred()`` holds (True) or ``timeout_s`` passes (False)."""
+        assert self.world is not None
+        dt_phys = 1.0 / self.opt.physics_hz
+        t_end = time.monotonic() + timeout_s
+        while True:
+            now = time.monotonic()
+            if self._last_step is None:
+                self._last_step = now
+            dt = now - self._last_step
+            if dt > 0:
+                self.world.step(min(dt, 0.1))
+                self.acc.physics_steps += 1
+                self.acc.max_step_s = max(self.acc.max_step_s, dt)
+                self._last_step = now
+            if now >= self._next_links:
+                self._next_links = now + 1.0 / self.opt.links_hz
+                self._apply_links()
+            if now >= self._next_health:
+                self._next_health = now + 0.5
+                self._check_health()
+            if self.t0 is not None:
+                self._mission_step(now - self.t0)
+            if pred is not None and pred():
+                return True
+            if now >= t_end:
+                return False
+            time.sleep(max(0.0, self._last_step + dt_phys - time.monotonic()))
+
+    def _mission_step(self, ms: float) -> None:
+        while self._faults and self._faults[0].at_s <= ms:
+            self._do_fault(self._faults.pop(0))
+        for item in [x for x in self._pending if x[0] <= ms]:
+            self._pending.remove(item)
+            item[1]()
+        if ms + 1e-9 >= self._next_trace:
+            self._next_trace = ms + max(self.scn.trace_period_s, 0.2)
+            self._record(ms)
+        if self.opt.progress is not None and ms >= self._next_progress:
+            self._next_progress = ms + 1.0
+            self.opt.progress(ms, self.duration_s)
+
+    def _record(self, ms: float) -> None:
+        assert self.world is not None and self.poller is not None
+        n = len(self.ids)
+        with self.world.lock:
+            w = self.world.world
+            state = w.state.copy()
+            d = w.distance(self.agent, self.base)
+            gaps = w.clearances()
+            mobile = w.mobile.copy()
+        acc = self.acc
+        acc.ticks += 1
+        acc.max_agent_distance_m = max(acc.max_agent_distance_m, d)
+        if mobile.any():
+            acc.min_clearance_m = min(acc.min_clearance_m, float(gaps[mobile].min()))
+        link = np.zeros((n, n), dtype=bool)
+        for (a, b), v in self.delivery.items():
+            if v > 0.0:
+                link[self.index[a], self.index[b]] = True
+        link &= link.T
+        if connected(link, self.index[self.agent], self.index[self.base]):
+            acc.connected_ticks += 1
+        roles, on_path = [], []
+        hb = np.full(n, -1, dtype=np.int64)
+        ha = np.full(n, -1, dtype=np.int64)
+        for i, node in enumerate(self.ids):
+            st = self.poller.latest(node, max_age_s=3.0) or {}
+            name = str(st.get("role") or "").upper()
+            roles.append(int(Role[name]) if name in Role.__members__ else 0)
+            on_path.append(bool(st.get("on_path", False)))
+            path = st.get("path") or {}
+            hb[i] = self.index.get(str(path.get("hop_to_base")), -1)
+            ha[i] = self.index.get(str(path.get("hop_to_agent")), -1)
+        hops = np.full(n, -1, dtype=np.int64)
+        for i in range(n):
+            j, k = i, 0
+            while j != self.index[self.base] and hb[j] >= 0 and k < n:
+                j, k = int(hb[j]), k + 1
+            if j == self.index[self.base] and i != j:
+                hops[i] = k
+        if hb[self.index[self.agent]] >= 0:
+            acc.route_ticks += 1
+        self.trace.record(ms, state, roles, on_path, link, hb, ha, hops)
+
+    def run_mission(self) -> bool:
+        """Run until the agent has finished (plus the grace) or the duration; returns
+        whether the agent reached its last waypoint."""
+        assert self.t0 is not None
+        remaining = max(0.0, self.duration_s - self.mission_s)
+        if not self.opt.stop_when_finished:
+            self.run_until(None, remaining)
+            return self.agent_finished()
+        done = self.run_until(self.agent_finished, remaining)
+        if done:
+            self._finished_at = self.mission_s
+            self.run_until(None, min(self.opt.finished_grace_s,
+                                     max(0.0, self.duration_s - self.mission_s)))
+        return done
+
+    # -- the end ----------------------------------------------------------------------
+    def stop_processes(self) -> dict[str, list[dict[str, Any]]]:
+        """Stop telemetry, logger, daemons, babeld (SIGTERM by pid); every exit by name."""
+        if self.telemetry is not None:
+            self.telemetry.stop()
+            time.sleep(0.3)  # datagrams in flight over the mesh reach the logger
+        if self.lossd is not None:
+            self.lossd.stop()
+        for n in reversed(self.ids):
+            if n in self.manetd:
+                self.manetd[n].stop()
+        for b in self.babeld.values():
+            b.stop()
+        exits: dict[str, list[dict[str, Any]]] = {}
+        for p in self._procs():
+            exits[p.name] = [{"returncode": e.returncode, "signal": e.sent_signal, "crash": e.crash}
+                             for e in p.exits]
+            for e in p.exits:
+                if e.crash and (p.name, e) not in self.unexpected_exits:
+                    self.unexpected_exits.append((p.name, e))
+        return exits
+
+    def logger_summary(self, loss_dir: Path) -> dict[str, Any] | None:
+        """The logger's report into ``loss_dir``; the run's summary (None: no packet)."""
+        from manetd.telemetry.report import report
+
+        if not self.db.exists():
+            return None
+        sums = report(str(self.db), loss_dir, plot=True)
+        if not sums:
+            return None
+        s = max(sums, key=lambda x: x.sent)
+        import dataclasses
+
+        return dataclasses.asdict(s)
+
+    def lost_per_second(self) -> tuple[np.ndarray[Any, np.dtype[np.int64]], dict[str, Any]]:
+        """Lost packets per second of mission time, and per-packet arrays for the report."""
+        from manetd.telemetry.analysis import loss_series
+        from manetd.telemetry.store import PacketStore
+
+        empty = np.zeros(max(1, math.ceil(self.mission_s)), dtype=np.int64)
+        if not self.db.exists():
+            return empty, {"send_s": np.zeros(0), "delivered": np.zeros(0, dtype=bool)}
+        with PacketStore.open_readonly(str(self.db)) as store:
+            runs = [r.run_id for r in store.runs()]
+            if not runs:
+                return empty, {"send_s": np.zeros(0), "delivered": np.zeros(0, dtype=bool)}
+            rows = max((store.run_rows(r) for r in runs), key=lambda r: len(r.seq))
+        series = loss_series(rows.seq, rows.send_ns)
+        seqs, first = np.unique(rows.seq, return_index=True)
+        all_seq = np.arange(int(seqs[-1]) + 1)
+        send_ns = np.interp(all_seq, seqs, rows.send_ns[first].astype(np.float64))
+        t0_ns = float(send_ns[0])
+        delivered = np.zeros(all_seq.size, dtype=bool)
+        delivered[seqs] = True
+        return (np.asarray(series.lost, dtype=np.int64),
+                {"send_s": (send_ns - t0_ns) / 1e9, "delivered": delivered})
+
+    def finish(self) -> dict[str, Any]:
+        """Stop every process and return the metrics (the simulator's keys first)."""
+        mission_s = max(0.0, self.mission_s)
+        finished = self.agent_finished() if self.world is not None else False
+        exits = self.stop_processes()
+        self.summary = self.logger_summary(self.work / "loss")
+        s = self.summary or {}
+        acc = self.acc
+        wall = time.monotonic() - self.wall_start
+        assert self.world is not None
+        with self.world.lock:
+            w = self.world.world
+            agent = w.pose(self.agent)
+            collisions = w.collisions
+        sx, sy = self.scn.agent.start[:2]
+        back = math.hypot(agent.x_m - sx, agent.y_m - sy)
+        help_requests = 0
+        if self.poller is not None:
+            for n in self.ids:
+                st = self.poller.latest(n) or {}
+                brain = st.get("brain") or {}
+                sent = brain.get("sent") or {}
+                help_requests += int(sent.get("help_request", 0) or 0)
+        return {
+            "scenario": self.scn.name,
+            "seed": self.seed,
+            "max_agent_distance_m": acc.max_agent_distance_m,
+            "packets_sent": int(s.get("sent", 0)),
+            "packets_lost": int(s.get("lost", 0)),
+            "loss_ratio": float(s.get("loss_ratio", 0.0)) if s else 1.0,
+            "longest_outage_s": float(s.get("longest_outage_s", 0.0)),
+            "connected_fraction": acc.connected_ticks / acc.ticks if acc.ticks else 0.0,
+            "collisions": collisions,
+            "min_clearance_m": acc.min_clearance_m,
+            "help_requests": help_requests,
+            "sim_time_s": mission_s,
+            "wall_time_s": wall,
+            "realtime_factor": mission_s / wall if wall > 0 else 0.0,
+            # beyond the contract
+            "testbed": True,
+            "mission_finished": finished or self._finished_at is not None,
+            "mission_finished_at_s": self._finished_at,
+            "agent_final_distance_to_start_m": back,
+            "agent_back_at_start": back <= 1.0,
+            "route_fraction": acc.route_ticks / acc.ticks if acc.ticks else 0.0,
+            "packets_lost_by_reason": {},
+            "logger": s,
+            "physics_rate_hz": acc.physics_steps / wall if wall > 0 else 0.0,
+            "max_physics_step_s": acc.max_step_s,
+            "link_updates": self.emu.updates if self.emu is not None else 0,
+            "faults": acc.faults_done,
+            "crashes": [f"{name}: exit {e.returncode}" + (f" after signal {e.sent_signal}"
+                                                         if e.sent_signal else " unasked")
+                        for name, e in self.unexpected_exits],
+            "process_exits": exits,
+            "status_failures": dict(self.poller.failures) if self.poller is not None else {},
+        }
+
+    def write_report(self, metrics: dict[str, Any], out: Path, plots: bool = True) -> Path:
+        """The simulator's report (metrics, trace, telemetry, plots) plus ``loss/`` (the
+        logger's report) and ``logs/`` (every process's log and the configurations)."""
+        from manetd.sim.report import write_report_dir
+
+        lost, tel = self.lost_per_second()
+        assert self.world is not None
+
+        def extra(d: Path) -> None:
+            if (self.work / "loss").is_dir():
+                shutil.copytree(self.work / "loss", d / "loss")
+            self.copy_logs(d / "logs")
+
+        return write_report_dir(out, metrics, self.trace, tel, self.world.world.walls, lost,
+                                f"{self.scn.name} (testbed)", plots=plots, extra=extra)
+
+    def copy_logs(self, dest: Path) -> Path:
+        """Logs and generated configurations into ``dest``."""
+        dest.mkdir(parents=True, exist_ok=True)
+        for p in [*self.logs.glob("*.log"), *self.work.glob("manetd-*.yaml")]:
+            shutil.copy2(p, dest / p.name)
+        return dest
+
+    def close(self) -> list[str]:
+        """Stop everything and remove namespaces, links, ptys and the work directory.
+        Returns what could not be removed. Idempotent."""
+        if self._closed:
+            return []
+        self._closed = True
+        problems: list[str] = []
+        if self.poller is not None:
+            self.poller.close()
+        for q in [self.telemetry, self.lossd, *self.manetd.values(), *self.babeld.values()]:
+            if q is not None:
+                try:
+                    q.stop()
+                except OSError as exc:
+                    problems.append(f"{q.name}: {exc}")
+        if self.mesh is not None:
+            problems += self.mesh.close()
+            self.mesh.record.path.unlink(missing_ok=True)
+        if self.world is not None:
+            self.world.close()
+        shutil.rmtree(self.work, ignore_errors=True)
+        return problems
+
+
+def leftover_pids(pids: list[int]) -> list[int]:
+    """Those of ``pids`` that still exist (zombies of other parents excepted)."""
+    import os
+
+    alive = []
+    for pid in pids:
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            continue
+        except PermissionError:
+            pass
+        try:
+            stat = Path(f"/proc/{pid}/stat").read_text()
+            if stat.rsplit(")", 1)[1].split()[0] == "Z":
+                continue
+        except OSError:
+            continue
+        alive.append(pid)
+    return alive
+
+
+def install_signal_teardown() -> Callable[[], None]:
+    """SIGTERM/SIGHUP raise KeyboardInterrupt in the main thread (so try/finally tears
+    down, as on Ctrl-C); returns a function that restores the old handlers."""
+    def handler(signum: int, _frame: object) -> None:
+        raise KeyboardInterrupt(f"signal {signum}")
+
+    old = {s: signal.signal(s, handler) for s in (signal.SIGTERM, signal.SIGHUP)}
+
+    def restore() -> None:
+        for s, h in old.items():
+            signal.signal(s, h)
+    return restore
