@@ -173,6 +173,8 @@ class Simulation:
         self.tick = 0
         self.wall_time_s = 0.0
         self._warm = False
+        self.scans = 0
+        """Laser scans cast so far."""
         self.stage_s: dict[str, float] = dict.fromkeys(STAGES, 0.0)
         """Wall time (s) spent in each stage of :meth:`step` so far."""
 
@@ -219,6 +221,7 @@ class Simulation:
             scans = world.scan_many([self.ids[i] for i in due])
             st["laser"] += clock() - ta
             angles = world.laser.angles_rad
+            self.scans += len(due)
             for k, i in enumerate(due):
                 self._next_scan[i] = now + laser_period
                 ta = clock()
