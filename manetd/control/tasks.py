@@ -36,6 +36,8 @@ __all__ = [
 ]
 
 _isfinite = math.isfinite
+_hypot = math.hypot
+_IDENTITY = ((1.0, 0.0), (0.0, 1.0))
 
 
 class TaskError(ValueError):
@@ -116,11 +118,11 @@ def distance_task(
     """
     rx = px - cx
     ry = py - cy
-    d = math.hypot(rx, ry)
+    d = _hypot(rx, ry)
     e = d_des_dot_mps + gain_per_s * (d_des_m - d)
-    if d > 0.0:
-        return Task(((rx / d, ry / d),), (e,), name)
-    return Task(((0.0, 0.0),), (e,), name)
+    if d > 0.0 and d - d == 0.0 and e - e == 0.0:  # finite: |r / d| <= 1
+        return _task_unchecked(((rx / d, ry / d),), (e,), name)
+    return Task(((0.0, 0.0) if d == 0.0 else (rx / d, ry / d),), (e,), name)  # raises if not finite
 
 
 def equal_distance_task(
@@ -135,7 +137,12 @@ def equal_distance_task(
     ax, ay = px - x1, py - y1
     bx, by = px - x2, py - y2
     sigma = (ax * ax + ay * ay) - (bx * bx + by * by)
-    return Task(((2.0 * (x2 - x1), 2.0 * (y2 - y1)),), (-gain_per_s * sigma,), name)
+    jx = 2.0 * (x2 - x1)
+    jy = 2.0 * (y2 - y1)
+    e = -gain_per_s * sigma
+    if jx - jx == 0.0 and jy - jy == 0.0 and e - e == 0.0:  # all finite
+        return _task_unchecked(((jx, jy),), (e,), name)
+    return Task(((jx, jy),), (e,), name)  # raises TaskError
 
 
 def goal_task(px: float, py: float, gx: float, gy: float, gain_per_s: float, name: str = "goal") -> Task:
@@ -143,7 +150,11 @@ def goal_task(px: float, py: float, gx: float, gy: float, gain_per_s: float, nam
 
     sigma = p (m), J = I (2 rows), e = Lambda (g - p) (m/s).
     """
-    return Task(((1.0, 0.0), (0.0, 1.0)), (gain_per_s * (gx - px), gain_per_s * (gy - py)), name)
+    ex = gain_per_s * (gx - px)
+    ey = gain_per_s * (gy - py)
+    if ex - ex == 0.0 and ey - ey == 0.0:  # finite
+        return _task_unchecked(_IDENTITY, (ex, ey), name)
+    return Task(_IDENTITY, (ex, ey), name)  # raises TaskError
 
 
 def line_task(
@@ -159,12 +170,14 @@ def line_task(
     robot on the segment between them: together they converge to the midpoint.
     """
     dx, dy = x2 - x1, y2 - y1
-    ll = math.hypot(dx, dy)
-    if ll <= 0.0:
+    ll = _hypot(dx, dy)
+    if ll == 0.0:
         return Task(((0.0, 0.0),), (0.0,), name)
     nx, ny = -dy / ll, dx / ll
-    sigma = nx * (px - x1) + ny * (py - y1)
-    return Task(((nx, ny),), (-gain_per_s * sigma,), name)
+    e = -gain_per_s * (nx * (px - x1) + ny * (py - y1))
+    if ll - ll == 0.0 and e - e == 0.0:  # finite: |n| = 1
+        return _task_unchecked(((nx, ny),), (e,), name)
+    return Task(((nx, ny),), (e,), name)  # raises TaskError
 
 
 def avoidance_task(
@@ -179,8 +192,8 @@ def avoidance_task(
     qx, qy = obstacle.closest_point(px, py)
     rx = px - qx
     ry = py - qy
-    d = math.hypot(rx, ry)
+    d = _hypot(rx, ry)
     e = gain_per_s * (d_safe_m - d)
-    if d > 0.0:
-        return Task(((rx / d, ry / d),), (e,), name)
-    return Task(((0.0, 0.0),), (e,), name)
+    if d > 0.0 and d - d == 0.0 and e - e == 0.0:  # finite: |r / d| <= 1
+        return _task_unchecked(((rx / d, ry / d),), (e,), name)
+    return Task(((0.0, 0.0) if d == 0.0 else (rx / d, ry / d),), (e,), name)  # raises if not finite

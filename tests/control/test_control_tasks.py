@@ -11,6 +11,7 @@ from hypothesis import strategies as st
 
 from manetd.control import (
     Task,
+    TaskError,
     avoidance_task,
     distance_task,
     equal_distance_task,
@@ -195,3 +196,29 @@ def test_each_task_alone_converges_at_its_gain(make: TaskFn, sigma: SigmaFn, sig
 def test_goal_task_reaches_goal() -> None:
     x, y = integrate(lambda x, y: goal_task(x, y, 1.0, -1.0, 3.0), 0.0, 0.0, 4.0)
     assert math.hypot(x - 1.0, y + 1.0) < 1e-5
+
+
+NAN = float("nan")
+INF = float("inf")
+
+
+@pytest.mark.parametrize(
+    "make",
+    [
+        lambda: distance_task(NAN, 0.0, 0.0, 0.0, 1.0, 1.0),
+        lambda: distance_task(INF, 0.0, 0.0, 0.0, 1.0, 1.0),
+        lambda: distance_task(1.0, 0.0, 0.0, 0.0, NAN, 1.0),
+        lambda: distance_task(0.0, 0.0, 0.0, 0.0, 1.0, 1.0, d_des_dot_mps=INF),
+        lambda: equal_distance_task(0.0, 0.0, 0.0, 0.0, INF, 0.0, 1.0),
+        lambda: equal_distance_task(NAN, 0.0, 0.0, 0.0, 1.0, 0.0, 1.0),
+        lambda: goal_task(0.0, 0.0, NAN, 0.0, 1.0),
+        lambda: goal_task(0.0, 0.0, 1e308, 0.0, 10.0),  # overflows to inf
+        lambda: line_task(NAN, 0.0, 0.0, 0.0, 1.0, 0.0, 1.0),
+        lambda: line_task(0.0, 0.0, 0.0, 0.0, INF, 0.0, 1.0),
+        lambda: avoidance_task(NAN, 0.0, Obstacle.point(0.0, 0.0), 0.1, 1.0),
+        lambda: avoidance_task(0.0, 0.0, Obstacle.point(0.0, 0.0), NAN, 1.0),
+    ],
+)
+def test_non_finite_input_raises_task_error_naming_the_task(make: Callable[[], Task]) -> None:
+    with pytest.raises(TaskError, match=r"task '\w+': .*not finite"):
+        make()
