@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from manetd.geometry import FloatArray, Pose, raycast, wrap_angle
+from manetd.geometry import FloatArray, Pose, distance_to_segments, raycast, wrap_angle
 from manetd.loc.ekf import LineEkf, UpdateReport
 from manetd.loc.health import LocHealth
 from manetd.loc.metrics import PoseErrorStats
@@ -104,11 +104,16 @@ def true_path(start: Pose, waypoints: list[tuple[float, float]], dt_s: float,
 
 def scan(world: WorldMap, pose: Pose, rng: np.random.Generator, params: LocParams,
          bad_frac: float = 0.01) -> FloatArray:
-    """A noisy URG-like scan (m) from ``pose``: Gaussian range noise of the laser
+    """A noisy URG-like scan (m) from the laser of a robot at ``pose`` (mounted as
+    ``params.laser`` says): Gaussian range noise of the laser
     model, millimetre quantisation, ``bad_frac`` of returns replaced by error codes
     (below 20 mm), NaN or inf; inf where nothing is within range."""
     lz = params.laser
-    r = raycast(pose.x_m, pose.y_m, URG_ANGLES + pose.theta_rad, world.walls, lz.max_range_m)
+    c, s = math.cos(pose.theta_rad), math.sin(pose.theta_rad)
+    sx = pose.x_m + c * lz.mount_x_m - s * lz.mount_y_m
+    sy = pose.y_m + s * lz.mount_x_m + c * lz.mount_y_m
+    near = world.walls[distance_to_segments(sx, sy, world.walls) <= lz.max_range_m]
+    r = raycast(sx, sy, URG_ANGLES + pose.theta_rad + lz.mount_theta_rad, near, lz.max_range_m)
     sig = np.maximum(lz.sigma_range_m, lz.sigma_range_frac * np.where(np.isfinite(r), r, 0.0))
     r = np.round(r + sig * rng.standard_normal(r.shape[0]), 3)
     bad = rng.random(r.shape[0]) < bad_frac
