@@ -65,7 +65,8 @@ def write_plots(out_dir: Path, tr: Mapping[str, npt.NDArray[Any]], walls: FloatA
                        edgecolors="black", linewidths=0.3, alpha=shade, zorder=3)
             ai = kinds.index("agent")
             ax.annotate(f"t={t[k]:.0f} s", (pose[k, ai, 0], pose[k, ai, 1]),
-                        textcoords="offset points", xytext=(4, 6), fontsize=7)
+                        textcoords="offset points", xytext=(4, 6 + 9 * s), fontsize=7,
+                        arrowprops={"arrowstyle": "-", "lw": 0.4, "color": "gray"})
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
@@ -96,6 +97,10 @@ def write_plots(out_dir: Path, tr: Mapping[str, npt.NDArray[Any]], walls: FloatA
     ax2 = ax.twinx()
     ax2.step(t, hops, where="post", color="tab:orange")
     ax2.set_ylabel("hops agent -> base (own table)", color="tab:orange")
+    from matplotlib.ticker import MaxNLocator
+
+    ax2.yaxis.set_major_locator(MaxNLocator(integer=True))
+    ax2.set_ylim(0, max(2.0, float(np.nanmax(hops)) + 1.0) if np.isfinite(hops).any() else 2.0)
     ax.set_title(f"{title}: agent distance from the base and route hop count (gap = no route)")
     paths.append(_save(fig, out_dir / PLOT_FILES[2]))
 
