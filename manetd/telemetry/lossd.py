@@ -189,13 +189,17 @@ class LossLogger:
                 f"total rx {t.received} lost {self.ingest.lost_total()} committed {self.store.committed} "
                 f"runs {len(self.ingest.trackers)}")
 
-    async def run(self) -> int:
+    async def run(self, banner: str = "") -> int:
+        """Serve until SIGTERM/SIGINT (or :meth:`request_stop`); ``banner`` is printed
+        once the signal handlers and the reader are in place (then it is ready)."""
         loop = asyncio.get_running_loop()
         self._stop = asyncio.Event()
         for sig in (signal.SIGTERM, signal.SIGINT):
             with contextlib.suppress(RuntimeError, ValueError):  # not the main thread: caller stops us
                 loop.add_signal_handler(sig, self.request_stop)
         loop.add_reader(self.sock.fileno(), self.on_readable)
+        if banner:
+            print(banner, file=self.out, flush=True)
         sd_notify("READY=1")
         try:
             await self._tick(loop)
@@ -307,11 +311,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             except StoreError as exc:
                 print(f"manet-lossd: error: {exc}", file=sys.stderr)
                 return EXIT_DB
-            print(f"manet-lossd: listening on {logger.local_address}, database {cfg.db} "
-                  f"(session {session}, WAL, synchronous={cfg.synchronous}, "
-                  f"commit every {cfg.commit_interval_s:g} s, clock synced: {'yes' if synced else 'no'})",
-                  flush=True)
-            return asyncio.run(logger.run())
+            banner = (f"manet-lossd: listening on {logger.local_address}, database {cfg.db} "
+                      f"(session {session}, WAL, synchronous={cfg.synchronous}, "
+                      f"commit every {cfg.commit_interval_s:g} s, clock synced: {'yes' if synced else 'no'})")
+            return asyncio.run(logger.run(banner))
 
 
 if __name__ == "__main__":
