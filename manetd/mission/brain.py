@@ -102,6 +102,8 @@ class BrainOutputs:
     help_requests_sent: int
 
 
+_ASKABLE = (Role.OFF_PATH, Role.HELPER)
+"""Roles a help request goes to (a helper may switch to a link that reaches the agent)."""
 _HANDLED = (Beacon, PathMsg, HelpRequest, HelpOffer, HelpAssign, HelpRelease)
 _FLOAT_FIELDS: dict[type, tuple[str, ...]] = {
     cls: tuple(f.name for f in dataclasses.fields(cls) if f.type in ("float", float)) for cls in _HANDLED
@@ -165,7 +167,7 @@ class Brain:
         self.table = NeighbourTable(params.neighbour_timeout_s, params.max_known_nodes)
         self.path = PathMembership(node_id, agent_id, params.path_timeout_s, params.max_path_hops)
         self.requester = HelpRequester(node_id, params)
-        self.responder = HelpResponder(node_id, params)
+        self.responder = HelpResponder(node_id, agent_id, params)
         self.route = WaypointRoute(waypoints, params.waypoint_tolerance_m)
         self.role = {"base": Role.BASE, "agent": Role.AGENT, "robot": Role.OFF_PATH}[kind]
         self.dropped: dict[str, int] = {}
@@ -308,7 +310,9 @@ class Brain:
             elif self.kind != "robot":
                 self._drop("help_not_a_robot")
             elif isinstance(msg, HelpRequest):
-                offer = self.responder.on_request(msg, now_s, (px, py), free=self.role is Role.OFF_PATH)
+                offer = None
+                if not self.path.on_path(now_s):
+                    offer = self.responder.on_request(msg, now_s, (px, py), free=self.role is Role.OFF_PATH)
                 if offer is None:
                     self._drop("help_request_declined")
                 else:
@@ -316,10 +320,15 @@ class Brain:
             elif isinstance(msg, HelpOffer):
                 self._count(self.requester.on_offer(msg))
             elif isinstance(msg, HelpAssign):
-                self._count(self.responder.on_assign(
-                    msg, now_s, free=self.role is Role.OFF_PATH and not self.path.on_path(now_s)))
-            else:
+                reason, notice = self.responder.on_assign(
+                    msg, now_s, free=self.role is Role.OFF_PATH and not self.path.on_path(now_s))
+                self._count(reason)
+                if notice is not None:
+                    self._send(out, notice[0], notice[1])
+            elif msg.helper == self.node_id:
                 self._count(self.responder.on_release(msg))
+            else:
+                self._count(self.requester.on_helper_release(msg, now_s))
         except (AttributeError, TypeError, ValueError, ArithmeticError):
             self._drop("malformed")
 
@@ -399,7 +408,9 @@ class Brain:
         if not on_path and path.successor is not None:
             path.leave()
         if self.responder.assignment is not None:
-            self.responder.expire(now_s, on_path)
+            notice = self.responder.expire(now_s, on_path)
+            if notice is not None:
+                self._send(out, notice[0], notice[1])
         hop = self._hop_base
         table = self.table
 
@@ -536,7 +547,7 @@ class Brain:
             if other is not None and op is not None:
                 me = self.node_id
                 cands = [e.beacon.sender for e in self.table.fresh_entries(now_s)
-                         if e.beacon.role is Role.OFF_PATH and e.beacon.sender not in
+                         if e.beacon.role in _ASKABLE and e.beacon.sender not in
                          (me, self.base_id, self.agent_id)]
                 mid = (0.5 * (px + op[0]), 0.5 * (py + op[1]))
                 for dest, msg in req.start(now_s, me, other, mid, cands):
@@ -553,8 +564,8 @@ class Brain:
                     longest = _hypot(far[0] - px, far[1] - py)
         helper_b = self.table.fresh(req.helper, now_s)
         helper_on_path = helper_b is not None and helper_b.on_path
-        res = req.poll(now_s, cur_mid, helper_on_path, longest > p.help_release_fraction * p.r_max_m,
-                       keep)
+        res = req.poll(now_s, cur_mid, None if helper_b is None else helper_b.role, helper_on_path,
+                       longest > p.help_release_fraction * p.r_max_m, keep)
         if res is not None:
             self._send(out, res[0], res[1])
 

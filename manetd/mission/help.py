@@ -3,7 +3,8 @@
 Requester (an on-path robot whose link ``a-b`` to its predecessor or successor is
 longer than ``help_fraction * r_max_m``):
 
-1. sends a :class:`HelpRequest` to each free off-path one-hop neighbour;
+1. sends a :class:`HelpRequest` to each off-path one-hop neighbour (free ones, and
+   helpers, which may switch to a link that reaches the agent, see below);
 2. collects :class:`HelpOffer` answers for ``help_offer_window_s``;
 3. sends exactly one :class:`HelpAssign` to the closest offerer (ties by name), or,
    with no offer, tries again after ``help_retry_s``;
@@ -11,10 +12,18 @@ longer than ``help_fraction * r_max_m``):
    than ``help_release_fraction * r_max_m``, it left the path while the agent is still
    reachable (the path moved elsewhere), or after ``help_timeout_s``. An agent cut off
    from the chain keeps the help going: the helper is what will reconnect it.
+5. forgets the assignment without a word when the helper says it ended it (a
+   :class:`HelpRelease` from the helper), or when the helper still beacons as a free
+   off-path robot ``help_confirm_s`` after the assign (the assign was lost).
 
-Responder (an off-path robot): offers to one request at a time; accepts an assign
-only for a request it offered to; then helps until released, until it is on the path
-itself, or until ``help_timeout_s`` passes.
+Responder (an off-path robot): offers to one request at a time; accepts an assign only
+for a request it offered to; then helps until released, until it is on the path itself,
+or until ``help_timeout_s`` passes, and then tells the requester (:class:`HelpRelease`
+with itself as sender and helper). A helper whose link does not reach the agent still
+answers requests for a link that does, and on such an assign leaves its first
+requester (telling it): the link to the agent is the one that breaks first (the chain
+lags the agent), and with hop-count routing a relay joins the path only when the link
+it stands in breaks.
 """
 
 from __future__ import annotations
@@ -24,6 +33,7 @@ from collections.abc import Sequence
 
 from manetd.mission.messages import HelpAssign, HelpOffer, HelpRelease, HelpRequest, NodeId
 from manetd.mission.params import BrainParams
+from manetd.mission.role import Role
 
 
 class HelpRequester:
@@ -42,6 +52,8 @@ class HelpRequester:
         self.helper: NodeId | None = None
         self.since_s = 0.0
         self.next_request_s = -math.inf
+        self.unconfirmed = 0
+        """Assignments dropped because the helper never took them up."""
 
     def on_offer(self, msg: HelpOffer) -> str | None:
         """Record an offer; return None if accepted, else a drop reason."""
@@ -54,6 +66,14 @@ class HelpRequester:
         if not (math.isfinite(msg.distance_m) and msg.distance_m >= 0.0):
             return "help_offer_bad_distance"
         self.offers[msg.sender] = msg.distance_m
+        return None
+
+    def on_helper_release(self, msg: HelpRelease, now_s: float) -> str | None:
+        """The helper ended the assignment; return None if it was ours, else a drop reason."""
+        if (self.state != "assigned" or msg.sender != self.helper or msg.helper != self.helper
+                or msg.request_id != self.request_id):
+            return "help_release_unknown"
+        self._idle(now_s)
         return None
 
     def start(self, now_s: float, a: NodeId, b: NodeId, midpoint: tuple[float, float],
@@ -76,14 +96,15 @@ class HelpRequester:
                           x_m=midpoint[0], y_m=midpoint[1], time_s=now_s)
         return [(c, req) for c in sorted(candidates)]
 
-    def poll(self, now_s: float, midpoint: tuple[float, float] | None, helper_on_path: bool,
-             still_stretched: bool, wanted: bool) -> tuple[NodeId, HelpAssign | HelpRelease] | None:
+    def poll(self, now_s: float, midpoint: tuple[float, float] | None, helper_role: Role | None,
+             helper_on_path: bool, still_stretched: bool,
+             wanted: bool) -> tuple[NodeId, HelpAssign | HelpRelease] | None:
         """Advance in time; return the one message to send now, with its destination.
 
         ``midpoint`` is the current midpoint of the stretched link (m), None if unknown;
-        ``helper_on_path`` whether the assigned helper's beacon says it is on the path;
-        ``still_stretched`` whether a link is above the release threshold;
-        ``wanted`` False once the requester has no more use for help (left the path).
+        ``helper_role``/``helper_on_path`` what the assigned helper's fresh beacon says
+        (None: not heard); ``still_stretched`` whether a link is above the release
+        threshold; ``wanted`` False once the requester has no more use for help.
         """
         p = self.params
         if self.state == "collecting":
@@ -108,6 +129,10 @@ class HelpRequester:
             helper = self.helper
             self._idle(now_s)
             return helper, HelpRelease(sender=self.self_id, request_id=self.request_id, helper=helper)
+        if (self.state == "assigned" and helper_role is Role.OFF_PATH
+                and now_s - self.since_s > p.help_confirm_s):
+            self.unconfirmed += 1
+            self._idle(now_s)  # the assign never took (lost, or it went elsewhere)
         return None
 
     def _idle(self, now_s: float) -> None:
@@ -121,74 +146,104 @@ class HelpRequester:
     def snapshot(self) -> dict[str, object]:
         return {"state": self.state, "request_id": self.request_id, "helper": self.helper,
                 "link": list(self.link) if self.link else None, "offers": dict(self.offers),
-                "requests_sent": self.requests_sent}
+                "requests_sent": self.requests_sent, "unconfirmed": self.unconfirmed}
 
 
 class HelpResponder:
-    """The helper side of one node. Times in s, positions in m."""
+    """The helper side of one node. Times in s, positions in m. ``agent_id`` names the
+    agent: a link that reaches it is the urgent kind (see the module docstring)."""
 
-    def __init__(self, self_id: NodeId, params: BrainParams) -> None:
+    def __init__(self, self_id: NodeId, agent_id: NodeId, params: BrainParams) -> None:
         self.self_id = self_id
+        self.agent_id = agent_id
         self.params = params
         self.offered_to: tuple[NodeId, int] | None = None
-        self.offered_s = 0.0
+        self.offered_urgent = False
+        self.offered_s = -math.inf
         self.assignment: HelpAssign | None = None
         self.assigned_s = 0.0
         self.ended: tuple[NodeId, int] | None = None
-        """(requester, request_id) of the assignment that ended by itself last."""
+        """(requester, request_id) of the assignment that ended here last."""
 
     @property
     def helping(self) -> bool:
         return self.assignment is not None
 
+    def _urgent(self, a: NodeId, b: NodeId) -> bool:
+        return self.agent_id in (a, b)
+
     def on_request(self, msg: HelpRequest, now_s: float, own_xy: tuple[float, float],
                    free: bool) -> HelpOffer | None:
-        """An offer to send back to ``msg.sender``, or None (busy, or not off-path)."""
-        if not free or self.assignment is not None or msg.sender == self.self_id:
+        """An offer to send back to ``msg.sender``, or None (busy, or not off-path).
+
+        ``free``: an off-path robot not helping anyone. A helper offers only for a link
+        that reaches the agent while its own does not.
+        """
+        if msg.sender == self.self_id or not (math.isfinite(msg.x_m) and math.isfinite(msg.y_m)):
             return None
-        if (self.offered_to is not None and self.offered_to[0] != msg.sender
-                and now_s - self.offered_s <= 2.0 * self.params.help_offer_window_s):
-            return None  # one pending offer at a time
-        if not (math.isfinite(msg.x_m) and math.isfinite(msg.y_m)):
+        urgent = self._urgent(msg.a, msg.b)
+        cur = self.assignment
+        if cur is not None:
+            if not urgent or self._urgent(cur.a, cur.b) or msg.sender == cur.sender:
+                return None
+        elif not free:
             return None
+        pending = (self.offered_to is not None and self.offered_to[0] != msg.sender
+                   and now_s - self.offered_s <= 2.0 * self.params.help_offer_window_s)
+        if pending and not (urgent and not self.offered_urgent):
+            return None  # one pending offer at a time (an urgent one may replace it)
         self.offered_to = (msg.sender, msg.request_id)
+        self.offered_urgent = urgent
         self.offered_s = now_s
         return HelpOffer(sender=self.self_id, requester=msg.sender, request_id=msg.request_id,
                          distance_m=math.hypot(msg.x_m - own_xy[0], msg.y_m - own_xy[1]))
 
-    def on_assign(self, msg: HelpAssign, now_s: float, free: bool) -> str | None:
-        """Take the assignment; return None if taken, else a drop reason."""
+    def on_assign(self, msg: HelpAssign, now_s: float,
+                  free: bool) -> tuple[str | None, tuple[NodeId, HelpRelease] | None]:
+        """Take the assignment. Returns (None if taken else a drop reason, the notice to
+        send to a requester left for this one, if any)."""
         if msg.helper != self.self_id:
-            return "help_assign_not_for_us"
+            return "help_assign_not_for_us", None
         if self.offered_to != (msg.sender, msg.request_id):
-            return "help_assign_unoffered"
-        if not free or self.assignment is not None:
-            return "help_assign_busy"
+            return "help_assign_unoffered", None
         if not (math.isfinite(msg.x_m) and math.isfinite(msg.y_m)):
-            return "help_assign_bad_point"
+            return "help_assign_bad_point", None
+        cur = self.assignment
+        notice = None
+        if cur is not None:
+            if self._urgent(cur.a, cur.b) or not self._urgent(msg.a, msg.b):
+                return "help_assign_busy", None
+            notice = (cur.sender, HelpRelease(sender=self.self_id, request_id=cur.request_id,
+                                              helper=self.self_id))
+            self.ended = (cur.sender, cur.request_id)
+        elif not free:
+            return "help_assign_busy", None
         self.assignment = msg
         self.assigned_s = now_s
         self.offered_to = None
-        return None
+        return None, notice
 
     def on_release(self, msg: HelpRelease) -> str | None:
         """End the assignment it names; return None if it did, else a drop reason."""
         a = self.assignment
         if msg.helper == self.self_id and self.ended == (msg.sender, msg.request_id):
             self.ended = None
-            return None  # it ended here already (timeout, or on the path)
+            return None  # it ended here already (timeout, on the path, or left)
         if a is None or msg.helper != self.self_id or msg.sender != a.sender \
                 or msg.request_id != a.request_id:
             return "help_release_unknown"
         self.assignment = None
         return None
 
-    def expire(self, now_s: float, on_path: bool) -> None:
-        """End the assignment on timeout or once this node is on the path itself."""
+    def expire(self, now_s: float, on_path: bool) -> tuple[NodeId, HelpRelease] | None:
+        """End the assignment on timeout or once this node is on the path itself; return
+        the notice for the requester, if it ended."""
         a = self.assignment
         if a is not None and (on_path or now_s - self.assigned_s > self.params.help_timeout_s):
             self.ended = (a.sender, a.request_id)
             self.assignment = None
+            return a.sender, HelpRelease(sender=self.self_id, request_id=a.request_id, helper=self.self_id)
+        return None
 
     def snapshot(self) -> dict[str, object]:
         a = self.assignment

@@ -85,8 +85,10 @@ def test_helper_is_released_once_it_is_on_the_path() -> None:
     out = team.run(1.0)
     assert out["r3"].role is Role.ON_PATH
     assert (out["r3"].predecessor, out["r3"].successor) == ("r1", "agent")
+    # the helper tells its requester it is done; the requester forgets it, silently
     releases = team.messages(HelpRelease, since_s=t0)
-    assert [d for _, _, d, _ in releases] == ["r3"]
+    assert [(s, d, m.helper) for _, s, d, m in releases] == [("r3", "r1", "r3")]
+    assert team.brains["r1"].requester.state == "idle"
     assert out["r1"].successor == "r3"
 
 
@@ -96,3 +98,45 @@ def test_no_offer_no_assignment() -> None:
     assert team.messages(HelpAssign) == []
     assert team.messages(HelpRequest) == []
     assert out["r1"].help_requests_sent == 0
+
+
+def test_helper_leaves_an_inner_link_for_the_link_to_the_agent() -> None:
+    from manetd.mission.help import HelpResponder
+
+    r = HelpResponder("h", "agent", BrainParams())
+    inner = HelpRequest("r1", 7, "r1", "r2", 10.0, 0.0, 0.0)
+    offer = r.on_request(inner, 0.0, (8.0, 0.0), free=True)
+    assert offer is not None and offer.distance_m == pytest.approx(2.0)
+    assert r.on_assign(HelpAssign("r1", 7, "h", "r1", "r2", 10.0, 0.0), 0.4, free=True) == (None, None)
+    # another inner link: ignored while helping
+    assert r.on_request(HelpRequest("r3", 1, "r3", "r4", 0.0, 0.0, 1.0), 1.0, (8.0, 0.0), free=False) is None
+    # the link to the agent: offered, and taken with a word to the first requester
+    front = HelpRequest("r2", 3, "r2", "agent", 20.0, 0.0, 2.0)
+    assert r.on_request(front, 2.0, (9.0, 0.0), free=False) is not None
+    reason, notice = r.on_assign(HelpAssign("r2", 3, "h", "r2", "agent", 20.0, 0.0), 2.3, free=False)
+    assert reason is None and notice is not None
+    assert notice[0] == "r1" and notice[1] == HelpRelease("h", 7, "h")
+    assert r.assignment is not None and r.assignment.sender == "r2"
+    # now on a link to the agent: no more switching
+    assert r.on_request(HelpRequest("r4", 1, "r4", "agent", 30.0, 0.0, 3.0), 3.0, (9.0, 0.0),
+                        free=False) is None
+
+
+def test_requester_forgets_an_assign_the_helper_never_took() -> None:
+    from manetd.mission.help import HelpRequester
+
+    q = HelpRequester("r1", BrainParams(help_confirm_s=1.0, help_retry_s=1.0))
+    sent = q.start(0.0, "r1", "agent", (5.0, 0.0), ["h"])
+    assert [d for d, _ in sent] == ["h"] and q.requests_sent == 1
+    assert q.on_offer(HelpOffer("h", "r1", 1, 3.0)) is None
+    res = q.poll(0.3, (5.0, 0.0), Role.OFF_PATH, False, True, True)
+    assert res is not None and isinstance(res[1], HelpAssign) and q.state == "assigned"
+    # the assign was lost: h still beacons as a free off-path robot
+    assert q.poll(1.0, (5.0, 0.0), Role.OFF_PATH, False, True, True) is None and q.state == "assigned"
+    assert q.poll(1.4, (5.0, 0.0), Role.OFF_PATH, False, True, True) is None
+    assert q.state == "idle" and q.unconfirmed == 1
+    # a helper that took it up (beacons as HELPER) is kept
+    q.start(2.5, "r1", "agent", (5.0, 0.0), ["h"])
+    q.on_offer(HelpOffer("h", "r1", 2, 3.0))
+    q.poll(2.8, (5.0, 0.0), Role.OFF_PATH, False, True, True)
+    assert q.poll(10.0, (5.0, 0.0), Role.HELPER, False, True, True) is None and q.state == "assigned"
