@@ -321,10 +321,10 @@ def nsb_reference(tasks: Sequence[Task], rcond: float = RCOND) -> npt.NDArray[np
         e = np.array(task.e, dtype=np.float64)
         v = v + N @ (np.linalg.pinv(J, rcond=rcond) @ e)
         stack = np.vstack([stack, J])
-        s = np.linalg.svd(stack, compute_uv=False)
-        if s.shape[0] == 2 and s[1] > rcond * s[0]:
-            break  # the stack fills R^2 (pinv's own rank rule): N = 0 from here on
-        N = eye - np.linalg.pinv(stack, rcond=rcond) @ stack
+        P = np.linalg.pinv(stack, rcond=rcond) @ stack  # projector on the row space
+        if np.trace(P) > 1.5:  # trace = rank (pinv's own rank rule): the stack fills R^2
+            break  # N = 0 from here on
+        N = eye - P
     return v
 
 

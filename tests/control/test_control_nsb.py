@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import random
 
 import numpy as np
 import pytest
@@ -21,30 +22,33 @@ def _no_tiny(x: float) -> float:
     return 0.0 if abs(x) < 1e-6 else x
 
 
-def random_row(rng: np.random.Generator, base_rad: float) -> tuple[float, float]:
+def random_row(rng: random.Random, base_rad: float) -> tuple[float, float]:
     """A Jacobian row: zero, random, or nearly colinear with direction ``base_rad``;
     norms from tiny (1e-9) to large (1e3)."""
-    kind = rng.choice(4, p=[0.1, 0.35, 0.35, 0.2])
+    kind = rng.choices((0, 1, 2, 3), weights=(0.1, 0.35, 0.35, 0.2))[0]
     if kind == 0:
         return 0.0, 0.0
     scale = 10.0 ** rng.uniform(-9.0, 3.0)
     if kind == 1:
         a = rng.uniform(-math.pi, math.pi)
     elif kind == 2:  # near the base direction (or its opposite)
-        a = base_rad + rng.choice(NEAR_ANGLES_RAD) * rng.choice([-1.0, 1.0]) + rng.choice([0.0, math.pi])
+        a = base_rad + rng.choice(NEAR_ANGLES_RAD) * rng.choice((-1.0, 1.0)) + rng.choice((0.0, math.pi))
     else:  # same scale band, near-colinear: the hard case for rank decisions
         scale = 10.0 ** rng.uniform(-1.0, 1.0)
         a = base_rad + rng.choice(NEAR_ANGLES_RAD[:5])
     return scale * math.cos(a), scale * math.sin(a)
 
 
-def random_stack(rng: np.random.Generator, max_rows: int = 2) -> list[Task]:
+def random_stack(rng: random.Random, max_rows: int = 2) -> list[Task]:
+    """1..5 tasks of 1..max_rows rows around one base direction (seeded, stdlib
+    ``random``: scalar draws are ~10x cheaper than numpy's)."""
     base = rng.uniform(-math.pi, math.pi)
     tasks = []
-    for i in range(int(rng.integers(1, 6))):
-        m = int(rng.integers(1, max_rows + 1))
+    for i in range(rng.randint(1, 5)):
+        m = rng.randint(1, max_rows)
         rows = tuple(random_row(rng, base) for _ in range(m))
-        e = tuple(float(x) for x in rng.normal(size=m) * 10.0 ** rng.uniform(-3.0, 3.0))
+        size = 10.0 ** rng.uniform(-3.0, 3.0)
+        e = tuple(rng.gauss(0.0, 1.0) * size for _ in range(m))
         tasks.append(Task(rows, e, f"t{i}"))
     return tasks
 
@@ -74,7 +78,7 @@ def contributions(tasks: list[Task]) -> list[float]:
 def test_closed_form_equals_reference_on_10k_stacks() -> None:
     """1- and 2-row tasks (as the Brain builds them), singular and near-singular:
     agreement within 1e-9 relative to the scale of the tasks' velocities."""
-    rng = np.random.default_rng(20240611)
+    rng = random.Random(20240611)
     worst = 0.0
     for _ in range(10_000):
         tasks = random_stack(rng)
@@ -91,7 +95,7 @@ def test_closed_form_equals_reference_on_10k_stacks() -> None:
 def test_closed_form_equals_reference_with_long_tasks() -> None:
     """Tasks of up to 4 rows (least squares): relative to |J^+| |e|, the sensitivity of
     the least-squares solution to rounding (numpy's SVD is the less exact of the two)."""
-    rng = np.random.default_rng(7)
+    rng = random.Random(7)
     for _ in range(1_000):
         tasks = random_stack(rng, max_rows=4)
         v = np.array(nsb(tasks))
@@ -168,7 +172,7 @@ def check_priorities(tasks: list[Task]) -> None:
 
 
 def test_lower_tasks_never_change_higher_tasks_seeded() -> None:
-    rng = np.random.default_rng(99)
+    rng = random.Random(99)
     for _ in range(1_000):
         check_priorities(random_stack(rng))
 
