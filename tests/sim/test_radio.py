@@ -62,3 +62,24 @@ def test_pair_delivery_lists_only_pairs_in_range() -> None:
     q = DiskRadio(25.0).quality(xy)
     pairs = pair_delivery(["a", "b", "c"], q, 0.05)
     assert pairs == {("a", "b"): 1.0, ("b", "a"): 1.0}
+
+
+def test_the_corridor_turn_hides_the_base() -> None:
+    """Shipped map: 21 m apart along the corridor a link is good; 21 m apart across
+    the turn's inner wall it is lost with the wall model (the disk keeps it)."""
+    from pathlib import Path
+
+    from manetd.worldmap import load_map
+
+    wmap = load_map(Path(__file__).resolve().parents[2] / "configs/maps/corridor.yaml")
+    radio = LogDistanceRadio(25.0, wmap.walls)
+    a = (19.0, -1.5)
+    along = (40.0, -1.5)  # 21 m further down the straight part
+    past_turn = (60.39, 4.5)  # 12 m into the turned part, 21.25 m from `along`
+    at_corner = (49.0, 0.0)  # a relay at the turn sees both
+    xy = np.array([a, along, past_turn, at_corner])
+    q = radio.quality(xy)
+    assert q[0, 1] > 0.99
+    assert q[1, 2] < radio.min_quality  # across the inner wall: out
+    assert q[1, 3] > 0.99 and q[3, 2] > 0.99  # round the corner through the relay
+    assert DiskRadio(25.0).quality(xy)[1, 2] == 1.0  # the disk ignores the wall
