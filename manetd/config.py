@@ -168,6 +168,7 @@ class ControlSection:
     ``rate_hz``: control rate (Hz). Without a laser scan newer than
     ``laser_stale_s`` (s) the robot does not drive blind: ``blind: stop`` halts it,
     ``blind: creep`` caps its point speed at ``creep_speed_mps`` (m/s).
+    ``finish_wait_s``: see :class:`manetd.ticker.Ticker` (``finish_s``).
     """
 
     rate_hz: float = field(default=20.0, metadata={"gt": 0.0, "le": 200.0, "unit": "Hz"})
@@ -175,6 +176,14 @@ class ControlSection:
     blind: Literal["stop", "creep"] = "stop"
     creep_speed_mps: float = field(default=0.02, metadata={"ge": 0.0, "le": 0.1, "unit": "m/s"})
     max_obstacles: int = field(default=16, metadata={"gt": 0})
+    finish_wait_s: float = field(
+        default=0.0015, metadata={"ge": 0.0, "le": 0.01, "unit": "s",
+                                  "doc": "last stretch before a tick slept precisely (0: off)"})
+    gil_switch_interval_s: float = field(
+        default=0.0005, metadata={"gt": 0.0, "le": 0.1, "unit": "s",
+                                  "doc": "sys.setswitchinterval: how soon a thread yields the GIL"})
+    stats_window: int = field(default=1024, metadata={"ge": 2, "le": 1 << 20,
+                                                      "doc": "ticks the period error statistics cover"})
 
 
 @dataclass(frozen=True)

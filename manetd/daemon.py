@@ -82,6 +82,10 @@ class Wheels(Part, Protocol):
         """Zero wheel speed on the wire (also when a command is in flight)."""
         ...
 
+    def healthy(self) -> bool:
+        """True while commands reach the wheels."""
+        ...
+
 
 class Laser(Part, Protocol):
     def latest(self) -> LaserScan | None: ...
@@ -244,7 +248,9 @@ class Daemon:
             raise DaemonError(f"cannot start: {type(exc).__name__}: {exc}") from exc
         for name, part in self._opened:
             self._spawn(name, part.run())
-        self.ticker = Ticker(1.0 / self.cfg.control.rate_hz, loop.time)
+        c = self.cfg.control
+        self.ticker = Ticker(1.0 / c.rate_hz, loop.time, c.stats_window,
+                             finish_s=min(c.finish_wait_s, 0.5 / c.rate_hz))
         self.ticker.start()
         self._spawn("control", self._control_loop())
         self.notifier.ready(self._status_line())
@@ -346,7 +352,9 @@ class Daemon:
 
     def _parts_alive(self) -> bool:
         essential = ["wheels", "routes", "link"]
-        return not any(name in self.task_failures for name in essential)
+        if any(name in self.task_failures for name in essential):
+            return False
+        return self.parts.wheels is None or self.parts.wheels.healthy()
 
     async def tick(self, now_s: float) -> None:
         """One control step at loop time ``now_s`` (s)."""

@@ -45,6 +45,9 @@ async def serve(cfg: DaemonConfig) -> int:
     except (TeamKeyError, ValueError) as exc:
         print(f"manetd: {exc}", file=sys.stderr)
         return 2
+    # The laser reader and the serial worker are threads: make one that holds the
+    # GIL hand it over within 0.5 ms (default 5 ms) when the control tick is due.
+    sys.setswitchinterval(cfg.control.gil_switch_interval_s)
     daemon = Daemon(cfg, parts, Notifier())
     loop = asyncio.get_running_loop()
     stop = asyncio.Event()

@@ -20,7 +20,11 @@ exactly as a real port.
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import dataclasses
+import os
+import threading
+import time
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -79,23 +83,64 @@ class KheperaWheels:
     ``open`` connects (firmware, stop, encoder reference) and starts the driver's
     motor watchdog thread (wheels stop when no command came for
     ``watchdog_timeout_s``); the odometry starts at ``initial_pose``.
+
+    The serial exchanges run on a worker thread of their own, so that the control
+    loop never waits for the port: :meth:`command` hands over the latest wheel
+    speeds and returns; the worker sends them (``D``), reads the encoders (``R``)
+    and publishes the odometry pose for the next tick. :meth:`healthy` says whether
+    a command went through within ``stale_s`` (s). :meth:`stop` puts zero speed on
+    the wire itself, after any exchange in flight (the driver's lock orders them).
     """
 
-    def __init__(self, url: str, config: KheperaConfig, initial_pose: Pose) -> None:
+    def __init__(self, url: str, config: KheperaConfig, initial_pose: Pose, *,
+                 stale_s: float = 0.3, worker_nice: int = 5) -> None:
         self.driver = KheperaDriver(url, config)
         self._initial = initial_pose
         self._pose = initial_pose
+        self.stale_s = stale_s
+        self.worker_nice = worker_nice
         self.failures = 0
         self.last_error = ""
+        self.commands = 0
+        self._target: tuple[float, float] | None = None
+        self._cv = threading.Condition()
+        self._last_ok_s = -float("inf")
+        self._closing = False
+        self._thread: threading.Thread | None = None
+        self._clock = time.monotonic
 
     async def open(self) -> None:
         await asyncio.to_thread(self._connect)
+        self._thread = threading.Thread(target=self._work, name=f"wheels-{self.driver.url}", daemon=True)
+        self._thread.start()
 
     def _connect(self) -> None:
         self.driver.connect(watchdog=True)
         if self.driver.odometry is not None:
             self.driver.odometry.reset(self._initial)
         self._pose = self._initial
+        self._last_ok_s = self._clock()
+
+    def _work(self) -> None:
+        if self.worker_nice:
+            with contextlib.suppress(OSError):
+                os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), self.worker_nice)
+        while True:
+            with self._cv:
+                self._cv.wait_for(lambda: self._target is not None or self._closing)
+                if self._closing:
+                    return
+                target, self._target = self._target, None
+            assert target is not None
+            try:
+                self.driver.set_speeds(*target)
+                self._pose = self.driver.update_odometry()
+            except Exception as exc:
+                self.failures += 1
+                self.last_error = str(exc)
+                continue
+            self.commands += 1
+            self._last_ok_s = self._clock()
 
     async def run(self) -> None:
         return None
@@ -103,30 +148,35 @@ class KheperaWheels:
     def pose(self) -> Pose:
         return self._pose
 
-    def _command(self, left_mps: float, right_mps: float) -> Pose:
-        self.driver.set_speeds(left_mps, right_mps)
-        return self.driver.update_odometry()
-
     async def command(self, left_mps: float, right_mps: float) -> None:
-        try:
-            self._pose = await asyncio.to_thread(self._command, left_mps, right_mps)
-        except Exception as exc:
-            self.failures += 1
-            self.last_error = str(exc)
-            raise
+        with self._cv:
+            self._target = (left_mps, right_mps)
+            self._cv.notify()
+
+    def healthy(self) -> bool:
+        return self._clock() - self._last_ok_s <= self.stale_s
 
     async def stop(self) -> None:
+        with self._cv:
+            self._target = None
         await asyncio.to_thread(self.driver.stop)
 
     async def close(self) -> None:
+        with self._cv:
+            self._closing = True
+            self._target = None
+            self._cv.notify()
+        t, self._thread = self._thread, None
+        if t is not None:
+            await asyncio.to_thread(t.join, 5.0)
         await asyncio.to_thread(self.driver.close)
 
     def snapshot(self) -> Mapping[str, Any]:
         st = self.driver.stats
-        return {"url": self.driver.url, "firmware": self.driver.firmware, "commands": st.commands,
+        return {"url": self.driver.url, "firmware": self.driver.firmware, "commands": self.commands,
                 "protocol_errors": st.protocol_errors, "timeouts": st.timeouts,
                 "watchdog_stops": st.watchdog_stops, "failures": self.failures,
-                "last_error": self.last_error or st.last_error}
+                "healthy": self.healthy(), "last_error": self.last_error or st.last_error}
 
 
 class UrgLaser:
@@ -137,7 +187,8 @@ class UrgLaser:
     reference assignment); the loop is not woken per scan.
     """
 
-    def __init__(self, url: str, config: UrgConfig) -> None:
+    def __init__(self, url: str, config: UrgConfig, reader_nice: int = 10) -> None:
+        self.reader_nice = reader_nice
         self._url = url
         self._config = config
         self.driver: UrgDriver | None = None
@@ -153,6 +204,10 @@ class UrgLaser:
         self._latest = LaserScan(scan.ranges_m, scan.angles_rad, scan.host_time_s)
 
     def _on_state(self, state: str) -> None:
+        if self.state == "starting" and self.reader_nice:
+            # on the reader thread: yield the core to the control loop when it is due
+            with contextlib.suppress(OSError):
+                os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), self.reader_nice)
         self.state = state
 
     async def run(self) -> None:
@@ -207,7 +262,8 @@ def build_parts(cfg: DaemonConfig) -> Parts:
     hw = cfg.hardware
     wheels = None
     if hw.base.backend == "khepera3":
-        wheels = KheperaWheels(hw.base.url, hw.base.khepera, Pose(ip.x_m, ip.y_m, ip.theta_rad))
+        wheels = KheperaWheels(hw.base.url, hw.base.khepera, Pose(ip.x_m, ip.y_m, ip.theta_rad),
+                               stale_s=max(0.25, 5.0 / cfg.control.rate_hz))
     laser = None
     obstacles = None
     if hw.laser.backend == "urg":

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import asyncio
 import math
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -120,12 +121,16 @@ class Ticker:
     ``clock`` is the loop's clock (``loop.time``); ``period_s`` the period (s).
     """
 
-    __slots__ = ("_clock", "_k", "_t0", "period_s", "stats")
+    __slots__ = ("_clock", "_k", "_t0", "finish_s", "period_s", "stats")
 
-    def __init__(self, period_s: float, clock: Callable[[], float], window: int = 1024) -> None:
+    def __init__(self, period_s: float, clock: Callable[[], float], window: int = 1024,
+                 finish_s: float = 0.0) -> None:
         if not (period_s > 0.0 and math.isfinite(period_s)):
             raise ValueError(f"period_s must be a positive finite number, got {period_s!r}")
+        if not 0.0 <= finish_s < period_s:
+            raise ValueError(f"finish_s must be in [0, period_s), got {finish_s!r}")
         self.period_s = period_s
+        self.finish_s = finish_s
         self._clock = clock
         self._t0 = 0.0
         self._k = 0
@@ -161,11 +166,22 @@ class Ticker:
         return deadline, skipped
 
     async def wait(self) -> float:
-        """Sleep until the next deadline; record the lateness; return the loop time (s)."""
+        """Sleep until the next deadline; record the lateness; return the loop time (s).
+
+        With ``finish_s`` > 0 the loop sleeps until ``finish_s`` (s) before the
+        deadline and the last stretch is a plain ``time.sleep`` (nanosleep, tens of
+        microseconds late) instead of the selector's timeout, which is rounded up to
+        whole milliseconds: a short, bounded block of the loop when it is due to run
+        the tick anyway.
+        """
         deadline, _ = self.advance(self._clock())
-        delay = deadline - self._clock()
+        delay = deadline - self._clock() - self.finish_s
         if delay > 0.0:
             await asyncio.sleep(delay)
+        if self.finish_s > 0.0:
+            rest = deadline - self._clock()
+            if 0.0 < rest <= self.finish_s:
+                time.sleep(rest)
         now = self._clock()
         self.stats.record(deadline, now)
         self._k += 1

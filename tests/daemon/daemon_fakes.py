@@ -52,6 +52,7 @@ class FakeWheels(FakePart):
         super().__init__(log)
         self.wire: list[tuple[float, float]] = []
         self.hang = False
+        self.ok = True
 
     def pose(self) -> Pose:
         return Pose(1.0, 2.0, 0.5)
@@ -64,6 +65,9 @@ class FakeWheels(FakePart):
     async def stop(self) -> None:
         self.wire.append((0.0, 0.0))
         self.log.append("wheels.stop")
+
+    def healthy(self) -> bool:
+        return self.ok
 
 
 class FakeLaser(FakePart):

@@ -1,0 +1,95 @@
+"""The daemon at steady state on fake devices: RSS, CPU, control period error.
+
+``manetd run`` as a child process pinned to CPU 0 with a fake Khepera III and a
+fake URG (real ptys, 10 Hz scans), 20 Hz control, 10 Hz beacons to and from 5
+one-hop neighbours (fake peers over loopback UDP), while a busy loop keeps the
+other core (CPU 1; the fakes and peers run there too) fully loaded. Measured over
+``BENCH_DAEMON_S`` seconds (default 60) after a short warm-up: resident memory
+(peak and final), CPU time of the daemon per wall second, and the lateness of
+control ticks after their deadlines (p50/p99/max), overruns.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import time
+
+from tables import Table
+
+from manetd.daemon_harness import DaemonRehearsal
+
+NEIGHBOURS = ["base", "agent", "p0", "p1", "p2"]
+
+
+def _proc_cpu_s(pid: int) -> float:
+    with open(f"/proc/{pid}/stat") as f:
+        fields = f.read().rsplit(")", 1)[1].split()
+    ticks = os.sysconf("SC_CLK_TCK")
+    return (int(fields[11]) + int(fields[12])) / ticks  # utime + stime
+
+
+def _proc_mem_mb(pid: int) -> tuple[float, float]:
+    vals = {}
+    with open(f"/proc/{pid}/status") as f:
+        for line in f:
+            key, _, rest = line.partition(":")
+            if key in ("VmRSS", "VmHWM"):
+                vals[key] = int(rest.split()[0]) / 1024.0
+    return vals["VmRSS"], vals["VmHWM"]
+
+
+def run() -> list[Table]:
+    duration_s = float(os.environ.get("BENCH_DAEMON_S", "60"))
+    cpus = sorted(os.sched_getaffinity(0))
+    daemon_cpu, other_cpu = (cpus[0], cpus[1]) if len(cpus) > 1 else (cpus[0], cpus[0])
+    saved = os.sched_getaffinity(0)
+    t = Table(f"daemon at steady state ({duration_s:g} s, 20 Hz control, 10 Hz laser, "
+              f"10 Hz beacons, {len(NEIGHBOURS)} neighbours, CPU {other_cpu} busy)")
+    busy = subprocess.Popen([sys.executable, "-c", "while True: pass"],
+                            preexec_fn=lambda: os.sched_setaffinity(0, {other_cpu}))
+    try:
+        os.sched_setaffinity(0, {other_cpu})  # fakes and peers (threads made from here on)
+        overrides = {
+            "mesh": {"routing": {"source": "static", "static_routes": {n: n for n in NEIGHBOURS}}},
+            "control": {"rate_hz": 20.0, "stats_window": int(duration_s * 20)},
+            "brain": {"beacon_period_s": 0.1},
+        }
+        with DaemonRehearsal(overrides=overrides, watchdog_usec=2_000_000, cpu=daemon_cpu) as r:
+            r.start()
+            assert r.proc is not None
+            pid = r.proc.pid
+            with r.peers(NEIGHBOURS, rate_hz=10.0) as peers:
+                time.sleep(3.0)  # warm-up: laser streaming, neighbours known
+                st0 = r.status()
+                cpu0, w0 = _proc_cpu_s(pid), time.monotonic()
+                time.sleep(duration_s)
+                cpu1, w1 = _proc_cpu_s(pid), time.monotonic()
+                st1 = r.status()
+                rss, hwm = _proc_mem_mb(pid)
+                received = peers.received
+            rc = r.terminate()
+    finally:
+        busy.kill()
+        busy.wait()
+        os.sched_setaffinity(0, saved)
+    cpu_pct = 100.0 * (cpu1 - cpu0) / (w1 - w0)
+    loop = st1["loop"]
+    ticks = loop["ticks"] - st0["loop"]["ticks"]
+    link = st1["parts"]["link"]
+    t.add("RSS peak (VmHWM)", hwm, "MB", "<= 60 MB", hwm <= 60.0, ".1f")
+    t.add("RSS at the end", rss, "MB", "", None, ".1f")
+    t.add("CPU", cpu_pct, "% of a core", "<= 5 %", cpu_pct <= 5.0, ".2f")
+    t.add("control rate", ticks / (w1 - w0), "Hz", "20 Hz", None, ".2f")
+    t.add("period error p50", loop["period_error_p50_s"] * 1e3, "ms", "", None, ".3f")
+    t.add("period error p99", loop["period_error_p99_s"] * 1e3, "ms", "<= 2 ms",
+          loop["period_error_p99_s"] <= 2e-3, ".3f")
+    t.add("period error max", loop["period_error_max_s"] * 1e3, "ms", "", None, ".3f")
+    t.add("overruns / skipped", f"{loop['overruns']} / {loop['skipped']}")
+    t.add("beacons accepted by the daemon", link["accepted"], "", "", None, "d")
+    t.add("datagrams the daemon sent to peers", received, "", "", None, "d")
+    t.add("rejected datagrams", sum(st1["rejected"].values()), "", "0", not st1["rejected"], "d")
+    t.add("laser / healthy / exit status", f"{st1['laser']} / {st1['healthy']} / {rc}", "",
+          "fresh / True / 0", st1["laser"] == "fresh" and st1["healthy"] and rc == 0)
+    return [t]
