@@ -156,6 +156,9 @@ class _Points:
         sig = np.maximum(laser.sigma_range_m, laser.sigma_range_frac * r)
         self.var = sig * sig
         self.lim_iso = np.maximum(cfg.split_dist_m, cfg.split_sigmas * sig)
+        self.xyu = np.stack((self.x, self.y, self.ux, self.uy), axis=1)  # (n, 4)
+        self.kvar = cfg.split_sigmas ** 2 * self.var
+        self.floor2 = cfg.split_dist_m ** 2
         x, y, v, ux, uy = self.x, self.y, self.var, self.ux, self.uy
         z = np.zeros((9, r.shape[0] + 1))
         np.cumsum(np.stack((x, y, x * x, y * y, x * y, v, v * ux * ux, v * ux * uy,
@@ -180,12 +183,10 @@ class _Points:
         perpendicular sigma ``)``, all but ``OUTLIERS`` of them (a single stray
         return does not split a wall; a corner's other leg has several)."""
         ca, sa, rr = self.line(lo, hi)
-        sl = slice(lo, hi + 1)
-        d = np.abs(self.x[sl] * ca + self.y[sl] * sa - rr)
-        cosb = self.ux[sl] * ca + self.uy[sl] * sa
-        k = self.cfg.split_sigmas
-        tol2 = np.maximum(self.cfg.split_dist_m ** 2,
-                          k * k * self.var[sl] * (cosb * cosb + self.MIN_COS ** 2))
+        proj = self.xyu[lo:hi + 1] @ np.array([[ca, 0.0], [sa, 0.0], [0.0, ca], [0.0, sa]])
+        d = proj[:, 0] - rr
+        cosb = proj[:, 1]
+        tol2 = np.maximum(self.floor2, self.kvar[lo:hi + 1] * (cosb * cosb + self.MIN_COS ** 2))
         return int(np.count_nonzero(d * d > tol2)) <= self.OUTLIERS
 
     def _end_is_off(self, i: int, ca: float, sa: float, rr: float) -> bool:
