@@ -97,7 +97,11 @@ def run(args: argparse.Namespace) -> int:
     sim = Simulation(loaded, seed=args.seed)
     bar = None if args.quiet else ProgressBar(sys.stderr)
     metrics = sim.run(progress=bar)
-    out = write_report(sim, metrics, Path(args.out), plots=not args.no_plots)
+    try:
+        out = write_report(sim, metrics, Path(args.out), plots=not args.no_plots)
+    except OSError as exc:
+        print(f"manetd sim: cannot write the report to {args.out}: {exc}", file=sys.stderr)
+        return 1
     print(summary_table(metrics))
     print(f"report: {out}/ (metrics.json, trace.npz, telemetry.npz"
           f"{', plots' if not args.no_plots else ''})")

@@ -146,3 +146,42 @@ def test_cli_writes_a_complete_report(tmp_path: Path, write_scenario: Any,
     assert m["seed"] == 4 and m["sim_time_s"] == pytest.approx(8.0) and m["packets_sent"] == 80
     assert "realtime factor" in capsys.readouterr().out
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".report")]
+
+
+@pytest.mark.parametrize("extra", [["--duration", "-1"], ["--seed", "-3"]])
+def test_cli_bad_options_exit_2(tmp_path: Path, extra: list[str],
+                                capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "report"
+    assert main(["sim", str(SCENARIOS / "agent_alone.yaml"), "--out", str(out), *extra]) == 2
+    assert extra[0] in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_a_failure_while_writing_keeps_the_old_report(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                                      capsys: pytest.CaptureFixture[str]) -> None:
+    import manetd.sim.report as report
+
+    out = tmp_path / "report"
+    out.mkdir()
+    (out / "metrics.json").write_text("{}")
+
+    def broken(*args: Any, **kwargs: Any) -> None:
+        raise RuntimeError("disk full")
+
+    monkeypatch.setattr(report, "write_plots", broken)
+    with pytest.raises(RuntimeError):
+        main(["sim", str(SCENARIOS / "agent_alone.yaml"), "--out", str(out), "--duration", "2",
+              "--quiet"])
+    assert [p.name for p in out.iterdir()] == ["metrics.json"]
+    assert (out / "metrics.json").read_text() == "{}"
+    assert [p.name for p in tmp_path.iterdir()] == ["report"]  # no temporary left behind
+
+
+def test_an_unwritable_report_directory_is_a_clear_error(tmp_path: Path,
+                                                         capsys: pytest.CaptureFixture[str]) -> None:
+    blocker = tmp_path / "file"
+    blocker.write_text("not a directory")
+    out = blocker / "report"
+    assert main(["sim", str(SCENARIOS / "agent_alone.yaml"), "--out", str(out), "--duration", "1",
+                 "--quiet", "--no-plots"]) == 1
+    assert "cannot write the report" in capsys.readouterr().err
