@@ -30,6 +30,12 @@ from manetd.telemetry.wire import FLAG_CLOCK_SYNCED, FLAG_POSE
 
 IntArray = npt.NDArray[np.int64]
 
+MAX_SERIES_S = 30 * 86_400  # longest run (s) given a per-second series
+
+
+class AnalysisError(ValueError):
+    """The rows cannot be analysed as asked (e.g. an implausibly long time axis)."""
+
 
 @dataclass(frozen=True, slots=True)
 class RunSummary:
@@ -84,13 +90,21 @@ def _distinct(seq: IntArray, send_ns: IntArray) -> _Distinct:
     return _Distinct(seqs.astype(np.int64), sends.astype(np.int64), first_idx.astype(np.int64), period)
 
 
-def missing_seqs(seq: IntArray) -> IntArray:
-    """Sequence numbers in ``[0, max(seq)]`` that never arrived, sorted."""
+def missing_intervals(seq: IntArray) -> list[tuple[int, int]]:
+    """Sequence numbers in ``[0, max(seq)]`` that never arrived, as sorted half-open
+    intervals (memory grows with the received packets, not the sequence numbers)."""
     if len(seq) == 0:
-        return np.zeros(0, dtype=np.int64)
-    present = np.zeros(int(seq.max()) + 1, dtype=bool)
-    present[seq] = True
-    return np.flatnonzero(~present).astype(np.int64)
+        return []
+    u = np.unique(seq)
+    starts = np.concatenate(([-1], u[:-1])) + 1
+    gap = u > starts
+    return [(int(a), int(b)) for a, b in zip(starts[gap], u[gap], strict=True)]
+
+
+def missing_seqs(seq: IntArray) -> IntArray:
+    """The sequence numbers of :func:`missing_intervals`, one by one (small runs)."""
+    parts = [np.arange(a, b, dtype=np.int64) for a, b in missing_intervals(seq)]
+    return np.concatenate(parts) if parts else np.zeros(0, dtype=np.int64)
 
 
 def reordered_count(seq: IntArray) -> int:
@@ -161,17 +175,40 @@ def summarise(run_id: int, seq: IntArray, send_ns: IntArray, recv_ns: IntArray, 
 
 
 def loss_series(seq: IntArray, send_ns: IntArray) -> LossSeries:
-    """Packets sent, received and lost per second of send time (at least one row)."""
+    """Packets sent, received and lost per second of send time (at least one row).
+
+    Memory and time grow with the received packets and the number of seconds, not
+    with the sequence numbers, so a forged huge sequence number cannot exhaust
+    memory; a run longer than :data:`MAX_SERIES_S` raises :class:`AnalysisError`.
+    Send times are made non-decreasing in the sequence number first (a sender clock
+    stepped back would otherwise fold the time axis).
+    """
     d = _distinct(seq, send_ns)
-    all_seq = np.arange(int(d.seqs[-1]) + 1, dtype=np.int64)
-    t_all = send_times_ns(all_seq, d)
-    t0 = t_all[0]
-    bins_all = np.floor((t_all - t0) / 1e9).astype(np.int64)
-    bins_all = np.maximum(bins_all, 0)
-    n = int(bins_all.max()) + 1
-    present = np.zeros(len(all_seq), dtype=bool)
-    present[d.seqs] = True
-    sent = np.bincount(bins_all, minlength=n).astype(np.int64)
-    received = np.bincount(bins_all[present], minlength=n).astype(np.int64)
+    xs = [int(v) for v in d.seqs]
+    ys = [int(v) for v in np.maximum.accumulate(d.send_ns)]
+    if xs[0] > 0:  # place sequence number 0 by the median period
+        ys.insert(0, ys[0] - round(xs[0] * d.period_ns))
+        xs.insert(0, 0)
+    t0, t_end = ys[0], ys[-1]
+    n = (t_end - t0) // 1_000_000_000 + 1
+    if n > MAX_SERIES_S:
+        raise AnalysisError(f"run spans {n} s of send time, more than {MAX_SERIES_S} s: "
+                            "implausible send times or sequence numbers")
+    y_arr = np.array(ys, dtype=np.int64)
+    edges = [t0 + i * 1_000_000_000 for i in range(n + 1)]
+    js = np.searchsorted(y_arr, np.array(edges, dtype=np.int64), side="left")
+    cum = np.empty(n + 1, dtype=np.int64)
+    top = xs[-1] + 1
+    for i, (edge, j) in enumerate(zip(edges, js.tolist(), strict=True)):
+        if j == 0:
+            cum[i] = 0
+        elif j >= len(ys):
+            cum[i] = top
+        else:  # xs[j-1] is sent before the edge, xs[j] not: count k with t(k) < edge, exactly
+            x0, y0, dx, dy = xs[j - 1], ys[j - 1], xs[j] - xs[j - 1], ys[j] - ys[j - 1]
+            cum[i] = x0 + -((-(edge - y0) * dx) // dy)
+    sent = np.diff(cum)
+    rx_bins = (y_arr[1:] if len(ys) > len(d.seqs) else y_arr) - t0
+    received = np.bincount(rx_bins // 1_000_000_000, minlength=n).astype(np.int64)
     return LossSeries(t_s=np.arange(n, dtype=np.int64), sent=sent, received=received,
                       lost=sent - received)

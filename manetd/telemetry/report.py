@@ -17,10 +17,10 @@ import csv
 import dataclasses
 import json
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
-from manetd.telemetry.analysis import LossSeries, RunSummary, loss_series, summarise
+from manetd.telemetry.analysis import AnalysisError, LossSeries, RunSummary, loss_series, summarise
 from manetd.telemetry.store import PacketStore, RunRows, StoreError
 from manetd.telemetry.wire import parse_run_id, run_id_hex
 
@@ -90,9 +90,14 @@ def write_packets_csv(store: PacketStore, run_id: int, path: Path) -> None:
             w.writerow(["" if v is None else v for v in row])
 
 
+def _stderr(message: str) -> None:
+    print(f"manet-loss: {message}", file=sys.stderr)
+
+
 def report(db: str, out: Path, run: int | None = None, clocks: bool | None = None,
-           plot: bool = True) -> list[RunSummary]:
-    """Write the report files for ``db`` into ``out``; returns the summaries."""
+           plot: bool = True, warn: Callable[[str], None] = _stderr) -> list[RunSummary]:
+    """Write the report files for ``db`` into ``out``; returns the summaries. A run
+    whose time axis cannot be drawn gets its summary and a ``warn`` message."""
     out.mkdir(parents=True, exist_ok=True)
     summaries: list[RunSummary] = []
     with PacketStore.open_readonly(db) as store:
@@ -105,14 +110,18 @@ def report(db: str, out: Path, run: int | None = None, clocks: bool | None = Non
         for rid in run_ids:
             rows = store.run_rows(rid)
             s = summarise_run(store, rows, clocks)
-            series = loss_series(rows.seq, rows.send_ns)
             stem = run_id_hex(rid)
             (out / f"{stem}-summary.json").write_text(
                 json.dumps({**dataclasses.asdict(s), "run_id": stem}, indent=2) + "\n")
-            write_series_csv(series, out / f"{stem}-loss_per_second.csv")
             write_packets_csv(store, rid, out / f"{stem}-packets.csv")
-            if plot:
-                plot_loss(series, s, out / f"{stem}-loss.png")
+            try:
+                series = loss_series(rows.seq, rows.send_ns)
+            except AnalysisError as exc:
+                warn(f"run {stem}: no loss-per-second series or PNG: {exc}")
+            else:
+                write_series_csv(series, out / f"{stem}-loss_per_second.csv")
+                if plot:
+                    plot_loss(series, s, out / f"{stem}-loss.png")
             summaries.append(s)
         rejects = store.reject_counts()
     with (out / "summary.csv").open("w", newline="") as f:

@@ -8,7 +8,7 @@ Wire format, version 1, big-endian (network order)::
          5     1  flags: bit 0 pose present, bit 1 sender clock synchronised
          6     2  length: whole datagram in bytes (header + padding + CRC)
          8     8  run_id (unsigned 64-bit, random at every sender start)
-        16     8  seq (unsigned, < 2**63, 0 for the first packet of a run)
+        16     8  seq (unsigned, < 2**62, 0 for the first packet of a run)
         24     8  send_time_ns (signed, ns since the Unix epoch, sender's CLOCK_REALTIME)
         32    24  x_m, y_m, theta_rad (float64; zero when bit 0 is clear)
         56     n  padding (zero bytes) up to the chosen size
@@ -39,7 +39,7 @@ HEADER_SIZE: Final = _HEADER.size  # 56 bytes
 CRC_SIZE: Final = 4
 MIN_SIZE: Final = HEADER_SIZE + CRC_SIZE  # 60 bytes: no padding
 MAX_SIZE: Final = 65507  # largest UDP payload over IPv4
-MAX_SEQ: Final = 2**63 - 1  # fits SQLite's signed 64-bit INTEGER
+MAX_SEQ: Final = 2**62 - 1  # counts of packets stay within signed 64-bit integers
 
 NOT_TELEMETRY: Final = "not_telemetry"
 UNKNOWN_VERSION: Final = "unknown_version"
@@ -87,7 +87,7 @@ def encode(packet: TelemetryPacket) -> bytes:
     if not MIN_SIZE <= size <= MAX_SIZE:
         raise ValueError(f"size_b {size} out of range [{MIN_SIZE}, {MAX_SIZE}] bytes")
     if not 0 <= packet.seq <= MAX_SEQ:
-        raise ValueError(f"seq {packet.seq} out of range [0, 2**63)")
+        raise ValueError(f"seq {packet.seq} out of range [0, 2**62)")
     if not 0 <= packet.run_id < 2**64:
         raise ValueError(f"run_id {packet.run_id} out of range [0, 2**64)")
     flags = FLAG_CLOCK_SYNCED if packet.clock_synced else 0
@@ -131,7 +131,7 @@ def decode(data: bytes) -> TelemetryPacket:
     if flags & ~KNOWN_FLAGS:
         raise WireError(BAD_FIELD, f"unknown flag bits 0x{flags & ~KNOWN_FLAGS:02x}")
     if seq > MAX_SEQ:
-        raise WireError(BAD_FIELD, f"seq {seq} >= 2**63")
+        raise WireError(BAD_FIELD, f"seq {seq} >= 2**62")
     pose = None
     if flags & FLAG_POSE:
         if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(th)):

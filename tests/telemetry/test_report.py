@@ -53,3 +53,20 @@ def test_errors(db: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) ->
     assert "not hexadecimal" in capsys.readouterr().err
     assert main(["report", str(tmp_path / "none.db"), "--out", str(tmp_path / "r")]) == 1
     assert "no such database file" in capsys.readouterr().err
+
+
+def test_forged_rows_still_give_a_summary(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """A CRC-valid but hostile packet (huge seq, send time 146 years ahead) must not
+    crash the report or exhaust memory: summary written, the time axis refused."""
+    path = tmp_path / "t.db"
+    with PacketStore.open(path) as st:
+        st.begin_session(0, "x", False)
+        st.add(TelemetryPacket(run_id=0xCC, seq=0, send_time_ns=0), 0, "s")
+        st.add(TelemetryPacket(run_id=0xCC, seq=2**62 - 1, send_time_ns=2**62), 1, "s")
+        st.commit()
+    out = tmp_path / "r"
+    assert main(["report", str(path), "--out", str(out)]) == 0
+    s = json.loads((out / f"{run_id_hex(0xCC)}-summary.json").read_text())
+    assert s["sent"] == 2**62 and s["received"] == 2
+    assert not (out / f"{run_id_hex(0xCC)}-loss.png").exists()
+    assert "implausible" in capsys.readouterr().err

@@ -8,7 +8,14 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from manetd.telemetry.analysis import loss_series, missing_seqs, reordered_count, summarise
+from manetd.telemetry.analysis import (
+    AnalysisError,
+    loss_series,
+    missing_intervals,
+    missing_seqs,
+    reordered_count,
+    summarise,
+)
 from manetd.telemetry.seqtrack import Arrival, RunTracker
 from manetd.telemetry.wire import FLAG_CLOCK_SYNCED, FLAG_POSE
 
@@ -136,3 +143,60 @@ def test_loss_series_places_lost_packets_in_their_second() -> None:
     assert ser.sent.tolist() == [10] * 5
     assert ser.lost.tolist() == [0, 4, 0, 10, 0]
     assert (ser.received + ser.lost).tolist() == ser.sent.tolist()
+
+
+def series_oracle(seq: np.ndarray, send: np.ndarray) -> tuple[list[int], list[int]]:
+    """Per-sequence-number brute force: every seq gets an interpolated send time."""
+    u, first = np.unique(seq, return_index=True)
+    ys = np.maximum.accumulate(send[first])
+    period = float(np.median(np.diff(ys) / np.diff(u))) if len(u) > 1 else 0.0
+    xs = [int(v) for v in u]
+    yl = [int(v) for v in ys]
+    if xs[0] > 0:
+        yl.insert(0, yl[0] - round(xs[0] * period))
+        xs.insert(0, 0)
+    from fractions import Fraction
+    times = []
+    for k in range(xs[-1] + 1):
+        j = int(np.searchsorted(xs, k))
+        if xs[j] == k:
+            times.append(Fraction(yl[j]))
+        else:
+            times.append(yl[j - 1] + Fraction(k - xs[j - 1], xs[j] - xs[j - 1]) * (yl[j] - yl[j - 1]))
+    bins = [int((t - yl[0]) // 10**9) for t in times]
+    n = max(bins) + 1
+    sent = [bins.count(i) for i in range(n)]
+    got = set(xs[1:] if len(xs) > len(u) else xs)
+    received = [sum(1 for k, b in enumerate(bins) if b == i and k in got) for i in range(n)]
+    return sent, received
+
+
+@given(st.lists(st.tuples(st.integers(0, 80), st.integers(0, 3 * 10**8)), min_size=1, max_size=60,
+                unique_by=lambda t: t[0]))
+def test_loss_series_matches_a_per_packet_oracle(pairs: list[tuple[int, int]]) -> None:
+    """Irregular send intervals (0 to 0.3 s per step) and gaps anywhere."""
+    pairs.sort()
+    seq = np.array([p[0] for p in pairs], dtype=np.int64)
+    send = 10**18 + np.cumsum([p[1] for p in pairs]).astype(np.int64)
+    ser = loss_series(seq, send)
+    sent, received = series_oracle(seq, send)
+    assert ser.sent.tolist() == sent
+    assert ser.received.tolist() == received
+    assert int(ser.lost.sum()) == len(missing_seqs(seq))
+
+
+def test_forged_huge_seq_costs_no_memory() -> None:
+    seq = np.array([0, 1, 2, 2**62 - 1], dtype=np.int64)
+    send = 10**18 + np.array([0, 1, 2, 3], dtype=np.int64) * 100_000_000
+    s = summarise(1, seq, send, send, np.zeros(4, dtype=np.int64), False)
+    assert s.sent == 2**62 and s.lost == 2**62 - 4
+    ser = loss_series(seq, send)
+    assert int(ser.sent.sum()) == 2**62 and int(ser.received.sum()) == 4
+    assert missing_intervals(seq) == [(3, 2**62 - 1)]
+
+
+def test_implausible_time_axis_is_an_analysis_error() -> None:
+    seq = np.array([0, 1], dtype=np.int64)
+    send = np.array([0, 2**62], dtype=np.int64)
+    with pytest.raises(AnalysisError, match="implausible"):
+        loss_series(seq, send)

@@ -78,7 +78,8 @@ def _patch(offset: int, fmt: str, *values: object) -> bytes:
     (GOOD + b"\x00", wire.BAD_LENGTH),
     (_patch(6, "!H", 20), wire.BAD_LENGTH),
     (_patch(5, "!B", 0x81), wire.BAD_FIELD),
-    (_patch(16, "!Q", 2**63), wire.BAD_FIELD),
+    (_patch(16, "!Q", 2**62), wire.BAD_FIELD),
+    (_patch(16, "!Q", 2**64 - 1), wire.BAD_FIELD),
     (_patch(32, "!d", math.nan), wire.BAD_FIELD),
     (_patch(48, "!d", math.inf), wire.BAD_FIELD),
 ])
@@ -116,7 +117,7 @@ def test_arbitrary_bytes_raise_only_wire_error(data: bytes) -> None:
 
 @pytest.mark.parametrize("pkt", [
     TelemetryPacket(run_id=1, seq=-1, send_time_ns=0),
-    TelemetryPacket(run_id=1, seq=2**63, send_time_ns=0),
+    TelemetryPacket(run_id=1, seq=2**62, send_time_ns=0),
     TelemetryPacket(run_id=2**64, seq=0, send_time_ns=0),
     TelemetryPacket(run_id=1, seq=0, send_time_ns=0, size_b=59),
     TelemetryPacket(run_id=1, seq=0, send_time_ns=0, size_b=65508),
