@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import pytest
@@ -161,3 +162,35 @@ def test_avoidance_params_validation_and_configuration() -> None:
 def test_no_obstacles_is_plain_nsb() -> None:
     tasks = [Task(((1.0, 0.0),), (0.3,)), goal_task(0.0, 0.0, 1.0, 1.0, 1.0)]
     assert nsb_with_avoidance(0.0, 0.0, tasks, [], PARAMS) == nsb(tasks)
+
+
+obstacle_st = st.builds(
+    Obstacle,
+    st.floats(-0.5, 0.5), st.floats(-0.5, 0.5), st.floats(-0.5, 0.5), st.floats(-0.5, 0.5),
+) | st.builds(Obstacle.point, st.floats(-0.5, 0.5), st.floats(-0.5, 0.5))
+
+
+@settings(max_examples=400, deadline=None)
+@given(
+    st.lists(obstacle_st, max_size=8),
+    st.floats(-0.3, 0.3), st.floats(-0.3, 0.3), st.floats(-2.0, 2.0), st.floats(-2.0, 2.0),
+)
+def test_avoidance_invariants(obstacles: list[Obstacle], px: float, py: float, gx: float, gy: float) -> None:
+    """After the call: only obstacles under the threshold are active, closest first;
+    the closest active one is met exactly; and the final velocity moves towards no
+    near obstacle that stayed inactive (the loop ran until nothing new activated)."""
+    tasks = [goal_task(px, py, gx, gy, 1.0)]
+    r = nsb_with_avoidance_detail(px, py, tasks, obstacles, PARAMS)
+    geo = []
+    for ob in obstacles:
+        qx, qy = ob.closest_point(px, py)
+        geo.append((px - qx, py - qy, math.hypot(px - qx, py - qy)))
+    dists = [geo[i][2] for i in r.active]
+    assert all(d < PARAMS.threshold_m + 1e-15 for d in dists)
+    assert all(a <= b + 1e-15 for a, b in itertools.pairwise(dists))
+    if r.active and dists[0] > 1e-9:  # (closer, r's direction is rounding noise)
+        rx, ry, d = geo[r.active[0]]
+        assert (rx * r.vx + ry * r.vy) / d == pytest.approx(2.0 * (0.18 - d), abs=1e-6)
+    for i, (rx, ry, d) in enumerate(geo):
+        if i not in r.active and 0.0 < d < PARAMS.threshold_m:
+            assert rx * r.vx + ry * r.vy >= -1e-12
