@@ -17,6 +17,7 @@ from pathlib import Path
 
 import pytest
 
+from manetd.telemetry.lossd import SO_RCVBUFFORCE
 from manetd.telemetry.wire import WireError, decode
 
 LOOPBACK = "127.0.0.1"
@@ -185,7 +186,13 @@ class LossyProxy(asyncio.DatagramProtocol):
 
 async def start_proxy(target_port: int, **kw: object) -> tuple[LossyProxy, int]:
     loop = asyncio.get_running_loop()
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:  # a loaded test host may not run the proxy for a while: hold seconds of traffic
+        sock.setsockopt(socket.SOL_SOCKET, SO_RCVBUFFORCE, 8 << 20)
+    except OSError:
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 8 << 20)
+    sock.bind((LOOPBACK, 0))
     transport, proto = await loop.create_datagram_endpoint(
         lambda: LossyProxy((LOOPBACK, target_port), **kw),  # type: ignore[arg-type]
-        local_addr=(LOOPBACK, 0))
+        sock=sock)
     return proto, int(transport.get_extra_info("sockname")[1])
