@@ -238,8 +238,8 @@ class LineEkf:
             c * lz.mount_x_m - s * lz.mount_y_m
 
     def _predicted(self) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """Every map line in the laser frame: ``alpha`` (m,), ``r`` (m,) and the row
-        ``d r / d (x, y, theta)`` (m, 3) of the Jacobian; the alpha row is always
+        """Every map line in the laser frame: ``alpha`` (w,) rad, ``r`` (w,) m and the row
+        ``d r / d (x, y, theta)`` (w, 3) of the Jacobian; the alpha row is always
         ``(0, 0, -1)``."""
         ml = self.map_lines
         xs, ys, ths, dxs, dys = self._sensor_pose()
@@ -289,7 +289,7 @@ class LineEkf:
         return np.where(found, best, -1).astype(np.int64), np.where(found, nis, math.nan)
 
     def _overlaps(self, lines: LineSet) -> npt.NDArray[np.bool_]:
-        """(k, m): whether each extracted segment, placed in the world with the current
+        """(k, w): whether each extracted segment, placed in the world with the current
         estimate, overlaps each wall's extent by at least half its length."""
         ml = self.map_lines
         xs, ys, ths, _, _ = self._sensor_pose()

@@ -24,8 +24,9 @@ _MIN_WALL_M = 1e-6
 
 @dataclass(frozen=True)
 class MapLines:
-    """``alpha_rad`` (m,), ``r_m`` (m,), ``start`` (m, 2) first end point (m),
-    ``direction`` (m, 2) unit vector along the wall, ``length_m`` (m,); row ``i`` is
+    """For ``w`` walls: ``alpha_rad`` (w,), ``r_m`` (w,), ``start`` (w, 2) first end
+    point (m), ``direction`` (w, 2) unit vector along the wall, ``length_m`` (w,),
+    ``cos_alpha`` / ``sin_alpha`` (w,); row ``i`` is
     ``wall_index[i]`` of the map (zero-length walls are left out)."""
 
     alpha_rad: FloatArray = field(repr=False)
