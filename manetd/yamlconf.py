@@ -109,38 +109,42 @@ def _convert(tp: Any, value: Any, source: str, key: str) -> Any:
                           f"use one of {', '.join(m.name.lower() for m in tp)}")
     if origin is tuple or origin is list:
         if not isinstance(value, list | tuple):
-            raise ConfigError(source, key, f"expected a list, got {type(value).__name__}")
+            raise ConfigError(source, key, f"expected a list, got {type(value).__name__}",
+                              "write a YAML list: [a, b] or one '- item' per line")
         if origin is tuple and not (len(args) == 2 and args[1] is Ellipsis):
             if len(value) != len(args):
-                raise ConfigError(source, key, f"expected {len(args)} items, got {len(value)}")
+                raise ConfigError(source, key, f"expected {len(args)} items, got {len(value)}",
+                                  f"give exactly {len(args)} items")
             return tuple(_convert(a, v, source, _join(key, i)) for i, (a, v) in
                          enumerate(zip(args, value, strict=True)))
         item = args[0] if args else Any
         return tuple(_convert(item, v, source, _join(key, i)) for i, v in enumerate(value))
     if origin is dict or origin is Mapping:
         if not isinstance(value, dict):
-            raise ConfigError(source, key, f"expected a mapping, got {type(value).__name__}")
+            raise ConfigError(source, key, f"expected a mapping, got {type(value).__name__}",
+                              "write 'name: value' pairs")
         kt, vt = args if args else (Any, Any)
         return {_convert(kt, k, source, key): _convert(vt, v, source, _join(key, str(k)))
                 for k, v in value.items()}
     if tp is bool:
         if not isinstance(value, bool):
-            raise ConfigError(source, key, f"expected true or false, got {value!r}")
+            raise ConfigError(source, key, f"expected true or false, got {value!r}", "write true or false")
         return value
     if tp is int:
         if isinstance(value, bool) or not isinstance(value, int):
-            raise ConfigError(source, key, f"expected an integer, got {value!r}")
+            raise ConfigError(source, key, f"expected an integer, got {value!r}", "write a whole number")
         return value
     if tp is float:
         if isinstance(value, bool) or not isinstance(value, int | float):
-            raise ConfigError(source, key, f"expected a number, got {value!r}")
+            raise ConfigError(source, key, f"expected a number, got {value!r}", "write a number, e.g. 0.5")
         f = float(value)
         if not math.isfinite(f):
-            raise ConfigError(source, key, f"expected a finite number, got {value!r}")
+            raise ConfigError(source, key, f"expected a finite number, got {value!r}",
+                              "write a finite number (not nan or inf)")
         return f
     if tp is str:
         if not isinstance(value, str):
-            raise ConfigError(source, key, f"expected a string, got {value!r}")
+            raise ConfigError(source, key, f"expected a string, got {value!r}", "write quoted text")
         return value
     raise ConfigError(source, key, f"unsupported field type {_type_name(tp)}")
 

@@ -8,8 +8,7 @@ import time
 from pathlib import Path
 
 import pytest
-from conftest import NotifyCapture, make_config
-from daemon_fakes import make_fakes
+from daemon_fakes import NotifyCapture, make_config, make_fakes
 
 from manetd.daemon import Daemon, DaemonError
 from manetd.sdnotify import Notifier
