@@ -15,7 +15,9 @@ pure and uses plain floats (no numpy): they run on every control tick.
 A degenerate geometry (robot exactly on the centre of a distance task, two
 coincident points of an equal-distance or line task, robot on an obstacle)
 gives a zero Jacobian row: the task then asks for nothing and its null space
-is the whole plane.
+is the whole plane. Gains are expected > 0 (1/s). A non-finite input (NaN or
+infinite position, gain, distance) raises :class:`TaskError` naming the task;
+nothing non-finite ever reaches the priority stack.
 """
 
 from __future__ import annotations
