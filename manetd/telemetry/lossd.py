@@ -304,6 +304,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"manet-lossd: cannot listen on {cfg.host}:{cfg.port}: {exc}", file=sys.stderr)
             return EXIT_SOCKET
         with sock:
+            got = sock.getsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF) // 2  # the kernel doubles it
+            if got < cfg.rcvbuf_b:
+                print(f"manet-lossd: warning: socket receive buffer is {got} bytes, asked {cfg.rcvbuf_b}; "
+                      f"raise net.core.rmem_max (sysctl) so a slow commit cannot overflow it",
+                      file=sys.stderr, flush=True)
             synced = cfg.clock_synced if cfg.clock_synced is not None else bool(clock_synced())
             logger = LossLogger(cfg, store, sock)
             try:
