@@ -7,11 +7,14 @@ measured in the same run; the target is a ratio, not an absolute time.
 
 from __future__ import annotations
 
+from functools import partial
+
 from tables import Table, median_time_s
 
 from manetd.control import (
     AvoidanceParams,
     DriveGeometry,
+    Task,
     distance_task,
     equal_distance_task,
     goal_task,
@@ -27,7 +30,7 @@ PX, PY = 0.42, -0.17  # m, robot position
 TARGET_RATIO = 20.0  # closed form at least this many times faster than pinv
 
 
-def _stacks() -> dict[str, list]:  # type: ignore[type-arg]
+def _stacks() -> dict[str, list[Task]]:
     three = [
         equal_distance_task(PX, PY, 0.0, 0.0, 1.2, 0.4, 1.0),
         goal_task(PX, PY, 1.0, 1.0, 1.0),
@@ -51,8 +54,8 @@ def _stacks() -> dict[str, list]:  # type: ignore[type-arg]
 def run() -> list[Table]:
     table = Table("control: NSB closed form vs numpy.linalg.pinv reference (median per call)")
     for label, tasks in _stacks().items():
-        t_fast = median_time_s(lambda tasks=tasks: nsb(tasks), repeat=5000, warmup=500)
-        t_ref = median_time_s(lambda tasks=tasks: nsb_reference(tasks), repeat=500, warmup=50)
+        t_fast = median_time_s(partial(nsb, tasks), repeat=5000, warmup=500)
+        t_ref = median_time_s(partial(nsb_reference, tasks), repeat=500, warmup=50)
         ratio = t_ref / t_fast
         table.add(f"{label}: nsb()", t_fast * 1e6, "us")
         table.add(f"{label}: nsb_reference()", t_ref * 1e6, "us")
