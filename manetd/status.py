@@ -76,7 +76,7 @@ class StatusServer:
         self.max_clients = max_clients
         self.mode = mode
         self._server: asyncio.Server | None = None
-        self._clients: set[asyncio.Task[None]] = set()
+        self._clients: dict[asyncio.Task[None], asyncio.StreamWriter] = {}
         self.served = 0
         self.rejected: Counter[str] = Counter()
 
@@ -96,11 +96,12 @@ class StatusServer:
             server.close()
             with contextlib.suppress(FileNotFoundError):
                 self.path.unlink()
-        for task in list(self._clients):
-            task.cancel()
-        for task in list(self._clients):
-            with contextlib.suppress(asyncio.CancelledError):
-                await task
+        # abort the clients' connections: their handlers end by themselves (a
+        # cancelled handler task makes asyncio's stream callback log an error)
+        for writer in list(self._clients.values()):
+            writer.transport.abort()
+        if self._clients:
+            await asyncio.wait(list(self._clients), timeout=1.0)
         if server is not None:
             await server.wait_closed()
 
@@ -110,11 +111,11 @@ class StatusServer:
             self.rejected["too_many_clients"] += 1
             writer.close()
             return
-        self._clients.add(task)
+        self._clients[task] = writer
         try:
             await self._serve(reader, writer)
         finally:
-            self._clients.discard(task)
+            self._clients.pop(task, None)
             writer.close()
             with contextlib.suppress(Exception):
                 async with asyncio.timeout(self.write_timeout_s):

@@ -1,0 +1,76 @@
+"""The systemd unit: accepted by ``systemd-analyze verify`` and hardened as the issue asks."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+SYSTEMD = Path(__file__).resolve().parents[2] / "systemd"
+UNIT = SYSTEMD / "manetd.service"
+
+
+def _unit() -> dict[str, dict[str, list[str]]]:
+    """Sections -> key -> values (a key may repeat)."""
+    out: dict[str, dict[str, list[str]]] = {}
+    section = ""
+    for raw in UNIT.read_text().splitlines():
+        line = raw.strip()
+        if not line or line.startswith("#"):
+            continue
+        if line.startswith("["):
+            section = line.strip("[]")
+            out[section] = {}
+            continue
+        key, _, value = line.partition("=")
+        out[section].setdefault(key, []).append(value)
+    return out
+
+
+@pytest.mark.skipif(shutil.which("systemd-analyze") is None, reason="systemd-analyze not installed "
+                    "(tools/install-sysdeps installs it)")
+def test_systemd_analyze_verify_accepts_the_unit(tmp_path: Path) -> None:
+    # verify wants ExecStart's binary to exist: point it at this venv's manetd
+    exe = Path(sys.executable).parent / "manetd"
+    assert exe.exists()
+    unit = tmp_path / "manetd.service"
+    unit.write_text(UNIT.read_text().replace("/usr/local/bin/manetd", str(exe)))
+    p = subprocess.run(["systemd-analyze", "verify", str(unit)], capture_output=True, text=True, timeout=60)
+    assert p.returncode == 0, p.stderr
+    assert "manetd.service" not in p.stderr, p.stderr  # no warning about our unit
+
+
+def test_unit_is_notify_watchdog_restart_and_hardened() -> None:
+    u = _unit()
+    svc = u["Service"]
+    one = {k: v[-1] for k, v in svc.items()}
+    assert one["Type"] == "notify" and one["NotifyAccess"] == "main"
+    assert one["WatchdogSec"].endswith("s") and float(one["WatchdogSec"][:-1]) > 0
+    assert one["Restart"] == "on-failure"
+    assert one["CapabilityBoundingSet"] == "" and one["AmbientCapabilities"] == ""
+    assert one["NoNewPrivileges"] == "yes" and one["ProtectSystem"] == "strict"
+    assert one["StateDirectory"] == "manetd" and one["RuntimeDirectory"] == "manetd"
+    assert one["SupplementaryGroups"] == "dialout"
+    assert set(one["RestrictAddressFamilies"].split()) == {"AF_UNIX", "AF_INET", "AF_INET6", "AF_NETLINK"}
+    assert one["DevicePolicy"] == "closed"
+    allowed = [v.split()[0] for v in svc["DeviceAllow"]]
+    assert "/dev/urg" in allowed and "/dev/ttyS1" in allowed
+    assert "PrivateNetwork" not in svc and "PrivateDevices" not in svc
+    assert "run --config /etc/manetd/robot.yaml" in one["ExecStart"]
+    after = u["Unit"]["After"][-1].split()
+    assert "olsrd.service" in after and "babeld.service" in after
+    # the status socket lives in the RuntimeDirectory the unit creates
+    robot = Path(__file__).resolve().parents[2] / "configs" / "robot.yaml"
+    assert "/run/manetd/status.sock" in robot.read_text()
+
+
+def test_udev_rule_and_tmpfiles_name_what_the_configs_use() -> None:
+    rule = (SYSTEMD / "99-manetd-urg.rules").read_text()
+    assert 'ATTRS{idVendor}=="15d1"' in rule and 'SYMLINK+="urg"' in rule
+    tmp = (SYSTEMD / "manetd-tmpfiles.conf").read_text()
+    assert "/etc/manetd/team.key 0640 root manetd" in tmp
+    sysusers = (SYSTEMD / "manetd-sysusers.conf").read_text().split("\n")
+    assert "m manetd dialout" in sysusers

@@ -1,0 +1,97 @@
+"""Fixed-rate schedule: deadlines on a grid (no drift), overruns and skips counted."""
+
+from __future__ import annotations
+
+import asyncio
+
+import numpy as np
+import pytest
+
+from manetd.ticker import PeriodStats, Ticker
+
+
+class Clock:
+    def __init__(self, t: float = 100.0) -> None:
+        self.t = t
+
+    def __call__(self) -> float:
+        return self.t
+
+
+def test_deadlines_stay_on_the_grid_whatever_the_lateness() -> None:
+    clock = Clock()
+    tk = Ticker(0.05, clock)
+    tk.start()
+    woke = []
+    for k in range(200):
+        deadline, skipped = tk.advance(clock.t)
+        assert skipped == 0
+        assert deadline == pytest.approx(100.0 + k * 0.05, abs=1e-9)
+        clock.t = deadline + 0.004 * (k % 7)  # late by up to 24 ms, never a full period
+        tk.stats.record(deadline, clock.t)
+        woke.append(clock.t)
+        tk._k += 1  # what wait() does after recording
+        clock.t += 0.01  # work
+    # no drift: 200 ticks span 199 periods (+ the last lateness)
+    assert woke[-1] - 100.0 == pytest.approx(199 * 0.05 + 0.004 * (199 % 7), abs=1e-9)
+    assert tk.stats.overruns == 0 and tk.stats.skipped == 0
+
+
+def test_overrun_and_skipped_deadlines() -> None:
+    clock = Clock(0.0)
+    tk = Ticker(0.1, clock)
+    tk.start()
+    d0, _ = tk.advance(0.0)
+    tk.stats.record(d0, 0.0)
+    tk._k += 1
+    # the tick's work ends at 0.13: past the next deadline (0.1), not the one after
+    d1, skipped = tk.advance(0.13)
+    assert (d1, skipped, tk.stats.overruns) == (pytest.approx(0.1), 0, 1)
+    tk.stats.record(d1, 0.13)
+    tk._k += 1
+    # the next tick's work ends at 0.55: deadlines 0.2 .. 0.5 passed; run now, due 0.5
+    d2, skipped = tk.advance(0.55)
+    assert skipped == 3 and d2 == pytest.approx(0.5)
+    assert tk.stats.overruns == 2 and tk.stats.skipped == 3
+    tk.stats.record(d2, 0.55)
+    tk._k += 1
+    d3, skipped = tk.advance(0.56)
+    assert skipped == 0 and d3 == pytest.approx(0.6)  # back on the original grid
+
+
+def test_period_stats_ring_keeps_the_latest_window() -> None:
+    st = PeriodStats(0.05, window=100)
+    rng = np.random.default_rng(1)
+    errs = rng.exponential(0.001, 250)
+    for k, e in enumerate(errs):
+        st.record(k * 0.05, k * 0.05 + e)
+    snap = st.snapshot()
+    recent = errs[-100:]
+    assert np.allclose(st.errors_s(), recent, rtol=0, atol=1e-12)
+    assert snap.period_error_p50_s == pytest.approx(np.percentile(recent, 50))
+    assert snap.period_error_p99_s == pytest.approx(np.percentile(recent, 99))
+    assert snap.period_error_max_s == pytest.approx(recent.max())
+    assert snap.rate_hz == pytest.approx(20.0, rel=0.01)
+    assert snap.ticks == 250 and snap.window == 100
+
+
+def test_empty_stats_and_bad_periods() -> None:
+    snap = PeriodStats(0.05).snapshot()
+    assert (snap.ticks, snap.rate_hz, snap.period_error_p99_s) == (0, 0.0, 0.0)
+    for bad in (0.0, -1.0, float("inf"), float("nan")):
+        with pytest.raises(ValueError, match="period_s"):
+            Ticker(bad, Clock())
+    with pytest.raises(ValueError, match="finish_s"):
+        Ticker(0.05, Clock(), finish_s=0.05)
+
+
+@pytest.mark.parametrize("finish_s", [0.0, 0.002])
+async def test_wait_never_wakes_before_its_deadline(finish_s: float) -> None:
+    loop = asyncio.get_running_loop()
+    tk = Ticker(0.01, loop.time, finish_s=finish_s)
+    tk.start()
+    t0 = loop.time()
+    for k in range(30):
+        now = await tk.wait()
+        assert now >= t0 + k * 0.01
+    assert tk.stats.ticks == 30
