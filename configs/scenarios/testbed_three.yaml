@@ -24,12 +24,12 @@ radio:
   r_max_m: 25.0
   mac_retries: 3
 routing:
-  hello_interval_s: 0.5
-  hello_jitter_s: 0.05
+  hello_interval_s: 0.2
+  hello_jitter_s: 0.02
   hellos_to_detect: 2
-  neighbour_hold_s: 1.5
-  tc_interval_s: 1.0
-  topology_hold_s: 3.0
+  neighbour_hold_s: 0.6
+  tc_interval_s: 0.4
+  topology_hold_s: 1.2
 warmup_s: 5.0
 laser:
   period_s: 0.1

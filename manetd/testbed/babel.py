@@ -21,13 +21,20 @@ def babeld_path() -> str:
 
 
 def babeld_command(mesh: Mesh, node: str, run_dir: Path, hello_s: float) -> list[str]:
-    """The babeld command line for ``node``: own /32 only, wireless link costs."""
+    """The babeld command line for ``node``: own /32 only, wireless link costs.
+
+    ``smoothing-half-life 0``: no metric smoothing, so a route whose link stopped
+    carrying hellos is replaced as soon as its cost rises (about 1 s with 0.2 s
+    hellos instead of 2 s; measured in ``tests/testbed``). The emulated links have
+    no flapping edge that the smoothing would be there to damp.
+    """
     addr = mesh.address(node)
     base = run_dir / f"babeld-{node}"
     return [
         babeld_path(),
         "-I", f"{base}.pid", "-S", f"{base}.state", "-L", f"{base}.log",
         "-C", f"default type wireless hello-interval {hello_s:g}",
+        "-C", "smoothing-half-life 0",
         "-C", f"redistribute local ip {addr}/32 allow",
         "-C", "redistribute local deny",
         "-C", "redistribute deny",

@@ -28,6 +28,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", help="report directory (replaced if it exists)")
     p.add_argument("--seed", type=int, default=None, help="random seed (default: the scenario's)")
     p.add_argument("--duration", type=float, default=None, help="mission time limit (s)")
+    p.add_argument("--hello-interval", type=float, default=None, metavar="S",
+                   help="babeld hello interval (s) instead of the scenario's routing.hello_interval_s")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     p.add_argument("--state-dir", type=Path, default=None,
                    help="where run records are kept (default /run/manetd-testbed)")
@@ -60,13 +62,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         loaded = load_scenario(args.scenario)
         if args.seed is not None and args.seed < 0:
             raise ConfigError("--seed", "", f"must be >= 0, got {args.seed}")
+        if args.hello_interval is not None and not 0.05 <= args.hello_interval <= 10:
+            raise ConfigError("--hello-interval", "", f"must be in 0.05..10 s, got {args.hello_interval}")
         if args.duration is not None and not args.duration > 0:
             raise ConfigError("--duration", "", f"must be > 0 s, got {args.duration}")
     except ConfigError as exc:
         print(f"testbed: bad scenario: {exc}", file=sys.stderr)
         return 2
     bar = None if args.quiet else ProgressBar(sys.stderr)
-    opts = RunOptions(duration_s=args.duration, state_dir=state_dir, progress=bar)
+    opts = RunOptions(duration_s=args.duration, state_dir=state_dir, progress=bar,
+                      hello_interval_s=args.hello_interval)
     out = Path(args.out)
     restore = install_signal_teardown()
     run = TestbedRun(loaded, seed=args.seed, options=opts)

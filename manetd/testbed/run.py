@@ -63,7 +63,9 @@ class Fault:
     """A fault at mission time ``at_s`` (s).
 
     ``restart_babeld`` / ``kill_manetd`` act on ``node`` (SIGTERM and start again /
-    SIGKILL and start again after ``restart_after_s`` s); ``mesh_loss`` adds
+    SIGKILL and start again after ``restart_after_s`` s); ``node`` None picks a
+    relay at that moment (a support robot whose daemon says it is on the path, else
+    the agent's first hop to the base, else the first robot); ``mesh_loss`` adds
     ``loss`` (fraction) of frame loss on every link of the mesh (the link
     emulator's loss: the testbed kernel may have no netem), ``mesh_loss_clear``
     removes it.
@@ -90,6 +92,8 @@ class RunOptions:
     finished_grace_s: float = 3.0
     finish_tolerance_m: float = 1.0
     faults: tuple[Fault, ...] = ()
+    hello_interval_s: float | None = None
+    """babeld's hello interval (s); None: the scenario's ``routing.hello_interval_s``."""
     warmup_timeout_s: float = 30.0
     startup_timeout_s: float = 60.0
     prefix: str | None = None
@@ -268,7 +272,7 @@ class TestbedRun:
         self.world = TestbedWorld(self.loaded, self.work / "dev", seed=self.seed)
         self.emu = LinkEmulator(self.mesh)
         self._apply_links()
-        hello = scn.routing.hello_interval_s
+        hello = self.opt.hello_interval_s or scn.routing.hello_interval_s
         for n in self.ids:
             cmd = babeld_command(self.mesh, n, self.work, hello)
             # keep babeld's log in logs/ and its pid/state files in the work dir
@@ -364,21 +368,40 @@ class TestbedRun:
         self.acc.link_checks += 1
         return self.emu.apply(out)
 
+    def current_relay(self) -> str:
+        """A support robot on the path now (see :class:`Fault`)."""
+        assert self.poller is not None
+        robots = [r.id for r in self.scn.robots]
+        if not robots:
+            raise TestbedError("the scenario has no support robot to act on")
+        for r in robots:
+            if (self.poller.latest(r, max_age_s=3.0) or {}).get("on_path"):
+                return r
+        hop = ((self.poller.latest(self.agent, max_age_s=3.0) or {}).get("path") or {}).get(
+            "hop_to_base")
+        return str(hop) if hop in robots else robots[0]
+
     def _do_fault(self, f: Fault) -> None:
         now = self.mission_s
-        rec: dict[str, Any] = {"at_s": round(now, 2), "action": f.action, "node": f.node}
+        node = f.node
+        if node is None and f.action in ("restart_babeld", "kill_manetd"):
+            node = self.current_relay()
+        rec: dict[str, Any] = {"at_s": round(now, 2), "action": f.action, "node": node}
         if f.action == "restart_babeld":
-            assert f.node is not None
-            self.babeld[f.node].restart()
+            assert node is not None
+            self.babeld[node].restart()
         elif f.action == "kill_manetd":
-            assert f.node is not None
-            proc = self.manetd[f.node]
+            assert node is not None
+            proc = self.manetd[node]
             proc.kill()
             self._pending.append((now + f.restart_after_s, proc.start))
         elif f.action == "mesh_loss":
             self.extra_loss = f.loss
             rec["loss"] = f.loss
             self._apply_links()
+            assert self.emu is not None
+            in_range = [self.emu.loss_percent(a, b) for (a, b), v in self.delivery.items() if v > 0]
+            rec["min_loss_percent_in_range"] = min(in_range) if in_range else None
         elif f.action == "mesh_loss_clear":
             self.extra_loss = 0.0
             self._apply_links()

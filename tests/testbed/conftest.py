@@ -1,15 +1,26 @@
-"""Testbed fixtures: root and babeld required; under CI=true these tests must run."""
+"""Testbed fixtures: root and babeld required; under CI=true these tests must run.
+
+``make_run`` builds :class:`~manetd.testbed.run.TestbedRun` objects from the shipped
+scenarios and, after the test (also when it fails), tears them down and asserts
+that nothing of theirs is left: no namespace, no process (babeld, manetd,
+telemetry, logger) by pid, no run record, no mesh link in the host namespace.
+"""
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import Any
 
 import pytest
 
 from manetd.testbed.netns import existing_namespaces
+
+ROOT = Path(__file__).resolve().parents[2]
+SCENARIOS = ROOT / "configs" / "scenarios"
 
 
 def require_root_and_babeld() -> None:
@@ -27,11 +38,59 @@ def require_root_and_babeld() -> None:
         pytest.skip(reason)
 
 
+def host_mesh_links() -> set[str]:
+    """Names of links in the host namespace that look like the testbed's."""
+    import subprocess
+
+    out = subprocess.run(["ip", "-json", "link", "show"], capture_output=True, text=True,
+                         check=False).stdout
+    names = {str(e.get("ifname", "")) for e in json.loads(out or "[]")}
+    return {n for n in names if n == "mesh0" or n == "br0" or (n[:1] == "v" and n[1:].isdigit())}
+
+
 @pytest.fixture
 def testbed_env(tmp_path: Path) -> Iterator[Path]:
     """A run directory; fails the test if it leaves a namespace behind."""
     require_root_and_babeld()
     before = existing_namespaces()
+    links_before = host_mesh_links()
     yield tmp_path
     leaked = existing_namespaces() - before
     assert not leaked, f"namespaces left behind: {sorted(leaked)}"
+    assert host_mesh_links() <= links_before, "mesh links left in the host namespace"
+
+
+def assert_nothing_left(run: Any) -> None:
+    """No namespace, process or record of ``run`` remains."""
+    from manetd.testbed.run import leftover_pids
+
+    if run.mesh is not None:
+        left = [ns for ns in existing_namespaces() if ns.startswith(run.mesh.prefix + "-")]
+        assert not left, f"namespaces left: {left}"
+        assert not run.mesh.record.path.exists(), "run record left"
+    pids = run.all_pids
+    assert not leftover_pids(pids), f"processes left: {leftover_pids(pids)}"
+    assert not run.work.exists(), f"work directory left: {run.work}"
+
+
+@pytest.fixture
+def make_run(testbed_env: Path) -> Iterator[Callable[..., Any]]:
+    """``make_run(scenario_name, **RunOptions fields)`` -> an unstarted TestbedRun."""
+    from manetd.sim.scenario import load_scenario
+    from manetd.testbed.run import RunOptions, TestbedRun
+
+    runs: list[TestbedRun] = []
+
+    def make(name: str, **options: Any) -> TestbedRun:
+        loaded = load_scenario(SCENARIOS / f"{name}.yaml")
+        run = TestbedRun(loaded, options=RunOptions(state_dir=testbed_env / "state", **options))
+        runs.append(run)
+        return run
+
+    yield make
+    problems = []
+    for run in runs:
+        problems += run.close()
+    for run in runs:
+        assert_nothing_left(run)
+    assert not problems, problems

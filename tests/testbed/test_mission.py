@@ -1,0 +1,71 @@
+"""The short mission in the testbed (base, 2 support robots, agent; straight 60 m
+corridor; real babeld, manetd, telemetry and logger), without and with faults on a
+relay. Each test takes about two minutes of real time."""
+
+from __future__ import annotations
+
+import json
+import signal
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from manetd.testbed.run import Fault
+
+pytestmark = pytest.mark.netns
+
+
+def test_short_mission_reaches_55_m_with_low_loss(make_run: Callable[..., Any],
+                                                   tmp_path: Path) -> None:
+    run = make_run("testbed_short")
+    run.start()
+    assert run.run_mission(), "the agent never reached its last waypoint"
+    m = run.finish()
+    report = run.write_report(m, tmp_path / "report", plots=False)
+    print(json.dumps({k: m[k] for k in ("max_agent_distance_m", "packets_sent", "packets_lost",
+                                        "loss_ratio", "longest_outage_s", "physics_rate_hz",
+                                        "link_updates", "sim_time_s")}))
+    assert not m["crashes"], m["crashes"]
+    assert m["max_agent_distance_m"] >= 55.0
+    # ~110 s of mission at 10 Hz: the logger heard a real run, and lost at most 5 %
+    assert m["packets_sent"] >= 800
+    assert m["loss_ratio"] <= 0.05, m["logger"]
+    assert m["physics_rate_hz"] >= 20.0
+    # the report is the simulator's plus the logger's and the logs
+    saved = json.loads((report / "metrics.json").read_text())
+    assert saved["max_agent_distance_m"] == pytest.approx(m["max_agent_distance_m"])
+    assert (report / "trace.npz").exists() and (report / "telemetry.npz").exists()
+    assert list((report / "loss").glob("*-summary.json"))
+    assert (report / "logs" / "manetd-agent.log").exists()
+
+
+def test_faults_on_a_relay_no_crash_mission_finishes(make_run: Callable[..., Any]) -> None:
+    faults = (
+        Fault(at_s=40.0, action="restart_babeld"),
+        Fault(at_s=55.0, action="kill_manetd", restart_after_s=1.0),
+        Fault(at_s=65.0, action="mesh_loss", loss=0.2),
+        Fault(at_s=90.0, action="mesh_loss_clear"),
+    )
+    run = make_run("testbed_short", faults=faults)
+    run.start()
+    finished = run.run_mission()
+    done = {f["action"]: f for f in run.acc.faults_done}
+    assert set(done) == {"restart_babeld", "kill_manetd", "mesh_loss", "mesh_loss_clear"}, done
+    # every link in range really dropped >= 20 % of frames while the fault lasted
+    assert done["mesh_loss"]["min_loss_percent_in_range"] >= 20
+    alive_before_stop = {p.name: p.alive for p in run._procs()}
+    m = run.finish()
+    print(json.dumps({k: m[k] for k in ("max_agent_distance_m", "loss_ratio", "faults",
+                                        "crashes", "sim_time_s")}))
+    assert finished, "the agent never reached its last waypoint"
+    assert all(alive_before_stop.values()), alive_before_stop
+    assert not m["crashes"], m["crashes"]
+    relay_b = done["restart_babeld"]["node"]
+    relay_m = done["kill_manetd"]["node"]
+    assert run.babeld[relay_b].starts == 2
+    mexits = m["process_exits"][f"manetd-{relay_m}"]
+    assert [e["signal"] for e in mexits] == [signal.SIGKILL, signal.SIGTERM]
+    assert mexits[1]["returncode"] == 0  # the restarted daemon ran to the end and stopped cleanly
+    assert m["max_agent_distance_m"] >= 55.0
