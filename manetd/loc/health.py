@@ -15,15 +15,17 @@ estimate is unhealthy (first failing rule gives the reason) when
 6. the lines that would fix the worst-constrained direction fit no wall: with
    the position information ``I = sum n_i n_i^T / var(r_i)`` (1/m^2) over the
    window's lines of well-known direction (``weak_max_sigma_alpha_rad``; ``n_i``
-   the world normal of line ``i``), ``u`` the weakest
-   direction of ``I`` over the matched lines, more than
-   ``max_weak_unmatched_frac`` of ``u^T I_all u`` is unmatched, once the window's
-   lines would fix that direction to ``min_weak_sigma_m`` or better
-   (``u^T I_all u >= 1 / min_weak_sigma_m^2``). In a corridor the side walls fix only
-   the lateral position; a robot whose estimate is off along the corridor still
-   matches them, but not the door jambs and end walls across it.
+   the world normal of line ``i``), ``u`` the weakest direction of ``I`` over the
+   matched lines, more than ``max_weak_unmatched_frac`` of ``u^T I_all u`` is
+   unmatched, once the window's lines would fix that direction to
+   ``min_weak_sigma_m`` or better (``u^T I_all u >= 1 / min_weak_sigma_m^2``). In a
+   corridor the side walls fix only the lateral position; a robot whose estimate
+   is off along the corridor still matches them, but not the door jambs and end
+   walls across it (so such an error shows only while those are in view).
 
-Figures are in SI units; :meth:`LocHealth.as_dict` gives them to ``manetd status``.
+Rules 4 to 6 must hold for ``confirm_scans`` scans in a row (one odd scan does
+not flag the estimate). Figures are in SI units; :meth:`LocHealth.as_dict` gives
+them to ``manetd status``.
 """
 
 from __future__ import annotations
@@ -98,13 +100,18 @@ class HealthMonitor:
         self.scans_since_match = 0
         self.invalid_returns = 0
         self.bad_inputs = 0
+        self._soft_streak = 0
+        self._soft_reason = ""
+        self._matched_lines = 0.0
+        self._mean_nis = self._unmatched = self._weak = math.nan
 
     def record(self, figures: ScanFigures, invalid_returns: int) -> None:
-        """Add one processed scan."""
+        """Add one processed scan and evaluate the window rules (4 to 6)."""
         self._window.append(figures)
         self.scans += 1
         self.invalid_returns += invalid_returns
         self.scans_since_match = 0 if figures.matched else self.scans_since_match + 1
+        self._evaluate_window()
 
     def record_bad_input(self) -> None:
         """Count a malformed scan or odometry reading."""
@@ -114,19 +121,36 @@ class HealthMonitor:
         """Forget the window (after a reset of the pose); counters are kept."""
         self._window.clear()
         self.scans_since_match = 0
+        self._evaluate_window()
 
-    def health(self, covariance: FloatArray) -> LocHealth:
-        """Health for the filter's current ``covariance`` (3x3)."""
+    def _evaluate_window(self) -> None:
         lim = self._limits
         win = list(self._window)
         n = len(win)
         matched = sum(f.matched for f in win)
-        nis_sum = sum(f.nis_sum for f in win)
         long_lines = sum(f.long_lines for f in win)
         long_matched = sum(f.long_matched for f in win)
-        mean_nis = nis_sum / matched if matched else math.nan
-        unmatched = 1.0 - long_matched / long_lines if long_lines else math.nan
-        weak = self._weak_unmatched(win)
+        self._matched_lines = matched / n if n else 0.0
+        self._mean_nis = sum(f.nis_sum for f in win) / matched if matched else math.nan
+        self._unmatched = 1.0 - long_matched / long_lines if long_lines else math.nan
+        self._weak = self._weak_unmatched(win)
+        if matched and self._mean_nis > lim.max_mean_nis:
+            soft = (f"innovations too large: mean NIS {self._mean_nis:.1f} > "
+                    f"{lim.max_mean_nis:.1f}")
+        elif long_lines and self._unmatched > lim.max_unmatched_frac:
+            soft = (f"{100.0 * self._unmatched:.0f} % of long lines fit no wall "
+                    f"(limit {100.0 * lim.max_unmatched_frac:.0f} %)")
+        elif self._weak > lim.max_weak_unmatched_frac:
+            soft = (f"{100.0 * self._weak:.0f} % of the lines across the weakest direction "
+                    f"fit no wall (limit {100.0 * lim.max_weak_unmatched_frac:.0f} %)")
+        else:
+            soft = ""
+        self._soft_streak = self._soft_streak + 1 if soft and n else 0
+        self._soft_reason = soft
+
+    def health(self, covariance: FloatArray) -> LocHealth:
+        """Health for the filter's current ``covariance`` (3x3)."""
+        lim = self._limits
         pos_sigma = math.sqrt(max(float(np.linalg.eigvalsh(covariance[:2, :2])[-1]), 0.0))
         head_sigma = math.sqrt(max(float(covariance[2, 2]), 0.0))
         odometry_only = self.scans == 0 or self.scans_since_match >= lim.max_scans_unmatched
@@ -140,22 +164,16 @@ class HealthMonitor:
         elif head_sigma > lim.max_heading_sigma_rad:
             reason = (f"heading uncertain: sigma {math.degrees(head_sigma):.1f} deg > "
                       f"{math.degrees(lim.max_heading_sigma_rad):.1f} deg")
-        elif matched and mean_nis > lim.max_mean_nis:
-            reason = f"innovations too large: mean NIS {mean_nis:.1f} > {lim.max_mean_nis:.1f}"
-        elif long_lines and unmatched > lim.max_unmatched_frac:
-            reason = (f"{100.0 * unmatched:.0f} % of long lines fit no wall "
-                      f"(limit {100.0 * lim.max_unmatched_frac:.0f} %)")
-        elif weak > lim.max_weak_unmatched_frac:
-            reason = (f"{100.0 * weak:.0f} % of the lines across the weakest direction fit "
-                      f"no wall (limit {100.0 * lim.max_weak_unmatched_frac:.0f} %)")
+        elif self._soft_streak >= lim.confirm_scans:
+            reason = self._soft_reason
         else:
             reason = "ok"
         return LocHealth(
             healthy=reason == "ok", reason=reason,
             mode="odometry" if odometry_only else "map",
-            matched_lines=matched / n if n else 0.0, mean_nis=mean_nis,
-            unmatched_frac=unmatched, weak_unmatched_frac=weak, position_sigma_m=pos_sigma,
-            heading_sigma_rad=head_sigma, scans=self.scans,
+            matched_lines=self._matched_lines, mean_nis=self._mean_nis,
+            unmatched_frac=self._unmatched, weak_unmatched_frac=self._weak,
+            position_sigma_m=pos_sigma, heading_sigma_rad=head_sigma, scans=self.scans,
             scans_since_match=self.scans_since_match,
             invalid_returns=self.invalid_returns, bad_inputs=self.bad_inputs)
 

@@ -102,6 +102,8 @@ class HealthLimits:
                               "doc": "scans over which the figures are taken"})
     max_scans_unmatched: int = field(default=10, metadata={"ge": 1,
                                      "doc": "consecutive scans without a match: odometry only"})
+    confirm_scans: int = field(default=3, metadata={"ge": 1,
+                               "doc": "scans in a row a window rule must hold"})
     max_mean_nis: float = field(default=6.0, metadata={"gt": 0.0,
                                 "doc": "mean normalised innovation (2 dof, expected 2)"})
     max_unmatched_frac: float = field(default=0.5, metadata={"gt": 0.0, "le": 1.0,

@@ -73,10 +73,15 @@ def _first_unhealthy(res: RunResult, after: int) -> int | None:
     return next((i for i, h in enumerate(res.health) if i >= after and not h.healthy), None)
 
 
-@pytest.mark.parametrize("jump", [(3.0, 0.0, 0.0), (0.0, 0.5, 0.0), (1.5, 0.3, 0.5)])
-def test_kidnapped_robot_is_reported_unhealthy(jump: tuple[float, float, float]) -> None:
+@pytest.mark.parametrize("jump, flagged", [
+    ((3.0, 0.0, 0.0), 0.7),  # along the corridor: seen only while door jambs are in view
+    ((0.0, 0.5, 0.0), 0.9),
+    ((1.5, 0.3, 0.5), 0.9),
+])
+def test_kidnapped_robot_is_reported_unhealthy(jump: tuple[float, float, float],
+                                               flagged: float) -> None:
     """Moved without odometry at scan 150: unhealthy within 2 s (20 scans) and for
-    most of the rest of the run, never silently wrong."""
+    most (``flagged``) of the time its estimate is wrong afterwards."""
     def kidnap(step: int, p: Pose) -> Pose:
         return Pose(p.x_m + jump[0], p.y_m + jump[1], p.theta_rad + jump[2]) if step == 300 else p
 
@@ -87,11 +92,16 @@ def test_kidnapped_robot_is_reported_unhealthy(jump: tuple[float, float, float])
     errors = res.ekf.position_errors_m
     wrong = [h for h, e in zip(res.health[150:], errors[150:], strict=True) if e > 0.3]
     assert wrong, "the kidnapping should leave the estimate wrong"
-    assert np.mean([not h.healthy for h in wrong]) >= 0.8
+    assert np.mean([not h.healthy for h in wrong]) >= flagged
 
 
-@pytest.mark.parametrize("offset", [(0.7, 0.0, 0.0), (0.0, 0.5, 0.0), (1.0, 0.5, 0.3)])
-def test_badly_initialised_robot_is_reported_unhealthy(offset: tuple[float, float, float]) -> None:
+@pytest.mark.parametrize("offset, flagged", [
+    ((0.7, 0.0, 0.0), 0.7),  # along the corridor
+    ((0.0, 0.5, 0.0), 0.9),
+    ((1.0, 0.5, 0.3), 0.9),
+])
+def test_badly_initialised_robot_is_reported_unhealthy(offset: tuple[float, float, float],
+                                                       flagged: float) -> None:
     """A wrong initial pose with a confident covariance: unhealthy, with a reason,
     for most of the time it is wrong (an error along the corridor shows only while
     door jambs are in view)."""
@@ -101,7 +111,7 @@ def test_badly_initialised_robot_is_reported_unhealthy(offset: tuple[float, floa
     errors = res.ekf.position_errors_m
     wrong = [h for h, e in zip(res.health, errors, strict=True) if e > 0.3]
     assert len(wrong) > 200
-    assert np.mean([not h.healthy for h in wrong]) >= 0.8
+    assert np.mean([not h.healthy for h in wrong]) >= flagged
     assert all(h.reason != "ok" for h in wrong if not h.healthy)
 
 
