@@ -47,6 +47,7 @@ from typing import Literal
 from manetd.control.unicycle import DriveGeometry
 from manetd.hw.khepera import KheperaConfig
 from manetd.hw.urg import UrgConfig
+from manetd.loc.params import LocParams
 from manetd.mission.params import BrainParams
 from manetd.yamlconf import ConfigError, load_file
 
@@ -240,10 +241,13 @@ class HardwareSection:
 
 @dataclass(frozen=True)
 class LocalizationSection:
-    """Pose source: ``odometry`` (wheel encoders) or ``ekf`` (line features on ``map``)."""
+    """Pose source: ``odometry`` (wheel encoders) or ``ekf``: odometry corrected by the
+    laser's line features on the walls of ``map`` (a :mod:`manetd.worldmap` file),
+    :class:`manetd.loc.ekf.LineEkf` with the settings ``ekf``."""
 
     mode: Literal["odometry", "ekf"] = "odometry"
     map: str = ""
+    ekf: LocParams = field(default_factory=LocParams)
 
     def validate(self) -> None:
         if self.mode == "ekf" and not self.map:
@@ -304,6 +308,9 @@ class DaemonConfig:
             if ipaddress.ip_address(self.beacons.bind_address).version != own.version:
                 raise ConfigError("", "beacons.bind_address", "is not the same IP version as the roster",
                                   "bind an address of the roster's family")
+        if self.localization.mode == "ekf" and (self.hardware.laser.backend == "none" or not self.mobile):
+            raise ConfigError("", "localization.mode", "ekf needs wheels (odometry) and a laser",
+                              "use mode: odometry or configure both devices")
         if kind != "base" and self.hardware.base.backend == "none":
             raise ConfigError("", "hardware.base.backend", f"a {kind} needs wheels, got none",
                               "use khepera3")

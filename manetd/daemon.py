@@ -154,13 +154,24 @@ class Decider(Protocol):
     def snapshot(self) -> Mapping[str, Any]: ...
 
 
+class Localizer(Protocol):
+    """Pose estimate from odometry and laser scans (``manetd.loc``)."""
+
+    def update(self, odometry: Pose, scan: LaserScan | None) -> Pose:
+        """The pose (m, rad) given the latest odometry pose and a fresh scan (or None)."""
+        ...
+
+    def snapshot(self) -> Mapping[str, Any]: ...
+
+
 ObstacleFn = Callable[[LaserScan, Pose], Sequence[Obstacle]]
 
 
 @dataclass
 class Parts:
     """The parts one daemon joins. ``wheels``/``laser`` are None on a node without
-    them (the base). ``obstacles`` turns a scan into world-frame obstacles."""
+    them (the base). ``obstacles`` turns a scan into world-frame obstacles;
+    ``localizer`` (optional) corrects the odometry pose with the scans."""
 
     decider: Decider
     routes: Routes
@@ -168,6 +179,7 @@ class Parts:
     wheels: Wheels | None = None
     laser: Laser | None = None
     obstacles: ObstacleFn | None = None
+    localizer: Localizer | None = None
 
 
 # ----------------------------------------------------------------------------- daemon
@@ -360,22 +372,31 @@ class Daemon:
         """One control step at loop time ``now_s`` (s)."""
         p = self.parts
         cfg = self.cfg
-        if p.wheels is not None:
-            self.pose = p.wheels.pose()
-        pose = self.pose
-        obstacles: Sequence[Obstacle] = ()
+        scan: LaserScan | None = None
         fresh = False
         if p.laser is not None:
             scan = p.laser.latest()
             if scan is None or "laser" in self.task_failures:
                 self.laser_state = "missing"
+                scan = None
             elif now_s - scan.stamp_s > cfg.control.laser_stale_s:
                 self.laser_state = "stale"
+                scan = None
             else:
                 fresh = True
                 self.laser_state = "fresh"
-                if p.obstacles is not None:
-                    obstacles = p.obstacles(scan, pose)
+        if p.wheels is not None:
+            self.pose = p.wheels.pose()
+            if p.localizer is not None:
+                try:
+                    self.pose = p.localizer.update(self.pose, scan)
+                except Exception as exc:  # a localization bug: keep the odometry pose
+                    self.errors["localizer"] += 1
+                    log.warning("localization failed: %s", exc)
+        pose = self.pose
+        obstacles: Sequence[Obstacle] = ()
+        if scan is not None and p.obstacles is not None:
+            obstacles = p.obstacles(scan, pose)
         self._route_view = routes = p.routes.view()
         inbox = p.link.drain()
         out = p.decider.step(now_s, pose, routes, inbox, obstacles)
@@ -454,7 +475,7 @@ class Daemon:
             driving = "creeping" if self.laser_state != "fresh" and p.laser is not None else "driving"
         parts_state: dict[str, Any] = {}
         for name, part in (("wheels", p.wheels), ("laser", p.laser), ("routes", p.routes),
-                           ("link", p.link)):
+                           ("link", p.link), ("localizer", p.localizer)):
             if part is not None:
                 try:
                     parts_state[name] = dict(part.snapshot())

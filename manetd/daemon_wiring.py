@@ -22,6 +22,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import dataclasses
+import math
 import os
 import threading
 import time
@@ -30,9 +31,10 @@ from typing import Any
 
 from manetd.config import DaemonConfig
 from manetd.daemon import Decision, LaserScan, Parts
-from manetd.geometry import Obstacle, Pose
+from manetd.geometry import Obstacle, Pose, wrap_angle
 from manetd.hw.khepera import KheperaConfig, KheperaDriver
 from manetd.hw.urg import Scan, UrgConfig, UrgDriver
+from manetd.loc.params import LocParams
 from manetd.mission.messages import Message
 from manetd.net.routeview import RouteView
 
@@ -229,6 +231,46 @@ class UrgLaser:
         return {"url": self._url, "state": self.state, **dataclasses.asdict(self.driver.stats)}
 
 
+class EkfLocalizer:
+    """Odometry corrected by laser lines on a known map (:class:`manetd.loc.ekf.LineEkf`).
+
+    Each tick the odometry increment since the last tick (in the robot frame of
+    the previous odometry pose) is the prediction; each new scan an update. A scan
+    the filter refuses is counted and leaves the estimate to odometry.
+    """
+
+    def __init__(self, map_path: str, initial: Pose, params: LocParams) -> None:
+        from manetd.loc.ekf import LineEkf
+        from manetd.worldmap import load_map
+
+        self.ekf = LineEkf(load_map(map_path), initial, params)
+        self._last_odometry: Pose | None = None
+        self._last_stamp_s: float | None = None
+        self.updates = 0
+        self.refused = 0
+
+    def update(self, odometry: Pose, scan: LaserScan | None) -> Pose:
+        last = self._last_odometry
+        self._last_odometry = odometry
+        if last is not None:
+            dxw, dyw = odometry.x_m - last.x_m, odometry.y_m - last.y_m
+            c, s = math.cos(last.theta_rad), math.sin(last.theta_rad)
+            self.ekf.predict_delta(c * dxw + s * dyw, -s * dxw + c * dyw,
+                                   wrap_angle(odometry.theta_rad - last.theta_rad))
+        if scan is not None and scan.stamp_s != self._last_stamp_s:
+            self._last_stamp_s = scan.stamp_s
+            try:
+                self.ekf.update(scan.ranges_m, scan.angles_rad)
+                self.updates += 1
+            except ValueError:
+                self.refused += 1
+        return self.ekf.pose
+
+    def snapshot(self) -> Mapping[str, Any]:
+        return {"mode": "ekf", "updates": self.updates, "refused_scans": self.refused,
+                "health": self.ekf.health().as_dict()}
+
+
 def build_parts(cfg: DaemonConfig) -> Parts:
     """The parts ``cfg`` names. Reads the team key (:class:`TeamKeyError` if unusable);
     opens nothing (the daemon opens the parts in order)."""
@@ -277,5 +319,9 @@ def build_parts(cfg: DaemonConfig) -> Parts:
             return scan_to_obstacles(scan.ranges_m, scan.angles_rad, pose, max_range, mount=mount,
                                      max_obstacles=max_obstacles)
 
+    localizer = None
+    if cfg.localization.mode == "ekf":
+        localizer = EkfLocalizer(cfg.localization.map, Pose(ip.x_m, ip.y_m, ip.theta_rad),
+                                 cfg.localization.ekf)
     return Parts(decider=BrainDecider(cfg), routes=routes, link=link, wheels=wheels, laser=laser,
-                 obstacles=obstacles)
+                 obstacles=obstacles, localizer=localizer)

@@ -98,6 +98,8 @@ BROKEN = [
     ("robot.yaml", "waypoints", [[1.0, 2.0]], "waypoints", "only the agent follows waypoints"),
     ("agent.yaml", "waypoints", [[1.0, 2.0, 3.0]], "waypoints[0]", "expected 2 items"),
     ("robot.yaml", "localization.mode", "ekf", "localization.map", "is empty with mode: ekf"),
+    ("base.yaml", "localization", {"mode": "ekf", "map": "m.yaml"}, "localization.mode",
+     "ekf needs wheels (odometry) and a laser"),
     ("robot.yaml", "node.id", _DELETE, "node.id", "missing required key"),
     ("robot.yaml", "mesh.routing.source", "static", "mesh.routing.static_routes", "is empty"),
 ]
