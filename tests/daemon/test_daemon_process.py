@@ -3,6 +3,7 @@ fake peers over loopback UDP: readiness, status, rate, watchdog, SIGTERM."""
 
 from __future__ import annotations
 
+import json
 import socket
 import subprocess
 import sys
@@ -47,6 +48,14 @@ def test_daemon_process_ready_status_rate_and_sigterm_stops_wheels(rehearsal: Da
             s.bind(("127.0.0.11", 0))  # the agent's address, wrong key
             s.sendto(b"\x9e" + bytes(60), (DAEMON_ADDRESS, r.port))
         st = r.status()
+        human = subprocess.run([sys.executable, "-m", "manetd.cli", "status", "--socket", str(r.status_path)],
+                               capture_output=True, text=True, timeout=30)
+        raw = subprocess.run([sys.executable, "-m", "manetd.cli", "status", "--json", "--config",
+                              str(r.config_path)], capture_output=True, text=True, timeout=30)
+    assert human.returncode == 0, human.stderr
+    assert "role off_path" in human.stdout and "neighbours  agent, base" in human.stdout
+    assert "period error p50" in human.stdout
+    assert raw.returncode == 0 and json.loads(raw.stdout)["node"] == "r1"
     # 20 Hz control: one wheel command per tick
     assert 17 <= len(cmds) - 1 <= 23
     assert st["role"] == "off_path"
@@ -72,6 +81,9 @@ def test_daemon_process_ready_status_rate_and_sigterm_stops_wheels(rehearsal: Da
     assert not r.status_path.exists()
     with pytest.raises(StatusError):
         query_status(r.status_path, 0.5)
+    gone = subprocess.run([sys.executable, "-m", "manetd.cli", "status", "--socket", str(r.status_path)],
+                          capture_output=True, text=True, timeout=30)
+    assert gone.returncode == 1 and "is manetd running?" in gone.stderr
 
 
 def test_run_rejects_a_broken_configuration(tmp_path: Path) -> None:
