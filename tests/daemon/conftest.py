@@ -7,7 +7,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
-from daemon_fakes import NotifyCapture
+from .daemon_fakes import NotifyCapture
 
 
 @pytest.fixture

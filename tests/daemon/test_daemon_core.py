@@ -8,7 +8,7 @@ import time
 from pathlib import Path
 
 import pytest
-from daemon_fakes import NotifyCapture, make_config, make_fakes
+from .daemon_fakes import NotifyCapture, make_config, make_fakes
 
 from manetd.daemon import Daemon, DaemonError
 from manetd.sdnotify import Notifier
@@ -205,7 +205,7 @@ async def test_hung_wheel_command_is_unhealthy(short_tmp: Path, notify: NotifyCa
 
 
 async def test_outbox_goes_to_the_link_and_inbox_is_drained(short_tmp: Path) -> None:
-    from daemon_fakes import FakeDecision, FakeOutgoing
+    from .daemon_fakes import FakeDecision, FakeOutgoing
 
     from manetd.mission.messages import HelpRelease
 

@@ -7,7 +7,7 @@ import math
 from typing import Any, cast
 
 import pytest
-from mission_world import ToyTeam
+from .mission_world import ToyTeam
 
 from manetd.mission.brain import Brain
 from manetd.mission.messages import PathMsg

@@ -6,7 +6,7 @@ from __future__ import annotations
 import math
 
 import pytest
-from mission_world import ToyTeam
+from .mission_world import ToyTeam
 
 from manetd.mission.brain import Brain
 from manetd.mission.messages import HelpAssign, HelpOffer, HelpRelease, HelpRequest
@@ -129,14 +129,14 @@ def test_requester_forgets_an_assign_the_helper_never_took() -> None:
     sent = q.start(0.0, "r1", "agent", (5.0, 0.0), ["h"])
     assert [d for d, _ in sent] == ["h"] and q.requests_sent == 1
     assert q.on_offer(HelpOffer("h", "r1", 1, 3.0)) is None
-    res = q.poll(0.3, (5.0, 0.0), Role.OFF_PATH, False, True, True)
+    res = q.poll(0.3, (5.0, 0.0), Role.OFF_PATH, False, True)
     assert res is not None and isinstance(res[1], HelpAssign) and q.state == "assigned"
     # the assign was lost: h still beacons as a free off-path robot
-    assert q.poll(1.0, (5.0, 0.0), Role.OFF_PATH, False, True, True) is None and q.state == "assigned"
-    assert q.poll(1.4, (5.0, 0.0), Role.OFF_PATH, False, True, True) is None
+    assert q.poll(1.0, (5.0, 0.0), Role.OFF_PATH, False, True) is None and q.state == "assigned"
+    assert q.poll(1.4, (5.0, 0.0), Role.OFF_PATH, False, True) is None
     assert q.state == "idle" and q.unconfirmed == 1
     # a helper that took it up (beacons as HELPER) is kept
     q.start(2.5, "r1", "agent", (5.0, 0.0), ["h"])
     q.on_offer(HelpOffer("h", "r1", 2, 3.0))
-    q.poll(2.8, (5.0, 0.0), Role.OFF_PATH, False, True, True)
-    assert q.poll(10.0, (5.0, 0.0), Role.HELPER, False, True, True) is None and q.state == "assigned"
+    q.poll(2.9, (5.0, 0.0), Role.OFF_PATH, False, True)
+    assert q.poll(10.0, (5.0, 0.0), Role.HELPER, False, True) is None and q.state == "assigned"

@@ -6,7 +6,7 @@ from __future__ import annotations
 import math
 
 import pytest
-from mission_world import ToyTeam
+from .mission_world import ToyTeam
 
 from manetd.mission.brain import Brain
 from manetd.mission.params import BrainParams
