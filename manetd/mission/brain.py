@@ -440,8 +440,7 @@ class Brain:
                     self._target = goal
                     if goal is not None:
                         tasks.append(goal_task(px, py, goal[0], goal[1], p.goal_gain_per_s))
-                    self._poll_help(now_s, px, py, None, None, out, on_path=False,
-                                    keep=self._hop_agent is None)
+                    self._poll_help(now_s, px, py, None, None, out, on_path=False)
                     return
 
         if on_path:
@@ -456,15 +455,19 @@ class Brain:
                 self._bisector_tasks(px, py, pp, sp, tasks)
             else:
                 self._target = None
-            self._poll_help(now_s, px, py, pp, sp, out, on_path=True, keep=True)
+            self._poll_help(now_s, px, py, pp, sp, out, on_path=True)
             return
 
         self._predecessor = None
         self._successor = None
-        self._poll_help(now_s, px, py, None, None, out, on_path=False, keep=self._hop_agent is None)
+        self._poll_help(now_s, px, py, None, None, out, on_path=False)
         a = self.responder.assignment
         if a is not None:
             self.role = Role.HELPER
+            if self.requester.state != "idle":  # a helper is not a relay: its own request ends
+                notice = self.requester.cancel(now_s)
+                if notice is not None:
+                    self._send(out, notice[0], notice[1])
             # the link's ends as last heard: an end that fell silent (a cut-off agent)
             # stays where the link broke, which is where help is needed
             ap = table.last_position(a.a)
@@ -528,29 +531,33 @@ class Brain:
                 tasks.append(distance_task(px, py, anchor[0], anchor[1], reach, p.goal_gain_per_s))
 
     def _poll_help(self, now_s: float, px: float, py: float, pp: tuple[float, float] | None,
-                   sp: tuple[float, float] | None, out: list[Outgoing], on_path: bool,
-                   keep: bool) -> None:
+                   sp: tuple[float, float] | None, out: list[Outgoing], on_path: bool) -> None:
         """Run the requester side: start a request on a stretched link, assign, release.
 
-        ``pp``/``sp``: predecessor's and successor's positions (m) while on the path;
-        ``keep``: a running request or assignment is still wanted (on the path, or off it
-        only because the agent is cut off: the helper is what will reconnect it).
+        ``pp``/``sp``: predecessor's and successor's positions (m) while on the path. Off
+        the path a running request goes on: a robot is off the path mostly because the
+        agent is cut off, and then the helper is what will reconnect it.
         """
         p = self.params
         req = self.requester
         dp = _hypot(pp[0] - px, pp[1] - py) if pp is not None else 0.0
         ds = _hypot(sp[0] - px, sp[1] - py) if sp is not None else 0.0
         longest = max(dp, ds)
-        if on_path and req.state == "idle" and longest > p.help_fraction * p.r_max_m:
-            other = self._predecessor if dp >= ds else self._successor
-            op = pp if dp >= ds else sp
+        limit = p.help_fraction * p.r_max_m
+        if on_path and req.state == "idle" and longest > limit:
+            # the successor's link first: it is nearer the agent
+            rank = len(self.path.last_hops)
+            if ds > limit:
+                other, op = self._successor, sp
+            else:
+                other, op, rank = self._predecessor, pp, rank + 1
             if other is not None and op is not None:
                 me = self.node_id
                 cands = [e.beacon.sender for e in self.table.fresh_entries(now_s)
                          if e.beacon.role in _ASKABLE and e.beacon.sender not in
                          (me, self.base_id, self.agent_id)]
                 mid = (0.5 * (px + op[0]), 0.5 * (py + op[1]))
-                for dest, msg in req.start(now_s, me, other, mid, cands):
+                for dest, msg in req.start(now_s, me, other, mid, cands, rank):
                     self._send(out, dest, msg)
             return
         if req.state == "idle":
@@ -565,7 +572,7 @@ class Brain:
         helper_b = self.table.fresh(req.helper, now_s)
         helper_on_path = helper_b is not None and helper_b.on_path
         res = req.poll(now_s, cur_mid, None if helper_b is None else helper_b.role, helper_on_path,
-                       longest > p.help_release_fraction * p.r_max_m, keep)
+                       longest > p.help_release_fraction * p.r_max_m)
         if res is not None:
             self._send(out, res[0], res[1])
 

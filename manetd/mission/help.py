@@ -4,14 +4,13 @@ Requester (an on-path robot whose link ``a-b`` to its predecessor or successor i
 longer than ``help_fraction * r_max_m``):
 
 1. sends a :class:`HelpRequest` to each off-path one-hop neighbour (free ones, and
-   helpers, which may switch to a link that reaches the agent, see below);
+   helpers, which may switch to a link nearer the agent, see below);
 2. collects :class:`HelpOffer` answers for ``help_offer_window_s``;
 3. sends exactly one :class:`HelpAssign` to the closest offerer (ties by name), or,
    with no offer, tries again after ``help_retry_s``;
-4. sends :class:`HelpRelease` once the helper is on the path, both links are shorter
-   than ``help_release_fraction * r_max_m``, it left the path while the agent is still
-   reachable (the path moved elsewhere), or after ``help_timeout_s``. An agent cut off
-   from the chain keeps the help going: the helper is what will reconnect it.
+4. sends :class:`HelpRelease` once the helper is on the path, the link is shorter
+   than ``help_release_fraction * r_max_m``, or after ``help_timeout_s``; leaving the
+   path does not end it (an agent cut off from the chain is when help matters most).
 5. forgets the assignment without a word when the helper says it ended it (a
    :class:`HelpRelease` from the helper), or when the helper still beacons as a free
    off-path robot ``help_confirm_s`` after the assign (the assign was lost).
@@ -19,11 +18,12 @@ longer than ``help_fraction * r_max_m``):
 Responder (an off-path robot): offers to one request at a time; accepts an assign only
 for a request it offered to; then helps until released, until it is on the path itself,
 or until ``help_timeout_s`` passes, and then tells the requester (:class:`HelpRelease`
-with itself as sender and helper). A helper whose link does not reach the agent still
-answers requests for a link that does, and on such an assign leaves its first
-requester (telling it): the link to the agent is the one that breaks first (the chain
-lags the agent), and with hop-count routing a relay joins the path only when the link
-it stands in breaks.
+with itself as sender and helper). A helper still answers requests for a link nearer
+the agent than its own (``HelpRequest.links_to_agent``; the link to the agent first),
+and on such an assign leaves its first requester, telling it. Help thus flows towards
+the agent: the chain lags the agent, so the link to it is the one that breaks first,
+and with hop-count routing a relay joins the path only when the link it stands in
+breaks. A requester asks for its successor's link before its predecessor's.
 """
 
 from __future__ import annotations
@@ -77,9 +77,10 @@ class HelpRequester:
         return None
 
     def start(self, now_s: float, a: NodeId, b: NodeId, midpoint: tuple[float, float],
-              candidates: Sequence[NodeId]) -> list[tuple[NodeId, HelpRequest]]:
-        """Ask ``candidates`` (free off-path neighbours) to help link ``a-b``; returns
-        the requests to send, by destination. Does nothing while paused or busy."""
+              candidates: Sequence[NodeId], links_to_agent: int = 0) -> list[tuple[NodeId, HelpRequest]]:
+        """Ask ``candidates`` (off-path neighbours) to help link ``a-b``, the
+        ``links_to_agent``-th from the agent (0: unknown); returns the requests to send,
+        by destination. Does nothing while paused or busy."""
         if self.state != "idle" or now_s < self.next_request_s:
             return []
         if not candidates:
@@ -93,24 +94,20 @@ class HelpRequester:
         self.offers = {}
         self.since_s = now_s
         req = HelpRequest(sender=self.self_id, request_id=self.request_id, a=a, b=b,
-                          x_m=midpoint[0], y_m=midpoint[1], time_s=now_s)
+                          x_m=midpoint[0], y_m=midpoint[1], time_s=now_s, links_to_agent=links_to_agent)
         return [(c, req) for c in sorted(candidates)]
 
     def poll(self, now_s: float, midpoint: tuple[float, float] | None, helper_role: Role | None,
-             helper_on_path: bool, still_stretched: bool,
-             wanted: bool) -> tuple[NodeId, HelpAssign | HelpRelease] | None:
+             helper_on_path: bool, still_stretched: bool) -> tuple[NodeId, HelpAssign | HelpRelease] | None:
         """Advance in time; return the one message to send now, with its destination.
 
         ``midpoint`` is the current midpoint of the stretched link (m), None if unknown;
         ``helper_role``/``helper_on_path`` what the assigned helper's fresh beacon says
         (None: not heard); ``still_stretched`` whether a link is above the release
-        threshold; ``wanted`` False once the requester has no more use for help.
+        threshold.
         """
         p = self.params
         if self.state == "collecting":
-            if not wanted:
-                self._idle(now_s)
-                return None
             if now_s - self.since_s < p.help_offer_window_s:
                 return None
             if not self.offers or self.link is None or midpoint is None:
@@ -124,7 +121,7 @@ class HelpRequester:
             return helper, HelpAssign(sender=self.self_id, request_id=self.request_id, helper=helper,
                                       a=a, b=b, x_m=midpoint[0], y_m=midpoint[1])
         if self.state == "assigned" and self.helper is not None and (
-                helper_on_path or not still_stretched or not wanted
+                helper_on_path or not still_stretched
                 or now_s - self.since_s > p.help_timeout_s):
             helper = self.helper
             self._idle(now_s)
@@ -134,6 +131,15 @@ class HelpRequester:
             self.unconfirmed += 1
             self._idle(now_s)  # the assign never took (lost, or it went elsewhere)
         return None
+
+    def cancel(self, now_s: float) -> tuple[NodeId, HelpRelease] | None:
+        """Drop a running request (this node became a helper itself); the release to
+        send to an assigned helper, if any."""
+        helper = self.helper if self.state == "assigned" else None
+        self._idle(now_s)
+        if helper is None:
+            return None
+        return helper, HelpRelease(sender=self.self_id, request_id=self.request_id, helper=helper)
 
     def _idle(self, now_s: float) -> None:
         self.state = "idle"
@@ -149,18 +155,27 @@ class HelpRequester:
                 "requests_sent": self.requests_sent, "unconfirmed": self.unconfirmed}
 
 
+def _rank(links_to_agent: int, a: NodeId, b: NodeId, agent_id: NodeId) -> int:
+    """Urgency of a link: its place counted from the agent (1 = the link to the agent);
+    unknown (0) counts as least urgent."""
+    if agent_id in (a, b):
+        return 1
+    return links_to_agent if links_to_agent > 0 else 1 << 30
+
+
 class HelpResponder:
     """The helper side of one node. Times in s, positions in m. ``agent_id`` names the
-    agent: a link that reaches it is the urgent kind (see the module docstring)."""
+    agent (a link that reaches it is the most urgent, see the module docstring)."""
 
     def __init__(self, self_id: NodeId, agent_id: NodeId, params: BrainParams) -> None:
         self.self_id = self_id
         self.agent_id = agent_id
         self.params = params
         self.offered_to: tuple[NodeId, int] | None = None
-        self.offered_urgent = False
+        self.offered_rank = 0
         self.offered_s = -math.inf
         self.assignment: HelpAssign | None = None
+        self.assigned_rank = 0
         self.assigned_s = 0.0
         self.ended: tuple[NodeId, int] | None = None
         """(requester, request_id) of the assignment that ended here last."""
@@ -169,31 +184,28 @@ class HelpResponder:
     def helping(self) -> bool:
         return self.assignment is not None
 
-    def _urgent(self, a: NodeId, b: NodeId) -> bool:
-        return self.agent_id in (a, b)
-
     def on_request(self, msg: HelpRequest, now_s: float, own_xy: tuple[float, float],
                    free: bool) -> HelpOffer | None:
         """An offer to send back to ``msg.sender``, or None (busy, or not off-path).
 
         ``free``: an off-path robot not helping anyone. A helper offers only for a link
-        that reaches the agent while its own does not.
+        nearer the agent than its own.
         """
         if msg.sender == self.self_id or not (math.isfinite(msg.x_m) and math.isfinite(msg.y_m)):
             return None
-        urgent = self._urgent(msg.a, msg.b)
+        rank = _rank(msg.links_to_agent, msg.a, msg.b, self.agent_id)
         cur = self.assignment
         if cur is not None:
-            if not urgent or self._urgent(cur.a, cur.b) or msg.sender == cur.sender:
+            if rank >= self.assigned_rank or msg.sender == cur.sender:
                 return None
         elif not free:
             return None
         pending = (self.offered_to is not None and self.offered_to[0] != msg.sender
                    and now_s - self.offered_s <= 2.0 * self.params.help_offer_window_s)
-        if pending and not (urgent and not self.offered_urgent):
-            return None  # one pending offer at a time (an urgent one may replace it)
+        if pending and rank >= self.offered_rank:
+            return None  # one pending offer at a time (a more urgent one may replace it)
         self.offered_to = (msg.sender, msg.request_id)
-        self.offered_urgent = urgent
+        self.offered_rank = rank
         self.offered_s = now_s
         return HelpOffer(sender=self.self_id, requester=msg.sender, request_id=msg.request_id,
                          distance_m=math.hypot(msg.x_m - own_xy[0], msg.y_m - own_xy[1]))
@@ -211,7 +223,7 @@ class HelpResponder:
         cur = self.assignment
         notice = None
         if cur is not None:
-            if self._urgent(cur.a, cur.b) or not self._urgent(msg.a, msg.b):
+            if self.offered_rank >= self.assigned_rank:
                 return "help_assign_busy", None
             notice = (cur.sender, HelpRelease(sender=self.self_id, request_id=cur.request_id,
                                               helper=self.self_id))
@@ -219,6 +231,7 @@ class HelpResponder:
         elif not free:
             return "help_assign_busy", None
         self.assignment = msg
+        self.assigned_rank = self.offered_rank
         self.assigned_s = now_s
         self.offered_to = None
         return None, notice

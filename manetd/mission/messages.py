@@ -79,6 +79,9 @@ class HelpRequest:
     y_m: float
     """Midpoint of the stretched link."""
     time_s: float
+    links_to_agent: int = 0
+    """Place of the link on the path counted from the agent (1: the link to the agent
+    itself, 2: the next one, ...); 0 if unknown. Lower is more urgent."""
 
 
 @dataclass(frozen=True, slots=True)
