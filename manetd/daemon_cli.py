@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import gc
 import logging
 import os
 import signal
@@ -59,6 +60,9 @@ async def serve(cfg: DaemonConfig) -> int:
         except DaemonError as exc:
             log.error("%s", exc)
             return 1
+        # everything allocated at start-up (modules, drivers, numpy) lives as long as
+        # the process: keep it out of the collector's full passes (shorter GC pauses)
+        gc.freeze()
         stopped = asyncio.ensure_future(stop.wait())
         closed = asyncio.ensure_future(daemon.wait_closed())
         await asyncio.wait({stopped, closed}, return_when=asyncio.FIRST_COMPLETED)

@@ -180,11 +180,13 @@ class DaemonRehearsal:
     """``manetd run`` in a child process on fake devices; see the module docstring.
 
     ``overrides``: configuration sections merged over the defaults (one level deep);
-    ``watchdog_usec``: passed as ``WATCHDOG_USEC``; ``cpu``: pin the child to it.
+    ``watchdog_usec``: passed as ``WATCHDOG_USEC``; ``cpu``: pin the child to it;
+    ``nice``: the child's nice value, as the unit's ``Nice=`` sets it (lowering it
+    needs root: ignored otherwise).
     """
 
     def __init__(self, *, overrides: Mapping[str, Any] | None = None, watchdog_usec: int | None = 1_000_000,
-                 cpu: int | None = None, with_laser: bool = True) -> None:
+                 cpu: int | None = None, with_laser: bool = True, nice: int | None = None) -> None:
         from manetd.hw.fake_khepera import FakeKhepera
         from manetd.hw.fake_urg import FakeUrg
 
@@ -210,6 +212,7 @@ class DaemonRehearsal:
             self.notify = NotifyListener(self.dir / "notify.sock")
             self._watchdog_usec = watchdog_usec
             self._cpu = cpu
+            self._nice = nice
         except BaseException:
             self.close()
             raise
@@ -247,11 +250,18 @@ class DaemonRehearsal:
         if self._watchdog_usec is not None:
             env["WATCHDOG_USEC"] = str(self._watchdog_usec)
         cmd = [sys.executable, "-m", "manetd.cli", "run", "--config", str(self.config_path)]
-        cpu = self._cpu
+        cpu, nice = self._cpu, self._nice
+
+        def prepare() -> None:
+            if cpu is not None:
+                os.sched_setaffinity(0, {cpu})
+            if nice is not None:
+                with contextlib.suppress(OSError):
+                    os.setpriority(os.PRIO_PROCESS, 0, nice)
+
         with open(self.log_path, "wb") as log:
-            self.proc = subprocess.Popen(
-                cmd, env=env, stdout=log, stderr=subprocess.STDOUT, cwd=str(self.dir),
-                preexec_fn=(lambda: os.sched_setaffinity(0, {cpu})) if cpu is not None else None)
+            self.proc = subprocess.Popen(cmd, env=env, stdout=log, stderr=subprocess.STDOUT,
+                                         cwd=str(self.dir), preexec_fn=prepare)
         try:
             return self.notify.wait_for("READY", timeout_s)
         except AssertionError:

@@ -39,6 +39,14 @@ from manetd.mission.messages import Message
 from manetd.net.routeview import RouteView
 
 
+def _lower_thread_priority(by: int) -> None:
+    """Raise the calling thread's nice value by ``by`` (Linux: per thread), so the
+    control loop's thread wins the core when a tick is due."""
+    tid = threading.get_native_id()
+    with contextlib.suppress(OSError):
+        os.setpriority(os.PRIO_PROCESS, tid, min(19, os.getpriority(os.PRIO_PROCESS, tid) + by))
+
+
 class BrainDecider:
     """:class:`manetd.mission.brain.Brain` as the daemon's ``Decider``."""
 
@@ -125,8 +133,7 @@ class KheperaWheels:
 
     def _work(self) -> None:
         if self.worker_nice:
-            with contextlib.suppress(OSError):
-                os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), self.worker_nice)
+            _lower_thread_priority(self.worker_nice)
         while True:
             with self._cv:
                 self._cv.wait_for(lambda: self._target is not None or self._closing)
@@ -208,8 +215,7 @@ class UrgLaser:
     def _on_state(self, state: str) -> None:
         if self.state == "starting" and self.reader_nice:
             # on the reader thread: yield the core to the control loop when it is due
-            with contextlib.suppress(OSError):
-                os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), self.reader_nice)
+            _lower_thread_priority(self.reader_nice)
         self.state = state
 
     async def run(self) -> None:

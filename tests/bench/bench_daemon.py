@@ -56,7 +56,8 @@ def run() -> list[Table]:
             "control": {"rate_hz": 20.0, "stats_window": int(duration_s * 20)},
             "brain": {"beacon_period_s": 0.1},
         }
-        with DaemonRehearsal(overrides=overrides, watchdog_usec=2_000_000, cpu=daemon_cpu) as r:
+        with DaemonRehearsal(overrides=overrides, watchdog_usec=2_000_000, cpu=daemon_cpu,
+                             nice=-10) as r:  # as systemd/manetd.service (Nice=-10)
             r.start()
             assert r.proc is not None
             pid = r.proc.pid
@@ -68,6 +69,7 @@ def run() -> list[Table]:
                 cpu1, w1 = _proc_cpu_s(pid), time.monotonic()
                 st1 = r.status()
                 rss, hwm = _proc_mem_mb(pid)
+                nice = os.getpriority(os.PRIO_PROCESS, pid)
                 received = peers.received
             rc = r.terminate()
     finally:
@@ -86,6 +88,7 @@ def run() -> list[Table]:
     t.add("period error p99", loop["period_error_p99_s"] * 1e3, "ms", "<= 2 ms",
           loop["period_error_p99_s"] <= 2e-3, ".3f")
     t.add("period error max", loop["period_error_max_s"] * 1e3, "ms", "", None, ".3f")
+    t.add("daemon nice (unit: Nice=-10)", nice, "", "", None, "d")
     t.add("overruns / skipped", f"{loop['overruns']} / {loop['skipped']}")
     t.add("beacons accepted by the daemon", link["accepted"], "", "", None, "d")
     t.add("datagrams the daemon sent to peers", received, "", "", None, "d")
