@@ -11,7 +11,6 @@ agent:
   start: [2.5, -1.5, 0.0]
   waypoints:
     - [40.0, -1.5]
-  return_to_start: false
 radio:
   model: disk
   r_max_m: 25.0

@@ -26,7 +26,7 @@ agent:
     - [49.0, -1.5]
     - [73.4, 12.0]
     - [96.8, 25.5]       # 99.2 m from the base, past the turn
-  return_to_start: true  # then back by the same waypoints
+  # the Brain then comes back to the start by the same waypoints
 radio:
   model: disk
   r_max_m: 25.0

@@ -63,7 +63,6 @@ agent:
   waypoints:
     - [49.0, -1.5]
     - [73.4, 12.0]
-  return_to_start: false
 radio:
   model: disk
   r_max_m: 25.0

@@ -31,7 +31,6 @@ from manetd.geometry import Obstacle, Pose
 from manetd.hw.obstacles import scan_to_obstacles
 from manetd.mission.brain import Brain, BrainInputs
 from manetd.mission.role import Role
-from manetd.net.routeview import RouteView
 from manetd.sim.laser import LaserModel
 from manetd.sim.odometry import Odometry
 from manetd.sim.radio import DiskRadio, LogDistanceRadio, RadioModel, links
@@ -150,9 +149,10 @@ class Simulation:
                                    scn.radio.min_quality, scn.radio.mac_retries,
                                    scn.traffic.hop_limit)
         factory = controller_factory if controller_factory is not None else _brain
-        route = scn.agent.route()
+        # the Brain itself comes back by the same waypoints: give it the way out only
+        out = scn.agent.waypoints
         self.controllers = [factory(nid, kind, scn.base.id, scn.agent.id, loaded.brain_params,
-                                    route if kind == "agent" else ())
+                                    out if kind == "agent" else ())
                             for nid, kind in zip(self.ids, self.kinds, strict=True)]
         self.mobile_idx = [self.world.index[m] for m in mobile]
         self._mobile = self.world.mobile.copy()
@@ -347,6 +347,3 @@ def _brain(node_id: str, kind: str, base_id: str, agent_id: str, params: Any,
         raise ValueError(f"unknown node kind {kind!r}")
     return Brain(node_id, kind, base_id, agent_id, params, waypoints)  # type: ignore[arg-type]
 
-
-def route_of(view: RouteView, dest: str) -> str | None:
-    return view.first_hop(dest)

@@ -33,13 +33,16 @@ class RobotSpec:
 
 @dataclass(frozen=True)
 class AgentSpec:
-    """The agent: start pose, waypoints ``[x_m, y_m]`` in order, and whether it comes
-    back to its start by the same waypoints in reverse."""
+    """The agent: start pose and waypoints ``[x_m, y_m]``. The Brain visits them in
+    order, then comes back to its start by the same waypoints in reverse
+    (:class:`manetd.mission.waypoints.WaypointRoute`): it is given ``waypoints``."""
 
     start: tuple[float, float, float]
     waypoints: tuple[tuple[float, float], ...]
     id: str = "agent"
     return_to_start: bool = True
+    """Whether :meth:`route` lists the way back. It does not change the Brain, which
+    always comes back; kept for the scenario files that set it."""
 
     def validate(self) -> None:
         if not self.waypoints:
@@ -47,7 +50,8 @@ class AgentSpec:
                               "list waypoints as [x_m, y_m]")
 
     def route(self) -> tuple[tuple[float, float], ...]:
-        """Waypoints the agent follows (m): out, then back to the start if asked."""
+        """The points the agent goes to (m): out, then (``return_to_start``) back by
+        the same waypoints and its start."""
         out = tuple(self.waypoints)
         if self.return_to_start:
             out += (*reversed(self.waypoints[:-1]), (self.start[0], self.start[1]))

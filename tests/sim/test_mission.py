@@ -48,7 +48,7 @@ def test_relays_carry_the_agent_beyond_r_max() -> None:
     loaded = load_scenario(SCENARIOS / "corridor.yaml")
     scn = loaded.scenario
     robots = scn.robots[:2]
-    agent = dataclasses.replace(scn.agent, waypoints=((45.0, -1.5),), return_to_start=False)
+    agent = dataclasses.replace(scn.agent, waypoints=((45.0, -1.5),))
     sim = Simulation(shortened(loaded, 200.0, robots=robots, agent=agent))
     m = sim.run()
     r_max = scn.radio.r_max_m
@@ -92,3 +92,16 @@ def test_odometry_pose_source_drives_the_brain(pose_source: str) -> None:
     true = sim.world.pose("agent")
     drift = np.hypot(est.x_m - true.x_m, est.y_m - true.y_m)
     assert 0.0 < drift < 2.0  # noisy wheels: the estimate drifts, but slowly
+
+
+def test_the_agent_goes_out_and_comes_back_once() -> None:
+    """The Brain comes back by the waypoints itself: the simulator gives it the way
+    out only (a doubled route would send it out again)."""
+    loaded = load_scenario(SCENARIOS / "agent_alone.yaml")
+    scn = loaded.scenario
+    agent = dataclasses.replace(scn.agent, waypoints=((6.0, -1.0), (8.5, -1.5)))
+    sim = Simulation(shortened(loaded, 90.0, agent=agent))
+    m = sim.run()
+    assert m["max_agent_distance_m"] == pytest.approx(8.5 - 1.3, abs=0.35)
+    assert m["agent_back_at_start"], m["agent_final_distance_to_start_m"]
+    assert m["loss_ratio"] == 0.0
