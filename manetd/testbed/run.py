@@ -40,6 +40,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from manetd.geometry import Pose
 from manetd.mission.role import Role
 from manetd.sim.scenario import LoadedScenario
 from manetd.sim.trace import Trace
@@ -63,7 +64,8 @@ class Fault:
     """A fault at mission time ``at_s`` (s).
 
     ``restart_babeld`` / ``kill_manetd`` act on ``node`` (SIGTERM and start again /
-    SIGKILL and start again after ``restart_after_s`` s); ``node`` None picks a
+    SIGKILL and start again after ``restart_after_s`` s, see
+    :meth:`TestbedRun.restart_manetd`); ``node`` None picks a
     relay at that moment (a support robot whose daemon says it is on the path, else
     the agent's first hop to the base, else the first robot); ``mesh_loss`` adds
     ``loss`` (fraction) of frame loss on every link of the mesh (the link
@@ -227,6 +229,7 @@ class TestbedRun:
         self._next_health = 0.0
         self._next_progress = 0.0
         self._finished_at: float | None = None
+        self._route_index = 0
         self.delivery: dict[Pair, float] = {}
         self.summary: dict[str, Any] | None = None
         self._closed = False
@@ -285,19 +288,13 @@ class TestbedRun:
             "--listen", self.mesh.address(self.base), "--port", str(TELEMETRY_PORT),
             "--quiet", "--clock-synced", "yes"])
         self._start(self.lossd)
-        key = write_team_key(self.work / "team.key")
-        roster = {n: self.mesh.address(n) for n in self.ids}
+        self._key = write_team_key(self.work / "team.key")
         sockets = {n: self.work / "status" / f"{n}.sock" for n in self.ids}
+        self._sockets = sockets
         (self.work / "status").mkdir()
         poses = start_poses(self.loaded)
         for n in self.ids:  # base, robots, then the agent
-            p = poses[n]
-            mobile = n in self.world.urg
-            cfg = daemon_config(self.loaded, n, roster, key, sockets[n],
-                                self.world.urg_port(n) if mobile else None,
-                                self.world.khepera_port(n) if mobile else None,
-                                (p.x_m, p.y_m, p.theta_rad))
-            path = write_config(self.work / f"manetd-{n}.yaml", cfg)
+            path = self._write_daemon_config(n, poses[n])
             self.manetd[n] = self._proc(f"manetd-{n}", n, [
                 sys.executable, "-m", "manetd.cli", "run", "--config", str(path)])
             self._start(self.manetd[n])
@@ -318,6 +315,26 @@ class TestbedRun:
         self._start(self.telemetry)
         self.t0 = time.monotonic()
         self._next_trace = 0.0
+
+    def _write_daemon_config(self, node: str, pose: Pose) -> Path:
+        """Write ``node``'s ``manetd run`` configuration, odometry starting at ``pose``."""
+        assert self.mesh is not None and self.world is not None
+        roster = {n: self.mesh.address(n) for n in self.ids}
+        mobile = node in self.world.urg
+        cfg = daemon_config(self.loaded, node, roster, self._key, self._sockets[node],
+                            self.world.urg_port(node) if mobile else None,
+                            self.world.khepera_port(node) if mobile else None,
+                            (pose.x_m, pose.y_m, pose.theta_rad))
+        return write_config(self.work / f"manetd-{node}.yaml", cfg)
+
+    def restart_manetd(self, node: str) -> None:
+        """Start ``node``'s daemon again with odometry from its true pose now (as a
+        robot re-localised after a restart: encoders alone cannot say where it is)."""
+        assert self.world is not None
+        with self.world.lock:
+            pose = self.world.world.pose(node)
+        self._write_daemon_config(node, pose)
+        self.manetd[node].start()
 
     def babel_routes(self, node: str) -> dict[str, str]:
         """Destination address -> gateway of ``node``'s babeld routes (kernel table)."""
@@ -392,9 +409,9 @@ class TestbedRun:
             self.babeld[node].restart()
         elif f.action == "kill_manetd":
             assert node is not None
-            proc = self.manetd[node]
-            proc.kill()
-            self._pending.append((now + f.restart_after_s, proc.start))
+            self.manetd[node].kill()
+            relay = node
+            self._pending.append((now + f.restart_after_s, lambda: self.restart_manetd(relay)))
         elif f.action == "mesh_loss":
             self.extra_loss = f.loss
             rec["loss"] = f.loss
@@ -419,12 +436,19 @@ class TestbedRun:
 
     # -- the real-time loop -------------------------------------------------------------
     def agent_finished(self) -> bool:
-        """The agent's true position is within ``finish_tolerance_m`` of its last waypoint."""
+        """The agent has passed every point of its route in order (true position
+        within ``finish_tolerance_m`` of each; the last one is its start again when
+        the scenario brings it back)."""
         assert self.world is not None
-        goal = self.scn.agent.route()[-1]
+        route = self.scn.agent.route()
         with self.world.lock:
             p = self.world.world.pose(self.agent)
-        return math.hypot(p.x_m - goal[0], p.y_m - goal[1]) <= self.opt.finish_tolerance_m
+        while self._route_index < len(route):
+            gx, gy = route[self._route_index]
+            if math.hypot(p.x_m - gx, p.y_m - gy) > self.opt.finish_tolerance_m:
+                break
+            self._route_index += 1
+        return self._route_index >= len(route)
 
     def run_until(self, pred: Callable[[], bool] | None, timeout_s: float) -> bool:
         """Run the loop until ``pred()`` holds (True) or ``timeout_s`` passes (False)."""
@@ -449,6 +473,7 @@ class TestbedRun:
                 self._check_health()
             if self.t0 is not None:
                 self._mission_step(now - self.t0)
+                self.agent_finished()  # follows the agent along its route
             if pred is not None and pred():
                 return True
             if now >= t_end:
@@ -589,6 +614,7 @@ class TestbedRun:
         """Stop every process and return the metrics (the simulator's keys first)."""
         mission_s = max(0.0, self.mission_s)
         finished = self.agent_finished() if self.world is not None else False
+        route_len = len(self.scn.agent.route())
         exits = self.stop_processes()
         self.summary = self.logger_summary(self.work / "loss")
         s = self.summary or {}
@@ -627,6 +653,7 @@ class TestbedRun:
             "testbed": True,
             "mission_finished": finished or self._finished_at is not None,
             "mission_finished_at_s": self._finished_at,
+            "route_points_reached": f"{self._route_index}/{route_len}",
             "agent_final_distance_to_start_m": back,
             "agent_back_at_start": back <= 1.0,
             "route_fraction": acc.route_ticks / acc.ticks if acc.ticks else 0.0,

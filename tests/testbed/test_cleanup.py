@@ -1,0 +1,90 @@
+"""Teardown of interrupted runs: Ctrl-C on ``tools/testbed`` and ``--cleanup`` leave
+no namespace and no process of the run (found from the run record, not by name)."""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from manetd.testbed.babel import babeld_command
+from manetd.testbed.netns import Mesh, existing_namespaces
+from manetd.testbed.procs import ManagedProcess
+from manetd.testbed.run import leftover_pids
+
+pytestmark = pytest.mark.netns
+ROOT = Path(__file__).resolve().parents[2]
+TOOL = [sys.executable, str(ROOT / "tools" / "testbed")]
+
+
+def _read_record(state: Path) -> dict[str, list[object]]:
+    recs = list(state.glob("*.json"))
+    if not recs:
+        return {"namespaces": [], "pids": []}
+    try:
+        data: dict[str, list[object]] = json.loads(recs[0].read_text())
+        return data
+    except ValueError:  # being replaced right now
+        return {"namespaces": [], "pids": []}
+
+
+def test_cleanup_removes_what_an_interrupted_run_left(testbed_env: Path) -> None:
+    state = testbed_env / "state"
+    mesh = Mesh.create(["base", "agent"], state_dir=state)
+    procs = []
+    try:
+        for n in mesh.nodes:
+            p = ManagedProcess(f"babeld-{n}", babeld_command(mesh, n, testbed_env, 0.5),
+                               testbed_env / f"{n}.log", mesh.record, ns=mesh.ns(n))
+            p.start()
+            procs.append(p)
+        pids = [p.pid for p in procs]
+        # the run "dies" here: nothing of it is stopped by this process
+        res = subprocess.run([*TOOL, "--cleanup", "--state-dir", str(state)], capture_output=True,
+                             text=True, timeout=60, check=False)
+        assert res.returncode == 0, res.stderr
+        assert "removed 3 namespace(s)" in res.stdout
+        for p in procs:  # reap our children the cleanup killed
+            assert p.proc is not None
+            p.proc.wait(timeout=10)
+        assert not leftover_pids([x for x in pids if x is not None])
+        assert not any(ns.startswith(mesh.prefix) for ns in existing_namespaces())
+        assert not list(state.glob("*.json"))
+    finally:
+        for p in procs:
+            p.stop()
+        mesh.close()
+
+
+def test_ctrl_c_tears_the_run_down(testbed_env: Path) -> None:
+    state = testbed_env / "state"
+    out = testbed_env / "report"
+    tool = subprocess.Popen([*TOOL, str(ROOT / "configs" / "scenarios" / "testbed_three.yaml"),
+                             "--out", str(out), "--state-dir", str(state), "--quiet"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        # 3 babeld, the logger and 3 daemons recorded: the run is fully up
+        deadline = time.monotonic() + 60
+        rec = _read_record(state)
+        while len(rec["pids"]) < 7 and time.monotonic() < deadline and tool.poll() is None:
+            time.sleep(0.2)  # another process writes the record: nothing to await
+            rec = _read_record(state)
+        assert len(rec["pids"]) >= 7, f"run never came up: {rec}, {tool.poll()}"
+        tool.send_signal(signal.SIGINT)
+        _, err = tool.communicate(timeout=60)
+    finally:
+        if tool.poll() is None:
+            tool.kill()
+            tool.wait()
+    assert tool.returncode == 130, err
+    assert "interrupted, tearing down" in err
+    present = existing_namespaces()
+    assert not [ns for ns in rec["namespaces"] if ns in present]
+    assert not leftover_pids([int(str(p)) for p in rec["pids"]])
+    assert not out.exists()  # no half report
+    assert (testbed_env / "report.failed-logs" / "manetd-agent.log").exists()
