@@ -28,7 +28,7 @@ import sys
 import tempfile
 import threading
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -156,6 +156,21 @@ class NotifyListener:
     def times(self, key: str) -> list[float]:
         with self._cond:
             return [t for t, f in self.messages if key in f]
+
+    def wait_until(self, pred: Callable[[dict[str, str]], bool], after_s: float = 0.0,
+                   timeout_s: float = 20.0) -> tuple[float, dict[str, str]]:
+        """The first datagram received after ``after_s`` (``time.monotonic()``) whose
+        fields satisfy ``pred``, with its arrival time; AssertionError after ``timeout_s``."""
+        deadline = time.monotonic() + timeout_s
+        with self._cond:
+            while True:
+                for t, f in self.messages:
+                    if t > after_s and pred(f):
+                        return t, f
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    raise AssertionError(f"no matching datagram within {timeout_s} s: {self.messages[-5:]}")
+                self._cond.wait(left)
 
     def wait_for(self, key: str, timeout_s: float = 20.0) -> dict[str, str]:
         """The first datagram carrying ``key``; AssertionError after ``timeout_s``."""

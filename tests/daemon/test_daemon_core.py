@@ -8,11 +8,12 @@ import time
 from pathlib import Path
 
 import pytest
-from .daemon_fakes import NotifyCapture, make_config, make_fakes
 
 from manetd.daemon import Daemon, DaemonError
 from manetd.sdnotify import Notifier
 from manetd.status import async_query_status
+
+from .daemon_fakes import NotifyCapture, make_config, make_fakes
 
 
 async def test_ready_only_after_status_socket_serves(short_tmp: Path, notify: NotifyCapture) -> None:
@@ -205,9 +206,9 @@ async def test_hung_wheel_command_is_unhealthy(short_tmp: Path, notify: NotifyCa
 
 
 async def test_outbox_goes_to_the_link_and_inbox_is_drained(short_tmp: Path) -> None:
-    from .daemon_fakes import FakeDecision, FakeOutgoing
-
     from manetd.mission.messages import HelpRelease
+
+    from .daemon_fakes import FakeDecision, FakeOutgoing
 
     cfg = make_config(short_tmp)
     f = make_fakes()

@@ -7,6 +7,7 @@ import json
 import socket
 import subprocess
 import sys
+import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -84,6 +85,31 @@ def test_daemon_process_ready_status_rate_and_sigterm_stops_wheels(rehearsal: Da
     gone = subprocess.run([sys.executable, "-m", "manetd.cli", "status", "--socket", str(r.status_path)],
                           capture_output=True, text=True, timeout=30)
     assert gone.returncode == 1 and "is manetd running?" in gone.stderr
+
+
+def test_stalled_wheels_stop_the_watchdog_pings_until_they_answer(rehearsal: DaemonRehearsal) -> None:
+    r = rehearsal
+    assert r.khepera is not None and r.notify is not None
+    r.start()
+    with r.peers(["base", "agent"]):
+        assert r.khepera.wait_for_command(lambda c: not c.is_stop, 0.0, 15.0) is not None
+        r.notify.wait_until(lambda f: "WATCHDOG" in f)
+        r.khepera.stall()  # the robot's serial link stops answering
+        t_stall = time.monotonic()
+        t_bad, _ = r.notify.wait_until(lambda f: "UNHEALTHY" in f.get("STATUS", ""), t_stall, 10.0)
+        st = r.status()  # the loop itself runs: the status socket answers
+        t_resume = time.monotonic()
+        r.khepera.resume()
+        t_back, _ = r.notify.wait_until(lambda f: "WATCHDOG" in f, t_resume, 10.0)
+    assert st["healthy"] is False and st["parts"]["wheels"]["failures"] >= 1
+    pings = r.notify.times("WATCHDOG")
+    last_before = max(p for p in pings if p < t_resume)
+    # silent from (at most) the wheels' staleness limit after the stall until resumed
+    assert last_before < t_stall + 0.6
+    assert not [p for p in pings if t_bad <= p < t_resume]
+    assert t_back - last_before >= t_resume - t_stall - 0.6
+    assert r.terminate() == 0
+    assert r.khepera.speed_commands()[-1].is_stop
 
 
 def test_run_rejects_a_broken_configuration(tmp_path: Path) -> None:
