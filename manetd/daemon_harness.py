@@ -76,6 +76,7 @@ class FakePeers:
             self.close()
             raise
         self._stop = threading.Event()
+        self._got = threading.Condition()
         self._thread = threading.Thread(target=self._run, name="fake-peers", daemon=True)
 
     def start(self) -> FakePeers:
@@ -104,10 +105,17 @@ class FakePeers:
                     with contextlib.suppress(OSError):
                         while True:
                             data = s.recv(65536)
-                            self.received += 1
-                            self.received_bytes += len(data)
+                            with self._got:
+                                self.received += 1
+                                self.received_bytes += len(data)
+                                self._got.notify_all()
                 if self._stop.is_set():
                     return
+
+    def wait_received(self, count: int, timeout_s: float = 10.0) -> bool:
+        """Block until the peers received ``count`` datagrams (False after ``timeout_s``)."""
+        with self._got:
+            return self._got.wait_for(lambda: self.received >= count, timeout_s)
 
     def __enter__(self) -> FakePeers:
         return self.start()

@@ -4,6 +4,8 @@ fake peers over loopback UDP: readiness, status, rate, watchdog, SIGTERM."""
 from __future__ import annotations
 
 import json
+import os
+import signal
 import socket
 import subprocess
 import sys
@@ -15,6 +17,8 @@ import pytest
 
 from manetd.daemon_harness import DAEMON_ADDRESS, DaemonRehearsal
 from manetd.status import StatusError, query_status
+
+CONFIGS = Path(__file__).resolve().parents[2] / "configs"
 
 
 @pytest.fixture
@@ -131,3 +135,39 @@ def test_run_refuses_a_missing_team_key(tmp_path: Path) -> None:
                        capture_output=True, text=True, timeout=60)
     assert p.returncode == 2
     assert "none.key: team key file not found" in p.stderr and "openssl rand" in p.stderr
+
+
+def test_base_runs_without_devices_and_beacons_to_its_neighbours(tmp_path: Path) -> None:
+    from manetd.daemon_harness import FakePeers, NotifyListener, free_udp_port
+
+    key = tmp_path / "team.key"
+    key.write_bytes(bytes(range(32)))
+    key.chmod(0o600)
+    port = free_udp_port("127.0.0.20")
+    roster = {"base": "127.0.0.20", "agent": "127.0.0.21", "r1": "127.0.0.22"}
+    cfg = (CONFIGS / "base.yaml").read_text()
+    cfg = cfg.replace("10.42.0.1\n", "127.0.0.20\n").replace("10.42.0.2\n", "127.0.0.21\n")
+    cfg = cfg.replace("10.42.0.11", "127.0.0.22").replace("10.42.0.12", "127.0.0.23")
+    cfg = cfg.replace("10.42.0.13", "127.0.0.24").replace("10.42.0.14", "127.0.0.25")
+    cfg = cfg.replace("/etc/manetd/team.key", str(key)).replace("port: 7070", f"port: {port}")
+    cfg = cfg.replace("/run/manetd/status.sock", str(tmp_path / "s.sock"))
+    cfg = cfg.replace("    source: netlink\n", "    source: static\n    static_routes: {r1: r1, agent: r1}\n")
+    path = tmp_path / "base.yaml"
+    path.write_text(cfg)
+    notify = NotifyListener(tmp_path / "n.sock")
+    env = {**os.environ, "NOTIFY_SOCKET": str(notify.path)}
+    proc = subprocess.Popen([sys.executable, "-m", "manetd.cli", "run", "--config", str(path)], env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    try:
+        notify.wait_for("READY")
+        with FakePeers(key.read_bytes(), {"r1": (roster["r1"], (5.0, 0.0))}, (roster["base"], port)) as peer:
+            assert peer.wait_received(5)  # the base's beacons reach its one-hop neighbour
+            st = query_status(tmp_path / "s.sock")
+        assert st["role"] == "base" and st["neighbours"] == ["r1"] and st["laser"] == "none"
+        assert st["healthy"] is True and st["parts"]["link"]["accepted"] >= 1
+    finally:
+        if proc.poll() is None:
+            os.kill(proc.pid, signal.SIGTERM)
+        out = proc.communicate(timeout=15)[0]
+        notify.close()
+    assert proc.returncode == 0, out
