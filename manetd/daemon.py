@@ -288,7 +288,7 @@ class Daemon:
 
     @property
     def tasks(self) -> Mapping[str, asyncio.Task[None]]:
-        """The named tasks (read-only view)."""
+        """The named tasks, done ones included (read-only view)."""
         return self._tasks
 
     async def wait_closed(self) -> None:
@@ -302,7 +302,7 @@ class Daemon:
                 return
             self._closing = True
             self.notifier.stopping("stopping")
-            control = self._tasks.pop("control", None)
+            control = self._tasks.get("control")
             if control is not None:
                 await _cancel_and_wait(control)
             wheels = dict(self._opened).get("wheels")
@@ -313,11 +313,11 @@ class Daemon:
                 except Exception as exc:
                     self.errors["stop_wheels"] += 1
                     log.error("could not stop the wheels: %s", exc)
-            for task in self._tasks.values():
+            others = [t for t in self._tasks.values() if t is not control]
+            for task in others:
                 task.cancel()
-            for task in self._tasks.values():
+            for task in others:
                 await _cancel_and_wait(task)
-            self._tasks.clear()
             try:
                 await self.status_server.close()
             except Exception as exc:
@@ -514,7 +514,7 @@ class Daemon:
             "rejected": dict(p.link.rejected()),
             "errors": dict(self.errors),
             "task_failures": dict(self.task_failures),
-            "tasks": sorted(self._tasks),
+            "tasks": sorted(n for n, t in self._tasks.items() if not t.done()),
             "watchdog": {"interval_s": self.notifier.watchdog_s, "sent": self.watchdog_sent},
             "status_socket": {"served": self.status_server.served,
                               "rejected": dict(self.status_server.rejected)},

@@ -129,6 +129,7 @@ async def test_close_stops_wheels_first_then_closes_and_is_idempotent(short_tmp:
     assert after_stop == ["wheels.stop", "link.close", "routes.close", "laser.close", "wheels.close"]
     assert all(p.closed == 1 for p in (f.wheels, f.laser, f.routes, f.link))
     assert len(f.decider.times) == steps  # no tick after the stop
+    assert set(d.tasks) == {"control", "wheels", "laser", "routes", "link"}
     assert all(t.done() for t in d.tasks.values())
 
 
