@@ -167,7 +167,8 @@ def test_base_runs_without_devices_and_beacons_to_its_neighbours(tmp_path: Path)
         assert st["healthy"] is True and st["parts"]["link"]["accepted"] >= 1
     finally:
         if proc.poll() is None:
-            os.kill(proc.pid, signal.SIGTERM)
+            os.kill(proc.pid, signal.SIGINT)  # Ctrl-C stops it as SIGTERM does
         out = proc.communicate(timeout=15)[0]
         notify.close()
     assert proc.returncode == 0, out
+    assert notify.times("STOPPING") and not (tmp_path / "s.sock").exists()
