@@ -52,8 +52,10 @@ from manetd.mission.params import BrainParams
 from manetd.yamlconf import ConfigError, load_file
 
 NodeKind = Literal["base", "agent", "robot"]
-LaserBackend = Literal["urg", "none"]
-BaseBackend = Literal["khepera3", "none"]
+LaserBackend = Literal["urg", "sim", "none"]
+BaseBackend = Literal["khepera3", "sim", "none"]
+"""``sim``: the device is simulated by whoever drives the core (simulator, testbed);
+``manetd run`` refuses it (fake devices on ptys use ``urg``/``khepera3``)."""
 
 DEFAULT_STATUS_SOCKET = "/run/manetd/status.sock"
 DEFAULT_BEACON_PORT = 7070
@@ -198,7 +200,7 @@ class PoseSection:
 
 @dataclass(frozen=True)
 class LaserSection:
-    """The laser: ``backend`` (``urg`` or ``none``), pyserial ``url`` (device path,
+    """The laser: ``backend`` (``urg``, ``sim`` or ``none``), pyserial ``url`` (device path,
     pty, ``socket://``), scan ``rate_hz`` (the URG-04LX scans at 10 Hz; a lower rate
     skips scans), sensor ``mount`` on the robot (m, rad) and driver settings ``urg``."""
 
@@ -221,7 +223,7 @@ class LaserSection:
 
 @dataclass(frozen=True)
 class BaseSection:
-    """The wheels: ``backend`` (``khepera3`` or ``none``), pyserial ``url``, driver
+    """The wheels: ``backend`` (``khepera3``, ``sim`` or ``none``), pyserial ``url``, driver
     settings ``khepera`` (units, geometry for odometry, motor watchdog)."""
 
     backend: BaseBackend = "khepera3"

@@ -172,3 +172,15 @@ def test_base_runs_without_devices_and_beacons_to_its_neighbours(tmp_path: Path)
         notify.close()
     assert proc.returncode == 0, out
     assert notify.times("STOPPING") and not (tmp_path / "s.sock").exists()
+
+
+def test_run_refuses_simulated_devices(tmp_path: Path) -> None:
+    key = tmp_path / "team.key"
+    key.write_bytes(bytes(range(32)))
+    cfg = tmp_path / "robot.yaml"
+    cfg.write_text((CONFIGS / "robot.yaml").read_text().replace("/etc/manetd/team.key", str(key))
+                   .replace("    backend: urg\n", "    backend: sim\n"))
+    p = subprocess.run([sys.executable, "-m", "manetd.cli", "run", "--config", str(cfg)],
+                       capture_output=True, text=True, timeout=60)
+    assert p.returncode == 2
+    assert "hardware.laser.backend: sim is for the simulator" in p.stderr
