@@ -321,7 +321,8 @@ class Brain:
                 self._count(self.requester.on_offer(msg))
             elif isinstance(msg, HelpAssign):
                 reason, notice = self.responder.on_assign(
-                    msg, now_s, free=self.role is Role.OFF_PATH and not self.path.on_path(now_s))
+                    msg, now_s, free=self.role is Role.OFF_PATH and not self.path.on_path(now_s),
+                    requester_xy=self.table.last_position(msg.sender))
                 self._count(reason)
                 if notice is not None:
                     self._send(out, notice[0], notice[1])
@@ -468,10 +469,13 @@ class Brain:
                 notice = self.requester.cancel(now_s)
                 if notice is not None:
                     self._send(out, notice[0], notice[1])
-            # the link's ends as last heard: an end that fell silent (a cut-off agent)
-            # stays where the link broke, which is where help is needed
+            # the live midpoint of the link; an end out of earshot (often a cut-off
+            # agent) is taken where it was last seen, here or by the requester
             ap = table.last_position(a.a)
-            bp = table.last_position(a.b)
+            bp = self.responder.far_end
+            age = table.age_s(a.b, now_s)
+            if bp is None or (age is not None and age < now_s - self.responder.assigned_s):
+                bp = table.last_position(a.b)  # heard here since the assign: newer
             if ap is not None and bp is not None:
                 goal = (0.5 * (ap[0] + bp[0]), 0.5 * (ap[1] + bp[1]))
             else:

@@ -175,6 +175,9 @@ class HelpResponder:
         self.offered_rank = 0
         self.offered_s = -math.inf
         self.assignment: HelpAssign | None = None
+        self.far_end: tuple[float, float] | None = None
+        """Where the assigned link's far end ``b`` (m) was last seen, by this node or, at
+        the assign, by the requester (see :meth:`on_assign`)."""
         self.assigned_rank = 0
         self.assigned_s = 0.0
         self.ended: tuple[NodeId, int] | None = None
@@ -210,10 +213,13 @@ class HelpResponder:
         return HelpOffer(sender=self.self_id, requester=msg.sender, request_id=msg.request_id,
                          distance_m=math.hypot(msg.x_m - own_xy[0], msg.y_m - own_xy[1]))
 
-    def on_assign(self, msg: HelpAssign, now_s: float,
-                  free: bool) -> tuple[str | None, tuple[NodeId, HelpRelease] | None]:
-        """Take the assignment. Returns (None if taken else a drop reason, the notice to
-        send to a requester left for this one, if any)."""
+    def on_assign(self, msg: HelpAssign, now_s: float, free: bool,
+                  requester_xy: tuple[float, float] | None = None,
+                  ) -> tuple[str | None, tuple[NodeId, HelpRelease] | None]:
+        """Take the assignment. ``requester_xy``: where this node last heard the requester
+        (m); the far end is then estimated as the midpoint's mirror image of it.
+        Returns (None if taken else a drop reason, the notice to send to a requester
+        left for this one, if any)."""
         if msg.helper != self.self_id:
             return "help_assign_not_for_us", None
         if self.offered_to != (msg.sender, msg.request_id):
@@ -231,6 +237,8 @@ class HelpResponder:
         elif not free:
             return "help_assign_busy", None
         self.assignment = msg
+        self.far_end = (None if requester_xy is None
+                        else (2.0 * msg.x_m - requester_xy[0], 2.0 * msg.y_m - requester_xy[1]))
         self.assigned_rank = self.offered_rank
         self.assigned_s = now_s
         self.offered_to = None
