@@ -191,6 +191,11 @@ class Brain:
         self._hop_agent: NodeId | None = None
         self.last_stack: Sequence[Task] = ()
         self._nominal_tasks = 0
+        self._stuck_since_s: float | None = None
+        self._bypass_until_s = -math.inf
+        self._bypass_dir = (0.0, 0.0)
+        self.bypasses = 0
+        """Times the node stepped aside after being held still by avoidance."""
         """The NSB task stack of the last tick, active avoidance tasks first (for plots
         and the benchmark)."""
 
@@ -258,9 +263,14 @@ class Brain:
         self.last_stack = tasks
         if pose_ok and self.kind != "base" and self.role is not Role.AGENT_HALTED:
             try:
+                if now_s < self._bypass_until_s:  # stepping aside, see _watch_stuck
+                    bx, by = self._bypass_dir
+                    tasks = [goal_task(px, py, px + bx, py + by, self.params.goal_gain_per_s, "bypass")]
+                robots = self.table.fresh_positions(now_s)
                 vx, vy, self.last_stack = compose_velocity(
-                    px, py, tasks, inputs.obstacles, self.table.fresh_positions(now_s), self.params)
+                    px, py, tasks, inputs.obstacles, robots, self.params)
                 vx, vy = saturate(vx, vy, self.params.v_max_mps)
+                self._watch_stuck(now_s, px, py, vx, vy, len(tasks), inputs.obstacles, robots)
             except (ValueError, ArithmeticError):
                 self._drop("control_error")
                 vx = vy = 0.0
@@ -277,6 +287,43 @@ class Brain:
 
         return BrainOutputs(vx, vy, tuple(out), self.role, on_path, self._predecessor, self._successor,
                             self._target, self.requester.requests_sent)
+
+    def _watch_stuck(self, now_s: float, px: float, py: float, vx: float, vy: float, n_tasks: int,
+                     walls: Sequence[Obstacle], robots: Sequence[tuple[float, float]]) -> None:
+        """Step aside when avoidance has held the node still, far from its target, for
+        ``stuck_time_s``: for ``bypass_time_s`` it moves away from the closest obstacle
+        (a robot pinned between a wall and another robot, which the purely local NSB
+        stack cannot resolve), then resumes its behaviour."""
+        p = self.params
+        tgt = self._target
+        blocked = (len(self.last_stack) > n_tasks and now_s >= self._bypass_until_s and tgt is not None
+                   and _hypot(vx, vy) < p.stuck_speed_fraction * p.v_max_mps
+                   and _hypot(tgt[0] - px, tgt[1] - py) > 3.0 * p.waypoint_tolerance_m)
+        if not blocked:
+            self._stuck_since_s = None
+            return
+        if self._stuck_since_s is None:
+            self._stuck_since_s = now_s
+            return
+        if now_s - self._stuck_since_s < p.stuck_time_s:
+            return
+        best = math.inf
+        away = (0.0, 0.0)
+        for ob in walls:
+            qx, qy = ob.closest_point(px, py)
+            d = _hypot(px - qx, py - qy)
+            if 0.0 < d < best:
+                best, away = d, ((px - qx) / d, (py - qy) / d)
+        if best == math.inf:
+            for qx, qy in robots:
+                d = _hypot(px - qx, py - qy)
+                if 0.0 < d < best:
+                    best, away = d, ((px - qx) / d, (py - qy) / d)
+        self._stuck_since_s = None
+        if best < math.inf:
+            self.bypasses += 1
+            self._bypass_dir = away
+            self._bypass_until_s = now_s + p.bypass_time_s
 
     @staticmethod
     def _next_deadline(prev_s: float, now_s: float, period_s: float) -> float:
@@ -612,6 +659,7 @@ class Brain:
             "help": {"requester": self.requester.snapshot(), "responder": self.responder.snapshot()},
             "waypoint_index": self.route.index if self.kind == "agent" else None,
             "avoidance_active": len(self.last_stack) - self._nominal_tasks,
+            "bypasses": self.bypasses,
             "dropped": dict(self.dropped),
             "sent": dict(self.sent),
         }

@@ -73,6 +73,13 @@ class BrainParams:
         default=0.8, metadata=_pos("collision avoidance is active closer than this", "m"))
     robot_d_safe_m: float = field(
         default=0.5, metadata=_pos("distance kept from other robots' centres", "m"))
+    stuck_speed_fraction: float = field(
+        default=0.1, metadata={"gt": 0.0, "lt": 1.0,
+                               "doc": "held still: avoidance on and speed below this * v_max_mps"})
+    stuck_time_s: float = field(
+        default=3.0, metadata=_pos("held still this long, far from its target: step aside", "s"))
+    bypass_time_s: float = field(
+        default=3.0, metadata=_pos("how long a node steps aside, away from the closest obstacle", "s"))
     off_path_policy: OffPathPolicy = "between_first_hops"
     max_known_nodes: int = field(
         default=256, metadata={"gt": 0, "doc": "bound on remembered nodes (hostile senders)"})
