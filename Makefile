@@ -30,7 +30,7 @@ bench: $(STAMP)
 	$(BIN)/python tools/bench.py
 
 testbed: $(STAMP) sysdeps
-	$(BIN)/python tools/testbed configs/scenarios/corridor.yaml --out report-testbed
+	$(BIN)/python tools/testbed configs/scenarios/corridor.yaml --out report-testbed --hello-interval 0.2
 
 clean:
 	rm -rf $(VENV) report report-testbed .pytest_cache .mypy_cache .ruff_cache
