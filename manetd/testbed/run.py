@@ -404,6 +404,8 @@ class TestbedRun:
         if node is None and f.action in ("restart_babeld", "kill_manetd"):
             node = self.current_relay()
         rec: dict[str, Any] = {"at_s": round(now, 2), "action": f.action, "node": node}
+        if node is not None and self.poller is not None:
+            rec["node_on_path"] = bool((self.poller.latest(node, max_age_s=3.0) or {}).get("on_path"))
         if f.action == "restart_babeld":
             assert node is not None
             self.babeld[node].restart()

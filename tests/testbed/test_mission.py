@@ -41,29 +41,35 @@ def test_short_mission_reaches_55_m_with_low_loss(make_run: Callable[..., Any],
     assert (report / "logs" / "manetd-agent.log").exists()
 
 
-def test_faults_on_a_relay_no_crash_mission_finishes(make_run: Callable[..., Any]) -> None:
+def test_faults_on_a_relay_no_crash_mission_finishes(make_run: Callable[..., Any],
+                                                    tmp_path: Path) -> None:
+    # From ~48 s a support robot relays the agent's traffic (the direct link is gone):
+    # each fault hits the robot on the path at that moment.
     faults = (
-        Fault(at_s=40.0, action="restart_babeld"),
-        Fault(at_s=55.0, action="kill_manetd", restart_after_s=1.0),
-        Fault(at_s=65.0, action="mesh_loss", loss=0.2),
-        Fault(at_s=90.0, action="mesh_loss_clear"),
+        Fault(at_s=52.0, action="restart_babeld"),
+        Fault(at_s=62.0, action="kill_manetd", restart_after_s=1.0),
+        Fault(at_s=70.0, action="mesh_loss", loss=0.2),
+        Fault(at_s=85.0, action="mesh_loss_clear"),
     )
     run = make_run("testbed_short", faults=faults)
     run.start()
     finished = run.run_mission()
+    relayed = [f["node"] for f in run.acc.faults_done if f["node"] is not None]
     done = {f["action"]: f for f in run.acc.faults_done}
     assert set(done) == {"restart_babeld", "kill_manetd", "mesh_loss", "mesh_loss_clear"}, done
     # every link in range really dropped >= 20 % of frames while the fault lasted
     assert done["mesh_loss"]["min_loss_percent_in_range"] >= 20
     alive_before_stop = {p.name: p.alive for p in run._procs()}
     m = run.finish()
-    print(json.dumps({k: m[k] for k in ("max_agent_distance_m", "loss_ratio", "faults",
-                                        "crashes", "sim_time_s")}))
+    report = run.write_report(m, tmp_path / "report", plots=False)  # kept for a failure's post-mortem
+    print(report, json.dumps({k: m[k] for k in ("max_agent_distance_m", "loss_ratio", "faults",
+                                                "crashes", "sim_time_s")}))
     assert finished, "the agent never reached its last waypoint"
     assert all(alive_before_stop.values()), alive_before_stop
     assert not m["crashes"], m["crashes"]
-    relay_b = done["restart_babeld"]["node"]
-    relay_m = done["kill_manetd"]["node"]
+    relay_b, relay_m = relayed
+    # both faults hit a robot its daemon said was on the agent's path right then
+    assert done["restart_babeld"]["node_on_path"] and done["kill_manetd"]["node_on_path"], done
     assert run.babeld[relay_b].starts == 2
     mexits = m["process_exits"][f"manetd-{relay_m}"]
     assert [e["signal"] for e in mexits] == [signal.SIGKILL, signal.SIGTERM]
