@@ -444,7 +444,8 @@ class Daemon:
         parts = [f"{self.cfg.node.id} {role}"]
         if out is not None and out.on_path:
             parts.append(f"path {out.predecessor or '-'}<{self.cfg.node.id}<{out.successor or '-'}")
-        parts.append(f"{len(self._route_view.neighbours)} neighbours")
+        near = sorted(self._route_view.neighbours)
+        parts.append(f"neighbours {' '.join(near)}" if near else "no neighbours")
         if self.parts.laser is not None and self.laser_state != "fresh":
             parts.append(f"laser {self.laser_state}: {self.cfg.control.blind}")
         if not self.healthy and out is not None:

@@ -205,11 +205,13 @@ class DaemonRehearsal:
     ``overrides``: configuration sections merged over the defaults (one level deep);
     ``watchdog_usec``: passed as ``WATCHDOG_USEC``; ``cpu``: pin the child to it;
     ``nice``: the child's nice value, as the unit's ``Nice=`` sets it (lowering it
-    needs root: ignored otherwise).
+    needs root: ignored otherwise); ``netns``: run the child in that network
+    namespace (``ip netns exec``, which keeps the pid).
     """
 
     def __init__(self, *, overrides: Mapping[str, Any] | None = None, watchdog_usec: int | None = 1_000_000,
-                 cpu: int | None = None, with_laser: bool = True, nice: int | None = None) -> None:
+                 cpu: int | None = None, with_laser: bool = True, nice: int | None = None,
+                 netns: str | None = None) -> None:
         from manetd.hw.fake_khepera import FakeKhepera
         from manetd.hw.fake_urg import FakeUrg
 
@@ -236,6 +238,7 @@ class DaemonRehearsal:
             self._watchdog_usec = watchdog_usec
             self._cpu = cpu
             self._nice = nice
+            self._netns = netns
         except BaseException:
             self.close()
             raise
@@ -273,6 +276,8 @@ class DaemonRehearsal:
         if self._watchdog_usec is not None:
             env["WATCHDOG_USEC"] = str(self._watchdog_usec)
         cmd = [sys.executable, "-m", "manetd.cli", "run", "--config", str(self.config_path)]
+        if self._netns is not None:
+            cmd = ["ip", "netns", "exec", self._netns, *cmd]
         cpu, nice = self._cpu, self._nice
 
         def prepare() -> None:
