@@ -142,6 +142,11 @@ class Ticker:
         self._k = 0
 
     @property
+    def origin_s(self) -> float:
+        """Loop time (s) of the schedule's first deadline."""
+        return self._t0
+
+    @property
     def next_deadline_s(self) -> float:
         """Loop time (s) at which the next tick is due."""
         return self._t0 + self._k * self.period_s

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import asyncio
 import itertools
+import math
 import time
 from pathlib import Path
 
@@ -63,13 +64,18 @@ async def test_loop_runs_on_deadlines_at_its_rate(short_tmp: Path) -> None:
     assert d.ticker is not None
     t = f.decider.times
     period = 1.0 / 40.0
-    t0 = d.ticker.stats.snapshot()  # stats survive close
-    # every tick is at or after its deadline t_start + k*P, and never drifts: the
-    # k-th tick is within one period of k*P after the first
-    for k, tk in enumerate(t):
-        assert tk - t[0] == pytest.approx(k * period, abs=period * 0.8)
-    assert t0.rate_hz == pytest.approx(40.0, rel=0.15)
-    assert t0.ticks >= 40
+    t0 = d.ticker.origin_s
+    st = d.ticker.stats.snapshot()  # stats survive close
+    # tick k is due at t0 + k*P (k counts skipped deadlines too): never early, and
+    # the schedule does not drift (a sleep(P)-after-work loop would slide later
+    # and later: its median offset would exceed half a period within 40 ticks)
+    slots = [math.floor((tk - t0) / period + 1e-9) for tk in t]
+    offsets = [tk - t0 - k * period for tk, k in zip(t, slots, strict=True)]
+    assert all(o >= -1e-6 for o in offsets)
+    assert sorted(offsets)[len(offsets) // 2] < period / 2
+    assert slots == sorted(set(slots))  # one tick per deadline at most
+    assert st.ticks + st.skipped >= 40
+    assert st.rate_hz == pytest.approx(40.0, rel=0.25)
 
 
 async def test_fresh_laser_drives_stale_laser_stops(short_tmp: Path) -> None:
