@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -48,14 +49,20 @@ def host_mesh_links() -> set[str]:
     return {n for n in names if n == "mesh0" or n == "br0" or (n[:1] == "v" and n[1:].isdigit())}
 
 
+def testbed_namespaces() -> set[str]:
+    """Namespaces named as the testbed names them (``mt<6 hex>-...``); other areas'
+    tests may make namespaces of their own at the same time."""
+    return {ns for ns in existing_namespaces() if re.fullmatch(r"mt[0-9a-f]{6}-.+", ns)}
+
+
 @pytest.fixture
 def testbed_env(tmp_path: Path) -> Iterator[Path]:
     """A run directory; fails the test if it leaves a namespace behind."""
     require_root_and_babeld()
-    before = existing_namespaces()
+    before = testbed_namespaces()
     links_before = host_mesh_links()
     yield tmp_path
-    leaked = existing_namespaces() - before
+    leaked = testbed_namespaces() - before
     assert not leaked, f"namespaces left behind: {sorted(leaked)}"
     assert host_mesh_links() <= links_before, "mesh links left in the host namespace"
 

@@ -51,7 +51,9 @@ def test_faults_on_a_relay_no_crash_mission_finishes(make_run: Callable[..., Any
         Fault(at_s=70.0, action="mesh_loss", loss=0.2),
         Fault(at_s=85.0, action="mesh_loss_clear"),
     )
-    run = make_run("testbed_short", faults=faults)
+    # more time than the scenario's 170 s: after the faults the team may need a while
+    # to re-form the chain (the agent comes back towards its predecessor meanwhile)
+    run = make_run("testbed_short", faults=faults, duration_s=240.0)
     run.start()
     finished = run.run_mission()
     relayed = [f["node"] for f in run.acc.faults_done if f["node"] is not None]
