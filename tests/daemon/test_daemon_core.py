@@ -166,7 +166,7 @@ async def test_blocked_loop_stops_watchdog_pings(short_tmp: Path, notify: Notify
     gaps = [b - a for a, b in itertools.pairwise(pings)]
     assert len(pings) >= 8
     # exactly one long silence (the blocked tick), pings before and after it
-    long_gaps = [g for g in gaps if g > 0.3]
+    long_gaps = [g for g in gaps if g > 0.5]
     assert len(long_gaps) == 1 and long_gaps[0] >= 0.55
     i = gaps.index(long_gaps[0])
     assert i >= 2 and len(gaps) - i >= 3

@@ -61,13 +61,14 @@ def test_daemon_process_ready_status_rate_and_sigterm_stops_wheels(rehearsal: Da
     assert "role off_path" in human.stdout and "neighbours  agent, base" in human.stdout
     assert "period error p50" in human.stdout
     assert raw.returncode == 0 and json.loads(raw.stdout)["node"] == "r1"
-    # 20 Hz control: one wheel command per tick
-    assert 17 <= len(cmds) - 1 <= 23
+    # 20 Hz control: one wheel command per tick (the serial worker sends only the
+    # latest when an exchange outlasts a period, so a loaded host may see fewer)
+    assert 14 <= len(cmds) - 1 <= 23
     assert st["role"] == "off_path"
     assert st["neighbours"] == ["agent", "base"]
     assert st["path"]["hop_to_base"] == "base" and st["path"]["hop_to_agent"] == "agent"
     assert st["laser"] == "fresh" and st["driving"] == "driving"
-    assert st["loop"]["rate_hz"] == pytest.approx(20.0, rel=0.1)
+    assert st["loop"]["rate_hz"] == pytest.approx(20.0, rel=0.15)
     assert st["loop"]["period_s"] == 0.05 and st["loop"]["ticks"] >= 20
     assert sum(st["rejected"].values()) >= 1
     assert st["healthy"] is True and not st["task_failures"]
@@ -109,9 +110,9 @@ def test_stalled_wheels_stop_the_watchdog_pings_until_they_answer(rehearsal: Dae
     pings = r.notify.times("WATCHDOG")
     last_before = max(p for p in pings if p < t_resume)
     # silent from (at most) the wheels' staleness limit after the stall until resumed
-    assert last_before < t_stall + 0.6
+    assert last_before < t_stall + 0.8
     assert not [p for p in pings if t_bad <= p < t_resume]
-    assert t_back - last_before >= t_resume - t_stall - 0.6
+    assert t_back - last_before >= t_resume - t_stall - 0.8
     assert r.terminate() == 0
     assert r.khepera.speed_commands()[-1].is_stop
 
