@@ -148,3 +148,21 @@ def test_laser_rate_becomes_the_scan_interval() -> None:
         return build(DaemonConfig, d, "x").hardware.laser.scan_interval
 
     assert [interval(r) for r in (10.0, 5.0, 2.5, 1.0, 0.5)] == [0, 1, 3, 9, 9]
+
+
+@pytest.mark.parametrize("name", EXAMPLES)
+def test_every_example_builds_its_brain_and_steps(name: str) -> None:
+    import math
+
+    from manetd.daemon_wiring import BrainDecider
+    from manetd.geometry import Pose
+    from manetd.net.routeview import RouteView
+
+    cfg = load_config(CONFIGS / name)
+    brain = BrainDecider(cfg)
+    ip = cfg.initial_pose
+    out = brain.step(0.0, Pose(ip.x_m, ip.y_m, ip.theta_rad), RouteView(), (), ())
+    assert math.isfinite(out.vx_mps) and math.isfinite(out.vy_mps)
+    assert math.hypot(out.vx_mps, out.vy_mps) <= cfg.brain.v_max_mps + 1e-9
+    # the first step beacons to every neighbour (dest None)
+    assert any(o.dest is None for o in out.outbox)
