@@ -191,6 +191,7 @@ class Brain:
         self._hop_agent: NodeId | None = None
         self.last_stack: Sequence[Task] = ()
         self._nominal_tasks = 0
+        self._agent_cut_s = -math.inf
         self._stuck_since_s: float | None = None
         self._bypass_until_s = -math.inf
         self._bypass_dir = (0.0, 0.0)
@@ -386,6 +387,8 @@ class Brain:
 
     def _on_beacon(self, b: Beacon, now_s: float) -> None:
         self.table.update(b, now_s)
+        if b.sender == self.agent_id and b.role in (Role.AGENT_HALTED, Role.AGENT_RETURNING):
+            self._agent_cut_s = now_s  # its route broke: its link is weak whatever its length
         if b.on_path and b.predecessor == self.base_id and b.sender != self.base_id:
             self._first_node = b.sender
         elif b.sender == self._first_node and not (b.on_path and b.predecessor == self.base_id):
@@ -595,10 +598,14 @@ class Brain:
         ds = _hypot(sp[0] - px, sp[1] - py) if sp is not None else 0.0
         longest = max(dp, ds)
         limit = p.help_fraction * p.r_max_m
-        if on_path and req.state == "idle" and longest > limit:
+        # a link to the agent that broke lately (the agent said it was cut off) asks for
+        # help at any length: walls, not distance, may be what breaks it
+        weak = (self._successor == self.agent_id and sp is not None
+                and now_s - self._agent_cut_s <= p.weak_link_memory_s)
+        if on_path and req.state == "idle" and (longest > limit or weak):
             # the successor's link first: it is nearer the agent
             rank = len(self.path.last_hops)
-            if ds > limit:
+            if ds > limit or weak:
                 other, op = self._successor, sp
             else:
                 other, op, rank = self._predecessor, pp, rank + 1
@@ -623,7 +630,7 @@ class Brain:
         helper_b = self.table.fresh(req.helper, now_s)
         helper_on_path = helper_b is not None and helper_b.on_path
         res = req.poll(now_s, cur_mid, None if helper_b is None else helper_b.role, helper_on_path,
-                       longest > p.help_release_fraction * p.r_max_m)
+                       weak or longest > p.help_release_fraction * p.r_max_m)
         if res is not None:
             self._send(out, res[0], res[1])
 

@@ -47,6 +47,8 @@ class BrainParams:
         default=0.3, metadata=_pos("time a requester collects offers before it assigns", "s"))
     help_retry_s: float = field(
         default=1.0, metadata=_pos("pause before a new request when no one offered", "s"))
+    weak_link_memory_s: float = field(
+        default=60.0, metadata=_pos("a link to the agent that broke this recently asks for help", "s"))
     help_confirm_s: float = field(
         default=1.0, metadata=_pos("an assign whose helper still beacons as free after this is dropped", "s"))
     help_timeout_s: float = field(

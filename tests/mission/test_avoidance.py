@@ -3,6 +3,7 @@ robots share the same settings; robots and walls with their own settings."""
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import pytest
@@ -32,7 +33,7 @@ def test_matches_nsb_with_avoidance_when_settings_agree(
     obs = [Obstacle(*w) for w in walls]
     pts = [Obstacle.point(x, y) for x, y in robots]
     dists = sorted(math.hypot(px - q[0], py - q[1]) for q in (o.closest_point(px, py) for o in obs + pts))
-    if any(b - a < 1e-9 for a, b in zip(dists, dists[1:], strict=False)):
+    if any(b - a < 1e-9 for a, b in itertools.pairwise(dists)):
         return  # equal distances: the two may order ties differently
     vx, vy, _ = compose_velocity(px, py, tasks, obs, robots, p)
     ox, oy = nsb_with_avoidance(px, py, tasks, obs + pts, AvoidanceParams(0.8, 0.4, 2.0))

@@ -7,12 +7,13 @@ import math
 from typing import Any, cast
 
 import pytest
-from .mission_world import ToyTeam
 
 from manetd.mission.brain import Brain
 from manetd.mission.messages import PathMsg
 from manetd.mission.params import BrainParams
 from manetd.mission.role import Role
+
+from .mission_world import ToyTeam
 
 POS = {"base": (0.0, 0.0), "r1": (8.0, 3.0), "r2": (15.0, -2.0), "agent": (30.0, 0.0),
        "r3": (10.0, -8.0)}

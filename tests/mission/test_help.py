@@ -6,12 +6,13 @@ from __future__ import annotations
 import math
 
 import pytest
-from .mission_world import ToyTeam
 
 from manetd.mission.brain import Brain
 from manetd.mission.messages import HelpAssign, HelpOffer, HelpRelease, HelpRequest
 from manetd.mission.params import BrainParams
 from manetd.mission.role import Role
+
+from .mission_world import ToyTeam
 
 POS = {"base": (0.0, 0.0), "r1": (1.0, 0.0), "agent": (18.0, 0.0), "r2": (0.0, 3.0), "r3": (2.0, -2.0)}
 MIDPOINT = (9.5, 0.0)  # of the stretched link r1-agent (17 m > 0.75 * 22 m)
@@ -140,3 +141,32 @@ def test_requester_forgets_an_assign_the_helper_never_took() -> None:
     q.on_offer(HelpOffer("h", "r1", 2, 3.0))
     q.poll(2.9, (5.0, 0.0), Role.OFF_PATH, False, True)
     assert q.poll(10.0, (5.0, 0.0), Role.HELPER, False, True) is None and q.state == "assigned"
+
+
+def _short_link_requests(agent_was_cut: bool) -> list[HelpRequest]:
+    from manetd.geometry import Pose
+    from manetd.mission.brain import BrainInputs
+    from manetd.mission.messages import Beacon, PathMsg
+    from manetd.net.routeview import RouteView
+
+    r1 = Brain("r1", "robot", "base", "agent", BrainParams())
+    routes = RouteView({"base": "base", "agent": "agent", "r2": "r2"})
+    sent: list[HelpRequest] = []
+    for k in range(30):
+        t = k * 0.1
+        role = Role.AGENT_HALTED if agent_was_cut and k < 3 else Role.AGENT
+        inbox = (Beacon("agent", t, 10.0, 0.0, 0.0, 0.0, 0.0, role, role is Role.AGENT,
+                        None, None, None, None),
+                 Beacon("base", t, -10.0, 0.0, 0.0, 0.0, 0.0, Role.BASE, False, None, None, None, None),
+                 Beacon("r2", t, 0.0, 3.0, 0.0, 0.0, 0.0, Role.OFF_PATH, False, None, None, None, None),
+                 *((PathMsg("agent", "agent", k, t, ("agent",)),) if k >= 3 else ()))
+        o = r1.step(t, BrainInputs(Pose(0.0, 0.0, 0.0), routes, inbox))
+        sent += [og.msg for og in o.outbox if isinstance(og.msg, HelpRequest)]
+    return sent
+
+
+def test_a_link_to_the_agent_that_broke_asks_for_help_at_any_length() -> None:
+    assert _short_link_requests(agent_was_cut=False) == []  # 10 m: nothing to ask
+    reqs = _short_link_requests(agent_was_cut=True)  # nobody answers: asked again every 1 s
+    assert len(reqs) == 3
+    assert {(r.a, r.b, r.links_to_agent, r.x_m, r.y_m) for r in reqs} == {("r1", "agent", 1, 5.0, 0.0)}

@@ -6,11 +6,12 @@ from __future__ import annotations
 import math
 
 import pytest
-from .mission_world import ToyTeam
 
 from manetd.mission.brain import Brain
 from manetd.mission.params import BrainParams
 from manetd.mission.role import Role
+
+from .mission_world import ToyTeam
 
 
 def walk(policy: str) -> tuple[ToyTeam, float, list[float]]:
