@@ -7,6 +7,7 @@ stack (the tick's tasks and active avoidance tasks) solved with ``nsb_reference`
 from __future__ import annotations
 
 import itertools
+import os
 from collections.abc import Callable
 
 from tables import Table, median_time_s
@@ -86,4 +87,6 @@ def run() -> list[Table]:
     table.add("tick, table filled, empty inbox", t_quiet * 1e6, "us", "<= 50 us", t_quiet <= 50e-6)
     table.add(f"reference: nsb_reference on the same {len(stack)} tasks + wheels", t_ref * 1e6, "us")
     table.add("tick / reference", t_tick / t_ref, "", "<= 0.2", t_tick / t_ref <= 0.2)
+    table.add("tick, empty inbox / reference", t_quiet / t_ref, "", "<= 0.2", t_quiet / t_ref <= 0.2)
+    table.add("load average (1 min) during the run", os.getloadavg()[0], "", "", None, ".2f")
     return [table]
