@@ -205,13 +205,15 @@ class DaemonRehearsal:
     ``overrides``: configuration sections merged over the defaults (one level deep);
     ``watchdog_usec``: passed as ``WATCHDOG_USEC``; ``cpu``: pin the child to it;
     ``nice``: the child's nice value, as the unit's ``Nice=`` sets it (lowering it
-    needs root: ignored otherwise); ``netns``: run the child in that network
-    namespace (``ip netns exec``, which keeps the pid).
+    needs root: ignored otherwise); ``rt_priority``: run the child's main thread
+    SCHED_FIFO at that priority with reset-on-fork, as the unit's
+    ``CPUSchedulingPolicy=fifo`` (root only, ignored otherwise); ``netns``: run the
+    child in that network namespace (``ip netns exec``, which keeps the pid).
     """
 
     def __init__(self, *, overrides: Mapping[str, Any] | None = None, watchdog_usec: int | None = 1_000_000,
                  cpu: int | None = None, with_laser: bool = True, nice: int | None = None,
-                 netns: str | None = None) -> None:
+                 rt_priority: int | None = None, netns: str | None = None) -> None:
         from manetd.hw.fake_khepera import FakeKhepera
         from manetd.hw.fake_urg import FakeUrg
 
@@ -238,6 +240,7 @@ class DaemonRehearsal:
             self._watchdog_usec = watchdog_usec
             self._cpu = cpu
             self._nice = nice
+            self._rt = rt_priority
             self._netns = netns
         except BaseException:
             self.close()
@@ -278,7 +281,7 @@ class DaemonRehearsal:
         cmd = [sys.executable, "-m", "manetd.cli", "run", "--config", str(self.config_path)]
         if self._netns is not None:
             cmd = ["ip", "netns", "exec", self._netns, *cmd]
-        cpu, nice = self._cpu, self._nice
+        cpu, nice, rt = self._cpu, self._nice, self._rt
 
         def prepare() -> None:
             if cpu is not None:
@@ -286,6 +289,9 @@ class DaemonRehearsal:
             if nice is not None:
                 with contextlib.suppress(OSError):
                     os.setpriority(os.PRIO_PROCESS, 0, nice)
+            if rt is not None:
+                with contextlib.suppress(OSError):
+                    os.sched_setscheduler(0, os.SCHED_FIFO | os.SCHED_RESET_ON_FORK, os.sched_param(rt))
 
         with open(self.log_path, "wb") as log:
             self.proc = subprocess.Popen(cmd, env=env, stdout=log, stderr=subprocess.STDOUT,

@@ -56,8 +56,10 @@ def run() -> list[Table]:
             "control": {"rate_hz": 20.0, "stats_window": int(duration_s * 20)},
             "brain": {"beacon_period_s": 0.1},
         }
+        # scheduling as systemd/manetd.service sets it (Nice=-10, SCHED_FIFO 10 on the
+        # loop's thread, reset on fork); both need root, else the table says so
         with DaemonRehearsal(overrides=overrides, watchdog_usec=2_000_000, cpu=daemon_cpu,
-                             nice=-10) as r:  # as systemd/manetd.service (Nice=-10)
+                             nice=-10, rt_priority=10) as r:
             r.start()
             assert r.proc is not None
             pid = r.proc.pid
@@ -70,6 +72,8 @@ def run() -> list[Table]:
                 st1 = r.status()
                 rss, hwm = _proc_mem_mb(pid)
                 nice = os.getpriority(os.PRIO_PROCESS, pid)
+                policy = os.sched_getscheduler(pid) & ~os.SCHED_RESET_ON_FORK
+                sched = {os.SCHED_FIFO: "fifo", os.SCHED_OTHER: "other"}.get(policy, str(policy))
                 received = peers.received
             rc = r.terminate()
     finally:
@@ -88,7 +92,7 @@ def run() -> list[Table]:
     t.add("period error p99", loop["period_error_p99_s"] * 1e3, "ms", "<= 2 ms",
           loop["period_error_p99_s"] <= 2e-3, ".3f")
     t.add("period error max", loop["period_error_max_s"] * 1e3, "ms", "", None, ".3f")
-    t.add("daemon nice (unit: Nice=-10)", nice, "", "", None, "d")
+    t.add("loop thread scheduling (unit: fifo, Nice=-10)", f"{sched}, nice {nice}")
     t.add("overruns / skipped", f"{loop['overruns']} / {loop['skipped']}")
     t.add("beacons accepted by the daemon", link["accepted"], "", "", None, "d")
     t.add("datagrams the daemon sent to peers", received, "", "", None, "d")
