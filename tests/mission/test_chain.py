@@ -3,6 +3,7 @@ beacons: roles, predecessor/successor, path forwarding and where each one heads.
 
 from __future__ import annotations
 
+import json
 import math
 from typing import Any, cast
 
@@ -102,3 +103,5 @@ def test_beacons_carry_role_and_path_links() -> None:
     assert ids["r1"]["on_path"] is True and ids["r1"]["role"] == "on_path"
     assert ids["base"]["role"] == "base"
     assert snap["role"] == "off_path"
+    for b in team.brains.values():  # what `manetd status` prints
+        assert json.loads(json.dumps(b.snapshot()))["node"] == b.node_id

@@ -35,7 +35,7 @@ MESSAGES: st.SearchStrategy[Message] = st.one_of(
     st.builds(Beacon, NAMES, FLOAT, FLOAT, FLOAT, FLOAT, FLOAT, FLOAT, st.sampled_from(Role),
               st.booleans(), MAYBE_NAME, MAYBE_NAME, MAYBE_NAME, MAYBE_NAME),
     st.builds(PathMsg, NAMES, NAMES, INT, FLOAT, st.lists(NAMES, max_size=6).map(tuple)),
-    st.builds(HelpRequest, NAMES, INT, NAMES, NAMES, FLOAT, FLOAT, FLOAT),
+    st.builds(HelpRequest, NAMES, INT, NAMES, NAMES, FLOAT, FLOAT, FLOAT, INT),
     st.builds(HelpOffer, NAMES, NAMES, INT, FLOAT),
     st.builds(HelpAssign, NAMES, INT, NAMES, NAMES, NAMES, FLOAT, FLOAT),
     st.builds(HelpRelease, NAMES, INT, NAMES),
