@@ -102,6 +102,8 @@ class BrainOutputs:
     help_requests_sent: int
 
 
+_CUT_ROLES = (Role.AGENT_HALTED, Role.AGENT_RETURNING)
+"""Agent roles that say its route to the base broke."""
 _ASKABLE = (Role.OFF_PATH, Role.HELPER)
 """Roles a help request goes to (a helper may switch to a link that reaches the agent)."""
 _HANDLED = (Beacon, PathMsg, HelpRequest, HelpOffer, HelpAssign, HelpRelease)
@@ -235,12 +237,20 @@ class Brain:
         hop = routes.first_hop(self.agent_id) if self.kind != "agent" else None
         self._hop_agent = None if hop == me else hop
 
+        table_update = self.table.update
         for msg in inputs.inbox:
-            if type(msg) is Beacon:  # the common cases, kept short
+            if type(msg) is Beacon:  # the common cases, kept short (see _on_beacon)
                 # one isfinite for four fields: NaN and inf survive the sum
-                if (msg.sender != me and abs(msg.x_m) <= lim and abs(msg.y_m) <= lim
+                sender = msg.sender
+                if (sender != me and abs(msg.x_m) <= lim and abs(msg.y_m) <= lim
                         and _isfinite(msg.time_s + msg.heading_rad + msg.vx_mps + msg.vy_mps)):
-                    self._on_beacon(msg, now_s)
+                    table_update(msg, now_s)
+                    if msg.on_path and msg.predecessor == self.base_id and sender != self.base_id:
+                        self._first_node = sender
+                    elif sender == self._first_node:
+                        self._first_node = None
+                    if sender == self.agent_id and msg.role in _CUT_ROLES:
+                        self._agent_cut_s = now_s
                 else:
                     self._drop("own_message" if msg.sender == me else "non_finite")
             elif type(msg) is PathMsg and msg.sender != me and _isfinite(msg.time_s):
@@ -386,13 +396,16 @@ class Brain:
             self._drop(reason)
 
     def _on_beacon(self, b: Beacon, now_s: float) -> None:
+        """Remember a beacon (the same as the fast path in :meth:`step`): the table, the
+        path node next to the base, and whether the agent says it was cut off (its link
+        is then weak whatever its length)."""
         self.table.update(b, now_s)
-        if b.sender == self.agent_id and b.role in (Role.AGENT_HALTED, Role.AGENT_RETURNING):
-            self._agent_cut_s = now_s  # its route broke: its link is weak whatever its length
         if b.on_path and b.predecessor == self.base_id and b.sender != self.base_id:
             self._first_node = b.sender
-        elif b.sender == self._first_node and not (b.on_path and b.predecessor == self.base_id):
+        elif b.sender == self._first_node:
             self._first_node = None
+        if b.sender == self.agent_id and b.role in _CUT_ROLES:
+            self._agent_cut_s = now_s
 
     def _on_path_msg(self, msg: PathMsg, now_s: float, out: list[Outgoing]) -> None:
         if self.kind == "agent":
