@@ -4,9 +4,10 @@
 name: corridor
 map: ../maps/corridor.yaml
 seed: 1
-# 0.2 m/s over ~101 m out and ~101 m back takes ~1010 s: 700 s only covers the way out
-# and part of the way back, so the mission runs 1100 s.
-duration_s: 1100
+# 0.2 m/s over ~101 m out and ~101 m back takes ~1010 s of driving alone (700 s only
+# covers the way out and part of the way back), plus the agent's halts while the chain
+# stretches: the mission runs 1500 s.
+duration_s: 1500
 tick_s: 0.1
 speed_mps: 0.2
 base:
