@@ -180,18 +180,26 @@ class NotifyListener:
                     raise AssertionError(f"no matching datagram within {timeout_s} s: {self.messages[-5:]}")
                 self._cond.wait(left)
 
-    def wait_for(self, key: str, timeout_s: float = 20.0) -> dict[str, str]:
-        """The first datagram carrying ``key``; AssertionError after ``timeout_s``."""
+    def wait_for(self, key: str, timeout_s: float = 20.0, count: int = 1) -> dict[str, str]:
+        """The ``count``-th datagram carrying ``key``; AssertionError after ``timeout_s``."""
         deadline = time.monotonic() + timeout_s
         with self._cond:
             while True:
-                for _, f in self.messages:
-                    if key in f:
-                        return f
+                hits = [f for _, f in self.messages if key in f]
+                if len(hits) >= count:
+                    return hits[count - 1]
                 left = deadline - time.monotonic()
                 if left <= 0:
                     raise AssertionError(f"no {key}= datagram within {timeout_s} s: {self.messages}")
                 self._cond.wait(left)
+
+    def environ(self, watchdog_usec: int | None = None) -> dict[str, str]:
+        """Environment that points a daemon at this socket (and arms its watchdog)."""
+        env = {"NOTIFY_SOCKET": str(self.path)}
+        if watchdog_usec is not None:
+            env["WATCHDOG_USEC"] = str(watchdog_usec)
+            env["WATCHDOG_PID"] = str(os.getpid())
+        return env
 
     def close(self) -> None:
         self._stop = True

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from .daemon_fakes import NotifyCapture
+from manetd.daemon_harness import NotifyListener
 
 
 @pytest.fixture
@@ -19,8 +19,8 @@ def short_tmp() -> Iterator[Path]:
 
 
 @pytest.fixture
-def notify(short_tmp: Path) -> Iterator[NotifyCapture]:
-    cap = NotifyCapture(short_tmp / "notify.sock")
+def notify(short_tmp: Path) -> Iterator[NotifyListener]:
+    cap = NotifyListener(short_tmp / "notify.sock")
     try:
         yield cap
     finally:

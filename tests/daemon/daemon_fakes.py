@@ -3,9 +3,6 @@
 from __future__ import annotations
 
 import asyncio
-import os
-import socket
-import threading
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -193,68 +190,6 @@ def make_fakes() -> FakeSet:
     view = RouteView({"base": "base", "agent": "base"})
     return FakeSet(log, FakeWheels(log), FakeLaser(log), FakeRoutes(log, view), FakeLink(log),
                    FakeDecider())
-
-
-class NotifyCapture:
-    """A Unix datagram socket standing in for systemd's NOTIFY_SOCKET.
-
-    A thread receives each datagram and stamps it with ``time.monotonic()`` as it
-    arrives (so gaps are visible even while the daemon's event loop is blocked).
-    """
-
-    def __init__(self, path: Path) -> None:
-        self.path = path
-        self.sock = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
-        self.sock.bind(str(path))
-        self.sock.settimeout(0.05)
-        self.messages: list[tuple[float, dict[str, str]]] = []
-        self._cond = threading.Condition()
-        self._stop = False
-        self._thread = threading.Thread(target=self._recv, name="notify-capture", daemon=True)
-        self._thread.start()
-
-    def _recv(self) -> None:
-        while not self._stop:
-            try:
-                data = self.sock.recv(4096)
-            except TimeoutError:
-                continue
-            except OSError:
-                return
-            t = time.monotonic()
-            fields = dict(line.split("=", 1) for line in data.decode().splitlines() if "=" in line)
-            with self._cond:
-                self.messages.append((t, fields))
-                self._cond.notify_all()
-
-    def environ(self, watchdog_usec: int | None = None) -> dict[str, str]:
-        env = {"NOTIFY_SOCKET": str(self.path)}
-        if watchdog_usec is not None:
-            env["WATCHDOG_USEC"] = str(watchdog_usec)
-            env["WATCHDOG_PID"] = str(os.getpid())
-        return env
-
-    def times(self, key: str) -> list[float]:
-        with self._cond:
-            return [t for t, f in self.messages if key in f]
-
-    def wait_for(self, key: str, timeout_s: float = 10.0, count: int = 1) -> dict[str, str]:
-        """Block (in a thread-safe way) until ``count`` datagrams with ``key`` arrived."""
-        deadline = time.monotonic() + timeout_s
-        with self._cond:
-            while True:
-                hits = [f for _, f in self.messages if key in f]
-                if len(hits) >= count:
-                    return hits[count - 1]
-                left = deadline - time.monotonic()
-                if left <= 0:
-                    raise AssertionError(f"no {key} datagram within {timeout_s} s: {self.messages}")
-                self._cond.wait(left)
-
-    def close(self) -> None:
-        self._stop = True
-        self._thread.join(2.0)
-        self.sock.close()
 
 
 def config_data(tmp: Path, **over: Any) -> dict[str, Any]:

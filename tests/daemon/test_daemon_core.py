@@ -11,13 +11,14 @@ from pathlib import Path
 import pytest
 
 from manetd.daemon import Daemon, DaemonError
+from manetd.daemon_harness import NotifyListener
 from manetd.sdnotify import Notifier
 from manetd.status import async_query_status
 
-from .daemon_fakes import NotifyCapture, make_config, make_fakes
+from .daemon_fakes import make_config, make_fakes
 
 
-async def test_ready_only_after_status_socket_serves(short_tmp: Path, notify: NotifyCapture) -> None:
+async def test_ready_only_after_status_socket_serves(short_tmp: Path, notify: NotifyListener) -> None:
     cfg = make_config(short_tmp)
     f = make_fakes()
     seen_at_ready: list[bool] = []
@@ -151,7 +152,7 @@ async def test_failed_start_closes_what_it_opened(short_tmp: Path) -> None:
     assert not Path(cfg.status.socket).exists()
 
 
-async def test_blocked_loop_stops_watchdog_pings(short_tmp: Path, notify: NotifyCapture) -> None:
+async def test_blocked_loop_stops_watchdog_pings(short_tmp: Path, notify: NotifyListener) -> None:
     # watchdog 0.2 s -> a ping every 0.05 s from the 50 Hz loop
     cfg = make_config(short_tmp, control={"rate_hz": 50.0})
     f = make_fakes()
@@ -174,7 +175,7 @@ async def test_blocked_loop_stops_watchdog_pings(short_tmp: Path, notify: Notify
 
 
 async def test_failing_ticks_send_no_watchdog_and_hold_the_wheels(
-        short_tmp: Path, notify: NotifyCapture) -> None:
+        short_tmp: Path, notify: NotifyListener) -> None:
     cfg = make_config(short_tmp, control={"rate_hz": 50.0})
     f = make_fakes()
     f.decider.raise_from = 10
@@ -193,7 +194,7 @@ async def test_failing_ticks_send_no_watchdog_and_hold_the_wheels(
     assert f.wheels.wire[-1] == (0.0, 0.0)
 
 
-async def test_hung_wheel_command_is_unhealthy(short_tmp: Path, notify: NotifyCapture) -> None:
+async def test_hung_wheel_command_is_unhealthy(short_tmp: Path, notify: NotifyListener) -> None:
     cfg = make_config(short_tmp, control={"rate_hz": 50.0})
     f = make_fakes()
     d = Daemon(cfg, f.parts(), Notifier(notify.environ(watchdog_usec=200_000)))
