@@ -20,6 +20,7 @@ import math
 import os
 import socket
 import stat
+import time
 from collections import Counter
 from collections.abc import Callable, Mapping
 from pathlib import Path
@@ -178,19 +179,24 @@ def _remove_stale_socket(path: Path) -> None:
 
 
 def query_status(path: str | Path, timeout_s: float = 2.0) -> dict[str, Any]:
-    """Ask the daemon at ``path`` for its status (blocking, at most ~``timeout_s`` s).
+    """Ask the daemon at ``path`` for its status (blocking, at most ``timeout_s`` s in all).
 
     Raises :class:`StatusError` when the socket is missing, refuses, times out, or
     the answer is not one JSON object.
     """
     sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM | socket.SOCK_CLOEXEC)
     sock.settimeout(timeout_s)
+    deadline = time.monotonic() + timeout_s
     chunks: list[bytes] = []
     size = 0
     try:
         sock.connect(str(path))
         sock.sendall(REQUEST)
         while True:
+            left = deadline - time.monotonic()
+            if left <= 0:
+                raise TimeoutError
+            sock.settimeout(left)  # the whole exchange, not each read, is bounded
             chunk = sock.recv(65536)
             if not chunk:
                 break

@@ -4,46 +4,33 @@ Contract (served by the daemon): a Unix stream socket; the client connects, send
 ``status\\n``; the server answers one JSON object and ``\\n`` and closes. The object
 may carry ``"pose": {"x_m": float, "y_m": float, "theta_rad": float}``.
 
-:func:`parse_status_reply` is sans-IO and raises only :class:`StatusError`.
+:func:`pose_from_status` is sans-IO and raises only :class:`StatusError`; the
+exchange itself is :func:`manetd.status.query_status`, shared with ``manetd status``.
 :class:`PosePoller` queries in its own thread at a low rate (timeout 0.2 s by
 default) and keeps the last known pose, so the sender never waits for the socket.
 """
 
 from __future__ import annotations
 
-import json
 import math
-import socket
 import threading
 import time
 from dataclasses import dataclass
-from typing import Final
+from typing import Any, Final
 
 from manetd.geometry import Pose
+from manetd.status import StatusError, parse_answer
+from manetd.status import query_status as query_daemon_status
 
 DEFAULT_STATUS_SOCKET: Final = "/run/manetd/status.sock"
-MAX_REPLY_B: Final = 65536
 
 
-class StatusError(ValueError):
-    """The status socket's reply is not what the contract says."""
+def pose_from_status(obj: dict[str, Any]) -> Pose | None:
+    """The pose in one decoded status answer (None when the daemon reports no pose).
 
-
-def parse_status_reply(data: bytes) -> Pose | None:
-    """The pose in one status reply (None when the daemon reports no pose).
-
-    Raises :class:`StatusError` on a reply that is not one JSON object, or whose
-    ``pose`` is not three finite numbers ``x_m``, ``y_m``, ``theta_rad``.
+    Raises :class:`StatusError` when ``pose`` is not three finite numbers ``x_m``,
+    ``y_m``, ``theta_rad``.
     """
-    text = data.strip()
-    if not text:
-        raise StatusError("empty reply")
-    try:
-        obj = json.loads(text.decode("utf-8"))
-    except (UnicodeDecodeError, ValueError) as exc:
-        raise StatusError(f"reply is not JSON: {exc}") from None
-    if not isinstance(obj, dict):
-        raise StatusError(f"reply is a JSON {type(obj).__name__}, not an object")
     pose = obj.get("pose")
     if pose is None:
         return None
@@ -58,40 +45,15 @@ def parse_status_reply(data: bytes) -> Pose | None:
     return Pose(values[0], values[1], values[2])
 
 
+def parse_status_reply(data: bytes) -> Pose | None:
+    """The pose in one raw status reply; :class:`StatusError` on anything else."""
+    return pose_from_status(parse_answer(data))
+
+
 def query_status(path: str, timeout_s: float) -> Pose | None:
-    """Ask the status socket at ``path`` once; the whole exchange within ``timeout_s`` (s).
-
-    Raises ``OSError`` (absent socket, refused, timeout) or :class:`StatusError`.
-    """
-    try:
-        return parse_status_reply(_exchange(path, timeout_s))
-    except TimeoutError:
-        raise TimeoutError(f"no complete reply from {path} within {timeout_s} s") from None
-
-
-def _exchange(path: str, timeout_s: float) -> bytes:
-    deadline = time.monotonic() + timeout_s
-    with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as sock:
-        sock.settimeout(timeout_s)
-        sock.connect(path)
-        sock.sendall(b"status\n")
-        chunks: list[bytes] = []
-        size = 0
-        while True:
-            left = deadline - time.monotonic()
-            if left <= 0:
-                raise TimeoutError
-            sock.settimeout(left)
-            chunk = sock.recv(4096)
-            if not chunk:
-                break
-            chunks.append(chunk)
-            size += len(chunk)
-            if size > MAX_REPLY_B:
-                raise StatusError(f"reply longer than {MAX_REPLY_B} bytes")
-            if chunk.endswith(b"\n"):
-                break
-    return b"".join(chunks)
+    """Ask the status socket at ``path`` once, the whole exchange within ``timeout_s`` (s);
+    :class:`StatusError` when it cannot be reached or answers wrongly."""
+    return pose_from_status(query_daemon_status(path, timeout_s))
 
 
 @dataclass(frozen=True, slots=True)
