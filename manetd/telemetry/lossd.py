@@ -17,7 +17,6 @@ from __future__ import annotations
 import argparse
 import asyncio
 import contextlib
-import os
 import signal
 import socket
 import struct
@@ -27,6 +26,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Final, TextIO
 
+from manetd.sdnotify import Notifier
 from manetd.telemetry.clocksync import clock_synced, parse_sync_choice
 from manetd.telemetry.ingest import Ingest
 from manetd.telemetry.sender import DEFAULT_PORT
@@ -94,19 +94,6 @@ def open_socket(host: str, port: int, rcvbuf_b: int) -> socket.socket:
         sock.close()
         raise
     return sock
-
-
-def sd_notify(message: str) -> None:
-    """Tell systemd ``message`` (e.g. ``READY=1``) when run as a Type=notify service."""
-    path = os.environ.get("NOTIFY_SOCKET", "")
-    if not path:
-        return
-    addr = "\0" + path[1:] if path.startswith("@") else path
-    try:
-        with socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM) as s:
-            s.sendto(message.encode(), addr)
-    except OSError:
-        pass
 
 
 def _format_addr(addr: object) -> str:
@@ -200,10 +187,13 @@ class LossLogger:
         loop.add_reader(self.sock.fileno(), self.on_readable)
         if banner:
             print(banner, file=self.out, flush=True)
-        sd_notify("READY=1")
+        notifier = Notifier()
+        notifier.ready()
         try:
             await self._tick(loop)
         finally:
+            notifier.stopping()
+            notifier.close()
             loop.remove_reader(self.sock.fileno())
             if self.error is None:
                 self.drain()
@@ -238,7 +228,6 @@ class LossLogger:
                 last_live = now
 
     def _finish(self) -> int:
-        sd_notify("STOPPING=1")
         if self.error is None:
             try:
                 self.store.end_session(time.time_ns())
