@@ -70,6 +70,7 @@ __all__ = [
     "nsb_reference",
     "nsb_with_avoidance",
     "nsb_with_avoidance_detail",
+    "nsb_with_avoidance_stack",
     "task_velocity",
 ]
 
@@ -370,12 +371,17 @@ class AvoidanceResult:
 
 def _avoid(
     px: float, py: float, tasks: Sequence[Task], obstacles: Sequence[Obstacle], params: AvoidanceParams,
-    rcond: float,
-) -> tuple[float, float, list[tuple[float, int, Task]]]:
-    """Velocity (m/s) and the active obstacles as (d, index, task), closest first."""
+    rcond: float, points: Sequence[tuple[float, float]] = (), point_params: AvoidanceParams | None = None,
+) -> tuple[float, float, list[tuple[float, int, Task]], Sequence[Task]]:
+    """Velocity (m/s), the active obstacles as (margin, index, task) most critical
+    first (margin = d - d_safe, m) and the task stack that gave the velocity.
+    ``points`` (m) are point obstacles with ``point_params`` (default ``params``);
+    their indices follow those of ``obstacles``."""
     vx, vy = nsb(tasks, rcond)
     threshold = params.threshold_m
-    pending: list[tuple[float, int, float, float]] = []  # (d, index, r_x, r_y), r from obstacle to robot
+    ds = params.d_safe_m
+    # (margin, index, r_x, r_y, d, d_safe), r from obstacle to robot
+    pending: list[tuple[float, int, float, float, float, float]] = []
     i = -1
     for ob in obstacles:
         i += 1
@@ -397,19 +403,33 @@ def _avoid(
                 ry -= t * dy
         d = _hypot(rx, ry)
         if d < threshold:
-            pending.append((d, i, rx, ry))
+            pending.append((d - ds, i, rx, ry, d, ds))
+    if points:
+        pp = params if point_params is None else point_params
+        threshold = pp.threshold_m
+        ds = pp.d_safe_m
+        for x, y in points:
+            i += 1
+            rx = px - x
+            ry = py - y
+            d = _hypot(rx, ry)
+            if d < threshold:
+                pending.append((d - ds, i, rx, ry, d, ds))
     active: list[tuple[float, int, Task]] = []
     if not pending:
-        return vx, vy, active
-    d_safe = params.d_safe_m
+        return vx, vy, active, tasks
     gain = params.gain_per_s
+    pgain = gain if point_params is None else point_params.gain_per_s
+    n_obs = len(obstacles)
+    stack: Sequence[Task] = tasks
     while pending:
         still = []
         for item in pending:
-            d, i, rx, ry = item
+            m, i, rx, ry, d, s = item
             if rx * vx + ry * vy < 0.0:
-                # avoidance_task(px, py, obstacles[i], d_safe, gain), from the cached r
-                active.append((d, i, _task_unchecked(((rx / d, ry / d),), (gain * (d_safe - d),), "avoid")))
+                # avoidance_task(px, py, obstacle i, d_safe, gain), from the cached r
+                g = gain if i < n_obs else pgain
+                active.append((m, i, _task_unchecked(((rx / d, ry / d),), (g * (s - d),), "avoid")))
             else:
                 still.append(item)
         if len(still) == len(pending):
@@ -417,10 +437,11 @@ def _avoid(
         pending = still
         if len(active) > 1:
             active.sort(key=_first_two)
-        stack = [a[2] for a in active]
-        stack.extend(tasks)
+        top = [a[2] for a in active]
+        top.extend(tasks)
+        stack = top
         vx, vy = nsb(stack, rcond)
-    return vx, vy, active
+    return vx, vy, active, stack
 
 
 def _first_two(a: tuple[float, int, Task]) -> tuple[float, int]:
@@ -432,7 +453,7 @@ def nsb_with_avoidance_detail(
     rcond: float = RCOND,
 ) -> AvoidanceResult:
     """:func:`nsb_with_avoidance`, also telling which obstacles were active."""
-    vx, vy, active = _avoid(px, py, tasks, obstacles, params, rcond)
+    vx, vy, active, _stack = _avoid(px, py, tasks, obstacles, params, rcond)
     return AvoidanceResult(vx, vy, tuple(a[1] for a in active))
 
 
@@ -451,5 +472,25 @@ def nsb_with_avoidance(
     obstacle stays active within the call. A robot exactly on an obstacle
     (no direction away from it) does not activate it.
     """
-    vx, vy, _active = _avoid(px, py, tasks, obstacles, params, rcond)
+    vx, vy, _active, _stack = _avoid(px, py, tasks, obstacles, params, rcond)
     return vx, vy
+
+
+def nsb_with_avoidance_stack(
+    px: float, py: float, tasks: Sequence[Task], obstacles: Sequence[Obstacle], params: AvoidanceParams,
+    points: Sequence[tuple[float, float]] = (), point_params: AvoidanceParams | None = None,
+    rcond: float = RCOND,
+) -> tuple[float, float, Sequence[Task]]:
+    """:func:`nsb_with_avoidance` with a second group of obstacles that has its own
+    settings, and the task stack that gave the velocity.
+
+    ``obstacles`` (segments or points) use ``params``; ``points`` (m, e.g. other
+    robots' positions) are point obstacles using ``point_params`` (``params`` when
+    None). Across both groups the most critical obstacle comes first: smallest
+    ``distance - d_safe_m`` (for one group that is the closest first, as in
+    :func:`nsb_with_avoidance`). Returns ``(vx, vy, stack)``: the velocity (m/s, not
+    saturated) and the tasks it came from, active avoidance tasks first (``tasks``
+    itself when none is active).
+    """
+    vx, vy, _active, stack = _avoid(px, py, tasks, obstacles, params, rcond, points, point_params)
+    return vx, vy, stack

@@ -20,7 +20,9 @@ Roles (DESIGN.md "Roles", the finite state system):
   :data:`manetd.mission.params.OffPathPolicy`.
 
 Obstacle avoidance (laser obstacles) and collision avoidance (neighbours' beacon
-positions) are always on top (:mod:`manetd.mission.avoidance`).
+positions) are always on top: :func:`manetd.control.nsb.nsb_with_avoidance_stack`
+with the laser obstacles (``wall_*`` settings) and the neighbours' positions as point
+obstacles (``robot_*`` settings).
 """
 
 from __future__ import annotations
@@ -31,10 +33,10 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Literal
 
+from manetd.control.nsb import AvoidanceParams, nsb_with_avoidance_stack
 from manetd.control.tasks import Task, distance_task, equal_distance_task, goal_task, line_task
 from manetd.control.unicycle import saturate
 from manetd.geometry import Obstacle, Pose
-from manetd.mission.avoidance import compose_velocity
 from manetd.mission.help import HelpRequester, HelpResponder
 from manetd.mission.messages import (
     Beacon,
@@ -166,6 +168,10 @@ class Brain:
         self.base_id = base_id
         self.agent_id = agent_id
         self.params = params
+        self._wall_avoid = AvoidanceParams(params.wall_threshold_m, params.wall_d_safe_m,
+                                           params.avoid_gain_per_s)
+        self._robot_avoid = AvoidanceParams(params.robot_threshold_m, params.robot_d_safe_m,
+                                            params.avoid_gain_per_s)
         self.table = NeighbourTable(params.neighbour_timeout_s, params.max_known_nodes)
         self.path = PathMembership(node_id, agent_id, params.path_timeout_s, params.max_path_hops)
         self.requester = HelpRequester(node_id, params)
@@ -278,8 +284,8 @@ class Brain:
                     bx, by = self._bypass_dir
                     tasks = [goal_task(px, py, px + bx, py + by, self.params.goal_gain_per_s, "bypass")]
                 robots = self.table.fresh_positions(now_s)
-                vx, vy, self.last_stack = compose_velocity(
-                    px, py, tasks, inputs.obstacles, robots, self.params)
+                vx, vy, self.last_stack = nsb_with_avoidance_stack(
+                    px, py, tasks, inputs.obstacles, self._wall_avoid, robots, self._robot_avoid)
                 vx, vy = saturate(vx, vy, self.params.v_max_mps)
                 self._watch_stuck(now_s, px, py, vx, vy, len(tasks), inputs.obstacles, robots)
             except (ValueError, ArithmeticError):

@@ -1,22 +1,36 @@
-"""compose_velocity against control's nsb_with_avoidance (the oracle) when walls and
-robots share the same settings; robots and walls with their own settings."""
+"""The Brain's avoidance: control's nsb_with_avoidance_stack with walls and robots as
+two obstacle groups. Against nsb_with_avoidance (one group, the oracle) when the
+settings agree; robots and walls with their own settings; the Brain's own tick."""
 
 from __future__ import annotations
 
 import itertools
 import math
+from collections.abc import Sequence
 
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from manetd.control.nsb import AvoidanceParams, nsb_with_avoidance
-from manetd.control.tasks import goal_task
-from manetd.geometry import Obstacle
-from manetd.mission.avoidance import compose_velocity
+from manetd.control.nsb import AvoidanceParams, nsb_with_avoidance, nsb_with_avoidance_stack
+from manetd.control.tasks import Task, goal_task
+from manetd.geometry import Obstacle, Pose
+from manetd.mission.brain import Brain, BrainInputs
+from manetd.mission.messages import Beacon
 from manetd.mission.params import BrainParams
+from manetd.mission.role import Role
+from manetd.net.routeview import RouteView
 
 C = st.floats(-2.0, 2.0)
+
+
+def compose_velocity(px: float, py: float, tasks: list[Task], walls: list[Obstacle],
+                     robots: list[tuple[float, float]], p: BrainParams,
+                     ) -> tuple[float, float, Sequence[Task]]:
+    """What Brain.step calls: the two groups with the BrainParams settings."""
+    return nsb_with_avoidance_stack(
+        px, py, tasks, walls, AvoidanceParams(p.wall_threshold_m, p.wall_d_safe_m, p.avoid_gain_per_s),
+        robots, AvoidanceParams(p.robot_threshold_m, p.robot_d_safe_m, p.avoid_gain_per_s))
 
 
 @settings(max_examples=200, deadline=None)
@@ -52,3 +66,25 @@ def test_robots_and_walls_use_their_own_distances() -> None:
     # moving away from a close robot does not activate it
     vx, _, stack = compose_velocity(0.0, 0.0, tasks, [], [(-0.5, 0.0)], p)
     assert vx > 0.0 and len(stack) == 1
+
+
+def test_most_critical_first_across_groups() -> None:
+    """A robot 0.55 m away (margin 0.05 m) outranks a wall 0.4 m away (margin 0.1 m)."""
+    p = BrainParams(wall_threshold_m=0.5, wall_d_safe_m=0.3, robot_threshold_m=0.8, robot_d_safe_m=0.5)
+    tasks = [goal_task(0.0, 0.0, 5.0, 5.0, 0.5)]
+    _vx, _vy, stack = compose_velocity(0.0, 0.0, tasks, [Obstacle(-1.0, 0.4, 1.0, 0.4)], [(0.55, 0.0)], p)
+    assert len(stack) == 3
+    assert stack[0].J == ((-1.0, 0.0),)  # away from the robot
+    assert stack[1].J[0] == pytest.approx((0.0, -1.0))  # away from the wall
+
+
+def test_brain_keeps_its_distance_from_a_neighbour_in_its_way() -> None:
+    """The agent heading for a waypoint through a robot 0.45 m ahead backs off (the
+    robot is inside robot_d_safe_m), and the stack names the avoidance."""
+    p = BrainParams()
+    b = Brain("agent", "agent", "base", "agent", p, [(10.0, 0.0)])
+    rv = RouteView({"base": "base"})
+    beacon = Beacon("r1", 0.0, 0.45, 0.0, 0.0, 0.0, 0.0, Role.OFF_PATH, False, None, None, "base", "agent")
+    out = b.step(0.0, BrainInputs(Pose(0.0, 0.0, 0.0), rv, (beacon,)))
+    assert out.vx_mps < 0.0  # inside robot_d_safe_m (0.5 m): backs off
+    assert len(b.last_stack) == 2 and b.last_stack[0].name == "avoid"
