@@ -1,7 +1,9 @@
 # The namespace testbed's short mission (issue 7): base, 2 support robots and the
 # agent in a straight 60 m corridor; the agent walks out to 56 m from the base.
 # Faster than the paper (0.5 m/s instead of 0.2 m/s) so that the real-time run
-# takes about two minutes. Units: m, s, rad, m/s.
+# takes about two minutes; radio range 28 m, so the full chain (base, r1, r2,
+# agent) is needed only for the last few metres and there is room for a chain to
+# re-form after faults on a relay. Units: m, s, rad, m/s.
 name: testbed_short
 map: ../maps/testbed_straight60.yaml
 seed: 1
@@ -23,7 +25,7 @@ agent:
   return_to_start: false
 radio:
   model: disk
-  r_max_m: 25.0
+  r_max_m: 28.0
   mac_retries: 3
 routing:                 # babeld in the testbed: hello_interval_s is its hello interval
   hello_interval_s: 0.2

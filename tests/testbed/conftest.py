@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import json
 import os
-import re
 import shutil
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -49,20 +48,25 @@ def host_mesh_links() -> set[str]:
     return {n for n in names if n == "mesh0" or n == "br0" or (n[:1] == "v" and n[1:].isdigit())}
 
 
-def testbed_namespaces() -> set[str]:
-    """Namespaces named as the testbed names them (``mt<6 hex>-...``); other areas'
-    tests may make namespaces of their own at the same time."""
-    return {ns for ns in existing_namespaces() if re.fullmatch(r"mt[0-9a-f]{6}-.+", ns)}
+def recorded_prefixes(root: Path) -> set[str]:
+    """Prefixes of the runs whose records were written under ``root``."""
+    return {p.stem for p in root.rglob("*.json") if p.parent.name == "state" or p.parent == root}
 
 
 @pytest.fixture
 def testbed_env(tmp_path: Path) -> Iterator[Path]:
-    """A run directory; fails the test if it leaves a namespace behind."""
+    """A run directory; fails the test if it leaves a namespace of its runs behind.
+
+    Only this test's runs are looked at (their record files under ``tmp_path``, and
+    every run ``make_run`` made): other areas' tests, or another testbed run on the
+    same machine, may make namespaces of their own at the same time.
+    """
     require_root_and_babeld()
-    before = testbed_namespaces()
     links_before = host_mesh_links()
+    tmp_path.joinpath(".prefixes").mkdir()
     yield tmp_path
-    leaked = testbed_namespaces() - before
+    seen = recorded_prefixes(tmp_path) | {p.name for p in tmp_path.joinpath(".prefixes").iterdir()}
+    leaked = {ns for ns in existing_namespaces() if ns.split("-")[0] in seen}
     assert not leaked, f"namespaces left behind: {sorted(leaked)}"
     assert host_mesh_links() <= links_before, "mesh links left in the host namespace"
 
@@ -92,6 +96,16 @@ def make_run(testbed_env: Path) -> Iterator[Callable[..., Any]]:
         loaded = load_scenario(SCENARIOS / f"{name}.yaml")
         run = TestbedRun(loaded, options=RunOptions(state_dir=testbed_env / "state", **options))
         runs.append(run)
+        original_start = run.start
+
+        def start() -> None:  # note the run's prefix for the leak check, even if start fails
+            try:
+                original_start()
+            finally:
+                if run.mesh is not None:
+                    testbed_env.joinpath(".prefixes", run.mesh.prefix).touch()
+
+        run.start = start  # type: ignore[method-assign]
         return run
 
     yield make
