@@ -61,6 +61,8 @@ _isfinite = math.isfinite
 _hypot = math.hypot
 _MIN_SEPARATION_M = 0.05
 """Two reference points closer than this (m) define no bisector."""
+_WAIT_HYSTERESIS = 0.01
+"""A waiting agent goes on once its link is this fraction of r_max below the hold."""
 _SLACK = 1e-9
 """Tolerance (s) on periodic deadlines, against float drift of the caller's clock."""
 
@@ -106,6 +108,8 @@ class BrainOutputs:
 
 _CUT_ROLES = (Role.AGENT_HALTED, Role.AGENT_RETURNING)
 """Agent roles that say its route to the base broke."""
+_STOPPED_ROLES = (Role.AGENT_HALTED, Role.AGENT_WAITING)
+"""Agent roles that stand still (no velocity, no avoidance)."""
 _ASKABLE = (Role.OFF_PATH, Role.HELPER)
 """Roles a help request goes to (a helper may switch to a link that reaches the agent)."""
 _HANDLED = (Beacon, PathMsg, HelpRequest, HelpOffer, HelpAssign, HelpRelease)
@@ -190,6 +194,9 @@ class Brain:
         self._lost = False
         self._lost_since_s = 0.0
         self._halt_since_s: float | None = None
+        self._ready_since_s: float | None = None
+        self._going_on: NodeId | None = None
+        """The predecessor whose stretched link the agent lets break (a relay is ready)."""
         self._first_node: NodeId | None = None
         self._predecessor: NodeId | None = None
         self._successor: NodeId | None = None
@@ -272,13 +279,13 @@ class Brain:
         elif self.kind == "base":
             self._target = None
         elif self.kind == "agent":
-            self._agent(now_s, px, py, tasks, out)
+            self._agent(now_s, px, py, tasks, out, routes)
         else:
             self._robot(now_s, px, py, tasks, out)
 
         vx = vy = 0.0
         self.last_stack = tasks
-        if pose_ok and self.kind != "base" and self.role is not Role.AGENT_HALTED:
+        if pose_ok and self.kind != "base" and self.role not in _STOPPED_ROLES:
             try:
                 if now_s < self._bypass_until_s:  # stepping aside, see _watch_stuck
                     bx, by = self._bypass_dir
@@ -438,11 +445,67 @@ class Brain:
         if self.kind == "robot" and not self.path.on_path(now_s) and self.role is Role.ON_PATH:
             self.role = Role.OFF_PATH
 
-    def _agent(self, now_s: float, px: float, py: float, tasks: list[Task], out: list[Outgoing]) -> None:
+    def _must_wait(self, now_s: float, px: float, py: float, pred: NodeId, goal: tuple[float, float],
+                   routes: RouteView, was_waiting: bool) -> bool:
+        """True if the agent must stand still rather than stretch its link to ``pred``.
+
+        The link is stretched when ``pred`` (fresh beacon) is farther than
+        ``hold_fraction * r_max_m`` (less ``_WAIT_HYSTERESIS * r_max_m`` when
+        ``was_waiting``) and the next waypoint ``goal`` (m) is farther still.
+        The agent then waits for the chain to close up, unless a relay is ready: a
+        robot not on the path, a routing neighbour of the agent with a route to the
+        base of its own, within ``help_release_fraction * r_max_m`` of both ends. Once
+        one has been ready for ``relay_ready_s`` the agent goes on (and keeps going
+        while one is ready) so the link breaks with the 2-hop route through the relay
+        already in every table: the routing daemon hands over instead of losing the
+        agent. A link that breaks is the only way a hop-count route grows.
+        """
+        p = self.params
+        b = self.table.fresh(pred, now_s)
+        if b is None:
+            self._ready_since_s = None
+            return False
+        bx, by = b.x_m, b.y_m
+        d = _hypot(bx - px, by - py)
+        hold = p.hold_fraction * p.r_max_m
+        if was_waiting:
+            hold -= _WAIT_HYSTERESIS * p.r_max_m
+        if d <= hold or _hypot(bx - goal[0], by - goal[1]) <= d:
+            self._ready_since_s = None
+            self._going_on = None
+            return False
+        reach = p.help_release_fraction * p.r_max_m
+        ready = False
+        for e in self.table.fresh_entries(now_s):
+            c = e.beacon
+            if (c.on_path or c.role not in _ASKABLE or c.sender in (pred, self.base_id)
+                    or c.hop_to_base is None or c.hop_to_base == self.node_id
+                    or routes.first_hop(c.sender) != c.sender):
+                continue
+            cx, cy = e.xy
+            if _hypot(cx - px, cy - py) <= reach and _hypot(cx - bx, cy - by) <= reach:
+                ready = True
+                break
+        if not ready:
+            self._ready_since_s = None
+            self._going_on = None
+            return True
+        if self._going_on == pred:
+            return False
+        if self._ready_since_s is None:
+            self._ready_since_s = now_s
+        if now_s - self._ready_since_s >= p.relay_ready_s:
+            self._going_on = pred
+            return False
+        return True
+
+    def _agent(self, now_s: float, px: float, py: float, tasks: list[Task], out: list[Outgoing],
+               routes: RouteView) -> None:
         p = self.params
         hop = self._hop_base
         self._successor = None
         if hop is not None:
+            was_waiting = self.role is Role.AGENT_WAITING
             self._last_pred = hop
             self._predecessor = hop
             self._halt_since_s = None
@@ -453,6 +516,10 @@ class Brain:
                 self._send(out, hop, PathMsg(sender=self.node_id, origin=self.node_id,
                                              seq=self._path_seq, time_s=now_s, hops=(self.node_id,)))
             goal = self.route.target(px, py)
+            if goal is not None and self._must_wait(now_s, px, py, hop, goal, routes, was_waiting):
+                self.role = Role.AGENT_WAITING
+                self._target = None
+                return
             self._target = goal
             if goal is not None:
                 tasks.append(goal_task(px, py, goal[0], goal[1], p.goal_gain_per_s))
@@ -522,6 +589,7 @@ class Brain:
             pp = table.last_position(pred)
             sp = table.last_position(succ)
             if pp is not None and sp is not None:
+                self._hold_task(px, py, pp, tasks)
                 self._bisector_tasks(px, py, pp, sp, tasks)
             else:
                 self._target = None
@@ -555,6 +623,16 @@ class Brain:
         self.role = Role.OFF_PATH
         self._off_path(now_s, px, py, tasks)
 
+    def _hold_task(self, px: float, py: float, pred: tuple[float, float], tasks: list[Task]) -> None:
+        """Farther than ``hold_fraction * r_max_m`` from the predecessor at ``pred`` (m):
+        back to that distance, above everything else but avoidance. A relay that follows
+        the agent would otherwise stretch its own link to the predecessor, and the
+        chain would break where no helper waits."""
+        p = self.params
+        hold = p.hold_fraction * p.r_max_m
+        if _hypot(px - pred[0], py - pred[1]) > hold:
+            tasks.append(distance_task(px, py, pred[0], pred[1], hold, p.goal_gain_per_s, name="hold"))
+
     def _bisector_tasks(self, px: float, py: float, p1: tuple[float, float], p2: tuple[float, float],
                         tasks: list[Task]) -> None:
         """Equal distance from ``p1`` and ``p2`` (priority 1), on their line (priority 2)."""
@@ -570,7 +648,8 @@ class Brain:
     def _off_path(self, now_s: float, px: float, py: float, tasks: list[Task]) -> None:
         """Stay connected and ready.
 
-        With a route to the agent: equal distance from the policy's two references.
+        With a route to the agent: equal distance from the policy's two references
+        (``agent_link``: the agent and its predecessor while the agent is heard).
         Without one (the agent is cut off), or with the references unknown or the same
         node: hold position while there is a route to the base; without that either,
         back within ``help_fraction * r_max_m`` of the last first hop towards the base.
@@ -586,13 +665,23 @@ class Brain:
         if self._hop_agent is not None:
             ra: NodeId | None = hop_base
             rb: NodeId | None = self._hop_agent
-            if p.off_path_policy == "base_first_node":
+            if p.off_path_policy == "agent_link":
+                ab = table.fresh(self.agent_id, now_s)
+                if ab is not None and ab.predecessor is not None and ab.predecessor != me:
+                    pp = table.last_position(ab.predecessor)
+                    if pp is not None:
+                        self._bisector_tasks(px, py, pp, (ab.x_m, ab.y_m), tasks)
+                        return
+            elif p.off_path_policy == "base_first_node":
                 first = self._first_node
                 if first is not None and first != me and table.last_position(self.base_id) is not None:
                     ra, rb = self.base_id, first
             pa = table.last_position(ra)
             pb = table.last_position(rb)
             if pa is not None and pb is not None and ra != rb:
+                hb = table.last_position(hop_base)
+                if hb is not None:
+                    self._hold_task(px, py, hb, tasks)
                 self._bisector_tasks(px, py, pa, pb, tasks)
                 return
         self._target = (px, py)
@@ -621,7 +710,9 @@ class Brain:
         # help at any length: walls, not distance, may be what breaks it
         weak = (self._successor == self.agent_id and sp is not None
                 and now_s - self._agent_cut_s <= p.weak_link_memory_s)
-        if on_path and req.state == "idle" and (longest > limit or weak):
+        # the predecessor's link asks only beyond the hold distance, which relays keep
+        # (_hold_task): a helper waiting there would never be routed through
+        if on_path and req.state == "idle" and (ds > limit or weak or dp > p.hold_fraction * p.r_max_m):
             # the successor's link first: it is nearer the agent
             rank = len(self.path.last_hops)
             if ds > limit or weak:

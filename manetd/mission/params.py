@@ -12,12 +12,18 @@ from typing import Literal
 
 from manetd.yamlconf import ConfigError
 
-OffPathPolicy = Literal["base_first_node", "between_first_hops"]
-"""How an off-path robot stays ready (DESIGN.md, the seed paper's two policies).
+OffPathPolicy = Literal["agent_link", "base_first_node", "between_first_hops"]
+"""How an off-path robot stays ready (DESIGN.md: the seed paper's two policies, and a
+third for hop-count routing).
 
 ``base_first_node``: equal distance from the base and the first node of the path
 (the on-path robot next to the base). ``between_first_hops``: equal distance from
 its own first hop towards the base and its own first hop towards the agent.
+``agent_link`` (default): equal distance from the agent and the agent's predecessor
+(the link that grows, and the only one a hop-count route grows through) while it
+hears the agent, else ``between_first_hops``. Free robots then wait where the next
+relay is needed, and none lingers at the edge of the agent's range offering the
+routing daemon a shorter but dying route.
 """
 
 
@@ -40,6 +46,13 @@ class BrainParams:
     help_fraction: float = field(
         default=0.75, metadata={"gt": 0.0, "lt": 1.0,
                                 "doc": "a link longer than help_fraction * r_max_m asks for help"})
+    hold_fraction: float = field(
+        default=0.85, metadata={"gt": 0.0, "lt": 1.0,
+                                "doc": "a relay keeps its link to its predecessor below this * r_max_m; "
+                                       "the agent waits there unless a relay is ready in between"})
+    relay_ready_s: float = field(
+        default=5.0, metadata=_pos("a robot this long within help_release_fraction * r_max_m of both "
+                                   "ends of the agent's stretched link lets the agent go on", "s"))
     help_release_fraction: float = field(
         default=0.6, metadata={"gt": 0.0, "lt": 1.0,
                                "doc": "help is released when both links are below this * r_max_m"})
@@ -82,7 +95,7 @@ class BrainParams:
         default=3.0, metadata=_pos("held still this long, far from its target: step aside", "s"))
     bypass_time_s: float = field(
         default=3.0, metadata=_pos("how long a node steps aside, away from the closest obstacle", "s"))
-    off_path_policy: OffPathPolicy = "between_first_hops"
+    off_path_policy: OffPathPolicy = "agent_link"
     max_known_nodes: int = field(
         default=256, metadata={"gt": 0, "doc": "bound on remembered nodes (hostile senders)"})
     max_path_hops: int = field(
@@ -97,6 +110,11 @@ class BrainParams:
                               f"must be below help_fraction ({self.help_fraction}), "
                               f"got {self.help_release_fraction}",
                               "lower help_release_fraction or raise help_fraction")
+        if self.hold_fraction <= self.help_fraction:
+            raise ConfigError("BrainParams", "hold_fraction",
+                              f"must be above help_fraction ({self.help_fraction}), got "
+                              f"{self.hold_fraction}: help must be asked before the chain holds",
+                              "raise hold_fraction or lower help_fraction")
         if self.wall_d_safe_m >= self.wall_threshold_m:
             raise ConfigError("BrainParams", "wall_d_safe_m",
                               f"must be below wall_threshold_m ({self.wall_threshold_m})",

@@ -24,3 +24,7 @@ class Role(enum.IntEnum):
     """Off-path robot assigned to a help request: going to the stretched link's midpoint."""
     OFF_PATH = 7
     """Support robot not on the path: staying connected and ready."""
+    AGENT_WAITING = 8
+    """Agent with a route to the base whose link to its predecessor is stretched to
+    ``hold_fraction * r_max_m``: stopped until the chain closes up or a relay is ready
+    in between (then it goes on and the link hands over to the relay)."""
