@@ -522,7 +522,7 @@ class TestbedRun:
         for i, node in enumerate(self.ids):
             st = self.poller.latest(node, max_age_s=3.0) or {}
             name = str(st.get("role") or "").upper()
-            roles.append(int(Role[name]) if name in Role.__members__ else 0)
+            roles.append(int(Role[name]) if name in Role.__members__ else -1)  # -1: unknown
             on_path.append(bool(st.get("on_path", False)))
             path = st.get("path") or {}
             hb[i] = self.index.get(str(path.get("hop_to_base")), -1)
