@@ -30,8 +30,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
-from typing import Literal
+from typing import Literal, NamedTuple
 
 from manetd.control.nsb import AvoidanceParams, nsb_with_avoidance_stack
 from manetd.control.tasks import Task, distance_task, equal_distance_task, goal_task, line_task
@@ -67,10 +66,10 @@ _SLACK = 1e-9
 """Tolerance (s) on periodic deadlines, against float drift of the caller's clock."""
 
 
-@dataclass(frozen=True)
-class BrainInputs:
+class BrainInputs(NamedTuple):
     """What one tick knows: pose (m, rad), routing view, messages received since the
-    last tick, obstacles (world frame, m) from the laser."""
+    last tick, obstacles (world frame, m) from the laser. Immutable (a named tuple:
+    built every tick, at a fraction of a frozen dataclass's cost)."""
 
     pose: Pose
     routes: RouteView
@@ -78,17 +77,15 @@ class BrainInputs:
     obstacles: Sequence[Obstacle] = ()
 
 
-@dataclass(frozen=True, slots=True)
-class Outgoing:
+class Outgoing(NamedTuple):
     """A message to send: to ``dest``, or to every one-hop neighbour when None."""
 
     dest: NodeId | None
     msg: Message
 
 
-@dataclass(frozen=True, slots=True)
-class BrainOutputs:
-    """What one tick decided.
+class BrainOutputs(NamedTuple):
+    """What one tick decided (immutable, a named tuple like :class:`BrainInputs`).
 
     ``vx_mps``, ``vy_mps``: point velocity (m/s, world frame, saturated);
     ``target``: where the active behaviour wants to go (m), None if nowhere;
@@ -613,6 +610,12 @@ class Brain:
             age = table.age_s(a.b, now_s)
             if bp is None or (age is not None and age < now_s - self.responder.assigned_s):
                 bp = table.last_position(a.b)  # heard here since the assign: newer
+            cur = self._agent_link(now_s) if self.agent_id in (a.a, a.b) else None
+            if cur is not None:
+                # the agent's link as it is now: since the request a relay may have
+                # joined it, and a helper left at the old midpoint would offer the
+                # routing daemon a route as short as the new one but at its range limit
+                ap, bp = cur
             if ap is not None and bp is not None:
                 goal = (0.5 * (ap[0] + bp[0]), 0.5 * (ap[1] + bp[1]))
             else:
@@ -622,6 +625,16 @@ class Brain:
             return
         self.role = Role.OFF_PATH
         self._off_path(now_s, px, py, tasks)
+
+    def _agent_link(self, now_s: float) -> tuple[tuple[float, float], tuple[float, float]] | None:
+        """Positions (m) of the agent's predecessor and of the agent, from the agent's
+        fresh beacon (its predecessor field), or None if the agent is not heard, has no
+        predecessor, names this node, or its predecessor was never heard here."""
+        ab = self.table.fresh(self.agent_id, now_s)
+        if ab is None or ab.predecessor is None or ab.predecessor == self.node_id:
+            return None
+        pp = self.table.last_position(ab.predecessor)
+        return None if pp is None else (pp, (ab.x_m, ab.y_m))
 
     def _hold_task(self, px: float, py: float, pred: tuple[float, float], tasks: list[Task]) -> None:
         """Farther than ``hold_fraction * r_max_m`` from the predecessor at ``pred`` (m):
@@ -666,12 +679,10 @@ class Brain:
             ra: NodeId | None = hop_base
             rb: NodeId | None = self._hop_agent
             if p.off_path_policy == "agent_link":
-                ab = table.fresh(self.agent_id, now_s)
-                if ab is not None and ab.predecessor is not None and ab.predecessor != me:
-                    pp = table.last_position(ab.predecessor)
-                    if pp is not None:
-                        self._bisector_tasks(px, py, pp, (ab.x_m, ab.y_m), tasks)
-                        return
+                link = self._agent_link(now_s)
+                if link is not None:
+                    self._bisector_tasks(px, py, link[0], link[1], tasks)
+                    return
             elif p.off_path_policy == "base_first_node":
                 first = self._first_node
                 if first is not None and first != me and table.last_position(self.base_id) is not None:

@@ -6,11 +6,12 @@ their own predecessor link under the hold distance."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 from manetd.geometry import Pose
 from manetd.mission.brain import Brain, BrainInputs, BrainOutputs
-from manetd.mission.messages import Beacon, NodeId, PathMsg
+from manetd.mission.messages import Beacon, HelpAssign, HelpOffer, HelpRequest, NodeId, PathMsg
 from manetd.mission.params import BrainParams
 from manetd.mission.role import Role
 from manetd.net.routeview import RouteView
@@ -131,3 +132,36 @@ def test_relay_keeps_its_predecessor_link_under_the_hold_distance() -> None:
     # beyond it: back towards the predecessor although the agent pulls ahead
     vx, vy = relay_velocity(HOLD + 1.0)
     assert vx < -0.1 and math.isclose(vy, 0.0, abs_tol=1e-9)
+
+
+def off_path_robot(policy: str = "agent_link") -> Brain:
+    return Brain("h", "robot", "base", "agent", dataclasses.replace(P, off_path_policy=policy))  # type: ignore[arg-type]
+
+
+AGENT_SAYS_R2 = Beacon("agent", 0.0, 30.0, 0.0, 0.0, 0.0, 0.0, Role.AGENT, True, "r2", None, "r2", None)
+NEAR = (bcn("r1", 0.0, 10.0, 0.0), bcn("r2", 0.0, 16.0, 0.0), AGENT_SAYS_R2)
+H_ROUTES = RouteView({"base": "r1", "r1": "r1", "r2": "r2", "agent": "agent"})
+
+
+def test_off_path_robot_waits_at_the_agent_links_midpoint() -> None:
+    """agent_link: between the agent and the predecessor its beacon names (r2), not
+    between its own first hops (r1 and the agent)."""
+    h = off_path_robot()
+    out = h.step(0.0, BrainInputs(Pose(12.0, 1.0, 0.0), H_ROUTES, NEAR))
+    assert out.role is Role.OFF_PATH and out.target == (23.0, 0.0)
+    out = off_path_robot("between_first_hops").step(0.0, BrainInputs(Pose(12.0, 1.0, 0.0), H_ROUTES, NEAR))
+    assert out.target == (20.0, 0.0)
+
+
+def test_helper_of_the_agents_link_follows_the_link_as_it_is_now() -> None:
+    """Assigned to r1-agent; since then r2 joined between: to the r2-agent midpoint."""
+    h = off_path_robot("between_first_hops")
+    req = HelpRequest(sender="r1", request_id=1, a="r1", b="agent", x_m=20.0, y_m=0.0, time_s=0.0,
+                      links_to_agent=1)
+    out = h.step(0.0, BrainInputs(Pose(12.0, 1.0, 0.0), H_ROUTES, (bcn("r1", 0.0, 10.0, 0.0), req)))
+    assert any(isinstance(og.msg, HelpOffer) for og in out.outbox)
+    assign = HelpAssign(sender="r1", request_id=1, helper="h", a="r1", b="agent", x_m=20.0, y_m=0.0)
+    out = h.step(0.1, BrainInputs(Pose(12.0, 1.0, 0.0), H_ROUTES, (bcn("r1", 0.1, 10.0, 0.0), assign)))
+    assert out.role is Role.HELPER
+    out = h.step(0.2, BrainInputs(Pose(12.0, 1.0, 0.0), H_ROUTES, NEAR))
+    assert out.role is Role.HELPER and out.target == (23.0, 0.0)
