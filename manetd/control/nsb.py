@@ -379,6 +379,7 @@ def _avoid(
     their indices follow those of ``obstacles``."""
     vx, vy = nsb(tasks, rcond)
     threshold = params.threshold_m
+    t2 = 2.0 * threshold * threshold  # a generous bound; the test on d below decides
     ds = params.d_safe_m
     # (margin, index, r_x, r_y, d, d_safe), r from obstacle to robot
     pending: list[tuple[float, int, float, float, float, float]] = []
@@ -401,20 +402,24 @@ def _avoid(
             elif t > 0.0:
                 rx -= t * dx
                 ry -= t * dy
-        d = _hypot(rx, ry)
-        if d < threshold:
-            pending.append((d - ds, i, rx, ry, d, ds))
+        d2 = rx * rx + ry * ry
+        if d2 < t2:  # squares first: most obstacles are far, no square root for them
+            d = _hypot(rx, ry)
+            if d < threshold:
+                pending.append((d - ds, i, rx, ry, d, ds))
     if points:
         pp = params if point_params is None else point_params
         threshold = pp.threshold_m
+        t2 = 2.0 * threshold * threshold
         ds = pp.d_safe_m
         for x, y in points:
             i += 1
             rx = px - x
             ry = py - y
-            d = _hypot(rx, ry)
-            if d < threshold:
-                pending.append((d - ds, i, rx, ry, d, ds))
+            if rx * rx + ry * ry < t2:
+                d = _hypot(rx, ry)
+                if d < threshold:
+                    pending.append((d - ds, i, rx, ry, d, ds))
     active: list[tuple[float, int, Task]] = []
     if not pending:
         return vx, vy, active, tasks

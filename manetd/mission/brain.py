@@ -248,14 +248,24 @@ class Brain:
         self._hop_agent = None if hop == me else hop
 
         table_update = self.table.update
+        known = self.table.entries.get
+        base_id = self.base_id
         for msg in inputs.inbox:
             if type(msg) is Beacon:  # the common cases, kept short (see _on_beacon)
                 # one isfinite for four fields: NaN and inf survive the sum
                 sender = msg.sender
-                if (sender != me and abs(msg.x_m) <= lim and abs(msg.y_m) <= lim
+                x = msg.x_m
+                y = msg.y_m
+                if (sender != me and -lim <= x <= lim and -lim <= y <= lim
                         and _isfinite(msg.time_s + msg.heading_rad + msg.vx_mps + msg.vy_mps)):
-                    table_update(msg, now_s)
-                    if msg.on_path and msg.predecessor == self.base_id and sender != self.base_id:
+                    e = known(sender)
+                    if e is not None:  # NeighbourTable.update of a known node, inline
+                        e.beacon = msg
+                        e.rx_s = now_s
+                        e.xy = (x, y)
+                    else:
+                        table_update(msg, now_s)
+                    if msg.on_path and msg.predecessor == base_id and sender != base_id:
                         self._first_node = sender
                     elif sender == self._first_node:
                         self._first_node = None

@@ -35,6 +35,12 @@ class NeighbourTable:
         self.max_nodes = max_nodes
         self._entries: dict[NodeId, NeighbourEntry] = {}
 
+    @property
+    def entries(self) -> dict[NodeId, NeighbourEntry]:
+        """The entries by node, for reading (and for updating an existing entry in
+        place on the Brain's beacon fast path); add nodes only with :meth:`update`."""
+        return self._entries
+
     def __len__(self) -> int:
         return len(self._entries)
 
