@@ -64,17 +64,18 @@ def test_cleanup_removes_what_an_interrupted_run_left(testbed_env: Path) -> None
 def test_ctrl_c_tears_the_run_down(testbed_env: Path) -> None:
     state = testbed_env / "state"
     out = testbed_env / "report"
-    tool = subprocess.Popen([*TOOL, str(ROOT / "configs" / "scenarios" / "testbed_three.yaml"),
+    # the short mission lasts ~110 s: the run is still going when Ctrl-C comes
+    tool = subprocess.Popen([*TOOL, str(ROOT / "configs" / "scenarios" / "testbed_short.yaml"),
                              "--out", str(out), "--state-dir", str(state), "--quiet"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        # 3 babeld, the logger and 3 daemons recorded: the run is fully up
+        # 4 babeld, the logger, 4 daemons and the telemetry recorded: the run is fully up
         deadline = time.monotonic() + 60
         rec = _read_record(state)
-        while len(rec["pids"]) < 7 and time.monotonic() < deadline and tool.poll() is None:
+        while len(rec["pids"]) < 10 and time.monotonic() < deadline and tool.poll() is None:
             time.sleep(0.2)  # another process writes the record: nothing to await
             rec = _read_record(state)
-        assert len(rec["pids"]) >= 7, f"run never came up: {rec}, {tool.poll()}"
+        assert len(rec["pids"]) >= 10, f"run never came up: {rec}, {tool.poll()}"
         tool.send_signal(signal.SIGINT)
         _, err = tool.communicate(timeout=60)
     finally:
