@@ -663,6 +663,7 @@ class TestbedRun:
             "logger": s,
             "physics_rate_hz": acc.physics_steps / wall if wall > 0 else 0.0,
             "max_physics_step_s": acc.max_step_s,
+            "link_check_rate_hz": acc.link_checks / wall if wall > 0 else 0.0,
             "link_updates": self.emu.updates if self.emu is not None else 0,
             "faults": acc.faults_done,
             "crashes": [f"{name}: exit {e.returncode}" + (f" after signal {e.sent_signal}"
