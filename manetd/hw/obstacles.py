@@ -1,4 +1,4 @@
-"""Obstacles for the avoidance task from one laser scan (SI units: m, rad).
+"""Obstacles for the avoidance task from laser scans (SI units: m, rad).
 
 :func:`scan_to_obstacles` keeps the valid returns of a scan (finite, inside the
 sensor's range), puts them in the world frame, splits them into runs of
@@ -9,6 +9,13 @@ of its segment; the segment ends are measured returns) and returns the
 whole field of view becomes a few segments, so the Brain's tick stays cheap
 whatever the scan holds.
 
+:func:`scans_to_obstacles` does the same for several scans (several robots, or one
+robot's backlog) in one vector pass: :func:`scan_to_obstacles` is its one-scan case,
+so the daemon and the simulator run the same code. Every step is an array operation
+over all returns of all scans (the end-point fit splits every open piece of every
+run in one pass per level), so the cost is a few dozen numpy calls per call, not
+per run.
+
 Frames: ``angles_rad`` are the beam angles in the sensor frame (counter-clockwise
 from the sensor's forward axis, REP 103); ``mount`` is the sensor's pose in the
 robot frame (default: at the robot's origin, looking forward); ``pose`` is the
@@ -17,16 +24,19 @@ robot's pose in the world frame.
 
 from __future__ import annotations
 
-import math
+from collections.abc import Sequence
 
 import numpy as np
+import numpy.typing as npt
 
-from manetd.geometry import FloatArray, Obstacle, Pose, closest_point_on_segment
+from manetd.geometry import FloatArray, Obstacle, Pose
 
 #: URG-04LX maximum range (m): PP ``DMAX`` 5600 mm.
 URG_MAX_RANGE_M = 5.6
 #: URG-04LX minimum range (m): PP ``DMIN`` 20 mm; shorter values are error codes.
 URG_MIN_RANGE_M = 0.02
+
+IntArray = npt.NDArray[np.intp]
 
 
 def scan_to_obstacles(
@@ -75,81 +85,180 @@ def scan_to_obstacles(
     a = np.asarray(angles_rad, dtype=np.float64).ravel()
     if r.shape != a.shape:
         raise ValueError(f"ranges_m has {r.shape[0]} values but angles_rad {a.shape[0]}")
-    if max_obstacles <= 0:
-        return []
-    with np.errstate(invalid="ignore"):
-        valid = np.isfinite(r) & np.isfinite(a) & (r >= min_range_m) & (r < max_range_m)
-    idx = np.flatnonzero(valid)
-    if idx.size == 0:
-        return []
+    return scans_to_obstacles(r[None, :], a, [pose], max_range_m, min_range_m=min_range_m,
+                              mount=mount, gap_m=gap_m, tol_m=tol_m,
+                              max_obstacles=max_obstacles)[0]
+
+
+def scans_to_obstacles(
+    ranges_m: FloatArray,
+    angles_rad: FloatArray,
+    poses: Sequence[Pose],
+    max_range_m: float = URG_MAX_RANGE_M,
+    *,
+    min_range_m: float = URG_MIN_RANGE_M,
+    mount: Pose | None = None,
+    gap_m: float = 0.15,
+    tol_m: float = 0.05,
+    max_obstacles: int = 16,
+) -> list[list[Obstacle]]:
+    """:func:`scan_to_obstacles` of each of S scans at once: ``ranges_m`` (S, n), row
+    ``s`` taken at ``poses[s]``, every scan with the same beam ``angles_rad`` (n,)
+    and sensor ``mount``. Returns one list per scan, equal to what
+    :func:`scan_to_obstacles` returns for that scan alone."""
+    rr = np.asarray(ranges_m, dtype=np.float64)
+    a = np.asarray(angles_rad, dtype=np.float64).ravel()
+    if rr.ndim != 2 or rr.shape[1] != a.shape[0]:
+        raise ValueError(f"ranges_m has shape {rr.shape} but angles_rad {a.shape[0]} values")
+    ns = rr.shape[0]
+    if len(poses) != ns:
+        raise ValueError(f"ranges_m has {ns} scans but poses {len(poses)}")
+    out: list[list[Obstacle]] = [[] for _ in range(ns)]
+    if max_obstacles <= 0 or ns == 0:
+        return out
+    # nan compares False: no need to test finiteness of the ranges
+    valid = (rr >= min_range_m) & (rr < max_range_m) & np.isfinite(a)
+    flat = np.flatnonzero(valid)
+    if flat.size == 0:
+        return out
     m = mount if mount is not None else Pose(0.0, 0.0, 0.0)
-    rv = r[idx]
-    av = a[idx] + m.theta_rad
-    # sensor -> robot frame
-    xr = m.x_m + rv * np.cos(av)
-    yr = m.y_m + rv * np.sin(av)
-    # robot -> world frame
-    c, s = math.cos(pose.theta_rad), math.sin(pose.theta_rad)
-    xw = pose.x_m + c * xr - s * yr
-    yw = pose.y_m + s * xr + c * yr
+    pz = np.array([(p.x_m, p.y_m, p.theta_rad) for p in poses], dtype=np.float64)
+    c, s = np.cos(pz[:, 2:3]), np.sin(pz[:, 2:3])  # (S, 1)
+    sx = pz[:, 0:1] + c * m.x_m - s * m.y_m  # sensor position (world frame)
+    sy = pz[:, 1:2] + s * m.x_m + c * m.y_m
+    # sensor -> robot frame with one cos/sin per beam, robot -> world per scan; on
+    # every beam (no return = 0 m) and then the valid returns picked out
+    am = np.where(np.isfinite(a), a, 0.0) + m.theta_rad
+    rz = np.where(valid, rr, 0.0)
+    xr = rz * np.cos(am)
+    yr = rz * np.sin(am)
+    xw = (c * xr - s * yr + sx).ravel()[flat]
+    yw = (s * xr + c * yr + sy).ravel()[flat]
+    rv = rr.ravel()[flat]
+    bounds = np.cumsum(np.count_nonzero(valid, axis=1))  # end of each scan's returns
 
-    # Runs: consecutive valid returns (no invalid beam between them is fine: a
-    # missing return does not make an opening) closer than gap_m to each other.
-    step = np.hypot(np.diff(xw), np.diff(yw))
-    breaks = np.flatnonzero(step > gap_m) + 1
-    starts = np.concatenate(([0], breaks))
-    ends = np.concatenate((breaks, [idx.size]))  # exclusive
-    dist = np.hypot(xw - pose.x_m, yw - pose.y_m)
+    # Runs: consecutive valid returns of a scan (no invalid beam between them is
+    # fine: a missing return does not make an opening) closer than gap_m.
+    ddx = np.diff(xw)
+    ddy = np.diff(yw)
+    brk = ddx * ddx + ddy * ddy > gap_m * gap_m
+    brk[bounds[:-1][bounds[:-1] < flat.size] - 1] = True  # a new scan starts a run
+    starts = np.flatnonzero(np.concatenate(([True], brk)))
+    ends = np.concatenate((starts[1:] - 1, [flat.size - 1]))  # inclusive
+    if m.x_m == 0.0 and m.y_m == 0.0:
+        dist = rv  # sensor at the robot's origin: the range is the distance
+    else:
+        scan = np.searchsorted(bounds, np.arange(flat.size), side="right")
+        dist = np.hypot(xw - pz[scan, 0], yw - pz[scan, 1])
     run_min = np.minimum.reduceat(dist, starts)
+    run_scan = np.searchsorted(bounds, starts, side="right")
     # A segment of a run lies within sqrt(tol^2 + (gap/2)^2) of the run's returns, so
-    # it is no closer than run_min - slack: runs are fitted closest first, and the
-    # rest skipped once max_obstacles are closer than that bound.
-    slack = tol_m + 0.5 * gap_m
-    order = np.argsort(run_min, kind="stable")
-    found: list[tuple[float, tuple[float, float, float, float]]] = []
-    for ri in order.tolist():
-        if len(found) >= max_obstacles:
-            found.sort(key=lambda f: f[0])
-            del found[max_obstacles:]
-            if found[-1][0] <= float(run_min[ri]) - slack:
+    # it is no closer than run_min - slack: each scan's max_obstacles closest runs are
+    # fitted first, then only the runs whose bound beats that scan's
+    # max_obstacles-th closest segment so far (the capped result is exact).
+    per_scan = np.bincount(run_scan, minlength=ns)
+    if int(per_scan.max()) <= max_obstacles:
+        sel, rest = np.arange(starts.size), starts[:0]
+    else:
+        order = np.lexsort((run_min, run_scan))  # runs are grouped by scan already
+        rank = np.arange(order.size) - (np.cumsum(per_scan) - per_scan)[run_scan[order]]
+        first = rank < max_obstacles
+        sel, rest = order[first], order[~first]
+    px, py = pz[:, 0], pz[:, 1]
+    segs, seg_scan = _fit_runs(xw, yw, bounds, starts[sel], ends[sel], tol_m)
+    d = _segment_distances(px[seg_scan], py[seg_scan], segs)
+    if rest.size:
+        o = np.lexsort((d, seg_scan))
+        cnt = np.bincount(seg_scan, minlength=ns)
+        first_i = np.cumsum(cnt) - cnt
+        kth = np.full(ns, np.inf)
+        full = cnt >= max_obstacles
+        kth[full] = d[o[first_i[full] + max_obstacles - 1]]
+        more = rest[run_min[rest] - (tol_m + 0.5 * gap_m) < kth[run_scan[rest]]]
+        if more.size:
+            segs2, scan2 = _fit_runs(xw, yw, bounds, starts[more], ends[more], tol_m)
+            segs = np.concatenate((segs, segs2))
+            seg_scan = np.concatenate((seg_scan, scan2))
+            d = np.concatenate((d, _segment_distances(px[scan2], py[scan2], segs2)))
+    o = np.lexsort((d, seg_scan))
+    cnt = np.bincount(seg_scan, minlength=ns)
+    keep = o[np.arange(o.size) - (np.cumsum(cnt) - cnt)[seg_scan[o]] < max_obstacles]
+    rows = segs[keep].tolist()
+    lo = 0
+    for k, c_k in enumerate(np.minimum(cnt, max_obstacles).tolist()):
+        if c_k:
+            out[k] = [Obstacle(x1, y1, x2, y2) for x1, y1, x2, y2 in rows[lo:lo + c_k]]
+            lo += c_k
+    return out
+
+
+def _segment_distances(px: FloatArray, py: FloatArray, segs: FloatArray) -> FloatArray:
+    """Distance (m) from point ``(px[k], py[k])`` to segment row ``k`` (``x1, y1, x2,
+    y2``) of ``segs``; a zero-length segment is its point."""
+    x1, y1 = segs[:, 0], segs[:, 1]
+    ex, ey = segs[:, 2] - x1, segs[:, 3] - y1
+    wx, wy = px - x1, py - y1
+    ll = np.maximum(ex * ex + ey * ey, 1e-300)  # w . e = 0 on a point: t = 0
+    t = np.clip((wx * ex + wy * ey) / ll, 0.0, 1.0)
+    return np.asarray(np.hypot(wx - t * ex, wy - t * ey), dtype=np.float64)
+
+
+def _fit_runs(x: FloatArray, y: FloatArray, bounds: IntArray, first: IntArray,
+              last: IntArray, tol_m: float) -> tuple[FloatArray, IntArray]:
+    """Iterative end-point fit of the runs ``first[j]..last[j]`` (inclusive indices
+    into ``x, y``) into segments, all runs at once: each pass measures every interior
+    return of every open piece against its chord, keeps the pieces whose returns lie
+    within ``tol_m`` of it and splits the others at their farthest return (the first
+    one, on a tie). A single return becomes a point obstacle.
+
+    Returns the segments (k, 4), rows ``x1, y1, x2, y2`` (m), and the scan of each
+    (``bounds``: cumulative count of returns per scan)."""
+    done_a: list[IntArray] = []
+    done_b: list[IntArray] = []
+    pa, pb = first, last
+    while pa.size:
+        short = pb - pa < 2
+        if short.any():
+            done_a.append(pa[short])
+            done_b.append(pb[short])
+            pa, pb = pa[~short], pb[~short]
+            if not pa.size:
                 break
-        segs: list[tuple[float, float, float, float]] = []
-        _fit_polyline(xw, yw, int(starts[ri]), int(ends[ri]) - 1, tol_m, segs)
-        for seg in segs:
-            cx, cy = closest_point_on_segment(pose.x_m, pose.y_m, *seg)
-            found.append((math.hypot(cx - pose.x_m, cy - pose.y_m), seg))
-    found.sort(key=lambda f: f[0])
-    return [Obstacle(*seg) for _, seg in found[:max_obstacles]]
-
-
-def _fit_polyline(
-    x: FloatArray, y: FloatArray, i0: int, i1: int, tol_m: float,
-    out: list[tuple[float, float, float, float]],
-) -> None:
-    """Iterative end-point fit of points ``i0..i1`` (inclusive) into segments
-    appended to ``out``; a single point becomes a point obstacle."""
-    if i1 == i0:
-        out.append((float(x[i0]), float(y[i0]), float(x[i0]), float(y[i0])))
-        return
-    stack = [(i0, i1)]
-    pieces: list[tuple[int, int]] = []
-    while stack:
-        a, b = stack.pop()
-        if b - a < 2:
-            pieces.append((a, b))
-            continue
-        dx, dy = x[b] - x[a], y[b] - y[a]
-        length = math.hypot(dx, dy)
-        px = x[a + 1:b] - x[a]
-        py = y[a + 1:b] - y[a]
-        d = np.abs(px * dy - py * dx) / length if length > 0.0 else np.hypot(px, py)
-        k = int(np.argmax(d))
-        if d[k] <= tol_m:
-            pieces.append((a, b))
-        else:
-            split = a + 1 + k
-            stack.append((split, b))
-            stack.append((a, split))
-    pieces.sort()
-    for a, b in pieces:
-        out.append((float(x[a]), float(y[a]), float(x[b]), float(y[b])))
+        cnt = pb - pa - 1  # interior returns of each piece (>= 1)
+        off = np.cumsum(cnt) - cnt
+        pid = np.repeat(np.arange(pa.size), cnt)
+        pts = np.arange(pid.size) + np.repeat(pa + 1 - off, cnt)  # interior returns
+        xa, ya = x[pa], y[pa]
+        dx, dy = x[pb] - xa, y[pb] - ya
+        length = np.hypot(dx, dy)
+        # |(P - A) x (B - A)| = distance to the chord * its length: the farthest
+        # return of a piece is the largest cross product, no division per return
+        cross = np.abs(x[pts] * dy[pid] - y[pts] * dx[pid] - (xa * dy - ya * dx)[pid])
+        zero = length <= 0.0
+        if zero.any():  # a chord of no length: the distance to its end point
+            z = zero[pid]
+            cross[z] = np.hypot(x[pts[z]] - xa[pid[z]], y[pts[z]] - ya[pid[z]])
+            length[zero] = 1.0
+        worst = np.maximum.reduceat(cross, off)
+        fit = worst <= tol_m * length
+        done_a.append(pa[fit])
+        done_b.append(pb[fit])
+        split = ~fit
+        if not split.any():
+            break
+        # the farthest return of each piece to split: the first reaching its maximum
+        hit = np.flatnonzero((cross == worst[pid]) & split[pid])
+        hp = pid[hit]
+        lead = np.ones(hp.size, dtype=bool)
+        lead[1:] = hp[1:] != hp[:-1]
+        at = pts[hit[lead]]
+        pa = np.concatenate((pa[split], at))
+        pb = np.concatenate((at, pb[split]))
+    a_all = np.concatenate(done_a)
+    b_all = np.concatenate(done_b)
+    segs = np.empty((a_all.size, 4))
+    segs[:, 0] = x[a_all]
+    segs[:, 1] = y[a_all]
+    segs[:, 2] = x[b_all]
+    segs[:, 3] = y[b_all]
+    return segs, np.searchsorted(bounds, a_all, side="right")

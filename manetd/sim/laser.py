@@ -13,8 +13,11 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
+import numpy.typing as npt
 
 from manetd.geometry import FloatArray
+
+IntArray = npt.NDArray[np.intp]
 
 URG_FIRST_STEP = 44
 URG_LAST_STEP = 725
@@ -78,18 +81,35 @@ class LaserModel:
                   centres: Sequence[FloatArray], radius_m: float) -> FloatArray:
         """Scans (S, beams) of S sensors at once: row s from ``sensors[s]`` =
         ``x_m, y_m, theta_rad`` against ``walls[s]`` (n_s, 4) and circles of
-        ``radius_m`` at ``centres[s]`` (k_s, 2).
+        ``radius_m`` at ``centres[s]`` (k_s, 2). See :meth:`cast_pairs`."""
+        ns = sensors.shape[0]
+        wc = [w.shape[0] for w in walls]
+        cc = [c.shape[0] for c in centres]
+        w_all = np.concatenate([np.asarray(w, float).reshape(-1, 4) for w in walls]) if ns \
+            else np.zeros((0, 4))
+        c_all = np.concatenate([np.asarray(c, float).reshape(-1, 2) for c in centres]) if ns \
+            else np.zeros((0, 2))
+        return self.cast_pairs(sensors, w_all, np.repeat(np.arange(ns), wc), c_all,
+                               np.repeat(np.arange(ns), cc), radius_m)
+
+    def cast_pairs(self, sensors: FloatArray, walls: FloatArray, wall_sensor: IntArray,
+                   centres: FloatArray, centre_sensor: IntArray, radius_m: float) -> FloatArray:
+        """Scans (S, beams) of S sensors at once: row s from ``sensors[s]`` =
+        ``x_m, y_m, theta_rad`` against the walls ``walls[k]`` (rows ``x1, y1, x2,
+        y2``, m) with ``wall_sensor[k] == s`` and the circles of ``radius_m`` at
+        ``centres[k]`` (m) with ``centre_sensor[k] == s``.
 
         Each wall and circle is cast only on the beams inside the angle it
         subtends, where the range has a closed form (the numerator of the
-        ray/segment intersection is constant per wall); the beams of every
-        obstacle of every sensor are then evaluated in one vector pass, so a tick's
-        scans cost a few array operations in all.
+        ray/segment intersection is constant per wall); the subtended beams of
+        every obstacle of every sensor are found and then evaluated in one vector
+        pass each, so a tick's scans cost a few dozen array operations in all.
         """
         ns = sensors.shape[0]
         if self._uniform:
             with np.errstate(divide="ignore", invalid="ignore"):
-                best = self._cast_uniform(sensors, walls, centres, radius_m)
+                best = self._cast_uniform(sensors, walls, wall_sensor, centres, centre_sensor,
+                                          radius_m)
         else:
             best = np.full((ns, self._n), np.inf)
             for k in range(ns):
@@ -97,91 +117,93 @@ class LaserModel:
                 c, s = math.cos(th), math.sin(th)
                 dx = c * self._cos - s * self._sin  # world-frame beam directions
                 dy = s * self._cos + c * self._sin
-                if walls[k].shape[0]:
-                    best[k] = np.minimum(best[k], _cast_segments(x, y, dx, dy, walls[k]))
-                if centres[k].shape[0]:
-                    best[k] = np.minimum(best[k], _cast_circles(x, y, dx, dy, centres[k], radius_m))
+                wk = walls[wall_sensor == k]
+                ck = centres[centre_sensor == k]
+                if wk.shape[0]:
+                    best[k] = np.minimum(best[k], _cast_segments(x, y, dx, dy, wk))
+                if ck.shape[0]:
+                    best[k] = np.minimum(best[k], _cast_circles(x, y, dx, dy, ck, radius_m))
         if self.noise_m > 0.0:
             best += self._rng.normal(0.0, self.noise_m, best.shape)  # inf stays inf
         best[(best < self.min_range_m) | (best > self.max_range_m)] = np.inf
         return best
 
-    def _beam_slices(self, lo: float, hi: float) -> list[tuple[int, int]]:
-        """Beam index ranges ``[i, j)`` whose sensor-frame angle lies in the arc from
-        ``lo`` to ``hi`` (rad, wrapped, counter-clockwise, arc < 2 pi)."""
-        pieces = [(lo, hi)] if lo <= hi else [(lo, math.pi), (-math.pi, hi)]
-        out = []
-        for a, b in pieces:
-            i = max(0, math.ceil((a - self._a0) / self._da - 1e-9))
-            j = min(self._n, math.floor((b - self._a0) / self._da + 1e-9) + 1)
-            if j > i:
-                out.append((i, j))
-        return out
+    def _slices(self, lo: FloatArray, hi: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """First and end (exclusive) beam index, as floats, of the beams whose angle
+        lies in ``[lo, hi]`` (rad, within [-pi, pi]); empty where end <= first."""
+        i = np.maximum(np.ceil((lo - self._a0) / self._da - 1e-9), 0.0)
+        j = np.minimum(np.floor((hi - self._a0) / self._da + 1e-9) + 1.0, self._n)
+        return i, j
 
-    def _cast_uniform(self, sensors: FloatArray, walls: Sequence[FloatArray],
-                      centres: Sequence[FloatArray], radius: float) -> FloatArray:
+    def _cast_uniform(self, sensors: FloatArray, walls: FloatArray, wall_sensor: IntArray,
+                      centres: FloatArray, centre_sensor: IntArray,
+                      radius: float) -> FloatArray:
         n = self._n
         ns = sensors.shape[0]
         best = np.full(ns * n, np.inf)
         two_pi = 2.0 * math.pi
-        rem = math.remainder
-        atan2 = math.atan2
-        # one row per (sensor, obstacle, beam slice): flat beams i..j, the constants
-        starts: list[int] = []
-        stops: list[int] = []
-        wall_rows: list[tuple[float, float, float]] = []  # num, ex, ey
-        for k in range(ns):
-            ox, oy, theta = sensors[k].tolist()
-            base = k * n
-            for x1, y1, x2, y2 in walls[k].tolist():
-                ex, ey = x2 - x1, y2 - y1
-                wx, wy = x1 - ox, y1 - oy
-                num = wx * ey - wy * ex  # (P1 - O) x e: constant along the wall
-                if abs(num) < 1e-12:
-                    continue  # sensor on the wall's line: the wall is seen edge-on
-                a1 = rem(atan2(wy, wx) - theta, two_pi)
-                a2 = rem(atan2(y2 - oy, x2 - ox) - theta, two_pi)
-                # the wall subtends the shorter arc between its end points' bearings
-                lo, hi = (a1, a2) if rem(a2 - a1, two_pi) >= 0.0 else (a2, a1)
-                for i, j in self._beam_slices(lo, hi):
-                    starts.append(base + i)
-                    stops.append(base + j)
-                    wall_rows.append((num, ex, ey))
-        nw = len(starts)
+        pi = math.pi
+        starts: list[IntArray] = []
+        stops: list[IntArray] = []
+        nw = 0
+        if walls.shape[0]:
+            o = sensors[wall_sensor]
+            ox, oy, th = o[:, 0], o[:, 1], o[:, 2]
+            ex, ey = walls[:, 2] - walls[:, 0], walls[:, 3] - walls[:, 1]
+            wx, wy = walls[:, 0] - ox, walls[:, 1] - oy
+            num = wx * ey - wy * ex  # (P1 - O) x e: constant along the wall
+            # sensor on the wall's line: the wall is seen edge-on
+            a1 = np.remainder(np.arctan2(wy, wx) - th + pi, two_pi) - pi
+            a2 = np.remainder(np.arctan2(wy + ey, wx + ex) - th + pi, two_pi) - pi
+            # the wall subtends the shorter arc between its end points' bearings
+            fwd = np.remainder(a2 - a1 + pi, two_pi) - pi >= 0.0
+            lo = np.where(fwd, a1, a2)
+            hi = np.where(fwd, a2, a1)
+            wrap = lo > hi  # the arc crosses +-pi: two pieces
+            i1, j1 = self._slices(lo, np.where(wrap, pi, hi))
+            i2, j2 = self._slices(np.full(int(wrap.sum()), -pi), hi[wrap])
+            seen = np.abs(num) >= 1e-12
+            k1 = (j1 > i1) & seen
+            k2 = (j2 > i2) & seen[wrap]
+            row = np.concatenate((np.flatnonzero(k1), np.flatnonzero(wrap)[k2]))
+            off = wall_sensor[row] * n
+            starts.append(np.concatenate((i1[k1], i2[k2])).astype(np.intp) + off)
+            stops.append(np.concatenate((j1[k1], j2[k2])).astype(np.intp) + off)
+            nw = row.size
+            w_num, w_ex, w_ey = num[row], ex[row], ey[row]
         # circles, vectorised over every (sensor, body) pair: a body that does not
         # overlap the sensor's own (d >= 2 r) subtends at most 60 degrees, less than
         # the blind sector behind the sensor, so the piece of an arc that wraps past
         # +-pi never holds a beam
-        counts = [c.shape[0] for c in centres]
         nc = 0
-        if sum(counts):
-            owner = np.repeat(np.arange(ns), counts)
-            cq = np.concatenate([c for c in centres if c.shape[0]]) - sensors[owner, :2]
+        if centres.shape[0]:
+            owner = centre_sensor
+            cq = centres - sensors[owner, :2]
             d2c = cq[:, 0] * cq[:, 0] + cq[:, 1] * cq[:, 1]
             r2 = radius * radius
             keep = d2c > r2  # inside the body: that is the sensor's own robot
             g = np.arctan2(cq[:, 1], cq[:, 0]) - sensors[owner, 2]
             half = np.arcsin(radius / np.sqrt(np.where(keep, d2c, 1.0)))
-            c_lo = np.remainder(g - half + math.pi, two_pi) - math.pi
-            ci = np.maximum(np.ceil((c_lo - self._a0) / self._da - 1e-9), 0.0)
-            cj = np.minimum(np.floor((c_lo + 2.0 * half - self._a0) / self._da + 1e-9) + 1.0, n)
+            c_lo = np.remainder(g - half + pi, two_pi) - pi
+            ci, cj = self._slices(c_lo, c_lo + 2.0 * half)
             ok = (cj > ci) & keep
             if ok.any():
                 off = owner[ok] * n
-                starts.extend((ci[ok].astype(np.int64) + off).tolist())
-                stops.extend((cj[ok].astype(np.int64) + off).tolist())
+                starts.append(ci[ok].astype(np.intp) + off)
+                stops.append(cj[ok].astype(np.intp) + off)
                 cq, d2c = cq[ok], d2c[ok] - r2
                 nc = int(cq.shape[0])
-        if not starts:
+        if not nw + nc:
             return best.reshape(ns, n)
-        st = np.asarray(starts)
-        ln = np.asarray(stops) - st
+        st = np.concatenate(starts)
+        ln = np.concatenate(stops) - st
         total = int(ln.sum())
         if total == 0:
             return best.reshape(ns, n)
         first = np.cumsum(ln) - ln
         idx = np.arange(total) - np.repeat(first - st, ln)  # flat (sensor, beam) index
-        sensor, beam = np.divmod(idx, n)
+        sensor = idx // n
+        beam = idx - sensor * n
         # world-frame beam direction cos/sin(theta + a_k), from the angle-sum identity
         c_th, s_th = np.cos(sensors[:, 2])[sensor], np.sin(sensors[:, 2])[sensor]
         ca, sa = self._cos[beam], self._sin[beam]
@@ -190,10 +212,11 @@ class LaserModel:
         t = np.empty(total)
         split = int(ln[:nw].sum())
         if nw:
-            num, ex, ey = (np.repeat(col, ln[:nw]) for col in np.asarray(wall_rows).T)
+            lw = ln[:nw]
+            num_r, ex_r, ey_r = np.repeat(w_num, lw), np.repeat(w_ex, lw), np.repeat(w_ey, lw)
             # inside the arc the hit is ahead (t > 0); an edge beam that rounding
             # puts behind reads 0, i.e. no return
-            tw = num / (ey * cb[:split] - ex * sb[:split])
+            tw = num_r / (ey_r * cb[:split] - ex_r * sb[:split])
             np.maximum(tw, 0.0, out=tw)
             t[:split] = tw
         if nc:

@@ -7,7 +7,8 @@ A thin loop; every tick of ``tick_s`` (s):
 3. the agent's telemetry packets due are forwarded hop by hop;
 4. every node's :class:`~manetd.mission.brain.Brain` steps with its pose, its own
    routing view, the messages delivered to it and (robots and agent) the obstacles
-   from its last laser scan through :func:`manetd.hw.obstacles.scan_to_obstacles`,
+   from its last laser scan through :func:`manetd.hw.obstacles.scan_to_obstacles`
+   (all scans of the tick at once by :func:`~manetd.hw.obstacles.scans_to_obstacles`),
    exactly as the daemon feeds it; its outbox goes on the air;
 5. the point velocity becomes wheel speeds through
    :func:`manetd.control.unicycle.point_velocity_to_wheels` (as on a robot) and
@@ -28,7 +29,7 @@ import numpy as np
 
 from manetd.control.unicycle import point_velocity_to_wheels
 from manetd.geometry import Obstacle, Pose
-from manetd.hw.obstacles import scan_to_obstacles
+from manetd.hw.obstacles import scans_to_obstacles
 from manetd.mission.brain import Brain, BrainInputs
 from manetd.mission.role import Role
 from manetd.sim.laser import LaserModel
@@ -220,14 +221,16 @@ class Simulation:
             ta = clock()
             scans = world.scan_many([self.ids[i] for i in due])
             st["laser"] += clock() - ta
-            angles = world.laser.angles_rad
             self.scans += len(due)
+            ta = clock()
+            # each robot maps its scan with its own pose estimate, as the daemon does
+            # (scans_to_obstacles: scan_to_obstacles of every scan, in one pass)
+            found = scans_to_obstacles(scans, world.laser.angles_rad,
+                                       [self._pose_of(i) for i in due])
             for k, i in enumerate(due):
                 self._next_scan[i] = now + laser_period
-                ta = clock()
-                # the robot maps its scan with its own pose estimate, as the daemon does
-                self._obstacles[i] = scan_to_obstacles(scans[k], angles, self._pose_of(i))
-                st["obstacles"] += clock() - ta
+                self._obstacles[i] = found[k]
+            st["obstacles"] += clock() - ta
         for i, ctl in enumerate(self.controllers):
             nid = self.ids[i]
             pose = self._pose_of(i)

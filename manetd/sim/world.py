@@ -187,28 +187,22 @@ class World:
         """Scans of several nodes at once (rows in the order of ``nodes``), the same
         as :meth:`scan` of each, cheaper."""
         reach = self.laser.max_range_m
-        idx = [self.index[n] for n in nodes]
+        idx = np.array([self.index[n] for n in nodes], dtype=np.intp)
         sensors = self.state[idx]
         xy = self.state[:, :2]
+        sx, sy = sensors[:, 0:1], sensors[:, 1:2]
         lo, hi = self._wall_lo, self._wall_hi
-        walls: list[FloatArray] = []
-        bodies: list[FloatArray] = []
-        grow = (reach + self.body.radius_m) ** 2
-        for k, i in enumerate(idx):
-            x, y = sensors[k, 0], sensors[k, 1]
-            if self.walls.shape[0]:
-                # walls whose bounding box comes within range (the cast itself is exact)
-                near = ((x > lo[:, 0] - reach) & (x < hi[:, 0] + reach)
-                        & (y > lo[:, 1] - reach) & (y < hi[:, 1] + reach))
-                walls.append(self.walls[near])
-            else:
-                walls.append(self.walls)
-            dx = xy[:, 0] - x
-            dy = xy[:, 1] - y
-            near_b = dx * dx + dy * dy < grow
-            near_b[i] = False
-            bodies.append(xy[near_b])
-        return self.laser.cast_many(sensors, walls, bodies, self.body.radius_m)
+        # walls whose bounding box comes within range (the cast itself is exact)
+        near = ((sx > lo[:, 0] - reach) & (sx < hi[:, 0] + reach)
+                & (sy > lo[:, 1] - reach) & (sy < hi[:, 1] + reach))
+        w_sensor, w_row = np.nonzero(near)
+        dx = xy[:, 0] - sx
+        dy = xy[:, 1] - sy
+        near_b = dx * dx + dy * dy < (reach + self.body.radius_m) ** 2
+        near_b[np.arange(idx.size), idx] = False  # not its own body
+        b_sensor, b_row = np.nonzero(near_b)
+        return self.laser.cast_pairs(sensors, self.walls[w_row], w_sensor, xy[b_row], b_sensor,
+                                     self.body.radius_m)
 
     def distance(self, a: NodeId, b: NodeId) -> float:
         pa, pb = self.state[self.index[a]], self.state[self.index[b]]

@@ -5,11 +5,12 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from manetd.geometry import Obstacle, Pose, raycast
-from manetd.hw.obstacles import scan_to_obstacles
+from manetd.hw.obstacles import scan_to_obstacles, scans_to_obstacles
 
 URG_ANGLES = (np.arange(44, 726) - 384) * 2 * math.pi / 1024
 
@@ -110,3 +111,93 @@ def test_capped_result_is_the_closest_of_all(ranges_l: list[float], cap: int) ->
     got = [_dist(o, 0.0, 0.0) for o in capped]
     assert got == sorted(got)
     np.testing.assert_allclose(got, want, atol=1e-12)
+
+
+def _reference(ranges: np.ndarray, angles: np.ndarray, pose: Pose, gap_m: float = 0.15,
+               tol_m: float = 0.05) -> list[tuple[float, tuple[float, float, float, float]]]:
+    """Plain-Python end-point fit of every run, uncapped: (distance, segment) pairs."""
+    pts = [(pose.x_m + r * math.cos(a + pose.theta_rad), pose.y_m + r * math.sin(a + pose.theta_rad))
+           for r, a in zip(ranges.tolist(), angles.tolist(), strict=True)
+           if math.isfinite(r) and 0.02 <= r < 5.6]
+    runs: list[list[tuple[float, float]]] = []
+    for p in pts:
+        if runs and math.dist(runs[-1][-1], p) <= gap_m:
+            runs[-1].append(p)
+        else:
+            runs.append([p])
+    out = []
+
+    def fit(run: list[tuple[float, float]], i: int, j: int) -> None:
+        (ax, ay), (bx, by) = run[i], run[j]
+        ll = math.hypot(bx - ax, by - ay)
+        far, k = -1.0, -1
+        for m in range(i + 1, j):
+            px, py = run[m]
+            d = (abs((px - ax) * (by - ay) - (py - ay) * (bx - ax)) / ll if ll > 0
+                 else math.hypot(px - ax, py - ay))
+            if d > far:
+                far, k = d, m
+        if k < 0 or far <= tol_m:
+            o = Obstacle(ax, ay, bx, by)
+            out.append((_dist(o, pose.x_m, pose.y_m), (ax, ay, bx, by)))
+        else:
+            fit(run, i, k)
+            fit(run, k, j)
+
+    for run in runs:
+        fit(run, 0, len(run) - 1)
+    return sorted(out)
+
+
+def _room_scan(rng: np.random.Generator) -> tuple[np.ndarray, Pose]:
+    """A URG scan in a 6 x 4 m room with a few round robots, from a random pose."""
+    from manetd.geometry import raycast_circles
+    walls = np.array([[0, 0, 6, 0], [6, 0, 6, 4], [6, 4, 0, 4], [0, 4, 0, 0], [2, 1, 3, 2.5]], float)
+    pose = Pose(float(rng.uniform(0.5, 5.5)), float(rng.uniform(0.5, 3.5)), float(rng.uniform(-3, 3)))
+    bodies = rng.uniform((0.3, 0.3), (5.7, 3.7), (6, 2))
+    bodies = bodies[np.hypot(bodies[:, 0] - pose.x_m, bodies[:, 1] - pose.y_m) > 0.2]
+    ang = URG_ANGLES + pose.theta_rad
+    r = np.minimum(raycast(pose.x_m, pose.y_m, ang, walls, 5.6),
+                   raycast_circles(pose.x_m, pose.y_m, ang, bodies, 0.06, 5.6))
+    r = r + rng.normal(0.0, 0.01, r.shape)
+    r[rng.random(r.shape) < 0.05] = np.nan  # error codes
+    return r, pose
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_matches_a_plain_python_end_point_fit(seed: int) -> None:
+    """The vectorised fit gives the segments of the textbook recursive one, and the
+    capped result is its closest max_obstacles."""
+    rng = np.random.default_rng(seed)
+    ranges, pose = _room_scan(rng)
+    ref = _reference(ranges, URG_ANGLES, pose)
+    full = scan_to_obstacles(ranges, URG_ANGLES, pose, max_obstacles=100_000)
+    got = sorted((_dist(o, pose.x_m, pose.y_m), (o.x1_m, o.y1_m, o.x2_m, o.y2_m)) for o in full)
+    assert len(got) == len(ref)
+    np.testing.assert_allclose([g[1] for g in got], [r[1] for r in ref], atol=1e-9)
+    capped = scan_to_obstacles(ranges, URG_ANGLES, pose)
+    np.testing.assert_allclose([_dist(o, pose.x_m, pose.y_m) for o in capped],
+                               [d for d, _ in ref[:16]], atol=1e-9)
+
+
+def test_many_scans_at_once_equal_each_scan_alone() -> None:
+    rng = np.random.default_rng(7)
+    scans = [_room_scan(rng) for _ in range(9)]
+    ranges = np.array([r for r, _ in scans])
+    ranges[3] = np.inf  # a scan without a single return
+    poses = [p for _, p in scans]
+    mount = Pose(0.03, -0.01, 0.1)
+    for cap in (1, 5, 16, 1000):
+        batch = scans_to_obstacles(ranges, URG_ANGLES, poses, mount=mount, max_obstacles=cap)
+        assert batch[3] == []
+        for k in range(len(scans)):
+            alone = scan_to_obstacles(ranges[k], URG_ANGLES, poses[k], mount=mount,
+                                      max_obstacles=cap)
+            assert batch[k] == alone
+
+
+def test_many_scans_shape_errors() -> None:
+    with pytest.raises(ValueError, match="poses"):
+        scans_to_obstacles(np.ones((2, 4)), np.zeros(4), [Pose(0, 0, 0)])
+    with pytest.raises(ValueError, match="angles_rad"):
+        scans_to_obstacles(np.ones((2, 4)), np.zeros(3), [Pose(0, 0, 0)] * 2)
