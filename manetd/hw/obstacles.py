@@ -25,6 +25,7 @@ robot's pose in the world frame.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from itertools import starmap
 
 import numpy as np
 import numpy.typing as npt
@@ -132,8 +133,15 @@ def scans_to_obstacles(
     rz = np.where(valid, rr, 0.0)
     xr = rz * np.cos(am)
     yr = rz * np.sin(am)
-    xw = (c * xr - s * yr + sx).ravel()[flat]
-    yw = (s * xr + c * yr + sy).ravel()[flat]
+    wx = c * xr
+    wx -= s * yr
+    wx += sx
+    xr *= s
+    yr *= c
+    yr += xr
+    yr += sy
+    xw = wx.ravel()[flat]
+    yw = yr.ravel()[flat]
     rv = rr.ravel()[flat]
     bounds = np.cumsum(np.count_nonzero(valid, axis=1))  # end of each scan's returns
 
@@ -141,7 +149,10 @@ def scans_to_obstacles(
     # fine: a missing return does not make an opening) closer than gap_m.
     ddx = np.diff(xw)
     ddy = np.diff(yw)
-    brk = ddx * ddx + ddy * ddy > gap_m * gap_m
+    ddx *= ddx
+    ddy *= ddy
+    ddx += ddy
+    brk = ddx > gap_m * gap_m
     brk[bounds[:-1][bounds[:-1] < flat.size] - 1] = True  # a new scan starts a run
     starts = np.flatnonzero(np.concatenate(([True], brk)))
     ends = np.concatenate((starts[1:] - 1, [flat.size - 1]))  # inclusive
@@ -160,7 +171,7 @@ def scans_to_obstacles(
     if int(per_scan.max()) <= max_obstacles:
         sel, rest = np.arange(starts.size), starts[:0]
     else:
-        order = np.lexsort((run_min, run_scan))  # runs are grouped by scan already
+        order = _by_scan_then(run_scan, run_min, ns == 1)
         rank = np.arange(order.size) - (np.cumsum(per_scan) - per_scan)[run_scan[order]]
         first = rank < max_obstacles
         sel, rest = order[first], order[~first]
@@ -168,7 +179,7 @@ def scans_to_obstacles(
     segs, seg_scan = _fit_runs(xw, yw, bounds, starts[sel], ends[sel], tol_m)
     d = _segment_distances(px[seg_scan], py[seg_scan], segs)
     if rest.size:
-        o = np.lexsort((d, seg_scan))
+        o = _by_scan_then(seg_scan, d, ns == 1)
         cnt = np.bincount(seg_scan, minlength=ns)
         first_i = np.cumsum(cnt) - cnt
         kth = np.full(ns, np.inf)
@@ -180,16 +191,27 @@ def scans_to_obstacles(
             segs = np.concatenate((segs, segs2))
             seg_scan = np.concatenate((seg_scan, scan2))
             d = np.concatenate((d, _segment_distances(px[scan2], py[scan2], segs2)))
-    o = np.lexsort((d, seg_scan))
+    o = _by_scan_then(seg_scan, d, ns == 1)
     cnt = np.bincount(seg_scan, minlength=ns)
-    keep = o[np.arange(o.size) - (np.cumsum(cnt) - cnt)[seg_scan[o]] < max_obstacles]
-    rows = segs[keep].tolist()
+    if int(cnt.max()) > max_obstacles:
+        o = o[np.arange(o.size) - (np.cumsum(cnt) - cnt)[seg_scan[o]] < max_obstacles]
+    rows = segs[o].tolist()
+    if ns == 1:
+        out[0] = list(starmap(Obstacle, rows))
+        return out
     lo = 0
     for k, c_k in enumerate(np.minimum(cnt, max_obstacles).tolist()):
         if c_k:
-            out[k] = [Obstacle(x1, y1, x2, y2) for x1, y1, x2, y2 in rows[lo:lo + c_k]]
+            out[k] = list(starmap(Obstacle, rows[lo:lo + c_k]))
             lo += c_k
     return out
+
+
+def _by_scan_then(scan: IntArray, value: FloatArray, one_scan: bool) -> IntArray:
+    """Order of the items by ``scan``, then by ``value`` (finite, >= 0) within a scan."""
+    if one_scan or scan.size == 0:
+        return np.argsort(value, kind="stable")
+    return np.argsort(scan * (float(value.max()) + 1.0) + value, kind="stable")
 
 
 def _segment_distances(px: FloatArray, py: FloatArray, segs: FloatArray) -> FloatArray:
