@@ -193,6 +193,10 @@ class Brain:
         self._halt_since_s: float | None = None
         self._ready_since_s: float | None = None
         self._going_on: NodeId | None = None
+        self._forced = False
+        self._wait_since_s: float | None = None
+        self.waits_timed_out = 0
+        """Times the agent went on after ``agent_wait_timeout_s`` without a relay."""
         """The predecessor whose stretched link the agent lets break (a relay is ready)."""
         self._first_node: NodeId | None = None
         self._predecessor: NodeId | None = None
@@ -458,29 +462,36 @@ class Brain:
 
         The link is stretched when ``pred`` (fresh beacon) is farther than
         ``hold_fraction * r_max_m`` (less ``_WAIT_HYSTERESIS * r_max_m`` when
-        ``was_waiting``) and the next waypoint ``goal`` (m) is farther still.
-        The agent then waits for the chain to close up, unless a relay is ready: a
-        robot not on the path, a routing neighbour of the agent with a route to the
-        base of its own, within ``help_release_fraction * r_max_m`` of both ends. Once
-        one has been ready for ``relay_ready_s`` the agent goes on (and keeps going
-        while one is ready) so the link breaks with the 2-hop route through the relay
-        already in every table: the routing daemon hands over instead of losing the
-        agent. A link that breaks is the only way a hop-count route grows.
+        ``was_waiting``) and the next waypoint ``goal`` (m) is farther still. The agent
+        then waits for the chain to close up, unless a relay is ready: a free or
+        helping robot, a routing neighbour of the agent with a route to the base of its
+        own, within ``help_release_fraction * r_max_m`` of both ends. Readiness is timed
+        from beyond ``help_fraction * r_max_m`` on (where help is asked); once a relay
+        has been ready for ``relay_ready_s`` the agent goes on, and keeps going while
+        one is ready, so the link breaks with the 2-hop route through the relay already
+        in every table: the routing daemon hands over instead of losing the agent (a
+        link that breaks is the only way a hop-count route grows). The agent has its
+        own mission: after ``agent_wait_timeout_s`` of waiting it goes on regardless.
         """
         p = self.params
         b = self.table.fresh(pred, now_s)
         if b is None:
             self._ready_since_s = None
+            self._wait_since_s = None
             return False
         bx, by = b.x_m, b.y_m
         d = _hypot(bx - px, by - py)
+        if d <= p.help_fraction * p.r_max_m or _hypot(bx - goal[0], by - goal[1]) <= d:
+            self._ready_since_s = None
+            self._going_on = None
+            self._wait_since_s = None
+            return False
+        if self._going_on == pred and self._forced:
+            return False
         hold = p.hold_fraction * p.r_max_m
         if was_waiting:
             hold -= _WAIT_HYSTERESIS * p.r_max_m
-        if d <= hold or _hypot(bx - goal[0], by - goal[1]) <= d:
-            self._ready_since_s = None
-            self._going_on = None
-            return False
+        stretched = d > hold
         reach = p.help_release_fraction * p.r_max_m
         ready = False
         for e in self.table.fresh_entries(now_s):
@@ -493,16 +504,26 @@ class Brain:
             if _hypot(cx - px, cy - py) <= reach and _hypot(cx - bx, cy - by) <= reach:
                 ready = True
                 break
-        if not ready:
+        if ready:
+            if self._ready_since_s is None:
+                self._ready_since_s = now_s
+            if self._going_on == pred or now_s - self._ready_since_s >= p.relay_ready_s:
+                self._going_on = pred
+                self._forced = False
+                self._wait_since_s = None
+                return False
+        else:
             self._ready_since_s = None
             self._going_on = None
-            return True
-        if self._going_on == pred:
+        if not stretched:
+            self._wait_since_s = None
             return False
-        if self._ready_since_s is None:
-            self._ready_since_s = now_s
-        if now_s - self._ready_since_s >= p.relay_ready_s:
+        if self._wait_since_s is None:
+            self._wait_since_s = now_s
+        if now_s - self._wait_since_s >= p.agent_wait_timeout_s:
             self._going_on = pred
+            self._forced = True
+            self.waits_timed_out += 1
             return False
         return True
 
@@ -798,6 +819,7 @@ class Brain:
             "waypoint_index": self.route.index if self.kind == "agent" else None,
             "avoidance_active": len(self.last_stack) - self._nominal_tasks,
             "bypasses": self.bypasses,
+            "waits_timed_out": self.waits_timed_out,
             "dropped": dict(self.dropped),
             "sent": dict(self.sent),
         }

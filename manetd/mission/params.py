@@ -53,6 +53,8 @@ class BrainParams:
     relay_ready_s: float = field(
         default=5.0, metadata=_pos("a robot this long within help_release_fraction * r_max_m of both "
                                    "ends of the agent's stretched link lets the agent go on", "s"))
+    agent_wait_timeout_s: float = field(
+        default=300.0, metadata=_pos("the agent waits at most this long for its chain, then goes on", "s"))
     help_release_fraction: float = field(
         default=0.6, metadata={"gt": 0.0, "lt": 1.0,
                                "doc": "help is released when both links are below this * r_max_m"})

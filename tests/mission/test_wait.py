@@ -165,3 +165,29 @@ def test_helper_of_the_agents_link_follows_the_link_as_it_is_now() -> None:
     assert out.role is Role.HELPER
     out = h.step(0.2, BrainInputs(Pose(12.0, 1.0, 0.0), H_ROUTES, NEAR))
     assert out.role is Role.HELPER and out.target == (23.0, 0.0)
+
+
+def test_goes_on_regardless_after_the_wait_timeout() -> None:
+    b = Brain("agent", "agent", "base", "agent", dataclasses.replace(P, agent_wait_timeout_s=3.0),
+              waypoints=[(40.0, 0.0)])
+    t = 0.0
+    roles = []
+    for _ in range(50):
+        roles.append(tick(b, t, HOLD + 0.5, ROUTES, 0.0).role)
+        t = round(t + 0.1, 9)
+    assert roles[:30] == [Role.AGENT_WAITING] * 30  # 3 s of waiting
+    assert set(roles[31:]) == {Role.AGENT} and b.waits_timed_out == 1
+    assert b.snapshot()["waits_timed_out"] == 1
+
+
+def test_relay_readiness_is_timed_before_the_hold_so_the_agent_need_not_stop() -> None:
+    """A relay ready since the link passed help_fraction * r_max (15 m) lets the agent
+    walk through the hold distance without stopping."""
+    b = agent()
+    t = 0.0
+    x = 15.5
+    while x < HOLD + 1.0:
+        out = tick(b, t, x, WITH_HELPER, 0.0, (x / 2.0, 0.5))
+        assert out.role is Role.AGENT
+        x += 0.02
+        t = round(t + 0.1, 9)
