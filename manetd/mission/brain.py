@@ -194,6 +194,7 @@ class Brain:
         self._ready_since_s: float | None = None
         self._going_on: NodeId | None = None
         self._forced = False
+        self._team = False
         self._wait_since_s: float | None = None
         self.waits_timed_out = 0
         """Times the agent went on after ``agent_wait_timeout_s`` without a relay."""
@@ -471,7 +472,8 @@ class Brain:
         one is ready, so the link breaks with the 2-hop route through the relay already
         in every table: the routing daemon hands over instead of losing the agent (a
         link that breaks is the only way a hop-count route grows). The agent has its
-        own mission: after ``agent_wait_timeout_s`` of waiting it goes on regardless.
+        own mission: after ``agent_wait_timeout_s`` of waiting it goes on regardless;
+        and an agent that never heard a support robot has no chain to wait for.
         """
         p = self.params
         b = self.table.fresh(pred, now_s)
@@ -481,7 +483,8 @@ class Brain:
             return False
         bx, by = b.x_m, b.y_m
         d = _hypot(bx - px, by - py)
-        if d <= p.help_fraction * p.r_max_m or _hypot(bx - goal[0], by - goal[1]) <= d:
+        if (d <= p.help_fraction * p.r_max_m or _hypot(bx - goal[0], by - goal[1]) <= d
+                or not self._team_heard()):
             self._ready_since_s = None
             self._going_on = None
             self._wait_since_s = None
@@ -527,6 +530,14 @@ class Brain:
             return False
         return True
 
+    def _team_heard(self) -> bool:
+        """True once a support robot was heard: without a team there is no chain to
+        wait for, and the agent alone walks on until it loses the base."""
+        if not self._team:
+            skip = (self.base_id, self.agent_id)
+            self._team = any(n not in skip for n in self.table.entries)
+        return self._team
+
     def _agent(self, now_s: float, px: float, py: float, tasks: list[Task], out: list[Outgoing],
                routes: RouteView) -> None:
         p = self.params
@@ -541,8 +552,8 @@ class Brain:
             if now_s + _SLACK >= self._next_path_s:
                 self._next_path_s = self._next_deadline(self._next_path_s, now_s, p.path_period_s)
                 self._path_seq += 1
-                self._send(out, hop, PathMsg(sender=self.node_id, origin=self.node_id,
-                                             seq=self._path_seq, time_s=now_s, hops=(self.node_id,)))
+                me = self.node_id
+                self._send(out, hop, PathMsg(me, me, self._path_seq, now_s, (me,)))
             goal = self.route.target(px, py)
             if goal is not None and self._must_wait(now_s, px, py, hop, goal, routes, was_waiting):
                 self.role = Role.AGENT_WAITING

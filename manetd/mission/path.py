@@ -63,8 +63,8 @@ class PathMembership:
 
     def forwarded(self, msg: PathMsg) -> PathMsg:
         """The copy of accepted ``msg`` this node sends on towards the base."""
-        return PathMsg(sender=self.self_id, origin=msg.origin, seq=msg.seq, time_s=msg.time_s,
-                       hops=(*msg.hops, self.self_id))
+        # positional: a keyword call costs more, and this runs on every tick on the path
+        return PathMsg(self.self_id, msg.origin, msg.seq, msg.time_s, (*msg.hops, self.self_id))
 
     def leave(self) -> None:
         """Forget the path (membership lapsed)."""

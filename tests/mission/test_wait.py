@@ -191,3 +191,13 @@ def test_relay_readiness_is_timed_before_the_hold_so_the_agent_need_not_stop() -
         assert out.role is Role.AGENT
         x += 0.02
         t = round(t + 0.1, 9)
+
+
+def test_an_agent_without_a_team_does_not_wait() -> None:
+    """Only the base was ever heard: no chain to wait for, it walks on."""
+    b = agent()
+    routes = RouteView({"base": "base"})
+    base = bcn("base", 0.0, 0.0, 0.0, Role.BASE, False, None)
+    for k in range(20):
+        out = b.step(k * 0.1, BrainInputs(Pose(HOLD + 1.0, 0.0, 0.0), routes, (base,)))
+        assert out.role is Role.AGENT and out.vx_mps > 0.1
