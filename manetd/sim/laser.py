@@ -19,6 +19,10 @@ from manetd.geometry import FloatArray
 
 IntArray = npt.NDArray[np.intp]
 
+_FEW = 48
+"""Up to this many walls (or bodies) in a cast, their beam ranges are found with
+plain float maths (cheaper than array calls for a handful)."""
+
 URG_FIRST_STEP = 44
 URG_LAST_STEP = 725
 URG_FRONT_STEP = 384
@@ -135,64 +139,134 @@ class LaserModel:
         j = np.minimum(np.floor((hi - self._a0) / self._da + 1e-9) + 1.0, self._n)
         return i, j
 
+    def _beam_slices(self, lo: float, hi: float) -> list[tuple[int, int]]:
+        """Beam index ranges ``[i, j)`` whose sensor-frame angle lies in the arc from
+        ``lo`` to ``hi`` (rad, wrapped, counter-clockwise, arc < 2 pi)."""
+        pieces = [(lo, hi)] if lo <= hi else [(lo, math.pi), (-math.pi, hi)]
+        out = []
+        for a, b in pieces:
+            i = max(0, math.ceil((a - self._a0) / self._da - 1e-9))
+            j = min(self._n, math.floor((b - self._a0) / self._da + 1e-9) + 1)
+            if j > i:
+                out.append((i, j))
+        return out
+
+    def _wall_rows(self, sensors: FloatArray, walls: FloatArray, wall_sensor: IntArray
+                   ) -> tuple[IntArray, IntArray, FloatArray]:
+        """Flat beam ranges ``[start, stop)`` (sensor * beams + beam) each wall
+        subtends from its sensor, and per range the wall's constants ``num, ex, ey``
+        (ray/segment numerator, direction (m)): rows (k, 3)."""
+        n = self._n
+        two_pi = 2.0 * math.pi
+        pi = math.pi
+        if walls.shape[0] <= _FEW:  # a handful: plain floats beat array calls
+            starts: list[int] = []
+            stops: list[int] = []
+            rows: list[tuple[float, float, float]] = []
+            sens = sensors.tolist()
+            rem = math.remainder
+            atan2 = math.atan2
+            for (x1, y1, x2, y2), k in zip(walls.tolist(), wall_sensor.tolist(), strict=True):
+                ox, oy, theta = sens[k]
+                ex, ey = x2 - x1, y2 - y1
+                wx, wy = x1 - ox, y1 - oy
+                num = wx * ey - wy * ex  # (P1 - O) x e: constant along the wall
+                if abs(num) < 1e-12:
+                    continue  # sensor on the wall's line: the wall is seen edge-on
+                a1 = rem(atan2(wy, wx) - theta, two_pi)
+                a2 = rem(atan2(y2 - oy, x2 - ox) - theta, two_pi)
+                # the wall subtends the shorter arc between its end points' bearings
+                lo, hi = (a1, a2) if rem(a2 - a1, two_pi) >= 0.0 else (a2, a1)
+                for i, j in self._beam_slices(lo, hi):
+                    starts.append(k * n + i)
+                    stops.append(k * n + j)
+                    rows.append((num, ex, ey))
+            return (np.array(starts, dtype=np.intp), np.array(stops, dtype=np.intp),
+                    np.array(rows, dtype=np.float64).reshape(-1, 3))
+        o = sensors[wall_sensor]
+        ox, oy, th = o[:, 0], o[:, 1], o[:, 2]
+        ex, ey = walls[:, 2] - walls[:, 0], walls[:, 3] - walls[:, 1]
+        wx, wy = walls[:, 0] - ox, walls[:, 1] - oy
+        num = wx * ey - wy * ex
+        b1 = np.remainder(np.arctan2(wy, wx) - th + pi, two_pi) - pi
+        b2 = np.remainder(np.arctan2(wy + ey, wx + ex) - th + pi, two_pi) - pi
+        fwd = np.remainder(b2 - b1 + pi, two_pi) - pi >= 0.0
+        lo_a = np.where(fwd, b1, b2)
+        hi_a = np.where(fwd, b2, b1)
+        wrap = lo_a > hi_a  # the arc crosses +-pi: two pieces
+        i1, j1 = self._slices(lo_a, np.where(wrap, pi, hi_a))
+        i2, j2 = self._slices(np.full(int(wrap.sum()), -pi), hi_a[wrap])
+        seen = np.abs(num) >= 1e-12  # not edge-on
+        k1 = (j1 > i1) & seen
+        k2 = (j2 > i2) & seen[wrap]
+        row = np.concatenate((np.flatnonzero(k1), np.flatnonzero(wrap)[k2]))
+        off = wall_sensor[row] * n
+        return (np.concatenate((i1[k1], i2[k2])).astype(np.intp) + off,
+                np.concatenate((j1[k1], j2[k2])).astype(np.intp) + off,
+                np.stack((num[row], ex[row], ey[row]), axis=1))
+
+    def _circle_rows(self, sensors: FloatArray, centres: FloatArray, centre_sensor: IntArray,
+                     radius: float) -> tuple[IntArray, IntArray, FloatArray]:
+        """Flat beam ranges ``[start, stop)`` each circle subtends from its sensor and
+        per range ``qx, qy, |q|^2 - r^2`` (q: centre from the sensor, m).
+
+        A body that does not overlap the sensor's own (d >= 2 r) subtends at most 60
+        degrees, less than the blind sector behind the sensor, so the piece of an
+        arc that wraps past +-pi never holds a beam; a sensor inside a circle is in
+        its own body, which it does not see."""
+        n = self._n
+        two_pi = 2.0 * math.pi
+        pi = math.pi
+        r2 = radius * radius
+        a0, da = self._a0, self._da
+        if centres.shape[0] <= _FEW:
+            starts: list[int] = []
+            stops: list[int] = []
+            rows: list[tuple[float, float, float]] = []
+            sens = sensors.tolist()
+            for (cx, cy), k in zip(centres.tolist(), centre_sensor.tolist(), strict=True):
+                ox, oy, theta = sens[k]
+                qx, qy = cx - ox, cy - oy
+                d2 = qx * qx + qy * qy
+                if d2 <= r2:
+                    continue
+                half = math.asin(radius / math.sqrt(d2))
+                lo = (math.atan2(qy, qx) - theta - half + pi) % two_pi - pi
+                i = max(math.ceil((lo - a0) / da - 1e-9), 0)
+                j = min(math.floor((lo + 2.0 * half - a0) / da + 1e-9) + 1, n)
+                if j > i:
+                    starts.append(k * n + i)
+                    stops.append(k * n + j)
+                    rows.append((qx, qy, d2 - r2))
+            return (np.array(starts, dtype=np.intp), np.array(stops, dtype=np.intp),
+                    np.array(rows, dtype=np.float64).reshape(-1, 3))
+        owner = centre_sensor
+        cq = centres - sensors[owner, :2]
+        d2c = cq[:, 0] * cq[:, 0] + cq[:, 1] * cq[:, 1]
+        keep = d2c > r2
+        g = np.arctan2(cq[:, 1], cq[:, 0]) - sensors[owner, 2]
+        half_a = np.arcsin(radius / np.sqrt(np.where(keep, d2c, 1.0)))
+        c_lo = np.remainder(g - half_a + pi, two_pi) - pi
+        ci, cj = self._slices(c_lo, c_lo + 2.0 * half_a)
+        ok = (cj > ci) & keep
+        off = owner[ok] * n
+        return (ci[ok].astype(np.intp) + off, cj[ok].astype(np.intp) + off,
+                np.stack((cq[ok, 0], cq[ok, 1], d2c[ok] - r2), axis=1))
+
     def _cast_uniform(self, sensors: FloatArray, walls: FloatArray, wall_sensor: IntArray,
                       centres: FloatArray, centre_sensor: IntArray,
                       radius: float) -> FloatArray:
         n = self._n
         ns = sensors.shape[0]
         best = np.full(ns * n, np.inf)
-        two_pi = 2.0 * math.pi
-        pi = math.pi
-        starts: list[IntArray] = []
-        stops: list[IntArray] = []
-        nw = 0
-        if walls.shape[0]:
-            o = sensors[wall_sensor]
-            ox, oy, th = o[:, 0], o[:, 1], o[:, 2]
-            ex, ey = walls[:, 2] - walls[:, 0], walls[:, 3] - walls[:, 1]
-            wx, wy = walls[:, 0] - ox, walls[:, 1] - oy
-            num = wx * ey - wy * ex  # (P1 - O) x e: constant along the wall
-            # sensor on the wall's line: the wall is seen edge-on
-            a1 = np.remainder(np.arctan2(wy, wx) - th + pi, two_pi) - pi
-            a2 = np.remainder(np.arctan2(wy + ey, wx + ex) - th + pi, two_pi) - pi
-            # the wall subtends the shorter arc between its end points' bearings
-            fwd = np.remainder(a2 - a1 + pi, two_pi) - pi >= 0.0
-            lo = np.where(fwd, a1, a2)
-            hi = np.where(fwd, a2, a1)
-            wrap = lo > hi  # the arc crosses +-pi: two pieces
-            i1, j1 = self._slices(lo, np.where(wrap, pi, hi))
-            i2, j2 = self._slices(np.full(int(wrap.sum()), -pi), hi[wrap])
-            seen = np.abs(num) >= 1e-12
-            k1 = (j1 > i1) & seen
-            k2 = (j2 > i2) & seen[wrap]
-            row = np.concatenate((np.flatnonzero(k1), np.flatnonzero(wrap)[k2]))
-            off = wall_sensor[row] * n
-            starts.append(np.concatenate((i1[k1], i2[k2])).astype(np.intp) + off)
-            stops.append(np.concatenate((j1[k1], j2[k2])).astype(np.intp) + off)
-            nw = row.size
-            w_num, w_ex, w_ey = num[row], ex[row], ey[row]
-        # circles, vectorised over every (sensor, body) pair: a body that does not
-        # overlap the sensor's own (d >= 2 r) subtends at most 60 degrees, less than
-        # the blind sector behind the sensor, so the piece of an arc that wraps past
-        # +-pi never holds a beam
-        nc = 0
-        if centres.shape[0]:
-            owner = centre_sensor
-            cq = centres - sensors[owner, :2]
-            d2c = cq[:, 0] * cq[:, 0] + cq[:, 1] * cq[:, 1]
-            r2 = radius * radius
-            keep = d2c > r2  # inside the body: that is the sensor's own robot
-            g = np.arctan2(cq[:, 1], cq[:, 0]) - sensors[owner, 2]
-            half = np.arcsin(radius / np.sqrt(np.where(keep, d2c, 1.0)))
-            c_lo = np.remainder(g - half + pi, two_pi) - pi
-            ci, cj = self._slices(c_lo, c_lo + 2.0 * half)
-            ok = (cj > ci) & keep
-            if ok.any():
-                off = owner[ok] * n
-                starts.append(ci[ok].astype(np.intp) + off)
-                stops.append(cj[ok].astype(np.intp) + off)
-                cq, d2c = cq[ok], d2c[ok] - r2
-                nc = int(cq.shape[0])
+        w_st, w_sp, w_rows = self._wall_rows(sensors, walls, wall_sensor)
+        c_st, c_sp, c_rows = self._circle_rows(sensors, centres, centre_sensor, radius)
+        nw, nc = w_st.size, c_st.size
+        starts = [w_st, c_st]
+        stops = [w_sp, c_sp]
+        w_num, w_ex, w_ey = w_rows.T
+        cq = c_rows[:, :2]
+        d2c = c_rows[:, 2]
         if not nw + nc:
             return best.reshape(ns, n)
         st = np.concatenate(starts)
@@ -202,13 +276,12 @@ class LaserModel:
             return best.reshape(ns, n)
         first = np.cumsum(ln) - ln
         idx = np.arange(total) - np.repeat(first - st, ln)  # flat (sensor, beam) index
-        sensor = idx // n
-        beam = idx - sensor * n
-        # world-frame beam direction cos/sin(theta + a_k), from the angle-sum identity
-        c_th, s_th = np.cos(sensors[:, 2])[sensor], np.sin(sensors[:, 2])[sensor]
-        ca, sa = self._cos[beam], self._sin[beam]
-        cb = c_th * ca - s_th * sa
-        sb = s_th * ca + c_th * sa
+        # world-frame beam directions cos/sin(theta + a_k) of every sensor's beams, from
+        # the angle-sum identity, then picked for each (obstacle, beam)
+        c_th, s_th = np.cos(sensors[:, 2:3]), np.sin(sensors[:, 2:3])
+        ca, sa = self._cos, self._sin
+        cb = (c_th * ca - s_th * sa).ravel()[idx]
+        sb = (s_th * ca + c_th * sa).ravel()[idx]
         t = np.empty(total)
         split = int(ln[:nw].sum())
         if nw:

@@ -41,6 +41,27 @@ def test_laser_matches_the_brute_force_ray_caster(seed: int) -> None:
     assert np.all(both_inf | np.isclose(got, ref, rtol=1e-9, atol=1e-9))
 
 
+@pytest.mark.parametrize("seed", range(6))
+def test_many_sensors_many_obstacles_match_the_brute_force_ray_caster(seed: int) -> None:
+    """Enough walls and bodies that the vectorised beam-range path runs (not the
+    few-obstacles float path), several sensors in one cast."""
+    rng = np.random.default_rng(100 + seed)
+    walls = rng.uniform(-6, 6, (70, 4))
+    centres = rng.uniform(-5, 5, (60, 2))
+    sensors = np.column_stack((rng.uniform(-3, 3, (4, 2)), rng.uniform(-4, 4, 4)))
+    laser = LaserModel()
+    per_sensor = [centres[np.hypot(centres[:, 0] - x, centres[:, 1] - y) >= 0.3]
+                  for x, y, _ in sensors]
+    got = laser.cast_many(sensors, [walls] * 4, per_sensor, 0.1)
+    for k, (ox, oy, th) in enumerate(sensors.tolist()):
+        ang = laser.angles_rad + th
+        ref = np.minimum(raycast(ox, oy, ang, walls, 5.6),
+                         raycast_circles(ox, oy, ang, per_sensor[k], 0.1, 5.6))
+        ref[ref < 0.02] = np.inf
+        both_inf = np.isinf(got[k]) & np.isinf(ref)
+        assert np.all(both_inf | np.isclose(got[k], ref, rtol=1e-9, atol=1e-9))
+
+
 def test_scan_sees_walls_and_other_bodies_within_range_only() -> None:
     walls = np.array([[3.0, -10.0, 3.0, 10.0]])
     w = World(walls, {"a": Pose(0.0, 0.0, 0.0), "b": Pose(0.0, 2.0, 0.0)})
