@@ -143,7 +143,8 @@ def scans_to_obstacles(
     xw = wx.ravel()[flat]
     yw = yr.ravel()[flat]
     rv = rr.ravel()[flat]
-    bounds = np.cumsum(np.count_nonzero(valid, axis=1))  # end of each scan's returns
+    # end (exclusive) of each scan's returns in the flat arrays
+    bounds = np.searchsorted(flat, np.arange(1, ns + 1) * rr.shape[1])
 
     # Runs: consecutive valid returns of a scan (no invalid beam between them is
     # fine: a missing return does not make an opening) closer than gap_m.
@@ -153,7 +154,9 @@ def scans_to_obstacles(
     ddy *= ddy
     ddx += ddy
     brk = ddx > gap_m * gap_m
-    brk[bounds[:-1][bounds[:-1] < flat.size] - 1] = True  # a new scan starts a run
+    if ns > 1:  # a new scan starts a run
+        inner = bounds[:-1]
+        brk[inner[(inner > 0) & (inner < flat.size)] - 1] = True
     starts = np.flatnonzero(np.concatenate(([True], brk)))
     ends = np.concatenate((starts[1:] - 1, [flat.size - 1]))  # inclusive
     if m.x_m == 0.0 and m.y_m == 0.0:

@@ -184,12 +184,14 @@ def test_many_scans_at_once_equal_each_scan_alone() -> None:
     rng = np.random.default_rng(7)
     scans = [_room_scan(rng) for _ in range(9)]
     ranges = np.array([r for r, _ in scans])
-    ranges[3] = np.inf  # a scan without a single return
+    ranges[0] = np.inf  # scans without a single return
+    ranges[3] = np.inf
+    ranges[8, :600] = np.inf
     poses = [p for _, p in scans]
     mount = Pose(0.03, -0.01, 0.1)
     for cap in (1, 5, 16, 1000):
         batch = scans_to_obstacles(ranges, URG_ANGLES, poses, mount=mount, max_obstacles=cap)
-        assert batch[3] == []
+        assert batch[0] == [] and batch[3] == []
         for k in range(len(scans)):
             alone = scan_to_obstacles(ranges[k], URG_ANGLES, poses[k], mount=mount,
                                       max_obstacles=cap)
