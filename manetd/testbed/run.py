@@ -65,9 +65,10 @@ class Fault:
 
     ``restart_babeld`` / ``kill_manetd`` act on ``node`` (SIGTERM and start again /
     SIGKILL and start again after ``restart_after_s`` s, see
-    :meth:`TestbedRun.restart_manetd`); ``node`` None picks a
-    relay at that moment (a support robot whose daemon says it is on the path, else
-    the agent's first hop to the base, else the first robot); ``mesh_loss`` adds
+    :meth:`TestbedRun.restart_manetd`); ``node`` None picks a relay: a support
+    robot whose daemon says it is on the path, waiting up to ``wait_for_relay_s``
+    for one (then the agent's first hop to the base, else the first robot);
+    ``mesh_loss`` adds
     ``loss`` (fraction) of frame loss on every link of the mesh (the link
     emulator's loss: the testbed kernel may have no netem), ``mesh_loss_clear``
     removes it.
@@ -78,6 +79,7 @@ class Fault:
     node: str | None = None
     loss: float = 0.2
     restart_after_s: float = 1.0
+    wait_for_relay_s: float = 20.0
 
 
 @dataclass(frozen=True)
@@ -385,23 +387,35 @@ class TestbedRun:
         self.acc.link_checks += 1
         return self.emu.apply(out)
 
+    def on_path_robot(self) -> str | None:
+        """A support robot whose daemon says it is on the path now, if any."""
+        assert self.poller is not None
+        for r in (r.id for r in self.scn.robots):
+            if (self.poller.latest(r, max_age_s=3.0) or {}).get("on_path"):
+                return r
+        return None
+
     def current_relay(self) -> str:
-        """A support robot on the path now (see :class:`Fault`)."""
+        """A support robot on the path now, else the agent's first hop, else the
+        first robot (see :class:`Fault`)."""
         assert self.poller is not None
         robots = [r.id for r in self.scn.robots]
         if not robots:
             raise TestbedError("the scenario has no support robot to act on")
-        for r in robots:
-            if (self.poller.latest(r, max_age_s=3.0) or {}).get("on_path"):
-                return r
+        relay = self.on_path_robot()
+        if relay is not None:
+            return relay
         hop = ((self.poller.latest(self.agent, max_age_s=3.0) or {}).get("path") or {}).get(
             "hop_to_base")
         return str(hop) if hop in robots else robots[0]
 
-    def _do_fault(self, f: Fault) -> None:
+    def _do_fault(self, f: Fault) -> bool:
+        """Apply ``f``; False when it waits for a relay on the path (try again)."""
         now = self.mission_s
         node = f.node
         if node is None and f.action in ("restart_babeld", "kill_manetd"):
+            if self.on_path_robot() is None and now < f.at_s + f.wait_for_relay_s:
+                return False
             node = self.current_relay()
         rec: dict[str, Any] = {"at_s": round(now, 2), "action": f.action, "node": node}
         if node is not None and self.poller is not None:
@@ -425,6 +439,7 @@ class TestbedRun:
             self.extra_loss = 0.0
             self._apply_links()
         self.acc.faults_done.append(rec)
+        return True
 
     def _procs(self) -> list[ManagedProcess]:
         procs = [*self.babeld.values(), *self.manetd.values(), self.lossd, self.telemetry]
@@ -484,7 +499,10 @@ class TestbedRun:
 
     def _mission_step(self, ms: float) -> None:
         while self._faults and self._faults[0].at_s <= ms:
-            self._do_fault(self._faults.pop(0))
+            f = self._faults[0]
+            if not self._do_fault(f):
+                break  # waits for a relay; later faults keep their order
+            self._faults.pop(0)
         for item in [x for x in self._pending if x[0] <= ms]:
             self._pending.remove(item)
             item[1]()

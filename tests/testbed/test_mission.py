@@ -43,13 +43,13 @@ def test_short_mission_reaches_55_m_with_low_loss(make_run: Callable[..., Any],
 
 def test_faults_on_a_relay_no_crash_mission_finishes(make_run: Callable[..., Any],
                                                     tmp_path: Path) -> None:
-    # From ~48 s a support robot relays the agent's traffic (the direct link is gone):
-    # each fault hits the robot on the path at that moment.
+    # From ~55 s a support robot relays the agent's traffic (the direct link is gone):
+    # each process fault waits for, and hits, the robot on the path at that moment.
     faults = (
-        Fault(at_s=52.0, action="restart_babeld"),
-        Fault(at_s=62.0, action="kill_manetd", restart_after_s=1.0),
-        Fault(at_s=70.0, action="mesh_loss", loss=0.2),
-        Fault(at_s=85.0, action="mesh_loss_clear"),
+        Fault(at_s=55.0, action="restart_babeld"),
+        Fault(at_s=65.0, action="kill_manetd", restart_after_s=1.0),
+        Fault(at_s=72.0, action="mesh_loss", loss=0.2),
+        Fault(at_s=87.0, action="mesh_loss_clear"),
     )
     # more time than the scenario's 170 s: after the faults the team may need a while
     # to re-form the chain (the agent comes back towards its predecessor meanwhile)
