@@ -24,6 +24,7 @@ robot's pose in the world frame.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from itertools import starmap
 
@@ -38,6 +39,9 @@ URG_MAX_RANGE_M = 5.6
 URG_MIN_RANGE_M = 0.02
 
 IntArray = npt.NDArray[np.intp]
+
+_FEW_RUNS = 4
+"""Up to this many runs are fitted one by one; more, all at once (fewer array calls)."""
 
 
 def scan_to_obstacles(
@@ -238,6 +242,55 @@ def _fit_runs(x: FloatArray, y: FloatArray, bounds: IntArray, first: IntArray,
 
     Returns the segments (k, 4), rows ``x1, y1, x2, y2`` (m), and the scan of each
     (``bounds``: cumulative count of returns per scan)."""
+    if first.size <= _FEW_RUNS:
+        a_all, b_all = _fit_each_run(x, y, first.tolist(), last.tolist(), tol_m)
+    else:
+        a_all, b_all = _fit_all_runs(x, y, first, last, tol_m)
+    segs = np.empty((a_all.size, 4))
+    segs[:, 0] = x[a_all]
+    segs[:, 1] = y[a_all]
+    segs[:, 2] = x[b_all]
+    segs[:, 3] = y[b_all]
+    return segs, np.searchsorted(bounds, a_all, side="right")
+
+
+def _fit_each_run(x: FloatArray, y: FloatArray, first: list[int], last: list[int],
+                  tol_m: float) -> tuple[IntArray, IntArray]:
+    """End-point fit run by run (cheaper than :func:`_fit_all_runs` for a few runs):
+    the end indices of every piece."""
+    out_a: list[int] = []
+    out_b: list[int] = []
+    for i0, i1 in zip(first, last, strict=True):
+        stack = [(i0, i1)]
+        while stack:
+            a, b = stack.pop()
+            if b - a < 2:
+                out_a.append(a)
+                out_b.append(b)
+                continue
+            dx, dy = float(x[b] - x[a]), float(y[b] - y[a])
+            px = x[a + 1:b] - x[a]
+            py = y[a + 1:b] - y[a]
+            if dx == 0.0 and dy == 0.0:  # a chord of no length: the distance to its end
+                dev = np.hypot(px, py)
+                lim = tol_m
+            else:  # |(P - A) x (B - A)| = distance to the chord * its length
+                dev = np.abs(px * dy - py * dx)
+                lim = tol_m * math.hypot(dx, dy)
+            k = int(np.argmax(dev))
+            if dev[k] <= lim:
+                out_a.append(a)
+                out_b.append(b)
+            else:
+                stack.append((a + 1 + k, b))
+                stack.append((a, a + 1 + k))
+    return np.array(out_a, dtype=np.intp), np.array(out_b, dtype=np.intp)
+
+
+def _fit_all_runs(x: FloatArray, y: FloatArray, first: IntArray, last: IntArray,
+                  tol_m: float) -> tuple[IntArray, IntArray]:
+    """End-point fit of all runs at once, one pass per level of splitting: the end
+    indices of every piece."""
     done_a: list[IntArray] = []
     done_b: list[IntArray] = []
     pa, pb = first, last
@@ -279,11 +332,4 @@ def _fit_runs(x: FloatArray, y: FloatArray, bounds: IntArray, first: IntArray,
         at = pts[hit[lead]]
         pa = np.concatenate((pa[split], at))
         pb = np.concatenate((at, pb[split]))
-    a_all = np.concatenate(done_a)
-    b_all = np.concatenate(done_b)
-    segs = np.empty((a_all.size, 4))
-    segs[:, 0] = x[a_all]
-    segs[:, 1] = y[a_all]
-    segs[:, 2] = x[b_all]
-    segs[:, 3] = y[b_all]
-    return segs, np.searchsorted(bounds, a_all, side="right")
+    return np.concatenate(done_a), np.concatenate(done_b)
