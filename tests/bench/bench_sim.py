@@ -4,9 +4,9 @@ where a tick's time goes (the loop's own per-stage clock, no profiler).
 
 The corridor run covers its first ``CORRIDOR_S`` simulated seconds and the swarm its
 first ``SWARM_S``: long enough for the chain to form and the agent to walk, short
-enough for ``make bench``. A what-if row shows the corridor with the laser processed
+enough for ``make bench``. What-if rows show each scenario with the laser processed
 every 0.5 s instead of at the URG's 10 Hz (not the shipped setting): the share of
-the laser pipeline in the figure.
+the laser pipeline (ray casting and ``scan_to_obstacles``) in the figure.
 """
 
 from __future__ import annotations
@@ -30,6 +30,12 @@ def scenario(name: str, duration_s: float, **changes: Any) -> LoadedScenario:
     loaded = load_scenario(ROOT / "configs" / "scenarios" / f"{name}.yaml")
     scn = dataclasses.replace(loaded.scenario, duration_s=duration_s, **changes)
     return dataclasses.replace(loaded, scenario=scn)
+
+
+def slow_laser(loaded: LoadedScenario) -> LoadedScenario:
+    """The scenario with its laser processed every 0.5 s (not a shipped setting)."""
+    laser = dataclasses.replace(loaded.scenario.laser, period_s=0.5)
+    return dataclasses.replace(loaded, scenario=dataclasses.replace(loaded.scenario, laser=laser))
 
 
 def stages(title: str, sim: Simulation) -> Table:
@@ -58,11 +64,8 @@ def run() -> list[Table]:
     m = swarm.run()
     t.add(f"swarm50 ({len(swarm.ids)} nodes, {SWARM_S:.0f} s simulated in {m['wall_time_s']:.1f} s)",
           m["realtime_factor"], "x", ">= 10", m["realtime_factor"] >= 10.0, fmt=".1f")
-    base = scenario("corridor", WHAT_IF_S)
-    laser = dataclasses.replace(base.scenario.laser, period_s=0.5)
-    what_if = Simulation(dataclasses.replace(base, scenario=dataclasses.replace(base.scenario,
-                                                                                laser=laser)))
-    m = what_if.run()
-    t.add("what-if: corridor, laser every 0.5 s", m["realtime_factor"], "x", fmt=".0f")
+    for name, duration_s, fmt in (("corridor", WHAT_IF_S, ".0f"), ("swarm50", SWARM_S, ".1f")):
+        m = Simulation(slow_laser(scenario(name, duration_s))).run()
+        t.add(f"what-if: {name}, laser every 0.5 s", m["realtime_factor"], "x", fmt=fmt)
     return [t, stages(f"sim: corridor loop, per stage (first {CORRIDOR_S:.0f} s)", corridor),
             stages(f"sim: swarm50 loop, per stage (first {SWARM_S:.0f} s)", swarm)]
