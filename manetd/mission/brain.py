@@ -466,14 +466,16 @@ class Brain:
         ``was_waiting``) and the next waypoint ``goal`` (m) is farther still. The agent
         then waits for the chain to close up, unless a relay is ready: a free or
         helping robot, a routing neighbour of the agent with a route to the base of its
-        own, within ``help_release_fraction * r_max_m`` of both ends. Readiness is timed
-        from beyond ``help_fraction * r_max_m`` on (where help is asked); once a relay
-        has been ready for ``relay_ready_s`` the agent goes on, and keeps going while
-        one is ready, so the link breaks with the 2-hop route through the relay already
-        in every table: the routing daemon hands over instead of losing the agent (a
-        link that breaks is the only way a hop-count route grows). The agent has its
-        own mission: after ``agent_wait_timeout_s`` of waiting it goes on regardless;
-        and an agent that never heard a support robot has no chain to wait for.
+        own, within ``help_release_fraction * r_max_m`` of both ends. Once one has been
+        ready for ``relay_ready_s`` the agent goes on (and keeps going while one is
+        ready) so the link breaks with the 2-hop route through the relay already in
+        every table: the routing daemon hands over instead of losing the agent (a link
+        that breaks is the only way a hop-count route grows). The wait starting at the
+        hold matters: the predecessor has closed up by then, so once the agent goes on
+        the link grows steadily and breaks once, rather than flapping around r_max
+        with the predecessor following. The agent has its own mission: after
+        ``agent_wait_timeout_s`` of waiting it goes on regardless; and an agent that
+        never heard a support robot has no chain to wait for.
         """
         p = self.params
         b = self.table.fresh(pred, now_s)
@@ -483,18 +485,16 @@ class Brain:
             return False
         bx, by = b.x_m, b.y_m
         d = _hypot(bx - px, by - py)
-        if (d <= p.help_fraction * p.r_max_m or _hypot(bx - goal[0], by - goal[1]) <= d
-                or not self._team_heard()):
+        hold = p.hold_fraction * p.r_max_m
+        if was_waiting:
+            hold -= _WAIT_HYSTERESIS * p.r_max_m
+        if d <= hold or _hypot(bx - goal[0], by - goal[1]) <= d or not self._team_heard():
             self._ready_since_s = None
             self._going_on = None
             self._wait_since_s = None
             return False
         if self._going_on == pred and self._forced:
             return False
-        hold = p.hold_fraction * p.r_max_m
-        if was_waiting:
-            hold -= _WAIT_HYSTERESIS * p.r_max_m
-        stretched = d > hold
         reach = p.help_release_fraction * p.r_max_m
         ready = False
         for e in self.table.fresh_entries(now_s):
@@ -518,9 +518,6 @@ class Brain:
         else:
             self._ready_since_s = None
             self._going_on = None
-        if not stretched:
-            self._wait_since_s = None
-            return False
         if self._wait_since_s is None:
             self._wait_since_s = now_s
         if now_s - self._wait_since_s >= p.agent_wait_timeout_s:

@@ -180,19 +180,6 @@ def test_goes_on_regardless_after_the_wait_timeout() -> None:
     assert b.snapshot()["waits_timed_out"] == 1
 
 
-def test_relay_readiness_is_timed_before_the_hold_so_the_agent_need_not_stop() -> None:
-    """A relay ready since the link passed help_fraction * r_max (15 m) lets the agent
-    walk through the hold distance without stopping."""
-    b = agent()
-    t = 0.0
-    x = 15.5
-    while x < HOLD + 1.0:
-        out = tick(b, t, x, WITH_HELPER, 0.0, (x / 2.0, 0.5))
-        assert out.role is Role.AGENT
-        x += 0.02
-        t = round(t + 0.1, 9)
-
-
 def test_an_agent_without_a_team_does_not_wait() -> None:
     """Only the base was ever heard: no chain to wait for, it walks on."""
     b = agent()
