@@ -31,8 +31,10 @@ from manetd.control.unicycle import point_velocity_to_wheels
 from manetd.geometry import Obstacle, Pose
 from manetd.hw.obstacles import scans_to_obstacles
 from manetd.mission.brain import Brain, BrainInputs
+from manetd.loc.params import LocParams
 from manetd.mission.role import Role
 from manetd.sim.laser import LaserModel
+from manetd.sim.localization import NodeLocalizer
 from manetd.sim.odometry import Odometry
 from manetd.sim.radio import DiskRadio, LogDistanceRadio, RadioModel, links
 from manetd.sim.routing import LinkStateRouting
@@ -41,11 +43,12 @@ from manetd.sim.trace import Trace
 from manetd.sim.traffic import MessageBus, OutgoingLike, Telemetry
 from manetd.sim.world import World
 
-STAGES = ("radio", "routing", "traffic", "laser", "obstacles", "brain", "metrics", "physics")
+STAGES = ("radio", "routing", "traffic", "laser", "obstacles", "brain", "metrics", "physics",
+          "localization")
 """Stages of a tick timed in :attr:`Simulation.stage_s`: radio matrix, routing model,
 telemetry and message delivery (``traffic``), ray casting (``laser``),
 ``scan_to_obstacles`` (``obstacles``), ``Brain.step`` (``brain``), metrics and trace,
-physics."""
+physics, EKF prediction and update with the error figures (``localization``)."""
 
 
 class OutputsLike(Protocol):
@@ -159,14 +162,25 @@ class Simulation:
         self._mobile = self.world.mobile.copy()
         self._sensing = [k != "base" for k in self.kinds]
         self.odometry = None
+        d = scn.body.drive
         if scn.odometry.pose_source == "odometry":
-            d = scn.body.drive
             self.odometry = [Odometry(p, d.wheel_radius_m, d.axle_m, scn.odometry.wheel_noise, rngs[4])
                          for p in poses.values()]
+        self.localizers: dict[int, NodeLocalizer] = {}
+        """EKF and dead reckoning of each mobile sensing node (``pose_source: ekf``)."""
+        if scn.odometry.pose_source == "ekf":
+            params = loaded.loc_params if loaded.loc_params is not None else LocParams()
+            loc_rngs = np.random.SeedSequence([self.seed, 8]).spawn(len(self.ids))
+            for i, p in enumerate(poses.values()):
+                if self._sensing[i] and self._mobile[i]:
+                    self.localizers[i] = NodeLocalizer(
+                        loaded.world_map, p, params, d.wheel_radius_m, d.axle_m,
+                        scn.odometry.wheel_noise, np.random.default_rng(loc_rngs[i]))
         self._obstacles: list[Sequence[Obstacle]] = [() for _ in self.ids]
         self._next_scan = [0.0 for _ in self.ids]
         self.trace = Trace(self.ids, self.kinds)
         self._next_trace_s = 0.0
+        self._next_loc_track_s = 0.0
         self.acc = Accumulators()
         self.roles: list[int] = [0 for _ in self.ids]
         self.on_path: list[bool] = [False for _ in self.ids]
@@ -222,6 +236,13 @@ class Simulation:
             scans = world.scan_many([self.ids[i] for i in due])
             st["laser"] += clock() - ta
             self.scans += len(due)
+            if self.localizers:
+                ta = clock()
+                for k, i in enumerate(due):
+                    loc = self.localizers.get(i)
+                    if loc is not None:
+                        loc.scan(scans[k], world.laser.angles_rad)
+                st["localization"] += clock() - ta
             ta = clock()
             # each robot maps its scan with its own pose estimate, as the daemon does
             # (scans_to_obstacles: scan_to_obstacles of every scan, in one pass)
@@ -257,13 +278,27 @@ class Simulation:
             for i in self.mobile_idx:
                 left, right = world.wheels[i].tolist()
                 self.odometry[i].update(left, right, dt)
+        t_loc = clock()
+        if self.localizers:
+            keep = self.tick * dt + dt + 1e-9 >= self._next_loc_track_s
+            if keep:
+                self._next_loc_track_s = (self.tick + 1) * dt + scn.trace_period_s
+            for i, loc in self.localizers.items():
+                left, right = world.wheels[i].tolist()
+                loc.odometry(left, right, dt)
+                x, y, th = world.state[i].tolist()
+                loc.sample((self.tick + 1) * dt, Pose(x, y, th), keep)
         self.tick += 1
         t6 = clock()
         st["metrics"] += t5 - t4
-        st["physics"] += t6 - t5
+        st["physics"] += t_loc - t5
+        st["localization"] += t6 - t_loc
 
     def _pose_of(self, i: int) -> Pose:
-        """The pose node ``i`` believes it has: odometry or the true pose."""
+        """The pose node ``i`` believes it has: the EKF's, odometry or the true pose."""
+        loc = self.localizers.get(i)
+        if loc is not None:
+            return loc.pose
         if self.odometry is not None:
             return self.odometry[i].pose
         x, y, th = self.world.state[i].tolist()
@@ -337,7 +372,13 @@ class Simulation:
             "telemetry_radio_hops": tel.radio_hops,
             "routing_table_changes": self.routing.table_changes,
             "messages": dataclass_dict(self.bus.counters),
+            **({"localization": self.localization_metrics()} if self.localizers else {}),
         }
+
+    def localization_metrics(self) -> dict[str, dict[str, Any]]:
+        """Per-node EKF and dead-reckoning figures (``metrics.json`` key
+        ``localization``; see :meth:`manetd.sim.localization.NodeLocalizer.figures`)."""
+        return {self.ids[i]: loc.figures() for i, loc in self.localizers.items()}
 
 
 def dataclass_dict(obj: object) -> dict[str, Any]:

@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
+from manetd.loc.params import LocParams
 from manetd.sim.routing import RoutingTimers
 from manetd.sim.world import BodyGeometry
 from manetd.worldmap import WorldMap, load_map
@@ -99,10 +100,13 @@ class LaserSpec:
 
 @dataclass(frozen=True)
 class OdometrySpec:
-    """Which pose the Brain gets: the true pose, or wheel odometry whose wheel speeds
-    carry Gaussian noise of ``wheel_noise`` times the speed (fraction)."""
+    """Which pose the Brain gets: the true pose (``true``), wheel odometry whose wheel
+    speeds carry Gaussian noise of ``wheel_noise`` times the speed (fraction), read
+    every tick (``odometry``: dead reckoning), or that odometry corrected by the
+    line-feature EKF on the scenario's map (``ekf``, configured by the scenario's
+    ``localization:`` section, see :mod:`manetd.sim.localization`)."""
 
-    pose_source: Literal["true", "odometry"] = "true"
+    pose_source: Literal["true", "odometry", "ekf"] = "true"
     wheel_noise: float = field(default=0.0, metadata={"ge": 0.0, "le": 1.0})
 
 
@@ -135,6 +139,10 @@ class Scenario:
     body: BodyGeometry = field(default_factory=BodyGeometry)
     brain: dict[str, Any] = field(default_factory=dict)
     """Overrides of the Brain's parameters (``manetd.mission.params.BrainParams``)."""
+    localization: dict[str, Any] = field(default_factory=dict)
+    """The EKF's configuration (:class:`manetd.loc.params.LocParams`) when
+    ``odometry.pose_source`` is ``ekf``; ``odometry.wheel_frac`` defaults to
+    ``odometry.wheel_noise`` (the filter then models the simulator's odometry)."""
 
     def validate(self) -> None:
         seen: dict[str, str] = {}
@@ -164,6 +172,8 @@ class LoadedScenario:
     brain_params: Any
     """``manetd.mission.params.BrainParams`` built from the scenario."""
     source: str
+    loc_params: LocParams | None = None
+    """The EKF's configuration when ``odometry.pose_source`` is ``ekf``, else None."""
 
 
 def brain_params(scn: Scenario, source: str) -> Any:
@@ -178,6 +188,23 @@ def brain_params(scn: Scenario, source: str) -> Any:
     if "v_max_mps" in names:
         data.setdefault("v_max_mps", scn.speed_mps)
     return build(BrainParams, data, source, "brain")
+
+
+def loc_params(scn: Scenario, source: str) -> LocParams | None:
+    """Build the EKF's parameters from ``localization:`` (None unless
+    ``odometry.pose_source`` is ``ekf``; a ``localization:`` section without it is an
+    error, it would be silently ignored)."""
+    if scn.odometry.pose_source != "ekf":
+        if scn.localization:
+            raise ConfigError(source, "localization", "given but odometry.pose_source is "
+                              f"{scn.odometry.pose_source!r}, so it would be ignored",
+                              "set odometry.pose_source: ekf or remove localization")
+        return None
+    data = dict(scn.localization)
+    odo = data.get("odometry", {})
+    if isinstance(odo, dict):
+        data["odometry"] = {"wheel_frac": scn.odometry.wheel_noise, **odo}
+    return build(LocParams, data, source, "localization")
 
 
 def check_geometry(scn: Scenario, wmap: WorldMap, source: str) -> None:
@@ -229,7 +256,7 @@ def parse_scenario(data: Any, source: str, base_dir: Path) -> LoadedScenario:
                               "give a map file relative to the scenario file") from exc
         raise
     check_geometry(scn, wmap, source)
-    return LoadedScenario(scn, wmap, brain_params(scn, source), source)
+    return LoadedScenario(scn, wmap, brain_params(scn, source), source, loc_params(scn, source))
 
 
 def load_scenario(path: str | Path) -> LoadedScenario:

@@ -1,0 +1,67 @@
+# The corridor mission with noisy odometry and line-feature EKF localization (issue 8):
+# every robot and the agent localize themselves on the map from their wheel odometry
+# and laser; the Brain gets the EKF's pose. Otherwise as corridor.yaml.
+# The seed paper's corridor mission (Mehta, Arrichiello): the agent walks ~100 m
+# (Euclidean) away from the base, round a turn that hides the base, and back; four
+# support robots keep it connected. Units: m, s, rad, m/s.
+name: corridor_ekf
+map: ../maps/corridor.yaml
+seed: 1
+# 0.2 m/s over ~101 m out and ~101 m back takes ~1010 s of driving alone (700 s only
+# covers the way out and part of the way back), plus the agent's halts while the chain
+# stretches: the mission runs 1500 s.
+duration_s: 1500
+tick_s: 0.1
+speed_mps: 0.2
+base:
+  id: base
+  position: [1.3, -1.5]
+robots:
+  - {id: r1, start: [2.4, -0.6, 0.0]}
+  - {id: r2, start: [2.4, -2.4, 0.0]}
+  - {id: r3, start: [3.6, -0.6, 0.0]}
+  - {id: r4, start: [3.6, -2.4, 0.0]}
+agent:
+  id: agent
+  start: [4.8, -1.5, 0.0]
+  waypoints:
+    - [25.0, -1.5]
+    - [49.0, -1.5]
+    - [73.4, 12.0]
+    - [96.8, 25.5]       # 99.2 m from the base, past the turn
+  # the Brain then comes back to the start by the same waypoints
+radio:
+  model: disk
+  r_max_m: 25.0
+  mac_retries: 3
+routing:                 # olsrd-like link-state daemon
+  hello_interval_s: 1.0
+  hello_jitter_s: 0.1
+  hellos_to_detect: 2
+  neighbour_hold_s: 3.0
+  tc_interval_s: 2.0
+  topology_hold_s: 6.0
+warmup_s: 10.0
+traffic:
+  telemetry_rate_hz: 10.0
+  hop_limit: 16
+laser:
+  period_s: 0.1
+  noise_m: 0.005
+body:
+  diameter_m: 0.12
+odometry:
+  pose_source: ekf
+  # Each wheel speed reading (every tick_s = 0.1 s) carries Gaussian noise of 0.8 % of
+  # its value. At 0.2 m/s (0.02 m of wheel travel per tick, axle 0.0885 m) that is a
+  # heading error random walk of about 1.0 deg after 1 m travelled (std; 10 deg after
+  # 100 m) and a distance error of about 0.08 % after 1 m: dead reckoning alone drifts
+  # metres sideways over the corridor.
+  wheel_noise: 0.008
+localization:            # manetd.loc.params.LocParams
+  odometry:
+    # the filter models the simulator's odometry: per-reading wheel noise
+    # (wheel_frac defaults to odometry.wheel_noise), little else
+    sigma_dist_1m_m: 0.001
+    sigma_heading_1m_rad: 0.0
+    sigma_heading_1rad_rad: 0.0

@@ -1,0 +1,142 @@
+"""Localization of the simulated robots: a line-feature EKF beside pure dead reckoning.
+
+Used when a scenario sets ``odometry.pose_source: ekf``. Every mobile node that
+senses (support robots and agent) gets a :class:`NodeLocalizer`:
+
+- each tick the true wheel speeds (rad/s) are read with Gaussian noise of
+  ``wheel_noise`` times their value (as :class:`manetd.sim.odometry.Odometry`
+  does) and the same noisy reading feeds both the EKF's prediction
+  (:meth:`manetd.loc.ekf.LineEkf.predict`, wheel travels ``w r dt`` in m) and a
+  dead-reckoning estimate integrated by the world's kinematics;
+- every laser scan corrects the EKF (:meth:`~manetd.loc.ekf.LineEkf.update`);
+- the Brain gets the EKF pose (:attr:`NodeLocalizer.pose`);
+- :class:`~manetd.loc.metrics.PoseErrorStats` of the EKF and of dead reckoning
+  against the true pose are taken every tick, and a track (time, true, estimated
+  and dead-reckoning positions in m, EKF position error in m) every trace period
+  for the report's plot.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from manetd.geometry import FloatArray, Pose
+from manetd.loc.ekf import LineEkf
+from manetd.loc.metrics import PoseErrorStats
+from manetd.loc.params import LocParams
+from manetd.sim.kinematics import integrate_wheels
+from manetd.worldmap import WorldMap
+
+TRACK_COLUMNS = ("t_s", "true_x_m", "true_y_m", "ekf_x_m", "ekf_y_m", "dr_x_m", "dr_y_m",
+                 "ekf_error_m", "dr_error_m")
+"""Columns of :meth:`NodeLocalizer.track` (s, then m)."""
+
+
+class NodeLocalizer:
+    """EKF and dead-reckoning pose estimates of one simulated node (m, rad).
+
+    Parameters
+    ----------
+    world_map:
+        The map the EKF matches its lines against (the simulator's own map).
+    start:
+        The true start pose, which both estimates start from.
+    params:
+        The EKF's configuration (the scenario's ``localization:`` section).
+    wheel_radius_m, axle_m:
+        Drive geometry (m).
+    wheel_noise:
+        Standard deviation of each wheel speed reading as a fraction of it.
+    rng:
+        Random source of the wheel noise.
+    """
+
+    def __init__(self, world_map: WorldMap, start: Pose, params: LocParams,
+                 wheel_radius_m: float, axle_m: float, wheel_noise: float,
+                 rng: np.random.Generator) -> None:
+        self.ekf = LineEkf(world_map, start, params)
+        self.dead_reckoning = start
+        self.wheel_radius_m = wheel_radius_m
+        self.axle_m = axle_m
+        self.wheel_noise = wheel_noise
+        self._rng = rng
+        self.ekf_stats = PoseErrorStats()
+        self.dr_stats = PoseErrorStats()
+        self.scans = 0
+        """Scans given to the EKF."""
+        self.matched_scans = 0
+        """Scans of which at least one line matched a wall."""
+        self.unhealthy_samples = 0
+        """Samples at which the EKF reported itself unhealthy."""
+        self._track: list[tuple[float, ...]] = []
+        self._pose = start
+
+    @property
+    def pose(self) -> Pose:
+        """The EKF's pose estimate (what the Brain gets)."""
+        return self._pose
+
+    def odometry(self, left_radps: float, right_radps: float, dt_s: float) -> None:
+        """One tick of true wheel speeds (rad/s) over ``dt_s`` (s): read with noise,
+        predict the EKF and integrate dead reckoning with the same reading."""
+        if self.wheel_noise > 0.0:
+            nl, nr = self._rng.normal(0.0, self.wheel_noise, 2).tolist()
+            left_radps *= 1.0 + nl
+            right_radps *= 1.0 + nr
+        r = self.wheel_radius_m
+        self.ekf.predict(left_radps * r * dt_s, right_radps * r * dt_s, self.axle_m)
+        self.dead_reckoning = integrate_wheels(self.dead_reckoning, left_radps, right_radps, r,
+                                               self.axle_m, dt_s)
+        self._pose = self.ekf.pose
+
+    def scan(self, ranges_m: FloatArray, angles_rad: FloatArray) -> None:
+        """Correct the EKF with one scan (``inf``: no return)."""
+        rep = self.ekf.update(ranges_m, angles_rad)
+        self.scans += 1
+        if rep.matched:
+            self.matched_scans += 1
+        self._pose = self.ekf.pose
+
+    def sample(self, t_s: float, truth: Pose, keep_track: bool) -> None:
+        """Record the error of both estimates against ``truth``; with ``keep_track``
+        also a row of :meth:`track`."""
+        e = self.ekf_stats.add(truth, self._pose, self.ekf.covariance)
+        d = self.dr_stats.add(truth, self.dead_reckoning)
+        if not self.ekf.health().healthy:
+            self.unhealthy_samples += 1
+        if keep_track:
+            dr = self.dead_reckoning
+            self._track.append((t_s, truth.x_m, truth.y_m, self._pose.x_m, self._pose.y_m,
+                                dr.x_m, dr.y_m, e, d))
+
+    def track(self) -> FloatArray:
+        """(n, 9) array, columns :data:`TRACK_COLUMNS`."""
+        if not self._track:
+            return np.zeros((0, len(TRACK_COLUMNS)))
+        return np.asarray(self._track, dtype=np.float64)
+
+    def figures(self) -> dict[str, Any]:
+        """Per-node figures for ``metrics.json`` (m, rad; ``*_deg`` in degrees)."""
+        s = self.ekf_stats.summary()
+        d = self.dr_stats.summary()
+        n = s.samples
+        return {
+            "position_rmse_m": s.position_rmse_m,
+            "position_max_m": s.position_max_m,
+            "position_final_m": s.position_final_m,
+            "heading_rmse_rad": s.heading_rmse_rad,
+            "heading_rmse_deg": math.degrees(s.heading_rmse_rad),
+            "heading_max_rad": s.heading_max_rad,
+            "nees_within_95": s.nees_within,
+            "dead_reckoning_final_m": d.position_final_m,
+            "dead_reckoning_rmse_m": d.position_rmse_m,
+            "dead_reckoning_max_m": d.position_max_m,
+            "dead_reckoning_heading_rmse_rad": d.heading_rmse_rad,
+            "scans": self.scans,
+            "matched_scan_fraction": self.matched_scans / self.scans if self.scans else math.nan,
+            "unhealthy_fraction": self.unhealthy_samples / n if n else math.nan,
+            "samples": n,
+        }
