@@ -1,7 +1,9 @@
 """``manetd sim SCENARIO --out DIR [--seed N]``: run a mission in the simulator.
 
 Shows a progress bar on stderr, prints a summary table, and writes the report
-directory (``metrics.json``, ``trace.npz``, ``telemetry.npz``, PNG plots). A bad
+directory (``metrics.json``, ``trace.npz``, ``telemetry.npz``, PNG plots; with
+``odometry.pose_source: ekf`` also ``localization.npz`` and ``localization.png``, and
+the summary lists every localized node's EKF and dead-reckoning errors). A bad
 scenario prints an error naming the file, the key and what is wrong, and exits
 with status 2 without touching ``DIR``.
 """
@@ -72,9 +74,25 @@ def summary_table(m: dict[str, Any]) -> str:
         ("simulated / wall time", f"{m['sim_time_s']:.0f} s / {m['wall_time_s']:.1f} s"),
         ("realtime factor", f"{m['realtime_factor']:.0f} x"),
     ]
+    loc = m.get("localization")
+    if loc:
+        rows.append(("localization (EKF)", "position RMSE / max, heading RMSE; dead reckoning "
+                                           "final error"))
+        for nid, f in loc.items():
+            rows.append((f"  {nid}", f"{_num(f['position_rmse_m'], 3)} / "
+                                     f"{_num(f['position_max_m'], 3)} m, "
+                                     f"{_num(f['heading_rmse_deg'], 2)} deg; "
+                                     f"{_num(f['dead_reckoning_final_m'], 2)} m"))
     w = max(len(k) for k, _ in rows)
     line = "-" * (w + 2 + max(len(v) for _, v in rows))
     return "\n".join([line, *(f"{k.ljust(w)}  {v}" for k, v in rows), line])
+
+
+def _num(v: Any, digits: int) -> str:
+    """``v`` with ``digits`` decimals, ``n/a`` for nan or None (no samples)."""
+    if v is None or v != v:
+        return "n/a"
+    return f"{v:.{digits}f}"
 
 
 def run(args: argparse.Namespace) -> int:
@@ -103,6 +121,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"manetd sim: cannot write the report to {args.out}: {exc}", file=sys.stderr)
         return 1
     print(summary_table(metrics))
-    print(f"report: {out}/ (metrics.json, trace.npz, telemetry.npz"
+    loc = ", localization.npz" if sim.localizers else ""
+    print(f"report: {out}/ (metrics.json, trace.npz, telemetry.npz{loc}"
           f"{', plots' if not args.no_plots else ''})")
     return 0

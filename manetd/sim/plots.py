@@ -5,7 +5,10 @@
 - ``packet_loss.png``: telemetry packets lost per second against time;
 - ``distance_hops.png``: the agent's Euclidean distance from the base and its
   route's hop count against time;
-- ``roles.png``: each node's role against time.
+- ``roles.png``: each node's role against time;
+- ``localization.png`` (:func:`write_localization_plot`, runs with the EKF only):
+  estimated against true path of every localized node (and dead reckoning), and
+  the EKF's position error against time.
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ from manetd.mission.role import Role
 from manetd.sim.trace import unpack_links
 
 PLOT_FILES = ("trajectories.png", "packet_loss.png", "distance_hops.png", "roles.png")
+LOCALIZATION_PLOT = "localization.png"
 
 
 def write_plots(out_dir: Path, tr: Mapping[str, npt.NDArray[Any]], walls: FloatArray,
@@ -120,6 +124,49 @@ def write_plots(out_dir: Path, tr: Mapping[str, npt.NDArray[Any]], walls: FloatA
     axes[0, 0].set_title(f"{title}: role of each node against time")
     paths.append(_save(fig, out_dir / PLOT_FILES[3]))
     return paths
+
+
+def write_localization_plot(out_dir: Path, tracks: Mapping[str, FloatArray], walls: FloatArray,
+                            title: str) -> Path:
+    """Write ``localization.png`` into ``out_dir``: top, the walls with every node's
+    true path (solid), EKF estimate (dashed) and dead reckoning (dotted); bottom, the
+    EKF's and dead reckoning's position error (m) against time (s). ``tracks`` maps
+    node ids to arrays with columns
+    :data:`manetd.sim.localization.TRACK_COLUMNS`."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    colours = plt.get_cmap("tab10")
+    fig, (ax, ae) = plt.subplots(2, 1, figsize=(12, 8.5),
+                                 gridspec_kw={"height_ratios": [3, 2]})
+    for w in walls:
+        ax.plot([w[0], w[2]], [w[1], w[3]], color="black", lw=1.2)
+    top = 0.0
+    for k, (nid, tr) in enumerate(tracks.items()):
+        c = colours(k % 10)
+        if tr.shape[0] == 0:
+            continue
+        ax.plot(tr[:, 1], tr[:, 2], color=c, lw=1.2, label=f"{nid} true")
+        ax.plot(tr[:, 3], tr[:, 4], color=c, lw=0.9, ls="--", label=f"{nid} EKF")
+        ax.plot(tr[:, 5], tr[:, 6], color=c, lw=0.6, ls=":", alpha=0.8,
+                label=f"{nid} dead reckoning")
+        ae.plot(tr[:, 0], tr[:, 7], color=c, lw=0.9, label=f"{nid} EKF")
+        ae.plot(tr[:, 0], tr[:, 8], color=c, lw=0.6, ls=":", alpha=0.8)
+        top = max(top, float(np.max(tr[:, 7])))
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_title(f"{title}: true (solid), EKF (dashed) and dead-reckoning (dotted) paths")
+    ax.legend(fontsize=6, loc="upper left", ncol=3)
+    ae.set_xlabel("time (s)")
+    ae.set_ylabel("position error (m)")
+    # the EKF's error sets the scale; dead reckoning (dotted) runs off the top
+    ae.set_ylim(0.0, max(0.05, 2.0 * top))
+    ae.set_title("EKF position error (solid) and dead reckoning's (dotted) against time")
+    ae.legend(fontsize=7, loc="upper left", ncol=5)
+    return _save(fig, out_dir / LOCALIZATION_PLOT)
 
 
 def _save(fig: Any, path: Path) -> Path:

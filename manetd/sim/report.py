@@ -1,5 +1,6 @@
 """The report directory of a run: ``metrics.json``, ``trace.npz``, ``telemetry.npz``
-and the PNG plots (of a simulated run, :func:`write_report`, or of any run's parts,
+and the PNG plots (with the EKF also ``localization.npz``, every localized node's
+track, and ``localization.png``; of a simulated run, :func:`write_report`, or of any run's parts,
 :func:`write_report_dir`, e.g. the namespace testbed's), written into a temporary
 sibling directory and renamed into place, so a failed run never leaves a
 half-written report.
@@ -20,7 +21,8 @@ import numpy as np
 import numpy.typing as npt
 
 from manetd.geometry import FloatArray
-from manetd.sim.plots import write_plots
+from manetd.sim.localization import TRACK_COLUMNS
+from manetd.sim.plots import write_localization_plot, write_plots
 from manetd.sim.runner import Simulation
 from manetd.sim.trace import Trace
 
@@ -28,6 +30,11 @@ METRIC_KEYS = ("max_agent_distance_m", "packets_sent", "packets_lost", "loss_rat
                "longest_outage_s", "connected_fraction", "collisions", "min_clearance_m",
                "help_requests", "sim_time_s", "wall_time_s", "realtime_factor", "seed", "scenario")
 """Keys of ``metrics.json`` that are a contract (more may follow them)."""
+
+LOCALIZATION_KEYS = ("position_rmse_m", "position_max_m", "heading_rmse_rad",
+                     "dead_reckoning_final_m")
+"""Keys of every node's entry under ``metrics.json``'s ``localization`` (runs with
+``odometry.pose_source: ekf``) that are a contract."""
 
 
 def _jsonable(v: Any) -> Any:
@@ -43,9 +50,20 @@ def write_report(sim: Simulation, metrics: dict[str, Any], out: Path, plots: boo
     tel = sim.telemetry
     telemetry = {"send_s": np.asarray(tel.send_s), "hops": np.asarray(tel.hops, dtype=np.int16),
                  "reason": np.asarray(tel.reason, dtype=np.int8)}
+    extra = None
+    if sim.localizers:
+        tracks = {sim.ids[i]: loc.track() for i, loc in sim.localizers.items()}
+
+        def extra(d: Path) -> None:
+            np.savez_compressed(d / "localization.npz",
+                                columns=np.asarray(TRACK_COLUMNS),
+                                **tracks)  # type: ignore[arg-type]
+            if plots:
+                write_localization_plot(d, tracks, sim.world.walls, sim.scenario.name)
+
     return write_report_dir(out, metrics, sim.trace, telemetry, sim.world.walls,
                             tel.lost_per_second(sim.tick * sim.scenario.tick_s), sim.scenario.name,
-                            plots=plots)
+                            plots=plots, extra=extra)
 
 
 def write_report_dir(out: Path, metrics: dict[str, Any], trace: Trace,

@@ -30,8 +30,8 @@ import numpy as np
 from manetd.control.unicycle import point_velocity_to_wheels
 from manetd.geometry import Obstacle, Pose
 from manetd.hw.obstacles import scans_to_obstacles
-from manetd.mission.brain import Brain, BrainInputs
 from manetd.loc.params import LocParams
+from manetd.mission.brain import Brain, BrainInputs
 from manetd.mission.role import Role
 from manetd.sim.laser import LaserModel
 from manetd.sim.localization import NodeLocalizer
