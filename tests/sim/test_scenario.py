@@ -17,7 +17,7 @@ from manetd.yamlconf import ConfigError
 SCENARIOS = Path(__file__).resolve().parents[2] / "configs" / "scenarios"
 
 
-@pytest.mark.parametrize("name", ["corridor", "corridor_baseline", "corridor_walls", "agent_alone",
+@pytest.mark.parametrize("name", ["corridor", "corridor_baseline", "corridor_walls", "corridor_ekf", "agent_alone",
                                   "swarm50"])
 def test_shipped_scenarios_load(name: str) -> None:
     loaded = load_scenario(SCENARIOS / f"{name}.yaml")
