@@ -17,8 +17,8 @@ from manetd.yamlconf import ConfigError
 SCENARIOS = Path(__file__).resolve().parents[2] / "configs" / "scenarios"
 
 
-@pytest.mark.parametrize("name", ["corridor", "corridor_baseline", "corridor_walls", "corridor_ekf", "agent_alone",
-                                  "swarm50"])
+@pytest.mark.parametrize("name", ["corridor", "corridor_baseline", "corridor_walls", "corridor_ekf",
+                                  "agent_alone", "swarm50"])
 def test_shipped_scenarios_load(name: str) -> None:
     loaded = load_scenario(SCENARIOS / f"{name}.yaml")
     scn = loaded.scenario
