@@ -57,6 +57,7 @@ from manetd.net.routeview import RouteView
 NodeKind = Literal["base", "agent", "robot"]
 
 _isfinite = math.isfinite
+_new_tuple = tuple.__new__
 _hypot = math.hypot
 _MIN_SEPARATION_M = 0.05
 """Two reference points closer than this (m) define no bisector."""
@@ -223,7 +224,7 @@ class Brain:
         self.dropped[reason] = self.dropped.get(reason, 0) + 1
 
     def _send(self, out: list[Outgoing], dest: NodeId | None, msg: Message) -> None:
-        out.append(Outgoing(dest, msg))
+        out.append(_new_tuple(Outgoing, (dest, msg)))  # Outgoing(dest, msg), one frame less
         sent = self._sent
         cls = type(msg)
         sent[cls] = sent.get(cls, 0) + 1
@@ -321,8 +322,9 @@ class Brain:
                                          self._predecessor, self._successor,
                                          self._hop_base, self._hop_agent))
 
-        return BrainOutputs(vx, vy, tuple(out), self.role, on_path, self._predecessor, self._successor,
-                            self._target, self.requester.requests_sent)
+        # BrainOutputs(...) without the named tuple's Python-level __new__ frame
+        return _new_tuple(BrainOutputs, (vx, vy, tuple(out), self.role, on_path, self._predecessor,
+                                         self._successor, self._target, self.requester.requests_sent))
 
     def _watch_stuck(self, now_s: float, px: float, py: float, vx: float, vy: float, n_tasks: int,
                      walls: Sequence[Obstacle], robots: Sequence[tuple[float, float]]) -> None:

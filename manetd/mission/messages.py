@@ -24,7 +24,7 @@ Protocol (see README "Mission protocol"):
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 from manetd.mission.role import Role
 
@@ -65,6 +65,56 @@ class PathMsg:
     time_s: float
     hops: tuple[NodeId, ...]
     """Nodes the message went through so far, agent first."""
+
+
+def _fast_inits() -> None:
+    """Give :class:`Beacon` and :class:`PathMsg` (built on every control tick) an
+    ``__init__`` that fills the slots through their descriptors: the same fields,
+    order, keywords and (absent) checks as the dataclass one, at about half its cost
+    (a frozen dataclass's ``__init__`` goes through ``object.__setattr__`` by name)."""
+    for cls in (Beacon, PathMsg):  # the setters below are taken in field order
+        if cls.__slots__ != tuple(f.name for f in fields(cls)):
+            raise TypeError(f"{cls.__name__}: slots {cls.__slots__} are not its fields in order")
+    new = Beacon.__dict__
+    (s_sender, s_time, s_x, s_y, s_heading, s_vx, s_vy, s_role, s_on_path, s_pred, s_succ,
+     s_hop_base, s_hop_agent) = (new[n].__set__ for n in Beacon.__slots__)
+
+    def beacon_init(self: Beacon, sender: NodeId, time_s: float, x_m: float, y_m: float,
+                    heading_rad: float, vx_mps: float, vy_mps: float, role: Role, on_path: bool,
+                    predecessor: NodeId | None, successor: NodeId | None, hop_to_base: NodeId | None,
+                    hop_to_agent: NodeId | None) -> None:
+        s_sender(self, sender)
+        s_time(self, time_s)
+        s_x(self, x_m)
+        s_y(self, y_m)
+        s_heading(self, heading_rad)
+        s_vx(self, vx_mps)
+        s_vy(self, vy_mps)
+        s_role(self, role)
+        s_on_path(self, on_path)
+        s_pred(self, predecessor)
+        s_succ(self, successor)
+        s_hop_base(self, hop_to_base)
+        s_hop_agent(self, hop_to_agent)
+
+    new = PathMsg.__dict__
+    p_sender, p_origin, p_seq, p_time, p_hops = (new[n].__set__ for n in PathMsg.__slots__)
+
+    def path_init(self: PathMsg, sender: NodeId, origin: NodeId, seq: int, time_s: float,
+                  hops: tuple[NodeId, ...]) -> None:
+        p_sender(self, sender)
+        p_origin(self, origin)
+        p_seq(self, seq)
+        p_time(self, time_s)
+        p_hops(self, hops)
+
+    for cls, init in ((Beacon, beacon_init), (PathMsg, path_init)):
+        init.__qualname__ = f"{cls.__name__}.__init__"
+        init.__doc__ = cls.__init__.__doc__
+        type.__setattr__(cls, "__init__", init)
+
+
+_fast_inits()
 
 
 @dataclass(frozen=True, slots=True)
