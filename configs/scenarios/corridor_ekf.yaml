@@ -1,11 +1,13 @@
 # The corridor mission with noisy odometry and line-feature EKF localization (issue 8):
 # every robot and the agent localize themselves on the map from their wheel odometry
-# and laser; the Brain gets the EKF's pose. Otherwise as corridor.yaml.
+# and laser; the Brain gets the EKF's pose. Otherwise as corridor.yaml, on the same
+# corridor with door recesses (the bare corridor's parallel walls say nothing about the
+# position along it).
 # The seed paper's corridor mission (Mehta, Arrichiello): the agent walks ~100 m
 # (Euclidean) away from the base, round a turn that hides the base, and back; four
 # support robots keep it connected. Units: m, s, rad, m/s.
 name: corridor_ekf
-map: ../maps/corridor.yaml
+map: ../maps/corridor_doors.yaml   # corridor.yaml's corridor with door recesses
 seed: 1
 # 0.2 m/s over ~101 m out and ~101 m back takes ~1010 s of driving alone (700 s only
 # covers the way out and part of the way back), plus the agent's halts while the chain
@@ -52,16 +54,17 @@ body:
   diameter_m: 0.12
 odometry:
   pose_source: ekf
-  # Each wheel speed reading (every tick_s = 0.1 s) carries Gaussian noise of 0.8 % of
-  # its value. At 0.2 m/s (0.02 m of wheel travel per tick, axle 0.0885 m) that is a
-  # heading error random walk of about 1.0 deg after 1 m travelled (std; 10 deg after
-  # 100 m) and a distance error of about 0.08 % after 1 m: dead reckoning alone drifts
-  # metres sideways over the corridor.
+  # Odometry noise (manetd.sim.odometry.read_wheels), read every tick_s = 0.1 s:
+  # - the distance travelled: 2 % after 1 m (std, a random walk: 0.2 m after 100 m);
+  # - each wheel speed reading: Gaussian noise of 0.8 % of its value; at 0.2 m/s
+  #   (0.02 m of wheel travel per tick, axle 0.0885 m) that is a heading error random
+  #   walk of about 1.0 deg after 1 m travelled (10 deg after 100 m).
+  # Dead reckoning alone drifts metres sideways over the corridor.
+  sigma_dist_1m_m: 0.02
   wheel_noise: 0.008
 localization:            # manetd.loc.params.LocParams
   odometry:
-    # the filter models the simulator's odometry: per-reading wheel noise
-    # (wheel_frac defaults to odometry.wheel_noise), little else
-    sigma_dist_1m_m: 0.001
+    # the filter models the simulator's odometry: wheel_frac and sigma_dist_1m_m default
+    # to odometry.wheel_noise and odometry.sigma_dist_1m_m; no other heading error
     sigma_heading_1m_rad: 0.0
     sigma_heading_1rad_rad: 0.0

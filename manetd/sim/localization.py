@@ -3,9 +3,9 @@
 Used when a scenario sets ``odometry.pose_source: ekf``. Every mobile node that
 senses (support robots and agent) gets a :class:`NodeLocalizer`:
 
-- each tick the true wheel speeds (rad/s) are read with Gaussian noise of
-  ``wheel_noise`` times their value (as :class:`manetd.sim.odometry.Odometry`
-  does) and the same noisy reading feeds both the EKF's prediction
+- each tick the true wheel speeds (rad/s) are read with noise by
+  :func:`manetd.sim.odometry.read_wheels` (``wheel_noise`` times their value, and
+  ``sigma_dist_1m_m`` of distance after 1 m) and the same noisy reading feeds both the EKF's prediction
   (:meth:`manetd.loc.ekf.LineEkf.predict`, wheel travels ``w r dt`` in m) and a
   dead-reckoning estimate integrated by the world's kinematics;
 - every laser scan corrects the EKF (:meth:`~manetd.loc.ekf.LineEkf.update`);
@@ -28,6 +28,7 @@ from manetd.loc.ekf import LineEkf
 from manetd.loc.metrics import PoseErrorStats
 from manetd.loc.params import LocParams
 from manetd.sim.kinematics import integrate_wheels
+from manetd.sim.odometry import read_wheels
 from manetd.worldmap import WorldMap
 
 TRACK_COLUMNS = ("t_s", "true_x_m", "true_y_m", "ekf_x_m", "ekf_y_m", "dr_x_m", "dr_y_m",
@@ -48,20 +49,22 @@ class NodeLocalizer:
         The EKF's configuration (the scenario's ``localization:`` section).
     wheel_radius_m, axle_m:
         Drive geometry (m).
-    wheel_noise:
-        Standard deviation of each wheel speed reading as a fraction of it.
+    wheel_noise, sigma_dist_1m_m:
+        Odometry noise (:func:`manetd.sim.odometry.read_wheels`): each wheel speed
+        reading's std as a fraction of it; distance error std (m) after 1 m.
     rng:
         Random source of the wheel noise.
     """
 
     def __init__(self, world_map: WorldMap, start: Pose, params: LocParams,
                  wheel_radius_m: float, axle_m: float, wheel_noise: float,
-                 rng: np.random.Generator) -> None:
+                 rng: np.random.Generator, sigma_dist_1m_m: float = 0.0) -> None:
         self.ekf = LineEkf(world_map, start, params)
         self.dead_reckoning = start
         self.wheel_radius_m = wheel_radius_m
         self.axle_m = axle_m
         self.wheel_noise = wheel_noise
+        self.sigma_dist_1m_m = sigma_dist_1m_m
         self._rng = rng
         self.ekf_stats = PoseErrorStats()
         self.dr_stats = PoseErrorStats()
@@ -82,10 +85,8 @@ class NodeLocalizer:
     def odometry(self, left_radps: float, right_radps: float, dt_s: float) -> None:
         """One tick of true wheel speeds (rad/s) over ``dt_s`` (s): read with noise,
         predict the EKF and integrate dead reckoning with the same reading."""
-        if self.wheel_noise > 0.0:
-            nl, nr = self._rng.normal(0.0, self.wheel_noise, 2).tolist()
-            left_radps *= 1.0 + nl
-            right_radps *= 1.0 + nr
+        left_radps, right_radps = read_wheels(left_radps, right_radps, dt_s, self.wheel_radius_m,
+                                              self.wheel_noise, self.sigma_dist_1m_m, self._rng)
         r = self.wheel_radius_m
         self.ekf.predict(left_radps * r * dt_s, right_radps * r * dt_s, self.axle_m)
         self.dead_reckoning = integrate_wheels(self.dead_reckoning, left_radps, right_radps, r,

@@ -108,6 +108,9 @@ class OdometrySpec:
 
     pose_source: Literal["true", "odometry", "ekf"] = "true"
     wheel_noise: float = field(default=0.0, metadata={"ge": 0.0, "le": 1.0})
+    sigma_dist_1m_m: float = field(default=0.0, metadata={"ge": 0.0, "le": 1.0, "unit": "m"})
+    """Distance error std (m) after 1 m travelled, a random walk common to both wheels
+    (:func:`manetd.sim.odometry.read_wheels`); 0: none."""
 
 
 @dataclass(frozen=True)
@@ -142,7 +145,8 @@ class Scenario:
     localization: dict[str, Any] = field(default_factory=dict)
     """The EKF's configuration (:class:`manetd.loc.params.LocParams`) when
     ``odometry.pose_source`` is ``ekf``; ``odometry.wheel_frac`` defaults to
-    ``odometry.wheel_noise`` (the filter then models the simulator's odometry)."""
+    ``odometry.wheel_noise`` and ``odometry.sigma_dist_1m_m`` to the simulator's when
+    that is set (the filter then models the simulator's odometry)."""
 
     def validate(self) -> None:
         seen: dict[str, str] = {}
@@ -203,7 +207,10 @@ def loc_params(scn: Scenario, source: str) -> LocParams | None:
     data = dict(scn.localization)
     odo = data.get("odometry", {})
     if isinstance(odo, dict):
-        data["odometry"] = {"wheel_frac": scn.odometry.wheel_noise, **odo}
+        model: dict[str, Any] = {"wheel_frac": scn.odometry.wheel_noise}
+        if scn.odometry.sigma_dist_1m_m > 0.0:
+            model["sigma_dist_1m_m"] = scn.odometry.sigma_dist_1m_m
+        data["odometry"] = {**model, **odo}
     return build(LocParams, data, source, "localization")
 
 
