@@ -147,6 +147,7 @@ def test_shipped_corridor_ekf_scenario() -> None:
     p = loaded.loc_params
     assert isinstance(p, LocParams)
     assert p.odometry.wheel_frac == scn.odometry.wheel_noise
+    assert p.odometry.sigma_dist_1m_m == scn.odometry.sigma_dist_1m_m > 0.0
     corridor = load_scenario(SCENARIOS / "corridor.yaml").scenario
     assert scn.agent == corridor.agent and scn.robots == corridor.robots
 
