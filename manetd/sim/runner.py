@@ -15,6 +15,14 @@ A thin loop; every tick of ``tick_s`` (s):
    the world moves; nodes that are not mobile ignore the command.
 
 Before t = 0 the routing model runs alone for ``warmup_s`` (daemons already up).
+
+The pose a node's Brain gets (and maps its scan with) is the scenario's
+``odometry.pose_source``: the true pose, dead reckoning
+(:class:`~manetd.sim.odometry.Odometry`) or, with ``ekf``, the line-feature EKF of
+:class:`~manetd.sim.localization.NodeLocalizer` (predicted every tick from the noisy
+wheel speeds after the world moved, corrected by every laser scan before the scan is
+mapped), which also keeps dead reckoning beside it and the error figures of both
+(:meth:`Simulation.localization_metrics`, ``metrics.json`` key ``localization``).
 """
 
 from __future__ import annotations
