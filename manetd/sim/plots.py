@@ -143,7 +143,7 @@ def write_localization_plot(out_dir: Path, tracks: Mapping[str, FloatArray], wal
                                  gridspec_kw={"height_ratios": [3, 2]})
     for w in walls:
         ax.plot([w[0], w[2]], [w[1], w[3]], color="black", lw=1.2)
-    top = 0.0
+    top = 1e-3
     for k, (nid, tr) in enumerate(tracks.items()):
         c = colours(k % 10)
         if tr.shape[0] == 0:
@@ -154,16 +154,17 @@ def write_localization_plot(out_dir: Path, tracks: Mapping[str, FloatArray], wal
                 label=f"{nid} dead reckoning")
         ae.plot(tr[:, 0], tr[:, 7], color=c, lw=0.9, label=f"{nid} EKF")
         ae.plot(tr[:, 0], tr[:, 8], color=c, lw=0.6, ls=":", alpha=0.8)
-        top = max(top, float(np.max(tr[:, 7])))
+        top = max(top, float(np.max(tr[:, 7:9])))
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_title(f"{title}: true (solid), EKF (dashed) and dead-reckoning (dotted) paths")
     ax.legend(fontsize=6, loc="upper left", ncol=3)
     ae.set_xlabel("time (s)")
-    ae.set_ylabel("position error (m)")
-    # the EKF's error sets the scale; dead reckoning (dotted) runs off the top
-    ae.set_ylim(0.0, max(0.05, 2.0 * top))
+    ae.set_ylabel("position error (m, log)")
+    # log scale: the EKF's centimetres and dead reckoning's metres on one axis
+    ae.set_yscale("log")
+    ae.set_ylim(1e-3, 1.5 * top)
     ae.set_title("EKF position error (solid) and dead reckoning's (dotted) against time")
     ae.legend(fontsize=7, loc="upper left", ncol=5)
     return _save(fig, out_dir / LOCALIZATION_PLOT)
