@@ -49,7 +49,7 @@ class Recorder:
 
     def step(self, now_s: float, inputs: BrainInputs) -> OutputsLike:
         self.poses.append(inputs.pose)
-        return self.brain.step(now_s, inputs)  # type: ignore[return-value]
+        return self.brain.step(now_s, inputs)
 
 
 def test_ekf_keeps_the_error_small_while_dead_reckoning_drifts(
