@@ -145,11 +145,8 @@ class Simulation:
         self.base_i = 0
         self.agent_i = len(self.ids) - 1
         self.kinds = ("base", *("robot" for _ in scn.robots), "agent")
-        poses = {scn.base.id: Pose(scn.base.position[0], scn.base.position[1], 0.0)}
-        for r in scn.robots:
-            poses[r.id] = Pose(*r.start)
-        poses[scn.agent.id] = Pose(*scn.agent.start)
-        mobile = [scn.agent.id] + ([r.id for r in scn.robots] if scn.support_robots_move else [])
+        poses = scn.start_poses()
+        mobile = scn.mobile_ids
         walls = loaded.world_map.walls
         laser = LaserModel(noise_m=scn.laser.noise_m, rng=rngs[3])
         self.world = World(walls, poses, mobile, scn.body, laser)

@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
+from manetd.geometry import Pose
 from manetd.loc.params import LocParams
 from manetd.sim.routing import RoutingTimers
 from manetd.sim.world import BodyGeometry
@@ -165,6 +166,20 @@ class Scenario:
     def node_ids(self) -> tuple[str, ...]:
         """Roster order: base, support robots, agent."""
         return (self.base.id, *(r.id for r in self.robots), self.agent.id)
+
+    def start_poses(self) -> dict[str, Pose]:
+        """Every node's start pose (m, rad), in roster order."""
+        poses = {self.base.id: Pose(self.base.position[0], self.base.position[1], 0.0)}
+        for r in self.robots:
+            poses[r.id] = Pose(*r.start)
+        poses[self.agent.id] = Pose(*self.agent.start)
+        return poses
+
+    @property
+    def mobile_ids(self) -> list[str]:
+        """Nodes whose wheels move them: the agent, and the support robots unless
+        ``support_robots_move`` is false (a baseline)."""
+        return [self.agent.id] + ([r.id for r in self.robots] if self.support_robots_move else [])
 
 
 @dataclass(frozen=True)

@@ -50,7 +50,7 @@ from manetd.testbed.configgen import daemon_config, node_kind, write_config, wri
 from manetd.testbed.linkemu import LinkEmulator
 from manetd.testbed.netns import Mesh, TestbedError, sh
 from manetd.testbed.procs import Exit, ManagedProcess
-from manetd.testbed.world import TestbedWorld, start_poses
+from manetd.testbed.world import TestbedWorld
 
 Pair = tuple[str, str]
 FaultAction = Literal["restart_babeld", "kill_manetd", "mesh_loss", "mesh_loss_clear"]
@@ -294,7 +294,7 @@ class TestbedRun:
         sockets = {n: self.work / "status" / f"{n}.sock" for n in self.ids}
         self._sockets = sockets
         (self.work / "status").mkdir()
-        poses = start_poses(self.loaded)
+        poses = self.loaded.scenario.start_poses()
         for n in self.ids:  # base, robots, then the agent
             path = self._write_daemon_config(n, poses[n])
             self.manetd[n] = self._proc(f"manetd-{n}", n, [

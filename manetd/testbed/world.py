@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from manetd.geometry import FloatArray, Pose
+from manetd.geometry import FloatArray
 from manetd.hw.fake_khepera import FakeKhepera, KheperaHooks
 from manetd.hw.fake_urg import FakeUrg, ScanSource
 from manetd.mission.messages import NodeId
@@ -25,22 +25,6 @@ from manetd.sim.scenario import LoadedScenario
 from manetd.sim.world import World
 
 
-def start_poses(loaded: LoadedScenario) -> dict[NodeId, Pose]:
-    """Every node's start pose, roster order (base, robots, agent)."""
-    scn = loaded.scenario
-    poses = {scn.base.id: Pose(scn.base.position[0], scn.base.position[1], 0.0)}
-    for r in scn.robots:
-        poses[r.id] = Pose(*r.start)
-    poses[scn.agent.id] = Pose(*scn.agent.start)
-    return poses
-
-
-def mobile_nodes(loaded: LoadedScenario) -> list[NodeId]:
-    """Nodes with wheels that move: the agent, and the support robots unless baseline."""
-    scn = loaded.scenario
-    return [scn.agent.id] + ([r.id for r in scn.robots] if scn.support_robots_move else [])
-
-
 class TestbedWorld:
     """World + fakes of one testbed run. :meth:`close` is idempotent."""
 
@@ -49,7 +33,7 @@ class TestbedWorld:
         self.loaded = loaded
         rng = np.random.default_rng(seed)
         walls = loaded.world_map.walls
-        self.world = World(walls, start_poses(loaded), mobile_nodes(loaded), scn.body,
+        self.world = World(walls, scn.start_poses(), scn.mobile_ids, scn.body,
                            LaserModel(noise_m=scn.laser.noise_m, rng=rng))
         self.radio: RadioModel = make_radio(scn.radio, walls)
         self.lock = threading.Lock()
