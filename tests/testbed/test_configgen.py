@@ -12,7 +12,6 @@ from manetd.config import load_config
 from manetd.net.beacons import load_team_key
 from manetd.sim.scenario import load_scenario
 from manetd.testbed.configgen import daemon_config, write_config, write_team_key
-from manetd.testbed.world import start_poses
 
 SCENARIOS = Path(__file__).resolve().parents[2] / "configs" / "scenarios"
 
@@ -25,7 +24,7 @@ def test_every_node_config_validates(name: str, tmp_path: Path) -> None:
     assert stat.S_IMODE(key.stat().st_mode) == 0o600
     assert len(load_team_key(key)) == 32
     roster = {n: f"10.77.0.{i + 1}" for i, n in enumerate(scn.node_ids)}
-    poses = start_poses(loaded)
+    poses = loaded.scenario.start_poses()
     for n in scn.node_ids:
         robot = n != scn.base.id
         p = poses[n]
