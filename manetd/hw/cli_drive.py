@@ -15,6 +15,7 @@ import math
 import sys
 import time
 
+from manetd.hw.cli_port import port_or_fake
 from manetd.hw.khepera import KheperaDriver, KheperaError
 
 
@@ -69,15 +70,12 @@ def run(args: argparse.Namespace) -> int:
     if args.seconds < 0 or args.rate <= 0:
         print("manetd drive: --seconds must be >= 0 and --rate > 0", file=sys.stderr)
         return 2
-    fake = None
-    port = args.port
-    if args.fake:
-        from manetd.hw.fake_khepera import FakeKhepera
-        fake = FakeKhepera()
-        port = fake.port
-    if not port:
-        print("manetd drive: give a PORT (or --fake)", file=sys.stderr)
+    from manetd.hw.fake_khepera import FakeKhepera
+
+    chosen = port_or_fake(args.port, args.fake, FakeKhepera, "manetd drive")
+    if chosen is None:
         return 2
+    port, fake = chosen
     d = KheperaDriver(port)
     try:
         fw = d.connect()

@@ -17,6 +17,7 @@ import time
 
 import numpy as np
 
+from manetd.hw.cli_port import port_or_fake
 from manetd.hw.scip import RANGE_ERROR_CODES
 from manetd.hw.urg import Scan, UrgDriver, UrgError
 
@@ -56,15 +57,12 @@ def run(args: argparse.Namespace) -> int:
     if args.scans < 0:
         print("manetd laser: --scans must be >= 0", file=sys.stderr)
         return 2
-    fake = None
-    port = args.port
-    if args.fake:
-        from manetd.hw.fake_urg import FakeUrg
-        fake = FakeUrg()
-        port = fake.port
-    if not port:
-        print("manetd laser: give a PORT (or --fake)", file=sys.stderr)
+    from manetd.hw.fake_urg import FakeUrg
+
+    chosen = port_or_fake(args.port, args.fake, FakeUrg, "manetd laser")
+    if chosen is None:
         return 2
+    port, fake = chosen
     d = UrgDriver(port)
     try:
         info = d.connect()
