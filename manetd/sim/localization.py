@@ -3,9 +3,12 @@
 Used when a scenario sets ``odometry.pose_source: ekf``. Every mobile node that
 senses (support robots and agent) gets a :class:`NodeLocalizer`:
 
-- each tick the true wheel speeds (rad/s) are read with noise by
-  :func:`manetd.sim.odometry.read_wheels` (``wheel_noise`` times their value, and
-  ``sigma_dist_1m_m`` of distance after 1 m) and the same noisy reading feeds both the EKF's prediction
+- each tick the true wheel speeds (rad/s) are read with the robot's systematic
+  error (:class:`manetd.sim.odometry.WheelCalibration`, drawn once per robot when
+  ``sigma_scale`` or ``sigma_wheel_mismatch`` is set; the EKF is not told it) and
+  random noise by :func:`manetd.sim.odometry.read_wheels` (``wheel_noise`` times
+  their value, and ``sigma_dist_1m_m`` of distance after 1 m), and the same noisy,
+  biased reading feeds both the EKF's prediction
   (:meth:`manetd.loc.ekf.LineEkf.predict`, wheel travels ``w r dt`` in m) and a
   dead-reckoning estimate integrated by the world's kinematics;
 - every laser scan corrects the EKF (:meth:`~manetd.loc.ekf.LineEkf.update`);
@@ -28,7 +31,7 @@ from manetd.loc.ekf import LineEkf
 from manetd.loc.metrics import PoseErrorStats
 from manetd.loc.params import LocParams
 from manetd.sim.kinematics import integrate_wheels
-from manetd.sim.odometry import read_wheels
+from manetd.sim.odometry import WheelCalibration, read_wheels
 from manetd.worldmap import WorldMap
 
 TRACK_COLUMNS = ("t_s", "true_x_m", "true_y_m", "ekf_x_m", "ekf_y_m", "dr_x_m", "dr_y_m",
@@ -53,19 +56,30 @@ class NodeLocalizer:
         Odometry noise (:func:`manetd.sim.odometry.read_wheels`): each wheel speed
         reading's std as a fraction of it; distance error std (m) after 1 m.
     rng:
-        Random source of the wheel noise.
+        Random source of the wheel noise and of the calibration.
+    sigma_scale, sigma_wheel_mismatch:
+        Standard deviations (fractions) of the robot's systematic odometry error,
+        drawn once here (:meth:`manetd.sim.odometry.WheelCalibration.draw`, kept as
+        :attr:`calibration`); 0: none.
     """
 
     def __init__(self, world_map: WorldMap, start: Pose, params: LocParams,
                  wheel_radius_m: float, axle_m: float, wheel_noise: float,
-                 rng: np.random.Generator, sigma_dist_1m_m: float = 0.0) -> None:
+                 rng: np.random.Generator, sigma_dist_1m_m: float = 0.0,
+                 sigma_scale: float = 0.0, sigma_wheel_mismatch: float = 0.0) -> None:
         self.ekf = LineEkf(world_map, start, params)
         self.dead_reckoning = start
         self.wheel_radius_m = wheel_radius_m
         self.axle_m = axle_m
         self.wheel_noise = wheel_noise
         self.sigma_dist_1m_m = sigma_dist_1m_m
+        self.calibration = WheelCalibration.draw(sigma_scale, sigma_wheel_mismatch, rng)
+        """This robot's systematic odometry error (the EKF does not know it)."""
         self._rng = rng
+        self.travelled_m = 0.0
+        """Distance (m) the robot truly travelled: the length of its true path
+        between samples (:meth:`sample`)."""
+        self._last_truth = start
         self.ekf_stats = PoseErrorStats()
         self.dr_stats = PoseErrorStats()
         self.scans = 0
@@ -85,9 +99,10 @@ class NodeLocalizer:
     def odometry(self, left_radps: float, right_radps: float, dt_s: float) -> None:
         """One tick of true wheel speeds (rad/s) over ``dt_s`` (s): read with noise,
         predict the EKF and integrate dead reckoning with the same reading."""
-        left_radps, right_radps = read_wheels(left_radps, right_radps, dt_s, self.wheel_radius_m,
-                                              self.wheel_noise, self.sigma_dist_1m_m, self._rng)
         r = self.wheel_radius_m
+        left_radps, right_radps = read_wheels(left_radps, right_radps, dt_s, r,
+                                              self.wheel_noise, self.sigma_dist_1m_m, self._rng,
+                                              self.calibration)
         self.ekf.predict(left_radps * r * dt_s, right_radps * r * dt_s, self.axle_m)
         self.dead_reckoning = integrate_wheels(self.dead_reckoning, left_radps, right_radps, r,
                                                self.axle_m, dt_s)
@@ -106,6 +121,9 @@ class NodeLocalizer:
         also a row of :meth:`track`."""
         e = self.ekf_stats.add(truth, self._pose, self.ekf.covariance)
         d = self.dr_stats.add(truth, self.dead_reckoning)
+        last = self._last_truth
+        self.travelled_m += math.hypot(truth.x_m - last.x_m, truth.y_m - last.y_m)
+        self._last_truth = truth
         if not self.ekf.health().healthy:
             self.unhealthy_samples += 1
         if keep_track:
@@ -136,6 +154,10 @@ class NodeLocalizer:
             "dead_reckoning_rmse_m": d.position_rmse_m,
             "dead_reckoning_max_m": d.position_max_m,
             "dead_reckoning_heading_rmse_rad": d.heading_rmse_rad,
+            "travelled_m": self.travelled_m,
+            "odometry_scale_error": self.calibration.scale_error,
+            "odometry_heading_drift_rad_per_m": self.calibration.heading_drift_rad_per_m(
+                self.axle_m),
             "scans": self.scans,
             "matched_scan_fraction": self.matched_scans / self.scans if self.scans else math.nan,
             "unhealthy_fraction": self.unhealthy_samples / n if n else math.nan,

@@ -112,6 +112,14 @@ class OdometrySpec:
     sigma_dist_1m_m: float = field(default=0.0, metadata={"ge": 0.0, "le": 1.0, "unit": "m"})
     """Distance error std (m) after 1 m travelled, a random walk common to both wheels
     (:func:`manetd.sim.odometry.read_wheels`); 0: none."""
+    sigma_scale: float = field(default=0.0, metadata={"ge": 0.0, "le": 0.2})
+    """Std (fraction) of each robot's systematic distance error, drawn once per robot
+    from the seed (:class:`manetd.sim.odometry.WheelCalibration`: mean wheel radius
+    error; 0.02: 2 % of the distance travelled); 0: none."""
+    sigma_wheel_mismatch: float = field(default=0.0, metadata={"ge": 0.0, "le": 0.05})
+    """Std (fraction) of each robot's right-minus-left effective wheel radius mismatch,
+    drawn once per robot: a steady heading drift of ``mismatch / axle_m`` rad per metre
+    (0.0015 on the Khepera III's 0.0885 m axle: ~1 deg/m); 0: none."""
 
 
 @dataclass(frozen=True)
