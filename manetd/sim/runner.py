@@ -170,7 +170,8 @@ class Simulation:
         d = scn.body.drive
         if scn.odometry.pose_source == "odometry":
             self.odometry = [Odometry(p, d.wheel_radius_m, d.axle_m, scn.odometry.wheel_noise, rngs[4],
-                                      scn.odometry.sigma_dist_1m_m)
+                                      scn.odometry.sigma_dist_1m_m, scn.odometry.sigma_scale,
+                                      scn.odometry.sigma_wheel_mismatch)
                              for p in poses.values()]
         self.localizers: dict[int, NodeLocalizer] = {}
         """EKF and dead reckoning of each mobile sensing node (``pose_source: ekf``)."""
@@ -182,7 +183,8 @@ class Simulation:
                     self.localizers[i] = NodeLocalizer(
                         loaded.world_map, p, params, d.wheel_radius_m, d.axle_m,
                         scn.odometry.wheel_noise, np.random.default_rng(loc_rngs[i]),
-                        scn.odometry.sigma_dist_1m_m)
+                        scn.odometry.sigma_dist_1m_m, scn.odometry.sigma_scale,
+                        scn.odometry.sigma_wheel_mismatch)
         self._obstacles: list[Sequence[Obstacle]] = [() for _ in self.ids]
         self._next_scan = [0.0 for _ in self.ids]
         self.trace = Trace(self.ids, self.kinds)
