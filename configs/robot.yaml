@@ -41,6 +41,7 @@ control:
   blind: stop                  # stop | creep
   creep_speed_mps: 0.02
   max_obstacles: 16
+  obstacle_range_m: 1.5        # laser returns farther than this make no obstacle (>= brain.wall_threshold_m)
 
 drive:                         # calibrate: sources disagree on the axle
   wheel_radius_m: 0.0205

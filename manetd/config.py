@@ -46,6 +46,7 @@ from typing import Literal
 
 from manetd.control.unicycle import DriveGeometry
 from manetd.hw.khepera import KheperaConfig
+from manetd.hw.obstacles import OBSTACLE_RANGE_M, obstacle_range_problem
 from manetd.hw.urg import UrgConfig
 from manetd.loc.params import LocParams
 from manetd.mission.params import BrainParams
@@ -172,6 +173,10 @@ class ControlSection:
     ``laser_stale_s`` (s) the robot does not drive blind: ``blind: stop`` halts it,
     ``blind: creep`` caps its point speed at ``creep_speed_mps`` (m/s).
     ``finish_wait_s``: see :class:`manetd.ticker.Ticker` (``finish_s``).
+    ``max_obstacles`` and ``obstacle_range_m`` (m): the Brain gets at most that many
+    obstacles, from laser returns closer than that
+    (:func:`manetd.hw.obstacles.scan_to_obstacles`); the range must cover
+    ``brain.wall_threshold_m``.
     """
 
     rate_hz: float = field(default=20.0, metadata={"gt": 0.0, "le": 200.0, "unit": "Hz"})
@@ -179,6 +184,7 @@ class ControlSection:
     blind: Literal["stop", "creep"] = "stop"
     creep_speed_mps: float = field(default=0.02, metadata={"ge": 0.0, "le": 0.1, "unit": "m/s"})
     max_obstacles: int = field(default=16, metadata={"gt": 0})
+    obstacle_range_m: float = field(default=OBSTACLE_RANGE_M, metadata={"gt": 0.0, "le": 30.0, "unit": "m"})
     finish_wait_s: float = field(
         default=0.0015, metadata={"ge": 0.0, "le": 0.01, "unit": "s",
                                   "doc": "last stretch before a tick slept precisely (0: off)"})
@@ -310,6 +316,10 @@ class DaemonConfig:
             if ipaddress.ip_address(self.beacons.bind_address).version != own.version:
                 raise ConfigError("", "beacons.bind_address", "is not the same IP version as the roster",
                                   "bind an address of the roster's family")
+        problem = obstacle_range_problem(self.control.obstacle_range_m, self.brain.wall_threshold_m)
+        if problem is not None:
+            raise ConfigError("", "control.obstacle_range_m", problem,
+                              f"set it to at least brain.wall_threshold_m (default {OBSTACLE_RANGE_M} m)")
         if self.localization.mode == "ekf" and (self.hardware.laser.backend == "none" or not self.mobile):
             raise ConfigError("", "localization.mode", "ekf needs wheels (odometry) and a laser",
                               "use mode: odometry or configure both devices")

@@ -322,7 +322,7 @@ def build_parts(cfg: DaemonConfig) -> Parts:
         laser = UrgLaser(hw.laser.url, dataclasses.replace(hw.laser.urg, interval=hw.laser.scan_interval))
         m = hw.laser.mount
         mount = Pose(m.x_m, m.y_m, m.theta_rad)
-        max_range = hw.laser.max_range_m
+        max_range = min(hw.laser.max_range_m, cfg.control.obstacle_range_m)
         max_obstacles = cfg.control.max_obstacles
 
         def obstacles(scan: LaserScan, pose: Pose) -> Sequence[Obstacle]:

@@ -37,6 +37,11 @@ from manetd.geometry import FloatArray, Obstacle, Pose
 URG_MAX_RANGE_M = 5.6
 #: URG-04LX minimum range (m): PP ``DMIN`` 20 mm; shorter values are error codes.
 URG_MIN_RANGE_M = 0.02
+#: Default reach (m) of the obstacles the daemon and the simulator extract
+#: (``control.obstacle_range_m``, scenario ``laser.obstacle_range_m``): three times the
+#: Brain's default ``wall_threshold_m`` (0.5 m), inside which its wall avoidance acts;
+#: farther returns never move the robot and would only cost extraction time.
+OBSTACLE_RANGE_M = 1.5
 
 IntArray = npt.NDArray[np.intp]
 
@@ -122,86 +127,80 @@ def scans_to_obstacles(
     if max_obstacles <= 0 or ns == 0:
         return out
     # nan compares False: no need to test finiteness of the ranges
-    valid = (rr >= min_range_m) & (rr < max_range_m) & np.isfinite(a)
-    flat = np.flatnonzero(valid)
-    if flat.size == 0:
+    valid = rr >= min_range_m
+    valid &= rr < max_range_m
+    if np.count_nonzero(np.isfinite(a)) < a.size:
+        valid &= np.isfinite(a)
+    # the valid returns, scan by scan in beam order: everything below works on them
+    # only (a scan holds a few hundred at most within an obstacle range of metres)
+    scan, beam = np.nonzero(valid)
+    if scan.size == 0:
         return out
     m = mount if mount is not None else Pose(0.0, 0.0, 0.0)
     pz = np.array([(p.x_m, p.y_m, p.theta_rad) for p in poses], dtype=np.float64)
-    c, s = np.cos(pz[:, 2:3]), np.sin(pz[:, 2:3])  # (S, 1)
-    sx = pz[:, 0:1] + c * m.x_m - s * m.y_m  # sensor position (world frame)
-    sy = pz[:, 1:2] + s * m.x_m + c * m.y_m
-    # sensor -> robot frame with one cos/sin per beam, robot -> world per scan; on
-    # every beam (no return = 0 m) and then the valid returns picked out
-    am = np.where(np.isfinite(a), a, 0.0) + m.theta_rad
-    rz = np.where(valid, rr, 0.0)
-    xr = rz * np.cos(am)
-    yr = rz * np.sin(am)
-    wx = c * xr
-    wx -= s * yr
-    wx += sx
-    xr *= s
-    yr *= c
-    yr += xr
-    yr += sy
-    xw = wx.ravel()[flat]
-    yw = yr.ravel()[flat]
-    rv = rr.ravel()[flat]
-    # end (exclusive) of each scan's returns in the flat arrays
-    bounds = np.searchsorted(flat, np.arange(1, ns + 1) * rr.shape[1])
+    sx, sy = pz[:, 0], pz[:, 1]  # sensor position (world frame)
+    if m.x_m != 0.0 or m.y_m != 0.0:
+        c, s = np.cos(pz[:, 2]), np.sin(pz[:, 2])
+        sx = sx + c * m.x_m - s * m.y_m
+        sy = sy + s * m.x_m + c * m.y_m
+    rv = rr[scan, beam]
+    bearing = a[beam] + pz[scan, 2]  # world-frame beam direction (rad)
+    bearing += m.theta_rad
+    xw = np.cos(bearing)
+    xw *= rv
+    xw += sx[scan]
+    yw = np.sin(bearing)
+    yw *= rv
+    yw += sy[scan]
 
     # Runs: consecutive valid returns of a scan (no invalid beam between them is
     # fine: a missing return does not make an opening) closer than gap_m.
-    ddx = np.diff(xw)
-    ddy = np.diff(yw)
+    ddx = xw[1:] - xw[:-1]
+    ddy = yw[1:] - yw[:-1]
     ddx *= ddx
     ddy *= ddy
     ddx += ddy
     brk = ddx > gap_m * gap_m
     if ns > 1:  # a new scan starts a run
-        inner = bounds[:-1]
-        brk[inner[(inner > 0) & (inner < flat.size)] - 1] = True
-    starts = np.flatnonzero(np.concatenate(([True], brk)))
-    ends = np.concatenate((starts[1:] - 1, [flat.size - 1]))  # inclusive
-    if m.x_m == 0.0 and m.y_m == 0.0:
-        dist = rv  # sensor at the robot's origin: the range is the distance
-    else:
-        scan = np.searchsorted(bounds, np.arange(flat.size), side="right")
-        dist = np.hypot(xw - pz[scan, 0], yw - pz[scan, 1])
+        brk |= scan[1:] != scan[:-1]
+    starts = np.concatenate(([True], brk)).nonzero()[0]
+    ends = np.concatenate((starts[1:] - 1, [scan.size - 1]))  # inclusive
+    # sensor at the robot's origin: the range is the distance
+    dist = rv if m.x_m == 0.0 and m.y_m == 0.0 else np.hypot(xw - pz[:, 0][scan], yw - pz[:, 1][scan])
     run_min = np.minimum.reduceat(dist, starts)
-    run_scan = np.searchsorted(bounds, starts, side="right")
+    run_scan = scan[starts]
     # A segment of a run lies within sqrt(tol^2 + (gap/2)^2) of the run's returns, so
     # it is no closer than run_min - slack: each scan's max_obstacles closest runs are
     # fitted first, then only the runs whose bound beats that scan's
     # max_obstacles-th closest segment so far (the capped result is exact).
     per_scan = np.bincount(run_scan, minlength=ns)
-    if int(per_scan.max()) <= max_obstacles:
+    if int(np.maximum.reduce(per_scan)) <= max_obstacles:
         sel, rest = np.arange(starts.size), starts[:0]
     else:
         order = _by_scan_then(run_scan, run_min, ns == 1)
-        rank = np.arange(order.size) - (np.cumsum(per_scan) - per_scan)[run_scan[order]]
+        rank = np.arange(order.size) - (per_scan.cumsum() - per_scan)[run_scan[order]]
         first = rank < max_obstacles
         sel, rest = order[first], order[~first]
     px, py = pz[:, 0], pz[:, 1]
-    segs, seg_scan = _fit_runs(xw, yw, bounds, starts[sel], ends[sel], tol_m)
+    segs, seg_scan = _fit_runs(xw, yw, scan, starts[sel], ends[sel], tol_m)
     d = _segment_distances(px[seg_scan], py[seg_scan], segs)
     if rest.size:
         o = _by_scan_then(seg_scan, d, ns == 1)
         cnt = np.bincount(seg_scan, minlength=ns)
-        first_i = np.cumsum(cnt) - cnt
+        first_i = cnt.cumsum() - cnt
         kth = np.full(ns, np.inf)
         full = cnt >= max_obstacles
         kth[full] = d[o[first_i[full] + max_obstacles - 1]]
         more = rest[run_min[rest] - (tol_m + 0.5 * gap_m) < kth[run_scan[rest]]]
         if more.size:
-            segs2, scan2 = _fit_runs(xw, yw, bounds, starts[more], ends[more], tol_m)
+            segs2, scan2 = _fit_runs(xw, yw, scan, starts[more], ends[more], tol_m)
             segs = np.concatenate((segs, segs2))
             seg_scan = np.concatenate((seg_scan, scan2))
             d = np.concatenate((d, _segment_distances(px[scan2], py[scan2], segs2)))
     o = _by_scan_then(seg_scan, d, ns == 1)
     cnt = np.bincount(seg_scan, minlength=ns)
-    if int(cnt.max()) > max_obstacles:
-        o = o[np.arange(o.size) - (np.cumsum(cnt) - cnt)[seg_scan[o]] < max_obstacles]
+    if int(np.maximum.reduce(cnt)) > max_obstacles:
+        o = o[np.arange(o.size) - (cnt.cumsum() - cnt)[seg_scan[o]] < max_obstacles]
     rows = segs[o].tolist()
     if ns == 1:
         out[0] = list(starmap(Obstacle, rows))
@@ -214,11 +213,21 @@ def scans_to_obstacles(
     return out
 
 
+def obstacle_range_problem(range_m: float, wall_threshold_m: float) -> str | None:
+    """What is wrong with extracting obstacles within ``range_m`` (m) for a Brain whose
+    wall avoidance acts within ``wall_threshold_m`` (m), or None: the range must cover
+    the threshold, or the robot would not see the walls it has to keep away from."""
+    if range_m < wall_threshold_m:
+        return (f"{range_m} m is shorter than brain.wall_threshold_m ({wall_threshold_m} m): "
+                "walls the avoidance must act on would not be seen")
+    return None
+
+
 def _by_scan_then(scan: IntArray, value: FloatArray, one_scan: bool) -> IntArray:
     """Order of the items by ``scan``, then by ``value`` (finite, >= 0) within a scan."""
     if one_scan or scan.size == 0:
-        return np.argsort(value, kind="stable")
-    return np.argsort(scan * (float(value.max()) + 1.0) + value, kind="stable")
+        return value.argsort(kind="stable")
+    return (scan * (float(np.maximum.reduce(value)) + 1.0) + value).argsort(kind="stable")
 
 
 def _segment_distances(px: FloatArray, py: FloatArray, segs: FloatArray) -> FloatArray:
@@ -228,11 +237,11 @@ def _segment_distances(px: FloatArray, py: FloatArray, segs: FloatArray) -> Floa
     ex, ey = segs[:, 2] - x1, segs[:, 3] - y1
     wx, wy = px - x1, py - y1
     ll = np.maximum(ex * ex + ey * ey, 1e-300)  # w . e = 0 on a point: t = 0
-    t = np.clip((wx * ex + wy * ey) / ll, 0.0, 1.0)
+    t = np.minimum(np.maximum((wx * ex + wy * ey) / ll, 0.0), 1.0)
     return np.asarray(np.hypot(wx - t * ex, wy - t * ey), dtype=np.float64)
 
 
-def _fit_runs(x: FloatArray, y: FloatArray, bounds: IntArray, first: IntArray,
+def _fit_runs(x: FloatArray, y: FloatArray, scan: IntArray, first: IntArray,
               last: IntArray, tol_m: float) -> tuple[FloatArray, IntArray]:
     """Iterative end-point fit of the runs ``first[j]..last[j]`` (inclusive indices
     into ``x, y``) into segments, all runs at once: each pass measures every interior
@@ -241,7 +250,7 @@ def _fit_runs(x: FloatArray, y: FloatArray, bounds: IntArray, first: IntArray,
     one, on a tie). A single return becomes a point obstacle.
 
     Returns the segments (k, 4), rows ``x1, y1, x2, y2`` (m), and the scan of each
-    (``bounds``: cumulative count of returns per scan)."""
+    (``scan``: the scan of each return)."""
     if first.size <= _FEW_RUNS:
         a_all, b_all = _fit_each_run(x, y, first.tolist(), last.tolist(), tol_m)
     else:
@@ -251,7 +260,7 @@ def _fit_runs(x: FloatArray, y: FloatArray, bounds: IntArray, first: IntArray,
     segs[:, 1] = y[a_all]
     segs[:, 2] = x[b_all]
     segs[:, 3] = y[b_all]
-    return segs, np.searchsorted(bounds, a_all, side="right")
+    return segs, scan[a_all]
 
 
 def _fit_each_run(x: FloatArray, y: FloatArray, first: list[int], last: list[int],
@@ -277,7 +286,7 @@ def _fit_each_run(x: FloatArray, y: FloatArray, first: list[int], last: list[int
             else:  # |(P - A) x (B - A)| = distance to the chord * its length
                 dev = np.abs(px * dy - py * dx)
                 lim = tol_m * math.hypot(dx, dy)
-            k = int(np.argmax(dev))
+            k = int(dev.argmax())
             if dev[k] <= lim:
                 out_a.append(a)
                 out_b.append(b)
@@ -296,16 +305,16 @@ def _fit_all_runs(x: FloatArray, y: FloatArray, first: IntArray, last: IntArray,
     pa, pb = first, last
     while pa.size:
         short = pb - pa < 2
-        if short.any():
+        if np.count_nonzero(short):
             done_a.append(pa[short])
             done_b.append(pb[short])
             pa, pb = pa[~short], pb[~short]
             if not pa.size:
                 break
         cnt = pb - pa - 1  # interior returns of each piece (>= 1)
-        off = np.cumsum(cnt) - cnt
-        pid = np.repeat(np.arange(pa.size), cnt)
-        pts = np.arange(pid.size) + np.repeat(pa + 1 - off, cnt)  # interior returns
+        off = cnt.cumsum() - cnt
+        pid = np.arange(pa.size).repeat(cnt)
+        pts = np.arange(pid.size) + (pa + 1 - off).repeat(cnt)  # interior returns
         xa, ya = x[pa], y[pa]
         dx, dy = x[pb] - xa, y[pb] - ya
         length = np.hypot(dx, dy)
@@ -313,7 +322,7 @@ def _fit_all_runs(x: FloatArray, y: FloatArray, first: IntArray, last: IntArray,
         # return of a piece is the largest cross product, no division per return
         cross = np.abs(x[pts] * dy[pid] - y[pts] * dx[pid] - (xa * dy - ya * dx)[pid])
         zero = length <= 0.0
-        if zero.any():  # a chord of no length: the distance to its end point
+        if np.count_nonzero(zero):  # a chord of no length: the distance to its end point
             z = zero[pid]
             cross[z] = np.hypot(x[pts[z]] - xa[pid[z]], y[pts[z]] - ya[pid[z]])
             length[zero] = 1.0
@@ -322,10 +331,10 @@ def _fit_all_runs(x: FloatArray, y: FloatArray, first: IntArray, last: IntArray,
         done_a.append(pa[fit])
         done_b.append(pb[fit])
         split = ~fit
-        if not split.any():
+        if not np.count_nonzero(split):
             break
         # the farthest return of each piece to split: the first reaching its maximum
-        hit = np.flatnonzero((cross == worst[pid]) & split[pid])
+        hit = ((cross == worst[pid]) & split[pid]).nonzero()[0]
         hp = pid[hit]
         lead = np.ones(hp.size, dtype=bool)
         lead[1:] = hp[1:] != hp[:-1]

@@ -127,9 +127,15 @@ class LaserModel:
                     best[k] = np.minimum(best[k], _cast_segments(x, y, dx, dy, wk))
                 if ck.shape[0]:
                     best[k] = np.minimum(best[k], _cast_circles(x, y, dx, dy, ck, radius_m))
+        # noise and the range limits only touch the beams with a return (a scan in a
+        # corridor has few): inf stays inf
+        flat = best.reshape(-1)
+        hit = (flat < np.inf).nonzero()[0]
+        r = flat[hit]
         if self.noise_m > 0.0:
-            best += self._rng.normal(0.0, self.noise_m, best.shape)  # inf stays inf
-        best[(best < self.min_range_m) | (best > self.max_range_m)] = np.inf
+            r += self._rng.normal(0.0, self.noise_m, r.size)
+        r[(r < self.min_range_m) | (r > self.max_range_m)] = np.inf
+        flat[hit] = r
         return best
 
     def _slices(self, lo: FloatArray, hi: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -271,11 +277,11 @@ class LaserModel:
             return best.reshape(ns, n)
         st = np.concatenate(starts)
         ln = np.concatenate(stops) - st
-        total = int(ln.sum())
+        total = int(np.add.reduce(ln))
         if total == 0:
             return best.reshape(ns, n)
-        first = np.cumsum(ln) - ln
-        idx = np.arange(total) - np.repeat(first - st, ln)  # flat (sensor, beam) index
+        first = ln.cumsum() - ln
+        idx = np.arange(total) - (first - st).repeat(ln)  # flat (sensor, beam) index
         # world-frame beam directions cos/sin(theta + a_k) of every sensor's beams, from
         # the angle-sum identity, then picked for each (obstacle, beam)
         c_th, s_th = np.cos(sensors[:, 2:3]), np.sin(sensors[:, 2:3])
@@ -283,10 +289,10 @@ class LaserModel:
         cb = (c_th * ca - s_th * sa).ravel()[idx]
         sb = (s_th * ca + c_th * sa).ravel()[idx]
         t = np.empty(total)
-        split = int(ln[:nw].sum())
+        split = int(np.add.reduce(ln[:nw]))
         if nw:
             lw = ln[:nw]
-            num_r, ex_r, ey_r = np.repeat(w_num, lw), np.repeat(w_ex, lw), np.repeat(w_ey, lw)
+            num_r, ex_r, ey_r = w_num.repeat(lw), w_ex.repeat(lw), w_ey.repeat(lw)
             # inside the arc the hit is ahead (t > 0); an edge beam that rounding
             # puts behind reads 0, i.e. no return
             tw = num_r / (ey_r * cb[:split] - ex_r * sb[:split])
@@ -294,7 +300,7 @@ class LaserModel:
             t[:split] = tw
         if nc:
             lc = ln[nw:]
-            qx, qy, cc = np.repeat(cq[:, 0], lc), np.repeat(cq[:, 1], lc), np.repeat(d2c, lc)
+            qx, qy, cc = cq[:, 0].repeat(lc), cq[:, 1].repeat(lc), d2c.repeat(lc)
             b = qx * cb[split:] + qy * sb[split:]
             disc = b * b - cc
             np.maximum(disc, 0.0, out=disc)

@@ -107,20 +107,6 @@ class Accumulators:
     agent_distance_m: list[float] = field(default_factory=list)
 
 
-def _connected(link: np.ndarray[Any, np.dtype[np.bool_]], a: int, b: int) -> bool:
-    """Whether ``a`` and ``b`` are joined by links in range (breadth-first)."""
-    seen = np.zeros(link.shape[0], dtype=bool)
-    seen[a] = True
-    frontier = np.array([a])
-    while frontier.size:
-        nxt = link[frontier].any(axis=0) & ~seen
-        if nxt[b]:
-            return True
-        seen |= nxt
-        frontier = np.flatnonzero(nxt)
-    return a == b
-
-
 class Simulation:
     """One mission run of a loaded scenario; deterministic for a seed.
 
@@ -186,6 +172,12 @@ class Simulation:
                         scn.odometry.sigma_dist_1m_m, scn.odometry.sigma_scale,
                         scn.odometry.sigma_wheel_mismatch)
         self._obstacles: list[Sequence[Obstacle]] = [() for _ in self.ids]
+        self._obstacle_range_m = scn.laser.obstacle_range_m
+        # Without the EKF the only reader of a scan is scan_to_obstacles, which drops
+        # returns past the obstacle range: cast only as far (plus 10 noise std, so a
+        # return that noise brings inside the range is still cast). The EKF reads it all.
+        self._cast_reach_m = (None if self.localizers
+                              else self._obstacle_range_m + 10.0 * scn.laser.noise_m + 1e-3)
         self._next_scan = [0.0 for _ in self.ids]
         self.trace = Trace(self.ids, self.kinds)
         self._next_trace_s = 0.0
@@ -242,7 +234,7 @@ class Simulation:
                and now + 1e-9 >= self._next_scan[i]]
         if due:
             ta = clock()
-            scans = world.scan_many([self.ids[i] for i in due])
+            scans = world.scan_indices(due, self._cast_reach_m)
             st["laser"] += clock() - ta
             self.scans += len(due)
             if self.localizers:
@@ -256,7 +248,7 @@ class Simulation:
             # each robot maps its scan with its own pose estimate, as the daemon does
             # (scans_to_obstacles: scan_to_obstacles of every scan, in one pass)
             found = scans_to_obstacles(scans, world.laser.angles_rad,
-                                       [self._pose_of(i) for i in due])
+                                       [self._pose_of(i) for i in due], self._obstacle_range_m)
             for k, i in enumerate(due):
                 self._next_scan[i] = now + laser_period
                 self._obstacles[i] = found[k]
@@ -279,8 +271,7 @@ class Simulation:
             st["traffic"] += clock() - tb
         t4 = clock()
         bus.deliver()
-        link = links(q, self.min_quality)
-        self._measure(now, link)
+        self._measure(now, q)
         t5 = clock()
         world.step(dt)
         if self.odometry is not None:
@@ -313,24 +304,24 @@ class Simulation:
         x, y, th = self.world.state[i].tolist()
         return Pose(x, y, th)
 
-    def _measure(self, now: float, link: np.ndarray[Any, np.dtype[np.bool_]]) -> None:
+    def _measure(self, now: float, q: np.ndarray[Any, np.dtype[np.float64]]) -> None:
         acc = self.acc
         w = self.world
         acc.ticks += 1
         d = w.distance(self.ids[self.agent_i], self.ids[self.base_i])
         acc.agent_distance_m.append(d)
         acc.max_agent_distance_m = max(acc.max_agent_distance_m, d)
-        if _connected(link, self.agent_i, self.base_i):
+        if self.bus.connected(self.agent_i, self.base_i):
             acc.connected_ticks += 1
         if self.routing.next_hop[self.agent_i, self.base_i] >= 0:
             acc.route_ticks += 1
-        gaps = w.clearances()
-        acc.min_clearance_m = min(acc.min_clearance_m, float(gaps[self._mobile].min())
-                                  if self._mobile.any() else math.inf)
+        if self.mobile_idx:
+            gaps = w.clearances()[self.mobile_idx]
+            acc.min_clearance_m = min(acc.min_clearance_m, float(np.minimum.reduce(gaps)))
         if now + 1e-9 >= self._next_trace_s:
             self._next_trace_s = now + self.scenario.trace_period_s
             rt = self.routing
-            self.trace.record(now, w.state, self.roles, self.on_path, link,
+            self.trace.record(now, w.state, self.roles, self.on_path, links(q, self.min_quality),
                               rt.next_hop[:, self.base_i], rt.next_hop[:, self.agent_i],
                               rt.hops[:, self.base_i])
 

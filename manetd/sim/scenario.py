@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 from manetd.geometry import Pose
+from manetd.hw.obstacles import OBSTACLE_RANGE_M, URG_MAX_RANGE_M, obstacle_range_problem
 from manetd.loc.params import LocParams
 from manetd.sim.routing import RoutingTimers
 from manetd.sim.world import BodyGeometry
@@ -93,10 +94,14 @@ class TrafficSpec:
 
 @dataclass(frozen=True)
 class LaserSpec:
-    """Simulated URG-04LX: scan period (s) and range noise (m, standard deviation)."""
+    """Simulated URG-04LX: scan period (s), range noise (m, standard deviation) and the
+    reach (m) of the obstacles the Brain gets from a scan, as the daemon's
+    ``control.obstacle_range_m`` (:func:`manetd.hw.obstacles.scan_to_obstacles`)."""
 
     period_s: float = field(default=0.1, metadata={"gt": 0.0, "unit": "s"})
     noise_m: float = field(default=0.0, metadata={"ge": 0.0, "unit": "m"})
+    obstacle_range_m: float = field(default=OBSTACLE_RANGE_M,
+                                    metadata={"gt": 0.0, "le": URG_MAX_RANGE_M, "unit": "m"})
 
 
 @dataclass(frozen=True)
@@ -286,7 +291,12 @@ def parse_scenario(data: Any, source: str, base_dir: Path) -> LoadedScenario:
                               "give a map file relative to the scenario file") from exc
         raise
     check_geometry(scn, wmap, source)
-    return LoadedScenario(scn, wmap, brain_params(scn, source), source, loc_params(scn, source))
+    params = brain_params(scn, source)
+    problem = obstacle_range_problem(scn.laser.obstacle_range_m, params.wall_threshold_m)
+    if problem is not None:
+        raise ConfigError(source, "laser.obstacle_range_m", problem,
+                          "set it to at least brain.wall_threshold_m")
+    return LoadedScenario(scn, wmap, params, source, loc_params(scn, source))
 
 
 def load_scenario(path: str | Path) -> LoadedScenario:

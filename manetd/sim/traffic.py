@@ -126,6 +126,27 @@ class MessageBus:
             else:
                 c.unicast_lost_radio += 1
 
+    def connected(self, a: int, b: int) -> bool:
+        """Whether ``a`` and ``b`` are joined by links in range in the tick's delivery
+        matrix (:meth:`begin_tick`; quality >= ``min_quality``), over any number of
+        hops (breadth-first)."""
+        if a == b:
+            return True
+        seen = {a}
+        frontier = [a]
+        in_range = self._in_range
+        while frontier:
+            nxt = []
+            for i in frontier:
+                for j in in_range[i]:
+                    if j not in seen:
+                        if j == b:
+                            return True
+                        seen.add(j)
+                        nxt.append(j)
+            frontier = nxt
+        return False
+
     def deliver(self) -> None:
         """End of a tick: what was sent becomes receivable."""
         for j, box in enumerate(self._pending):

@@ -14,6 +14,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
+import numpy.typing as npt
 
 from manetd.control.unicycle import DriveGeometry
 from manetd.geometry import FloatArray, Pose
@@ -35,17 +36,51 @@ class BodyGeometry:
         return 0.5 * self.diameter_m
 
 
+class SegmentSet:
+    """Segments (n, 4), rows ``x1, y1, x2, y2`` (m), with what distance queries need
+    computed once (a world's walls are asked every tick)."""
+
+    def __init__(self, segs: FloatArray) -> None:
+        segs = np.asarray(segs, dtype=np.float64).reshape(-1, 4)
+        self.x1, self.y1 = segs[:, 0].copy(), segs[:, 1].copy()
+        self.dx, self.dy = segs[:, 2] - self.x1, segs[:, 3] - self.y1
+        ll = self.dx * self.dx + self.dy * self.dy
+        self.inv_ll = 1.0 / np.where(ll > 0.0, ll, 1.0)  # a point: t = 0
+        self.size = int(segs.shape[0])
+
+    def distances(self, xy: FloatArray) -> FloatArray:
+        """Distance (m) from each point row of ``xy`` (k, 2) to each segment: (k, n)."""
+        px = xy[:, 0:1] - self.x1
+        py = xy[:, 1:2] - self.y1
+        t = px * self.dx
+        t += py * self.dy
+        t *= self.inv_ll
+        np.maximum(t, 0.0, out=t)
+        np.minimum(t, 1.0, out=t)
+        px -= t * self.dx
+        py -= t * self.dy
+        return np.hypot(px, py)
+
+    def nearest(self, xy: FloatArray) -> FloatArray:
+        """Distance (m) from each point row of ``xy`` (k, 2) to the nearest segment."""
+        out: FloatArray = np.minimum.reduce(self.distances(xy), axis=1)
+        return out
+
+
 def points_to_segments(xy: FloatArray, segs: FloatArray) -> FloatArray:
     """Distance (m) from each point row of ``xy`` (k, 2) to each segment of ``segs``
     (n, 4): shape (k, n)."""
-    x1, y1 = segs[:, 0], segs[:, 1]
-    dx, dy = segs[:, 2] - x1, segs[:, 3] - y1
-    ll = dx * dx + dy * dy
-    ll = np.where(ll > 0.0, ll, 1.0)
-    px = xy[:, 0:1] - x1
-    py = xy[:, 1:2] - y1
-    t = np.clip((px * dx + py * dy) / ll, 0.0, 1.0)
-    return np.asarray(np.hypot(px - t * dx, py - t * dy), dtype=np.float64)
+    return SegmentSet(segs).distances(xy)
+
+
+def _nearest_other(xy: FloatArray, others: FloatArray, own: npt.NDArray[np.intp] | None = None) -> FloatArray:
+    """Distance (m) from each point row of ``xy`` (k, 2) to the nearest row of
+    ``others`` (N, 2), skipping ``others[own[j]]`` for point j (its own body)."""
+    d = np.hypot(xy[:, 0:1] - others[:, 0], xy[:, 1:2] - others[:, 1])
+    if own is not None:
+        d[np.arange(xy.shape[0]), own] = np.inf
+    out: FloatArray = np.minimum.reduce(d, axis=1)
+    return out
 
 
 class World:
@@ -85,8 +120,12 @@ class World:
         self._touching = np.zeros(len(self.ids), dtype=bool)
         self._xy_view = self.state[:, :2]
         self._version = 0
+        self._wall_set = SegmentSet(self.walls)
         self._wall_lo = np.minimum(self.walls[:, 0:2], self.walls[:, 2:4])
         self._wall_hi = np.maximum(self.walls[:, 0:2], self.walls[:, 2:4])
+        self._all = np.arange(len(self.ids))
+        self._box_reach = -1.0
+        self._box = (self._wall_lo, self._wall_hi)
         self._gaps_version = -1
         self._gaps: FloatArray = np.zeros(0)
 
@@ -120,7 +159,8 @@ class World:
         it was free before, counts one collision."""
         b = self.body
         r = b.radius_m
-        moved = np.flatnonzero(self.mobile & np.any(self.wheels != 0.0, axis=1))
+        w = self.wheels
+        moved = (self.mobile & ((w[:, 0] != 0.0) | (w[:, 1] != 0.0))).nonzero()[0]
         if moved.size == 0:
             return
         gaps = self.clearances()
@@ -137,12 +177,9 @@ class World:
         blocked = np.zeros(near.size, dtype=bool)
         if near.size:
             cand = new[near, :2]
-            if self.walls.shape[0]:
-                blocked |= points_to_segments(cand, self.walls).min(axis=1) < r
-            others = new[:, :2]
-            d = np.hypot(cand[:, 0:1] - others[None, :, 0], cand[:, 1:2] - others[None, :, 1])
-            d[np.arange(near.size), near] = np.inf
-            blocked |= d.min(axis=1) < 2.0 * r
+            if self._wall_set.size:
+                blocked |= self._wall_set.nearest(cand) < r
+            blocked |= _nearest_other(cand, new[:, :2], near) < 2.0 * r
         stuck = set(near[blocked].tolist())
         for i in moved.tolist():
             if i in stuck:
@@ -168,12 +205,10 @@ class World:
         r = self.body.radius_m
         xy = self.state[:, :2]
         gap = np.full(len(self.ids), np.inf)
-        if self.walls.shape[0]:
-            gap = points_to_segments(xy, self.walls).min(axis=1) - r
+        if self._wall_set.size:
+            gap = self._wall_set.nearest(xy) - r
         if len(self.ids) > 1:
-            d = np.hypot(xy[:, 0:1] - xy[None, :, 0], xy[:, 1:2] - xy[None, :, 1])
-            np.fill_diagonal(d, np.inf)
-            gap = np.minimum(gap, d.min(axis=1) - 2.0 * r)
+            gap = np.minimum(gap, _nearest_other(xy, xy, self._all) - 2.0 * r)
         return gap
 
     # --- sensors -----------------------------------------------------------------
@@ -183,24 +218,40 @@ class World:
         ``np.inf`` where there is no return. Walls and other bodies are seen."""
         return np.asarray(self.scan_many([node])[0])
 
-    def scan_many(self, nodes: Sequence[NodeId]) -> FloatArray:
+    def scan_many(self, nodes: Sequence[NodeId], reach_m: float | None = None) -> FloatArray:
         """Scans of several nodes at once (rows in the order of ``nodes``), the same
-        as :meth:`scan` of each, cheaper."""
-        reach = self.laser.max_range_m
-        idx = np.array([self.index[n] for n in nodes], dtype=np.intp)
+        as :meth:`scan` of each, cheaper. With ``reach_m`` (m) only the walls and
+        bodies within that distance of a sensor are cast against: every return nearer
+        than ``reach_m`` is the same, a beam whose return lies farther may read a
+        farther one or ``inf`` instead (for a reader that ignores returns past
+        ``reach_m``, the scan is the same)."""
+        return self.scan_indices([self.index[n] for n in nodes], reach_m)
+
+    def scan_indices(self, nodes: Sequence[int], reach_m: float | None = None) -> FloatArray:
+        """:meth:`scan_many` of the nodes with these roster indices."""
+        reach = self.laser.max_range_m if reach_m is None else min(reach_m, self.laser.max_range_m)
+        idx = np.array(nodes, dtype=np.intp)
         sensors = self.state[idx]
         xy = self.state[:, :2]
         sx, sy = sensors[:, 0:1], sensors[:, 1:2]
-        lo, hi = self._wall_lo, self._wall_hi
+        if self._box_reach != reach:  # the wall boxes grown by the reach, kept per reach
+            self._box_reach = reach
+            self._box = (self._wall_lo - reach, self._wall_hi + reach)
+        lo, hi = self._box
         # walls whose bounding box comes within range (the cast itself is exact)
-        near = ((sx > lo[:, 0] - reach) & (sx < hi[:, 0] + reach)
-                & (sy > lo[:, 1] - reach) & (sy < hi[:, 1] + reach))
-        w_sensor, w_row = np.nonzero(near)
+        near = sx > lo[:, 0]
+        near &= sx < hi[:, 0]
+        near &= sy > lo[:, 1]
+        near &= sy < hi[:, 1]
+        w_sensor, w_row = near.nonzero()
         dx = xy[:, 0] - sx
         dy = xy[:, 1] - sy
-        near_b = dx * dx + dy * dy < (reach + self.body.radius_m) ** 2
+        dx *= dx
+        dy *= dy
+        dx += dy
+        near_b = dx < (reach + self.body.radius_m) ** 2
         near_b[np.arange(idx.size), idx] = False  # not its own body
-        b_sensor, b_row = np.nonzero(near_b)
+        b_sensor, b_row = near_b.nonzero()
         return self.laser.cast_pairs(sensors, self.walls[w_row], w_sensor, xy[b_row], b_sensor,
                                      self.body.radius_m)
 

@@ -102,6 +102,9 @@ BROKEN = [
      "ekf needs wheels (odometry) and a laser"),
     ("robot.yaml", "node.id", _DELETE, "node.id", "missing required key"),
     ("robot.yaml", "mesh.routing.source", "static", "mesh.routing.static_routes", "is empty"),
+    ("robot.yaml", "control.obstacle_range_m", 0.4, "control.obstacle_range_m",
+     "shorter than brain.wall_threshold_m"),
+    ("robot.yaml", "control.obstacle_range_m", 0.0, "control.obstacle_range_m", "must be > 0"),
 ]
 
 

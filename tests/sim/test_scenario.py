@@ -105,6 +105,9 @@ def test_r_max_not_positive(write_scenario: Any, corridor_data: dict[str, Any], 
     (lambda d: d.update(map="nowhere.yaml"), "map"),
     (lambda d: d["robots"][0].update(start=[2.4, -0.6]), "robots[0].start"),
     (lambda d: d["robots"][0].update(start=[4.75, -1.5, 0.0]), "robots[0].start"),  # on the agent
+    # obstacles only nearer than the wall avoidance's threshold: walls it must act on unseen
+    (lambda d: d["laser"].update(obstacle_range_m=0.45), "laser.obstacle_range_m"),
+    (lambda d: d["laser"].update(obstacle_range_m=6.0), "laser.obstacle_range_m"),  # past the URG
 ])
 def test_other_mistakes_name_their_key(write_scenario: Any, corridor_data: dict[str, Any], mutate: Any,
                                        key: str) -> None:

@@ -102,3 +102,18 @@ def test_longest_outage_and_losses_per_second() -> None:
     tel.hops = [1] * 30
     assert tel.longest_outage_s() == pytest.approx(1.2)
     assert tel.lost_per_second(3.0).tolist() == [5, 7, 4]
+
+
+def test_connected_over_several_hops_and_not_across_a_gap() -> None:
+    ids = ["a", "b", "c", "d", "e"]
+    # a - b - c chain within 25 m hops; d too far from c; e alone far away
+    xy = np.array([[0.0, 0.0], [20.0, 0.0], [40.0, 0.0], [70.0, 0.0], [200.0, 0.0]])
+    bus = MessageBus(ids, np.random.default_rng(0), 0.05, 3)
+    bus.begin_tick(DiskRadio(25.0).quality(xy))
+    assert bus.connected(0, 2) and bus.connected(2, 0)
+    assert not bus.connected(0, 3)
+    assert not bus.connected(4, 0)
+    assert bus.connected(3, 3)
+    xy[3, 0] = 60.0  # now within range of c: a reaches d over three hops
+    bus.begin_tick(DiskRadio(25.0).quality(xy))
+    assert bus.connected(0, 3) and not bus.connected(0, 4)

@@ -139,3 +139,21 @@ def test_batched_scans_equal_single_scans() -> None:
     for k, n in enumerate(poses):
         assert np.array_equal(many[k], w.scan(n))
     assert np.isfinite(many).any()
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_a_cast_limited_to_a_reach_keeps_every_return_within_it(seed: int) -> None:
+    """The simulator casts only as far as the obstacle range when nothing else reads a
+    scan: every return nearer than the reach is the full scan's, bit for bit, and a
+    beam the full scan sees farther reads no nearer return (a farther one, or none)."""
+    rng = np.random.default_rng(200 + seed)
+    walls = np.vstack((BOX, rng.uniform(-5, 5, (12, 4))))
+    poses = {f"n{k}": Pose(*rng.uniform(-4, 4, 2), rng.uniform(-3, 3)) for k in range(8)}
+    w = World(walls, poses)
+    full = w.scan_many(list(poses))
+    for reach in (0.5, 1.5, 3.0):
+        short = w.scan_many(list(poses), reach)
+        near = full < reach
+        assert near.any()
+        assert np.array_equal(short[near], full[near])
+        assert np.all(short[~near] >= reach)
