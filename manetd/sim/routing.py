@@ -135,11 +135,11 @@ class LinkStateRouting:
         rng = self._rng
         n = self.n
         dirty = np.zeros(n, dtype=bool)
-        due = np.flatnonzero(self._next_hello <= now_s)
+        due = (self._next_hello <= now_s).nonzero()[0]
         for s in due.tolist():
             got = rng.random(n) < q[s]
             got[s] = False
-            rx = np.flatnonzero(got)
+            rx = got.nonzero()[0]
             if rx.size:
                 fresh = now_s - self._heard_last[rx, s] <= t.neighbour_hold_s
                 self._heard_count[rx, s] = np.where(fresh, self._heard_count[rx, s] + 1, 1)
@@ -154,28 +154,29 @@ class LinkStateRouting:
         if due.size or now_s >= self._next_expiry:
             nb = ((self._heard_count >= t.hellos_to_detect)
                   & (now_s - self._heard_last <= t.neighbour_hold_s) & self._sym)
-            dirty |= np.any(nb != self.neighbours, axis=1)
+            dirty |= np.logical_or.reduce(nb != self.neighbours, axis=1)
             self.neighbours = nb
             # until the next hello, neighbours change only when one expires
             last = self._heard_last[nb]
-            self._next_expiry = (float(last.min()) + t.neighbour_hold_s + 1e-9
+            self._next_expiry = (float(np.minimum.reduce(last)) + t.neighbour_hold_s + 1e-9
                                  if last.size else math.inf)
-        for o in np.flatnonzero(self._next_tc <= now_s).tolist():
+        for o in (self._next_tc <= now_s).nonzero()[0].tolist():
             self._flood_tc(o, now_s, dirty)
             self._next_tc[o] += t.tc_interval_s + rng.uniform(-t.hello_jitter_s, t.hello_jitter_s)
             if self._next_tc[o] <= now_s:
                 self._next_tc[o] = now_s + t.tc_interval_s
             self.tcs_sent += 1
         expired = self._topo_exp < now_s
-        if expired.any():
+        if np.count_nonzero(expired):
             mm, oo = np.nonzero(expired)
             self._topo[mm, oo, :] = False
             self._topo_exp[mm, oo] = math.inf
             dirty[mm] = True
-        for m in np.flatnonzero(dirty).tolist():
+        for m in dirty.nonzero()[0].tolist():
             self._recompute(m)
-        self._next_event = min(float(self._next_hello.min()), float(self._next_tc.min()),
-                               float(self._topo_exp.min()) + 1e-9, self._next_expiry)
+        least = np.minimum.reduce
+        self._next_event = min(float(least(self._next_hello)), float(least(self._next_tc)),
+                               float(least(self._topo_exp, axis=None)) + 1e-9, self._next_expiry)
 
     def _flood_tc(self, o: int, now_s: float, dirty: BoolArray) -> None:
         """Flood o's neighbour set over symmetric links; each hop is a broadcast."""
@@ -189,14 +190,14 @@ class LinkStateRouting:
         while frontier.size:
             # every node of the frontier rebroadcasts once; each copy is its own frame
             heard = (rng.random((frontier.size, n)) < self._q[frontier]) & accepts[frontier]
-            new = heard.any(axis=0) & ~got
+            new = np.logical_or.reduce(heard, axis=0) & ~got
             got |= new
-            frontier = np.flatnonzero(new)
+            frontier = new.nonzero()[0]
         got[o] = False
-        rx = np.flatnonzero(got)
+        rx = got.nonzero()[0]
         if rx.size == 0:
             return
-        differs = np.any(self._topo[rx, o, :] != adv, axis=1)
+        differs = np.logical_or.reduce(self._topo[rx, o, :] != adv, axis=1)
         self._topo[rx, o, :] = adv
         self._topo_exp[rx, o] = now_s + self.timers.topology_hold_s
         dirty[rx[differs]] = True
@@ -211,7 +212,7 @@ class LinkStateRouting:
         hops = np.full(n, -1, dtype=np.int64)
         visited = np.zeros(n, dtype=bool)
         visited[m] = True
-        frontier = np.flatnonzero(adj[m])
+        frontier = adj[m].nonzero()[0]
         nh[frontier] = frontier
         hops[frontier] = 1
         visited[frontier] = True
@@ -219,7 +220,7 @@ class LinkStateRouting:
         while frontier.size:
             level += 1
             sub = adj[frontier] & ~visited
-            cols = np.flatnonzero(sub.any(axis=0))
+            cols = np.logical_or.reduce(sub, axis=0).nonzero()[0]
             if cols.size == 0:
                 break
             parent = frontier[np.argmax(sub[:, cols], axis=0)]

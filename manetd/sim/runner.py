@@ -31,6 +31,7 @@ import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from itertools import starmap
 from typing import Any, Protocol
 
 import numpy as np
@@ -244,18 +245,20 @@ class Simulation:
                     if loc is not None:
                         loc.scan(scans[k], world.laser.angles_rad)
                 st["localization"] += clock() - ta
+        poses = self._poses()  # after the EKF took the scans: what each node believes
+        if due:
             ta = clock()
             # each robot maps its scan with its own pose estimate, as the daemon does
             # (scans_to_obstacles: scan_to_obstacles of every scan, in one pass)
-            found = scans_to_obstacles(scans, world.laser.angles_rad,
-                                       [self._pose_of(i) for i in due], self._obstacle_range_m)
+            found = scans_to_obstacles(scans, world.laser.angles_rad, [poses[i] for i in due],
+                                       self._obstacle_range_m)
             for k, i in enumerate(due):
                 self._next_scan[i] = now + laser_period
                 self._obstacles[i] = found[k]
             st["obstacles"] += clock() - ta
         for i, ctl in enumerate(self.controllers):
             nid = self.ids[i]
-            pose = self._pose_of(i)
+            pose = poses[i]
             ta = clock()
             out = ctl.step(now, BrainInputs(pose, routes.route_view(nid), bus.take(i),
                                             self._obstacles[i]))
@@ -296,13 +299,16 @@ class Simulation:
 
     def _pose_of(self, i: int) -> Pose:
         """The pose node ``i`` believes it has: the EKF's, odometry or the true pose."""
-        loc = self.localizers.get(i)
-        if loc is not None:
-            return loc.pose
+        return self._poses()[i]
+
+    def _poses(self) -> list[Pose]:
+        """The pose every node believes it has (:meth:`_pose_of`), in roster order."""
+        poses = list(starmap(Pose, self.world.state.tolist()))
         if self.odometry is not None:
-            return self.odometry[i].pose
-        x, y, th = self.world.state[i].tolist()
-        return Pose(x, y, th)
+            poses = [odo.pose for odo in self.odometry]
+        for i, loc in self.localizers.items():
+            poses[i] = loc.pose
+        return poses
 
     def _measure(self, now: float, q: np.ndarray[Any, np.dtype[np.float64]]) -> None:
         acc = self.acc

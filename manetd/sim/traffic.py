@@ -70,7 +70,10 @@ class MessageBus:
 
     def begin_tick(self, q: FloatArray) -> None:
         """Take the tick's delivery matrix ``q`` (N, N): who is in range of whom."""
+        same = self._q.shape == q.shape and np.array_equal(self._q, q)
         self._q = q
+        if same:  # the disk radio's matrix changes only when a link does
+            return
         n = q.shape[0]
         ii, jj = np.nonzero(q >= self.min_quality)
         qv = q[ii, jj]
