@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -25,9 +26,11 @@ class Pose:
     theta_rad: float
 
 
-@dataclass(frozen=True, slots=True)
-class Obstacle:
-    """A point (``x1 == x2 and y1 == y2``) or segment obstacle in the world frame (m)."""
+class Obstacle(NamedTuple):
+    """A point (``x1 == x2 and y1 == y2``) or segment obstacle in the world frame (m).
+
+    A named tuple: a scan makes up to ``max_obstacles`` of them per robot per tick,
+    and a tuple is made several times faster than a frozen dataclass."""
 
     x1_m: float
     y1_m: float

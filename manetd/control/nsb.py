@@ -384,13 +384,11 @@ def _avoid(
     # (margin, index, r_x, r_y, d, d_safe), r from obstacle to robot
     pending: list[tuple[float, int, float, float, float, float]] = []
     i = -1
-    for ob in obstacles:
+    for x1, y1, x2, y2 in obstacles:  # Obstacle is a named tuple: unpacking is cheapest
         i += 1
         # closest point of the segment (x1, y1)-(x2, y2), inline (hot path)
-        x1 = ob.x1_m
-        y1 = ob.y1_m
-        dx = ob.x2_m - x1
-        dy = ob.y2_m - y1
+        dx = x2 - x1
+        dy = y2 - y1
         rx = px - x1
         ry = py - y1
         ll = dx * dx + dy * dy

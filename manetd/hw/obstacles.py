@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from itertools import starmap
 
 import numpy as np
 import numpy.typing as npt
@@ -44,6 +43,8 @@ URG_MIN_RANGE_M = 0.02
 OBSTACLE_RANGE_M = 1.5
 
 IntArray = npt.NDArray[np.intp]
+
+_new_tuple = tuple.__new__
 
 _FEW_RUNS = 4
 """Up to this many runs are fitted one by one; more, all at once (fewer array calls)."""
@@ -133,9 +134,12 @@ def scans_to_obstacles(
         valid &= np.isfinite(a)
     # the valid returns, scan by scan in beam order: everything below works on them
     # only (a scan holds a few hundred at most within an obstacle range of metres)
-    scan, beam = np.nonzero(valid)
-    if scan.size == 0:
+    flat = valid.reshape(-1).nonzero()[0]  # (a 1-D nonzero is several times cheaper)
+    if flat.size == 0:
         return out
+    n_beams = rr.shape[1]
+    scan = flat // n_beams
+    beam = flat - scan * n_beams
     m = mount if mount is not None else Pose(0.0, 0.0, 0.0)
     pz = np.array([(p.x_m, p.y_m, p.theta_rad) for p in poses], dtype=np.float64)
     sx, sy = pz[:, 0], pz[:, 1]  # sensor position (world frame)
@@ -143,7 +147,7 @@ def scans_to_obstacles(
         c, s = np.cos(pz[:, 2]), np.sin(pz[:, 2])
         sx = sx + c * m.x_m - s * m.y_m
         sy = sy + s * m.x_m + c * m.y_m
-    rv = rr[scan, beam]
+    rv = rr.reshape(-1)[flat]
     bearing = a[beam] + pz[scan, 2]  # world-frame beam direction (rad)
     bearing += m.theta_rad
     xw = np.cos(bearing)
@@ -201,14 +205,15 @@ def scans_to_obstacles(
     cnt = np.bincount(seg_scan, minlength=ns)
     if int(np.maximum.reduce(cnt)) > max_obstacles:
         o = o[np.arange(o.size) - (cnt.cumsum() - cnt)[seg_scan[o]] < max_obstacles]
-    rows = segs[o].tolist()
+    # Obstacle(*row) without the named tuple's Python-level __new__ frame
+    obs = [_new_tuple(Obstacle, row) for row in segs[o].tolist()]
     if ns == 1:
-        out[0] = list(starmap(Obstacle, rows))
+        out[0] = obs
         return out
     lo = 0
     for k, c_k in enumerate(np.minimum(cnt, max_obstacles).tolist()):
         if c_k:
-            out[k] = list(starmap(Obstacle, rows[lo:lo + c_k]))
+            out[k] = obs[lo:lo + c_k]
             lo += c_k
     return out
 
