@@ -15,7 +15,10 @@ State ``(x, y, theta)`` of the robot in the world frame, covariance ``P`` (3x3).
   pair each extracted line with the wall of smallest Mahalanobis distance
   ``d^2 = v^T S^-1 v`` below the chi-square gate whose extent the segment overlaps,
   and apply all pairs in one update (Joseph form). A scan with no pair leaves the
-  estimate to odometry; :meth:`LineEkf.health` says so.
+  estimate to odometry; :meth:`LineEkf.health` says so. A scan taken at rest (less
+  travel and turn since the last fused scan than ``params.still`` says) is paired
+  but fused only while the covariance is above ``params.still``'s floor (see
+  :class:`manetd.loc.params.StillUpdate`).
 
 Typical use from a simulator or daemon loop::
 
@@ -63,6 +66,9 @@ class UpdateReport:
     correction_m: float
     correction_rad: float
     walls: tuple[int, ...]
+    fused: bool = True
+    """Whether the pairs corrected the estimate (False: none, or a scan at rest with
+    the covariance already at ``params.still``'s floor)."""
 
 
 def _finite(name: str, value: float) -> float:
@@ -120,6 +126,7 @@ class LineEkf:
                 raise LocInputError("initial covariance must be positive definite")
         self._x = np.array([vals[0], vals[1], wrap_angle(vals[2])])
         self._P = p
+        self._fused_at: tuple[float, float, float] | None = None  # the first scan is fused
         self._health.restart()
 
     def health(self) -> LocHealth:
@@ -188,15 +195,20 @@ class LineEkf:
         obs = np.flatnonzero(best >= 0)
         walls = best[obs]
         corr_m = corr_rad = 0.0
-        if obs.shape[0]:
+        fused = bool(obs.shape[0]) and self._fuse_now()
+        if fused:
             corr_m, corr_rad = self._correct(lines, obs, walls, *pred)
-        long_mask = lines.length_m >= self.params.health.long_line_m
+            self._fused_at = (float(self._x[0]), float(self._x[1]), float(self._x[2]))
+        length = lines.length_m
+        long_mask = length >= self.params.health.long_line_m
         matched_nis = nis[obs]
         info_all, info_matched = self._direction_info(lines, best >= 0)
         figures = ScanFigures(
             lines=k, matched=int(obs.shape[0]), long_lines=int(np.count_nonzero(long_mask)),
             long_matched=int(np.count_nonzero(long_mask & (best >= 0))),
-            nis_sum=float(matched_nis.sum()), info_all=info_all, info_matched=info_matched)
+            nis_sum=float(matched_nis.sum()), info_all=info_all, info_matched=info_matched,
+            long_length_m=float(length[long_mask].sum()),
+            long_matched_length_m=float(length[long_mask & (best >= 0)].sum()))
         self._health.record(figures, lines.invalid_returns)
         report = UpdateReport(
             lines=k, matched=int(obs.shape[0]), rejected=k - int(obs.shape[0]),
@@ -204,9 +216,26 @@ class LineEkf:
             mean_nis=float(matched_nis.mean()) if obs.shape[0] else math.nan,
             max_nis=float(matched_nis.max()) if obs.shape[0] else math.nan,
             correction_m=corr_m, correction_rad=corr_rad,
-            walls=tuple(self.map_lines.wall_index[walls].tolist()))
+            walls=tuple(self.map_lines.wall_index[walls].tolist()), fused=fused)
         self.last_report = report
         return report
+
+    def _fuse_now(self) -> bool:
+        """Whether to fuse this scan's pairs: the estimate moved away from where the
+        last scan was fused (net, so jitter on the spot stays at rest), or the
+        covariance is still above the at-rest floor."""
+        st = self.params.still
+        if self._fused_at is None:
+            return True
+        x0, y0, th0 = self._fused_at
+        x, y, th = self._x.tolist()
+        if (math.hypot(x - x0, y - y0) >= st.min_travel_m
+                or abs(wrap_angle(th - th0)) >= st.min_turn_rad):
+            return True
+        P = self._P
+        tr, det = P[0, 0] + P[1, 1], P[0, 0] * P[1, 1] - P[0, 1] * P[1, 0]
+        big = 0.5 * tr + math.sqrt(max(0.25 * tr * tr - det, 0.0))
+        return bool(big > st.sigma_xy_m ** 2 or P[2, 2] > st.sigma_theta_rad ** 2)
 
     def _direction_info(self, lines: LineSet,
                         matched: npt.NDArray[np.bool_]) -> tuple[tuple[float, float, float],

@@ -13,6 +13,8 @@ Every field has a default, so ``LocParams()`` is the documented model:
   (``sigma_heading_1rad_rad``). That part does not depend on the odometry rate.
   Optionally (``wheel_frac``, default 0) each wheel's travel per reading also gets
   an error proportional to it, like the simulator's ``wheel_noise``.
+- at rest (``still``): a scan is fused only while the covariance is above a floor,
+  as repeated views of the same walls do not carry independent errors.
 - laser: range noise standard deviation ``max(sigma_range_m, sigma_range_frac *
   range)`` (URG-04LX: 10 mm up to 1 m, 1 % beyond); returns below
   ``min_range_m`` (the URG's error codes, < 20 mm), above ``max_range_m`` or
@@ -78,6 +80,13 @@ class LineExtraction:
     split_sigmas: float = field(default=4.0, metadata={"ge": 0.0})
     min_points: int = field(default=8, metadata={"ge": 3})
     min_length_m: float = field(default=0.25, metadata={"gt": 0.0, "unit": "m"})
+    end_sigma_m: float = field(default=0.01, metadata={
+        "ge": 0.0, "unit": "m", "doc": "std of the sideways error of a segment's end "
+                                      "point: a corner point of the next wall or a mixed "
+                                      "pixel that passed the end test"})
+    end_sigma_frac: float = field(default=0.01, metadata={
+        "ge": 0.0, "doc": "the same as a fraction of the end point's range (the larger "
+                          "of the two counts)"})
 
 
 @dataclass(frozen=True)
@@ -107,7 +116,8 @@ class HealthLimits:
     max_mean_nis: float = field(default=6.0, metadata={"gt": 0.0,
                                 "doc": "mean normalised innovation (2 dof, expected 2)"})
     max_unmatched_frac: float = field(default=0.5, metadata={"gt": 0.0, "le": 1.0,
-                                      "doc": "share of long lines that fit no wall"})
+                                      "doc": "share of the long lines' length that fits "
+                                             "no wall"})
     long_line_m: float = field(default=0.6, metadata={"gt": 0.0, "unit": "m",
                                "doc": "lines at least this long count in max_unmatched_frac"})
     max_weak_unmatched_frac: float = field(default=0.7, metadata={
@@ -125,6 +135,28 @@ class HealthLimits:
 
 
 @dataclass(frozen=True)
+class StillUpdate:
+    """When a scan taken at rest is fused (see :meth:`manetd.loc.ekf.LineEkf.update`).
+
+    A robot whose estimate lies less than ``min_travel_m`` and ``min_turn_rad`` from
+    where the last scan was fused (net: jitter on the spot counts as rest) sees the
+    same points of the same walls again: the scan's error is mostly the previous
+    one's (line fits biased by a corner point, the map's own error), not independent
+    of it. Fusing every such scan as new information shrinks the covariance without bound while the robot
+    stands (a few mm of error then reads as tens of sigmas). At rest a scan is
+    therefore fused only while the position standard deviation exceeds
+    ``sigma_xy_m`` or the heading's exceeds ``sigma_theta_rad`` (an uncertain robot
+    still converges standing); it is matched all the same, for the health figures.
+    """
+
+    min_travel_m: float = field(default=0.01, metadata={"ge": 0.0, "unit": "m"})
+    min_turn_rad: float = field(default=0.01, metadata={"ge": 0.0, "unit": "rad"})
+    sigma_xy_m: float = field(default=0.005, metadata={"ge": 0.0, "unit": "m"})
+    sigma_theta_rad: float = field(default=math.radians(0.1), metadata={"ge": 0.0,
+                                                                        "unit": "rad"})
+
+
+@dataclass(frozen=True)
 class LocParams:
     """Everything the line-feature EKF needs besides the map and the initial pose."""
 
@@ -133,6 +165,7 @@ class LocParams:
     lines: LineExtraction = field(default_factory=LineExtraction)
     matching: Matching = field(default_factory=Matching)
     health: HealthLimits = field(default_factory=HealthLimits)
+    still: StillUpdate = field(default_factory=StillUpdate)
     initial_sigma_xy_m: float = field(default=0.05, metadata={"gt": 0.0, "unit": "m"})
     initial_sigma_theta_rad: float = field(default=math.radians(3.0), metadata={
         "gt": 0.0, "unit": "rad"})

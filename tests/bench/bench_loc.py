@@ -23,6 +23,7 @@ from manetd.geometry import Pose, raycast
 from manetd.loc.ekf import LineEkf
 from manetd.loc.lines import extract_lines
 from manetd.loc.params import LocParams
+from manetd.yamlconf import build
 
 REPEAT = 2000
 WARMUP = 200
@@ -44,7 +45,10 @@ def run() -> list[Table]:
     sim = _simrun()
     world = sim.corridor_map()
     angles = sim.URG_ANGLES
-    params = LocParams()
+    # every update fuses its scan: the filters stand still here, and at rest a
+    # converged filter would skip the correction (LocParams.still)
+    params = build(LocParams, {"still": {"sigma_xy_m": 0.0, "sigma_theta_rad": 0.0}},
+                   "bench_loc", "loc")
     rng = np.random.default_rng(0)
     poses = [Pose(4.2, 1.1, 0.1), Pose(10.3, 0.8, -0.2), Pose(19.0, 1.2, 0.05),
              Pose(28.9, 4.0, 1.5), Pose(29.1, 14.0, 1.7)]
@@ -76,6 +80,7 @@ def run() -> list[Table]:
     t_extract = median_time_s(extract, REPEAT, WARMUP)
     t_cast = median_time_s(cast, REPEAT, WARMUP)
     t_predict = median_time_s(predict, REPEAT, WARMUP)
+    assert all(f.last_report.fused for f in filters.values() if f.last_report)
     matched = [f.last_report.matched for f in filters.values() if f.last_report]
     lines = [f.last_report.lines for f in filters.values() if f.last_report]
 
