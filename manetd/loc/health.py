@@ -9,9 +9,11 @@ estimate is unhealthy (first failing rule gives the reason) when
 3. the position or heading standard deviation exceeds its limit;
 4. the mean normalised innovation squared (NIS, 2 dof, expectation 2) of the
    matched lines over the window exceeds ``max_mean_nis``;
-5. more than ``max_unmatched_frac`` of the long lines (``long_line_m``) of the
-   window fit no wall (a kidnapped or badly initialised robot sees walls where the
-   map has none);
+5. more than ``max_unmatched_frac`` of the length of the window's long lines
+   (``long_line_m``) fits no wall (a kidnapped or badly initialised robot sees
+   walls where the map has none). Weighted by length, so that one spurious line
+   (a door recess seen from afar merges with its wall into a slanted line within
+   the range noise) does not outweigh the long walls matched beside it;
 6. the lines that would fix the worst-constrained direction fit no wall: with
    the position information ``I = sum n_i n_i^T / var(r_i)`` (1/m^2) over the
    window's lines of well-known direction (``weak_max_sigma_alpha_rad``; ``n_i``
@@ -47,8 +49,8 @@ class LocHealth:
     ``healthy``; ``reason`` ("ok" or what is wrong); ``mode`` "map" when lines matched
     within ``max_scans_unmatched`` scans, else "odometry"; ``matched_lines`` mean
     matched lines per scan over the window; ``mean_nis`` over the window's matches
-    (nan without); ``unmatched_frac`` share of long lines that fit no wall (nan
-    without long lines); ``weak_unmatched_frac`` rule 6's share (nan below its
+    (nan without); ``unmatched_frac`` share of the long lines' length that fits no
+    wall (nan without long lines); ``weak_unmatched_frac`` rule 6's share (nan below its
     minimum); ``position_sigma_m`` largest position standard deviation
     (m); ``heading_sigma_rad`` (rad); ``scans`` processed; ``scans_since_match``;
     ``invalid_returns`` skipped since start; ``bad_inputs`` scans or odometry
@@ -78,8 +80,9 @@ class LocHealth:
 @dataclass(frozen=True, slots=True)
 class ScanFigures:
     """What one update saw: ``lines`` extracted, ``matched``, ``long_lines`` and how
-    many of those matched, sum of the matched lines' NIS, and the direction
-    information ``(xx, xy, yy)`` (1/m^2) of all and of the matched lines (rule 6)."""
+    many of those matched, sum of the matched lines' NIS, the direction
+    information ``(xx, xy, yy)`` (1/m^2) of all and of the matched lines (rule 6),
+    and the total length (m) of the long lines and of those matched (rule 5)."""
 
     lines: int
     matched: int
@@ -88,6 +91,8 @@ class ScanFigures:
     nis_sum: float
     info_all: tuple[float, float, float] = (0.0, 0.0, 0.0)
     info_matched: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    long_length_m: float = 0.0
+    long_matched_length_m: float = 0.0
 
 
 class HealthMonitor:
@@ -128,17 +133,17 @@ class HealthMonitor:
         win = list(self._window)
         n = len(win)
         matched = sum(f.matched for f in win)
-        long_lines = sum(f.long_lines for f in win)
-        long_matched = sum(f.long_matched for f in win)
+        long_length = sum(f.long_length_m for f in win)
+        long_matched = sum(f.long_matched_length_m for f in win)
         self._matched_lines = matched / n if n else 0.0
         self._mean_nis = sum(f.nis_sum for f in win) / matched if matched else math.nan
-        self._unmatched = 1.0 - long_matched / long_lines if long_lines else math.nan
+        self._unmatched = 1.0 - long_matched / long_length if long_length > 0.0 else math.nan
         self._weak = self._weak_unmatched(win)
         if matched and self._mean_nis > lim.max_mean_nis:
             soft = (f"innovations too large: mean NIS {self._mean_nis:.1f} > "
                     f"{lim.max_mean_nis:.1f}")
-        elif long_lines and self._unmatched > lim.max_unmatched_frac:
-            soft = (f"{100.0 * self._unmatched:.0f} % of long lines fit no wall "
+        elif long_length > 0.0 and self._unmatched > lim.max_unmatched_frac:
+            soft = (f"{100.0 * self._unmatched:.0f} % of the long lines' length fits no wall "
                     f"(limit {100.0 * lim.max_unmatched_frac:.0f} %)")
         elif self._weak > lim.max_weak_unmatched_frac:
             soft = (f"{100.0 * self._weak:.0f} % of the lines across the weakest direction "

@@ -22,6 +22,17 @@ Steps (all thresholds in :class:`manetd.loc.params.LineExtraction`):
    points of the other wall, mixed pixels); fit each piece by total least squares
    and keep those with ``min_points`` points and ``min_length_m`` length.
 
+Near a corner a few points of the other wall lie within noise of the line's
+extension, so a short segment may keep one at an end however its ends are refined,
+and that error is the same in every scan of the scene. Each end therefore adds a
+sideways error of standard deviation ``sigma_e = max(end_sigma_m, end_sigma_frac *
+range)`` (m) at its along-line offset ``t_e`` from the centroid (1/n of it shifts the
+centroid, ``t_e / S`` of it turns the line)::
+
+    d alpha = sigma_e t_e / S,   d r = sigma_e (1 / n + t_c t_e / S)
+
+which matters for short lines of few points (a door jamb) and not for long walls.
+
 A point's noise across a line of normal ``alpha`` is its range noise projected on
 the normal: ``sigma_perp^2 = sigma_r^2 (cos^2 beta + 0.3^2)``, ``beta`` the angle
 between the beam and the normal (the floor keeps grazing returns from looking
@@ -313,6 +324,16 @@ class _Points:
         x1, y1 = foot(lo)
         x2, y2 = foot(hi)
         ends = np.stack((x1, y1, x2, y2), axis=1)
+        # each end point's sideways error (see the module docstring)
+        for xe, ye, ie in ((x1, y1, lo), (x2, y2, hi)):
+            sig_e = np.maximum(cfg.end_sigma_m, cfg.end_sigma_frac * self.r[ie])
+            t_e = -xe * sa + ye * ca - t_c
+            ja = sig_e * t_e / spread
+            jr = sig_e / n + t_c * ja
+            cov[:, 0, 0] += ja * ja
+            cov[:, 0, 1] += ja * jr
+            cov[:, 1, 0] += ja * jr
+            cov[:, 1, 1] += jr * jr
         length = np.hypot(x2 - x1, y2 - y1)
         good = length >= cfg.min_length_m
         return LineSet(alpha[good], rr[good], cov[good], ends[good],

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 
 from manetd.loc.health import HealthMonitor, ScanFigures
 from manetd.loc.params import HealthLimits
@@ -15,7 +16,8 @@ SMALL = np.diag([0.01 ** 2, 0.01 ** 2, math.radians(1.0) ** 2])
 def good(nis: float = 2.0) -> ScanFigures:
     """Four matched lines, two of them long, lateral and across information matched."""
     return ScanFigures(lines=4, matched=4, long_lines=2, long_matched=2, nis_sum=4 * nis,
-                       info_all=(5000.0, 0.0, 20000.0), info_matched=(5000.0, 0.0, 20000.0))
+                       info_all=(5000.0, 0.0, 20000.0), info_matched=(5000.0, 0.0, 20000.0),
+                       long_length_m=4.0, long_matched_length_m=4.0)
 
 
 def test_before_any_scan_it_says_odometry_only() -> None:
@@ -62,13 +64,29 @@ def test_unmatched_across_lines_flag_the_weak_direction() -> None:
 
 def test_unmatched_long_lines_and_uncertainty() -> None:
     mon = HealthMonitor(HealthLimits(confirm_scans=1))
-    mon.record(ScanFigures(4, 1, 3, 0, 2.0), 0)
-    assert "long lines fit no wall" in mon.health(SMALL).reason
+    mon.record(ScanFigures(4, 1, 3, 0, 2.0, long_length_m=3.0, long_matched_length_m=0.0), 0)
+    assert "long lines' length fits no wall" in mon.health(SMALL).reason
     mon.restart()
     mon.record(good(), 0)
     big = np.diag([0.5 ** 2, 0.01, 0.001])
     h = mon.health(big)
     assert not h.healthy and "position uncertain" in h.reason and h.position_sigma_m == 0.5
+
+
+def test_unmatched_share_is_by_length() -> None:
+    """A short spurious line beside a long matched wall does not flag the estimate;
+    the long wall unmatched does (three long lines each time)."""
+    lim = HealthLimits(confirm_scans=1)
+    spurious = HealthMonitor(lim)
+    spurious.record(ScanFigures(3, 2, 3, 1, 2.0, long_length_m=6.0,
+                                long_matched_length_m=5.0), 0)
+    h = spurious.health(SMALL)
+    assert h.healthy and h.unmatched_frac == pytest.approx(1.0 / 6.0)
+    wall_off = HealthMonitor(lim)
+    wall_off.record(ScanFigures(3, 2, 3, 2, 2.0, long_length_m=6.0,
+                                long_matched_length_m=1.0), 0)
+    h = wall_off.health(SMALL)
+    assert not h.healthy and h.unmatched_frac == pytest.approx(5.0 / 6.0)
 
 
 def test_no_match_for_long_enough_is_odometry_only() -> None:
