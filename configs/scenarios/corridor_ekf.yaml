@@ -54,17 +54,45 @@ body:
   diameter_m: 0.12
 odometry:
   pose_source: ekf
-  # Odometry noise (manetd.sim.odometry.read_wheels), read every tick_s = 0.1 s:
-  # - the distance travelled: 2 % after 1 m (std, a random walk: 0.2 m after 100 m);
-  # - each wheel speed reading: Gaussian noise of 0.8 % of its value; at 0.2 m/s
-  #   (0.02 m of wheel travel per tick, axle 0.0885 m) that is a heading error random
-  #   walk of about 1.0 deg after 1 m travelled (10 deg after 100 m).
-  # Dead reckoning alone drifts metres sideways over the corridor.
+  # Odometry error (manetd.sim.odometry), after Borenstein's UMBmark: systematic
+  # errors dominate real wheel odometry. Both the EKF and the dead reckoning read the
+  # same biased, noisy wheels.
+  # - systematic, drawn once per robot from the seed (zero-mean Gaussian, these std's):
+  #   the effective mean wheel radius is off by sigma_scale = 2 %, so the distance read
+  #   is off by that fraction of the distance travelled (and every turn by that fraction
+  #   of its angle); the right and left wheel radii differ by sigma_wheel_mismatch =
+  #   0.15 %, which on the 0.0885 m axle (body.drive) is a steady heading drift of
+  #   0.0015 / 0.0885 = 0.017 rad = 0.97 deg per metre driven;
+  # - random, read every tick_s = 0.1 s (manetd.sim.odometry.read_wheels): the distance
+  #   a random walk of 2 % after 1 m (0.2 m after 100 m); each wheel speed reading
+  #   Gaussian noise of 0.8 % of its value: at 0.2 m/s (0.02 m of wheel travel per tick)
+  #   a heading random walk of ~1.0 deg after 1 m travelled (10 deg after 100 m).
+  # Dead reckoning alone drifts metres sideways over the corridor: a 1 deg/m drift
+  # puts a robot ~0.9 m sideways after 10 m straight (theta L^2 / 2).
+  sigma_scale: 0.02
+  sigma_wheel_mismatch: 0.0015
   sigma_dist_1m_m: 0.02
   wheel_noise: 0.008
 localization:            # manetd.loc.params.LocParams
   odometry:
-    # the filter models the simulator's odometry: wheel_frac and sigma_dist_1m_m default
-    # to odometry.wheel_noise and odometry.sigma_dist_1m_m; no other heading error
-    sigma_heading_1m_rad: 0.0
-    sigma_heading_1rad_rad: 0.0
+    # The filter does not know a robot's calibration: its random-walk model is widened
+    # to cover the systematic error between two fixes (wheel_frac defaults to
+    # odometry.wheel_noise). A bias b L is within one sigma s sqrt(L) while
+    # L <= (s / b)^2:
+    # - distance: 5 % after 1 m covers a 2 % scale error over 6 m (door jambs, which
+    #   fix the position along the corridor, are at most 4.5 m apart on the two walls
+    #   together, configs/maps/corridor_doors.yaml);
+    # - heading: 2 deg after 1 m covers a 1 deg/m drift over 4 m (the side walls fix
+    #   the heading in every scan);
+    # - turning: 3 % after 1 rad covers a 2 % scale error of a 90 deg turn.
+    sigma_dist_1m_m: 0.05
+    sigma_heading_1m_rad: 0.035
+    sigma_heading_1rad_rad: 0.03
+  laser:
+    # The filter models the simulator's laser (laser.noise_m: 5 mm at any range). With
+    # the URG-04LX accuracy figure of the defaults (10 mm, 1 % of the range) the line
+    # extraction's split tolerance (4 sigma) is 16 cm at 4 m: a 0.3 m deep door recess
+    # seen from there merges with its wall into one slanted line that fits no wall,
+    # and an accurate filter reported itself lost (health rules 5 and 6).
+    sigma_range_m: 0.005
+    sigma_range_frac: 0.0

@@ -73,7 +73,9 @@ def test_ekf_keeps_the_error_small_while_dead_reckoning_drifts(
     assert set(m["localization"]) == {"agent"}  # robots that do not move keep the truth
     f = m["localization"]["agent"]
     start = loaded.scenario.agent.start
-    assert sim.world.pose("agent").x_m - start[0] > 5.0  # it did travel
+    moved = sim.world.pose("agent").x_m - start[0]
+    assert moved > 5.0  # it did travel
+    assert moved <= f["travelled_m"] <= 1.05 * moved  # along the corridor
     assert f["scans"] >= 390 and f["matched_scan_fraction"] > 0.95
     assert f["position_rmse_m"] < 0.03
     assert f["position_max_m"] < 0.08
@@ -147,9 +149,48 @@ def test_shipped_corridor_ekf_scenario() -> None:
     p = loaded.loc_params
     assert isinstance(p, LocParams)
     assert p.odometry.wheel_frac == scn.odometry.wheel_noise
-    assert p.odometry.sigma_dist_1m_m == scn.odometry.sigma_dist_1m_m > 0.0
+    # systematic error as documented: 2 % scale, ~1 deg/m heading drift on its axle
+    assert scn.odometry.sigma_scale == 0.02
+    drift_deg_per_m = math.degrees(scn.odometry.sigma_wheel_mismatch / scn.body.drive.axle_m)
+    assert drift_deg_per_m == pytest.approx(1.0, abs=0.05)
+    # the filter is not told a robot's bias, its random walk is widened beyond the
+    # simulator's random part to cover it
+    assert p.odometry.sigma_dist_1m_m > scn.odometry.sigma_dist_1m_m > 0.0
+    assert p.odometry.sigma_heading_1m_rad >= scn.odometry.sigma_wheel_mismatch / \
+        scn.body.drive.axle_m
+    assert p.odometry.sigma_heading_1rad_rad >= scn.odometry.sigma_scale
+    # and its laser model is the simulator's laser
+    assert p.laser.sigma_range_m == scn.laser.noise_m and p.laser.sigma_range_frac == 0.0
     corridor = load_scenario(SCENARIOS / "corridor.yaml").scenario
     assert scn.agent == corridor.agent and scn.robots == corridor.robots
+    # corridor.yaml stays without odometry error
+    assert corridor.odometry.sigma_scale == corridor.odometry.sigma_wheel_mismatch == 0.0
+
+
+def test_each_robot_gets_its_own_calibration_from_the_seed(
+        write_scenario: Any, corridor_data: dict[str, Any]) -> None:
+    data = ekf_data(corridor_data, 0.0, 0.5)
+    data["odometry"].update(sigma_scale=0.02, sigma_wheel_mismatch=0.0015)
+    loaded = load_scenario(write_scenario(data))
+
+    def calibrations(seed: int) -> dict[str, tuple[float, float]]:
+        sim = Simulation(loaded, seed=seed)
+        return {sim.ids[i]: (loc.calibration.scale_error, loc.calibration.wheel_mismatch)
+                for i, loc in sim.localizers.items()}
+
+    a = calibrations(4)
+    assert a == calibrations(4)  # reproducible
+    assert a != calibrations(5)
+    assert len(set(a.values())) == len(a) == 5  # one per robot
+    sim = Simulation(loaded, seed=4)
+    m = sim.run()
+    for nid, f in m["localization"].items():
+        assert f["odometry_scale_error"] == a[nid][0]
+        assert f["odometry_heading_drift_rad_per_m"] == pytest.approx(
+            a[nid][1] / loaded.scenario.body.drive.axle_m)
+    # without the keys every calibration is exact
+    plain = Simulation(load_scenario(write_scenario(ekf_data(corridor_data, 0.0, 0.5))), seed=4)
+    assert all(loc.calibration.exact for loc in plain.localizers.values())
 
 
 def bad(write_scenario: Any, data: dict[str, Any]) -> ConfigError:
@@ -172,6 +213,10 @@ def bad(write_scenario: Any, data: dict[str, Any]) -> ConfigError:
      "localization.matching.gate_chi2"),
     (lambda d: d["localization"].update(odometry=[0.02]), "localization.odometry"),
     (lambda d: d["odometry"].update(pose_source="gps"), "odometry.pose_source"),
+    (lambda d: d["odometry"].update(sigma_scale=-0.02), "odometry.sigma_scale"),
+    (lambda d: d["odometry"].update(sigma_scale="2 %"), "odometry.sigma_scale"),
+    (lambda d: d["odometry"].update(sigma_wheel_mismatch=0.5), "odometry.sigma_wheel_mismatch"),
+    (lambda d: d["odometry"].update(sigma_heading_drift=0.01), "odometry.sigma_heading_drift"),
     (lambda d: d["odometry"].update(pose_source="true"), "localization"),
 ])
 def test_bad_localization_config_names_file_and_key(write_scenario: Any,
