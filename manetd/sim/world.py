@@ -19,6 +19,7 @@ import numpy.typing as npt
 from manetd.control.unicycle import DriveGeometry
 from manetd.geometry import FloatArray, Pose
 from manetd.mission.messages import NodeId
+from manetd.sim.gap_kernel import body_gaps
 from manetd.sim.kinematics import integrate_wheels
 from manetd.sim.laser import LaserModel
 
@@ -34,53 +35,6 @@ class BodyGeometry:
     @property
     def radius_m(self) -> float:
         return 0.5 * self.diameter_m
-
-
-class SegmentSet:
-    """Segments (n, 4), rows ``x1, y1, x2, y2`` (m), with what distance queries need
-    computed once (a world's walls are asked every tick)."""
-
-    def __init__(self, segs: FloatArray) -> None:
-        segs = np.asarray(segs, dtype=np.float64).reshape(-1, 4)
-        self.x1, self.y1 = segs[:, 0].copy(), segs[:, 1].copy()
-        self.dx, self.dy = segs[:, 2] - self.x1, segs[:, 3] - self.y1
-        ll = self.dx * self.dx + self.dy * self.dy
-        self.inv_ll = 1.0 / np.where(ll > 0.0, ll, 1.0)  # a point: t = 0
-        self.size = int(segs.shape[0])
-
-    def distances(self, xy: FloatArray) -> FloatArray:
-        """Distance (m) from each point row of ``xy`` (k, 2) to each segment: (k, n)."""
-        px = xy[:, 0:1] - self.x1
-        py = xy[:, 1:2] - self.y1
-        t = px * self.dx
-        t += py * self.dy
-        t *= self.inv_ll
-        np.maximum(t, 0.0, out=t)
-        np.minimum(t, 1.0, out=t)
-        px -= t * self.dx
-        py -= t * self.dy
-        return np.hypot(px, py)
-
-    def nearest(self, xy: FloatArray) -> FloatArray:
-        """Distance (m) from each point row of ``xy`` (k, 2) to the nearest segment."""
-        out: FloatArray = np.minimum.reduce(self.distances(xy), axis=1)
-        return out
-
-
-def points_to_segments(xy: FloatArray, segs: FloatArray) -> FloatArray:
-    """Distance (m) from each point row of ``xy`` (k, 2) to each segment of ``segs``
-    (n, 4): shape (k, n)."""
-    return SegmentSet(segs).distances(xy)
-
-
-def _nearest_other(xy: FloatArray, others: FloatArray, own: npt.NDArray[np.intp] | None = None) -> FloatArray:
-    """Distance (m) from each point row of ``xy`` (k, 2) to the nearest row of
-    ``others`` (N, 2), skipping ``others[own[j]]`` for point j (its own body)."""
-    d = np.hypot(xy[:, 0:1] - others[:, 0], xy[:, 1:2] - others[:, 1])
-    if own is not None:
-        d[np.arange(xy.shape[0]), own] = np.inf
-    out: FloatArray = np.minimum.reduce(d, axis=1)
-    return out
 
 
 class World:
@@ -104,7 +58,7 @@ class World:
     def __init__(self, walls: FloatArray, poses: Mapping[NodeId, Pose],
                  mobile: Sequence[NodeId] = (), body: BodyGeometry | None = None,
                  laser: LaserModel | None = None) -> None:
-        self.walls = np.asarray(walls, dtype=np.float64).reshape(-1, 4)
+        self.walls = np.ascontiguousarray(np.asarray(walls, dtype=np.float64).reshape(-1, 4))
         self.ids: tuple[NodeId, ...] = tuple(poses)
         self.index: dict[NodeId, int] = {n: i for i, n in enumerate(self.ids)}
         self.body = body if body is not None else BodyGeometry()
@@ -120,14 +74,10 @@ class World:
         self._touching = np.zeros(len(self.ids), dtype=bool)
         self._xy_view = self.state[:, :2]
         self._version = 0
-        self._wall_set = SegmentSet(self.walls)
-        self._wall_lo = np.minimum(self.walls[:, 0:2], self.walls[:, 2:4])
-        self._wall_hi = np.maximum(self.walls[:, 0:2], self.walls[:, 2:4])
-        self._all = np.arange(len(self.ids))
-        self._box_reach = -1.0
-        self._box = (self._wall_lo, self._wall_hi)
+        self._all = np.arange(len(self.ids), dtype=np.intp)
         self._gaps_version = -1
         self._gaps: FloatArray = np.zeros(0)
+        self.clearances()  # loads the compiled kernel now, not in the first tick
 
     # --- state -------------------------------------------------------------------
     @property
@@ -158,7 +108,6 @@ class World:
         overlap a wall or another body stays where it was (its wheels slip) and, if
         it was free before, counts one collision."""
         b = self.body
-        r = b.radius_m
         w = self.wheels
         moved = (self.mobile & ((w[:, 0] != 0.0) | (w[:, 1] != 0.0))).nonzero()[0]
         if moved.size == 0:
@@ -174,13 +123,10 @@ class World:
             p = integrate_wheels(Pose(x, y, th), left, right, wr, ax, dt_s)
             new[i] = (p.x_m, p.y_m, p.theta_rad)
         near = moved[gaps[moved] < reach]
-        blocked = np.zeros(near.size, dtype=bool)
+        stuck: set[int] = set()
         if near.size:
-            cand = new[near, :2]
-            if self._wall_set.size:
-                blocked |= self._wall_set.nearest(cand) < r
-            blocked |= _nearest_other(cand, new[:, :2], near) < 2.0 * r
-        stuck = set(near[blocked].tolist())
+            blocked = self._gaps_of(new[near, :2], near, new[:, :2]) < 0.0
+            stuck = set(near[blocked].tolist())
         for i in moved.tolist():
             if i in stuck:
                 if not self._touching[i]:
@@ -202,14 +148,15 @@ class World:
         return self._gaps
 
     def _clearances(self) -> FloatArray:
-        r = self.body.radius_m
-        xy = self.state[:, :2]
-        gap = np.full(len(self.ids), np.inf)
-        if self._wall_set.size:
-            gap = self._wall_set.nearest(xy) - r
-        if len(self.ids) > 1:
-            gap = np.minimum(gap, _nearest_other(xy, xy, self._all) - 2.0 * r)
-        return gap
+        return self._gaps_of(self.state[:, :2], self._all, self.state[:, :2])
+
+    def _gaps_of(self, points: FloatArray, own: npt.NDArray[np.intp], centres: FloatArray) -> FloatArray:
+        """Gap (m) from the edge of a body at each of ``points`` to the nearest wall and
+        to the nearest body at ``centres`` other than ``centres[own[j]]``."""
+        out = np.empty(points.shape[0])
+        body_gaps(np.ascontiguousarray(points), np.ascontiguousarray(own, dtype=np.intp), self.walls,
+                  np.ascontiguousarray(centres), self.body.radius_m, out)
+        return out
 
     # --- sensors -----------------------------------------------------------------
     def scan(self, node: NodeId) -> FloatArray:
@@ -231,29 +178,8 @@ class World:
         """:meth:`scan_many` of the nodes with these roster indices."""
         reach = self.laser.max_range_m if reach_m is None else min(reach_m, self.laser.max_range_m)
         idx = np.array(nodes, dtype=np.intp)
-        sensors = self.state[idx]
-        xy = self.state[:, :2]
-        sx, sy = sensors[:, 0:1], sensors[:, 1:2]
-        if self._box_reach != reach:  # the wall boxes grown by the reach, kept per reach
-            self._box_reach = reach
-            self._box = (self._wall_lo - reach, self._wall_hi + reach)
-        lo, hi = self._box
-        # walls whose bounding box comes within range (the cast itself is exact)
-        near = sx > lo[:, 0]
-        near &= sx < hi[:, 0]
-        near &= sy > lo[:, 1]
-        near &= sy < hi[:, 1]
-        w_sensor, w_row = near.nonzero()
-        dx = xy[:, 0] - sx
-        dy = xy[:, 1] - sy
-        dx *= dx
-        dy *= dy
-        dx += dy
-        near_b = dx < (reach + self.body.radius_m) ** 2
-        near_b[np.arange(idx.size), idx] = False  # not its own body
-        b_sensor, b_row = near_b.nonzero()
-        return self.laser.cast_pairs(sensors, self.walls[w_row], w_sensor, xy[b_row], b_sensor,
-                                     self.body.radius_m)
+        return self.laser.cast_near(self.state[idx], idx, self.walls, self.state[:, :2],
+                                    self.body.radius_m, reach)
 
     def distance(self, a: NodeId, b: NodeId) -> float:
         pa, pb = self.state[self.index[a]], self.state[self.index[b]]

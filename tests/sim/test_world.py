@@ -8,8 +8,12 @@ import numpy as np
 import pytest
 
 from manetd.geometry import Pose, raycast, raycast_circles
+from manetd.jit import plain
+from manetd.sim import gap_kernel, laser_kernel
+from manetd.sim.gap_kernel import body_gaps
 from manetd.sim.kinematics import integrate_wheels
 from manetd.sim.laser import LaserModel, urg_angles_rad
+from manetd.sim.laser_kernel import cast_beams
 from manetd.sim.world import World
 
 BOX = np.array([[-5.0, -5.0, 5.0, -5.0], [5.0, -5.0, 5.0, 5.0], [5.0, 5.0, -5.0, 5.0],
@@ -157,3 +161,73 @@ def test_a_cast_limited_to_a_reach_keeps_every_return_within_it(seed: int) -> No
         assert near.any()
         assert np.array_equal(short[near], full[near])
         assert np.all(short[~near] >= reach)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_beams_not_evenly_spaced_match_the_brute_force_ray_caster(seed: int) -> None:
+    """A laser whose beams are not evenly spaced takes the kernel's every-beam path."""
+    rng = np.random.default_rng(300 + seed)
+    angles = np.sort(rng.uniform(-2.0, 2.0, 200))
+    walls = rng.uniform(-5, 5, (8, 4))
+    centres = rng.uniform(-4, 4, (5, 2))
+    ox, oy, th = (*rng.uniform(-3, 3, 2), rng.uniform(-4, 4))
+    centres = centres[np.hypot(centres[:, 0] - ox, centres[:, 1] - oy) >= 0.3]
+    laser = LaserModel(angles_rad=angles)
+    got = laser.cast(ox, oy, th, walls, centres, 0.2)
+    ang = angles + th
+    ref = np.minimum(raycast(ox, oy, ang, walls, 5.6), raycast_circles(ox, oy, ang, centres, 0.2, 5.6))
+    ref[ref < 0.02] = np.inf
+    assert np.isfinite(ref).any()
+    assert np.all((np.isinf(got) & np.isinf(ref)) | np.isclose(got, ref, rtol=1e-9, atol=1e-9))
+
+
+@pytest.mark.parametrize("uniform", [True, False])
+def test_compiled_kernels_equal_their_plain_python_code(uniform: bool,
+                                                        monkeypatch: pytest.MonkeyPatch) -> None:
+    """manetd.jit compiles the kernels when numba is installed; the plain Python code
+    (what runs without numba) gives the same ranges and gaps."""
+    compiled_cast, compiled_gaps = cast_beams, body_gaps
+    for mod in (laser_kernel, gap_kernel):  # the plain functions call plain helpers
+        for name, fn in list(vars(mod).items()):
+            if hasattr(fn, "py_func"):
+                monkeypatch.setattr(mod, name, plain(fn))
+    rng = np.random.default_rng(7)
+    angles = urg_angles_rad() if uniform else np.sort(rng.uniform(-2.0, 2.0, 300))
+    sensors = np.column_stack((rng.uniform(-4, 4, (6, 2)), rng.uniform(-3, 3, 6)))
+    walls = np.vstack((BOX, rng.uniform(-5, 5, (10, 4))))
+    centres = np.vstack((sensors[:, :2], rng.uniform(-4, 4, (6, 2))))
+    own = np.arange(6, dtype=np.intp)
+    a0, da = float(angles[0]), float(angles[1] - angles[0])
+    outs = []
+    for fn in (compiled_cast, laser_kernel.cast_beams):
+        out = np.full((6, angles.size), np.inf)
+        fn(sensors, own, walls, centres, 0.06, 2.5, np.cos(angles), np.sin(angles), uniform, a0, da, out)
+        outs.append(out)
+    assert np.isfinite(outs[0]).sum() > 100
+    both_inf = np.isinf(outs[0]) & np.isinf(outs[1])
+    assert np.all(both_inf | np.isclose(outs[0], outs[1], rtol=1e-12, atol=0.0))
+    gaps = []
+    for fn in (compiled_gaps, gap_kernel.body_gaps):
+        g = np.empty(6)
+        fn(sensors[:, :2], own, walls, centres, 0.06, g)
+        gaps.append(g)
+    assert np.allclose(gaps[0], gaps[1], rtol=1e-12, atol=0.0)
+
+
+def test_clearances_match_a_brute_force_distance() -> None:
+    rng = np.random.default_rng(5)
+    poses = {f"n{k}": Pose(*rng.uniform(-4, 4, 2), 0.0) for k in range(7)}
+    w = World(BOX, poses)
+    xy = w.xy
+    ref = []
+    for j in range(7):
+        walls = min(_point_segment(xy[j], seg) for seg in BOX) - w.body.radius_m
+        others = min(math.hypot(*(xy[j] - xy[m])) for m in range(7) if m != j) - w.body.diameter_m
+        ref.append(min(walls, others))
+    assert np.allclose(w.clearances(), ref, rtol=0.0, atol=1e-12)
+
+
+def _point_segment(p: np.ndarray, seg: np.ndarray) -> float:
+    a, b = seg[:2], seg[2:]
+    t = min(1.0, max(0.0, float(np.dot(p - a, b - a) / np.dot(b - a, b - a))))
+    return float(np.hypot(*(p - a - t * (b - a))))
