@@ -115,28 +115,28 @@ class World:
         gaps = self.clearances()
         # no body moves farther than this in one step: two bodies close in at most twice it
         reach = 2.0 * b.drive.wheel_radius_m * b.drive.wheel_max_radps * dt_s + 1e-6
-        new = self.state.copy()
         wr, ax = b.drive.wheel_radius_m, b.drive.axle_m
+        rows = self.state.tolist()
+        wheels = w.tolist()
         for i in moved.tolist():
-            x, y, th = self.state[i].tolist()
-            left, right = self.wheels[i].tolist()
-            p = integrate_wheels(Pose(x, y, th), left, right, wr, ax, dt_s)
-            new[i] = (p.x_m, p.y_m, p.theta_rad)
+            left, right = wheels[i]
+            q = integrate_wheels(Pose(*rows[i]), left, right, wr, ax, dt_s)
+            rows[i] = [q.x_m, q.y_m, q.theta_rad]
+        new = np.array(rows, dtype=np.float64).reshape(-1, 3)
         near = moved[gaps[moved] < reach]
-        stuck: set[int] = set()
+        free = moved
         if near.size:
-            blocked = self._gaps_of(new[near, :2], near, new[:, :2]) < 0.0
-            stuck = set(near[blocked].tolist())
-        for i in moved.tolist():
-            if i in stuck:
-                if not self._touching[i]:
-                    self.collisions += 1
-                self._touching[i] = True
+            stuck = near[self._gaps_of(new[near, :2], near, new[:, :2]) < 0.0]
+            if stuck.size:
+                self.collisions += int(np.count_nonzero(~self._touching[stuck]))
+                self._touching[stuck] = True
                 # turning on the spot is always free for a round body
-                self.state[i, 2] = new[i, 2]
-            else:
-                self._touching[i] = False
-                self.state[i] = new[i]
+                self.state[stuck, 2] = new[stuck, 2]
+                held = np.zeros(len(self.ids), dtype=bool)
+                held[stuck] = True
+                free = moved[~held[moved]]
+        self._touching[free] = False
+        self.state[free] = new[free]
         self._version += 1
 
     def clearances(self) -> FloatArray:
