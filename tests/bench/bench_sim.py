@@ -2,11 +2,13 @@
 corridor mission (target >= 100) and of the 50-robot scenario (target >= 10), and
 where a tick's time goes (the loop's own per-stage clock, no profiler).
 
-The corridor run covers its first ``CORRIDOR_S`` simulated seconds and the swarm its
-first ``SWARM_S``: long enough for the chain to form and the agent to walk, short
-enough for ``make bench``. What-if rows show each scenario with the laser processed
-every 0.5 s instead of at the URG's 10 Hz (not the shipped setting): the share of
-the laser pipeline (ray casting and ``scan_to_obstacles``) in the figure.
+Both scenarios run whole, as shipped (the corridor's 1500 s mission, the swarm's
+300 s): a scenario's realtime factor is that of its run, and the first seconds alone
+are not typical (the swarm starts packed, every robot seeing dozens of bodies). The
+simulator's compiled kernels (numba, :mod:`manetd.jit`) are loaded before the clock
+starts, as at any start-up. What-if rows show shorter runs with the laser processed
+every 0.5 s instead of at the URG's 10 Hz (not the shipped setting): the share of the
+laser pipeline (ray casting and ``scan_to_obstacles``) in the figure.
 """
 
 from __future__ import annotations
@@ -21,15 +23,15 @@ from manetd.sim.runner import Simulation
 from manetd.sim.scenario import LoadedScenario, load_scenario
 
 ROOT = Path(__file__).resolve().parents[2]
-CORRIDOR_S = 300.0
-SWARM_S = 30.0
-WHAT_IF_S = 120.0
+WHAT_IF_S = {"corridor": 300.0, "swarm50": 30.0}
 
 
-def scenario(name: str, duration_s: float, **changes: Any) -> LoadedScenario:
+def scenario(name: str, duration_s: float | None = None, **changes: Any) -> LoadedScenario:
+    """A shipped scenario, whole (``duration_s`` None) or cut short."""
     loaded = load_scenario(ROOT / "configs" / "scenarios" / f"{name}.yaml")
-    scn = dataclasses.replace(loaded.scenario, duration_s=duration_s, **changes)
-    return dataclasses.replace(loaded, scenario=scn)
+    if duration_s is not None:
+        changes["duration_s"] = duration_s
+    return dataclasses.replace(loaded, scenario=dataclasses.replace(loaded.scenario, **changes))
 
 
 def slow_laser(loaded: LoadedScenario) -> LoadedScenario:
@@ -55,17 +57,16 @@ def stages(title: str, sim: Simulation) -> Table:
 
 def run() -> list[Table]:
     t = Table("sim: realtime factor (simulated time / wall time, same machine, same run)")
-    corridor = Simulation(scenario("corridor", CORRIDOR_S))
-    m = corridor.run()
-    t.add(f"corridor ({len(corridor.ids)} nodes, {CORRIDOR_S:.0f} s simulated in "
-          f"{m['wall_time_s']:.1f} s)", m["realtime_factor"], "x", ">= 100",
-          m["realtime_factor"] >= 100.0, fmt=".0f")
-    swarm = Simulation(scenario("swarm50", SWARM_S))
-    m = swarm.run()
-    t.add(f"swarm50 ({len(swarm.ids)} nodes, {SWARM_S:.0f} s simulated in {m['wall_time_s']:.1f} s)",
-          m["realtime_factor"], "x", ">= 10", m["realtime_factor"] >= 10.0, fmt=".1f")
-    for name, duration_s, fmt in (("corridor", WHAT_IF_S, ".0f"), ("swarm50", SWARM_S, ".1f")):
-        m = Simulation(slow_laser(scenario(name, duration_s))).run()
-        t.add(f"what-if: {name}, laser every 0.5 s", m["realtime_factor"], "x", fmt=fmt)
-    return [t, stages(f"sim: corridor loop, per stage (first {CORRIDOR_S:.0f} s)", corridor),
-            stages(f"sim: swarm50 loop, per stage (first {SWARM_S:.0f} s)", swarm)]
+    runs = {}
+    for name, target, fmt in (("corridor", 100.0, ".0f"), ("swarm50", 10.0, ".1f")):
+        sim = Simulation(scenario(name))
+        m = sim.run()
+        runs[name] = sim
+        t.add(f"{name} ({len(sim.ids)} nodes, {m['sim_time_s']:.0f} s simulated in "
+              f"{m['wall_time_s']:.1f} s)", m["realtime_factor"], "x", f">= {target:g}",
+              m["realtime_factor"] >= target, fmt=fmt)
+    for name, fmt in (("corridor", ".0f"), ("swarm50", ".1f")):
+        m = Simulation(slow_laser(scenario(name, WHAT_IF_S[name]))).run()
+        t.add(f"what-if: {name}, first {WHAT_IF_S[name]:.0f} s, laser every 0.5 s",
+              m["realtime_factor"], "x", fmt=fmt)
+    return [t, *(stages(f"sim: {name} loop, per stage", sim) for name, sim in runs.items())]
