@@ -112,6 +112,13 @@ class RunOptions:
             raise ValueError(f"links_hz {self.links_hz} < 10 Hz")
 
 
+def help_requests_made(status: dict[str, Any]) -> int:
+    """Help requests a node has made, from its ``manetd status`` (the Brain's
+    requester counter, which the simulator's ``help_requests`` sums too)."""
+    requester = ((status.get("brain") or {}).get("help") or {}).get("requester") or {}
+    return int(requester.get("requests_sent", 0) or 0)
+
+
 class StatusPoller:
     """Latest ``manetd status`` answer of every node, polled on a thread."""
 
@@ -649,11 +656,7 @@ class TestbedRun:
         back = math.hypot(agent.x_m - sx, agent.y_m - sy)
         help_requests = 0
         if self.poller is not None:
-            for n in self.ids:
-                st = self.poller.latest(n) or {}
-                brain = st.get("brain") or {}
-                sent = brain.get("sent") or {}
-                help_requests += int(sent.get("help_request", 0) or 0)
+            help_requests = sum(help_requests_made(self.poller.latest(n) or {}) for n in self.ids)
         return {
             "scenario": self.scn.name,
             "seed": self.seed,
