@@ -10,10 +10,8 @@ import pytest
 from manetd.geometry import Pose, raycast, raycast_circles
 from manetd.jit import plain
 from manetd.sim import gap_kernel, laser_kernel
-from manetd.sim.gap_kernel import body_gaps
 from manetd.sim.kinematics import integrate_wheels
 from manetd.sim.laser import LaserModel, urg_angles_rad
-from manetd.sim.laser_kernel import cast_beams
 from manetd.sim.world import World
 
 BOX = np.array([[-5.0, -5.0, 5.0, -5.0], [5.0, -5.0, 5.0, 5.0], [5.0, 5.0, -5.0, 5.0],
@@ -186,32 +184,33 @@ def test_compiled_kernels_equal_their_plain_python_code(uniform: bool,
                                                         monkeypatch: pytest.MonkeyPatch) -> None:
     """manetd.jit compiles the kernels when numba is installed; the plain Python code
     (what runs without numba) gives the same ranges and gaps."""
-    compiled_cast, compiled_gaps = cast_beams, body_gaps
-    for mod in (laser_kernel, gap_kernel):  # the plain functions call plain helpers
-        for name, fn in list(vars(mod).items()):
-            if hasattr(fn, "py_func"):
-                monkeypatch.setattr(mod, name, plain(fn))
     rng = np.random.default_rng(7)
     angles = urg_angles_rad() if uniform else np.sort(rng.uniform(-2.0, 2.0, 300))
     sensors = np.column_stack((rng.uniform(-4, 4, (6, 2)), rng.uniform(-3, 3, 6)))
+    points = np.ascontiguousarray(sensors[:, :2])
     walls = np.vstack((BOX, rng.uniform(-5, 5, (10, 4))))
-    centres = np.vstack((sensors[:, :2], rng.uniform(-4, 4, (6, 2))))
+    centres = np.vstack((points, rng.uniform(-4, 4, (6, 2))))
     own = np.arange(6, dtype=np.intp)
     a0, da = float(angles[0]), float(angles[1] - angles[0])
-    outs = []
-    for fn in (compiled_cast, laser_kernel.cast_beams):
+
+    def run() -> tuple[np.ndarray, np.ndarray]:
         out = np.full((6, angles.size), np.inf)
-        fn(sensors, own, walls, centres, 0.06, 2.5, np.cos(angles), np.sin(angles), uniform, a0, da, out)
-        outs.append(out)
-    assert np.isfinite(outs[0]).sum() > 100
-    both_inf = np.isinf(outs[0]) & np.isinf(outs[1])
-    assert np.all(both_inf | np.isclose(outs[0], outs[1], rtol=1e-12, atol=0.0))
-    gaps = []
-    for fn in (compiled_gaps, gap_kernel.body_gaps):
+        laser_kernel.cast_beams(sensors, own, walls, centres, 0.06, 2.5, np.cos(angles),
+                                np.sin(angles), uniform, a0, da, out)
         g = np.empty(6)
-        fn(sensors[:, :2], own, walls, centres, 0.06, g)
-        gaps.append(g)
-    assert np.allclose(gaps[0], gaps[1], rtol=1e-12, atol=0.0)
+        gap_kernel.body_gaps(points, own, walls, centres, 0.06, g)
+        return out, g
+
+    ranges, gaps = run()  # compiled (if numba is there) before the helpers are swapped
+    for mod in (laser_kernel, gap_kernel):  # the plain functions, calling plain helpers
+        for name, fn in list(vars(mod).items()):
+            if hasattr(fn, "py_func"):
+                monkeypatch.setattr(mod, name, plain(fn))
+    plain_ranges, plain_gaps = run()
+    assert np.isfinite(ranges).sum() > 100
+    both_inf = np.isinf(ranges) & np.isinf(plain_ranges)
+    assert np.all(both_inf | np.isclose(ranges, plain_ranges, rtol=1e-12, atol=0.0))
+    assert np.allclose(gaps, plain_gaps, rtol=1e-12, atol=0.0)
 
 
 def test_clearances_match_a_brute_force_distance() -> None:
