@@ -303,9 +303,10 @@ class Simulation:
 
     def _poses(self) -> list[Pose]:
         """The pose every node believes it has (:meth:`_pose_of`), in roster order."""
-        poses = list(starmap(Pose, self.world.state.tolist()))
         if self.odometry is not None:
             poses = [odo.pose for odo in self.odometry]
+        else:
+            poses = list(starmap(Pose, self.world.state.tolist()))
         for i, loc in self.localizers.items():
             poses[i] = loc.pose
         return poses
