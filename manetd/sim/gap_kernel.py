@@ -9,14 +9,9 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-import numpy.typing as npt
-
 from manetd.geometry import FloatArray
 from manetd.jit import compiled
-from manetd.sim.laser_kernel import segment_distance
-
-IntArray = npt.NDArray[np.intp]
+from manetd.sim.laser_kernel import IntArray, segment_distance
 
 
 @compiled

@@ -13,12 +13,9 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
-import numpy.typing as npt
 
 from manetd.geometry import FloatArray
-from manetd.sim.laser_kernel import cast_beams
-
-IntArray = npt.NDArray[np.intp]
+from manetd.sim.laser_kernel import IntArray, cast_beams
 
 URG_FIRST_STEP = 44
 URG_LAST_STEP = 725
