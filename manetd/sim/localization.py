@@ -30,8 +30,7 @@ from manetd.geometry import FloatArray, Pose
 from manetd.loc.ekf import LineEkf
 from manetd.loc.metrics import PoseErrorStats
 from manetd.loc.params import LocParams
-from manetd.sim.kinematics import integrate_wheels
-from manetd.sim.odometry import WheelCalibration, read_wheels
+from manetd.sim.odometry import Odometry, WheelCalibration
 from manetd.worldmap import WorldMap
 
 TRACK_COLUMNS = ("t_s", "true_x_m", "true_y_m", "ekf_x_m", "ekf_y_m", "dr_x_m", "dr_y_m",
@@ -68,14 +67,9 @@ class NodeLocalizer:
                  rng: np.random.Generator, sigma_dist_1m_m: float = 0.0,
                  sigma_scale: float = 0.0, sigma_wheel_mismatch: float = 0.0) -> None:
         self.ekf = LineEkf(world_map, start, params)
-        self.dead_reckoning = start
-        self.wheel_radius_m = wheel_radius_m
-        self.axle_m = axle_m
-        self.wheel_noise = wheel_noise
-        self.sigma_dist_1m_m = sigma_dist_1m_m
-        self.calibration = WheelCalibration.draw(sigma_scale, sigma_wheel_mismatch, rng)
-        """This robot's systematic odometry error (the EKF does not know it)."""
-        self._rng = rng
+        self.odometer = Odometry(start, wheel_radius_m, axle_m, wheel_noise, rng, sigma_dist_1m_m,
+                                 sigma_scale, sigma_wheel_mismatch)
+        """The robot's wheel odometry; its pose is dead reckoning alone."""
         self.travelled_m = 0.0
         """Distance (m) the robot truly travelled: the length of its true path
         between samples (:meth:`sample`)."""
@@ -96,16 +90,24 @@ class NodeLocalizer:
         """The EKF's pose estimate (what the Brain gets)."""
         return self._pose
 
+    @property
+    def dead_reckoning(self) -> Pose:
+        """The pose from odometry alone (m, rad)."""
+        return self.odometer.pose
+
+    @property
+    def calibration(self) -> WheelCalibration:
+        """This robot's systematic odometry error (the EKF does not know it)."""
+        return self.odometer.calibration
+
     def odometry(self, left_radps: float, right_radps: float, dt_s: float) -> None:
         """One tick of true wheel speeds (rad/s) over ``dt_s`` (s): read with noise,
         predict the EKF and integrate dead reckoning with the same reading."""
-        r = self.wheel_radius_m
-        left_radps, right_radps = read_wheels(left_radps, right_radps, dt_s, r,
-                                              self.wheel_noise, self.sigma_dist_1m_m, self._rng,
-                                              self.calibration)
-        self.ekf.predict(left_radps * r * dt_s, right_radps * r * dt_s, self.axle_m)
-        self.dead_reckoning = integrate_wheels(self.dead_reckoning, left_radps, right_radps, r,
-                                               self.axle_m, dt_s)
+        odo = self.odometer
+        left_radps, right_radps = odo.read(left_radps, right_radps, dt_s)
+        r = odo.wheel_radius_m
+        self.ekf.predict(left_radps * r * dt_s, right_radps * r * dt_s, odo.axle_m)
+        odo.integrate(left_radps, right_radps, dt_s)
         self._pose = self.ekf.pose
 
     def scan(self, ranges_m: FloatArray, angles_rad: FloatArray) -> None:
@@ -157,7 +159,7 @@ class NodeLocalizer:
             "travelled_m": self.travelled_m,
             "odometry_scale_error": self.calibration.scale_error,
             "odometry_heading_drift_rad_per_m": self.calibration.heading_drift_rad_per_m(
-                self.axle_m),
+                self.odometer.axle_m),
             "scans": self.scans,
             "matched_scan_fraction": self.matched_scans / self.scans if self.scans else math.nan,
             "unhealthy_fraction": self.unhealthy_samples / n if n else math.nan,

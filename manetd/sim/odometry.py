@@ -120,10 +120,17 @@ class Odometry:
         self._rng = rng
 
     def update(self, left_radps: float, right_radps: float, dt_s: float) -> Pose:
+        """Read the true wheel speeds (rad/s) over ``dt_s`` (s) and integrate them."""
+        return self.integrate(*self.read(left_radps, right_radps, dt_s), dt_s)
+
+    def read(self, left_radps: float, right_radps: float, dt_s: float) -> tuple[float, float]:
+        """The true wheel speeds (rad/s) over ``dt_s`` (s) as this robot's encoders
+        read them (:func:`read_wheels` with its noise and calibration)."""
+        return read_wheels(left_radps, right_radps, dt_s, self.wheel_radius_m, self.wheel_noise,
+                           self.sigma_dist_1m_m, self._rng, self.calibration)
+
+    def integrate(self, left_radps: float, right_radps: float, dt_s: float) -> Pose:
         """Integrate one step of measured wheel speeds (rad/s) over ``dt_s`` (s)."""
-        left_radps, right_radps = read_wheels(left_radps, right_radps, dt_s, self.wheel_radius_m,
-                                              self.wheel_noise, self.sigma_dist_1m_m, self._rng,
-                                              self.calibration)
         self.pose = integrate_wheels(self.pose, left_radps, right_radps, self.wheel_radius_m,
                                      self.axle_m, dt_s)
         return self.pose
