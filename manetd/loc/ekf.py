@@ -232,10 +232,14 @@ class LineEkf:
         if (math.hypot(x - x0, y - y0) >= st.min_travel_m
                 or abs(wrap_angle(th - th0)) >= st.min_turn_rad):
             return True
-        P = self._P
-        tr, det = P[0, 0] + P[1, 1], P[0, 0] * P[1, 1] - P[0, 1] * P[1, 0]
-        big = 0.5 * tr + math.sqrt(max(0.25 * tr * tr - det, 0.0))
-        return bool(big > st.sigma_xy_m ** 2 or P[2, 2] > st.sigma_theta_rad ** 2)
+        return bool(self._largest_position_variance() > st.sigma_xy_m ** 2
+                    or self._P[2, 2] > st.sigma_theta_rad ** 2)
+
+    def _largest_position_variance(self) -> float:
+        """Largest eigenvalue (m^2) of the position covariance (closed form, 2 x 2)."""
+        p = self._P
+        tr, det = p[0, 0] + p[1, 1], p[0, 0] * p[1, 1] - p[0, 1] * p[1, 0]
+        return float(0.5 * tr + math.sqrt(max(0.25 * tr * tr - det, 0.0)))
 
     def _direction_info(self, lines: LineSet,
                         matched: npt.NDArray[np.bool_]) -> tuple[tuple[float, float, float],
@@ -331,9 +335,7 @@ class LineEkf:
         t1 = base[None, :] + e[:, 0:1] * gx[None, :] + e[:, 1:2] * gy[None, :]
         t2 = base[None, :] + e[:, 2:3] * gx[None, :] + e[:, 3:4] * gy[None, :]
         lo, hi = np.minimum(t1, t2), np.maximum(t1, t2)
-        p = self._P
-        tr, det = p[0, 0] + p[1, 1], p[0, 0] * p[1, 1] - p[0, 1] * p[1, 0]
-        big = 0.5 * tr + math.sqrt(max(0.25 * tr * tr - det, 0.0))
+        big = self._largest_position_variance()
         margin = self.params.matching.overlap_margin_m + 3.0 * math.sqrt(max(big, 0.0))
         inter = np.minimum(hi, ml.length_m[None, :] + margin) - np.maximum(lo, -margin)
         return np.asarray(inter >= 0.5 * (hi - lo))
