@@ -204,9 +204,8 @@ class LineEkf:
         matched_nis = nis[obs]
         info_all, info_matched = self._direction_info(lines, best >= 0)
         figures = ScanFigures(
-            lines=k, matched=int(obs.shape[0]), long_lines=int(np.count_nonzero(long_mask)),
-            long_matched=int(np.count_nonzero(long_mask & (best >= 0))),
-            nis_sum=float(matched_nis.sum()), info_all=info_all, info_matched=info_matched,
+            lines=k, matched=int(obs.shape[0]), nis_sum=float(matched_nis.sum()),
+            info_all=info_all, info_matched=info_matched,
             long_length_m=float(length[long_mask].sum()),
             long_matched_length_m=float(length[long_mask & (best >= 0)].sum()))
         self._health.record(figures, lines.invalid_returns)

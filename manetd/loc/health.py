@@ -79,15 +79,13 @@ class LocHealth:
 
 @dataclass(frozen=True, slots=True)
 class ScanFigures:
-    """What one update saw: ``lines`` extracted, ``matched``, ``long_lines`` and how
-    many of those matched, sum of the matched lines' NIS, the direction
-    information ``(xx, xy, yy)`` (1/m^2) of all and of the matched lines (rule 6),
-    and the total length (m) of the long lines and of those matched (rule 5)."""
+    """What one update saw: ``lines`` extracted, ``matched``, sum of the matched
+    lines' NIS, the direction information ``(xx, xy, yy)`` (1/m^2) of all and of the
+    matched lines (rule 6), and the total length (m) of the long lines
+    (``long_line_m``) and of those matched (rule 5)."""
 
     lines: int
     matched: int
-    long_lines: int
-    long_matched: int
     nis_sum: float
     info_all: tuple[float, float, float] = (0.0, 0.0, 0.0)
     info_matched: tuple[float, float, float] = (0.0, 0.0, 0.0)

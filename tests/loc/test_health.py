@@ -15,7 +15,7 @@ SMALL = np.diag([0.01 ** 2, 0.01 ** 2, math.radians(1.0) ** 2])
 
 def good(nis: float = 2.0) -> ScanFigures:
     """Four matched lines, two of them long, lateral and across information matched."""
-    return ScanFigures(lines=4, matched=4, long_lines=2, long_matched=2, nis_sum=4 * nis,
+    return ScanFigures(lines=4, matched=4, nis_sum=4 * nis,
                        info_all=(5000.0, 0.0, 20000.0), info_matched=(5000.0, 0.0, 20000.0),
                        long_length_m=4.0, long_matched_length_m=4.0)
 
@@ -50,7 +50,7 @@ def test_unmatched_across_lines_flag_the_weak_direction() -> None:
     lim = HealthLimits(confirm_scans=1)
     mon = HealthMonitor(lim)
     # side walls matched (y information), strong lines across (x) all unmatched
-    f = ScanFigures(lines=4, matched=2, long_lines=2, long_matched=2, nis_sum=2.0,
+    f = ScanFigures(lines=4, matched=2, nis_sum=2.0,
                     info_all=(8000.0, 0.0, 20000.0), info_matched=(0.0, 0.0, 20000.0))
     mon.record(f, 0)
     h = mon.health(SMALL)
@@ -58,13 +58,13 @@ def test_unmatched_across_lines_flag_the_weak_direction() -> None:
     assert h.weak_unmatched_frac == 1.0
     # the same with only a weak line across: not enough to judge
     mon2 = HealthMonitor(lim)
-    mon2.record(ScanFigures(4, 2, 2, 2, 2.0, (100.0, 0.0, 20000.0), (0.0, 0.0, 20000.0)), 0)
+    mon2.record(ScanFigures(4, 2, 2.0, (100.0, 0.0, 20000.0), (0.0, 0.0, 20000.0)), 0)
     assert mon2.health(SMALL).healthy
 
 
 def test_unmatched_long_lines_and_uncertainty() -> None:
     mon = HealthMonitor(HealthLimits(confirm_scans=1))
-    mon.record(ScanFigures(4, 1, 3, 0, 2.0, long_length_m=3.0, long_matched_length_m=0.0), 0)
+    mon.record(ScanFigures(4, 1, 2.0, long_length_m=3.0, long_matched_length_m=0.0), 0)
     assert "long lines' length fits no wall" in mon.health(SMALL).reason
     mon.restart()
     mon.record(good(), 0)
@@ -78,12 +78,12 @@ def test_unmatched_share_is_by_length() -> None:
     the long wall unmatched does (three long lines each time)."""
     lim = HealthLimits(confirm_scans=1)
     spurious = HealthMonitor(lim)
-    spurious.record(ScanFigures(3, 2, 3, 1, 2.0, long_length_m=6.0,
+    spurious.record(ScanFigures(3, 2, 2.0, long_length_m=6.0,
                                 long_matched_length_m=5.0), 0)
     h = spurious.health(SMALL)
     assert h.healthy and h.unmatched_frac == pytest.approx(1.0 / 6.0)
     wall_off = HealthMonitor(lim)
-    wall_off.record(ScanFigures(3, 2, 3, 2, 2.0, long_length_m=6.0,
+    wall_off.record(ScanFigures(3, 2, 2.0, long_length_m=6.0,
                                 long_matched_length_m=1.0), 0)
     h = wall_off.health(SMALL)
     assert not h.healthy and h.unmatched_frac == pytest.approx(5.0 / 6.0)
@@ -94,6 +94,6 @@ def test_no_match_for_long_enough_is_odometry_only() -> None:
     mon = HealthMonitor(lim)
     mon.record(good(), 0)
     for i in range(4):
-        mon.record(ScanFigures(3, 0, 1, 0, 0.0), 0)
+        mon.record(ScanFigures(3, 0, 0.0), 0)
         assert (mon.health(SMALL).mode == "odometry") == (i == 3)
     assert "no map line matched for 4 scans" in mon.health(SMALL).reason
