@@ -184,7 +184,8 @@ class KheperaWheels:
         st = self.driver.stats
         return {"url": self.driver.url, "firmware": self.driver.firmware, "commands": self.commands,
                 "protocol_errors": st.protocol_errors, "timeouts": st.timeouts,
-                "watchdog_stops": st.watchdog_stops, "failures": self.failures,
+                "watchdog_stops": st.watchdog_stops, "refused_commands": st.refused_commands,
+                "failures": self.failures,
                 "healthy": self.healthy(), "last_error": self.last_error or st.last_error}
 
 

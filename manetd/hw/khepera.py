@@ -10,9 +10,12 @@ and picks the unit factors from it (speed units per m/s, m per encoder count;
 both overridable in :class:`KheperaConfig`), stops the wheels, enables the
 ultrasound sensors and takes the encoder reference for odometry. ``set_speeds``
 takes wheel speeds in m/s, scales both together to the speed limit (keeping the
-curvature) and sends ``D``. A watchdog thread sends zero speed when no fresh
-command came within ``watchdog_timeout_s`` (default 0.5 s); ``close()``, a serial
-error and interpreter exit stop the wheels too.
+curvature) and sends ``D``; a speed that is not finite, or units beyond the motor's
+top speed (:data:`MOTOR_MAX_SPEED_MPS`), are refused at the encoder
+(:class:`KheperaCommandRefusedError`, counted) and the wheels stopped instead. A
+watchdog thread sends zero speed when no fresh command came within
+``watchdog_timeout_s`` (default 0.5 s); ``close()``, a serial error and interpreter
+exit stop the wheels too. Factor and limit ranges: :class:`KheperaConfig`.
 """
 
 from __future__ import annotations
@@ -21,6 +24,7 @@ import asyncio
 import atexit
 import contextlib
 import logging
+import math
 import re
 import termios
 import threading
@@ -33,6 +37,7 @@ import serial
 
 from manetd.geometry import Pose
 from manetd.hw.odometry import EncoderOdometry
+from manetd.yamlconf import ConfigError
 
 _log = logging.getLogger(__name__)
 
@@ -47,6 +52,27 @@ _INT_RE = re.compile(rb"-?[0-9]{1,11}")
 INT32_MIN, INT32_MAX = -(1 << 31), (1 << 31) - 1
 MAX_REPLY_BYTES = 512
 
+SPEED_UNITS_PER_MPS_OLD = 144010.0
+"""Speed units per m/s of firmware < 3 (144.01 per mm/s)."""
+SPEED_UNITS_PER_MPS_NEW = 218720.0
+"""Speed units per m/s of firmware >= 3 (218.72 per mm/s)."""
+M_PER_COUNT_OLD = 0.04629e-3
+"""Wheel travel per encoder count (m), firmware < 3."""
+M_PER_COUNT_NEW = 0.03068e-3
+"""Wheel travel per encoder count (m), firmware >= 3."""
+MOTOR_MAX_SPEED_MPS = 48000 / SPEED_UNITS_PER_MPS_OLD
+"""The motors' top wheel speed (m/s, 0.333): the firmware's open-loop limit, 48000
+units of firmware < 3."""
+MOTOR_MIN_SPEED_MPS = 2000 / SPEED_UNITS_PER_MPS_OLD
+"""The slowest regulated wheel speed (m/s, 0.0139): 2000 units of firmware < 3."""
+SPEED_UNITS_PER_MPS_RANGE = (0.5 * SPEED_UNITS_PER_MPS_OLD, 2.0 * SPEED_UNITS_PER_MPS_NEW)
+"""Accepted speed factors (units per m/s): half the old firmware's to twice the new one's."""
+M_PER_COUNT_RANGE = (0.5 * M_PER_COUNT_NEW, 2.0 * M_PER_COUNT_OLD)
+"""Accepted encoder factors (m per count): half the new firmware's to twice the old one's."""
+MAX_SPEED_UNITS = round(MOTOR_MAX_SPEED_MPS * SPEED_UNITS_PER_MPS_RANGE[1])
+"""Largest wheel speed :func:`set_speed_command` puts on the wire (units): the motor's
+top speed at the largest accepted speed factor."""
+
 T = TypeVar("T")
 
 
@@ -60,6 +86,11 @@ class KheperaUnknownCommandError(KheperaProtocolError):
 
 class KheperaError(Exception):
     """The robot cannot be used: port error, timeout, bad reply during a command."""
+
+
+class KheperaCommandRefusedError(KheperaError):
+    """A wheel command was not sent: not finite, or outside the wire's speed range.
+    The driver counts it (``KheperaStats.refused_commands``) and stops the wheels."""
 
 
 # -- codec -------------------------------------------------------------------------
@@ -83,9 +114,17 @@ def encode_command(letter: str, *args: int | str) -> bytes:
     return ",".join(parts).encode("ascii") + b"\n"
 
 
-def set_speed_command(left_units: int, right_units: int) -> bytes:
-    """``D,l<left>,l<right>`` (speed units of the firmware)."""
-    return f"D,l{int(left_units)},l{int(right_units)}\n".encode("ascii")
+def set_speed_command(left_units: int, right_units: int, limit_units: int = MAX_SPEED_UNITS) -> bytes:
+    """``D,l<left>,l<right>`` (speed units of the firmware). Refuses (raises
+    :class:`KheperaProtocolError`) a speed that is not an integer or beyond
+    ``limit_units`` either way (at most :data:`MAX_SPEED_UNITS`)."""
+    limit = min(limit_units, MAX_SPEED_UNITS)
+    for side, units in (("left", left_units), ("right", right_units)):
+        if isinstance(units, bool) or not isinstance(units, int):
+            raise KheperaProtocolError(f"D: {side} speed {units!r} is not an integer")
+        if not -limit <= units <= limit:
+            raise KheperaProtocolError(f"D: {side} speed {units} units is beyond +-{limit}")
+    return f"D,l{left_units},l{right_units}\n".encode("ascii")
 
 
 def parse_reply(line: bytes, letter: str) -> list[bytes]:
@@ -188,37 +227,97 @@ def parse_battery(line: bytes) -> int:
 # -- configuration ------------------------------------------------------------------
 
 
+_FACTOR_WHY = "the Khepera III's known factors, halved and doubled"
+#: (least, largest, unit, why) of every factor and limit of :class:`KheperaConfig`.
+KHEPERA_RANGES: dict[str, tuple[float, float, str, str]] = {
+    "speed_units_per_mps": (*SPEED_UNITS_PER_MPS_RANGE, "units per m/s",
+                            f"{_FACTOR_WHY} (144010 firmware < 3, 218720 firmware >= 3)"),
+    "speed_units_per_mps_old": (*SPEED_UNITS_PER_MPS_RANGE, "units per m/s",
+                                f"{_FACTOR_WHY} (144010 firmware < 3)"),
+    "speed_units_per_mps_new": (*SPEED_UNITS_PER_MPS_RANGE, "units per m/s",
+                                f"{_FACTOR_WHY} (218720 firmware >= 3)"),
+    "m_per_count": (*M_PER_COUNT_RANGE, "m",
+                    f"{_FACTOR_WHY} (4.629e-05 firmware < 3, 3.068e-05 firmware >= 3)"),
+    "m_per_count_old": (*M_PER_COUNT_RANGE, "m", f"{_FACTOR_WHY} (4.629e-05 firmware < 3)"),
+    "m_per_count_new": (*M_PER_COUNT_RANGE, "m", f"{_FACTOR_WHY} (3.068e-05 firmware >= 3)"),
+    "max_wheel_speed_mps": (MOTOR_MIN_SPEED_MPS, MOTOR_MAX_SPEED_MPS, "m/s",
+                            "the motors' regulated minimum to their open-loop top speed"),
+    "wheel_diameter_m": (0.0205, 0.082, "m", "the 41 mm wheel, halved and doubled"),
+    "axle_m": (0.04425, 0.177, "m", "the 88.5 mm axle, halved and doubled"),
+    "watchdog_timeout_s": (0.05, 5.0, "s",
+                           "shorter stops the wheels between 20 Hz commands; longer lets a "
+                           "robot without a controller drive on for metres"),
+    "command_timeout_s": (0.01, 2.0, "s",
+                          "a reply takes ~2 ms at 115200 baud; longer blocks the wheel worker"),
+    "max_skipped_lines": (0, 64, "lines", "noise lines skipped before a reply"),
+    "battery_scale": (1e-6, 1e3, "SI per raw unit", "a scale <= 0 would flip or hide the value"),
+}
+
+
 @dataclass(frozen=True)
 class KheperaConfig:
     """Geometry, unit factors and timings (SI). Sources disagree on the geometry and
-    the factors depend on the firmware: calibrate, and override here."""
+    the factors depend on the firmware: calibrate, and override here.
+
+    Ranges (:data:`KHEPERA_RANGES`, checked by :meth:`validate`, which the YAML
+    loader and :class:`KheperaDriver` call): a wrong factor must not reverse or
+    over-drive the wheels.
+
+    - speed factors (``speed_units_per_mps*``): 72005 .. 437440 units per m/s, half
+      the old firmware's 144010 to twice the new one's 218720;
+    - encoder factors (``m_per_count*``): 1.534e-05 .. 9.258e-05 m, half the new
+      firmware's 3.068e-05 to twice the old one's 4.629e-05;
+    - ``max_wheel_speed_mps``: 0.0139 .. 0.333 m/s, the motors' regulated minimum
+      (2000 units) to their open-loop top speed (48000 units, firmware < 3 units);
+    - ``wheel_diameter_m`` 0.0205 .. 0.082 m and ``axle_m`` 0.04425 .. 0.177 m: the
+      41 mm wheel and 88.5 mm axle, halved and doubled;
+    - ``watchdog_timeout_s`` 0.05 .. 5 s, ``command_timeout_s`` 0.01 .. 2 s,
+      ``max_skipped_lines`` 0 .. 64, each ``battery_scale`` 1e-6 .. 1e3.
+    """
 
     baudrate: int = field(default=115200, metadata={"gt": 0})
-    wheel_diameter_m: float = field(default=0.041, metadata={"gt": 0.0, "unit": "m"})
-    axle_m: float = field(default=0.0885, metadata={"gt": 0.0, "unit": "m"})
-    new_units_from_firmware: int = field(default=3, metadata={"doc": "first version of new units"})
-    speed_units_per_mps_old: float = field(default=144010.0, metadata={"gt": 0.0})
-    speed_units_per_mps_new: float = field(default=218720.0, metadata={"gt": 0.0})
-    m_per_count_old: float = field(default=0.04629e-3, metadata={"gt": 0.0, "unit": "m"})
-    m_per_count_new: float = field(default=0.03068e-3, metadata={"gt": 0.0, "unit": "m"})
+    wheel_diameter_m: float = field(default=0.041, metadata={"unit": "m"})
+    axle_m: float = field(default=0.0885, metadata={"unit": "m"})
+    new_units_from_firmware: int = field(default=3, metadata={"ge": 0,
+                                                               "doc": "first version of new units"})
+    speed_units_per_mps_old: float = SPEED_UNITS_PER_MPS_OLD
+    speed_units_per_mps_new: float = SPEED_UNITS_PER_MPS_NEW
+    m_per_count_old: float = field(default=M_PER_COUNT_OLD, metadata={"unit": "m"})
+    m_per_count_new: float = field(default=M_PER_COUNT_NEW, metadata={"unit": "m"})
     speed_units_per_mps: float | None = None
     m_per_count: float | None = None
-    max_wheel_speed_mps: float = field(default=0.298, metadata={"gt": 0.0, "unit": "m/s"})
+    max_wheel_speed_mps: float = field(default=0.298, metadata={"unit": "m/s"})
     encoder_bits: int = field(default=32, metadata={"ge": 8, "le": 64})
-    watchdog_timeout_s: float = field(default=0.5, metadata={"gt": 0.0, "unit": "s"})
-    command_timeout_s: float = field(default=0.3, metadata={"gt": 0.0, "unit": "s"})
-    max_skipped_lines: int = field(default=8, metadata={"ge": 0})
+    watchdog_timeout_s: float = field(default=0.5, metadata={"unit": "s"})
+    command_timeout_s: float = field(default=0.3, metadata={"unit": "s"})
+    max_skipped_lines: int = 8
     enable_all_ultrasound: bool = True
     #: Scale of each ``V,k`` raw value to SI (V, A, A, mAh, degC, %): assumed, calibrate.
     battery_scale: tuple[float, float, float, float, float, float] = (
         0.001, 0.001, 0.001, 1.0, 0.1, 1.0)
 
+    def validate(self) -> None:
+        """Every factor and limit within :data:`KHEPERA_RANGES`; a
+        :class:`~manetd.yamlconf.ConfigError` names the key, the range and why."""
+        for key, (lo, hi, unit, why) in KHEPERA_RANGES.items():
+            value = getattr(self, key)
+            items = value if isinstance(value, tuple) else (value,)
+            for i, v in enumerate(items):
+                if v is None or ((isinstance(v, int) or math.isfinite(v)) and lo <= v <= hi):
+                    continue
+                name = f"{key}[{i}]" if isinstance(value, tuple) else key
+                raise ConfigError("", name, f"must be in [{lo:.6g}, {hi:.6g}] {unit}, got {v!r}",
+                                  f"{why}; calibrate, or leave it out for the default")
+
     def factors(self, firmware: int) -> tuple[float, float]:
         """(speed units per m/s, m per count) for firmware ``firmware``."""
         new = firmware >= self.new_units_from_firmware
-        su = self.speed_units_per_mps or (self.speed_units_per_mps_new if new
-                                          else self.speed_units_per_mps_old)
-        mpc = self.m_per_count or (self.m_per_count_new if new else self.m_per_count_old)
+        su = self.speed_units_per_mps
+        if su is None:
+            su = self.speed_units_per_mps_new if new else self.speed_units_per_mps_old
+        mpc = self.m_per_count
+        if mpc is None:
+            mpc = self.m_per_count_new if new else self.m_per_count_old
         return su, mpc
 
 
@@ -241,6 +340,7 @@ class KheperaStats:
     timeouts: int = 0
     skipped_lines: int = 0
     watchdog_stops: int = 0
+    refused_commands: int = 0
     last_error: str = ""
 
 
@@ -267,10 +367,12 @@ class KheperaDriver:
                  clock: Callable[[], float] = time.monotonic) -> None:
         self.url = url
         self.config = config or KheperaConfig()
+        self.config.validate()
         self.clock = clock
         self.stats = KheperaStats()
         self.firmware: tuple[int, int] | None = None
         self.speed_units_per_mps, self.m_per_count = self.config.factors(0)
+        self.speed_limit_units = round(MOTOR_MAX_SPEED_MPS * self.speed_units_per_mps)
         self.odometry: EncoderOdometry | None = None
         self._port: serial.SerialBase | None = None
         self._lock = threading.RLock()
@@ -297,6 +399,7 @@ class KheperaDriver:
             atexit.register(self.close)
             self.firmware = parse_version(self.transact(b"B\n", "B"))
             self.speed_units_per_mps, self.m_per_count = self.config.factors(self.firmware[0])
+            self.speed_limit_units = round(MOTOR_MAX_SPEED_MPS * self.speed_units_per_mps)
             self.stop()
             if self.config.enable_all_ultrasound:
                 try:
@@ -365,15 +468,38 @@ class KheperaDriver:
 
     # -- motion -----------------------------------------------------------------
 
-    def set_speeds(self, left_mps: float, right_mps: float) -> tuple[int, int]:
-        """Wheel speeds (m/s), scaled together to ``max_wheel_speed_mps``; returns the
-        speed units sent. A fresh command for the watchdog."""
+    def speed_request(self, left_mps: float, right_mps: float) -> tuple[bytes, int, int]:
+        """The ``D`` line and its (left, right) units for wheel speeds (m/s), scaled together to
+        ``max_wheel_speed_mps``; :class:`KheperaCommandRefusedError` when a speed is not
+        finite or the units would pass the motor's top speed."""
+        if not (math.isfinite(left_mps) and math.isfinite(right_mps)):
+            raise KheperaCommandRefusedError(f"{self.url}: wheel speeds ({left_mps!r}, {right_mps!r}) "
+                                        "m/s are not finite")
         lm, rm = saturate(left_mps, right_mps, self.config.max_wheel_speed_mps)
         lu = round(lm * self.speed_units_per_mps)
         ru = round(rm * self.speed_units_per_mps)
+        try:
+            return set_speed_command(lu, ru, self.speed_limit_units), lu, ru
+        except KheperaProtocolError as exc:
+            raise KheperaCommandRefusedError(f"{self.url}: {exc}") from exc
+
+    def set_speeds(self, left_mps: float, right_mps: float) -> tuple[int, int]:
+        """Wheel speeds (m/s), scaled together to ``max_wheel_speed_mps``; returns the
+        speed units sent. A fresh command for the watchdog. A refused command
+        (:meth:`speed_request`) is counted and stops the wheels."""
         with self._lock:
             try:
-                self.transact(set_speed_command(lu, ru), "D")
+                request, lu, ru = self.speed_request(left_mps, right_mps)
+            except KheperaCommandRefusedError as exc:
+                self.stats.refused_commands += 1
+                self.stats.last_error = str(exc)
+                try:
+                    self.stop()
+                except KheperaError:
+                    self._emergency_stop()
+                raise
+            try:
+                self.transact(request, "D")
             except KheperaError:
                 self._emergency_stop()
                 raise

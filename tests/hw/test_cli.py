@@ -100,7 +100,7 @@ def test_configs_load_through_yamlconf() -> None:
     assert k.axle_m == 0.0886 and k.watchdog_timeout_s == 0.3
     u = build(UrgConfig, {"start_step": 100, "end_step": 600}, "robot.yaml", "laser")
     assert (u.start_step, u.end_step) == (100, 600)
-    with pytest.raises(ConfigError, match=r"base\.axle_m: must be > 0"):
+    with pytest.raises(ConfigError, match=r"base\.axle_m: must be in \[0\.04425, 0\.177\] m, got -1\.0"):
         build(KheperaConfig, {"axle_m": -1.0}, "robot.yaml", "base")
 
 

@@ -86,7 +86,7 @@ def test_unit_factors_follow_firmware() -> None:
     c = KheperaConfig()
     assert c.factors(2) == (144010.0, 0.04629e-3)
     assert c.factors(3) == (218720.0, 0.03068e-3)
-    assert KheperaConfig(speed_units_per_mps=1000.0).factors(2)[0] == 1000.0
+    assert KheperaConfig(speed_units_per_mps=200000.0).factors(2)[0] == 200000.0
 
 
 # -- odometry -----------------------------------------------------------------------
