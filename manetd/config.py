@@ -51,6 +51,7 @@ from manetd.hw.urg import UrgConfig
 from manetd.loc.params import LocParams
 from manetd.mission.params import BrainParams
 from manetd.yamlconf import ConfigError, load_file
+from manetd.yamlstrict import quote
 
 NodeKind = Literal["base", "agent", "robot"]
 LaserBackend = Literal["urg", "sim", "none"]
@@ -90,17 +91,17 @@ class TeamSection:
             try:
                 canonical = str(ipaddress.ip_address(addr))
             except ValueError as exc:
-                raise ConfigError("", f"roster.{node}", f"{addr!r} is not an IPv4 or IPv6 address",
+                raise ConfigError("", f"roster.{node}", f"{quote(addr)} is not an IPv4 or IPv6 address",
                                   "write the node's mesh address, e.g. 10.42.0.11") from exc
             if canonical in seen:
                 raise ConfigError("", f"roster.{node}",
-                                  f"address {addr} is also the address of {seen[canonical]!r}",
+                                  f"address {quote(addr)} is also the address of {quote(seen[canonical])}",
                                   "give every node its own address")
             seen[canonical] = node
         for key in ("base", "agent"):
             value = getattr(self, key)
             if value not in self.roster:
-                raise ConfigError("", key, f"{value!r} is not in the roster",
+                raise ConfigError("", key, f"{quote(value)} is not in the roster",
                                   f"add '{value}: ADDRESS' to team.roster or fix team.{key}")
         if self.base == self.agent:
             raise ConfigError("", "agent", "is the same node as the base", "name two different nodes")
@@ -161,7 +162,7 @@ class BeaconSection:
             try:
                 ipaddress.ip_address(self.bind_address)
             except ValueError as exc:
-                raise ConfigError("", "bind_address", f"{self.bind_address!r} is not an IP address",
+                raise ConfigError("", "bind_address", f"{quote(self.bind_address)} is not an IP address",
                                   "leave it empty to bind the roster address") from exc
 
 
@@ -291,17 +292,17 @@ class DaemonConfig:
     def validate(self) -> None:
         nid, kind = self.node.id, self.node.kind
         if nid not in self.team.roster:
-            raise ConfigError("", "node.id", f"{nid!r} is not in team.roster",
+            raise ConfigError("", "node.id", f"{quote(nid)} is not in team.roster",
                               f"add '{nid}: ADDRESS' to team.roster")
         if kind == "base" and nid != self.team.base:
-            raise ConfigError("", "node.kind", f"kind base but team.base is {self.team.base!r}",
+            raise ConfigError("", "node.kind", f"kind base but team.base is {quote(self.team.base)}",
                               f"set team.base: {nid} or node.kind: robot")
         if kind == "agent" and nid != self.team.agent:
-            raise ConfigError("", "node.kind", f"kind agent but team.agent is {self.team.agent!r}",
+            raise ConfigError("", "node.kind", f"kind agent but team.agent is {quote(self.team.agent)}",
                               f"set team.agent: {nid} or node.kind: robot")
         if kind == "robot" and nid in (self.team.base, self.team.agent):
             role = "base" if nid == self.team.base else "agent"
-            raise ConfigError("", "node.kind", f"{nid!r} is the team's {role} but kind is robot",
+            raise ConfigError("", "node.kind", f"{quote(nid)} is the team's {role} but kind is robot",
                               f"set node.kind: {role}")
         if self.waypoints and kind != "agent":
             raise ConfigError("", "waypoints", f"only the agent follows waypoints (this is a {kind})",
@@ -310,7 +311,7 @@ class DaemonConfig:
             for name in (dest, hop):
                 if name not in self.team.roster:
                     raise ConfigError("", f"mesh.routing.static_routes.{dest}",
-                                      f"{name!r} is not in team.roster", "use roster names")
+                                      f"{quote(name)} is not in team.roster", "use roster names")
         if self.beacons.bind_address:
             own = ipaddress.ip_address(self.team.roster[nid])
             if ipaddress.ip_address(self.beacons.bind_address).version != own.version:

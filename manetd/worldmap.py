@@ -21,6 +21,7 @@ import numpy as np
 
 from manetd.geometry import FloatArray, distance_to_segments
 from manetd.yamlconf import ConfigError, read_yaml
+from manetd.yamlstrict import quote
 
 
 @dataclass(frozen=True)
@@ -68,7 +69,7 @@ def parse_map(data: object, source: str) -> WorldMap:
             isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
             for v in w)
         if not ok:
-            raise ConfigError(source, f"walls[{i}]", f"expected [x1, y1, x2, y2] in m, got {w!r}")
+            raise ConfigError(source, f"walls[{i}]", f"expected [x1, y1, x2, y2] in m, got {quote(w)}")
         rows.append([float(v) for v in w])
     name = data.get("name", Path(source).stem)
     if not isinstance(name, str):

@@ -8,6 +8,10 @@ scenario, map). A dataclass field may carry range limits in its metadata::
 Supported field types: ``int``, ``float``, ``bool``, ``str``, ``Enum`` subclasses
 (by name, case-insensitive, or by value), ``Literal[...]``, ``X | None``,
 ``tuple[X, ...]``, fixed ``tuple[X, Y]``, ``dict[str, X]`` and nested dataclasses.
+
+Files are parsed by :mod:`manetd.yamlstrict` (YAML 1.2 numbers and booleans,
+duplicate keys refused, bounded nesting and alias expansion) and are at most
+:data:`MAX_FILE_BYTES` long; an error message quotes a value in bounded length.
 """
 
 from __future__ import annotations
@@ -15,6 +19,8 @@ from __future__ import annotations
 import dataclasses
 import enum
 import math
+import os
+import stat
 import types
 import typing
 from collections.abc import Mapping
@@ -23,7 +29,14 @@ from typing import Any, TypeVar
 
 import yaml
 
+from manetd.yamlstrict import DuplicateKey, LimitExceeded, load_text, quote
+
 T = TypeVar("T")
+
+MAX_FILE_BYTES = 1 << 20
+"""Largest configuration, scenario or map file read (bytes; pyyaml parses ~0.1-1 MB/s)."""
+MAX_KEY_CHARS = 120
+"""Longest key path an error message names (characters)."""
 
 
 class ConfigError(ValueError):
@@ -31,6 +44,8 @@ class ConfigError(ValueError):
 
     def __init__(self, source: str, key: str, problem: str, fix: str = "") -> None:
         self.source = source
+        if len(key) > MAX_KEY_CHARS:
+            key = key[:MAX_KEY_CHARS] + "..."
         self.key = key or "<top>"
         self.problem = problem
         self.fix = fix
@@ -41,18 +56,42 @@ class ConfigError(ValueError):
 
 
 def read_yaml(path: str | Path) -> Any:
-    """Parse a YAML file; a syntax error or a missing file becomes a :class:`ConfigError`."""
+    """Parse a YAML file (:func:`manetd.yamlstrict.load_text`); a missing, unreadable,
+    oversized or non-UTF-8 file, a syntax error and a document past the parser's
+    bounds all become a :class:`ConfigError`."""
     p = Path(path)
+    src = str(p)
     try:
-        text = p.read_text(encoding="utf-8")
+        with open(p, "rb") as f:
+            if not stat.S_ISREG(os.fstat(f.fileno()).st_mode):
+                raise ConfigError(src, "", "cannot read file: not a regular file",
+                                  "name a YAML file")
+            raw = f.read(MAX_FILE_BYTES + 1)
     except OSError as exc:
-        raise ConfigError(str(p), "", f"cannot read file: {exc.strerror}", "check the path") from exc
+        raise ConfigError(src, "", f"cannot read file: {exc.strerror}", "check the path") from exc
+    if len(raw) > MAX_FILE_BYTES:
+        raise ConfigError(src, "", f"file larger than {MAX_FILE_BYTES} bytes", "check the path")
     try:
-        return yaml.safe_load(text)
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(src, "", f"not UTF-8 text (byte {exc.start})", "save the file as UTF-8") from exc
+    try:
+        return load_text(text)
+    except DuplicateKey as exc:
+        raise ConfigError(src, exc.key_path, f"given twice{_where(exc.problem_mark)}, first"
+                          f"{_where(exc.context_mark)}", "give each key once") from exc
+    except LimitExceeded as exc:
+        raise ConfigError(src, exc.key_path, f"{exc.problem}{_where(exc.problem_mark)}",
+                          exc.fix) from exc
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
-        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
-        raise ConfigError(str(p), "", f"not valid YAML{where}", "fix the syntax") from exc
+        problem = getattr(exc, "problem", None)
+        what = f": {problem[:200]}" if isinstance(problem, str) else ""
+        raise ConfigError(src, "", f"not valid YAML{_where(mark)}{what}", "fix the syntax") from exc
+
+
+def _where(mark: yaml.Mark | None) -> str:
+    return f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
 
 
 def load_file(cls: type[T], path: str | Path) -> T:
@@ -68,7 +107,14 @@ def build(cls: type[T], data: Any, source: str, key: str = "") -> T:
 def _join(key: str, sub: str | int) -> str:
     if isinstance(sub, int):
         return f"{key}[{sub}]"
+    if len(sub) > MAX_KEY_CHARS:
+        sub = sub[:MAX_KEY_CHARS] + "..."
     return f"{key}.{sub}" if key else sub
+
+
+def _key_name(k: object) -> str:
+    """A mapping key as a key path names it."""
+    return k if isinstance(k, str) else quote(k)
 
 
 def _type_name(tp: Any) -> str:
@@ -93,7 +139,7 @@ def _convert(tp: Any, value: Any, source: str, key: str) -> Any:
         raise ConfigError(source, key, "; ".join(errors))
     if origin is typing.Literal:
         if value not in args:
-            raise ConfigError(source, key, f"{value!r} is not one of {list(args)}",
+            raise ConfigError(source, key, f"{quote(value)} is not one of {list(args)}",
                               f"use one of {', '.join(map(str, args))}")
         return value
     if dataclasses.is_dataclass(tp) and isinstance(tp, type):
@@ -105,7 +151,7 @@ def _convert(tp: Any, value: Any, source: str, key: str) -> Any:
         for m in tp:
             if m.value == value:
                 return m
-        raise ConfigError(source, key, f"{value!r} is not a valid {tp.__name__}",
+        raise ConfigError(source, key, f"{quote(value)} is not a valid {tp.__name__}",
                           f"use one of {', '.join(m.name.lower() for m in tp)}")
     if origin is tuple or origin is list:
         if not isinstance(value, list | tuple):
@@ -124,27 +170,32 @@ def _convert(tp: Any, value: Any, source: str, key: str) -> Any:
             raise ConfigError(source, key, f"expected a mapping, got {type(value).__name__}",
                               "write 'name: value' pairs")
         kt, vt = args if args else (Any, Any)
-        return {_convert(kt, k, source, key): _convert(vt, v, source, _join(key, str(k)))
+        return {_convert(kt, k, source, key): _convert(vt, v, source, _join(key, _key_name(k)))
                 for k, v in value.items()}
     if tp is bool:
         if not isinstance(value, bool):
-            raise ConfigError(source, key, f"expected true or false, got {value!r}", "write true or false")
+            raise ConfigError(source, key, f"expected true or false, got {quote(value)}",
+                              "write true or false")
         return value
     if tp is int:
         if isinstance(value, bool) or not isinstance(value, int):
-            raise ConfigError(source, key, f"expected an integer, got {value!r}", "write a whole number")
+            raise ConfigError(source, key, f"expected an integer, got {quote(value)}", "write a whole number")
         return value
     if tp is float:
         if isinstance(value, bool) or not isinstance(value, int | float):
-            raise ConfigError(source, key, f"expected a number, got {value!r}", "write a number, e.g. 0.5")
-        f = float(value)
+            raise ConfigError(source, key, f"expected a number, got {quote(value)}",
+                              "write a number, e.g. 0.5")
+        try:
+            f = float(value)
+        except OverflowError:
+            f = math.inf
         if not math.isfinite(f):
-            raise ConfigError(source, key, f"expected a finite number, got {value!r}",
+            raise ConfigError(source, key, f"expected a finite number, got {quote(value)}",
                               "write a finite number (not nan or inf)")
         return f
     if tp is str:
         if not isinstance(value, str):
-            raise ConfigError(source, key, f"expected a string, got {value!r}", "write quoted text")
+            raise ConfigError(source, key, f"expected a string, got {quote(value)}", "write quoted text")
         return value
     raise ConfigError(source, key, f"unsupported field type {_type_name(tp)}")
 
@@ -153,17 +204,18 @@ def _check_range(meta: Mapping[str, Any], value: Any, source: str, key: str) -> 
     if value is None or not isinstance(value, int | float) or isinstance(value, bool):
         return
     unit = f" {meta['unit']}" if "unit" in meta else ""
+    got = quote(value)
     if "gt" in meta and not value > meta["gt"]:
-        raise ConfigError(source, key, f"must be > {meta['gt']}{unit}, got {value}",
+        raise ConfigError(source, key, f"must be > {meta['gt']}{unit}, got {got}",
                           f"set a value above {meta['gt']}")
     if "ge" in meta and not value >= meta["ge"]:
-        raise ConfigError(source, key, f"must be >= {meta['ge']}{unit}, got {value}",
+        raise ConfigError(source, key, f"must be >= {meta['ge']}{unit}, got {got}",
                           f"set a value of at least {meta['ge']}")
     if "le" in meta and not value <= meta["le"]:
-        raise ConfigError(source, key, f"must be <= {meta['le']}{unit}, got {value}",
+        raise ConfigError(source, key, f"must be <= {meta['le']}{unit}, got {got}",
                           f"set a value of at most {meta['le']}")
     if "lt" in meta and not value < meta["lt"]:
-        raise ConfigError(source, key, f"must be < {meta['lt']}{unit}, got {value}",
+        raise ConfigError(source, key, f"must be < {meta['lt']}{unit}, got {got}",
                           f"set a value below {meta['lt']}")
 
 
@@ -177,9 +229,9 @@ def _convert_dataclass(cls: type, value: Any, source: str, key: str) -> Any:
     unknown = [k for k in value if k not in fields]
     if unknown:
         k = unknown[0]
-        close = [n for n in fields if n.startswith(str(k)[:3])]
+        close = [n for n in fields if n.startswith(_key_name(k)[:3])]
         hint = f"did you mean {close[0]!r}?" if close else f"known keys: {', '.join(fields)}"
-        raise ConfigError(source, _join(key, str(k)), "unknown key", hint)
+        raise ConfigError(source, _join(key, _key_name(k)), "unknown key", hint)
     kwargs: dict[str, Any] = {}
     for name, f in fields.items():
         sub = _join(key, name)

@@ -24,6 +24,7 @@ from manetd.sim.routing import RoutingTimers
 from manetd.sim.world import BodyGeometry
 from manetd.worldmap import WorldMap, load_map
 from manetd.yamlconf import ConfigError, build, read_yaml
+from manetd.yamlstrict import quote
 
 
 @dataclass(frozen=True)
@@ -169,7 +170,7 @@ class Scenario:
             if not nid:
                 raise ConfigError("", key, "empty node id", "give every node a name")
             if nid in seen:
-                raise ConfigError("", key, f"node id {nid!r} already used by {seen[nid]}",
+                raise ConfigError("", key, f"node id {quote(nid)} already used by {seen[nid]}",
                                   "give every node its own name")
             seen[nid] = key
         if self.tick_s > self.duration_s:
@@ -229,7 +230,7 @@ def loc_params(scn: Scenario, source: str) -> LocParams | None:
     if scn.odometry.pose_source != "ekf":
         if scn.localization:
             raise ConfigError(source, "localization", "given but odometry.pose_source is "
-                              f"{scn.odometry.pose_source!r}, so it would be ignored",
+                              f"{quote(scn.odometry.pose_source)}, so it would be ignored",
                               "set odometry.pose_source: ekf or remove localization")
         return None
     data = dict(scn.localization)
@@ -251,7 +252,7 @@ def check_geometry(scn: Scenario, wmap: WorldMap, source: str) -> None:
     starts += [(f"robots[{i}].start", rb.start[0], rb.start[1]) for i, rb in enumerate(scn.robots)]
     for key, x, y in starts:
         if not wmap.contains(x, y):
-            raise ConfigError(source, key, f"({x}, {y}) is outside the map {wmap.name!r} "
+            raise ConfigError(source, key, f"({x}, {y}) is outside the map {quote(wmap.name)} "
                               f"(bounds {_fmt_bounds(wmap)})", "move it inside the walls")
         c = wmap.clearance(x, y)
         if c < r:
@@ -267,7 +268,7 @@ def check_geometry(scn: Scenario, wmap: WorldMap, source: str) -> None:
     for i, (x, y) in enumerate(scn.agent.waypoints):
         key = f"agent.waypoints[{i}]"
         if not wmap.contains(x, y):
-            raise ConfigError(source, key, f"({x}, {y}) is outside the map {wmap.name!r} "
+            raise ConfigError(source, key, f"({x}, {y}) is outside the map {quote(wmap.name)} "
                               f"(bounds {_fmt_bounds(wmap)})", "put waypoints inside the map")
         if wmap.clearance(x, y) < r:
             raise ConfigError(source, key, f"({x}, {y}) is inside a wall",
@@ -287,7 +288,7 @@ def parse_scenario(data: Any, source: str, base_dir: Path) -> LoadedScenario:
         wmap = load_map(map_path)
     except ConfigError as exc:
         if exc.key == "<top>" and "cannot read" in exc.problem:
-            raise ConfigError(source, "map", f"{scn.map!r}: {exc.problem}",
+            raise ConfigError(source, "map", f"{quote(scn.map)}: {exc.problem}",
                               "give a map file relative to the scenario file") from exc
         raise
     check_geometry(scn, wmap, source)
