@@ -37,6 +37,8 @@ MAX_FILE_BYTES = 1 << 20
 """Largest configuration, scenario or map file read (bytes; pyyaml parses ~0.1-1 MB/s)."""
 MAX_KEY_CHARS = 120
 """Longest key path an error message names (characters)."""
+MAX_TEXT_CHARS = 400
+"""Longest problem or fix an error message says (characters; the rest is cut)."""
 
 
 class ConfigError(ValueError):
@@ -44,15 +46,17 @@ class ConfigError(ValueError):
 
     def __init__(self, source: str, key: str, problem: str, fix: str = "") -> None:
         self.source = source
-        if len(key) > MAX_KEY_CHARS:
-            key = key[:MAX_KEY_CHARS] + "..."
-        self.key = key or "<top>"
-        self.problem = problem
-        self.fix = fix
-        msg = f"{source}: {self.key}: {problem}"
+        self.key = _cut(key, MAX_KEY_CHARS) or "<top>"
+        self.problem = _cut(problem, MAX_TEXT_CHARS)
+        self.fix = _cut(fix, MAX_TEXT_CHARS)
+        msg = f"{source}: {self.key}: {self.problem}"
         if fix:
-            msg += f" (fix: {fix})"
+            msg += f" (fix: {self.fix})"
         super().__init__(msg)
+
+
+def _cut(text: str, limit: int) -> str:
+    return text if len(text) <= limit else text[:limit] + "..."
 
 
 def read_yaml(path: str | Path) -> Any:
@@ -62,7 +66,8 @@ def read_yaml(path: str | Path) -> Any:
     p = Path(path)
     src = str(p)
     try:
-        with open(p, "rb") as f:
+        # non-blocking: opening a FIFO must not wait for a writer (refused below)
+        with os.fdopen(os.open(p, os.O_RDONLY | os.O_NONBLOCK | os.O_CLOEXEC), "rb") as f:
             if not stat.S_ISREG(os.fstat(f.fileno()).st_mode):
                 raise ConfigError(src, "", "cannot read file: not a regular file",
                                   "name a YAML file")
@@ -75,19 +80,25 @@ def read_yaml(path: str | Path) -> Any:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as exc:
         raise ConfigError(src, "", f"not UTF-8 text (byte {exc.start})", "save the file as UTF-8") from exc
+    return parse_yaml(text, src)
+
+
+def parse_yaml(text: str, source: str) -> Any:
+    """Parse YAML ``text`` (named ``source`` in errors) with
+    :func:`manetd.yamlstrict.load_text`; returns the data or raises :class:`ConfigError`."""
     try:
         return load_text(text)
     except DuplicateKey as exc:
-        raise ConfigError(src, exc.key_path, f"given twice{_where(exc.problem_mark)}, first"
+        raise ConfigError(source, exc.key_path, f"given twice{_where(exc.problem_mark)}, first"
                           f"{_where(exc.context_mark)}", "give each key once") from exc
     except LimitExceeded as exc:
-        raise ConfigError(src, exc.key_path, f"{exc.problem}{_where(exc.problem_mark)}",
+        raise ConfigError(source, exc.key_path, f"{exc.problem}{_where(exc.problem_mark)}",
                           exc.fix) from exc
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         problem = getattr(exc, "problem", None)
         what = f": {problem[:200]}" if isinstance(problem, str) else ""
-        raise ConfigError(src, "", f"not valid YAML{_where(mark)}{what}", "fix the syntax") from exc
+        raise ConfigError(source, "", f"not valid YAML{_where(mark)}{what}", "fix the syntax") from exc
 
 
 def _where(mark: yaml.Mark | None) -> str:
@@ -107,8 +118,7 @@ def build(cls: type[T], data: Any, source: str, key: str = "") -> T:
 def _join(key: str, sub: str | int) -> str:
     if isinstance(sub, int):
         return f"{key}[{sub}]"
-    if len(sub) > MAX_KEY_CHARS:
-        sub = sub[:MAX_KEY_CHARS] + "..."
+    sub = _cut(sub, MAX_KEY_CHARS)
     return f"{key}.{sub}" if key else sub
 
 
