@@ -1,9 +1,14 @@
 """``manetd check-config FILE...``: validate robot configurations without running.
 
 Checks each file as ``manetd run`` would read it (every key, range and cross-field
-rule; errors name the file, the key and the fix) and, unless ``--no-files``, that
-the team key file is usable. Prints one line per file; exit status 0 when every
-file is accepted, 2 otherwise.
+rule; errors name the file, the key and the fix) and, unless ``--no-files``, every
+file and folder it names as ``run`` would use them, with the error ``run`` would
+give: the team key, the parts ``run`` builds before opening anything
+(:func:`manetd.daemon_wiring.build_parts`: the EKF's map, the device backends), the
+status socket's path (:func:`manetd.status.socket_path_problem`) and the serial
+devices (a path that is there must be a character device; one that is not there
+now is noted on the ``ok`` line, since a device may be plugged in later). Prints
+one line per file; exit status 0 when every file is accepted, 2 otherwise.
 
 A team key is a shared secret of at least 16 bytes; make one per team with::
 
@@ -16,7 +21,10 @@ and copy the same file to every node. Never commit a real key.
 from __future__ import annotations
 
 import argparse
+import os
+import stat
 import sys
+from pathlib import Path
 
 from manetd.config import DaemonConfig, load_config
 from manetd.yamlconf import ConfigError
@@ -54,6 +62,42 @@ def check_key(cfg: DaemonConfig) -> str | None:
     return None
 
 
+def check_files(cfg: DaemonConfig) -> tuple[str | None, list[str]]:
+    """The first problem ``run`` would have with the files and folders ``cfg`` names
+    (None: none), and the serial devices not present now."""
+    from manetd.daemon_wiring import build_parts
+    from manetd.net.beacons import TeamKeyError
+    from manetd.status import socket_path_problem
+
+    problem = check_key(cfg)
+    if problem is not None:
+        return problem, []
+    try:
+        build_parts(cfg)
+    except (TeamKeyError, ValueError) as exc:
+        return str(exc), []
+    problem = socket_path_problem(Path(cfg.status.socket))
+    if problem is not None:
+        return f"status.socket: {problem}", []
+    missing = []
+    hw = cfg.hardware
+    for key, part, url in (("hardware.base.url", hw.base.backend, hw.base.url),
+                           ("hardware.laser.url", hw.laser.backend, hw.laser.url)):
+        if part not in ("khepera3", "urg") or "://" in url:
+            continue  # no device, or a pyserial URL handler (socket://, spy://)
+        try:
+            mode = os.stat(url).st_mode
+        except FileNotFoundError:
+            missing.append(url)
+            continue
+        except OSError as exc:
+            return f"{key}: {url}: {exc.strerror}", []
+        if not stat.S_ISCHR(mode):
+            what = "a folder" if stat.S_ISDIR(mode) else "not a character device"
+            return f"{key}: {url}: {what}, not a serial port (fix: name the device or a pty)", []
+    return None, missing
+
+
 def run(args: argparse.Namespace) -> int:
     bad = 0
     for path in args.files:
@@ -63,11 +107,13 @@ def run(args: argparse.Namespace) -> int:
             print(f"REJECTED {exc}", file=sys.stderr)
             bad += 1
             continue
+        missing: list[str] = []
         if not args.no_files:
-            problem = check_key(cfg)
+            problem, missing = check_files(cfg)
             if problem is not None:
                 print(f"REJECTED {path}: {problem}", file=sys.stderr)
                 bad += 1
                 continue
-        print(f"ok {path}: {summary(cfg)}")
+        note = f" (not present now: {', '.join(missing)})" if missing else ""
+        print(f"ok {path}: {summary(cfg)}{note}")
     return 2 if bad else 0

@@ -83,7 +83,10 @@ class StatusServer:
 
     async def start(self) -> None:
         """Bind and listen. A stale socket file left by a dead daemon is replaced;
-        a live one (another daemon answers) or a non-socket file is an error."""
+        a live one (another daemon answers) or a :func:`socket_path_problem` is an error."""
+        problem = socket_path_problem(self.path)
+        if problem is not None:
+            raise StatusError(problem)
         _remove_stale_socket(self.path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._server = await asyncio.start_unix_server(
@@ -159,13 +162,41 @@ class StatusServer:
         self.served += 1
 
 
+MAX_SOCKET_PATH_BYTES = 107
+"""Longest Unix socket path (``sun_path`` holds 108 bytes with the final NUL)."""
+
+
+def socket_path_problem(path: Path) -> str | None:
+    """Why :meth:`StatusServer.start` could not bind ``path``, found without touching
+    it (``manetd check-config`` asks too): too long, not a socket, or a folder on
+    the way that is not one. None when it can. Permissions are the daemon user's
+    and not checked."""
+    size = len(os.fsencode(path))
+    if size > MAX_SOCKET_PATH_BYTES:
+        return (f"{path}: {size} bytes, longer than a Unix socket path may be "
+                f"({MAX_SOCKET_PATH_BYTES}); choose a shorter path")
+    for p in (path, *path.parents):
+        try:
+            st = p.lstat() if p == path else p.stat()
+        except (FileNotFoundError, NotADirectoryError):
+            continue  # the daemon makes the missing folders; or a file on the way, found above
+        except OSError as exc:
+            return f"{p}: {exc.strerror}; choose another path"
+        if p == path and not stat.S_ISSOCK(st.st_mode):
+            return f"{path}: exists and is not a socket; remove it or choose another path"
+        if p != path and not stat.S_ISDIR(st.st_mode):
+            return f"{p}: is not a folder, the socket cannot be made under it; choose another path"
+        return None
+    return None
+
+
 def _remove_stale_socket(path: Path) -> None:
     try:
         st = path.lstat()
     except FileNotFoundError:
         return
     if not stat.S_ISSOCK(st.st_mode):
-        raise StatusError(f"{path}: exists and is not a socket; remove it or choose another path")
+        return  # refused by socket_path_problem
     probe = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
     probe.settimeout(0.2)
     try:
