@@ -14,3 +14,10 @@ agent:
 radio:
   model: disk
   r_max_m: 25.0
+routing:                 # the model's timers before they followed configs/olsrd.conf
+  hello_interval_s: 1.0
+  hello_jitter_s: 0.1
+  hellos_to_detect: 2
+  neighbour_hold_s: 3.0
+  tc_interval_s: 2.0
+  topology_hold_s: 6.0

@@ -14,6 +14,10 @@ their delivery ratio is ``1 - (1 - q) ** (1 + retries)`` (:func:`unicast_deliver
   ``min_quality`` at zero margin, so ``r_max_m`` is the free-space distance at
   which the link is lost, as for the disk. Losing line of sight around a corner
   fades the link as the paper observed.
+- :class:`ShadowingRadio`: the same path loss and walls, plus log-normal shadowing
+  correlated in space (Gudmundson) and per-frame Nakagami-m fading: the delivery
+  ratio falls from 1 to 0 over a band of distances (the transitional region), and
+  which band depends on where the two ends stand.
 
 The namespace testbed uses :func:`pair_delivery` to turn the matrix into the
 per-ordered-pair delivery ratios its link emulator applies.
@@ -35,6 +39,24 @@ from manetd.mission.messages import NodeId
 def _pair_distances(xy: FloatArray) -> FloatArray:
     d = np.hypot(xy[:, 0:1] - xy[None, :, 0], xy[:, 1:2] - xy[None, :, 1])
     return np.asarray(d, dtype=np.float64)
+
+
+def path_margin_db(xy: FloatArray, r_max_m: float, path_loss_exponent: float,
+                   walls: FloatArray, wall_loss_db: float) -> FloatArray:
+    """Mean link margin (dB) of every pair (N, N) over the edge of reception:
+    ``10 n log10(r_max / d) - wall_loss_db * walls crossed``; +inf on the diagonal."""
+    n = xy.shape[0]
+    d = _pair_distances(xy)
+    with np.errstate(divide="ignore"):
+        m = 10.0 * path_loss_exponent * np.log10(r_max_m / d)
+    if walls.shape[0] and n > 1:
+        iu, ju = np.triu_indices(n, 1)
+        k = segments_crossed_many(xy[iu], xy[ju], walls).astype(np.float64)
+        att = np.zeros((n, n))
+        att[iu, ju] = k * wall_loss_db
+        att[ju, iu] = att[iu, ju]
+        m = m - att
+    return np.asarray(m, dtype=np.float64)
 
 
 @dataclass(frozen=True)
@@ -74,18 +96,8 @@ class LogDistanceRadio:
 
     def margin_db(self, xy: FloatArray) -> FloatArray:
         """Link margin (dB) of every pair (N, N); +inf on the diagonal."""
-        n = xy.shape[0]
-        d = _pair_distances(xy)
-        with np.errstate(divide="ignore"):
-            m = 10.0 * self.path_loss_exponent * np.log10(self.r_max_m / d)
-        if self.walls.shape[0] and n > 1:
-            iu, ju = np.triu_indices(n, 1)
-            k = segments_crossed_many(xy[iu], xy[ju], self.walls).astype(np.float64)
-            att = np.zeros((n, n))
-            att[iu, ju] = k * self.wall_loss_db
-            att[ju, iu] = att[iu, ju]
-            m = m - att
-        return np.asarray(m, dtype=np.float64)
+        return path_margin_db(xy, self.r_max_m, self.path_loss_exponent, self.walls,
+                              self.wall_loss_db)
 
     def quality(self, xy: FloatArray) -> FloatArray:
         """Delivery ratio matrix (N, N) of one broadcast frame."""
@@ -97,7 +109,144 @@ class LogDistanceRadio:
         return np.asarray(q, dtype=np.float64)
 
 
-RadioModel = DiskRadio | LogDistanceRadio
+FADING_GRID_DB = np.linspace(-80.0, 80.0, 16001)
+"""Margins (dB) at which :func:`nakagami_delivery_table` is tabulated (0.01 dB steps);
+beyond them the delivery ratio is taken as 0 (below) or 1 (above)."""
+
+
+def nakagami_delivery_table(fading_m: float,
+                            margins_db: FloatArray = FADING_GRID_DB) -> FloatArray:
+    """Probability that one frame is received under Nakagami-m fading, at each mean
+    margin (dB) in ``margins_db``.
+
+    The frame's received power is Gamma distributed (shape ``m``, mean the mean
+    power); it is received when the power exceeds the receiver's threshold, i.e.
+    with probability ``Q(m, m 10^(-M/10))`` for a mean margin ``M`` (dB), ``Q`` the
+    regularised upper incomplete gamma function. ``m = 1`` is Rayleigh fading; a
+    Rician channel of factor ``K`` is close to ``m = (K + 1)^2 / (2K + 1)``; large
+    ``m`` approaches no fading. The gamma CDF is integrated numerically in
+    ``u = ln x`` (integrand ``exp(m u - e^u)``, normalised by its own integral), so
+    any real ``m >= 0.5`` works without special functions.
+    """
+    m = fading_m
+    u = np.linspace(-50.0 / m, math.log(m + 10.0 * math.sqrt(m) + 50.0), 40001)
+    f = np.exp(m * u - np.exp(u))
+    cdf = np.concatenate([[0.0], np.cumsum(0.5 * (f[1:] + f[:-1]) * np.diff(u))])
+    cdf /= cdf[-1]
+    ln_x = math.log(m) - np.asarray(margins_db) * (math.log(10.0) / 10.0)
+    return np.asarray(1.0 - np.interp(ln_x, u, cdf), dtype=np.float64)
+
+
+class ShadowingRadio:
+    """Log-distance path loss, walls, spatially correlated log-normal shadowing and
+    per-frame Nakagami-m fading: every link has a transitional region.
+
+    Per pair, the mean margin over the receiver's threshold (dB) is
+
+        M = 10 n log10(r_max / d) - wall_loss_db * walls + M_edge + X
+
+    (:func:`path_margin_db` for the first two terms, as :class:`LogDistanceRadio`).
+    ``X`` is the pair's shadowing (dB), zero-mean Gaussian of std ``sigma_db``,
+    correlated in space after Gudmundson (1991): ``rho(dx) = exp(-dx / d_corr_m)``.
+    A link's two ends move; at every update its value follows an AR(1) step driven
+    by how far its ends moved since the last one, ``dx = |dp_i| + |dp_j|``:
+    ``X <- rho X + sigma sqrt(1 - rho^2) w``, ``w ~ N(0, 1)``. One value per
+    unordered pair (symmetric); nodes that do not move keep theirs exactly, a robot
+    that moves 0.1 m sees nearly the same value (rho 0.99 for d_corr 10 m), one
+    that moves many d_corr a new one. Chained steps multiply, so the correlation
+    over a total distance D is exp(-D / d_corr) however often it is updated.
+
+    Each frame then fades on its own (Nakagami-m, :func:`nakagami_delivery_table`):
+    the broadcast delivery ratio ``q`` of the pair is the probability that one
+    frame's power clears the threshold at mean margin ``M``; the per-frame draws
+    against ``q`` happen where frames are sent (routing, traffic), as for the other
+    models. ``M_edge`` makes ``r_max_m`` mean what it means for the other models: a
+    free-space link without shadowing delivers ``min_quality`` of its frames at
+    ``r_max_m``; :meth:`distance_for_delivery` gives the distance of any other
+    ratio (50 % at ``r_max_m / 1.47`` for n 3 and m 1.5).
+
+    Defaults and where they come from: ``path_loss_exponent`` 3 (ns-3's
+    LogDistancePropagationLossModel; the ns-2 manual's shadowing model lists 1.6-1.8
+    for in-building line of sight, 4-6 obstructed); ``sigma_db`` 3 and
+    ``d_corr_m`` 10 (3GPP TR 38.901 indoor office, line of sight: shadow fading std
+    3 dB, decorrelation distance 10 m; without line of sight 8.03 dB and 6 m; the
+    ns-2 manual gives 7 dB for an office with hard partitions, 9.6 dB soft);
+    ``fading_m`` 1.5 (ns-3's NakagamiPropagationLossModel, m0 = 1.5 below 80 m;
+    38.901's indoor line-of-sight Rician K of 7 dB is m ~ 3.3); ``wall_loss_db`` 6
+    (a few dB per drywall, 10 dB or more for concrete).
+
+    :meth:`quality` advances the shadowing to the positions it is given (call it
+    once per tick with the true positions); randomness comes from ``rng``, so a run
+    is deterministic for a seed. Cost per call: O(N^2) numpy operations.
+    """
+
+    def __init__(self, r_max_m: float, walls: FloatArray, rng: np.random.Generator,
+                 path_loss_exponent: float = 3.0, wall_loss_db: float = 6.0,
+                 sigma_db: float = 3.0, d_corr_m: float = 10.0, fading_m: float = 1.5,
+                 mac_retries: int = 3, min_quality: float = 0.05) -> None:
+        self.r_max_m = r_max_m
+        self.walls = walls
+        self.path_loss_exponent = path_loss_exponent
+        self.wall_loss_db = wall_loss_db
+        self.sigma_db = sigma_db
+        self.d_corr_m = d_corr_m
+        self.fading_m = fading_m
+        self.mac_retries = mac_retries
+        self.min_quality = min_quality
+        self._rng = rng
+        self._table = nakagami_delivery_table(fading_m)
+        self.edge_db = float(np.interp(min_quality, self._table, FADING_GRID_DB))
+        """Mean margin (dB) over the threshold at which a frame is received with
+        probability ``min_quality``: the margin of a free-space link at ``r_max_m``."""
+        self.shadow_db: FloatArray = np.zeros((0, 0))
+        """Current shadowing (dB) of every pair (N, N), symmetric; zero diagonal."""
+        self._xy: FloatArray = np.zeros((0, 2))
+
+    def delivery(self, margin_db: float | FloatArray) -> FloatArray:
+        """Broadcast delivery ratio at mean margin(s) over the threshold (dB)."""
+        return np.asarray(np.interp(margin_db, FADING_GRID_DB, self._table), dtype=np.float64)
+
+    def distance_for_delivery(self, q: float) -> float:
+        """Distance (m) at which a free-space link without shadowing delivers a
+        fraction ``q`` (0..1, exclusive) of its frames."""
+        margin = float(np.interp(q, self._table, FADING_GRID_DB))
+        return float(self.r_max_m * 10.0 ** (-(margin - self.edge_db)
+                                             / (10.0 * self.path_loss_exponent)))
+
+    def _advance(self, xy: FloatArray) -> None:
+        """Move the shadowing of every pair to positions ``xy`` (AR(1) per pair)."""
+        n = xy.shape[0]
+        rng = self._rng
+        if self.shadow_db.shape != (n, n):  # first call (or a new roster): fresh draws
+            s = np.zeros((n, n))
+            iu, ju = np.triu_indices(n, 1)
+            s[iu, ju] = self.sigma_db * rng.standard_normal(iu.size)
+            self.shadow_db = s + s.T
+            self._xy = xy.copy()
+            return
+        step = np.hypot(xy[:, 0] - self._xy[:, 0], xy[:, 1] - self._xy[:, 1])
+        if not np.any(step > 0.0):
+            return
+        self._xy = xy.copy()
+        moved = step[:, None] + step[None, :]
+        rho = np.exp(-moved / self.d_corr_m)
+        w = rng.standard_normal((n, n))
+        w = np.triu(w, 1)
+        w = w + w.T
+        self.shadow_db = rho * self.shadow_db + self.sigma_db * np.sqrt(1.0 - rho * rho) * w
+
+    def quality(self, xy: FloatArray) -> FloatArray:
+        """Delivery ratio matrix (N, N) of one broadcast frame at positions ``xy``
+        (m); advances the shadowing to them."""
+        self._advance(xy)
+        mean = path_margin_db(xy, self.r_max_m, self.path_loss_exponent, self.walls,
+                              self.wall_loss_db)
+        q = self.delivery(mean + self.edge_db + self.shadow_db)
+        np.fill_diagonal(q, 0.0)
+        return q
+
+
+RadioModel = DiskRadio | LogDistanceRadio | ShadowingRadio
 
 
 def links(q: FloatArray, min_quality: float) -> npt.NDArray[np.bool_]:

@@ -12,12 +12,34 @@ What it reproduces, because the Brain reacts to it:
   set; a TC travels hop by hop over symmetric links, each hop a broadcast with
   the radio's delivery ratio. Every receiver keeps the set until
   ``topology_hold_s`` after it last heard that origin.
-- Each node computes hop-count shortest paths over ITS OWN view (own neighbours +
-  TC sets it holds), so tables are stale in different ways: a new multi-hop route
-  appears only after hellos detect the link and a TC from it reaches the node.
+- Each node computes shortest paths over ITS OWN view (own neighbours + TC sets it
+  holds), so tables are stale in different ways: a new multi-hop route appears
+  only after hellos detect the link and a TC from it reaches the node.
+
+``metric`` names the path cost:
+
+- ``hop_count``: breadth-first hop count (olsrd without link quality, RFC 3626).
+- ``etx``: olsrd's ``LinkQualityLevel 2`` with the ``etx_ff`` plugin
+  (:mod:`manetd.sim.etx`): each node measures LQ from the packets (hellos and TC
+  frames) it hears of each neighbour in one-second buckets over a window, takes NLQ
+  from the neighbour's hellos, and its link cost is ETX = 1 / (LQ x NLQ); broken
+  links (LQ or NLQ below 0.1) are not used nor advertised. TCs carry each
+  advertised link's cost; a node runs Dijkstra over its own view, using an edge
+  only when its reverse is known too (olsrd's SPF ignores edges without an inverse
+  edge, its own links to neighbours included). With ``lq_fisheye`` a TC's TTL
+  cycles through 2, 8, 2, 16, 2, 8, 2, 255 hops (``LinkQualityFishEye 1``).
+
+The defaults of :class:`RoutingTimers` are ``configs/olsrd.conf``'s (the daemon
+the robots run): ``HelloInterval`` 1.0 s, ``HelloValidityTime`` 6.0 s
+(``neighbour_hold_s``), ``TcInterval`` 2.0 s, ``TcValidityTime`` 15.0 s
+(``topology_hold_s``), no hysteresis (one hello detects a link), etx_ff's fixed
+32-bucket window (``LinkQualityAging`` applies to the other LQ algorithms only)
+and fisheye on; the metric defaults to ``hop_count``, which every shipped scenario
+that predates ``etx`` uses (a test checks the defaults against the file).
 
 Sans-IO: :meth:`LinkStateRouting.step` takes the time and the radio's delivery
-matrix; randomness comes from the generator passed in.
+matrix; randomness comes from the generator passed in. With ``hop_count`` the
+model draws exactly what it drew before ``etx`` existed.
 """
 
 from __future__ import annotations
@@ -25,6 +47,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Literal
 
 import numpy as np
 import numpy.typing as npt
@@ -32,23 +55,39 @@ import numpy.typing as npt
 from manetd.geometry import FloatArray
 from manetd.mission.messages import NodeId
 from manetd.net.routeview import RouteView
+from manetd.sim.etx import LQ_BUCKET_S, QUICKSTART_BUCKETS, EtxFF
 from manetd.yamlconf import ConfigError
 
 IntArray = npt.NDArray[np.int64]
 BoolArray = npt.NDArray[np.bool_]
 
 
+FISHEYE_TTL = (2, 8, 2, 16, 2, 8, 2, 255)
+"""olsrd's TC TTLs in turn with ``LinkQualityFishEye 1`` (``lq_packet.c``)."""
+
+
 @dataclass(frozen=True)
 class RoutingTimers:
-    """Timers of the routing model (s). Defaults: olsrd's ratios with a 1 s hello."""
+    """Metric and timers of the routing model (s). Defaults: ``configs/olsrd.conf``."""
 
-    hello_interval_s: float = field(default=1.0, metadata={"gt": 0.0, "unit": "s"})
+    hello_interval_s: float = field(default=1.0, metadata={"gt": 0.0, "le": 60.0, "unit": "s"})
+    """olsrd ``HelloInterval``."""
     hello_jitter_s: float = field(default=0.1, metadata={"ge": 0.0, "unit": "s"})
     """Each interval is drawn uniformly in ``interval +- jitter`` (both HELLO and TC)."""
-    hellos_to_detect: int = field(default=2, metadata={"ge": 1})
-    neighbour_hold_s: float = field(default=3.0, metadata={"gt": 0.0, "unit": "s"})
-    tc_interval_s: float = field(default=2.0, metadata={"gt": 0.0, "unit": "s"})
-    topology_hold_s: float = field(default=6.0, metadata={"gt": 0.0, "unit": "s"})
+    hellos_to_detect: int = field(default=1, metadata={"ge": 1, "le": 100})
+    """Consecutive hellos before a link counts (1: olsrd without hysteresis)."""
+    neighbour_hold_s: float = field(default=6.0, metadata={"gt": 0.0, "le": 600.0, "unit": "s"})
+    """olsrd ``HelloValidityTime``."""
+    tc_interval_s: float = field(default=2.0, metadata={"gt": 0.0, "le": 60.0, "unit": "s"})
+    """olsrd ``TcInterval``."""
+    topology_hold_s: float = field(default=15.0, metadata={"gt": 0.0, "le": 600.0, "unit": "s"})
+    """olsrd ``TcValidityTime``."""
+    metric: Literal["hop_count", "etx"] = "hop_count"
+    """Path cost: hop count, or etx_ff's ETX (olsrd ``LinkQualityLevel 2``)."""
+    lq_window: int = field(default=32, metadata={"ge": QUICKSTART_BUCKETS, "le": 256})
+    """etx: one-second buckets in the LQ window (etx_ff's ``LQ_FF_WINDOW``)."""
+    lq_fisheye: bool = True
+    """etx: TC TTLs cycle as with olsrd's ``LinkQualityFishEye 1``."""
 
     def validate(self) -> None:
         if self.hello_jitter_s >= self.hello_interval_s:
@@ -70,7 +109,7 @@ class LinkStateRouting:
     ids:
         Node names in roster order (matrix index order).
     timers:
-        Hello/TC periods and hold times (s).
+        Metric, hello/TC periods and hold times (s).
     rng:
         Random generator for frame loss and jitter.
     start_s:
@@ -107,6 +146,19 @@ class LinkStateRouting:
         self.tcs_sent = 0
         self.table_changes = 0
         """Routing tables recomputed with a different result, summed over nodes."""
+        self.etx: EtxFF | None = None
+        """etx_ff link quality of every node's links (metric ``etx``), else None."""
+        self.path_cost: FloatArray = np.full((n, n), math.inf)
+        """[m, d]: ETX of m's route to d (metric ``etx``; inf without a route)."""
+        self._next_lq = np.full(n, math.inf)
+        self._now = -math.inf  # time of the last step that did something
+        if t.metric == "etx":
+            self.etx = EtxFF(n, t.lq_window)
+            # [m, o, x]: cost of "o links to x" in the TC m holds from o (inf: none)
+            self._topo_cost = np.full((n, n, n), math.inf)
+            self._seq = np.zeros(n, dtype=np.int64)  # each node's packet counter
+            self._ttl_index = np.zeros(n, dtype=np.int64)
+            self._next_lq = self._next_hello.copy()  # the LQ timer starts with the daemon
 
     # --- queries -----------------------------------------------------------------
     def route_view(self, node: NodeId) -> RouteView:
@@ -123,6 +175,21 @@ class LinkStateRouting:
     def first_hop_index(self, m: int, dest: int) -> int:
         return int(self.next_hop[m, dest])
 
+    def link_quality(self, node: NodeId) -> dict[NodeId, tuple[float, float]]:
+        """``node``'s link entries as olsrd's jsoninfo ``/links`` lists them: per
+        neighbour (LQ, NLQ) in 0..1, smoothed; empty with ``hop_count``."""
+        if self.etx is None:
+            return {}
+        m = self.index[node]
+        e = self.etx
+        alive = self._link_entries()[m]
+        return {self.ids[i]: (int(e.smooth_lq[m, i]) / 255.0, int(e.smooth_nlq[m, i]) / 255.0)
+                for i in alive.nonzero()[0].tolist()}
+
+    def _link_entries(self) -> BoolArray:
+        """[j, i]: j holds a link entry for i (heard a hello within the hold time)."""
+        return np.asarray(self._heard_last >= self._now - self.timers.neighbour_hold_s)
+
     # --- time --------------------------------------------------------------------
     def step(self, now_s: float, q: FloatArray) -> None:
         """Advance every daemon to ``now_s`` (s): send the hellos and TCs due, expire
@@ -131,9 +198,11 @@ class LinkStateRouting:
         self._q = q
         if now_s < self._next_event:
             return  # nothing sent, nothing expires: every table stays as it is
+        self._now = now_s
         t = self.timers
         rng = self._rng
         n = self.n
+        etx = self.etx
         dirty = np.zeros(n, dtype=bool)
         due = (self._next_hello <= now_s).nonzero()[0]
         for s in due.tolist():
@@ -142,10 +211,19 @@ class LinkStateRouting:
             rx = got.nonzero()[0]
             if rx.size:
                 fresh = now_s - self._heard_last[rx, s] <= t.neighbour_hold_s
+                if etx is not None:
+                    self._seq[s] += 1
+                    etx.count(rx[fresh], s, int(self._seq[s]), now_s)
+                    etx.create(rx[~fresh], s, now_s)
                 self._heard_count[rx, s] = np.where(fresh, self._heard_count[rx, s] + 1, 1)
                 self._heard_last[rx, s] = now_s
                 # s lists j in its hello if s heard j within the hold time
-                self._sym[rx, s] = now_s - self._heard_last[s, rx] <= t.neighbour_hold_s
+                listed = now_s - self._heard_last[s, rx] <= t.neighbour_hold_s
+                self._sym[rx, s] = listed
+                if etx is not None:
+                    etx.heard_hello(rx, s, listed)
+            elif etx is not None:
+                self._seq[s] += 1
             self._next_hello[s] += t.hello_interval_s + rng.uniform(-t.hello_jitter_s,
                                                                      t.hello_jitter_s)
             if self._next_hello[s] <= now_s:  # a long step: do not send a burst
@@ -160,6 +238,8 @@ class LinkStateRouting:
             last = self._heard_last[nb]
             self._next_expiry = (float(np.minimum.reduce(last)) + t.neighbour_hold_s + 1e-9
                                  if last.size else math.inf)
+        if etx is not None:
+            self._lq_timers(now_s, etx, dirty)
         for o in (self._next_tc <= now_s).nonzero()[0].tolist():
             self._flood_tc(o, now_s, dirty)
             self._next_tc[o] += t.tc_interval_s + rng.uniform(-t.hello_jitter_s, t.hello_jitter_s)
@@ -170,26 +250,63 @@ class LinkStateRouting:
         if np.count_nonzero(expired):
             mm, oo = np.nonzero(expired)
             self._topo[mm, oo, :] = False
+            if etx is not None:
+                self._topo_cost[mm, oo, :] = math.inf
             self._topo_exp[mm, oo] = math.inf
             dirty[mm] = True
+        recompute = self._recompute if etx is None else self._recompute_etx
         for m in dirty.nonzero()[0].tolist():
-            self._recompute(m)
+            recompute(m)
         least = np.minimum.reduce
         self._next_event = min(float(least(self._next_hello)), float(least(self._next_tc)),
-                               float(least(self._topo_exp, axis=None)) + 1e-9, self._next_expiry)
+                               float(least(self._topo_exp, axis=None)) + 1e-9, self._next_expiry,
+                               float(least(self._next_lq)))
+
+    def _lq_timers(self, now_s: float, etx: EtxFF, dirty: BoolArray) -> None:
+        """Every node's one-second etx_ff timer that is due: LQ, hysteresis, costs."""
+        due = (self._next_lq <= now_s).nonzero()[0]
+        if due.size == 0:
+            return
+        alive = self._link_entries()
+        etx.drop(alive)  # entries gone (HelloValidityTime): no cost
+        for j in due.tolist():
+            if etx.tick(j, alive[j], self._heard_last[j], now_s, self.timers.hello_interval_s):
+                dirty[j] = True
+            self._next_lq[j] += LQ_BUCKET_S
+            if self._next_lq[j] <= now_s:
+                self._next_lq[j] = now_s + LQ_BUCKET_S
 
     def _flood_tc(self, o: int, now_s: float, dirty: BoolArray) -> None:
         """Flood o's neighbour set over symmetric links; each hop is a broadcast."""
         n = self.n
+        etx = self.etx
         adv = self.neighbours[o].copy()
+        cost = None
+        ttl = n
+        if etx is not None:
+            cost = np.where(adv, etx.cost[o], math.inf)
+            adv &= np.isfinite(cost)  # broken links are not advertised
+            if self.timers.lq_fisheye:
+                ttl = FISHEYE_TTL[int(self._ttl_index[o]) % len(FISHEYE_TTL)]
+                self._ttl_index[o] += 1
+            alive = self._link_entries()
         got = np.zeros(n, dtype=bool)
         got[o] = True
         frontier = np.array([o])
         rng = self._rng
         accepts = self.neighbours.T  # [f, k]: k accepts messages from its neighbour f
-        while frontier.size:
+        hop = 0
+        while frontier.size and hop < ttl:
+            hop += 1
             # every node of the frontier rebroadcasts once; each copy is its own frame
-            heard = (rng.random((frontier.size, n)) < self._q[frontier]) & accepts[frontier]
+            air = rng.random((frontier.size, n)) < self._q[frontier]
+            if etx is not None:
+                for k, f in enumerate(frontier.tolist()):
+                    self._seq[f] += 1
+                    rx = (air[k] & alive[:, f]).nonzero()[0]
+                    rx = rx[rx != f]
+                    etx.count(rx, f, int(self._seq[f]), now_s)
+            heard = air & accepts[frontier]
             new = np.logical_or.reduce(heard, axis=0) & ~got
             got |= new
             frontier = new.nonzero()[0]
@@ -199,8 +316,18 @@ class LinkStateRouting:
             return
         differs = np.logical_or.reduce(self._topo[rx, o, :] != adv, axis=1)
         self._topo[rx, o, :] = adv
+        if cost is not None:
+            differs |= np.logical_or.reduce(self._topo_cost[rx, o, :] != cost, axis=1)
+            self._topo_cost[rx, o, :] = cost
         self._topo_exp[rx, o] = now_s + self.timers.topology_hold_s
         dirty[rx[differs]] = True
+
+    def _store(self, m: int, nh: IntArray, hops: IntArray) -> None:
+        if not np.array_equal(nh, self.next_hop[m]):
+            self.table_changes += 1
+            self._views[m] = None
+        self.next_hop[m] = nh
+        self.hops[m] = hops
 
     def _recompute(self, m: int) -> None:
         """Breadth-first hop-count shortest paths from m over m's own view."""
@@ -228,8 +355,35 @@ class LinkStateRouting:
             hops[cols] = level
             visited[cols] = True
             frontier = cols
-        if not np.array_equal(nh, self.next_hop[m]):
-            self.table_changes += 1
-            self._views[m] = None
-        self.next_hop[m] = nh
-        self.hops[m] = hops
+        self._store(m, nh, hops)
+
+    def _recompute_etx(self, m: int) -> None:
+        """Dijkstra on ETX from m over m's own view: its own links' costs (symmetric
+        neighbours, not broken) and the TC edges it holds, each edge only with its
+        reverse edge known (olsrd's SPF)."""
+        assert self.etx is not None
+        n = self.n
+        w = self._topo_cost[m].copy()
+        w[m] = np.where(self.neighbours[m], self.etx.cost[m], math.inf)
+        known = np.isfinite(w)
+        w = np.where(known & known.T, w, math.inf)
+        w[:, m] = math.inf
+        dist = np.full(n, math.inf)
+        dist[m] = 0.0
+        done = np.zeros(n, dtype=bool)
+        nh = np.full(n, -1, dtype=np.int64)
+        hops = np.zeros(n, dtype=np.int64)
+        for _ in range(n):
+            u = int(np.argmin(np.where(done, math.inf, dist)))
+            if done[u] or not math.isfinite(dist[u]):
+                break
+            done[u] = True
+            via = dist[u] + w[u]
+            better = (via < dist) & ~done
+            if better.any():
+                dist[better] = via[better]
+                nh[better] = better.nonzero()[0] if u == m else nh[u]
+                hops[better] = hops[u] + 1
+        hops[nh < 0] = -1
+        self.path_cost[m] = np.where(nh >= 0, dist, math.inf)
+        self._store(m, nh, hops)

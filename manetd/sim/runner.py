@@ -45,7 +45,7 @@ from manetd.mission.role import Role
 from manetd.sim.laser import LaserModel
 from manetd.sim.localization import NodeLocalizer
 from manetd.sim.odometry import Odometry
-from manetd.sim.radio import DiskRadio, LogDistanceRadio, RadioModel, links
+from manetd.sim.radio import DiskRadio, LogDistanceRadio, RadioModel, ShadowingRadio, links
 from manetd.sim.routing import LinkStateRouting
 from manetd.sim.scenario import LoadedScenario, RadioSpec
 from manetd.sim.trace import Trace
@@ -87,10 +87,15 @@ ControllerFactory = Callable[[str, str, str, str, Any, Sequence[tuple[float, flo
 """``(node_id, kind, base_id, agent_id, params, waypoints) -> controller``."""
 
 
-def make_radio(spec: RadioSpec, walls: np.ndarray[Any, np.dtype[np.float64]]) -> RadioModel:
-    """The radio model a scenario asks for."""
+def make_radio(spec: RadioSpec, walls: np.ndarray[Any, np.dtype[np.float64]],
+               rng: np.random.Generator) -> RadioModel:
+    """The radio model a scenario asks for; ``rng`` draws its shadowing (if any)."""
     if spec.model == "disk":
         return DiskRadio(spec.r_max_m, spec.loss_probability, spec.mac_retries, spec.min_quality)
+    if spec.model == "shadowing":
+        return ShadowingRadio(spec.r_max_m, walls, rng, spec.path_loss_exponent,
+                              spec.wall_loss_db, spec.sigma_db, spec.d_corr_m, spec.fading_m,
+                              spec.mac_retries, spec.min_quality)
     return LogDistanceRadio(spec.r_max_m, walls, spec.path_loss_exponent, spec.wall_loss_db,
                             spec.fade_db, spec.mac_retries, spec.min_quality)
 
@@ -127,7 +132,9 @@ class Simulation:
         self.loaded = loaded
         self.scenario = scn
         self.seed = scn.seed if seed is None else seed
-        rngs = [np.random.default_rng(s) for s in np.random.SeedSequence(self.seed).spawn(5)]
+        # streams: bus, routing, telemetry, laser, odometry, radio (spawn keys are
+        # positional: adding one leaves the others' draws unchanged)
+        rngs = [np.random.default_rng(s) for s in np.random.SeedSequence(self.seed).spawn(6)]
         self.ids = scn.node_ids
         self.base_i = 0
         self.agent_i = len(self.ids) - 1
@@ -137,7 +144,7 @@ class Simulation:
         walls = loaded.world_map.walls
         laser = LaserModel(noise_m=scn.laser.noise_m, rng=rngs[3])
         self.world = World(walls, poses, mobile, scn.body, laser)
-        self.radio = make_radio(scn.radio, walls)
+        self.radio = make_radio(scn.radio, walls, rngs[5])
         self.min_quality = scn.radio.min_quality
         self.routing = LinkStateRouting(self.ids, scn.routing, rngs[1], start_s=-scn.warmup_s)
         self.bus = MessageBus(self.ids, rngs[0], scn.radio.min_quality, scn.radio.mac_retries)

@@ -70,19 +70,40 @@ class BaseSpec:
     id: str = "base"
 
 
+SHADOWING_ONLY = ("sigma_db", "d_corr_m", "fading_m")
+"""Radio keys only the ``shadowing`` model reads."""
+
+
 @dataclass(frozen=True)
 class RadioSpec:
     """Radio model (see :mod:`manetd.sim.radio`)."""
 
-    r_max_m: float = field(metadata={"gt": 0.0, "unit": "m"})
-    model: Literal["disk", "log_distance"] = "disk"
+    r_max_m: float = field(metadata={"gt": 0.0, "le": 10000.0, "unit": "m"})
+    model: Literal["disk", "log_distance", "shadowing"] = "disk"
     loss_probability: float = field(default=0.0, metadata={"ge": 0.0, "lt": 1.0})
     """Disk model: frame loss inside the disk."""
-    path_loss_exponent: float = field(default=3.0, metadata={"gt": 0.0})
-    wall_loss_db: float = field(default=6.0, metadata={"ge": 0.0, "unit": "dB"})
-    fade_db: float = field(default=0.3, metadata={"gt": 0.0, "unit": "dB"})
+    path_loss_exponent: float = field(default=3.0, metadata={"ge": 1.0, "le": 8.0})
+    """log_distance, shadowing: n (2 free space, 1.6-1.8 corridor line of sight, 4-6
+    obstructed)."""
+    wall_loss_db: float = field(default=6.0, metadata={"ge": 0.0, "le": 100.0, "unit": "dB"})
+    fade_db: float = field(default=0.3, metadata={"gt": 0.0, "le": 30.0, "unit": "dB"})
+    """log_distance: width of the margin -> delivery logistic."""
+    sigma_db: float = field(default=3.0, metadata={"ge": 0.0, "le": 30.0, "unit": "dB"})
+    """shadowing: std of the log-normal shadowing."""
+    d_corr_m: float = field(default=10.0, metadata={"gt": 0.0, "le": 1000.0, "unit": "m"})
+    """shadowing: decorrelation distance (Gudmundson: rho = exp(-moved / d_corr))."""
+    fading_m: float = field(default=1.5, metadata={"ge": 0.5, "le": 20.0})
+    """shadowing: Nakagami-m of the per-frame fading (1 Rayleigh; larger, milder)."""
     mac_retries: int = field(default=3, metadata={"ge": 0, "le": 15})
     min_quality: float = field(default=0.05, metadata={"gt": 0.0, "lt": 1.0})
+
+    def validate(self) -> None:
+        if self.model != "shadowing":
+            for f in dataclasses.fields(self):
+                if f.name in SHADOWING_ONLY and getattr(self, f.name) != f.default:
+                    raise ConfigError("", f.name, f"only the shadowing model reads it (model "
+                                      f"is {self.model!r})",
+                                      f"set model: shadowing or remove {f.name}")
 
 
 @dataclass(frozen=True)

@@ -24,6 +24,10 @@ from manetd.sim.runner import make_radio
 from manetd.sim.scenario import LoadedScenario
 from manetd.sim.world import World
 
+RADIO_STREAM = 6
+"""Second word of the radio's seed (``[seed, RADIO_STREAM]``): its shadowing draws are
+its own, apart from the laser's generator."""
+
 
 class TestbedWorld:
     """World + fakes of one testbed run. :meth:`close` is idempotent."""
@@ -35,7 +39,8 @@ class TestbedWorld:
         walls = loaded.world_map.walls
         self.world = World(walls, scn.start_poses(), scn.mobile_ids, scn.body,
                            LaserModel(noise_m=scn.laser.noise_m, rng=rng))
-        self.radio: RadioModel = make_radio(scn.radio, walls)
+        self.radio: RadioModel = make_radio(scn.radio, walls,
+                                            np.random.default_rng([seed, RADIO_STREAM]))
         self.lock = threading.Lock()
         self.robots = [n for n in self.world.ids if n != scn.base.id]
         """Nodes that carry a laser and wheels (support robots and agent)."""
