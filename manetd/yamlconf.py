@@ -115,6 +115,16 @@ def build(cls: type[T], data: Any, source: str, key: str = "") -> T:
     return typing.cast(T, _convert(cls, data, source, key))
 
 
+def check_field(cls: type, name: str, value: Any, source: str, key: str) -> Any:
+    """``value`` converted and range-checked as field ``name`` of dataclass ``cls``
+    is in a file, for an override from elsewhere (a command-line flag); errors name
+    ``key`` (the flag)."""
+    meta = next(f.metadata for f in dataclasses.fields(cls) if f.name == name)
+    v = _convert(typing.get_type_hints(cls)[name], value, source, key)
+    _check_range(meta, v, source, key)
+    return v
+
+
 def _join(key: str, sub: str | int) -> str:
     if isinstance(sub, int):
         return f"{key}[{sub}]"

@@ -1,18 +1,23 @@
 """``manetd sim SCENARIO --out DIR [--seed N]``: run a mission in the simulator.
 
-Shows a progress bar on stderr, prints a summary table, and writes the report
+Shows progress on stderr from the start (a bar on a terminal, else a line every
+10 % and at least every 5 s), prints a summary table, and writes the report
 directory (``metrics.json``, ``trace.npz``, ``telemetry.npz``, PNG plots; with
 ``odometry.pose_source: ekf`` also ``localization.npz`` and ``localization.png``, and
 the summary lists every localized node's EKF and dead-reckoning errors). A bad
-scenario prints an error naming the file, the key and what is wrong, and exits
+scenario, an out-of-range ``--duration`` or ``--seed`` (named as the flag) or a run
+whose memory estimate (:mod:`manetd.sim.budget`) is above the machine's available
+memory prints an error naming the file, the key and what is wrong, and exits
 with status 2 without touching ``DIR``.
 """
 
 from __future__ import annotations
 
 import argparse
-import dataclasses
+import math
 import sys
+import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any, TextIO
 
@@ -30,29 +35,47 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 class ProgressBar:
-    """A one-line progress bar on ``stream``; plain lines every 10 % when not a terminal."""
+    """Progress of a run on ``stream``: a one-line bar on a terminal, else plain lines.
 
-    def __init__(self, stream: TextIO, width: int = 40) -> None:
+    Called as ``bar(now_s, total_s)`` (simulated s; negative during the routing
+    warm-up) as often as the runner likes: a terminal is redrawn at most every
+    ``redraw_s`` of wall time, plain lines come every 10 % of the run and at least
+    every ``line_every_s`` of wall time, the first one on the first call.
+    """
+
+    def __init__(self, stream: TextIO, width: int = 40, clock: Callable[[], float] = time.monotonic,
+                 redraw_s: float = 0.1, line_every_s: float = 5.0) -> None:
         self.stream = stream
         self.width = width
         self.tty = stream.isatty()
+        self.clock = clock
+        self.redraw_s = redraw_s
+        self.line_every_s = line_every_s
         self._last_decile = -1
+        self._last_s = -math.inf
+        self._done = False
 
     def __call__(self, now_s: float, total_s: float) -> None:
-        frac = min(1.0, now_s / total_s) if total_s > 0 else 1.0
+        if self._done:
+            return
+        frac = max(0.0, min(1.0, now_s / total_s)) if total_s > 0 else 1.0
+        wall = self.clock()
+        self._done = frac >= 1.0
+        dec = int(frac * 10)
+        due = wall - self._last_s >= (self.redraw_s if self.tty else self.line_every_s)
+        if not (due or self._done or (not self.tty and dec != self._last_decile)):
+            return
+        self._last_s = wall
+        self._last_decile = dec
+        what = f"warm-up {now_s:.1f} s" if now_s < 0 else f"{now_s:.1f}/{total_s:.0f} s"
         if self.tty:
             n = int(frac * self.width)
-            self.stream.write(f"\r[{'#' * n}{'.' * (self.width - n)}] {frac * 100:5.1f}% "
-                              f"{now_s:7.1f}/{total_s:.0f} s")
-            if frac >= 1.0:
+            self.stream.write(f"\r[{'#' * n}{'.' * (self.width - n)}] {frac * 100:5.1f}% {what:>14}")
+            if self._done:
                 self.stream.write("\n")
-            self.stream.flush()
-            return
-        dec = int(frac * 10)
-        if dec != self._last_decile:
-            self._last_decile = dec
-            self.stream.write(f"sim: {frac * 100:3.0f}% ({now_s:.0f}/{total_s:.0f} s)\n")
-            self.stream.flush()
+        else:
+            self.stream.write(f"sim: {frac * 100:3.0f}% ({what})\n")
+        self.stream.flush()
 
 
 def summary_table(m: dict[str, Any]) -> str:
@@ -96,24 +119,27 @@ def _num(v: Any, digits: int) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    from manetd.sim.budget import available_memory_bytes, memory_problem
     from manetd.sim.report import write_report
     from manetd.sim.runner import Simulation
-    from manetd.sim.scenario import load_scenario
+    from manetd.sim.scenario import load_scenario, with_overrides
 
     try:
-        loaded = load_scenario(args.scenario)
-        if args.duration is not None:
-            if not args.duration > 0:
-                raise ConfigError("--duration", "", f"must be > 0 s, got {args.duration}")
-            loaded = dataclasses.replace(
-                loaded, scenario=dataclasses.replace(loaded.scenario, duration_s=args.duration))
-        if args.seed is not None and args.seed < 0:
-            raise ConfigError("--seed", "", f"must be >= 0, got {args.seed}")
+        loaded = with_overrides(load_scenario(args.scenario), args.duration, args.seed)
+        scn = loaded.scenario
+        problem = memory_problem(scn, loaded.world_map.walls.shape[0], available_memory_bytes())
+        if problem is not None:
+            raise ConfigError(loaded.source, "", problem, "simulate fewer robots, a shorter "
+                              "duration_s or a longer trace_period_s")
     except ConfigError as exc:
         print(f"manetd sim: bad scenario: {exc}", file=sys.stderr)
         return 2
-    sim = Simulation(loaded, seed=args.seed)
     bar = None if args.quiet else ProgressBar(sys.stderr)
+    if bar is not None:
+        print(f"sim: {scn.name}, {len(scn.node_ids)} nodes, {scn.duration_s:g} s after "
+              f"{scn.warmup_s:g} s of routing warm-up, tick {scn.tick_s:g} s; setting up",
+              file=sys.stderr, flush=True)
+    sim = Simulation(loaded)
     metrics = sim.run(progress=bar)
     try:
         out = write_report(sim, metrics, Path(args.out), plots=not args.no_plots)

@@ -72,7 +72,7 @@ class RoutingTimers:
 
     hello_interval_s: float = field(default=1.0, metadata={"gt": 0.0, "le": 60.0, "unit": "s"})
     """olsrd ``HelloInterval``."""
-    hello_jitter_s: float = field(default=0.1, metadata={"ge": 0.0, "unit": "s"})
+    hello_jitter_s: float = field(default=0.1, metadata={"ge": 0.0, "le": 60.0, "unit": "s"})
     """Each interval is drawn uniformly in ``interval +- jitter`` (both HELLO and TC)."""
     hellos_to_detect: int = field(default=1, metadata={"ge": 1, "le": 100})
     """Consecutive hellos before a link counts (1: olsrd without hysteresis)."""

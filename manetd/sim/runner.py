@@ -203,14 +203,17 @@ class Simulation:
         """Wall time (s) spent in each stage of :meth:`step` so far."""
 
     # ------------------------------------------------------------------------------
-    def warm_up(self) -> None:
-        """Run the routing model alone from ``-warmup_s`` to 0 (daemons already up)."""
+    def warm_up(self, progress: Callable[[float, float], None] | None = None) -> None:
+        """Run the routing model alone from ``-warmup_s`` to 0 (daemons already up);
+        ``progress(now_s, duration_s)`` (``now_s`` < 0) is called every tick."""
         if self._warm:
             return
         self._warm = True
         dt = self.scenario.tick_s
         k = math.ceil(self.scenario.warmup_s / dt)
         for j in range(k, 0, -1):
+            if progress is not None:
+                progress(-j * dt, self.scenario.duration_s)
             q = self.radio.quality(self.world.xy)
             self.routing.step(-j * dt, q)
 
@@ -341,15 +344,15 @@ class Simulation:
 
     def run(self, progress: Callable[[float, float], None] | None = None) -> dict[str, Any]:
         """Run to the scenario's duration; ``progress(now_s, duration_s)`` is called
-        about once per simulated second. Returns :meth:`metrics`."""
+        every tick, warm-up included (``now_s`` < 0; the callee throttles). Returns
+        :meth:`metrics`."""
         t0 = time.perf_counter()
-        self.warm_up()
+        self.warm_up(progress)
         scn = self.scenario
         n = round(scn.duration_s / scn.tick_s)
-        every = max(1, round(1.0 / scn.tick_s))
         while self.tick < n:
             self.step()
-            if progress is not None and self.tick % every == 0:
+            if progress is not None:
                 progress(self.tick * scn.tick_s, scn.duration_s)
         self.wall_time_s = time.perf_counter() - t0
         return self.metrics()

@@ -23,8 +23,16 @@ from manetd.loc.params import LocParams
 from manetd.sim.routing import RoutingTimers
 from manetd.sim.world import BodyGeometry
 from manetd.worldmap import WorldMap, load_map
-from manetd.yamlconf import ConfigError, build, read_yaml
+from manetd.yamlconf import ConfigError, build, check_field, read_yaml
 from manetd.yamlstrict import quote
+
+MAX_TICKS = 1_000_000
+"""Most ticks a run steps, warm-up included (86400 s at the default 0.1 s tick, and
+the warm-up; a corridor tick takes ~2 ms of wall time)."""
+MAX_ROBOTS = 2000
+"""Most support robots in a scenario."""
+MAX_WAYPOINTS = 10_000
+"""Most waypoints of the agent."""
 
 
 @dataclass(frozen=True)
@@ -52,6 +60,9 @@ class AgentSpec:
         if not self.waypoints:
             raise ConfigError("", "waypoints", "the agent needs at least one waypoint",
                               "list waypoints as [x_m, y_m]")
+        if len(self.waypoints) > MAX_WAYPOINTS:
+            raise ConfigError("", "waypoints", f"{len(self.waypoints)} waypoints, more than "
+                              f"{MAX_WAYPOINTS}", "give fewer waypoints")
 
     def route(self) -> tuple[tuple[float, float], ...]:
         """The points the agent goes to (m): out, then (``return_to_start``) back by
@@ -120,8 +131,8 @@ class LaserSpec:
     reach (m) of the obstacles the Brain gets from a scan, as the daemon's
     ``control.obstacle_range_m`` (:func:`manetd.hw.obstacles.scan_to_obstacles`)."""
 
-    period_s: float = field(default=0.1, metadata={"gt": 0.0, "unit": "s"})
-    noise_m: float = field(default=0.0, metadata={"ge": 0.0, "unit": "m"})
+    period_s: float = field(default=0.1, metadata={"gt": 0.0, "le": 60.0, "unit": "s"})
+    noise_m: float = field(default=0.0, metadata={"ge": 0.0, "le": 1.0, "unit": "m"})
     obstacle_range_m: float = field(default=OBSTACLE_RANGE_M,
                                     metadata={"gt": 0.0, "le": URG_MAX_RANGE_M, "unit": "m"})
 
@@ -161,16 +172,16 @@ class Scenario:
     agent: AgentSpec
     radio: RadioSpec
     robots: tuple[RobotSpec, ...] = ()
-    seed: int = field(default=1, metadata={"ge": 0})
-    tick_s: float = field(default=0.1, metadata={"gt": 0.0, "le": 1.0, "unit": "s"})
+    seed: int = field(default=1, metadata={"ge": 0, "le": 2**63 - 1})
+    tick_s: float = field(default=0.1, metadata={"ge": 0.005, "le": 1.0, "unit": "s"})
     """Control period (s): every node's Brain steps once per tick."""
     speed_mps: float = field(default=0.2, metadata={"gt": 0.0, "le": 1.0, "unit": "m/s"})
     """Maximum speed (m/s), passed to the Brain as ``v_max_mps`` unless ``brain`` sets it."""
     support_robots_move: bool = True
     """False for a baseline: support robots stay where they start (no NSB)."""
-    warmup_s: float = field(default=10.0, metadata={"ge": 0.0, "unit": "s"})
+    warmup_s: float = field(default=10.0, metadata={"ge": 0.0, "le": 3600.0, "unit": "s"})
     """Routing runs alone this long before the mission starts (daemons already up)."""
-    trace_period_s: float = field(default=0.1, metadata={"gt": 0.0, "unit": "s"})
+    trace_period_s: float = field(default=0.1, metadata={"gt": 0.0, "le": 3600.0, "unit": "s"})
     routing: RoutingTimers = field(default_factory=RoutingTimers)
     traffic: TrafficSpec = field(default_factory=TrafficSpec)
     laser: LaserSpec = field(default_factory=LaserSpec)
@@ -196,6 +207,18 @@ class Scenario:
             seen[nid] = key
         if self.tick_s > self.duration_s:
             raise ConfigError("", "tick_s", "longer than duration_s", "use a tick of 0.1 s")
+        if len(self.robots) > MAX_ROBOTS:
+            raise ConfigError("", "robots", f"{len(self.robots)} robots, more than {MAX_ROBOTS}",
+                              "simulate fewer robots")
+        if self.ticks > MAX_TICKS:
+            raise ConfigError("", "tick_s", f"{self.tick_s:g} s makes {self.ticks} ticks over "
+                              f"warmup_s + duration_s ({self.warmup_s:g} + {self.duration_s:g} s), "
+                              f"more than {MAX_TICKS}", "use a longer tick_s or a shorter duration_s")
+
+    @property
+    def ticks(self) -> int:
+        """Ticks a run steps: the routing warm-up's and the mission's."""
+        return math.ceil(self.warmup_s / self.tick_s) + round(self.duration_s / self.tick_s)
 
     @property
     def node_ids(self) -> tuple[str, ...]:
@@ -319,6 +342,24 @@ def parse_scenario(data: Any, source: str, base_dir: Path) -> LoadedScenario:
         raise ConfigError(source, "laser.obstacle_range_m", problem,
                           "set it to at least brain.wall_threshold_m")
     return LoadedScenario(scn, wmap, params, source, loc_params(scn, source))
+
+
+def with_overrides(loaded: LoadedScenario, duration_s: float | None = None,
+                   seed: int | None = None) -> LoadedScenario:
+    """``loaded`` with ``manetd sim``'s ``--duration`` and ``--seed``: the same bounds
+    and checks as the file's ``duration_s`` and ``seed``; errors name the flag."""
+    scn = loaded.scenario
+    src = loaded.source
+    if seed is not None:
+        scn = dataclasses.replace(scn, seed=check_field(Scenario, "seed", seed, src, "--seed"))
+    if duration_s is not None:
+        d = check_field(Scenario, "duration_s", duration_s, src, "--duration")
+        scn = dataclasses.replace(scn, duration_s=d)
+        try:
+            scn.validate()
+        except ConfigError as exc:
+            raise ConfigError(src, "--duration", f"{exc.key}: {exc.problem}", exc.fix) from exc
+    return dataclasses.replace(loaded, scenario=scn)
 
 
 def load_scenario(path: str | Path) -> LoadedScenario:

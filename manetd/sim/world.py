@@ -29,7 +29,7 @@ class BodyGeometry:
     """A round robot body of ``diameter_m`` (m; Khepera III: 0.12 m) and its drive
     (wheel radius, axle, look-ahead (m), wheel limit (rad/s))."""
 
-    diameter_m: float = field(default=0.12, metadata={"gt": 0.0, "unit": "m"})
+    diameter_m: float = field(default=0.12, metadata={"gt": 0.0, "le": 2.0, "unit": "m"})
     drive: DriveGeometry = field(default_factory=DriveGeometry)
 
     @property
