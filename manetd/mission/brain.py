@@ -37,7 +37,9 @@ from manetd.control.tasks import Task, distance_task, equal_distance_task, goal_
 from manetd.control.unicycle import saturate
 from manetd.geometry import Obstacle, Pose
 from manetd.mission.help import HelpRequester, HelpResponder
+from manetd.mission.linkquality import LinkQualityTable
 from manetd.mission.messages import (
+    BEACON_SEQ_MODULUS,
     Beacon,
     HelpAssign,
     HelpOffer,
@@ -46,6 +48,7 @@ from manetd.mission.messages import (
     Message,
     NodeId,
     PathMsg,
+    beacon_problem,
 )
 from manetd.mission.neighbours import NeighbourTable
 from manetd.mission.params import BrainParams
@@ -120,12 +123,13 @@ _FLOAT_FIELDS: dict[type, tuple[str, ...]] = {
 def _finite_message(msg: Message, limit_m: float) -> bool:
     """True if every float field of ``msg`` is finite and positions are within
     ``limit_m`` (m) of the origin."""
-    if type(msg) is Beacon:
+    if isinstance(msg, Beacon):
         return (_isfinite(msg.time_s) and _isfinite(msg.heading_rad) and _isfinite(msg.vx_mps)
                 and _isfinite(msg.vy_mps) and abs(msg.x_m) <= limit_m and abs(msg.y_m) <= limit_m)
-    if type(msg) is PathMsg:
+    if isinstance(msg, PathMsg):
         return _isfinite(msg.time_s)
-    for name in _FLOAT_FIELDS[type(msg)]:
+    cls = next(c for c in _HANDLED if isinstance(msg, c))  # a subclass is checked as its base
+    for name in _FLOAT_FIELDS[cls]:
         v = getattr(msg, name)
         if not _isfinite(v) or (name in ("x_m", "y_m") and abs(v) > limit_m):
             return False
@@ -175,6 +179,11 @@ class Brain:
         self._robot_avoid = AvoidanceParams(params.robot_threshold_m, params.robot_d_safe_m,
                                             params.avoid_gain_per_s)
         self.table = NeighbourTable(params.neighbour_timeout_s, params.max_known_nodes)
+        self.links = LinkQualityTable(node_id, params.beacon_period_s, params.lq_window,
+                                      params.lq_min_beacons, params.max_known_nodes,
+                                      params.lq_reports_per_beacon)
+        """Link quality to each neighbour, both directions (``manetd.mission.linkquality``)."""
+        self._beacon_seq = 0
         self.path = PathMembership(node_id, agent_id, params.path_timeout_s, params.max_path_hops)
         self.requester = HelpRequester(node_id, params)
         self.responder = HelpResponder(node_id, agent_id, params)
@@ -255,6 +264,7 @@ class Brain:
 
         table_update = self.table.update
         known = self.table.entries.get
+        links_on = self.links.on_beacon
         base_id = self.base_id
         for msg in inputs.inbox:
             if type(msg) is Beacon:  # the common cases, kept short (see _on_beacon)
@@ -263,7 +273,9 @@ class Brain:
                 x = msg.x_m
                 y = msg.y_m
                 if (sender != me and -lim <= x <= lim and -lim <= y <= lim
-                        and _isfinite(msg.time_s + msg.heading_rad + msg.vx_mps + msg.vy_mps)):
+                        and _isfinite(msg.time_s + msg.heading_rad + msg.vx_mps + msg.vy_mps)
+                        and beacon_problem(msg) is None):
+                    links_on(msg, now_s)
                     e = known(sender)
                     if e is not None:  # NeighbourTable.update of a known node, inline
                         e.beacon = msg
@@ -278,7 +290,8 @@ class Brain:
                     if sender == self.agent_id and msg.role in _CUT_ROLES:
                         self._agent_cut_s = now_s
                 else:
-                    self._drop("own_message" if msg.sender == me else "non_finite")
+                    self._drop("own_message" if msg.sender == me else "non_finite"
+                               if not _finite_message(msg, lim) else "bad_link_report")
             elif type(msg) is PathMsg and msg.sender != me and _isfinite(msg.time_s):
                 self._on_path_msg(msg, now_s, out)
             else:
@@ -318,9 +331,11 @@ class Brain:
         if pose_ok and now_s + _SLACK >= self._next_beacon_s:
             self._next_beacon_s = self._next_deadline(self._next_beacon_s, now_s,
                                                       self.params.beacon_period_s)
+            lq_ids, lq_rx = self.links.estimates(now_s)
             self._send(out, None, Beacon(me, now_s, px, py, pose.theta_rad, vx, vy, self.role, on_path,
                                          self._predecessor, self._successor,
-                                         self._hop_base, self._hop_agent))
+                                         self._hop_base, self._hop_agent, self._beacon_seq, lq_ids, lq_rx))
+            self._beacon_seq = (self._beacon_seq + 1) % BEACON_SEQ_MODULUS
 
         # BrainOutputs(...) without the named tuple's Python-level __new__ frame
         return _new_tuple(BrainOutputs, (vx, vy, tuple(out), self.role, on_path, self._predecessor,
@@ -388,6 +403,9 @@ class Brain:
             if not _finite_message(msg, self.params.max_coordinate_m):
                 self._drop("non_finite")
                 return
+            if isinstance(msg, Beacon) and beacon_problem(msg) is not None:
+                self._drop("bad_link_report")
+                return
             if isinstance(msg, Beacon):
                 self._on_beacon(msg, now_s)
             elif isinstance(msg, PathMsg):
@@ -426,6 +444,7 @@ class Brain:
         """Remember a beacon (the same as the fast path in :meth:`step`): the table, the
         path node next to the base, and whether the agent says it was cut off (its link
         is then weak whatever its length)."""
+        self.links.on_beacon(b, now_s)
         self.table.update(b, now_s)
         if b.on_path and b.predecessor == self.base_id and b.sender != self.base_id:
             self._first_node = b.sender
@@ -803,10 +822,13 @@ class Brain:
         predecessor/successor, help state, counters."""
         now = self._now_s
         neighbours = []
+        links = self.links.snapshot(now)
         for e in self.table.fresh_entries(now):
             b = e.beacon
+            link = links.get(b.sender, {})
             neighbours.append({"id": b.sender, "age_s": now - e.rx_s, "x_m": b.x_m, "y_m": b.y_m,
-                               "role": b.role.name.lower(), "on_path": b.on_path})
+                               "role": b.role.name.lower(), "on_path": b.on_path,
+                               "rx": link.get("rx"), "tx": link.get("tx"), "etx": link.get("etx")})
         neighbours.sort(key=lambda n: str(n["id"]))
         path = self.path
         return {
@@ -823,6 +845,8 @@ class Brain:
             "hop_to_agent": self._hop_agent,
             "neighbours": neighbours,
             "known_nodes": self.table.nodes(),
+            "links": {"restarts": self.links.restarts, "duplicates": self.links.duplicates,
+                      "forgotten": self.links.forgotten},
             "path": {"seq": path.last_seq, "hops": list(path.last_hops),
                      "age_s": None if path.last_rx_s is None else now - path.last_rx_s},
             "help": {"requester": self.requester.snapshot(), "responder": self.responder.snapshot()},

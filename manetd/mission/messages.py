@@ -5,13 +5,19 @@ puts its own id). Units: m, rad, m/s, s. Times are the sender's clock (s).
 
 Wire form is generic (see ``manetd.net.beacons``): a message is encoded as its type
 tag followed by its fields in declaration order. Field types are limited to
-``float``, ``int``, ``bool``, ``str``, ``Role``, ``str | None`` and ``tuple[str, ...]``
-so that the codec can validate every field of every message from this module alone.
-Adding a field or a message type here is all the codec needs.
+``float``, ``int``, ``bool``, ``str``, ``Role``, ``X | None``, ``tuple[X, ...]`` and
+``Annotated[int, IntRange(lo, hi)]`` (an int with its range) so that the codec can
+validate every field of every message from this module alone; a check across fields
+of one message is a function in :data:`MESSAGE_CHECKS`, run by the codec on both
+sides and by the Brain on receipt. Adding a field or a message type here is all the
+codec needs.
 
 Protocol (see README "Mission protocol"):
 
-- ``Beacon``: periodic, to every one-hop neighbour.
+- ``Beacon``: periodic, to every one-hop neighbour. It carries the sender's beacon
+  counter ``seq`` and its link report: for some of the neighbours it hears
+  (``lq_ids``), the share of their beacons it received (``lq_rx``, percent), so that
+  both ends of a link know both directions (``manetd.mission.linkquality``).
 - ``PathMsg``: the agent emits one per period to its first hop towards the base;
   each receiver forwards it (new ``sender``, same ``origin``/``seq``, ``hops`` grown)
   to its own first hop towards the base. A receiver is on the path; its successor is
@@ -24,12 +30,34 @@ Protocol (see README "Mission protocol"):
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, fields
+from typing import Annotated, Any
 
 from manetd.mission.role import Role
 
 NodeId = str
 """A node's name in the team roster (for example ``"base"``, ``"r1"``, ``"agent"``)."""
+
+
+@dataclass(frozen=True, slots=True)
+class IntRange:
+    """Range of an ``int`` field or tuple item: ``lo <= value <= hi`` (both ends in)."""
+
+    lo: int
+    hi: int
+
+
+BEACON_SEQ_MODULUS = 128
+"""``Beacon.seq`` counts modulo this (one byte on the wire). A receiver resolves a wrap
+with the time between two beacons (``manetd.mission.linkquality``)."""
+LQ_SCALE = 100
+"""A delivery ratio in a beacon's link report is an integer 0..LQ_SCALE (percent)."""
+MAX_LQ_REPORTS = 32
+"""Most entries a beacon's link report may carry (the codec's longest tuple)."""
+
+BeaconSeq = Annotated[int, IntRange(0, BEACON_SEQ_MODULUS - 1)]
+LinkPercent = Annotated[int, IntRange(0, LQ_SCALE)]
 
 
 @dataclass(frozen=True, slots=True)
@@ -53,6 +81,43 @@ class Beacon:
     """Own first hop towards the base (routing table)."""
     hop_to_agent: NodeId | None
     """Own first hop towards the agent (routing table)."""
+    seq: BeaconSeq = 0
+    """The sender's beacon counter: +1 per beacon it sends, modulo
+    :data:`BEACON_SEQ_MODULUS`; back to 0 when it restarts."""
+    lq_ids: tuple[NodeId, ...] = ()
+    """Neighbours the sender reports on (at most :data:`MAX_LQ_REPORTS`)."""
+    lq_rx: tuple[LinkPercent, ...] = ()
+    """Per ``lq_ids`` entry, the share of that neighbour's beacons the sender received
+    lately, 0..:data:`LQ_SCALE` (percent): for the neighbour, its forward delivery."""
+
+
+_FIGURES = frozenset(range(LQ_SCALE + 1))
+
+
+def beacon_problem(b: Beacon) -> str | None:
+    """What makes ``b``'s counter or link report unusable, or None if they are fine:
+    ``seq`` not an int in [0, BEACON_SEQ_MODULUS), ``lq_ids``/``lq_rx`` of different
+    lengths or longer than :data:`MAX_LQ_REPORTS`, a figure that is not an integer in
+    [0, LQ_SCALE] (NaN, infinite, fractional, out of range). Never raises."""
+    seq = b.seq
+    ids, rx = b.lq_ids, b.lq_rx
+    try:  # the common case in one expression (on the Brain's beacon fast path)
+        if (type(seq) is int and 0 <= seq < BEACON_SEQ_MODULUS and len(ids) == len(rx) <= MAX_LQ_REPORTS
+                and _FIGURES.issuperset(rx)):
+            return None
+    except TypeError:  # not sequences, unhashable figures
+        return "link report: lq_ids and lq_rx must be sequences, lq_rx of integers"
+    if type(seq) is not int or not 0 <= seq < BEACON_SEQ_MODULUS:
+        return f"seq: expected an int in [0, {BEACON_SEQ_MODULUS}), got {seq!r:.20}"
+    if len(ids) != len(rx):
+        return f"lq_ids has {len(ids)} entries, lq_rx {len(rx)}"
+    if len(ids) > MAX_LQ_REPORTS:
+        return f"link report of {len(ids)} entries, at most {MAX_LQ_REPORTS}"
+    return f"lq_rx: expected integers in [0, {LQ_SCALE}], got {rx!r:.60}"
+
+
+MESSAGE_CHECKS: dict[type, Callable[[Any], str | None]] = {Beacon: beacon_problem}
+"""Checks across the fields of one message, by type: the problem, or None."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -77,12 +142,13 @@ def _fast_inits() -> None:
             raise TypeError(f"{cls.__name__}: slots {cls.__slots__} are not its fields in order")
     new = Beacon.__dict__
     (s_sender, s_time, s_x, s_y, s_heading, s_vx, s_vy, s_role, s_on_path, s_pred, s_succ,
-     s_hop_base, s_hop_agent) = (new[n].__set__ for n in Beacon.__slots__)
+     s_hop_base, s_hop_agent, s_seq, s_lq_ids, s_lq_rx) = (new[n].__set__ for n in Beacon.__slots__)
 
     def beacon_init(self: Beacon, sender: NodeId, time_s: float, x_m: float, y_m: float,
                     heading_rad: float, vx_mps: float, vy_mps: float, role: Role, on_path: bool,
                     predecessor: NodeId | None, successor: NodeId | None, hop_to_base: NodeId | None,
-                    hop_to_agent: NodeId | None) -> None:
+                    hop_to_agent: NodeId | None, seq: int = 0, lq_ids: tuple[NodeId, ...] = (),
+                    lq_rx: tuple[int, ...] = ()) -> None:
         s_sender(self, sender)
         s_time(self, time_s)
         s_x(self, x_m)
@@ -96,6 +162,9 @@ def _fast_inits() -> None:
         s_succ(self, successor)
         s_hop_base(self, hop_to_base)
         s_hop_agent(self, hop_to_agent)
+        s_seq(self, seq)
+        s_lq_ids(self, lq_ids)
+        s_lq_rx(self, lq_rx)
 
     new = PathMsg.__dict__
     p_sender, p_origin, p_seq, p_time, p_hops = (new[n].__set__ for n in PathMsg.__slots__)

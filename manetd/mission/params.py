@@ -98,6 +98,17 @@ class BrainParams:
     bypass_time_s: float = field(
         default=3.0, metadata=_pos("how long a node steps aside, away from the closest obstacle", "s"))
     off_path_policy: OffPathPolicy = "agent_link"
+    lq_window: int = field(
+        default=32, metadata={"gt": 0, "le": 64, "unit": "beacons",
+                              "doc": "a link's delivery ratios cover this many beacon periods "
+                                     "(3.2 s at the default period)"})
+    lq_min_beacons: int = field(
+        default=5, metadata={"gt": 0, "unit": "beacons",
+                             "doc": "a link is measured once this many of its beacons were heard; "
+                                    "before that distance is the only prior"})
+    lq_reports_per_beacon: int = field(
+        default=8, metadata={"gt": 0, "le": 32, "unit": "neighbours",
+                             "doc": "link figures in one beacon; more neighbours are reported in turns"})
     max_known_nodes: int = field(
         default=256, metadata={"gt": 0, "doc": "bound on remembered nodes (hostile senders)"})
     max_path_hops: int = field(
@@ -117,6 +128,10 @@ class BrainParams:
                               f"must be above help_fraction ({self.help_fraction}), got "
                               f"{self.hold_fraction}: help must be asked before the chain holds",
                               "raise hold_fraction or lower help_fraction")
+        if self.lq_min_beacons > self.lq_window:
+            raise ConfigError("BrainParams", "lq_min_beacons",
+                              f"must be at most lq_window ({self.lq_window}), got {self.lq_min_beacons}",
+                              "lower lq_min_beacons or raise lq_window")
         if self.wall_d_safe_m >= self.wall_threshold_m:
             raise ConfigError("BrainParams", "wall_d_safe_m",
                               f"must be below wall_threshold_m ({self.wall_threshold_m})",

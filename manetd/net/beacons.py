@@ -1,21 +1,26 @@
 """Authenticated wire form of the mission messages (sans-IO): codec, verifier, team key.
 
-Wire format (version 1)::
+Wire format (version 2)::
 
     datagram = body || mac
     body     = msgpack array [version, tag, counter, field_1, ..., field_n]
     mac      = HMAC-SHA256(team_key, body)[:16]          (128 bits kept)
 
-- ``version`` is 1; ``tag`` the message type (``manetd.mission.messages.MESSAGE_TYPES``);
-  ``counter`` the sender's per-message counter (uint64, strictly increasing);
-  fields follow the message dataclass in declaration order (``sender`` first).
+- ``version`` is 2 (1 had no beacon counter and link report); ``tag`` the message
+  type (``manetd.mission.messages.MESSAGE_TYPES``); ``counter`` the sender's
+  per-message counter (uint64, strictly increasing); fields follow the message
+  dataclass in declaration order (``sender`` first).
 - Generic over the dataclasses: each field's annotation gives its check.
   ``float`` fields whose name ends in ``_m``, ``_rad``, ``_mps`` or ``_radps`` go on
   the wire as float32 (resolution 61 um at 1 km, 0.24 urad at pi: far below what the
   robots measure); every other float (times ``*_s``: the sender's clock may read
-  1e9 s) as float64. Floats must be finite. ``int`` must fit int64; ``str`` at most
-  :data:`MAX_STR_CHARS` characters; ``Role`` (any ``IntEnum``) by value;
-  ``str | None``; ``tuple[str, ...]`` at most :data:`MAX_TUPLE_ITEMS` items.
+  1e9 s) as float64. Floats must be finite. ``int`` must fit int64, and the range of
+  an ``Annotated[int, IntRange(lo, hi)]`` (``Beacon.seq``, each ``Beacon.lq_rx``
+  figure); ``str`` at most :data:`MAX_STR_CHARS` characters; ``Role`` (any
+  ``IntEnum``) by value; ``X | None``; ``tuple[X, ...]`` at most
+  :data:`MAX_TUPLE_ITEMS` items. Then the message's check across its fields, if it
+  has one (``manetd.mission.messages.MESSAGE_CHECKS``: a beacon's link report has as
+  many figures as names); the sender runs the same checks before it signs.
 - A Beacon is about 80 bytes on the wire with short node names (``r1``, ``base``);
   each name costs its length + 1 byte.
 
@@ -66,11 +71,11 @@ from typing import Any
 
 import msgpack
 
-from manetd.mission.messages import MESSAGE_TYPES, Message, NodeId
+from manetd.mission.messages import MESSAGE_CHECKS, MESSAGE_TYPES, IntRange, Message, NodeId
 
 log = logging.getLogger(__name__)
 
-WIRE_VERSION = 1
+WIRE_VERSION = 2
 MAC_BYTES = 16
 """Truncated HMAC-SHA256 length on the wire (bytes)."""
 MIN_KEY_BYTES = 16
@@ -165,15 +170,20 @@ def _field_for(name: str, tp: Any, pack: Callable[[Any], bytes]) -> _Field:
 
         return _Field(name, enc_bool, chk_bool)
 
-    if tp is int:
+    if tp is int or (origin is typing.Annotated and args[0] is int):
+        lo, hi, what = INT_MIN, INT_MAX, "an int64"
+        for r in getattr(tp, "__metadata__", ()):
+            if isinstance(r, IntRange):
+                lo, hi, what = max(lo, r.lo), min(hi, r.hi), f"an int in [{r.lo}, {r.hi}]"
+
         def enc_int(v: Any) -> bytes:
-            if isinstance(v, bool) or not isinstance(v, int) or not INT_MIN <= v <= INT_MAX:
-                raise BeaconError(f"{name}: expected an int64, got {v!r}")
+            if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
+                raise BeaconError(f"{name}: expected {what}, got {v!r}")
             return pack(v)
 
         def chk_int(v: Any) -> Any:
-            if type(v) is not int or not INT_MIN <= v <= INT_MAX:
-                raise _bad(name, "an int64", v)
+            if type(v) is not int or not lo <= v <= hi:
+                raise _bad(name, what, v)
             return v
 
         return _Field(name, enc_int, chk_int)
@@ -235,7 +245,8 @@ def _field_for(name: str, tp: Any, pack: Callable[[Any], bytes]) -> _Field:
         return _Field(name, enc_tuple, chk_tuple)
 
     raise TypeError(f"message field {name!r}: type {tp!r} has no wire form "
-                    "(allowed: float, int, bool, str, IntEnum, X | None, tuple[X, ...])")
+                    "(allowed: float, int, Annotated[int, IntRange], bool, str, IntEnum, X | None, "
+                    "tuple[X, ...])")
 
 
 @dataclass(frozen=True, slots=True)
@@ -243,20 +254,23 @@ class _MessageSpec:
     tag: int
     cls: type[Message]
     fields: tuple[_Field, ...]
+    problem: Callable[[Any], str | None] | None
+    """Check across the fields (``MESSAGE_CHECKS``), or None."""
 
 
 def _build_schema(message_types: Mapping[int, type[Message]]) -> dict[int, _MessageSpec]:
     pack = msgpack.Packer(use_bin_type=True).pack
     out: dict[int, _MessageSpec] = {}
     for tag, cls in message_types.items():
-        hints = typing.get_type_hints(cls)
+        hints = typing.get_type_hints(cls, include_extras=True)
         flds = fields(cls)
         if any(not f.init or f.kw_only for f in flds):
             raise TypeError(f"{cls.__name__}: every field must be a positional __init__ argument")
         names = [f.name for f in flds]
         if not names or names[0] != "sender":
             raise TypeError(f"{cls.__name__}: the first field must be 'sender'")
-        out[tag] = _MessageSpec(tag, cls, tuple(_field_for(n, hints[n], pack) for n in names))
+        out[tag] = _MessageSpec(tag, cls, tuple(_field_for(n, hints[n], pack) for n in names),
+                                MESSAGE_CHECKS.get(cls))
     return out
 
 
@@ -332,6 +346,10 @@ class BeaconCodec:
             raise BeaconError(f"message sender {msg.sender!r} is not this node ({self.sender!r})")
         if self.counter >= COUNTER_MAX:
             raise BeaconError("counter exhausted: restart with a new counter_start")
+        if spec.problem is not None:
+            problem = spec.problem(msg)
+            if problem is not None:
+                raise BeaconError(f"{type(msg).__name__}: {problem}")
         self.counter += 1
         n = 3 + len(spec.fields)
         head = bytes([0x90 | n]) if n < 16 else b"\xdc" + struct.pack(">H", n)
@@ -465,6 +483,11 @@ class BeaconVerifier:
         if len(values) != len(spec.fields):
             raise _RejectError("bad_field_count", f"{spec.cls.__name__}: {len(values)} != {len(spec.fields)}")
         checked = [f.check(v) for f, v in zip(spec.fields, values, strict=True)]
+        msg = spec.cls(*checked)  # fields in declaration order
+        if spec.problem is not None:
+            problem = spec.problem(msg)
+            if problem is not None:
+                raise _RejectError("bad_field", f"{spec.cls.__name__}: {problem}")
         sender = checked[0]
         if sender not in self._senders:
             raise _RejectError("unknown_sender", sender)
@@ -476,7 +499,6 @@ class BeaconVerifier:
         if not self._take_token(sender, now_s):
             raise _RejectError("rate_limited", f"{sender} from {host}")
         self._commit_counter(sender, counter)
-        msg = spec.cls(*checked)  # fields in declaration order
         self.accepted += 1
         return msg
 

@@ -1,6 +1,7 @@
 """One full control tick of an on-path robot: ``Brain.step`` (5 neighbours in the
 table, a few laser obstacles, its path message and the neighbours' beacons in the
-inbox) then ``point_velocity_to_wheels``; reference in the same run: the same NSB
+inbox, each with its counter and a link report on 5 nodes, this one among them) then
+``point_velocity_to_wheels``; reference in the same run: the same NSB
 stack (the tick's tasks and active avoidance tasks) solved with ``nsb_reference``
 (numpy pinv). Targets: tick <= reference / 5 and <= 50 us median."""
 
@@ -16,7 +17,7 @@ from manetd.control.nsb import nsb_reference
 from manetd.control.unicycle import DriveGeometry, point_velocity_to_wheels
 from manetd.geometry import Obstacle, Pose
 from manetd.mission.brain import Brain, BrainInputs
-from manetd.mission.messages import Beacon, Message, PathMsg
+from manetd.mission.messages import BEACON_SEQ_MODULUS, Beacon, Message, PathMsg
 from manetd.mission.params import BrainParams
 from manetd.mission.role import Role
 from manetd.net.routeview import RouteView
@@ -36,9 +37,15 @@ OBSTACLES = (Obstacle(9.0, 0.0, 11.0, 0.0), Obstacle(9.0, 2.0, 11.0, 2.0),
 GEOM = DriveGeometry()
 
 
-def beacons(t: float) -> tuple[Message, ...]:
-    return tuple(Beacon(n, t, x, y, 0.0, 0.0, 0.0, role, role is Role.ON_PATH, None, None, None, None)
-                 for n, (x, y, role) in NEIGHBOURS.items())
+def beacons(t: float, seq: int = 0) -> tuple[Message, ...]:
+    """The neighbours' beacons: counter ``seq`` (modulo its range), each reporting on
+    this node and the other neighbours it hears."""
+    out: list[Message] = []
+    for n, (x, y, role) in NEIGHBOURS.items():
+        ids = ("r1", *[m for m in NEIGHBOURS if m != n])
+        out.append(Beacon(n, t, x, y, 0.0, 0.0, 0.0, role, role is Role.ON_PATH, None, None, None, None,
+                          seq % BEACON_SEQ_MODULUS, ids, (90, 80, 100, 70, 95)[:len(ids)]))
+    return tuple(out)
 
 
 def make_tick(with_inbox: bool) -> tuple[Brain, Callable[[], object]]:
@@ -52,7 +59,7 @@ def make_tick(with_inbox: bool) -> tuple[Brain, Callable[[], object]]:
     brain = Brain("r1", "robot", "base", "agent", BrainParams())
     clock = itertools.count(5)
     n = REPEAT + WARMUP + 2 * 5000 + 10
-    inboxes = [(*beacons(0.0), PathMsg("r2", "agent", k + 1, 0.0, ("agent", "r2"))) for k in range(n)]
+    inboxes = [(*beacons(0.0, k), PathMsg("r2", "agent", k + 1, 0.0, ("agent", "r2"))) for k in range(n)]
     for k in range(5):  # fill the table and join the path
         brain.step(k * 1e-4, BrainInputs(POSE, ROUTES, inboxes[k], OBSTACLES))
     quiet: tuple[Message, ...] = ()
@@ -72,6 +79,8 @@ def run() -> list[Table]:
     t_tick = median_time_s(tick, REPEAT, WARMUP)
     snap = brain.snapshot()
     assert snap["role"] == "on_path", snap["role"]
+    links = [(n["rx"], n["tx"]) for n in snap["neighbours"]]  # type: ignore[attr-defined]
+    assert len(links) == 5 and all(rx == 1.0 and tx is not None for rx, tx in links), links
     quiet_brain, quiet_tick = make_tick(with_inbox=False)
     t_quiet = median_time_s(quiet_tick, REPEAT, WARMUP)
     assert quiet_brain.snapshot()["role"] == "on_path"

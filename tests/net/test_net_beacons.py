@@ -16,7 +16,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from manetd.mission.messages import MESSAGE_TYPES, Beacon, Message, PathMsg
+from manetd.mission.messages import MESSAGE_TYPES, Beacon, IntRange, Message, PathMsg
 from manetd.mission.role import Role
 from manetd.net.beacons import (
     FLOAT32_SUFFIXES,
@@ -24,6 +24,7 @@ from manetd.net.beacons import (
     MAX_STR_CHARS,
     MAX_TUPLE_ITEMS,
     REJECT_REASONS,
+    WIRE_VERSION,
     BeaconCodec,
     BeaconError,
     BeaconVerifier,
@@ -61,6 +62,10 @@ _name = st.text(st.characters(codec="utf-8", exclude_categories=["Cs"]), max_siz
 
 def _strategy(name: str, tp: Any) -> st.SearchStrategy[Any]:
     origin, args = typing.get_origin(tp), typing.get_args(tp)
+    if origin is typing.Annotated:
+        (r,) = tp.__metadata__
+        assert isinstance(r, IntRange)
+        return st.integers(r.lo, r.hi)
     if tp is float:
         limit = 1e30 if name.endswith(FLOAT32_SUFFIXES) else 1e300
         return st.floats(-limit, limit, allow_nan=False, allow_infinity=False)
@@ -80,10 +85,14 @@ def _strategy(name: str, tp: Any) -> st.SearchStrategy[Any]:
 
 
 def _message(cls: type[Message]) -> st.SearchStrategy[Message]:
-    hints = typing.get_type_hints(cls)
+    hints = typing.get_type_hints(cls, include_extras=True)
     kw = {f.name: _strategy(f.name, hints[f.name]) for f in dataclasses.fields(cls)}
     kw["sender"] = st.just("r1")
-    return st.builds(cls, **kw)
+    built = st.builds(cls, **kw)
+    if cls is Beacon:  # a link report has as many figures as names
+        built = built.map(lambda b: dataclasses.replace(
+            b, lq_rx=(b.lq_rx * len(b.lq_ids))[:len(b.lq_ids)] if b.lq_rx else (50,) * len(b.lq_ids)))
+    return built
 
 
 @settings(max_examples=400, deadline=None)
@@ -104,7 +113,7 @@ def test_beacon_is_compact_and_keeps_time_in_float64() -> None:
     data = codec.encode(msg)
     assert len(data) <= 100
     body = msgpack.unpackb(data[:-MAC_BYTES])
-    assert body[:3] == [1, 1, T0 + 1]
+    assert body[:3] == [WIRE_VERSION, 1, T0 + 1]
     out = BeaconVerifier(KEY, TEAM).decode(data, SRC, 0.0)
     assert isinstance(out, Beacon)
     assert out.time_s == msg.time_s  # 1.7e9 s to the microsecond: float64
@@ -272,13 +281,14 @@ def test_rejections_are_logged_at_debug_with_their_reason(caplog: pytest.LogCapt
 def test_signed_but_malformed_bodies_are_rejected_by_reason() -> None:
     v = BeaconVerifier(KEY, TEAM)
     good = list(msgpack.unpackb(BeaconCodec(KEY, "r1", counter_start=T0).encode(beacon())[:-MAC_BYTES]))
+    W = WIRE_VERSION
     cases = {
         "malformed": [b"\x91" * 300 + b"\xc0", b"\xc1", b"\x93\x01\x01", msgpack.packb({"a": 1}),
                       msgpack.packb([1, 1])],
-        "bad_version": [msgpack.packb([2, *good[1:]]), msgpack.packb([True, *good[1:]])],
-        "unknown_type": [msgpack.packb([1, 77, *good[2:]]), msgpack.packb([1, "1", *good[2:]])],
-        "bad_counter": [msgpack.packb([1, 1, -1, *good[3:]]), msgpack.packb([1, 1, 0, *good[3:]]),
-                        msgpack.packb([1, 1, 1.5, *good[3:]])],
+        "bad_version": [msgpack.packb([1, *good[1:]]), msgpack.packb([True, *good[1:]])],
+        "unknown_type": [msgpack.packb([W, 77, *good[2:]]), msgpack.packb([W, "1", *good[2:]])],
+        "bad_counter": [msgpack.packb([W, 1, -1, *good[3:]]), msgpack.packb([W, 1, 0, *good[3:]]),
+                        msgpack.packb([W, 1, 1.5, *good[3:]])],
         "bad_field_count": [msgpack.packb([*good, 1]), msgpack.packb(good[:-1])],
         "bad_field": [msgpack.packb([*good[:4], float("nan"), *good[5:]]),
                       msgpack.packb([*good[:5], float("inf"), *good[6:]]),

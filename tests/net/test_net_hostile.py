@@ -12,9 +12,16 @@ from typing import Any
 
 import msgpack
 
-from manetd.mission.messages import Beacon, PathMsg
+from manetd.mission.messages import BEACON_SEQ_MODULUS, LQ_SCALE, Beacon, PathMsg
 from manetd.mission.role import Role
-from manetd.net.beacons import MAC_BYTES, MAX_DATAGRAM_BYTES, BeaconCodec, BeaconVerifier, sign_body
+from manetd.net.beacons import (
+    MAC_BYTES,
+    MAX_DATAGRAM_BYTES,
+    WIRE_VERSION,
+    BeaconCodec,
+    BeaconVerifier,
+    sign_body,
+)
 
 KEY = bytes(range(100, 132))
 SENDERS = {"base": "10.0.0.1", "r1": "10.0.0.2", "r2": "10.0.0.3", "r3": "10.0.0.4", "agent": "10.0.0.9"}
@@ -44,7 +51,7 @@ def signed_hostile_bodies() -> list[tuple[bytes, str]]:
     template = BeaconCodec(KEY, "r1", counter_start=1).encode(
         genuine_beacon("r1", random.Random(0), 1.0))[:-MAC_BYTES]
     good = list(msgpack.unpackb(template))
-    hints = typing.get_type_hints(Beacon)
+    hints = typing.get_type_hints(Beacon, include_extras=True)
     names = [f.name for f in dataclasses.fields(Beacon)]
     out: list[tuple[bytes, str]] = []
     for depth in (2, 10, 100, 400):
@@ -56,15 +63,15 @@ def signed_hostile_bodies() -> list[tuple[bytes, str]]:
     out.append((b"\xc1" + template, "malformed"))                           # reserved byte
     out.append((msgpack.packb(7), "malformed"))
     out.append((msgpack.packb([1, 1]), "malformed"))
-    for version in (0, 2, 255, -1, "1", 1.0, None, True):
+    for version in (0, WIRE_VERSION - 1, WIRE_VERSION + 1, 255, -1, str(WIRE_VERSION), 2.0, None, True):
         out.append((msgpack.packb([version, *good[1:]]), "bad_version"))
     for tag in (0, 7, 99, -3, "beacon", None, 1.0):
-        out.append((msgpack.packb([1, tag, *good[2:]]), "unknown_type"))
+        out.append((msgpack.packb([WIRE_VERSION, tag, *good[2:]]), "unknown_type"))
     for counter in (0, -5, 1.5, "9", None, [1]):
-        out.append((msgpack.packb([1, 1, counter, *good[3:]]), "bad_counter"))
+        out.append((msgpack.packb([WIRE_VERSION, 1, counter, *good[3:]]), "bad_counter"))
     out.append((msgpack.packb([*good, "extra"]), "bad_field_count"))
     out.append((msgpack.packb(good[:-2]), "bad_field_count"))
-    out.append((msgpack.packb([1, 2, *good[2:]]), "bad_field_count"))     # Beacon fields, PathMsg tag
+    out.append((msgpack.packb([WIRE_VERSION, 2, *good[2:]]), "bad_field_count"))  # Beacon fields, PathMsg tag
     for i, name in enumerate(names):
         tp = hints[name]
         if tp is float:
@@ -75,6 +82,13 @@ def signed_hostile_bodies() -> list[tuple[bytes, str]]:
             wrong = [99, -1, "ON_PATH", True, 4.0, None]
         elif tp is str:
             wrong = [1, None, b"r1", "x" * 40, ["r1"]]
+        elif name == "seq":
+            wrong = [-1, BEACON_SEQ_MODULUS, 2**63 - 1, 1.5, "1", None, True]
+        elif name == "lq_ids":  # the template reports nobody: any name is a report without figures
+            wrong = [["r2"], 1, "r2", [1], ["z" * 33], None]
+        elif name == "lq_rx":  # nor figures without names, or beyond 0..LQ_SCALE, or not ints
+            wrong = [[50], [LQ_SCALE + 1], [-1], [0.5], [float("nan")], [float("inf")], 50, ["50"],
+                     [True], None]
         else:  # str | None
             wrong = [1, 1.5, b"r1", "y" * 33, False]
         for value in wrong:

@@ -1,0 +1,284 @@
+"""Link quality per neighbour, both directions, from beacon counters (sans-IO).
+
+Every node beacons every ``beacon_period_s`` with its counter ``Beacon.seq`` (+1 per
+beacon, modulo :data:`~manetd.mission.messages.BEACON_SEQ_MODULUS`). A receiver counts,
+per neighbour, which of the last ``window`` counters it heard (a bit history, as
+babeld keeps for hellos) and reports the ratio in its own beacon (``lq_ids`` /
+``lq_rx``). Each end of a link thus knows:
+
+- ``d_r`` = :meth:`LinkQualityTable.rx_ratio`: the share of the neighbour's beacons
+  received here (reverse, the neighbour towards us);
+- ``d_f`` = :meth:`LinkQualityTable.tx_ratio`: the share of our beacons the neighbour
+  received, read from its beacon (forward);
+- ``quality = d_f * d_r`` and ``ETX = 1 / (d_f * d_r)``, the expected transmissions of
+  a frame and its acknowledgement, as olsrd (etx_ff) and babeld compute them.
+
+Rules (``late`` = periods since the neighbour's last beacon was heard, receiver clock):
+
+- A beacon whose counter advanced by ``d`` (modulo the counter's range) marks ``d - 1``
+  beacons lost, if ``d <= late + SEQ_SLACK``. A counter that went back or jumped
+  further than the time allows is a sender that restarted: the time since the last
+  beacon says how many were missed (``round(late)``), not the counter. The same
+  counter again is a duplicate (ignored, counted). After a silence of
+  ``BEACON_SEQ_MODULUS - SEQ_SLACK`` periods or more (the counter may have wrapped)
+  the history starts afresh.
+- Silence: a beacon more than one period overdue counts as lost when a ratio is read
+  (``missed = floor(late - 1)``), so a neighbour that stops beaconing decays to 0
+  within ``window`` periods; the next beacon's counter then says what really happened
+  (a sender that stopped beaconing lost nothing).
+- Ratios cover the ``window`` periods up to now, or the periods since the neighbour was
+  first heard when that is shorter. They are None until ``min_beacons`` beacons of it
+  were heard (unmeasured: distance is the prior then). ``tx_ratio`` is the figure of the
+  neighbour's latest report on us; 0.0 once it has not reported us for ``window``
+  periods (it no longer hears us: a node reports only neighbours heard within the
+  window); None if it never did.
+- Bounded: at most ``max_nodes`` neighbours, the longest-silent forgotten first; a
+  beacon reports at most ``reports_per_beacon`` of them, in turns when there are more.
+
+Units: s (receiver's clock), ratios in [0, 1], beacon counts.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator
+from dataclasses import dataclass
+
+from manetd.mission.messages import BEACON_SEQ_MODULUS, LQ_SCALE, MAX_LQ_REPORTS, Beacon, NodeId
+
+SEQ_SLACK = 3
+"""Beacons a counter may run ahead of the time since the last one (jitter, a burst
+delivered late) before the jump is read as a restart."""
+MAX_WINDOW = BEACON_SEQ_MODULUS // 2
+"""Longest ``window`` (beacons): a counter gap is unambiguous only within half its range."""
+_INV_SCALE = 1.0 / LQ_SCALE
+_WRAP_LATE = BEACON_SEQ_MODULUS - SEQ_SLACK
+"""Periods of silence after which the counter may have wrapped (the history restarts)."""
+
+
+class _Link:
+    """What is known of one neighbour: counter history, its report on us."""
+
+    __slots__ = ("heard", "mask", "rx_s", "seq", "span", "tx", "tx_s")
+
+    def __init__(self, seq: int, now_s: float) -> None:
+        self.seq = seq
+        self.rx_s = now_s
+        self.mask = 1
+        """Bit i set: counter ``seq - i`` heard (bit 0: the last one)."""
+        self.span = 1
+        """Beacon periods the mask covers (at most the window)."""
+        self.heard = 1
+        self.tx: float | None = None
+        """Its latest figure for our beacons (0..1), None if it never reported us."""
+        self.tx_s = now_s
+
+
+@dataclass(frozen=True, slots=True)
+class LinkEstimate:
+    """One neighbour's link at one instant (ratios 0..1, None while unmeasured)."""
+
+    node: NodeId
+    rx: float | None
+    tx: float | None
+    quality: float | None
+    etx: float | None
+    heard: int
+    """Beacons of it heard since it was first heard."""
+
+
+class LinkQualityTable:
+    """Delivery ratios of the links to the neighbours of node ``self_id``.
+
+    Parameters
+    ----------
+    self_id:
+        this node (its entry in a neighbour's report is the forward figure).
+    beacon_period_s:
+        the team's beacon period (s): the expected time between two beacons.
+    window:
+        beacons (periods) a ratio covers, ``min_beacons..MAX_WINDOW``.
+    min_beacons:
+        beacons heard before a link counts as measured.
+    max_nodes:
+        neighbours remembered at most.
+    reports_per_beacon:
+        entries of :meth:`estimates` per own beacon (at most ``MAX_LQ_REPORTS``).
+    """
+
+    def __init__(self, self_id: NodeId, beacon_period_s: float, window: int = 32, min_beacons: int = 5,
+                 max_nodes: int = 256, reports_per_beacon: int = 8) -> None:
+        if not (math.isfinite(beacon_period_s) and beacon_period_s > 0.0):
+            raise ValueError(f"beacon_period_s must be > 0 s, got {beacon_period_s!r}")
+        if not 1 <= min_beacons <= window <= MAX_WINDOW:
+            raise ValueError(f"need 1 <= min_beacons ({min_beacons}) <= window ({window}) <= {MAX_WINDOW}")
+        if max_nodes < 1 or not 1 <= reports_per_beacon <= MAX_LQ_REPORTS:
+            raise ValueError(f"max_nodes ({max_nodes}) >= 1 and reports_per_beacon "
+                             f"({reports_per_beacon}) in [1, {MAX_LQ_REPORTS}] needed")
+        self.self_id = self_id
+        self.beacon_period_s = beacon_period_s
+        self.window = window
+        self.min_beacons = min_beacons
+        self.max_nodes = max_nodes
+        self.reports_per_beacon = reports_per_beacon
+        self._inv_period = 1.0 / beacon_period_s
+        self._full = (1 << window) - 1
+        self._window_s = window * beacon_period_s
+        self._links: dict[NodeId, _Link] = {}
+        self._turn = 0
+        self.restarts = 0
+        """Counters that went back or jumped (a sender restarted)."""
+        self.duplicates = 0
+        """Beacons with the counter of the one before (ignored)."""
+        self.forgotten = 0
+        """Neighbours dropped to stay within ``max_nodes``."""
+
+    def __len__(self) -> int:
+        return len(self._links)
+
+    def __contains__(self, node: object) -> bool:
+        return node in self._links
+
+    # ------------------------------------------------------------------ input
+
+    def on_beacon(self, b: Beacon, now_s: float) -> None:
+        """Count ``b`` (checked: :func:`manetd.mission.messages.beacon_problem` is None),
+        heard at ``now_s`` (s), and keep its sender's figure for this node if it has one."""
+        e = self._links.get(b.sender)
+        if e is None:
+            e = self._add(b.sender, b.seq, now_s)
+        else:
+            seq = b.seq
+            late = (now_s - e.rx_s) * self._inv_period
+            d = (seq - e.seq) % BEACON_SEQ_MODULUS
+            if 0 < d <= late + SEQ_SLACK and late < _WRAP_LATE:  # the common case
+                e.mask = ((e.mask << d) | 1) & self._full
+                span = e.span
+                if span < self.window:
+                    e.span = span + d if span + d < self.window else self.window
+            elif d == 0 and late < _WRAP_LATE:
+                self.duplicates += 1
+                return
+            else:
+                self._resync(e, late)
+            e.heard += 1
+            e.seq = seq
+            e.rx_s = now_s
+        ids = b.lq_ids
+        if ids:
+            me = self.self_id
+            if me in ids:
+                e.tx = b.lq_rx[ids.index(me)] * _INV_SCALE
+                e.tx_s = now_s
+
+    def _resync(self, e: _Link, late: float) -> None:
+        """A counter the time since the last beacon cannot explain: after a silence long
+        enough for it to wrap, start afresh; else the sender restarted, and the time
+        says how many beacons were missed."""
+        if late >= _WRAP_LATE:
+            e.mask = e.span = 1
+            e.heard = 0
+            return
+        self.restarts += 1
+        d = max(1, round(late))
+        e.mask = ((e.mask << d) | 1) & self._full
+        e.span = min(self.window, e.span + d)
+
+    def _add(self, sender: NodeId, seq: int, now_s: float) -> _Link:
+        links = self._links
+        if len(links) >= self.max_nodes:
+            del links[min(links, key=lambda n: links[n].rx_s)]
+            self.forgotten += 1
+        e = links[sender] = _Link(seq, now_s)
+        return e
+
+    # ----------------------------------------------------------------- output
+
+    def _rx(self, e: _Link, now_s: float) -> float:
+        missed = int((now_s - e.rx_s) * self._inv_period - 1.0)
+        if missed <= 0:
+            return e.mask.bit_count() / e.span
+        if missed >= self.window:
+            return 0.0
+        span = e.span + missed
+        return ((e.mask << missed) & self._full).bit_count() / (span if span < self.window else self.window)
+
+    def rx_ratio(self, node: NodeId | None, now_s: float) -> float | None:
+        """Share (0..1) of ``node``'s beacons heard over the window up to ``now_s`` (s),
+        or None while unmeasured (fewer than ``min_beacons`` heard, or never)."""
+        e = self._links.get(node) if node is not None else None
+        if e is None or e.heard < self.min_beacons:
+            return None
+        return self._rx(e, now_s)
+
+    def tx_ratio(self, node: NodeId | None, now_s: float) -> float | None:
+        """Share (0..1) of this node's beacons that ``node`` says it heard (its latest
+        report on us); 0.0 when it has not reported us for ``window`` periods; None if it
+        never reported us."""
+        e = self._links.get(node) if node is not None else None
+        if e is None or e.tx is None:
+            return None
+        return e.tx if now_s - e.tx_s <= self._window_s else 0.0
+
+    def quality(self, node: NodeId | None, now_s: float) -> float | None:
+        """``d_f * d_r`` (0..1): the chance a frame and its reply both get through; None
+        while either direction is unmeasured."""
+        rx = self.rx_ratio(node, now_s)
+        tx = self.tx_ratio(node, now_s)
+        return None if rx is None or tx is None else rx * tx
+
+    def etx(self, node: NodeId | None, now_s: float) -> float | None:
+        """``1 / (d_f * d_r)`` (expected transmissions, >= 1; inf for a dead link), None
+        while unmeasured."""
+        q = self.quality(node, now_s)
+        if q is None:
+            return None
+        return 1.0 / q if q > 0.0 else math.inf
+
+    def estimate(self, node: NodeId, now_s: float) -> LinkEstimate | None:
+        """Everything known of the link to ``node`` at ``now_s`` (s), None if never heard."""
+        e = self._links.get(node)
+        if e is None:
+            return None
+        q = self.quality(node, now_s)
+        return LinkEstimate(node, self.rx_ratio(node, now_s), self.tx_ratio(node, now_s), q,
+                            None if q is None else (1.0 / q if q > 0.0 else math.inf), e.heard)
+
+    def nodes(self) -> Iterator[NodeId]:
+        """Neighbours remembered, in the order first heard."""
+        return iter(self._links)
+
+    def estimates(self, now_s: float) -> tuple[tuple[NodeId, ...], tuple[int, ...]]:
+        """This node's report for its own beacon (``lq_ids``, ``lq_rx``): the measured
+        neighbours heard within the window, each with its :meth:`rx_ratio` in percent
+        (rounded); at most ``reports_per_beacon`` per call, in turns when there are more."""
+        limit = now_s - self._window_s
+        due = now_s - 2.0 * self.beacon_period_s  # heard since: no beacon overdue yet
+        need = self.min_beacons
+        ids: list[NodeId] = []
+        rx: list[int] = []
+        for node, e in self._links.items():
+            if e.rx_s >= limit and e.heard >= need:
+                ids.append(node)
+                rx.append(round(e.mask.bit_count() * LQ_SCALE / e.span) if e.rx_s > due
+                          else round(self._rx(e, now_s) * LQ_SCALE))
+        k = self.reports_per_beacon
+        n = len(ids)
+        if n <= k:
+            return tuple(ids), tuple(rx)
+        start = self._turn % n
+        self._turn = start + k
+        pick = [(start + i) % n for i in range(k)]
+        return tuple(ids[i] for i in pick), tuple(rx[i] for i in pick)
+
+    def snapshot(self, now_s: float) -> dict[str, dict[str, float | int | None]]:
+        """JSON-able links by neighbour (``rx``, ``tx``, ``quality``, ``etx``, ``heard``)
+        and the counters, for ``manetd status``."""
+        out: dict[str, dict[str, float | int | None]] = {}
+        for node in self._links:
+            est = self.estimate(node, now_s)
+            assert est is not None
+            etx = est.etx if est.etx is None or math.isfinite(est.etx) else None
+            out[node] = {"rx": est.rx, "tx": est.tx, "quality": est.quality, "etx": etx,
+                         "heard": est.heard}
+        return out
