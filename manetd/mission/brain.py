@@ -58,6 +58,11 @@ from manetd.mission.waypoints import WaypointRoute
 from manetd.net.routeview import RouteView
 
 NodeKind = Literal["base", "agent", "robot"]
+OutboundEnd = Literal["goal_reached", "no_relay", "link_lost"]
+"""Why the agent turned back: it reached its last waypoint; it waited
+``agent_wait_timeout_s`` at the hold and no relay came; or it lost its route to the
+base on the way out and no chain could bring it back (alone, or
+``agent_max_link_losses`` times)."""
 
 _isfinite = math.isfinite
 _new_tuple = tuple.__new__
@@ -203,12 +208,16 @@ class Brain:
         self._halt_since_s: float | None = None
         self._ready_since_s: float | None = None
         self._going_on: NodeId | None = None
-        self._forced = False
+        """The predecessor whose stretched link the agent lets break (a relay is ready)."""
         self._team = False
         self._wait_since_s: float | None = None
         self.waits_timed_out = 0
-        """Times the agent went on after ``agent_wait_timeout_s`` without a relay."""
-        """The predecessor whose stretched link the agent lets break (a relay is ready)."""
+        """Times the agent waited ``agent_wait_timeout_s`` for a relay in vain."""
+        self.outbound_end: OutboundEnd | None = None
+        """Why the agent's outbound leg ended (None while it is still going out)."""
+        self.link_losses = 0
+        """Times the agent lost its route to the base for ``agent_reconnect_timeout_s``
+        on its outbound leg."""
         self._first_node: NodeId | None = None
         self._predecessor: NodeId | None = None
         self._successor: NodeId | None = None
@@ -514,8 +523,6 @@ class Brain:
             self._going_on = None
             self._wait_since_s = None
             return False
-        if self._going_on == pred and self._forced:
-            return False
         reach = p.help_release_fraction * p.r_max_m
         ready = False
         for e in self.table.fresh_entries(now_s):
@@ -533,7 +540,6 @@ class Brain:
                 self._ready_since_s = now_s
             if self._going_on == pred or now_s - self._ready_since_s >= p.relay_ready_s:
                 self._going_on = pred
-                self._forced = False
                 self._wait_since_s = None
                 return False
         else:
@@ -542,9 +548,10 @@ class Brain:
         if self._wait_since_s is None:
             self._wait_since_s = now_s
         if now_s - self._wait_since_s >= p.agent_wait_timeout_s:
-            self._going_on = pred
-            self._forced = True
+            # no relay came: the chain cannot reach farther, the outbound leg ends here
             self.waits_timed_out += 1
+            self._wait_since_s = None
+            self._end_outbound("no_relay")
             return False
         return True
 
@@ -572,11 +579,13 @@ class Brain:
                 self._path_seq += 1
                 me = self.node_id
                 self._send(out, hop, PathMsg(me, me, self._path_seq, now_s, (me,)))
-            goal = self.route.target(px, py)
+            goal = self._route_target(px, py)
             if goal is not None and self._must_wait(now_s, px, py, hop, goal, routes, was_waiting):
                 self.role = Role.AGENT_WAITING
                 self._target = None
                 return
+            if self.outbound_end is not None:  # a wait that timed out turned it back
+                goal = self._route_target(px, py)
             self._target = goal
             if goal is not None:
                 tasks.append(goal_task(px, py, goal[0], goal[1], p.goal_gain_per_s))
@@ -588,11 +597,35 @@ class Brain:
             self.role = Role.AGENT_HALTED
             self._target = None
             return
+        if self.role is not Role.AGENT_RETURNING and self.outbound_end is None:
+            self.link_losses += 1  # once per loss
+            if not self._team_heard() or self.link_losses >= p.agent_max_link_losses:
+                self._end_outbound("link_lost")  # no chain can bring it back: home
         self.role = Role.AGENT_RETURNING
-        goal = self.table.last_position(self._last_pred)
+        # back to where its predecessor was last heard, where the chain is; once there
+        # (or once the outbound leg ended) by its own waypoints towards its start
+        goal = None if self.outbound_end is not None else self.table.last_position(self._last_pred)
+        if goal is not None and _hypot(goal[0] - px, goal[1] - py) <= p.waypoint_tolerance_m:
+            self._end_outbound("link_lost")
+            goal = None
+        if goal is None:
+            goal = self._route_target(px, py)
         self._target = goal
         if goal is not None:
             tasks.append(goal_task(px, py, goal[0], goal[1], p.goal_gain_per_s))
+
+    def _route_target(self, px: float, py: float) -> tuple[float, float] | None:
+        """The agent's next waypoint (m); notes ``goal_reached`` when the outbound leg
+        is done."""
+        goal = self.route.target(px, py)
+        if self.outbound_end is None and not self.route.outbound and self.route.started:
+            self.outbound_end = "goal_reached"
+        return goal
+
+    def _end_outbound(self, why: OutboundEnd) -> None:
+        """End the outbound leg here (:meth:`WaypointRoute.turn_back`) for ``why``."""
+        if self.outbound_end is None and self.route.turn_back():
+            self.outbound_end = why
 
     def _robot(self, now_s: float, px: float, py: float, tasks: list[Task], out: list[Outgoing]) -> None:
         p = self.params
@@ -854,6 +887,8 @@ class Brain:
             "avoidance_active": len(self.last_stack) - self._nominal_tasks,
             "bypasses": self.bypasses,
             "waits_timed_out": self.waits_timed_out,
+            "outbound_end": self.outbound_end if self.kind == "agent" else None,
+            "link_losses": self.link_losses,
             "dropped": dict(self.dropped),
             "sent": dict(self.sent),
         }

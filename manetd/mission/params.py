@@ -54,7 +54,11 @@ class BrainParams:
         default=5.0, metadata=_pos("a robot this long within help_release_fraction * r_max_m of both "
                                    "ends of the agent's stretched link lets the agent go on", "s"))
     agent_wait_timeout_s: float = field(
-        default=300.0, metadata=_pos("the agent waits at most this long for its chain, then goes on", "s"))
+        default=120.0, metadata=_pos("the agent waits at most this long at the hold for a relay, then "
+                                     "ends its outbound leg and comes back (no_relay)", "s"))
+    agent_max_link_losses: int = field(
+        default=3, metadata={"gt": 0, "doc": "the agent's outbound leg ends (link_lost) when it has "
+                                             "lost its route to the base this many times"})
     help_release_fraction: float = field(
         default=0.6, metadata={"gt": 0.0, "lt": 1.0,
                                "doc": "help is released when both links are below this * r_max_m"})

@@ -387,3 +387,41 @@ class LinkStateRouting:
         hops[nh < 0] = -1
         self.path_cost[m] = np.where(nh >= 0, dist, math.inf)
         self._store(m, nh, hops)
+
+    # --- faults ------------------------------------------------------------------
+    def restart(self, node: NodeId, now_s: float) -> None:
+        """``node``'s routing daemon restarts at ``now_s`` (s): it forgets its
+        neighbours and topology, its table (and so its kernel routes) empties, and it
+        starts hello and TC timers afresh. The others keep it until its next hello,
+        which lists none of them (it has heard no one yet), so they drop it as a
+        symmetric neighbour; the tables refill as hellos and TCs come in again."""
+        m = self.index[node]
+        t = self.timers
+        self._heard_last[m, :] = -math.inf
+        self._heard_count[m, :] = 0
+        self._sym[m, :] = False
+        self.neighbours[m, :] = False
+        self._topo[m] = False
+        self._topo_exp[m] = math.inf
+        if np.count_nonzero(self.next_hop[m] >= 0):
+            self.table_changes += 1
+        self.next_hop[m] = -1
+        self.hops[m] = -1
+        self._views[m] = None
+        self._next_hello[m] = now_s + self._rng.uniform(0.0, t.hello_interval_s)
+        self._next_tc[m] = now_s + self._rng.uniform(0.0, t.tc_interval_s)
+        self.path_cost[m] = math.inf
+        if self.etx is not None:  # its link entries and the TCs it held go too
+            e = self.etx
+            for a in (e.lq, e.nlq, e.smooth_lq, e.smooth_nlq, e.size, e.active):
+                a[m, :] = 0
+            e.received[m] = 0
+            e.total[m] = 0
+            e.last_seq[m, :] = -1
+            e.last_packet_s[m, :] = -math.inf
+            e.cost[m, :] = math.inf
+            self._topo_cost[m] = math.inf
+            self._seq[m] = 0  # its packet sequence numbers start again
+            self._next_lq[m] = self._next_hello[m]
+        self._next_event = -math.inf
+        self._next_expiry = -math.inf

@@ -16,6 +16,13 @@ A thin loop; every tick of ``tick_s`` (s):
 
 Before t = 0 the routing model runs alone for ``warmup_s`` (daemons already up).
 
+Faults (the scenario's ``faults:``, :mod:`manetd.sim.faults`) act at the start of a
+tick: a killed node's Brain is not stepped (it neither sends nor hears; its wheels stop
+``STOP_AFTER_KILL_S`` after its last command) and a new one takes over after
+``restart_after_s``; a restarted routing daemon empties its table
+(:meth:`~manetd.sim.routing.LinkStateRouting.restart`); mesh loss scales every
+link's delivery ratio.
+
 The pose a node's Brain gets (and maps its scan with) is the scenario's
 ``odometry.pose_source``: the true pose, dead reckoning
 (:class:`~manetd.sim.odometry.Odometry`) or, with ``ekf``, the line-feature EKF of
@@ -42,6 +49,7 @@ from manetd.hw.obstacles import scans_to_obstacles
 from manetd.loc.params import LocParams
 from manetd.mission.brain import Brain, BrainInputs
 from manetd.mission.role import Role
+from manetd.sim.faults import Fault, FaultSchedule, Wait, fault_target
 from manetd.sim.laser import LaserModel
 from manetd.sim.localization import NodeLocalizer
 from manetd.sim.odometry import Odometry
@@ -58,6 +66,12 @@ STAGES = ("radio", "routing", "traffic", "laser", "obstacles", "brain", "metrics
 telemetry and message delivery (``traffic``), ray casting (``laser``),
 ``scan_to_obstacles`` (``obstacles``), ``Brain.step`` (``brain``), metrics and trace,
 physics, EKF prediction and update with the error figures (``localization``)."""
+
+
+STOP_AFTER_KILL_S = 0.5
+"""A killed daemon's wheels stop this long (s) after its last command: manetd's own
+motor watchdog dies with it, the service's ``ExecStopPost`` stop command (systemd runs
+it however the process ended) puts zero speed on the wire."""
 
 
 class OutputsLike(Protocol):
@@ -151,12 +165,16 @@ class Simulation:
         self.telemetry = Telemetry(self.agent_i, self.base_i, scn.traffic.telemetry_rate_hz, rngs[2],
                                    scn.radio.min_quality, scn.radio.mac_retries,
                                    scn.traffic.hop_limit)
-        factory = controller_factory if controller_factory is not None else _brain
-        # the Brain itself comes back by the same waypoints: give it the way out only
-        out = scn.agent.waypoints
-        self.controllers = [factory(nid, kind, scn.base.id, scn.agent.id, loaded.brain_params,
-                                    out if kind == "agent" else ())
-                            for nid, kind in zip(self.ids, self.kinds, strict=True)]
+        self._factory = controller_factory if controller_factory is not None else _brain
+        self.controllers = [self._new_controller(i) for i in range(len(self.ids))]
+        self.faults = FaultSchedule(scn.faults)
+        self.faults_done: list[dict[str, Any]] = []
+        """Every fault applied: time (s), action, node, whether it was on the path."""
+        self._dead_until = [-math.inf for _ in self.ids]
+        """Mission time (s) at which a killed node's daemon starts again."""
+        self._last_command_s = [0.0 for _ in self.ids]
+        self._mesh_keep = 1.0
+        """Fraction of frames the mesh delivers on top of the radio (``mesh_loss``)."""
         self.mobile_idx = [self.world.index[m] for m in mobile]
         self._mobile = self.world.mobile.copy()
         self._sensing = [k != "base" for k in self.kinds]
@@ -227,7 +245,11 @@ class Simulation:
         now = self.tick * dt
         self.now_s = now
         world = self.world
+        if self.faults.pending or self.faults_done:
+            self._apply_faults(now)
         q = self.radio.quality(world.xy)
+        if self._mesh_keep < 1.0:
+            q = q * self._mesh_keep
         t1 = clock()
         self.routing.step(now, q)
         t2 = clock()
@@ -269,6 +291,11 @@ class Simulation:
         for i, ctl in enumerate(self.controllers):
             nid = self.ids[i]
             pose = poses[i]
+            if now < self._dead_until[i]:  # killed: no Brain, no messages
+                bus.take(i)
+                if self._mobile[i] and now - self._last_command_s[i] >= STOP_AFTER_KILL_S - 1e-9:
+                    world.set_wheels(nid, 0.0, 0.0)
+                continue
             ta = clock()
             out = ctl.step(now, BrainInputs(pose, routes.route_view(nid), bus.take(i),
                                             self._obstacles[i]))
@@ -281,6 +308,7 @@ class Simulation:
             if self._mobile[i]:
                 left, right = point_velocity_to_wheels(out.vx_mps, out.vy_mps, pose.theta_rad, drive)
                 world.set_wheels(nid, left, right)
+                self._last_command_s[i] = now
             st["traffic"] += clock() - tb
         t4 = clock()
         bus.deliver()
@@ -306,6 +334,52 @@ class Simulation:
         st["metrics"] += t5 - t4
         st["physics"] += t_loc - t5
         st["localization"] += t6 - t_loc
+
+    def _new_controller(self, i: int) -> Controller:
+        """A fresh decision core for node ``i`` (at the start, and when its daemon
+        restarts after ``kill_manetd``: nothing of the old one survives)."""
+        scn = self.scenario
+        kind = self.kinds[i]
+        # the Brain itself comes back by the same waypoints: give it the way out only
+        return self._factory(self.ids[i], kind, scn.base.id, scn.agent.id, self.loaded.brain_params,
+                             scn.agent.waypoints if kind == "agent" else ())
+
+    def _apply_faults(self, now: float) -> None:
+        """Start the faults due at ``now`` (s) and restart the daemons whose time came."""
+        for i, until in enumerate(self._dead_until):
+            if until <= now and until > -math.inf:
+                self._dead_until[i] = -math.inf
+                self.controllers[i] = self._new_controller(i)
+        robots = [r.id for r in self.scenario.robots]
+
+        def on_path_robot() -> str | None:
+            return next((r for r in robots if self.on_path[self.world.index[r]]), None)
+
+        def agent_hop() -> str | None:
+            h = self.routing.first_hop_index(self.agent_i, self.base_i)
+            return self.ids[h] if h >= 0 else None
+
+        def target(f: Fault) -> str | Wait | None:
+            return fault_target(f, now, robots, on_path_robot, agent_hop)
+
+        for f, node in self.faults.due(now, target):
+            rec: dict[str, Any] = {"at_s": round(now, 3), "action": f.action, "node": node}
+            if node is not None:
+                i = self.world.index[node]
+                rec["node_on_path"] = self.on_path[i]
+            if f.action == "kill_manetd":
+                assert node is not None
+                self._dead_until[self.world.index[node]] = now + max(f.restart_after_s, 1e-9)
+                self.on_path[self.world.index[node]] = False
+            elif f.action == "restart_routing":
+                assert node is not None
+                self.routing.restart(node, now)
+            elif f.action == "mesh_loss":
+                self._mesh_keep = 1.0 - f.loss
+                rec["loss"] = f.loss
+            else:
+                self._mesh_keep = 1.0
+            self.faults_done.append(rec)
 
     def _pose_of(self, i: int) -> Pose:
         """The pose node ``i`` believes it has: the EKF's, odometry or the true pose."""
@@ -384,11 +458,13 @@ class Simulation:
             # beyond the contract
             "agent_final_distance_to_start_m": back,
             "agent_back_at_start": back <= 1.0,
+            "outbound_end": getattr(self.controllers[self.agent_i], "outbound_end", None),
             "route_fraction": acc.route_ticks / acc.ticks if acc.ticks else 0.0,
             "packets_lost_by_reason": tel.lost_by_reason(),
             "telemetry_radio_hops": tel.radio_hops,
             "routing_table_changes": self.routing.table_changes,
             "messages": dataclass_dict(self.bus.counters),
+            **({"faults": list(self.faults_done)} if self.faults_done or self.faults.pending else {}),
             **({"localization": self.localization_metrics()} if self.localizers else {}),
         }
 

@@ -20,6 +20,7 @@ from typing import Any, Literal
 from manetd.geometry import Pose
 from manetd.hw.obstacles import OBSTACLE_RANGE_M, URG_MAX_RANGE_M, obstacle_range_problem
 from manetd.loc.params import LocParams
+from manetd.sim.faults import Fault, check_fault_nodes
 from manetd.sim.routing import RoutingTimers
 from manetd.sim.world import BodyGeometry
 from manetd.worldmap import WorldMap, load_map
@@ -194,6 +195,8 @@ class Scenario:
     ``odometry.pose_source`` is ``ekf``; ``odometry.wheel_frac`` defaults to
     ``odometry.wheel_noise`` and ``odometry.sigma_dist_1m_m`` to the simulator's when
     that is set (the filter then models the simulator's odometry)."""
+    faults: tuple[Fault, ...] = ()
+    """Faults injected during the mission (:mod:`manetd.sim.faults`)."""
 
     def validate(self) -> None:
         seen: dict[str, str] = {}
@@ -214,6 +217,8 @@ class Scenario:
             raise ConfigError("", "tick_s", f"{self.tick_s:g} s makes {self.ticks} ticks over "
                               f"warmup_s + duration_s ({self.warmup_s:g} + {self.duration_s:g} s), "
                               f"more than {MAX_TICKS}", "use a longer tick_s or a shorter duration_s")
+
+        check_fault_nodes(self.faults, self.node_ids, [r.id for r in self.robots], "")
 
     @property
     def ticks(self) -> int:

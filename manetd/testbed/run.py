@@ -36,12 +36,13 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import TracebackType
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 
 from manetd.geometry import Pose
 from manetd.mission.role import Role
+from manetd.sim.faults import Fault, FaultSchedule, Wait, fault_target
 from manetd.sim.scenario import LoadedScenario
 from manetd.sim.trace import Trace
 from manetd.status import StatusError, query_status
@@ -53,33 +54,9 @@ from manetd.testbed.procs import Exit, ManagedProcess
 from manetd.testbed.world import TestbedWorld
 
 Pair = tuple[str, str]
-FaultAction = Literal["restart_babeld", "kill_manetd", "mesh_loss", "mesh_loss_clear"]
 DEFAULT_STATE_DIR = Path("/run/manetd-testbed")
 """Where run records are kept for ``tools/testbed --cleanup``."""
 TELEMETRY_PORT = 5005
-
-
-@dataclass(frozen=True)
-class Fault:
-    """A fault at mission time ``at_s`` (s).
-
-    ``restart_babeld`` / ``kill_manetd`` act on ``node`` (SIGTERM and start again /
-    SIGKILL and start again after ``restart_after_s`` s, see
-    :meth:`TestbedRun.restart_manetd`); ``node`` None picks a relay: a support
-    robot whose daemon says it is on the path, waiting up to ``wait_for_relay_s``
-    for one (then the agent's first hop to the base, else the first robot);
-    ``mesh_loss`` adds
-    ``loss`` (fraction) of frame loss on every link of the mesh (the link
-    emulator's loss: the testbed kernel may have no netem), ``mesh_loss_clear``
-    removes it.
-    """
-
-    at_s: float
-    action: FaultAction
-    node: str | None = None
-    loss: float = 0.2
-    restart_after_s: float = 1.0
-    wait_for_relay_s: float = 20.0
 
 
 @dataclass(frozen=True)
@@ -231,7 +208,8 @@ class TestbedRun:
         self.wall_start = time.monotonic()
         self.unexpected_exits: list[tuple[str, Exit]] = []
         self._pending: list[tuple[float, Callable[[], None]]] = []
-        self._faults = sorted(self.opt.faults, key=lambda f: f.at_s)
+        self.faults = FaultSchedule(self.opt.faults or self.scn.faults)
+        """The run options' faults, else the scenario's (:mod:`manetd.sim.faults`)."""
         self._next_trace = 0.0
         self._last_step: float | None = None
         self._next_links = 0.0
@@ -402,32 +380,28 @@ class TestbedRun:
                 return r
         return None
 
-    def current_relay(self) -> str:
-        """A support robot on the path now, else the agent's first hop, else the
-        first robot (see :class:`Fault`)."""
-        assert self.poller is not None
+    def _fault_target(self, f: Fault) -> str | Wait | None:
+        """The node ``f`` hits now (:func:`manetd.sim.faults.fault_target`)."""
         robots = [r.id for r in self.scn.robots]
-        if not robots:
-            raise TestbedError("the scenario has no support robot to act on")
-        relay = self.on_path_robot()
-        if relay is not None:
-            return relay
-        hop = ((self.poller.latest(self.agent, max_age_s=3.0) or {}).get("path") or {}).get(
-            "hop_to_base")
-        return str(hop) if hop in robots else robots[0]
 
-    def _do_fault(self, f: Fault) -> bool:
-        """Apply ``f``; False when it waits for a relay on the path (try again)."""
+        def agent_hop() -> str | None:
+            assert self.poller is not None
+            hop = ((self.poller.latest(self.agent, max_age_s=3.0) or {}).get("path") or {}).get(
+                "hop_to_base")
+            return None if hop is None else str(hop)
+
+        try:
+            return fault_target(f, self.mission_s, robots, self.on_path_robot, agent_hop)
+        except ValueError as exc:
+            raise TestbedError(str(exc)) from exc
+
+    def _do_fault(self, f: Fault, node: str | None) -> None:
+        """Apply ``f`` to ``node`` (None: the whole mesh)."""
         now = self.mission_s
-        node = f.node
-        if node is None and f.action in ("restart_babeld", "kill_manetd"):
-            if self.on_path_robot() is None and now < f.at_s + f.wait_for_relay_s:
-                return False
-            node = self.current_relay()
         rec: dict[str, Any] = {"at_s": round(now, 2), "action": f.action, "node": node}
         if node is not None and self.poller is not None:
             rec["node_on_path"] = bool((self.poller.latest(node, max_age_s=3.0) or {}).get("on_path"))
-        if f.action == "restart_babeld":
+        if f.action == "restart_routing":
             assert node is not None
             self.babeld[node].restart()
         elif f.action == "kill_manetd":
@@ -446,7 +420,6 @@ class TestbedRun:
             self.extra_loss = 0.0
             self._apply_links()
         self.acc.faults_done.append(rec)
-        return True
 
     def _procs(self) -> list[ManagedProcess]:
         procs = [*self.babeld.values(), *self.manetd.values(), self.lossd, self.telemetry]
@@ -505,11 +478,8 @@ class TestbedRun:
             time.sleep(max(0.0, self._last_step + dt_phys - time.monotonic()))
 
     def _mission_step(self, ms: float) -> None:
-        while self._faults and self._faults[0].at_s <= ms:
-            f = self._faults[0]
-            if not self._do_fault(f):
-                break  # waits for a relay; later faults keep their order
-            self._faults.pop(0)
+        for f, node in self.faults.due(ms, self._fault_target):
+            self._do_fault(f, node)
         for item in [x for x in self._pending if x[0] <= ms]:
             self._pending.remove(item)
             item[1]()
@@ -679,6 +649,8 @@ class TestbedRun:
             "route_points_reached": f"{self._route_index}/{route_len}",
             "agent_final_distance_to_start_m": back,
             "agent_back_at_start": back <= 1.0,
+            "outbound_end": ((self.poller.latest(self.agent) or {}).get("outbound_end")
+                             if self.poller is not None else None),
             "route_fraction": acc.route_ticks / acc.ticks if acc.ticks else 0.0,
             "packets_lost_by_reason": {},
             "logger": s,

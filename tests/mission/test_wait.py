@@ -167,17 +167,24 @@ def test_helper_of_the_agents_link_follows_the_link_as_it_is_now() -> None:
     assert out.role is Role.HELPER and out.target == (23.0, 0.0)
 
 
-def test_goes_on_regardless_after_the_wait_timeout() -> None:
+def test_turns_back_when_no_relay_comes_within_the_wait_timeout() -> None:
     b = Brain("agent", "agent", "base", "agent", dataclasses.replace(P, agent_wait_timeout_s=3.0),
               waypoints=[(40.0, 0.0)])
-    t = 0.0
-    roles = []
+    assert tick(b, 0.0, 1.0, ROUTES, 0.0).role is Role.AGENT  # starts at x = 1 m
+    t = 0.1
+    outs = []
     for _ in range(50):
-        roles.append(tick(b, t, HOLD + 0.5, ROUTES, 0.0).role)
+        outs.append(tick(b, t, HOLD + 0.5, ROUTES, 0.0))
         t = round(t + 0.1, 9)
-    assert roles[:30] == [Role.AGENT_WAITING] * 30  # 3 s of waiting
-    assert set(roles[31:]) == {Role.AGENT} and b.waits_timed_out == 1
-    assert b.snapshot()["waits_timed_out"] == 1
+    assert [o.role for o in outs[:30]] == [Role.AGENT_WAITING] * 30  # 3 s of waiting
+    # then its outbound leg ends there: it walks back to its start, not on towards the
+    # waypoint it could not reach
+    back = outs[31:]
+    assert {o.role for o in back} == {Role.AGENT} and all(o.vx_mps < -0.1 for o in back)
+    assert all(o.target == (1.0, 0.0) for o in back)
+    assert b.waits_timed_out == 1 and b.outbound_end == "no_relay"
+    snap = b.snapshot()
+    assert snap["waits_timed_out"] == 1 and snap["outbound_end"] == "no_relay"
 
 
 def test_an_agent_without_a_team_does_not_wait() -> None:

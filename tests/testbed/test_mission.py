@@ -12,7 +12,7 @@ from typing import Any
 
 import pytest
 
-from manetd.testbed.run import Fault
+from manetd.sim.faults import Fault
 
 pytestmark = pytest.mark.netns
 
@@ -46,7 +46,7 @@ def test_faults_on_a_relay_no_crash_mission_finishes(make_run: Callable[..., Any
     # From ~55 s a support robot relays the agent's traffic (the direct link is gone):
     # each process fault waits for, and hits, the robot on the path at that moment.
     faults = (
-        Fault(at_s=55.0, action="restart_babeld"),
+        Fault(at_s=55.0, action="restart_routing"),
         Fault(at_s=65.0, action="kill_manetd", restart_after_s=1.0),
         Fault(at_s=72.0, action="mesh_loss", loss=0.2),
         Fault(at_s=87.0, action="mesh_loss_clear"),
@@ -58,7 +58,7 @@ def test_faults_on_a_relay_no_crash_mission_finishes(make_run: Callable[..., Any
     finished = run.run_mission()
     relayed = [f["node"] for f in run.acc.faults_done if f["node"] is not None]
     done = {f["action"]: f for f in run.acc.faults_done}
-    assert set(done) == {"restart_babeld", "kill_manetd", "mesh_loss", "mesh_loss_clear"}, done
+    assert set(done) == {"restart_routing", "kill_manetd", "mesh_loss", "mesh_loss_clear"}, done
     # every link in range really dropped >= 20 % of frames while the fault lasted
     assert done["mesh_loss"]["min_loss_percent_in_range"] >= 20
     alive_before_stop = {p.name: p.alive for p in run._procs()}
@@ -71,7 +71,7 @@ def test_faults_on_a_relay_no_crash_mission_finishes(make_run: Callable[..., Any
     assert not m["crashes"], m["crashes"]
     relay_b, relay_m = relayed
     # both faults hit a robot its daemon said was on the agent's path right then
-    assert done["restart_babeld"]["node_on_path"] and done["kill_manetd"]["node_on_path"], done
+    assert done["restart_routing"]["node_on_path"] and done["kill_manetd"]["node_on_path"], done
     assert run.babeld[relay_b].starts == 2
     mexits = m["process_exits"][f"manetd-{relay_m}"]
     assert [e["signal"] for e in mexits] == [signal.SIGKILL, signal.SIGTERM]
