@@ -1,15 +1,15 @@
 # The namespace testbed's short mission (issue 7): base, 2 support robots and the
 # agent in a straight 60 m corridor; the agent walks out to 56 m from the base.
-# Faster than the paper (0.5 m/s instead of 0.2 m/s) so that the real-time run
-# takes about two minutes; radio range 28 m, so the full chain (base, r1, r2,
+# Faster than the paper (0.3 m/s instead of 0.2 m/s, as fast as a Khepera III's
+# motors go: 0.333 m/s open loop) so that the real-time run takes about three minutes; radio range 28 m, so the full chain (base, r1, r2,
 # agent) is needed only for the last few metres and there is room for a chain to
 # re-form after faults on a relay. Units: m, s, rad, m/s.
 name: testbed_short
 map: ../maps/testbed_straight60.yaml
 seed: 1
-duration_s: 170
+duration_s: 280
 tick_s: 0.1
-speed_mps: 0.5
+speed_mps: 0.3
 base:
   id: base
   position: [1.3, -1.5]
@@ -44,4 +44,4 @@ laser:
 body:
   diameter_m: 0.12
   drive:
-    wheel_max_radps: 30.0  # 0.62 m/s rim speed: room for 0.5 m/s plus turning
+    wheel_max_radps: 16.2  # 0.332 m/s rim speed: the motors' open-loop top speed

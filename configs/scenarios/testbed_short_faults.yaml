@@ -6,9 +6,9 @@
 name: testbed_short_faults
 map: ../maps/testbed_straight60.yaml
 seed: 1
-duration_s: 400
+duration_s: 480
 tick_s: 0.1
-speed_mps: 0.5
+speed_mps: 0.3
 base:
   id: base
   position: [1.3, -1.5]
@@ -43,9 +43,9 @@ laser:
 body:
   diameter_m: 0.12
   drive:
-    wheel_max_radps: 30.0  # 0.62 m/s rim speed: room for 0.5 m/s plus turning
+    wheel_max_radps: 16.2  # 0.332 m/s rim speed: the motors' open-loop top speed
 faults:                  # a process fault without a node hits a robot on the path then
-  - {at_s: 55.0, action: restart_routing}
-  - {at_s: 65.0, action: kill_manetd, restart_after_s: 1.0}
-  - {at_s: 72.0, action: mesh_loss, loss: 0.2}
-  - {at_s: 87.0, action: mesh_loss_clear}
+  - {at_s: 92.0, action: restart_routing}   # ~5 s after a relay became needed
+  - {at_s: 108.0, action: kill_manetd, restart_after_s: 1.0}
+  - {at_s: 120.0, action: mesh_loss, loss: 0.2}
+  - {at_s: 145.0, action: mesh_loss_clear}

@@ -100,7 +100,8 @@ def test_a_routing_restart_empties_the_table_which_refills_from_hellos(metric: s
     # two hellos to detect a neighbour, then a TC (etx: the link quality's quick start
     # first): within a few hello intervals
     assert refilled is not None
-    assert refilled - 5.0 <= (2 if metric == "hop_count" else 6) * hello + 2 * sim.scenario.routing.tc_interval_s
+    slack = (2 if metric == "hop_count" else 6) * hello + 2 * sim.scenario.routing.tc_interval_s
+    assert refilled - 5.0 <= slack
 
 
 def test_a_killed_daemon_is_silent_and_comes_back_knowing_nothing() -> None:

@@ -1,6 +1,6 @@
 """The short mission in the testbed (base, 2 support robots, agent; straight 60 m
 corridor; real babeld, manetd, telemetry and logger), without and with faults on a
-relay. Each test takes about two minutes of real time."""
+relay. Each test takes about three to four minutes of real time."""
 
 from __future__ import annotations
 
@@ -11,8 +11,6 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-
-from manetd.sim.faults import Fault
 
 pytestmark = pytest.mark.netns
 
@@ -43,17 +41,11 @@ def test_short_mission_reaches_55_m_with_low_loss(make_run: Callable[..., Any],
 
 def test_faults_on_a_relay_no_crash_mission_finishes(make_run: Callable[..., Any],
                                                     tmp_path: Path) -> None:
-    # From ~55 s a support robot relays the agent's traffic (the direct link is gone):
-    # each process fault waits for, and hits, the robot on the path at that moment.
-    faults = (
-        Fault(at_s=55.0, action="restart_routing"),
-        Fault(at_s=65.0, action="kill_manetd", restart_after_s=1.0),
-        Fault(at_s=72.0, action="mesh_loss", loss=0.2),
-        Fault(at_s=87.0, action="mesh_loss_clear"),
-    )
-    # more time than the scenario's 170 s: after the faults the team may need a while
-    # to re-form the chain (the agent comes back towards its predecessor meanwhile)
-    run = make_run("testbed_short", faults=faults, duration_s=240.0)
+    # testbed_short_faults.yaml: the same mission with the faults the simulator runs
+    # too (tests/sim/test_faults.py). From ~87 s a support robot relays the agent's
+    # traffic (the direct link is gone): each process fault waits for, and hits, the
+    # robot on the path at that moment.
+    run = make_run("testbed_short_faults")
     run.start()
     finished = run.run_mission()
     relayed = [f["node"] for f in run.acc.faults_done if f["node"] is not None]
