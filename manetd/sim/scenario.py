@@ -217,7 +217,6 @@ class Scenario:
             raise ConfigError("", "tick_s", f"{self.tick_s:g} s makes {self.ticks} ticks over "
                               f"warmup_s + duration_s ({self.warmup_s:g} + {self.duration_s:g} s), "
                               f"more than {MAX_TICKS}", "use a longer tick_s or a shorter duration_s")
-
         check_fault_nodes(self.faults, self.node_ids, [r.id for r in self.robots], "")
 
     @property
