@@ -5,8 +5,10 @@ puts its own id). Units: m, rad, m/s, s. Times are the sender's clock (s).
 
 Wire form is generic (see ``manetd.net.beacons``): a message is encoded as its type
 tag followed by its fields in declaration order. Field types are limited to
-``float``, ``int``, ``bool``, ``str``, ``Role``, ``X | None``, ``tuple[X, ...]`` and
-``Annotated[int, IntRange(lo, hi)]`` (an int with its range) so that the codec can
+``float``, ``int``, ``bool``, ``str``, ``Role``, ``X | None``, ``tuple[X, ...]``,
+``Annotated[int, IntRange(lo, hi)]`` (an int with its range) and
+``Annotated[float, FixedPoint(per_unit, limit)]`` (a float sent as an integer count of
+``1 / per_unit``, within ``limit``) so that the codec can
 validate every field of every message from this module alone; a check across fields
 of one message is a function in :data:`MESSAGE_CHECKS`, run by the codec on both
 sides and by the Brain on receipt. Adding a field or a message type here is all the
@@ -48,6 +50,18 @@ class IntRange:
     hi: int
 
 
+@dataclass(frozen=True, slots=True)
+class FixedPoint:
+    """Wire form of a ``float`` field: an integer count of ``1 / per_unit`` of its unit
+    (1000 for a speed in m/s: mm/s), at most ``limit`` (its unit) in magnitude."""
+
+    per_unit: int
+    limit: float
+
+
+Speed = Annotated[float, FixedPoint(1000, 100.0)]
+"""A speed (m/s) sent to the millimetre per second (1 to 3 bytes instead of 5)."""
+
 BEACON_SEQ_MODULUS = 128
 """``Beacon.seq`` counts modulo this (one byte on the wire). A receiver resolves a wrap
 with the time between two beacons (``manetd.mission.linkquality``)."""
@@ -69,8 +83,8 @@ class Beacon:
     x_m: float
     y_m: float
     heading_rad: float
-    vx_mps: float
-    vy_mps: float
+    vx_mps: Speed
+    vy_mps: Speed
     role: Role
     on_path: bool
     predecessor: NodeId | None

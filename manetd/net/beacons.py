@@ -1,12 +1,13 @@
 """Authenticated wire form of the mission messages (sans-IO): codec, verifier, team key.
 
-Wire format (version 2)::
+Wire format (version 3)::
 
     datagram = body || mac
     body     = msgpack array [version, tag, counter, field_1, ..., field_n]
     mac      = HMAC-SHA256(team_key, body)[:16]          (128 bits kept)
 
-- ``version`` is 2 (1 had no beacon counter and link report); ``tag`` the message
+- ``version`` is 3 (2 sent every string in full and speeds as float32, 1 had no
+  beacon counter and link report); ``tag`` the message
   type (``manetd.mission.messages.MESSAGE_TYPES``); ``counter`` the sender's
   per-message counter (uint64, strictly increasing); fields follow the message
   dataclass in declaration order (``sender`` first).
@@ -14,15 +15,25 @@ Wire format (version 2)::
   ``float`` fields whose name ends in ``_m``, ``_rad``, ``_mps`` or ``_radps`` go on
   the wire as float32 (resolution 61 um at 1 km, 0.24 urad at pi: far below what the
   robots measure); every other float (times ``*_s``: the sender's clock may read
-  1e9 s) as float64. Floats must be finite. ``int`` must fit int64, and the range of
+  1e9 s) as float64; an ``Annotated[float, FixedPoint(per_unit, limit)]`` (the
+  beacon's speeds: mm/s) as the integer ``round(value * per_unit)``, within
+  ``limit``. Floats must be finite. ``int`` must fit int64, and the range of
   an ``Annotated[int, IntRange(lo, hi)]`` (``Beacon.seq``, each ``Beacon.lq_rx``
   figure); ``str`` at most :data:`MAX_STR_CHARS` characters; ``Role`` (any
   ``IntEnum``) by value; ``X | None``; ``tuple[X, ...]`` at most
   :data:`MAX_TUPLE_ITEMS` items. Then the message's check across its fields, if it
   has one (``manetd.mission.messages.MESSAGE_CHECKS``: a beacon's link report has as
   many figures as names); the sender runs the same checks before it signs.
-- A Beacon is about 80 bytes on the wire with short node names (``r1``, ``base``);
-  each name costs its length + 1 byte.
+- Names: a string the message already carried (a tuple item too) goes as a positive
+  fixint, the index of its first appearance among the message's non-empty strings
+  (``sender`` is 0; the first :data:`MAX_STRING_REFS`): a beacon names its
+  predecessor and first hops, and reports on the same neighbours, once each. A
+  reference to a string not yet read is a ``bad_field``.
+- A Beacon is 74 to 78 bytes on the wire with short node names (``r2``, its
+  predecessor and successor ``r1``/``r3``) and no link report; each new name costs
+  its length + 1 byte, a repeated one 1 byte, each reported figure 1 byte. At full
+  speed: 92 bytes reporting on ``r1 r3 r4 r5 r6``, 97 on ``r1 r3 r4 base agent``
+  (``tests/net/test_net_beacons.py``).
 
 Counter: starts at ``counter_start`` (by default the wall clock in microseconds
 at construction, :func:`counter_start_from_clock`), so a restarted sender continues
@@ -71,11 +82,11 @@ from typing import Any
 
 import msgpack
 
-from manetd.mission.messages import MESSAGE_CHECKS, MESSAGE_TYPES, IntRange, Message, NodeId
+from manetd.mission.messages import MESSAGE_CHECKS, MESSAGE_TYPES, FixedPoint, IntRange, Message, NodeId
 
 log = logging.getLogger(__name__)
 
-WIRE_VERSION = 2
+WIRE_VERSION = 3
 MAC_BYTES = 16
 """Truncated HMAC-SHA256 length on the wire (bytes)."""
 MIN_KEY_BYTES = 16
@@ -85,6 +96,8 @@ MAX_DATAGRAM_BYTES = 512
 MIN_DATAGRAM_BYTES = MAC_BYTES + 4
 MAX_STR_CHARS = 32
 MAX_TUPLE_ITEMS = 32
+MAX_STRING_REFS = 128
+"""Strings of one message a later string may refer to (a positive fixint, one byte)."""
 REPLAY_WINDOW = 64
 """Counters accepted out of order behind the highest one seen, per sender."""
 COUNTER_MAX = 2**64 - 1
@@ -124,8 +137,10 @@ _F64 = struct.Struct(">Bd")
 @dataclass(frozen=True, slots=True)
 class _Field:
     name: str
-    encode: Callable[[Any], bytes]
-    check: Callable[[Any], Any]
+    encode: Callable[[Any, dict[str, int]], bytes]
+    """Wire bytes of a value; the dict: strings written so far in this message -> index."""
+    check: Callable[[Any, list[str]], Any]
+    """Checked value of a decoded item; the list: strings read so far in this message."""
 
 
 def _bad(name: str, what: str, value: Any) -> _RejectError:
@@ -137,11 +152,12 @@ def _field_for(name: str, tp: Any, pack: Callable[[Any], bytes]) -> _Field:
     """Encoder and checker of one field of annotation ``tp``."""
     origin = typing.get_origin(tp)
     args = typing.get_args(tp)
+    meta = getattr(tp, "__metadata__", ())
 
     if tp is float:
         f32 = name.endswith(FLOAT32_SUFFIXES)
 
-        def enc_float(v: Any) -> bytes:
+        def enc_float(v: Any, strs: dict[str, int]) -> bytes:
             if isinstance(v, bool) or not isinstance(v, float | int) or not math.isfinite(v):
                 raise BeaconError(f"{name}: expected a finite float, got {v!r}")
             if f32:
@@ -150,20 +166,38 @@ def _field_for(name: str, tp: Any, pack: Callable[[Any], bytes]) -> _Field:
                 return _F32.pack(0xCA, v)
             return _F64.pack(0xCB, v)
 
-        def chk_float(v: Any) -> Any:
+        def chk_float(v: Any, strs: list[str]) -> Any:
             if type(v) is not float or not math.isfinite(v):
                 raise _bad(name, "a finite float", v)
             return v
 
         return _Field(name, enc_float, chk_float)
 
+    if origin is typing.Annotated and args[0] is float:
+        (fixed,) = (m for m in meta if isinstance(m, FixedPoint))
+        per_unit, limit = fixed.per_unit, round(fixed.limit * fixed.per_unit)
+        what = f"a count of 1/{per_unit} within +-{limit}"
+
+        def enc_fixed(v: Any, strs: dict[str, int]) -> bytes:
+            if isinstance(v, bool) or not isinstance(v, float | int) or not math.isfinite(v) \
+                    or abs(v) > fixed.limit:
+                raise BeaconError(f"{name}: expected a finite float within +-{fixed.limit}, got {v!r}")
+            return pack(round(v * per_unit))
+
+        def chk_fixed(v: Any, strs: list[str]) -> Any:
+            if type(v) is not int or not -limit <= v <= limit:
+                raise _bad(name, what, v)
+            return v / per_unit
+
+        return _Field(name, enc_fixed, chk_fixed)
+
     if tp is bool:
-        def enc_bool(v: Any) -> bytes:
+        def enc_bool(v: Any, strs: dict[str, int]) -> bytes:
             if not isinstance(v, bool):
                 raise BeaconError(f"{name}: expected a bool, got {v!r}")
             return b"\xc3" if v else b"\xc2"
 
-        def chk_bool(v: Any) -> Any:
+        def chk_bool(v: Any, strs: list[str]) -> Any:
             if type(v) is not bool:
                 raise _bad(name, "a bool", v)
             return v
@@ -172,16 +206,16 @@ def _field_for(name: str, tp: Any, pack: Callable[[Any], bytes]) -> _Field:
 
     if tp is int or (origin is typing.Annotated and args[0] is int):
         lo, hi, what = INT_MIN, INT_MAX, "an int64"
-        for r in getattr(tp, "__metadata__", ()):
+        for r in meta:
             if isinstance(r, IntRange):
                 lo, hi, what = max(lo, r.lo), min(hi, r.hi), f"an int in [{r.lo}, {r.hi}]"
 
-        def enc_int(v: Any) -> bytes:
+        def enc_int(v: Any, strs: dict[str, int]) -> bytes:
             if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
                 raise BeaconError(f"{name}: expected {what}, got {v!r}")
             return pack(v)
 
-        def chk_int(v: Any) -> Any:
+        def chk_int(v: Any, strs: list[str]) -> Any:
             if type(v) is not int or not lo <= v <= hi:
                 raise _bad(name, what, v)
             return v
@@ -189,14 +223,25 @@ def _field_for(name: str, tp: Any, pack: Callable[[Any], bytes]) -> _Field:
         return _Field(name, enc_int, chk_int)
 
     if tp is str:
-        def enc_str(v: Any) -> bytes:
+        def enc_str(v: Any, strs: dict[str, int]) -> bytes:
             if not isinstance(v, str) or len(v) > MAX_STR_CHARS:
                 raise BeaconError(f"{name}: expected a string of <= {MAX_STR_CHARS} chars, got {v!r}")
+            ref = strs.get(v)
+            if ref is not None:
+                return bytes((ref,))  # a positive fixint: the string written ref-th
+            if v and len(strs) < MAX_STRING_REFS:
+                strs[v] = len(strs)
             return pack(v)
 
-        def chk_str(v: Any) -> Any:
+        def chk_str(v: Any, strs: list[str]) -> Any:
+            if type(v) is int:
+                if not 0 <= v < len(strs):
+                    raise _bad(name, f"a string or a reference to one of the {len(strs)} before", v)
+                return strs[v]
             if type(v) is not str or len(v) > MAX_STR_CHARS:
                 raise _bad(name, f"a string of <= {MAX_STR_CHARS} chars", v)
+            if v and len(strs) < MAX_STRING_REFS:
+                strs.append(v)
             return v
 
         return _Field(name, enc_str, chk_str)
@@ -205,12 +250,12 @@ def _field_for(name: str, tp: Any, pack: Callable[[Any], bytes]) -> _Field:
         enum_tp: type[enum.IntEnum] = tp
         values = {int(m): m for m in enum_tp}
 
-        def enc_enum(v: Any) -> bytes:
+        def enc_enum(v: Any, strs: dict[str, int]) -> bytes:
             if not isinstance(v, enum_tp):
                 raise BeaconError(f"{name}: expected a {enum_tp.__name__}, got {v!r}")
             return pack(int(v))
 
-        def chk_enum(v: Any) -> Any:
+        def chk_enum(v: Any, strs: list[str]) -> Any:
             if type(v) is not int or v not in values:
                 raise _bad(name, f"a {enum_tp.__name__} value", v)
             return values[v]
@@ -220,33 +265,33 @@ def _field_for(name: str, tp: Any, pack: Callable[[Any], bytes]) -> _Field:
     if origin in (typing.Union, types.UnionType) and len(args) == 2 and type(None) in args:
         inner = _field_for(name, next(a for a in args if a is not type(None)), pack)
 
-        def enc_opt(v: Any) -> bytes:
-            return b"\xc0" if v is None else inner.encode(v)
+        def enc_opt(v: Any, strs: dict[str, int]) -> bytes:
+            return b"\xc0" if v is None else inner.encode(v, strs)
 
-        def chk_opt(v: Any) -> Any:
-            return None if v is None else inner.check(v)
+        def chk_opt(v: Any, strs: list[str]) -> Any:
+            return None if v is None else inner.check(v, strs)
 
         return _Field(name, enc_opt, chk_opt)
 
     if origin is tuple and len(args) == 2 and args[1] is Ellipsis:
         item = _field_for(f"{name}[]", args[0], pack)
 
-        def enc_tuple(v: Any) -> bytes:
+        def enc_tuple(v: Any, strs: dict[str, int]) -> bytes:
             if not isinstance(v, tuple) or len(v) > MAX_TUPLE_ITEMS:
                 raise BeaconError(f"{name}: expected a tuple of <= {MAX_TUPLE_ITEMS} items, got {v!r}")
             head = bytes([0x90 | len(v)]) if len(v) < 16 else b"\xdc" + struct.pack(">H", len(v))
-            return head + b"".join(item.encode(x) for x in v)
+            return head + b"".join([item.encode(x, strs) for x in v])
 
-        def chk_tuple(v: Any) -> Any:
+        def chk_tuple(v: Any, strs: list[str]) -> Any:
             if type(v) is not tuple or len(v) > MAX_TUPLE_ITEMS:
                 raise _bad(name, f"a list of <= {MAX_TUPLE_ITEMS} items", v)
-            return tuple(item.check(x) for x in v)
+            return tuple([item.check(x, strs) for x in v])
 
         return _Field(name, enc_tuple, chk_tuple)
 
     raise TypeError(f"message field {name!r}: type {tp!r} has no wire form "
-                    "(allowed: float, int, Annotated[int, IntRange], bool, str, IntEnum, X | None, "
-                    "tuple[X, ...])")
+                    "(allowed: float, int, Annotated[int, IntRange], Annotated[float, FixedPoint], "
+                    "bool, str, IntEnum, X | None, tuple[X, ...])")
 
 
 @dataclass(frozen=True, slots=True)
@@ -354,8 +399,9 @@ class BeaconCodec:
         n = 3 + len(spec.fields)
         head = bytes([0x90 | n]) if n < 16 else b"\xdc" + struct.pack(">H", n)
         pack = self._pack
+        strs: dict[str, int] = {}
         body = b"".join([head, pack(WIRE_VERSION), pack(spec.tag), pack(self.counter),
-                         *[f.encode(getattr(msg, f.name)) for f in spec.fields]])
+                         *[f.encode(getattr(msg, f.name), strs) for f in spec.fields]])
         if len(body) + MAC_BYTES > self._max:
             raise BeaconError(f"{type(msg).__name__} is {len(body) + MAC_BYTES} bytes on the wire, "
                               f"more than {self._max}")
@@ -482,7 +528,8 @@ class BeaconVerifier:
         values = items[3:]
         if len(values) != len(spec.fields):
             raise _RejectError("bad_field_count", f"{spec.cls.__name__}: {len(values)} != {len(spec.fields)}")
-        checked = [f.check(v) for f, v in zip(spec.fields, values, strict=True)]
+        strs: list[str] = []
+        checked = [f.check(v, strs) for f, v in zip(spec.fields, values, strict=True)]
         msg = spec.cls(*checked)  # fields in declaration order
         if spec.problem is not None:
             problem = spec.problem(msg)

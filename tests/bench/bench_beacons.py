@@ -2,7 +2,8 @@
 
 References measured in the same run on the same beacon: plain ``msgpack.packb`` /
 ``unpackb`` of its field list (no validation, no MAC, float64 everywhere) and
-``json`` of its field dict. Targets: beacon <= 100 bytes (issue 5); times are
+``json`` of its field dict. Targets: beacon <= 100 bytes, also with a link report
+on 5 neighbours; times are
 reported with their ratio to the msgpack reference.
 """
 
@@ -40,10 +41,15 @@ def run() -> list[Table]:
     long_names = _beacon("robot-north-07", ("base-station", "agent-rover", "base-station", "agent-rover"))
     long_codec = BeaconCodec(KEY, "robot-north-07", counter_start=1)
     long_size = len(long_codec.encode(long_names))
+    reporting = dataclasses.replace(msg, seq=77, lq_ids=("r1", "r3", "r4", "base", "agent"),
+                                    lq_rx=(100, 97, 64, 88, 31))
+    report_size = len(BeaconCodec(KEY, "r2", counter_start=1_765_000_000_000_000).encode(reporting))
 
     size = Table("beacons: size on the wire (one Beacon, 2-character names)")
     size.add("signed beacon", len(datagram), "B", "<= 100 B", len(datagram) <= 100, fmt="d")
     size.add("  of which MAC", 16, "B", "", None, fmt="d")
+    size.add("signed beacon reporting on 5 neighbours", report_size, "B", "<= 100 B", report_size <= 100,
+             fmt="d")
     size.add("reference: plain msgpack, no MAC", len(plain), "B", "", None, fmt="d")
     size.add("reference: json", len(as_json), "B", "", None, fmt="d")
     size.add("beacon with 11-14 character names", long_size, "B", "", None, fmt="d")

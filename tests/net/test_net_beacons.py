@@ -16,7 +16,15 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from manetd.mission.messages import MESSAGE_TYPES, Beacon, IntRange, Message, PathMsg
+from manetd.mission.messages import (
+    BEACON_SEQ_MODULUS,
+    MESSAGE_TYPES,
+    Beacon,
+    FixedPoint,
+    IntRange,
+    Message,
+    PathMsg,
+)
 from manetd.mission.role import Role
 from manetd.net.beacons import (
     FLOAT32_SUFFIXES,
@@ -48,9 +56,16 @@ def f32(v: float) -> float:
 
 
 def on_wire(msg: Message) -> Message:
-    """``msg`` as the receiver sees it: float32 fields rounded."""
-    changes = {f.name: f32(getattr(msg, f.name)) for f in dataclasses.fields(msg)
-               if f.name.endswith(FLOAT32_SUFFIXES) and isinstance(getattr(msg, f.name), float)}
+    """``msg`` as the receiver sees it: float32 fields rounded, fixed-point ones to their step."""
+    hints = typing.get_type_hints(type(msg), include_extras=True)
+    changes: dict[str, float] = {}
+    for f in dataclasses.fields(msg):
+        v = getattr(msg, f.name)
+        fixed = [m for m in getattr(hints[f.name], "__metadata__", ()) if isinstance(m, FixedPoint)]
+        if fixed:
+            changes[f.name] = round(v * fixed[0].per_unit) / fixed[0].per_unit
+        elif f.name.endswith(FLOAT32_SUFFIXES) and isinstance(v, float):
+            changes[f.name] = f32(v)
     out: Message = dataclasses.replace(typing.cast(Any, msg), **changes)
     return out
 
@@ -64,6 +79,8 @@ def _strategy(name: str, tp: Any) -> st.SearchStrategy[Any]:
     origin, args = typing.get_origin(tp), typing.get_args(tp)
     if origin is typing.Annotated:
         (r,) = tp.__metadata__
+        if isinstance(r, FixedPoint):
+            return st.floats(-r.limit, r.limit)
         assert isinstance(r, IntRange)
         return st.integers(r.lo, r.hi)
     if tp is float:
@@ -120,6 +137,40 @@ def test_beacon_is_compact_and_keeps_time_in_float64() -> None:
     assert out.x_m == f32(1.5) and abs(out.heading_rad - 0.5) < 1e-7
 
 
+@pytest.mark.parametrize(("sender", "names", "report"), [
+    ("r2", ("r1", "r3", "r1", "r3"), ("r1", "r3", "r4", "r5", "r6")),       # on the path
+    ("r2", ("r1", "r3", "r1", "r3"), ("r1", "r3", "r4", "base", "agent")),  # the whole corridor team
+    ("agent", ("r4", None, "r4", None), ("r1", "r2", "r3", "r4", "base")),
+    ("r4", (None, None, "base", "agent"), ("r1", "r2", "r3", "base", "agent")),  # off the path
+])
+def test_a_beacon_reporting_on_five_neighbours_stays_under_100_bytes(
+        sender: str, names: tuple[str | None, ...], report: tuple[str, ...]) -> None:
+    """MAC and counter (a wall-clock start) included, at full speed both ways, every
+    figure two digits or more."""
+    codec = BeaconCodec(KEY, sender, counter_start=T0)
+    msg = Beacon(sender, 1765000123.456789, -123.456, 78.9, -3.1, -0.2, -0.2, Role.ON_PATH, True,
+                 *names, BEACON_SEQ_MODULUS - 1, report, (100, 99, 10, 55, 73))
+    data = codec.encode(msg)
+    assert len(data) <= 100, len(data)
+    out = BeaconVerifier(KEY, [*TEAM, "r4", "r5", "r6"]).decode(data, SRC, 0.0)
+    assert out == on_wire(msg)
+
+
+def test_repeated_names_go_as_references_and_a_reference_must_point_back() -> None:
+    codec = BeaconCodec(KEY, "r1", counter_start=T0)
+    path = PathMsg("r1", "agent", 5, 0.0, ("agent", "r3", "r1"))
+    body = msgpack.unpackb(codec.encode(path)[:-MAC_BYTES])
+    assert body[3:] == ["r1", "agent", 5, 0.0, [1, "r3", 0]]  # strings: r1 (0), agent (1), r3 (2)
+    v = BeaconVerifier(KEY, TEAM)
+    assert v.decode(sign_body(KEY, msgpack.packb([*body[:7], [1, "r3", 2]])), SRC, 0.0) == PathMsg(
+        "r1", "agent", 5, 0.0, ("agent", "r3", "r3"))
+    for bad in ([3], [-1], [0, 1, 2, 3], [128], [1.0]):  # no 4th string; negative; float
+        assert v.decode(sign_body(KEY, msgpack.packb([*body[:7], bad])), SRC, 0.0) is None
+    assert v.rejected == {"bad_field": 5}
+    assert v.decode(sign_body(KEY, msgpack.packb([*body[:3], 0, *body[4:]])), SRC, 0.0) is None
+    assert v.rejected["bad_field"] == 6  # the sender itself cannot refer to anything
+
+
 def test_encode_rejects_values_without_a_wire_form() -> None:
     codec = BeaconCodec(KEY, "r1", counter_start=T0)
     for bad in [dataclasses.replace(beacon(), x_m=math.nan), dataclasses.replace(beacon(), time_s=math.inf),
@@ -128,7 +179,8 @@ def test_encode_rejects_values_without_a_wire_form() -> None:
                 dataclasses.replace(beacon(), predecessor="x" * (MAX_STR_CHARS + 1)),
                 PathMsg("r1", "agent", 2**63, 0.0, ()),
                 PathMsg("r1", "agent", 1, 0.0, tuple(["n"] * (MAX_TUPLE_ITEMS + 1))),
-                PathMsg("r1", "agent", 1, 0.0, tuple(["n" * 30] * MAX_TUPLE_ITEMS)),  # > 512 bytes
+                PathMsg("r1", "agent", 1, 0.0,  # > 512 bytes: 32 different 30-character names
+                        tuple(f"{i:02d}" + "n" * 28 for i in range(MAX_TUPLE_ITEMS))),
                 beacon(sender="r2")]:
         with pytest.raises(BeaconError):
             codec.encode(bad)  # type: ignore[arg-type]

@@ -43,7 +43,7 @@ def genuine_beacon(sender: str, rnd: random.Random, t: float) -> Beacon:
 
 def received(b: Beacon) -> Beacon:
     return dataclasses.replace(b, x_m=f32(b.x_m), y_m=f32(b.y_m), heading_rad=f32(b.heading_rad),
-                               vx_mps=f32(b.vx_mps), vy_mps=f32(b.vy_mps))
+                               vx_mps=round(b.vx_mps * 1000) / 1000, vy_mps=round(b.vy_mps * 1000) / 1000)
 
 
 def signed_hostile_bodies() -> list[tuple[bytes, str]]:
@@ -81,7 +81,9 @@ def signed_hostile_bodies() -> list[tuple[bytes, str]]:
         elif tp is Role:
             wrong = [99, -1, "ON_PATH", True, 4.0, None]
         elif tp is str:
-            wrong = [1, None, b"r1", "x" * 40, ["r1"]]
+            wrong = [1, -1, None, b"r1", "x" * 40, ["r1"]]  # 1: a reference to no string before
+        elif name in ("vx_mps", "vy_mps"):  # mm/s on the wire
+            wrong = [0.5, float("nan"), 10**9, -(10**9), "1", None, True, [1]]
         elif name == "seq":
             wrong = [-1, BEACON_SEQ_MODULUS, 2**63 - 1, 1.5, "1", None, True]
         elif name == "lq_ids":  # the template reports nobody: any name is a report without figures
@@ -90,7 +92,7 @@ def signed_hostile_bodies() -> list[tuple[bytes, str]]:
             wrong = [[50], [LQ_SCALE + 1], [-1], [0.5], [float("nan")], [float("inf")], 50, ["50"],
                      [True], None]
         else:  # str | None
-            wrong = [1, 1.5, b"r1", "y" * 33, False]
+            wrong = [127, -1, 1.5, b"r1", "y" * 33, False]  # 127: a reference to no string before
         for value in wrong:
             fields = list(good)
             fields[3 + i] = value
