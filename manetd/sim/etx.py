@@ -114,16 +114,20 @@ class EtxFF:
     def count(self, rx: IntArray, s: int, seq: int, now_s: float) -> None:
         """Nodes ``rx`` (each with a link entry for ``s``) received ``s``'s packet
         number ``seq``."""
-        if rx.size == 0:
-            return
-        last = self.last_seq[rx, s]
-        gap = np.where(last < 0, 1, seq - last)
-        gap = np.where((gap > SEQ_JUMP) | (gap < 1), 1, gap)
-        b = self.active[rx, s]
-        self.received[rx, s, b] += 1
-        self.total[rx, s, b] += gap
-        self.last_seq[rx, s] = seq
-        self.last_packet_s[rx, s] = now_s
+        # a handful of receivers per frame: scalar item access beats fancy indexing
+        # (sim bench, corridor_realistic: routing stage)
+        last_seq, active = self.last_seq, self.active
+        received, total, last_s = self.received, self.total, self.last_packet_s
+        for j in rx.tolist():
+            last = int(last_seq[j, s])
+            gap = 1 if last < 0 else seq - last
+            if gap > SEQ_JUMP or gap < 1:
+                gap = 1
+            b = int(active[j, s])
+            received[j, s, b] += 1
+            total[j, s, b] += gap
+            last_seq[j, s] = seq
+            last_s[j, s] = now_s
 
     def heard_hello(self, rx: IntArray, s: int, listed: BoolArray) -> None:
         """``s``'s hello reached ``rx``: NLQ is the LQ it gives for each of them

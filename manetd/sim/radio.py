@@ -35,6 +35,8 @@ import numpy.typing as npt
 from manetd.geometry import FloatArray, segments_crossed_many
 from manetd.mission.messages import NodeId
 
+IntArray = npt.NDArray[np.intp]
+
 
 def _pair_distances(xy: FloatArray) -> FloatArray:
     d = np.hypot(xy[:, 0:1] - xy[None, :, 0], xy[:, 1:2] - xy[None, :, 1])
@@ -42,15 +44,18 @@ def _pair_distances(xy: FloatArray) -> FloatArray:
 
 
 def path_margin_db(xy: FloatArray, r_max_m: float, path_loss_exponent: float,
-                   walls: FloatArray, wall_loss_db: float) -> FloatArray:
+                   walls: FloatArray, wall_loss_db: float,
+                   pairs: tuple[IntArray, IntArray] | None = None) -> FloatArray:
     """Mean link margin (dB) of every pair (N, N) over the edge of reception:
-    ``10 n log10(r_max / d) - wall_loss_db * walls crossed``; +inf on the diagonal."""
+    ``10 n log10(r_max / d) - wall_loss_db * walls crossed``; +inf on the diagonal.
+    ``pairs``: ``np.triu_indices(N, 1)`` if the caller keeps them (they cost more to
+    make than the rest)."""
     n = xy.shape[0]
     d = _pair_distances(xy)
     with np.errstate(divide="ignore"):
         m = 10.0 * path_loss_exponent * np.log10(r_max_m / d)
     if walls.shape[0] and n > 1:
-        iu, ju = np.triu_indices(n, 1)
+        iu, ju = np.triu_indices(n, 1) if pairs is None else pairs
         k = segments_crossed_many(xy[iu], xy[ju], walls).astype(np.float64)
         att = np.zeros((n, n))
         att[iu, ju] = k * wall_loss_db
@@ -201,6 +206,8 @@ class ShadowingRadio:
         self.shadow_db: FloatArray = np.zeros((0, 0))
         """Current shadowing (dB) of every pair (N, N), symmetric; zero diagonal."""
         self._xy: FloatArray = np.zeros((0, 2))
+        self._pairs: tuple[IntArray, IntArray] = (np.zeros(0, np.intp), np.zeros(0, np.intp))
+        self._pair_db: FloatArray = np.zeros(0)  # shadow_db's upper triangle, row by row
 
     def delivery(self, margin_db: float | FloatArray) -> FloatArray:
         """Broadcast delivery ratio at mean margin(s) over the threshold (dB)."""
@@ -218,29 +225,27 @@ class ShadowingRadio:
         n = xy.shape[0]
         rng = self._rng
         if self.shadow_db.shape != (n, n):  # first call (or a new roster): fresh draws
-            s = np.zeros((n, n))
-            iu, ju = np.triu_indices(n, 1)
-            s[iu, ju] = self.sigma_db * rng.standard_normal(iu.size)
-            self.shadow_db = s + s.T
-            self._xy = xy.copy()
-            return
-        step = np.hypot(xy[:, 0] - self._xy[:, 0], xy[:, 1] - self._xy[:, 1])
-        if not np.any(step > 0.0):
-            return
+            self._pairs = np.triu_indices(n, 1)
+            self._pair_db = self.sigma_db * rng.standard_normal(self._pairs[0].size)
+        else:
+            step = np.hypot(xy[:, 0] - self._xy[:, 0], xy[:, 1] - self._xy[:, 1])
+            if not np.any(step > 0.0):
+                return
+            iu, ju = self._pairs
+            rho = np.exp(-(step[iu] + step[ju]) / self.d_corr_m)
+            w = rng.standard_normal(iu.size)
+            self._pair_db = rho * self._pair_db + self.sigma_db * np.sqrt(1.0 - rho * rho) * w
         self._xy = xy.copy()
-        moved = step[:, None] + step[None, :]
-        rho = np.exp(-moved / self.d_corr_m)
-        w = rng.standard_normal((n, n))
-        w = np.triu(w, 1)
-        w = w + w.T
-        self.shadow_db = rho * self.shadow_db + self.sigma_db * np.sqrt(1.0 - rho * rho) * w
+        s = np.zeros((n, n))
+        s[self._pairs] = self._pair_db
+        self.shadow_db = s + s.T
 
     def quality(self, xy: FloatArray) -> FloatArray:
         """Delivery ratio matrix (N, N) of one broadcast frame at positions ``xy``
         (m); advances the shadowing to them."""
         self._advance(xy)
         mean = path_margin_db(xy, self.r_max_m, self.path_loss_exponent, self.walls,
-                              self.wall_loss_db)
+                              self.wall_loss_db, self._pairs)
         q = self.delivery(mean + self.edge_db + self.shadow_db)
         np.fill_diagonal(q, 0.0)
         return q
