@@ -32,8 +32,9 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from manetd.geometry import FloatArray, segments_crossed_many
+from manetd.geometry import FloatArray
 from manetd.mission.messages import NodeId
+from manetd.sim.radio_kernel import pair_margins
 
 IntArray = npt.NDArray[np.intp]
 
@@ -44,24 +45,15 @@ def _pair_distances(xy: FloatArray) -> FloatArray:
 
 
 def path_margin_db(xy: FloatArray, r_max_m: float, path_loss_exponent: float,
-                   walls: FloatArray, wall_loss_db: float,
-                   pairs: tuple[IntArray, IntArray] | None = None) -> FloatArray:
+                   walls: FloatArray, wall_loss_db: float) -> FloatArray:
     """Mean link margin (dB) of every pair (N, N) over the edge of reception:
-    ``10 n log10(r_max / d) - wall_loss_db * walls crossed``; +inf on the diagonal.
-    ``pairs``: ``np.triu_indices(N, 1)`` if the caller keeps them (they cost more to
-    make than the rest)."""
+    ``10 n log10(r_max / d) - wall_loss_db * walls crossed``; +inf on the diagonal
+    (one loop kernel, :func:`manetd.sim.radio_kernel.pair_margins`)."""
     n = xy.shape[0]
-    d = _pair_distances(xy)
-    with np.errstate(divide="ignore"):
-        m = 10.0 * path_loss_exponent * np.log10(r_max_m / d)
-    if walls.shape[0] and n > 1:
-        iu, ju = np.triu_indices(n, 1) if pairs is None else pairs
-        k = segments_crossed_many(xy[iu], xy[ju], walls).astype(np.float64)
-        att = np.zeros((n, n))
-        att[iu, ju] = k * wall_loss_db
-        att[ju, iu] = att[iu, ju]
-        m = m - att
-    return np.asarray(m, dtype=np.float64)
+    out = np.empty((n, n))
+    pair_margins(np.ascontiguousarray(xy, dtype=np.float64), r_max_m, path_loss_exponent,
+                 np.ascontiguousarray(walls, dtype=np.float64).reshape(-1, 4), wall_loss_db, out)
+    return out
 
 
 @dataclass(frozen=True)
@@ -245,7 +237,7 @@ class ShadowingRadio:
         (m); advances the shadowing to them."""
         self._advance(xy)
         mean = path_margin_db(xy, self.r_max_m, self.path_loss_exponent, self.walls,
-                              self.wall_loss_db, self._pairs)
+                              self.wall_loss_db)
         q = self.delivery(mean + self.edge_db + self.shadow_db)
         np.fill_diagonal(q, 0.0)
         return q

@@ -83,3 +83,30 @@ def test_the_corridor_turn_hides_the_base() -> None:
     assert q[1, 2] < radio.min_quality  # across the inner wall: out
     assert q[1, 3] > 0.99 and q[3, 2] > 0.99  # round the corner through the relay
     assert DiskRadio(25.0).quality(xy)[1, 2] == 1.0  # the disk ignores the wall
+
+
+def test_margin_kernel_matches_the_numpy_wall_count(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The compiled margin kernel (and its plain Python form, what runs without numba)
+    counts the walls between every pair as geometry.segments_crossed_many does."""
+    from manetd.geometry import segments_crossed_many
+    from manetd.jit import plain
+    from manetd.sim import radio_kernel
+    from manetd.sim.radio import path_margin_db
+
+    rng = np.random.default_rng(11)
+    xy = rng.uniform(0.0, 40.0, (9, 2))
+    walls = rng.uniform(0.0, 40.0, (14, 4))
+    n = xy.shape[0]
+    iu, ju = np.triu_indices(n, 1)
+    d = np.hypot(*(xy[iu] - xy[ju]).T)
+    oracle = np.full((n, n), np.inf)
+    oracle[iu, ju] = 30.0 * np.log10(25.0 / d) - 6.0 * segments_crossed_many(xy[iu], xy[ju], walls)
+    oracle[ju, iu] = oracle[iu, ju]
+    assert segments_crossed_many(xy[iu], xy[ju], walls).max() >= 2  # walls do get in the way
+    got = path_margin_db(xy, 25.0, 3.0, walls, 6.0)
+    assert np.allclose(got, oracle, rtol=0.0, atol=1e-9)
+    for name in ("pair_margins", "walls_crossed"):
+        monkeypatch.setattr(radio_kernel, name, plain(getattr(radio_kernel, name)))
+    out = np.empty((n, n))
+    radio_kernel.pair_margins(xy, 25.0, 3.0, walls, 6.0, out)
+    assert np.allclose(out, oracle, rtol=0.0, atol=1e-9)

@@ -1,0 +1,57 @@
+"""Every pair's mean link margin as one loop kernel (compiled by :mod:`manetd.jit`).
+
+:func:`pair_margins` fills ``out[i, j]`` (dB) with ``10 n log10(r_max / d_ij) -
+wall_loss_db x (walls the segment i-j crosses)``, symmetric, ``+inf`` on the diagonal
+(and for two nodes at the same place). A wall is crossed when the segment's interior
+meets it: the line parameters ``t`` along the link in (0, 1) and ``u`` along the
+wall in [0, 1], parallel walls never (``manetd.geometry.segments_crossed_many``, the
+numpy form, is the test oracle). Plain numpy costs a few microseconds a call however
+small the arrays; the radio needs a dozen calls for six nodes every tick.
+"""
+
+from __future__ import annotations
+
+import math
+
+from manetd.geometry import FloatArray
+from manetd.jit import compiled
+
+
+@compiled
+def walls_crossed(ax: float, ay: float, rx: float, ry: float, walls: FloatArray) -> int:
+    """How many of ``walls`` (rows ``x1, y1, x2, y2``) the segment from ``(ax, ay)``
+    along ``(rx, ry)`` crosses."""
+    k = 0
+    for w in range(walls.shape[0]):
+        x1, y1 = walls[w, 0], walls[w, 1]
+        ex, ey = walls[w, 2] - x1, walls[w, 3] - y1
+        den = rx * ey - ry * ex
+        if abs(den) <= 1e-12:
+            continue
+        wx, wy = x1 - ax, y1 - ay
+        t = (wx * ey - wy * ex) / den
+        u = (wx * ry - wy * rx) / den
+        if 0.0 < t < 1.0 and 0.0 <= u <= 1.0:
+            k += 1
+    return k
+
+
+@compiled
+def pair_margins(xy: FloatArray, r_max_m: float, path_loss_exponent: float,
+                 walls: FloatArray, wall_loss_db: float, out: FloatArray) -> None:
+    """``out`` (N, N): mean margin (dB) of every pair at positions ``xy`` (N, 2)."""
+    n = xy.shape[0]
+    scale = 10.0 * path_loss_exponent
+    for i in range(n):
+        out[i, i] = math.inf
+        for j in range(i + 1, n):
+            rx, ry = xy[j, 0] - xy[i, 0], xy[j, 1] - xy[i, 1]
+            d = math.hypot(rx, ry)
+            if d <= 0.0:
+                m = math.inf
+            else:
+                m = scale * math.log10(r_max_m / d)
+                if wall_loss_db != 0.0:
+                    m -= wall_loss_db * walls_crossed(xy[i, 0], xy[i, 1], rx, ry, walls)
+            out[i, j] = m
+            out[j, i] = m
