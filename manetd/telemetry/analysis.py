@@ -16,7 +16,10 @@ epoch), and the packets' flags. Definitions match :mod:`manetd.telemetry.seqtrac
   both clocks were synchronised (or the caller says they are).
 
 Send times of lost packets are interpolated from their received neighbours (linear
-in the sequence number) to place them on the time axis.
+in the sequence number) to place them on the time axis. Send times are first made
+non-decreasing in the sequence number (a sender clock stepped back, or forged rows,
+would otherwise give negative intervals). A row whose sequence number is outside
+``[0, 2**62)`` makes the run one that cannot be analysed (:class:`AnalysisError`).
 """
 
 from __future__ import annotations
@@ -26,7 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from manetd.telemetry.wire import FLAG_CLOCK_SYNCED, FLAG_POSE
+from manetd.telemetry.wire import FLAG_CLOCK_SYNCED, FLAG_POSE, MAX_SEQ
 
 IntArray = npt.NDArray[np.int64]
 
@@ -34,7 +37,9 @@ MAX_SERIES_S = 30 * 86_400  # longest run (s) given a per-second series
 
 
 class AnalysisError(ValueError):
-    """The rows cannot be analysed as asked (e.g. an implausibly long time axis)."""
+    """The rows cannot be analysed as asked (a sequence number out of range, an
+    implausibly long time axis). The only error :func:`summarise` and
+    :func:`loss_series` raise on what a database holds."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -75,18 +80,26 @@ class LossSeries:
 @dataclass(frozen=True, slots=True)
 class _Distinct:
     seqs: IntArray  # sorted distinct received sequence numbers
-    send_ns: IntArray  # send time of each one's first copy
+    send_ns: IntArray  # send time of each one's first copy, made non-decreasing in seqs
     first_idx: IntArray  # row index of each one's first copy
-    period_ns: float
+    period_ns: float  # median send interval (>= 0)
 
 
 def _distinct(seq: IntArray, send_ns: IntArray) -> _Distinct:
+    """The distinct sequence numbers and their send times. Sequence numbers outside
+    ``[0, 2**62)`` raise :class:`AnalysisError`; send times are made non-decreasing
+    in the sequence number (a sender clock stepped back, or forged times, would
+    otherwise fold the time axis and give negative intervals)."""
+    if len(seq) == 0:
+        raise AnalysisError("no rows")
     seqs, first_idx = np.unique(seq, return_index=True)
-    sends = send_ns[first_idx]
+    if seqs[0] < 0 or seqs[-1] > MAX_SEQ:
+        bad = int(seqs[0]) if seqs[0] < 0 else int(seqs[-1])
+        raise AnalysisError(f"sequence number {bad} is outside [0, 2**62)")
+    sends = np.maximum.accumulate(send_ns[first_idx])
     period = 0.0
-    if len(seqs) >= 2:
-        step = np.diff(seqs)
-        period = float(np.median(np.diff(sends) / step))
+    if len(seqs) >= 2:  # in float: differences of int64 times may not fit int64
+        period = float(np.median(np.diff(sends.astype(np.float64)) / np.diff(seqs)))
     return _Distinct(seqs.astype(np.int64), sends.astype(np.int64), first_idx.astype(np.int64), period)
 
 
@@ -136,14 +149,13 @@ def send_times_ns(seq_all: IntArray, d: _Distinct) -> npt.NDArray[np.float64]:
 
 def summarise(run_id: int, seq: IntArray, send_ns: IntArray, recv_ns: IntArray, flags: IntArray,
               logger_synced: bool, clocks: bool | None = None) -> RunSummary:
-    """The :class:`RunSummary` of one run's rows (arrival order; at least one row).
+    """The :class:`RunSummary` of one run's rows (arrival order; at least one row,
+    else :class:`AnalysisError`).
 
     ``logger_synced``: every logger session that stored rows of the run had a
     synchronised clock; ``clocks``: override (True/False) the synchronisation
     judgement, None = the packets' flags and ``logger_synced`` decide.
     """
-    if len(seq) == 0:
-        raise ValueError("a run summary needs at least one row")
     d = _distinct(seq, send_ns)
     rows = len(seq)
     sent = int(d.seqs[-1]) + 1
@@ -154,13 +166,14 @@ def summarise(run_id: int, seq: IntArray, send_ns: IntArray, recv_ns: IntArray, 
         steps = np.diff(d.seqs)
         gaps = steps > 1
         if np.any(gaps):
-            outage_ns = float(np.max(np.diff(d.send_ns)[gaps]))
+            outage_ns = float(np.max(np.diff(d.send_ns.astype(np.float64))[gaps]))
         if d.seqs[0] > 0:
             outage_ns = max(outage_ns, (float(d.seqs[0]) + 1.0) * d.period_ns)
     synced = bool(np.all(flags & FLAG_CLOCK_SYNCED)) and logger_synced if clocks is None else clocks
     lat: list[float | None] = [None, None, None, None]
     if synced:
-        lat_s = (recv_ns[d.first_idx] - d.send_ns) / 1e9
+        sent_ns = send_ns[d.first_idx].astype(np.float64)  # as sent, not made monotonic
+        lat_s = (recv_ns[d.first_idx].astype(np.float64) - sent_ns) / 1e9
         lat = [float(v) for v in np.percentile(lat_s, [50.0, 90.0, 99.0, 100.0])]
     first_send = float(send_times_ns(np.zeros(1, dtype=np.int64), d)[0])
     return RunSummary(
@@ -180,35 +193,37 @@ def loss_series(seq: IntArray, send_ns: IntArray) -> LossSeries:
     Memory and time grow with the received packets and the number of seconds, not
     with the sequence numbers, so a forged huge sequence number cannot exhaust
     memory; a run longer than :data:`MAX_SERIES_S` raises :class:`AnalysisError`.
-    Send times are made non-decreasing in the sequence number first (a sender clock
-    stepped back would otherwise fold the time axis).
+    Send times are non-decreasing in the sequence number (:func:`_distinct`).
     """
     d = _distinct(seq, send_ns)
     xs = [int(v) for v in d.seqs]
-    ys = [int(v) for v in np.maximum.accumulate(d.send_ns)]
+    ys = [int(v) for v in d.send_ns]
     if xs[0] > 0:  # place sequence number 0 by the median period
         ys.insert(0, ys[0] - round(xs[0] * d.period_ns))
         xs.insert(0, 0)
-    t0, t_end = ys[0], ys[-1]
-    n = (t_end - t0) // 1_000_000_000 + 1
+    t0 = ys[0]
+    n = (ys[-1] - t0) // 1_000_000_000 + 1
     if n > MAX_SERIES_S:
         raise AnalysisError(f"run spans {n} s of send time, more than {MAX_SERIES_S} s: "
                             "implausible send times or sequence numbers")
+    ys = [y - t0 for y in ys]  # from here on within MAX_SERIES_S s: fits int64
     y_arr = np.array(ys, dtype=np.int64)
-    edges = [t0 + i * 1_000_000_000 for i in range(n + 1)]
-    js = np.searchsorted(y_arr, np.array(edges, dtype=np.int64), side="left")
-    cum = np.empty(n + 1, dtype=np.int64)
-    top = xs[-1] + 1
-    for i, (edge, j) in enumerate(zip(edges, js.tolist(), strict=True)):
-        if j == 0:
-            cum[i] = 0
-        elif j >= len(ys):
-            cum[i] = top
-        else:  # xs[j-1] is sent before the edge, xs[j] not: count k with t(k) < edge, exactly
-            x0, y0, dx, dy = xs[j - 1], ys[j - 1], xs[j] - xs[j - 1], ys[j] - ys[j - 1]
-            cum[i] = x0 + -((-(edge - y0) * dx) // dy)
+    edges = np.arange(n + 1, dtype=np.int64) * 1_000_000_000
+    js = np.searchsorted(y_arr, edges, side="left")
+    cum = np.where(js == 0, 0, xs[-1] + 1).astype(np.int64)
+    inner = (js > 0) & (js < len(ys))
+    if np.any(inner):  # xs[j-1] is sent before the edge, xs[j] not: count k with t(k) < edge
+        j = js[inner]
+        x_arr = np.array(xs, dtype=np.int64)
+        x0, dx = x_arr[j - 1], x_arr[j] - x_arr[j - 1]
+        y0, dy = y_arr[j - 1], y_arr[j] - y_arr[j - 1]
+        rise = edges[inner] - y0  # 0 < rise <= dy
+        exact = dx <= (1 << 62) // rise  # rise * dx fits int64: exact integer count
+        counted = np.where(exact, -((-rise * np.where(exact, dx, 0)) // dy),
+                           np.minimum(dx, np.ceil(rise * (dx / dy)).astype(np.int64)))
+        cum[inner] = x0 + counted  # a gap too long for that (forged): float, within the gap
     sent = np.diff(cum)
-    rx_bins = (y_arr[1:] if len(ys) > len(d.seqs) else y_arr) - t0
+    rx_bins = y_arr[1:] if len(ys) > len(d.seqs) else y_arr
     received = np.bincount(rx_bins // 1_000_000_000, minlength=n).astype(np.int64)
     return LossSeries(t_s=np.arange(n, dtype=np.int64), sent=sent, received=received,
                       lost=sent - received)

@@ -4,7 +4,17 @@
 for each run (or the one chosen): ``<run>-summary.json``, ``<run>-loss.png``
 (packets lost per second against time, as in the seed paper's figure),
 ``<run>-loss_per_second.csv`` and ``<run>-packets.csv`` (every stored row), plus
-``summary.csv`` (one line per run), and prints the summaries.
+``summary.csv`` (one line per run), ``rejects.json`` (rejected datagrams by reason),
+and prints the summaries.
+
+What a database holds never stops the report: a run whose rows cannot be analysed
+(a sequence number outside ``[0, 2**62)``, a value that is not an integer) is
+reported as bad, with the reason, on stderr, in its ``<run>-summary.json`` and in
+the ``problem`` column of ``summary.csv``, and the report goes on with the other
+runs. A run whose time axis is implausible (forged send times or sequence
+numbers) gets its summary but no per-second series or PNG, and says why the same
+way. The exit status is 0 once the report is written, 1 when it cannot be (no
+database, no such run, an unwritable ``--out``).
 ``manet-loss runs DB`` lists the runs. Definitions: :mod:`manetd.telemetry.analysis`.
 
 The database is opened read-only, so a report can be made while the logger runs.
@@ -20,11 +30,18 @@ import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
+import numpy as np
+
 from manetd.telemetry.analysis import AnalysisError, LossSeries, RunSummary, loss_series, summarise
 from manetd.telemetry.store import PacketStore, RunRows, StoreError
 from manetd.telemetry.wire import parse_run_id, run_id_hex
 
 SUMMARY_FIELDS = [f.name for f in dataclasses.fields(RunSummary)]
+CSV_FIELDS = [*SUMMARY_FIELDS, "problem"]
+"""``summary.csv`` columns: the summary's, then what was wrong with the run (or empty)."""
+MAX_PLOT_BARS = 2000
+"""Bars of the loss PNG at most: a longer run is drawn in bins of several seconds
+(matplotlib takes minutes for millions of bars; the CSV keeps every second)."""
 
 
 def summarise_run(store: PacketStore, rows: RunRows, clocks: bool | None) -> RunSummary:
@@ -57,13 +74,19 @@ def plot_loss(series: LossSeries, summary: RunSummary, path: Path) -> None:
     matplotlib.use("Agg")
     from matplotlib import pyplot as plt
 
+    n = len(series.t_s)
+    width = max(1, -(-n // MAX_PLOT_BARS))  # seconds per bar
+    bars = -(-n // width)
+    lost = np.zeros(bars * width, dtype=np.float64)
+    lost[:n] = series.lost
+    per_s = lost.reshape(bars, width).mean(axis=1)
     fig, ax = plt.subplots(figsize=(8, 3.2), dpi=100)
     try:
-        ax.bar(series.t_s, series.lost, width=1.0, align="edge", color="tab:red", label="lost")
+        ax.stairs(per_s, np.arange(bars + 1) * width, fill=True, color="tab:red", label="lost")
         ax.set_xlabel("time (s)")
-        ax.set_ylabel("packets lost per second")
-        ax.set_xlim(0, max(1, len(series.t_s)))
-        ax.set_ylim(0, max(1, int(series.sent.max()) if len(series.sent) else 1))
+        ax.set_ylabel("packets lost per second" + (f"\n(mean over {width} s)" if width > 1 else ""))
+        ax.set_xlim(0, max(1, n))
+        ax.set_ylim(0, max(1, int(series.sent.max()) if n else 1))
         ax.set_title(f"run {run_id_hex(summary.run_id)}: {summary.lost} of {summary.sent} lost "
                      f"({summary.loss_ratio:.2%})")
         ax.grid(True, alpha=0.3)
@@ -74,11 +97,11 @@ def plot_loss(series: LossSeries, summary: RunSummary, path: Path) -> None:
 
 
 def write_series_csv(series: LossSeries, path: Path) -> None:
+    table = np.column_stack((series.t_s, series.sent, series.received, series.lost))
     with path.open("w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["t_s", "sent", "received", "lost"])
-        for row in zip(series.t_s, series.sent, series.received, series.lost, strict=True):
-            w.writerow([int(v) for v in row])
+        w.writerows(table.tolist())
 
 
 def write_packets_csv(store: PacketStore, run_id: int, path: Path) -> None:
@@ -96,43 +119,62 @@ def _stderr(message: str) -> None:
 
 def report(db: str, out: Path, run: int | None = None, clocks: bool | None = None,
            plot: bool = True, warn: Callable[[str], None] = _stderr) -> list[RunSummary]:
-    """Write the report files for ``db`` into ``out``; returns the summaries. A run
-    whose time axis cannot be drawn gets its summary and a ``warn`` message."""
+    """Write the report files for ``db`` into ``out``; returns the summaries of the
+    runs that have one. A bad run, or one whose time axis cannot be drawn, gets a
+    ``warn`` message and its reason in the files (see the module docstring)."""
     out.mkdir(parents=True, exist_ok=True)
     summaries: list[RunSummary] = []
+    table: list[dict[str, object]] = []
     with PacketStore.open_readonly(db) as store:
-        run_ids = [r.run_id for r in store.runs()]
+        infos = {r.run_id: r for r in store.runs()}
+        run_ids = list(infos)
         if run is not None:
             if run not in run_ids:
                 raise StoreError(f"{db}: no run {run_id_hex(run)} (runs: "
                                  f"{', '.join(run_id_hex(r) for r in run_ids) or 'none'})")
             run_ids = [run]
         for rid in run_ids:
-            rows = store.run_rows(rid)
-            s = summarise_run(store, rows, clocks)
             stem = run_id_hex(rid)
-            (out / f"{stem}-summary.json").write_text(
-                json.dumps({**dataclasses.asdict(s), "run_id": stem}, indent=2) + "\n")
-            write_packets_csv(store, rid, out / f"{stem}-packets.csv")
             try:
-                series = loss_series(rows.seq, rows.send_ns)
-            except AnalysisError as exc:
-                warn(f"run {stem}: no loss-per-second series or PNG: {exc}")
-            else:
-                write_series_csv(series, out / f"{stem}-loss_per_second.csv")
-                if plot:
-                    plot_loss(series, s, out / f"{stem}-loss.png")
+                write_packets_csv(store, rid, out / f"{stem}-packets.csv")
+                rows = store.run_rows(rid)
+                s = summarise_run(store, rows, clocks)
+            except (AnalysisError, StoreError) as exc:
+                problem = f"bad run, no summary: {exc}"
+                warn(f"run {stem}: {problem}")
+                (out / f"{stem}-summary.json").write_text(json.dumps(
+                    {"run_id": stem, "rows": infos[rid].rows, "problem": problem}, indent=2) + "\n")
+                table.append({"run_id": stem, "rows": infos[rid].rows, "problem": problem})
+                continue
+            problem = _write_series(rows, s, out / stem, plot)
+            if problem:
+                warn(f"run {stem}: {problem}")
+            d = dataclasses.asdict(s)
+            (out / f"{stem}-summary.json").write_text(
+                json.dumps({**d, "run_id": stem, "problem": problem or None}, indent=2) + "\n")
+            table.append({**d, "run_id": stem, "problem": problem})
             summaries.append(s)
         rejects = store.reject_counts()
     with (out / "summary.csv").open("w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(SUMMARY_FIELDS)
-        for s in summaries:
-            d = dataclasses.asdict(s)
-            d["run_id"] = run_id_hex(s.run_id)
-            w.writerow(["" if d[k] is None else d[k] for k in SUMMARY_FIELDS])
+        w.writerow(CSV_FIELDS)
+        for row in table:
+            w.writerow(["" if row.get(k) is None else row[k] for k in CSV_FIELDS])
     (out / "rejects.json").write_text(json.dumps(rejects, indent=2) + "\n")
     return summaries
+
+
+def _write_series(rows: RunRows, s: RunSummary, stem: Path, plot: bool) -> str:
+    """The run's per-second CSV and PNG (``stem`` + suffix); what kept them from
+    being written, or ``""``."""
+    try:
+        series = loss_series(rows.seq, rows.send_ns)
+    except AnalysisError as exc:
+        return f"no loss-per-second series or PNG: {exc}"
+    write_series_csv(series, stem.with_name(f"{stem.name}-loss_per_second.csv"))
+    if plot:
+        plot_loss(series, s, stem.with_name(f"{stem.name}-loss.png"))
+    return ""
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -308,10 +308,15 @@ class PacketStore:
                 for r in rows]
 
     def run_rows(self, run_id: int) -> RunRows:
-        """One run's rows in arrival order."""
+        """One run's rows in arrival order; :class:`StoreError` when one holds a value
+        that is not a 64-bit integer."""
         rows = self._query("SELECT seq, send_ns, recv_ns, flags FROM packets WHERE run_id=? ORDER BY id",
                            (to_sql_id(run_id),))
-        a = np.array(rows, dtype=np.int64).reshape(-1, 4)
+        try:
+            a = np.array(rows, dtype=np.int64).reshape(-1, 4)
+        except (ValueError, TypeError, OverflowError) as exc:
+            raise StoreError(f"{self.path}: run {run_id:016x}: a row's seq, send_ns, recv_ns or "
+                             f"flags is not a 64-bit integer ({exc})") from exc
         return RunRows(run_id, a[:, 0].copy(), a[:, 1].copy(), a[:, 2].copy(), a[:, 3].copy())
 
     def iter_packets(self, run_id: int) -> Iterator[tuple[object, ...]]:
