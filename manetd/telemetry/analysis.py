@@ -98,9 +98,22 @@ def _distinct(seq: IntArray, send_ns: IntArray) -> _Distinct:
         raise AnalysisError(f"sequence number {bad} is outside [0, 2**62)")
     sends = np.maximum.accumulate(send_ns[first_idx])
     period = 0.0
-    if len(seqs) >= 2:  # in float: differences of int64 times may not fit int64
-        period = float(np.median(np.diff(sends.astype(np.float64)) / np.diff(seqs)))
+    if len(seqs) >= 2:
+        period = float(np.median(_intervals_ns(sends) / np.diff(seqs)))
     return _Distinct(seqs.astype(np.int64), sends.astype(np.int64), first_idx.astype(np.int64), period)
+
+
+def _intervals_ns(times_ns: IntArray) -> npt.NDArray[np.float64]:
+    """Differences of non-decreasing int64 times (ns), exact as unsigned 64-bit
+    integers (a difference need not fit int64; float64 times lose ns near 2**60)."""
+    return np.diff(times_ns.view(np.uint64)).astype(np.float64)
+
+
+def _difference_ns(a: IntArray, b: IntArray) -> npt.NDArray[np.float64]:
+    """``a - b`` (ns) of int64 times, exact where it fits int64 (forged times: float)."""
+    approx = a.astype(np.float64) - b.astype(np.float64)
+    exact = (a.view(np.uint64) - b.view(np.uint64)).view(np.int64).astype(np.float64)
+    return np.where(np.abs(approx) < 2.0**62, exact, approx)
 
 
 def missing_intervals(seq: IntArray) -> list[tuple[int, int]]:
@@ -166,14 +179,13 @@ def summarise(run_id: int, seq: IntArray, send_ns: IntArray, recv_ns: IntArray, 
         steps = np.diff(d.seqs)
         gaps = steps > 1
         if np.any(gaps):
-            outage_ns = float(np.max(np.diff(d.send_ns.astype(np.float64))[gaps]))
+            outage_ns = float(np.max(_intervals_ns(d.send_ns)[gaps]))
         if d.seqs[0] > 0:
             outage_ns = max(outage_ns, (float(d.seqs[0]) + 1.0) * d.period_ns)
     synced = bool(np.all(flags & FLAG_CLOCK_SYNCED)) and logger_synced if clocks is None else clocks
     lat: list[float | None] = [None, None, None, None]
     if synced:
-        sent_ns = send_ns[d.first_idx].astype(np.float64)  # as sent, not made monotonic
-        lat_s = (recv_ns[d.first_idx].astype(np.float64) - sent_ns) / 1e9
+        lat_s = _difference_ns(recv_ns[d.first_idx], send_ns[d.first_idx]) / 1e9  # as sent
         lat = [float(v) for v in np.percentile(lat_s, [50.0, 90.0, 99.0, 100.0])]
     first_send = float(send_times_ns(np.zeros(1, dtype=np.int64), d)[0])
     return RunSummary(

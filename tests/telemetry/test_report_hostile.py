@@ -165,3 +165,14 @@ def test_fuzz_tracker_agrees_with_the_report_on_hostile_seqs(arrivals: list[int]
     assert (t.max_seq + 1, t.received, t.lost, t.duplicates, t.reordered) == (
         s.sent, s.received, s.lost, s.duplicates, s.reordered)
     assert RunTracker.seeded(t.max_seq, t.missing()).lost == t.lost
+
+
+def test_intervals_and_latency_keep_nanoseconds_near_2_to_the_60() -> None:
+    """Times of today (~1.7e18 ns) lose 256 ns in float64: differences stay exact."""
+    seq = np.arange(4, dtype=np.int64)
+    send = 1_700_000_000_000_000_001 + seq * 100_000_001
+    s = summarise(1, seq, send, send + 123, np.zeros(4, dtype=np.int64), False, clocks=True)
+    assert s.period_s == 0.100000001 and s.latency_max_s == 123e-9
+    forged = summarise(1, seq[:2], np.array([INT64_MIN, 0]), np.array([INT64_MAX, 0]),
+                       np.zeros(2, dtype=np.int64), False, clocks=True)
+    assert forged.latency_max_s == pytest.approx(2.0**64 / 1e9)  # no wrap-around to negative
