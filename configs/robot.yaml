@@ -64,6 +64,8 @@ hardware:
       wheel_diameter_m: 0.041
       axle_m: 0.0885
       watchdog_timeout_s: 0.5  # wheels stop without a fresh command
+    # the pose a restarted daemon takes up (the unit keeps /run/manetd on restart)
+    state_file: /run/manetd/pose-state.json
 
 localization:
   mode: odometry
@@ -71,7 +73,7 @@ localization:
 status:
   socket: /run/manetd/status.sock
 
-initial_pose: {x_m: 2.0, y_m: 0.0, theta_rad: 0.0}
+initial_pose: {x_m: 2.0, y_m: 0.0, theta_rad: 0.0}   # unless the state file says where it is
 
 brain:
   r_max_m: 22.0

@@ -20,6 +20,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "routes": ("manetd.net.cli", "print the routing view from the kernel table"),
     "laser": ("manetd.hw.cli_laser", "bring-up: print a URG laser's VV/PP and scans"),
     "drive": ("manetd.hw.cli_drive", "bring-up: drive a Khepera III's wheels and print sensors"),
+    "stop-wheels": ("manetd.hw.wheelstop", "zero wheel speed on a Khepera III whose daemon is gone"),
 }
 
 

@@ -48,6 +48,7 @@ from manetd.control.unicycle import DriveGeometry
 from manetd.hw.khepera import KheperaConfig
 from manetd.hw.obstacles import OBSTACLE_RANGE_M, obstacle_range_problem
 from manetd.hw.urg import UrgConfig
+from manetd.hw.wheelstop import DEFAULT_BASE_URL
 from manetd.loc.params import LocParams
 from manetd.mission.params import BrainParams
 from manetd.yamlconf import ConfigError, load_file
@@ -60,6 +61,8 @@ BaseBackend = Literal["khepera3", "sim", "none"]
 ``manetd run`` refuses it (fake devices on ptys use ``urg``/``khepera3``)."""
 
 DEFAULT_STATUS_SOCKET = "/run/manetd/status.sock"
+DEFAULT_STATE_FILE = "/run/manetd/pose-state.json"
+"""The pose kept across daemon restarts (the unit's RuntimeDirectory, kept on restart)."""
 DEFAULT_BEACON_PORT = 7070
 KEY_BYTES_MIN = 16
 """Shortest accepted team key (bytes); ``head -c 32 /dev/urandom`` makes a good one."""
@@ -231,11 +234,14 @@ class LaserSection:
 @dataclass(frozen=True)
 class BaseSection:
     """The wheels: ``backend`` (``khepera3``, ``sim`` or ``none``), pyserial ``url``, driver
-    settings ``khepera`` (units, geometry for odometry, motor watchdog)."""
+    settings ``khepera`` (units, geometry for odometry, motor watchdog) and
+    ``state_file``: where the daemon keeps its pose across restarts
+    (:mod:`manetd.hw.posestate`; empty: not kept, every start is at ``initial_pose``)."""
 
     backend: BaseBackend = "khepera3"
-    url: str = "/dev/ttyS1"
+    url: str = DEFAULT_BASE_URL
     khepera: KheperaConfig = field(default_factory=KheperaConfig)
+    state_file: str = DEFAULT_STATE_FILE
 
     def validate(self) -> None:
         if self.backend != "none" and not self.url:

@@ -14,6 +14,10 @@ velocity becomes wheel speeds (m/s) for the wheels, its outbox goes to the link;
 a healthy tick sends ``WATCHDOG=1``. Without a fresh laser scan the robot does
 not drive blind (``control.blind``: stop, or creep at ``creep_speed_mps``).
 
+The pose the Brain is given is handed back to the wheels (``Wheels.remember``),
+which keep it across a restart of the daemon (:mod:`manetd.hw.posestate`); a
+daemon whose wheels took up such a pose starts from it (the localizer too).
+
 Life cycle: :meth:`Daemon.start` opens the wheels (and stops them), the laser,
 the routes, the link and the status socket, starts the named tasks, then sends
 ``READY=1``. :meth:`Daemon.close` (idempotent) ends the control loop, puts zero
@@ -84,6 +88,16 @@ class Wheels(Part, Protocol):
 
     def healthy(self) -> bool:
         """True while commands reach the wheels."""
+        ...
+
+    def remember(self, belief: Pose) -> None:
+        """The pose the Brain was given this tick, computed from the last :meth:`pose`:
+        kept (with the encoder reading it came from) for a daemon that restarts."""
+        ...
+
+    def resumed(self) -> tuple[Pose, Pose] | None:
+        """After ``open``: (belief, odometry pose it came from) that a previous daemon
+        left and the wheels took up (:meth:`pose` continues from it), or None."""
         ...
 
 
@@ -159,6 +173,11 @@ class Localizer(Protocol):
 
     def update(self, odometry: Pose, scan: LaserScan | None) -> Pose:
         """The pose (m, rad) given the latest odometry pose and a fresh scan (or None)."""
+        ...
+
+    def resume(self, belief: Pose, odometry: Pose) -> None:
+        """Start again from ``belief``, the estimate of a previous daemon when its
+        odometry read ``odometry`` (the travel from there on is predicted)."""
         ...
 
     def snapshot(self) -> Mapping[str, Any]: ...
@@ -254,6 +273,7 @@ class Daemon:
                 self._opened.append((name, part))
                 if name == "wheels" and p.wheels is not None:
                     await p.wheels.stop()
+                    self._take_up(p.wheels.resumed())
             await self.status_server.start()
         except Exception as exc:
             await self.close()
@@ -267,6 +287,15 @@ class Daemon:
         self._spawn("control", self._control_loop())
         self.notifier.ready(self._status_line())
         log.info("%s ready: %s", self.cfg.node.id, self._status_line())
+
+    def _take_up(self, resumed: tuple[Pose, Pose] | None) -> None:
+        """Believe what a previous daemon believed (the wheels resumed its odometry)."""
+        if resumed is None:
+            return
+        belief, odometry = resumed
+        self.pose = belief
+        if self.parts.localizer is not None:
+            self.parts.localizer.resume(belief, odometry)
 
     def _spawn(self, name: str, coro: Awaitable[None]) -> None:
         task = asyncio.ensure_future(coro)
@@ -393,6 +422,7 @@ class Daemon:
                 except Exception as exc:  # a localization bug: keep the odometry pose
                     self.errors["localizer"] += 1
                     log.warning("localization failed: %s", exc)
+            p.wheels.remember(self.pose)
         pose = self.pose
         obstacles: Sequence[Obstacle] = ()
         if scan is not None and p.obstacles is not None:

@@ -6,10 +6,13 @@ For the daemon's tests, its benchmark and bring-up rehearsals on a PC:
   beacons at a fixed rate to the daemon and taking (counting) what it sends them;
 - :class:`DaemonRehearsal`: a fake Khepera III and a fake URG on real
   pseudo-terminals (``manetd.hw.fake_khepera``, ``manetd.hw.fake_urg``), a team key
-  file, a configuration naming the pty paths and a static routing view, and the
-  daemon started as ``python -m manetd.cli run --config FILE`` with a
-  ``NOTIFY_SOCKET`` of its own. Everything it made is removed by :meth:`close`
-  (the child is stopped by its pid), also after a failure.
+  file, a configuration naming the pty paths, a static routing view and a pose
+  state file of its own, and the daemon started as ``python -m manetd.cli run
+  --config FILE`` with a ``NOTIFY_SOCKET`` of its own (again after :meth:`kill`,
+  as systemd restarts it). The fake robot starts at the configuration's
+  ``initial_pose``, so its pose is the truth the daemon's is measured against.
+  Everything it made is removed by :meth:`close` (the child is stopped by its
+  pid), also after a failure.
 
 Addresses: the daemon is ``127.0.0.2``; the base ``127.0.0.10``, the agent
 ``127.0.0.11``, further peers ``127.0.0.12`` on. All on one UDP port.
@@ -34,6 +37,7 @@ from typing import Any
 
 import yaml
 
+from manetd.geometry import Pose
 from manetd.mission.messages import Beacon
 from manetd.mission.role import Role
 from manetd.net.beacons import BeaconCodec
@@ -236,12 +240,17 @@ class DaemonRehearsal:
             self.key_path = self.dir / "team.key"
             self.key_path.write_bytes(self.key)
             self.key_path.chmod(0o600)
-            self.khepera = FakeKhepera(link_dir=str(self.dir))
+            self.status_path = self.dir / "status.sock"
+            self.state_path = self.dir / "pose-state.json"
+            self.port = free_udp_port(DAEMON_ADDRESS)
+            self.config = self._config(overrides or {}, with_laser)
+            ip = self.config["initial_pose"]
+            self.khepera = FakeKhepera(link_dir=str(self.dir),
+                                       pose=Pose(ip["x_m"], ip["y_m"], ip["theta_rad"]))
+            self.config["hardware"]["base"].setdefault("url", self.khepera.port)
             if with_laser:
                 self.urg = FakeUrg(link_dir=str(self.dir))
-            self.port = free_udp_port(DAEMON_ADDRESS)
-            self.status_path = self.dir / "status.sock"
-            self.config = self._config(overrides or {})
+                self.config["hardware"]["laser"].setdefault("url", self.urg.port)
             self.config_path = self.dir / "robot.yaml"
             self.config_path.write_text(yaml.safe_dump(self.config, sort_keys=False))
             self.notify = NotifyListener(self.dir / "notify.sock")
@@ -254,12 +263,11 @@ class DaemonRehearsal:
             self.close()
             raise
 
-    def _config(self, overrides: Mapping[str, Any]) -> dict[str, Any]:
+    def _config(self, overrides: Mapping[str, Any], with_laser: bool) -> dict[str, Any]:
         roster = {"base": "127.0.0.10", "agent": "127.0.0.11", "r1": DAEMON_ADDRESS}
         roster.update({f"p{i}": f"127.0.0.{12 + i}" for i in range(8)})
-        assert self.khepera is not None
-        laser: dict[str, Any] = ({"backend": "urg", "url": self.urg.port, "rate_hz": 10.0}
-                                 if self.urg is not None else {"backend": "none"})
+        laser: dict[str, Any] = {"backend": "urg", "rate_hz": 10.0} if with_laser else {
+            "backend": "none"}
         cfg: dict[str, Any] = {
             "node": {"id": "r1", "kind": "robot"},
             "team": {"base": "base", "agent": "agent", "roster": roster},
@@ -267,7 +275,8 @@ class DaemonRehearsal:
                                  "static_routes": {"base": "base", "agent": "agent"}}},
             "beacons": {"port": self.port, "key_file": str(self.key_path)},
             "control": {"rate_hz": 20.0},
-            "hardware": {"laser": laser, "base": {"backend": "khepera3", "url": self.khepera.port}},
+            "hardware": {"laser": laser, "base": {"backend": "khepera3",
+                                                  "state_file": str(self.state_path)}},
             "status": {"socket": str(self.status_path)},
             "initial_pose": {"x_m": 2.0, "y_m": 0.5, "theta_rad": 0.0},
         }
@@ -279,8 +288,9 @@ class DaemonRehearsal:
         return cfg
 
     def start(self, timeout_s: float = 20.0) -> dict[str, str]:
-        """Start the child and wait for ``READY=1``; returns that datagram's fields."""
+        """Start the child and wait for its ``READY=1``; returns that datagram's fields."""
         assert self.notify is not None
+        started_s = time.monotonic()
         env = {k: v for k, v in os.environ.items() if k not in ("NOTIFY_SOCKET", "WATCHDOG_USEC",
                                                                  "WATCHDOG_PID")}
         env["NOTIFY_SOCKET"] = str(self.notify.path)
@@ -301,11 +311,11 @@ class DaemonRehearsal:
                 with contextlib.suppress(OSError):
                     os.sched_setscheduler(0, os.SCHED_FIFO | os.SCHED_RESET_ON_FORK, os.sched_param(rt))
 
-        with open(self.log_path, "wb") as log:
+        with open(self.log_path, "ab") as log:
             self.proc = subprocess.Popen(cmd, env=env, stdout=log, stderr=subprocess.STDOUT,
                                          cwd=str(self.dir), preexec_fn=prepare)
         try:
-            return self.notify.wait_for("READY", timeout_s)
+            return self.notify.wait_until(lambda f: "READY" in f, started_s, timeout_s)[1]
         except AssertionError:
             raise AssertionError(f"daemon not ready; exit {self.proc.poll()}; log:\n{self.log()}") from None
 
@@ -317,6 +327,13 @@ class DaemonRehearsal:
 
     def status(self) -> dict[str, Any]:
         return query_status(self.status_path)
+
+    def kill(self) -> int:
+        """SIGKILL the child (by pid), as a crash would end it; its exit status."""
+        assert self.proc is not None
+        if self.proc.poll() is None:
+            os.kill(self.proc.pid, signal.SIGKILL)
+        return self.proc.wait(10.0)
 
     def terminate(self, timeout_s: float = 10.0) -> int:
         """SIGTERM the child (by pid) and wait for its exit status."""

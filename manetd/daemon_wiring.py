@@ -22,22 +22,36 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import dataclasses
+import logging
 import math
 import os
 import threading
 import time
 from collections.abc import Mapping, Sequence
+from pathlib import Path
 from typing import Any
 
 from manetd.config import DaemonConfig
 from manetd.daemon import Decision, LaserScan, Parts
 from manetd.geometry import Obstacle, Pose, wrap_angle
-from manetd.hw.khepera import KheperaConfig, KheperaDriver
+from manetd.hw.khepera import MOTOR_MAX_SPEED_MPS, KheperaConfig, KheperaDriver
+from manetd.hw.posestate import (
+    BOOT_ID_PATH,
+    PoseState,
+    ResumeContext,
+    StateFileError,
+    load_state,
+    read_boot_id,
+    resume_problem,
+    save_state,
+    wheel_travel_m,
+)
 from manetd.hw.urg import Scan, UrgConfig, UrgDriver
 from manetd.loc.params import LocParams
 from manetd.mission.messages import Message
 from manetd.net.routeview import RouteView
 
+log = logging.getLogger("manetd.wheels")
 
 def _lower_thread_priority(by: int) -> None:
     """Raise the calling thread's nice value by ``by`` (Linux: per thread), so the
@@ -92,7 +106,11 @@ class KheperaWheels:
 
     ``open`` connects (firmware, stop, encoder reference) and starts the driver's
     motor watchdog thread (wheels stop when no command came for
-    ``watchdog_timeout_s``); the odometry starts at ``initial_pose``.
+    ``watchdog_timeout_s``). The odometry then takes up the pose a previous daemon
+    left in ``state_file`` when :func:`manetd.hw.posestate.resume_problem` allows it
+    (the travel made while no daemon ran is integrated from the encoders), else it
+    starts at ``initial_pose``; :attr:`resume` says which, and why
+    (:meth:`resumed` hands the saved belief to the daemon).
 
     The serial exchanges run on a worker thread of their own, so that the control
     loop never waits for the port: :meth:`command` hands over the latest wheel
@@ -100,18 +118,40 @@ class KheperaWheels:
     and publishes the odometry pose for the next tick. :meth:`healthy` says whether
     a command went through within ``stale_s`` (s). :meth:`stop` puts zero speed on
     the wire itself, after any exchange in flight (the driver's lock orders them).
+    The worker also writes the state file, at most every ``state_period_s`` (s,
+    default every reading at 20 Hz; ~0.2 ms on tmpfs), with the latest belief
+    :meth:`remember` was given and the reading it came from: a restarted daemon
+    integrates the travel since in one step, as one arc, so the less of the last
+    commands' travel it holds besides the robot's run-on after the daemon died, the
+    closer the arc (5 Hz left up to 2.4 cm after a kill mid-turn, every reading
+    about 1 cm, ``tests/daemon/test_daemon_process.py``).
     """
 
     def __init__(self, url: str, config: KheperaConfig, initial_pose: Pose, *,
-                 stale_s: float = 0.3, worker_nice: int = 5) -> None:
+                 stale_s: float = 0.3, worker_nice: int = 5, node: str = "",
+                 state_file: str = "", state_period_s: float = 0.05,
+                 boot_id_path: Path = BOOT_ID_PATH) -> None:
         self.driver = KheperaDriver(url, config)
         self._initial = initial_pose
-        self._pose = initial_pose
+        self._reading = _Reading(initial_pose, (0, 0), -math.inf)
+        self._handed = self._reading
         self.stale_s = stale_s
         self.worker_nice = worker_nice
         self.failures = 0
         self.last_error = ""
         self.commands = 0
+        self.node = node
+        self.state_file = state_file
+        self.state_period_s = state_period_s
+        self._boot_id_path = boot_id_path
+        self._boot_id = ""
+        self.resume: dict[str, Any] = {"state_file": state_file or None, "resumed": False}
+        self._resumed: PoseState | None = None
+        self.state_writes = 0
+        self.state_write_failures = 0
+        self._belief: tuple[Pose, _Reading] | None = None
+        self._saved: tuple[Pose, Pose, tuple[int, int]] | None = None
+        self._next_save_s = -math.inf
         self._target: tuple[float, float] | None = None
         self._cv = threading.Condition()
         self._last_ok_s = -float("inf")
@@ -126,10 +166,59 @@ class KheperaWheels:
 
     def _connect(self) -> None:
         self.driver.connect(watchdog=True)
-        if self.driver.odometry is not None:
-            self.driver.odometry.reset(self._initial)
-        self._pose = self._initial
+        odometry = self.driver.odometry
+        assert odometry is not None and odometry.counts is not None
+        self._boot_id = read_boot_id(self._boot_id_path)
+        state = self._take_up(odometry.counts, self._clock())
+        if state is not None:
+            odometry.resume(state.odometry, state.counts)
+        else:
+            odometry.resume(self._initial, odometry.counts)
+        self._publish(self.driver.update_odometry())
+        self._handed = self._reading
         self._last_ok_s = self._clock()
+
+    def _take_up(self, counts: tuple[int, int], now_s: float) -> PoseState | None:
+        """The state a previous daemon left, when it may be taken up; else None, with
+        the reason logged and in :attr:`resume`."""
+        if not self.state_file:
+            self.resume["reason"] = "off"
+            return None
+        problem: tuple[str, str] | None
+        try:
+            state = load_state(self.state_file)
+        except StateFileError as exc:
+            problem = (exc.reason, str(exc))
+        else:
+            ctx = ResumeContext(self.node, self._boot_id, now_s, counts, self.driver.m_per_count,
+                                self.driver.config.encoder_bits, MOTOR_MAX_SPEED_MPS)
+            problem = resume_problem(state, ctx)
+        if problem is not None:
+            reason, why = problem
+            self.resume.update(reason=reason, detail=why)
+            level = logging.INFO if reason == "missing" else logging.WARNING
+            log.log(level, "%s: starting at the initial pose %s: %s", self.driver.url,
+                    _pose_text(self._initial), why)
+            return None
+        left, right = wheel_travel_m(state, ctx)
+        self._resumed = state
+        self.resume.update(resumed=True, reason=None, down_s=round(now_s - state.monotonic_s, 3),
+                           travel_m=[round(left, 4), round(right, 4)],
+                           belief=_pose_dict(state.belief))
+        log.info("%s: resuming from %s (belief %s), %.2f s after it was saved; wheel travel "
+                 "since %+.3f / %+.3f m", self.state_file, _pose_text(state.odometry),
+                 _pose_text(state.belief), now_s - state.monotonic_s, left, right)
+        return state
+
+    def resumed(self) -> tuple[Pose, Pose] | None:
+        """(belief, odometry pose it was computed from) of the state taken up at
+        :meth:`open`, or None (started at ``initial_pose``)."""
+        s = self._resumed
+        return None if s is None else (s.belief, s.odometry)
+
+    def _publish(self, pose: Pose) -> None:
+        counts = self.driver.odometry.counts if self.driver.odometry is not None else None
+        self._reading = _Reading(pose, counts or (0, 0), self._clock())
 
     def _work(self) -> None:
         if self.worker_nice:
@@ -143,19 +232,50 @@ class KheperaWheels:
             assert target is not None
             try:
                 self.driver.set_speeds(*target)
-                self._pose = self.driver.update_odometry()
+                self._publish(self.driver.update_odometry())
             except Exception as exc:
                 self.failures += 1
                 self.last_error = str(exc)
                 continue
             self.commands += 1
             self._last_ok_s = self._clock()
+            if self._last_ok_s >= self._next_save_s:
+                self._next_save_s = self._last_ok_s + self.state_period_s
+                self._save()
+
+    def _save(self) -> None:
+        """Write the latest belief and its reading to the state file (when it changed)."""
+        held = self._belief
+        if not self.state_file or held is None:
+            return
+        belief, reading = held
+        key = (belief, reading.pose, reading.counts)
+        if key == self._saved:
+            return
+        state = PoseState(self.node, self._boot_id, reading.time_s, belief, reading.pose,
+                          reading.counts)
+        try:
+            save_state(self.state_file, state)
+        except OSError as exc:
+            self.state_write_failures += 1
+            if self.state_write_failures == 1:
+                log.warning("cannot keep the pose in %s (a restart will start at the initial "
+                            "pose): %s", self.state_file, exc)
+            return
+        self._saved = key
+        self.state_writes += 1
 
     async def run(self) -> None:
         return None
 
     def pose(self) -> Pose:
-        return self._pose
+        self._handed = self._reading
+        return self._handed.pose
+
+    def remember(self, belief: Pose) -> None:
+        """The pose the Brain was given this tick, computed from the last :meth:`pose`
+        (the worker keeps it in the state file with that reading's counts)."""
+        self._belief = (belief, self._handed)
 
     async def command(self, left_mps: float, right_mps: float) -> None:
         with self._cv:
@@ -179,6 +299,7 @@ class KheperaWheels:
         if t is not None:
             await asyncio.to_thread(t.join, 5.0)
         await asyncio.to_thread(self.driver.close)
+        self._save()
 
     def snapshot(self) -> Mapping[str, Any]:
         st = self.driver.stats
@@ -186,7 +307,27 @@ class KheperaWheels:
                 "protocol_errors": st.protocol_errors, "timeouts": st.timeouts,
                 "watchdog_stops": st.watchdog_stops, "refused_commands": st.refused_commands,
                 "failures": self.failures,
-                "healthy": self.healthy(), "last_error": self.last_error or st.last_error}
+                "healthy": self.healthy(), "last_error": self.last_error or st.last_error,
+                "resume": dict(self.resume),
+                "state": {"writes": self.state_writes, "write_failures": self.state_write_failures}}
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class _Reading:
+    """One odometry reading of the wheel worker: pose (m, rad), the encoder counts it
+    belongs to and when it was taken (``time.monotonic()``, s)."""
+
+    pose: Pose
+    counts: tuple[int, int]
+    time_s: float
+
+
+def _pose_dict(p: Pose) -> dict[str, float]:
+    return {"x_m": round(p.x_m, 4), "y_m": round(p.y_m, 4), "theta_rad": round(p.theta_rad, 5)}
+
+
+def _pose_text(p: Pose) -> str:
+    return f"({p.x_m:.3f} m, {p.y_m:.3f} m, {math.degrees(p.theta_rad):.1f} deg)"
 
 
 class UrgLaser:
@@ -256,6 +397,14 @@ class EkfLocalizer:
         self.updates = 0
         self.refused = 0
 
+    def resume(self, belief: Pose, odometry: Pose) -> None:
+        """Start again from ``belief``, the estimate when the odometry read ``odometry``
+        (a previous daemon's, :mod:`manetd.hw.posestate`): the next update predicts
+        the travel from ``odometry`` on. The covariance restarts from the params'
+        initial one."""
+        self.ekf.reset(belief)
+        self._last_odometry = odometry
+
     def update(self, odometry: Pose, scan: LaserScan | None) -> Pose:
         last = self._last_odometry
         self._last_odometry = odometry
@@ -316,7 +465,8 @@ def build_parts(cfg: DaemonConfig) -> Parts:
     wheels = None
     if hw.base.backend == "khepera3":
         wheels = KheperaWheels(hw.base.url, hw.base.khepera, Pose(ip.x_m, ip.y_m, ip.theta_rad),
-                               stale_s=max(0.25, 5.0 / cfg.control.rate_hz))
+                               stale_s=max(0.25, 5.0 / cfg.control.rate_hz), node=cfg.node.id,
+                               state_file=hw.base.state_file)
     laser = None
     obstacles = None
     if hw.laser.backend == "urg":

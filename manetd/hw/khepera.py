@@ -37,6 +37,7 @@ import serial
 
 from manetd.geometry import Pose
 from manetd.hw.odometry import EncoderOdometry
+from manetd.hw.wheelstop import DEFAULT_BAUDRATE
 from manetd.yamlconf import ConfigError
 
 _log = logging.getLogger(__name__)
@@ -275,7 +276,7 @@ class KheperaConfig:
       ``max_skipped_lines`` 0 .. 64, each ``battery_scale`` 1e-6 .. 1e3.
     """
 
-    baudrate: int = field(default=115200, metadata={"gt": 0})
+    baudrate: int = field(default=DEFAULT_BAUDRATE, metadata={"gt": 0})
     wheel_diameter_m: float = field(default=0.041, metadata={"unit": "m"})
     axle_m: float = field(default=0.0885, metadata={"unit": "m"})
     new_units_from_firmware: int = field(default=3, metadata={"ge": 0,

@@ -3,14 +3,20 @@
 :class:`EncoderOdometry` takes successive absolute encoder readings (counts, as the
 Khepera III ``R`` command returns them), takes the difference modulo the counter
 width (so a wrap of the 32-bit counter is a small step, not a jump of 2**32) and
-integrates the pose at the midpoint heading.
+composes the circular arc the two wheel travels describe
+(:func:`manetd.loc.odometry.delta_from_wheels`: exact for constant wheel speeds,
+however long the step).
+
+The Khepera III counts on the robot whatever its host does, so a daemon that
+restarts takes up the odometry where the last one left it: :meth:`EncoderOdometry.resume`
+sets the pose and the counts it belongs to, and the next reading integrates the
+travel made in between (:mod:`manetd.hw.posestate` keeps both across a restart).
 """
 
 from __future__ import annotations
 
-import math
-
-from manetd.geometry import Pose, wrap_angle
+from manetd.geometry import Pose
+from manetd.loc.odometry import compose, delta_from_wheels
 
 
 def counter_delta(new: int, old: int, bits: int = 32) -> int:
@@ -48,11 +54,22 @@ class EncoderOdometry:
         self.distance_m = 0.0
         self._last: tuple[int, int] | None = None
 
+    @property
+    def counts(self) -> tuple[int, int] | None:
+        """The (left, right) reading :attr:`pose` belongs to (None before the first)."""
+        return self._last
+
     def reset(self, pose: Pose | None = None) -> None:
         """Forget the last reading (the next one only sets the reference)."""
         self._last = None
         if pose is not None:
             self.pose = pose
+
+    def resume(self, pose: Pose, counts: tuple[int, int]) -> None:
+        """Take up from ``pose`` at the reading ``counts`` (left, right): the next
+        :meth:`update` integrates the travel from ``counts`` to its reading."""
+        self.pose = pose
+        self._last = (int(counts[0]), int(counts[1]))
 
     def update(self, left_counts: int, right_counts: int) -> Pose:
         """Integrate the wheel travel since the previous reading; returns the pose."""
@@ -62,10 +79,6 @@ class EncoderOdometry:
         dl = counter_delta(left_counts, self._last[0], self.counter_bits) * self.m_per_count
         dr = counter_delta(right_counts, self._last[1], self.counter_bits) * self.m_per_count
         self._last = (left_counts, right_counts)
-        ds = 0.5 * (dl + dr)
-        dth = (dr - dl) / self.axle_m
-        mid = self.pose.theta_rad + 0.5 * dth
-        self.pose = Pose(self.pose.x_m + ds * math.cos(mid), self.pose.y_m + ds * math.sin(mid),
-                         wrap_angle(self.pose.theta_rad + dth))
-        self.distance_m += abs(ds)
+        self.pose = compose(self.pose, delta_from_wheels(dl, dr, self.axle_m))
+        self.distance_m += abs(0.5 * (dl + dr))
         return self.pose

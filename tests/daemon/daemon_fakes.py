@@ -56,6 +56,8 @@ class FakeWheels(FakePart):
         self.wire: list[tuple[float, float]] = []
         self.hang = False
         self.ok = True
+        self.beliefs: list[Pose] = []
+        self.resumed_from: tuple[Pose, Pose] | None = None
 
     def pose(self) -> Pose:
         return Pose(1.0, 2.0, 0.5)
@@ -71,6 +73,12 @@ class FakeWheels(FakePart):
 
     def healthy(self) -> bool:
         return self.ok
+
+    def remember(self, belief: Pose) -> None:
+        self.beliefs.append(belief)
+
+    def resumed(self) -> tuple[Pose, Pose] | None:
+        return self.resumed_from
 
 
 class FakeLaser(FakePart):

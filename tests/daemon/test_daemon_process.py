@@ -4,6 +4,7 @@ fake peers over loopback UDP: readiness, status, rate, watchdog, SIGTERM."""
 from __future__ import annotations
 
 import json
+import math
 import os
 import signal
 import socket
@@ -12,10 +13,12 @@ import sys
 import time
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import pytest
 
 from manetd.daemon_harness import DAEMON_ADDRESS, DaemonRehearsal
+from manetd.geometry import Pose, wrap_angle
 from manetd.status import StatusError, query_status
 
 CONFIGS = Path(__file__).resolve().parents[2] / "configs"
@@ -115,6 +118,53 @@ def test_stalled_wheels_stop_the_watchdog_pings_until_they_answer(rehearsal: Dae
     assert t_back - last_before >= t_resume - t_stall - 0.8
     assert r.terminate() == 0
     assert r.khepera.speed_commands()[-1].is_stop
+
+
+def _pose_off(st: dict[str, Any], truth: Pose) -> tuple[float, float]:
+    """Distance (m) and heading difference (deg) of a status pose from ``truth``."""
+    p = st["pose"]
+    return (math.hypot(p["x_m"] - truth.x_m, p["y_m"] - truth.y_m),
+            abs(math.degrees(wrap_angle(p["theta_rad"] - truth.theta_rad))))
+
+
+def test_kill_9_while_turning_then_restart_knows_where_the_robot_is() -> None:
+    # r1 starts facing away from where the Brain sends it (between base and agent):
+    # it turns. Killed mid-turn, its motor watchdog dies with it and the robot turns
+    # on; `manetd stop-wheels` (the unit's ExecStopPost=) stops it; the daemon,
+    # started again with the same configuration, takes up its pose from the state
+    # file and the encoders.
+    with DaemonRehearsal(overrides={"initial_pose": {"x_m": 2.0, "y_m": 0.5, "theta_rad": 2.8}},
+                         watchdog_usec=None) as r:
+        assert r.khepera is not None
+        r.start()
+        with r.peers(["base", "agent"]):
+            first = r.khepera.wait_for_command(lambda c: not c.is_stop, 0.0, 15.0)
+            assert first is not None, r.log()
+            turning = r.khepera.wait_for_command(
+                lambda c: c.left_units * c.right_units < 0 or abs(c.left_units - c.right_units) > 4000,
+                first.time_s + 0.6, 10.0)
+            assert turning is not None, r.khepera.speed_commands()[-5:]
+            assert r.kill() == -signal.SIGKILL
+            t_kill = time.monotonic()
+        time.sleep(0.8)
+        # nobody stops the wheels: the driver's watchdog was a thread of the process
+        assert r.khepera.wheel_speeds_mps != (0.0, 0.0)
+        stop = subprocess.run([sys.executable, "-m", "manetd.cli", "stop-wheels", "--config",
+                               str(r.config_path)], capture_output=True, text=True, timeout=60)
+        assert stop.returncode == 0, stop.stderr
+        after_kill = [c for c in r.khepera.speed_commands() if c.time_s > t_kill]
+        assert [(c.left_units, c.right_units) for c in after_kill] == [(0, 0)]
+        truth = r.khepera.pose
+        start_heading = 2.8
+        assert abs(math.degrees(wrap_angle(truth.theta_rad - start_heading))) > 15.0
+
+        r.start()  # the same configuration: initial_pose still says (2.0, 0.5, 2.8)
+        st = r.status()
+        dist, heading = _pose_off(st, r.khepera.pose)
+        resume = st["parts"]["wheels"]["resume"]
+        assert r.terminate() == 0
+    assert resume["resumed"] is True and resume["down_s"] >= 0.8, resume
+    assert dist < 0.03 and heading < 2.0, (st["pose"], truth)
 
 
 def test_run_rejects_a_broken_configuration(tmp_path: Path) -> None:

@@ -67,6 +67,22 @@ def test_unit_is_notify_watchdog_restart_and_hardened() -> None:
     assert "/run/manetd/status.sock" in robot.read_text()
 
 
+def test_unit_stops_the_wheels_after_any_end_and_keeps_the_pose_across_restarts() -> None:
+    from manetd.config import DEFAULT_STATE_FILE, load_config
+
+    svc = _unit()["Service"]
+    one = {k: v[-1] for k, v in svc.items()}
+    # ExecStopPost= runs after every end of the daemon (SIGKILL and crashes too): the
+    # wheels get zero speed on the port of the configuration ExecStart runs with
+    config = one["ExecStart"].split("--config", 1)[1].strip()
+    assert one["ExecStopPost"] == f"-/usr/local/bin/manetd stop-wheels --config {config}"
+    # the state file lives in the RuntimeDirectory, kept when the service restarts
+    assert one["RuntimeDirectoryPreserve"] == "restart"
+    assert Path(DEFAULT_STATE_FILE).parent == Path("/run") / one["RuntimeDirectory"]
+    robot = load_config(Path(__file__).resolve().parents[2] / "configs" / "robot.yaml")
+    assert robot.hardware.base.state_file == DEFAULT_STATE_FILE
+
+
 def test_udev_rule_and_tmpfiles_name_what_the_configs_use() -> None:
     rule = (SYSTEMD / "99-manetd-urg.rules").read_text()
     assert 'ATTRS{idVendor}=="15d1"' in rule and 'SYMLINK+="urg"' in rule
