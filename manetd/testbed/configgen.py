@@ -53,11 +53,13 @@ def brain_section(loaded: LoadedScenario) -> dict[str, Any]:
 
 def daemon_config(loaded: LoadedScenario, node: str, roster: dict[str, str], key_file: Path,
                   status_socket: Path, urg_port: str | None, khepera_port: str | None,
-                  start: tuple[float, float, float], control_rate_hz: float = 20.0) -> dict[str, Any]:
+                  start: tuple[float, float, float], control_rate_hz: float = 20.0,
+                  state_file: Path | None = None) -> dict[str, Any]:
     """The ``manetd run`` configuration of ``node`` (a dict ready for YAML).
 
     ``roster``: node id -> mesh address; ``urg_port`` / ``khepera_port``: the fakes'
-    pty paths (None on the base); ``start``: the pose odometry starts from (m, rad).
+    pty paths (None on the base); ``start``: the pose odometry starts from (m, rad);
+    ``state_file``: where the daemon keeps its pose across restarts (None: not kept).
     """
     scn = loaded.scenario
     kind = node_kind(loaded, node)
@@ -83,6 +85,7 @@ def daemon_config(loaded: LoadedScenario, node: str, roster: dict[str, str], key
             "laser": {"backend": "urg", "url": urg_port, "rate_hz": 1.0 / scn.laser.period_s
                       if scn.laser.period_s >= 0.1 else 10.0},
             "base": {"backend": "khepera3", "url": khepera_port,
+                     "state_file": "" if state_file is None else str(state_file),
                      "khepera": {"wheel_diameter_m": 2.0 * r, "axle_m": scn.body.drive.axle_m,
                                  "max_wheel_speed_mps": scn.body.drive.wheel_max_radps * r}},
         }

@@ -40,7 +40,7 @@ from typing import Any
 
 import numpy as np
 
-from manetd.geometry import Pose
+from manetd.geometry import Pose, wrap_angle
 from manetd.mission.role import Role
 from manetd.sim.faults import Fault, FaultSchedule, Wait, fault_target
 from manetd.sim.scenario import LoadedScenario
@@ -208,6 +208,8 @@ class TestbedRun:
         self.wall_start = time.monotonic()
         self.unexpected_exits: list[tuple[str, Exit]] = []
         self._pending: list[tuple[float, Callable[[], None]]] = []
+        self._restarted: dict[str, tuple[dict[str, Any], int | None]] = {}
+        """Killed daemons whose successor's first status is awaited: (fault record, old pid)."""
         self.faults = FaultSchedule(self.opt.faults or self.scn.faults)
         """The run options' faults, else the scenario's (:mod:`manetd.sim.faults`)."""
         self._next_trace = 0.0
@@ -284,6 +286,9 @@ class TestbedRun:
             path = self._write_daemon_config(n, poses[n])
             self.manetd[n] = self._proc(f"manetd-{n}", n, [
                 sys.executable, "-m", "manetd.cli", "run", "--config", str(path)])
+            if n in self.world.khepera:  # as the unit's ExecStopPost=: wheels stop however it ends
+                self.manetd[n].stop_post = [sys.executable, "-m", "manetd.cli", "stop-wheels",
+                                            "--config", str(path)]
             self._start(self.manetd[n])
         self.poller = StatusPoller(sockets, 1.0 / self.opt.status_hz)
         self.poller.start()
@@ -304,24 +309,29 @@ class TestbedRun:
         self._next_trace = 0.0
 
     def _write_daemon_config(self, node: str, pose: Pose) -> Path:
-        """Write ``node``'s ``manetd run`` configuration, odometry starting at ``pose``."""
+        """Write ``node``'s ``manetd run`` configuration, odometry starting at ``pose``,
+        its pose state file in the run's ``state/`` folder."""
         assert self.mesh is not None and self.world is not None
         roster = {n: self.mesh.address(n) for n in self.ids}
         mobile = node in self.world.urg
+        state = self.work / "state"
+        state.mkdir(exist_ok=True)
         cfg = daemon_config(self.loaded, node, roster, self._key, self._sockets[node],
                             self.world.urg_port(node) if mobile else None,
                             self.world.khepera_port(node) if mobile else None,
-                            (pose.x_m, pose.y_m, pose.theta_rad))
+                            (pose.x_m, pose.y_m, pose.theta_rad),
+                            state_file=state / f"{node}.json")
         return write_config(self.work / f"manetd-{node}.yaml", cfg)
 
     def restart_manetd(self, node: str) -> None:
-        """Start ``node``'s daemon again with odometry from its true pose now (as a
-        robot re-localised after a restart: encoders alone cannot say where it is)."""
-        assert self.world is not None
-        with self.world.lock:
-            pose = self.world.world.pose(node)
-        self._write_daemon_config(node, pose)
-        self.manetd[node].start()
+        """Start ``node``'s daemon again with the same configuration, as systemd
+        would: once the wheels were stopped (``stop_post``), the daemon takes up
+        its pose from its state file and the robot's encoders, nobody tells it."""
+        p = self.manetd[node]
+        if p.post_running:  # systemd restarts only after ExecStopPost= ended too
+            self._pending.append((self.mission_s + 0.1, lambda: self.restart_manetd(node)))
+            return
+        p.start()
 
     def babel_routes(self, node: str) -> dict[str, str]:
         """Destination address -> gateway of ``node``'s babeld routes (kernel table)."""
@@ -406,6 +416,7 @@ class TestbedRun:
             self.babeld[node].restart()
         elif f.action == "kill_manetd":
             assert node is not None
+            self._restarted[node] = (rec, self.manetd[node].pid)
             self.manetd[node].kill()
             relay = node
             self._pending.append((now + f.restart_after_s, lambda: self.restart_manetd(relay)))
@@ -420,6 +431,31 @@ class TestbedRun:
             self.extra_loss = 0.0
             self._apply_links()
         self.acc.faults_done.append(rec)
+
+    def _check_restarted(self, node: str) -> None:
+        """Once a restarted daemon answers: how far its pose is from the truth then
+        (``restart_pose_error_m``, ``restart_heading_error_deg`` and whether it
+        ``resumed`` its state, in the fault's record)."""
+        assert self.poller is not None and self.world is not None
+        rec, old_pid = self._restarted[node]
+        st = self.poller.latest(node, max_age_s=0.3)
+        if st is None or st.get("pid") == old_pid:
+            return
+        # the new daemon answers: ask it once more, now, so that its pose (at most a
+        # tick or two old) is compared with the truth of the same moment
+        st = self.poller.poll_one(node, self._sockets[node])
+        with self.world.lock:
+            truth = self.world.world.pose(node)
+        if st is None or not st.get("pose"):
+            return
+        del self._restarted[node]
+        p = st["pose"]
+        rec["restart_pose_error_m"] = round(math.hypot(p["x_m"] - truth.x_m, p["y_m"] - truth.y_m), 4)
+        rec["restart_heading_error_deg"] = round(
+            abs(math.degrees(wrap_angle(p["theta_rad"] - truth.theta_rad))), 2)
+        resume = ((st.get("parts") or {}).get("wheels") or {}).get("resume") or {}
+        rec["resumed"] = bool(resume.get("resumed"))
+        rec["resume_reason"] = resume.get("reason")
 
     def _procs(self) -> list[ManagedProcess]:
         procs = [*self.babeld.values(), *self.manetd.values(), self.lossd, self.telemetry]
@@ -483,6 +519,8 @@ class TestbedRun:
         for item in [x for x in self._pending if x[0] <= ms]:
             self._pending.remove(item)
             item[1]()
+        for node in list(self._restarted):
+            self._check_restarted(node)
         if ms + 1e-9 >= self._next_trace:
             self._next_trace = ms + max(self.scn.trace_period_s, 0.2)
             self._record(ms)

@@ -30,7 +30,8 @@ def test_every_node_config_validates(name: str, tmp_path: Path) -> None:
         p = poses[n]
         cfg = daemon_config(loaded, n, roster, key, tmp_path / f"{n}.sock",
                             f"/dev/pts/{n}-urg" if robot else None,
-                            f"/dev/pts/{n}-k3" if robot else None, (p.x_m, p.y_m, p.theta_rad))
+                            f"/dev/pts/{n}-k3" if robot else None, (p.x_m, p.y_m, p.theta_rad),
+                            state_file=tmp_path / "state" / f"{n}.json")
         dc = load_config(write_config(tmp_path / f"{n}.yaml", cfg))
         assert dc.node.id == n
         assert dc.team.roster == roster
@@ -45,6 +46,8 @@ def test_every_node_config_validates(name: str, tmp_path: Path) -> None:
             assert dc.hardware.laser.backend == "none"
         else:
             assert dc.mobile and dc.hardware.base.url == f"/dev/pts/{n}-k3"
+            # each node keeps its pose in a file of its own (a restart takes it up)
+            assert dc.hardware.base.state_file == str(tmp_path / "state" / f"{n}.json")
             assert dc.hardware.laser.url == f"/dev/pts/{n}-urg"
             # the driver may drive as fast as the simulated wheels allow
             r = scn.body.drive.wheel_radius_m

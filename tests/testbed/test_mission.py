@@ -56,8 +56,8 @@ def test_faults_on_a_relay_no_crash_mission_finishes(make_run: Callable[..., Any
     alive_before_stop = {p.name: p.alive for p in run._procs()}
     m = run.finish()
     report = run.write_report(m, tmp_path / "report", plots=False)  # kept for a failure's post-mortem
-    print(report, json.dumps({k: m[k] for k in ("max_agent_distance_m", "loss_ratio", "faults",
-                                                "crashes", "sim_time_s")}))
+    print(report, json.dumps({k: m[k] for k in ("max_agent_distance_m", "mission_finished",
+                                                "loss_ratio", "faults", "crashes", "sim_time_s")}))
     assert finished, "the agent never reached its last waypoint"
     assert all(alive_before_stop.values()), alive_before_stop
     assert not m["crashes"], m["crashes"]
@@ -68,4 +68,11 @@ def test_faults_on_a_relay_no_crash_mission_finishes(make_run: Callable[..., Any
     mexits = m["process_exits"][f"manetd-{relay_m}"]
     assert [e["signal"] for e in mexits] == [signal.SIGKILL, signal.SIGTERM]
     assert mexits[1]["returncode"] == 0  # the restarted daemon ran to the end and stopped cleanly
+    # the killed daemon's wheels were stopped (as the unit's ExecStopPost= does), and
+    # the one started again with the same configuration took up its pose from its
+    # state file and the encoders: within a few cm and degrees of the truth
+    assert run.manetd[relay_m].posts[0] == 0
+    kill = done["kill_manetd"]
+    assert kill["resumed"] is True, kill
+    assert kill["restart_pose_error_m"] < 0.1 and kill["restart_heading_error_deg"] < 3.0, kill
     assert m["max_agent_distance_m"] >= 55.0

@@ -75,3 +75,35 @@ def test_hang_on_sigterm_is_killed_and_counts_as_a_crash(tmp_path: Path) -> None
     finally:
         ex = p.stop()
     assert ex is not None and ex.returncode == -signal.SIGKILL and ex.crash
+
+
+def test_stop_post_runs_after_every_end_before_a_restart(tmp_path: Path) -> None:
+    # as systemd's ExecStopPost=: after a SIGKILL, a crash and a planned stop alike;
+    # the process starts again only once it is done, and nothing of it is left
+    mark = tmp_path / "ends"
+    post = [sys.executable, "-c",
+            f"import time; time.sleep(0.3); open({str(mark)!r}, 'a').write('x')"]
+    p = _proc(tmp_path, SLEEP)
+    p.stop_post = post
+    p.start()
+    try:
+        p.kill()
+        assert p.post_running and p.post is not None
+        assert p.post.pid in RunRecord.load(tmp_path / "rec.json").pids
+        p.start()  # waits for the stop-post command first
+        assert mark.read_text() == "x" and not p.post_running
+        assert p.alive and p.starts == 2
+    finally:
+        p.stop()
+    assert mark.read_text() == "xx" and p.posts == [0, 0]
+    assert RunRecord.load(tmp_path / "rec.json").pids == []
+    assert len(p.started_pids) == 4  # two starts, two stop-post runs
+    crashing = _proc(tmp_path, [sys.executable, "-c", "raise SystemExit(3)"])
+    crashing.stop_post = post
+    crashing.start()
+    assert crashing.proc is not None
+    crashing.proc.wait()
+    ex = crashing.poll()
+    assert ex is not None and ex.crash and crashing.post_running
+    crashing.stop()
+    assert mark.read_text() == "xxx" and crashing.posts == [0]
