@@ -11,7 +11,9 @@ names the file, the key and the fix. Sections (see ``configs/robot.yaml``):
 ``mesh``
     the mesh ``interface`` and the ``routing`` filter: kernel ``table`` and route
     ``protocol`` (olsrd: its ``RtProto``; babeld: 42), or ``source: static`` with
-    fixed ``static_routes`` (bench and tests).
+    fixed ``static_routes`` (bench and tests); ``link_quality``: where the routing
+    daemon's link figures (olsrd jsoninfo, babeld's local interface) and the radio's
+    signal levels are read.
 ``beacons``
     UDP ``port``, ``key_file`` (the team key), datagram and rate limits. Beacons go
     by unicast to each one-hop neighbour's roster address at ``port``.
@@ -140,11 +142,47 @@ class RoutingSection:
 
 
 @dataclass(frozen=True)
+class LinkQualitySection:
+    """Where the routing daemon's and the radio's figures of each link come from
+    (:class:`manetd.net.linkreader.LinkReader`; the Brain's ``link_obs``).
+
+    ``source``: ``routing`` (the daemon of ``routing.daemon``) or ``none``.
+    ``olsrd_jsoninfo``: jsoninfo's ``HOST:PORT`` (``configs/olsrd.conf``);
+    ``babeld_local``: babeld's local interface, ``HOST:PORT`` (``local-port``, on
+    ``[::1]``) or a socket path (``local-path``). ``signal``: also read the radio's
+    signal level per station (nl80211) on ``mesh.interface`` (off by itself on an
+    interface that is not wireless).
+    """
+
+    source: Literal["routing", "none"] = "routing"
+    olsrd_jsoninfo: str = "127.0.0.1:9090"
+    babeld_local: str = "[::1]:33123"
+    signal: bool = True
+    poll_interval_s: float = field(default=1.0, metadata={"gt": 0.0, "le": 60.0, "unit": "s",
+                                                          "doc": "period of the polls"})
+    timeout_s: float = field(default=0.5, metadata={"gt": 0.0, "le": 10.0, "unit": "s",
+                                                    "doc": "limit on one exchange with a daemon"})
+    stale_s: float = field(default=3.0, metadata={"gt": 0.0, "le": 600.0, "unit": "s",
+                                                  "doc": "the last good figures are kept this long"})
+
+    def validate(self) -> None:
+        from manetd.net.linkreader import split_endpoint
+
+        for key in ("olsrd_jsoninfo", "babeld_local"):
+            try:
+                split_endpoint(getattr(self, key))
+            except ValueError as exc:
+                raise ConfigError("", key, str(exc),
+                                  "write HOST:PORT, [V6ADDR]:PORT or /path/to.sock") from None
+
+
+@dataclass(frozen=True)
 class MeshSection:
-    """Mesh interface name and the routing filter."""
+    """Mesh interface name, the routing filter and the link figures' sources."""
 
     interface: str = "wlan0"
     routing: RoutingSection = field(default_factory=RoutingSection)
+    link_quality: LinkQualitySection = field(default_factory=LinkQualitySection)
 
 
 @dataclass(frozen=True)

@@ -41,6 +41,7 @@ from typing import Any, Protocol
 from manetd.config import DaemonConfig
 from manetd.control.unicycle import point_velocity_to_wheels
 from manetd.geometry import FloatArray, Obstacle, Pose
+from manetd.mission.linkquality import NO_LINK_OBS, LinkObservation
 from manetd.mission.messages import Message, NodeId
 from manetd.net.routeview import RouteView
 from manetd.sdnotify import Notifier
@@ -109,6 +110,13 @@ class Routes(Part, Protocol):
     def view(self) -> RouteView: ...
 
 
+class LinkFigures(Part, Protocol):
+    """What the routing daemon and the radio say of each neighbour's link
+    (``manetd.net.linkreader.LinkReader``)."""
+
+    def view(self) -> Mapping[NodeId, LinkObservation]: ...
+
+
 class Link(Part, Protocol):
     """Messages to and from nodes (beacons, path, help)."""
 
@@ -163,7 +171,8 @@ class Decider(Protocol):
     wraps ``manetd.mission.brain.Brain``)."""
 
     def step(self, now_s: float, pose: Pose, routes: RouteView, inbox: Sequence[Message],
-             obstacles: Sequence[Obstacle]) -> Decision: ...
+             obstacles: Sequence[Obstacle],
+             link_obs: Mapping[NodeId, LinkObservation] = NO_LINK_OBS) -> Decision: ...
 
     def snapshot(self) -> Mapping[str, Any]: ...
 
@@ -190,7 +199,8 @@ ObstacleFn = Callable[[LaserScan, Pose], Sequence[Obstacle]]
 class Parts:
     """The parts one daemon joins. ``wheels``/``laser`` are None on a node without
     them (the base). ``obstacles`` turns a scan into world-frame obstacles;
-    ``localizer`` (optional) corrects the odometry pose with the scans."""
+    ``localizer`` (optional) corrects the odometry pose with the scans; ``links``
+    (optional) polls the routing daemon's and the radio's link figures."""
 
     decider: Decider
     routes: Routes
@@ -199,6 +209,7 @@ class Parts:
     laser: Laser | None = None
     obstacles: ObstacleFn | None = None
     localizer: Localizer | None = None
+    links: LinkFigures | None = None
 
 
 # ----------------------------------------------------------------------------- daemon
@@ -264,7 +275,8 @@ class Daemon:
         loop = asyncio.get_running_loop()
         p = self.parts
         order: list[tuple[str, Part | None]] = [
-            ("wheels", p.wheels), ("laser", p.laser), ("routes", p.routes), ("link", p.link)]
+            ("wheels", p.wheels), ("laser", p.laser), ("routes", p.routes), ("link", p.link),
+            ("links", p.links)]
         try:
             for name, part in order:
                 if part is None:
@@ -429,7 +441,8 @@ class Daemon:
             obstacles = p.obstacles(scan, pose)
         self._route_view = routes = p.routes.view()
         inbox = p.link.drain()
-        out = p.decider.step(now_s, pose, routes, inbox, obstacles)
+        link_obs = p.links.view() if p.links is not None else NO_LINK_OBS
+        out = p.decider.step(now_s, pose, routes, inbox, obstacles, link_obs)
         self.last = out
         for item in out.outbox:
             try:
@@ -506,7 +519,7 @@ class Daemon:
             driving = "creeping" if self.laser_state != "fresh" and p.laser is not None else "driving"
         parts_state: dict[str, Any] = {}
         for name, part in (("wheels", p.wheels), ("laser", p.laser), ("routes", p.routes),
-                           ("link", p.link), ("localizer", p.localizer)):
+                           ("link", p.link), ("localizer", p.localizer), ("links", p.links)):
             if part is not None:
                 try:
                     parts_state[name] = dict(part.snapshot())

@@ -8,6 +8,8 @@
 - :class:`UrgLaser`: a :class:`manetd.hw.urg.UrgDriver` reader thread (connects,
   streams, reconnects by itself) whose latest scan the control tick reads;
 - :class:`StaticRoutes`: a fixed routing view (``mesh.routing.source: static``);
+- :func:`link_figures`: a :class:`manetd.net.linkreader.LinkReader` of the routing
+  daemon's and the radio's link figures (``mesh.link_quality``), the Brain's ``link_obs``;
 - routes from :class:`manetd.net.netlink.NetlinkRouteSource`, messages through
   :class:`manetd.net.link.UdpLink` (beacons unicast to each one-hop neighbour's
   roster address; path and help messages to the node the Brain names).
@@ -48,7 +50,9 @@ from manetd.hw.posestate import (
 )
 from manetd.hw.urg import Scan, UrgConfig, UrgDriver
 from manetd.loc.params import LocParams
-from manetd.mission.messages import Message
+from manetd.mission.linkquality import NO_LINK_OBS, LinkObservation
+from manetd.mission.messages import Message, NodeId
+from manetd.net.linkreader import LinkReader
 from manetd.net.routeview import RouteView
 
 log = logging.getLogger("manetd.wheels")
@@ -72,8 +76,9 @@ class BrainDecider:
                            waypoints=cfg.waypoints)
 
     def step(self, now_s: float, pose: Pose, routes: RouteView, inbox: Sequence[Message],
-             obstacles: Sequence[Obstacle]) -> Decision:
-        return self.brain.step(now_s, self._inputs(pose, routes, inbox, obstacles))
+             obstacles: Sequence[Obstacle],
+             link_obs: Mapping[NodeId, LinkObservation] = NO_LINK_OBS) -> Decision:
+        return self.brain.step(now_s, self._inputs(pose, routes, inbox, obstacles, link_obs))
 
     def snapshot(self) -> Mapping[str, Any]:
         return self.brain.snapshot()
@@ -485,4 +490,17 @@ def build_parts(cfg: DaemonConfig) -> Parts:
         localizer = EkfLocalizer(cfg.localization.map, Pose(ip.x_m, ip.y_m, ip.theta_rad),
                                  cfg.localization.ekf)
     return Parts(decider=BrainDecider(cfg), routes=routes, link=link, wheels=wheels, laser=laser,
-                 obstacles=obstacles, localizer=localizer)
+                 obstacles=obstacles, localizer=localizer, links=link_figures(cfg, by_address))
+
+
+def link_figures(cfg: DaemonConfig, by_address: Mapping[str, NodeId]) -> LinkReader | None:
+    """The reader of the routing daemon's and the radio's link figures that
+    ``mesh.link_quality`` names, or None when it names none."""
+    lq = cfg.mesh.link_quality
+    source = "none" if lq.source == "none" or cfg.mesh.routing.source == "static" else cfg.mesh.routing.daemon
+    interface = cfg.mesh.interface if lq.signal else None
+    if source == "none" and interface is None:
+        return None
+    endpoint = lq.olsrd_jsoninfo if source == "olsrd" else lq.babeld_local
+    return LinkReader(source, by_address, endpoint=endpoint, interface=interface,
+                      poll_s=lq.poll_interval_s, timeout_s=lq.timeout_s, stale_s=lq.stale_s)

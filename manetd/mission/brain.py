@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Literal, NamedTuple
 
 from manetd.control.nsb import AvoidanceParams, nsb_with_avoidance_stack
@@ -37,7 +37,7 @@ from manetd.control.tasks import Task, distance_task, equal_distance_task, goal_
 from manetd.control.unicycle import saturate
 from manetd.geometry import Obstacle, Pose
 from manetd.mission.help import HelpRequester, HelpResponder
-from manetd.mission.linkquality import LinkQualityTable
+from manetd.mission.linkquality import NO_LINK_OBS, LinkObservation, LinkQualityTable
 from manetd.mission.messages import (
     BEACON_SEQ_MODULUS,
     Beacon,
@@ -77,13 +77,16 @@ _SLACK = 1e-9
 
 class BrainInputs(NamedTuple):
     """What one tick knows: pose (m, rad), routing view, messages received since the
-    last tick, obstacles (world frame, m) from the laser. Immutable (a named tuple:
-    built every tick, at a fraction of a frozen dataclass's cost)."""
+    last tick, obstacles (world frame, m) from the laser, and what the routing daemon
+    and the radio say of each neighbour's link (``link_obs``, empty where a driver has
+    no such source). Immutable (a named tuple: built every tick, at a fraction of a
+    frozen dataclass's cost)."""
 
     pose: Pose
     routes: RouteView
     inbox: Sequence[Message] = ()
     obstacles: Sequence[Obstacle] = ()
+    link_obs: Mapping[NodeId, LinkObservation] = NO_LINK_OBS
 
 
 class Outgoing(NamedTuple):
@@ -188,6 +191,8 @@ class Brain:
                                       params.lq_min_beacons, params.max_known_nodes,
                                       params.lq_reports_per_beacon)
         """Link quality to each neighbour, both directions (``manetd.mission.linkquality``)."""
+        self.link_obs: Mapping[NodeId, LinkObservation] = NO_LINK_OBS
+        """The last tick's routing daemon and radio view of each neighbour's link."""
         self._beacon_seq = 0
         self.path = PathMembership(node_id, agent_id, params.path_timeout_s, params.max_path_hops)
         self.requester = HelpRequester(node_id, params)
@@ -271,6 +276,11 @@ class Brain:
         hop = routes.first_hop(self.agent_id) if self.kind != "agent" else None
         self._hop_agent = None if hop == me else hop
 
+        obs = inputs.link_obs
+        if obs:
+            self._take_link_obs(obs)
+        elif self.link_obs:
+            self.link_obs = NO_LINK_OBS
         table_update = self.table.update
         known = self.table.entries.get
         links_on = self.links.on_beacon
@@ -349,6 +359,22 @@ class Brain:
         # BrainOutputs(...) without the named tuple's Python-level __new__ frame
         return _new_tuple(BrainOutputs, (vx, vy, tuple(out), self.role, on_path, self._predecessor,
                                          self._successor, self._target, self.requester.requests_sent))
+
+    def _take_link_obs(self, obs: Mapping[NodeId, LinkObservation]) -> None:
+        """Keep the entries of ``obs`` that are a :class:`LinkObservation` of another
+        node (each is checked on construction); drop and count the rest."""
+        try:
+            good = {n: o for n, o in obs.items() if type(o) is LinkObservation and type(n) is str}
+            if len(good) > self.params.max_known_nodes:
+                good = dict(sorted(good.items())[:self.params.max_known_nodes])
+        except (AttributeError, TypeError, ValueError):
+            good = {}
+            self._drop("bad_link_obs")
+        else:
+            if len(good) != len(obs):
+                self._drop("bad_link_obs")
+        good.pop(self.node_id, None)
+        self.link_obs = good
 
     def _watch_stuck(self, now_s: float, px: float, py: float, vx: float, vy: float, n_tasks: int,
                      walls: Sequence[Obstacle], robots: Sequence[tuple[float, float]]) -> None:
@@ -880,6 +906,7 @@ class Brain:
             "known_nodes": self.table.nodes(),
             "links": {"restarts": self.links.restarts, "duplicates": self.links.duplicates,
                       "forgotten": self.links.forgotten},
+            "link_obs": {n: o.as_dict() for n, o in sorted(self.link_obs.items())},
             "path": {"seq": path.last_seq, "hops": list(path.last_hops),
                      "age_s": None if path.last_rx_s is None else now - path.last_rx_s},
             "help": {"requester": self.requester.snapshot(), "responder": self.responder.snapshot()},

@@ -35,14 +35,21 @@ Rules (``late`` = periods since the neighbour's last beacon was heard, receiver 
 - Bounded: at most ``max_nodes`` neighbours, the longest-silent forgotten first; a
   beacon reports at most ``reports_per_beacon`` of them, in turns when there are more.
 
-Units: s (receiver's clock), ratios in [0, 1], beacon counts.
+The routing daemon's own view and the radio's, where a driver has them, come in as
+:class:`LinkObservation` per neighbour (``BrainInputs.link_obs``): olsrd jsoninfo
+``/links`` (LQ, NLQ, ETX), babeld's local socket (rxcost, txcost, cost), nl80211
+station info (signal level). See ``manetd.net.linkviews`` for the parsers.
+
+Units: s (receiver's clock), ratios in [0, 1], beacon counts, dBm.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
+from types import MappingProxyType
+from typing import TypeVar
 
 from manetd.mission.messages import BEACON_SEQ_MODULUS, LQ_SCALE, MAX_LQ_REPORTS, Beacon, NodeId
 
@@ -72,6 +79,69 @@ class _Link:
         self.tx: float | None = None
         """Its latest figure for our beacons (0..1), None if it never reported us."""
         self.tx_s = now_s
+
+
+_T = TypeVar("_T")
+BABEL_COST_INFINITY = 0xFFFF
+"""babeld's infinite cost (a link it no longer uses)."""
+
+
+@dataclass(frozen=True, slots=True)
+class LinkObservation:
+    """What the routing daemon or the radio says of the link to one neighbour; every
+    field optional (None: that source has no figure). Checked on construction
+    (``ValueError`` naming the field), so an instance is always usable.
+
+    ``lq``, ``nlq``: olsrd's link quality (share of the neighbour's hellos received
+    here) and neighbour link quality (share of ours it received), 0..1. ``etx``:
+    olsrd's link cost, ``1 / (lq * nlq)`` (>= 1; inf for a broken link). ``rxcost``,
+    ``txcost``, ``cost``: babeld's, 0..65535 (65535: infinite); on a ``wireless``
+    interface (base cost 256) ``256 / rxcost`` is the share of hellos received and
+    ``cost / 256`` the ETX. ``signal_dbm``: the radio's received signal level (nl80211
+    station info, dBm).
+    """
+
+    lq: float | None = None
+    nlq: float | None = None
+    etx: float | None = None
+    rxcost: int | None = None
+    txcost: int | None = None
+    cost: int | None = None
+    signal_dbm: float | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("lq", "nlq"):
+            v = getattr(self, name)
+            if v is not None and not (type(v) in (float, int) and 0.0 <= v <= 1.0):
+                raise ValueError(f"{name}: expected a ratio in [0, 1], got {v!r:.30}")
+        if self.etx is not None and not (type(self.etx) in (float, int) and self.etx >= 1.0):
+            raise ValueError(f"etx: expected a cost >= 1 (inf: broken), got {self.etx!r:.30}")
+        for name in ("rxcost", "txcost", "cost"):
+            v = getattr(self, name)
+            if v is not None and not (type(v) is int and 0 <= v <= BABEL_COST_INFINITY):
+                raise ValueError(f"{name}: expected an int in [0, {BABEL_COST_INFINITY}], got {v!r:.30}")
+        s = self.signal_dbm
+        if s is not None and not (type(s) in (float, int) and -150.0 <= s <= 30.0):
+            raise ValueError(f"signal_dbm: expected a level in [-150, 30] dBm, got {s!r:.30}")
+
+    def merged(self, other: LinkObservation) -> LinkObservation:
+        """This observation with ``other``'s figures where this one has none."""
+        def pick(a: _T | None, b: _T | None) -> _T | None:
+            return a if a is not None else b
+
+        return LinkObservation(pick(self.lq, other.lq), pick(self.nlq, other.nlq), pick(self.etx, other.etx),
+                               pick(self.rxcost, other.rxcost), pick(self.txcost, other.txcost),
+                               pick(self.cost, other.cost), pick(self.signal_dbm, other.signal_dbm))
+
+    def as_dict(self) -> dict[str, float | int | None]:
+        """JSON-able fields (an infinite ETX as None)."""
+        etx = self.etx if self.etx is None or math.isfinite(self.etx) else None
+        return {"lq": self.lq, "nlq": self.nlq, "etx": etx, "rxcost": self.rxcost, "txcost": self.txcost,
+                "cost": self.cost, "signal_dbm": self.signal_dbm}
+
+
+NO_LINK_OBS: Mapping[NodeId, LinkObservation] = MappingProxyType({})
+"""An empty view (no routing daemon or radio figures)."""
 
 
 @dataclass(frozen=True, slots=True)

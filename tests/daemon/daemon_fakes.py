@@ -14,6 +14,7 @@ import numpy as np
 from manetd.config import DaemonConfig
 from manetd.daemon import LaserScan, Parts
 from manetd.geometry import Obstacle, Pose
+from manetd.mission.linkquality import NO_LINK_OBS
 from manetd.mission.messages import Message, NodeId
 from manetd.mission.role import Role
 from manetd.net.routeview import RouteView
@@ -150,6 +151,7 @@ class FakeDecider:
     vy_mps: float = 0.0
     times: list[float] = field(default_factory=list)
     inboxes: list[int] = field(default_factory=list)
+    link_obs: list[dict[str, Any]] = field(default_factory=list)
     block_at: int = -1
     block_s: float = 0.0
     raise_from: int = -1
@@ -157,8 +159,9 @@ class FakeDecider:
     reached: asyncio.Event = field(default_factory=asyncio.Event)
 
     def step(self, now_s: float, pose: Pose, routes: RouteView, inbox: Sequence[Message],
-             obstacles: Sequence[Obstacle]) -> FakeDecision:
+             obstacles: Sequence[Obstacle], link_obs: Mapping[str, Any] = NO_LINK_OBS) -> FakeDecision:
         self.times.append(now_s)
+        self.link_obs.append(dict(link_obs))
         self.inboxes.append(len(inbox))
         n = len(self.times)
         if self.want and n >= self.want:

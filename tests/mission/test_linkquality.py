@@ -267,3 +267,23 @@ def test_hostile_counter_or_report_is_dropped_and_counted_and_changes_nothing(ba
     assert b.dropped == {"bad_link_report": 2}
     after = (b.links.rx_ratio("base", 0.9), b.links.tx_ratio("base", 0.9), b.table.fresh("base", 0.9))
     assert after == before
+
+
+def test_link_observations_reach_the_brain_and_hostile_ones_are_dropped_and_counted() -> None:
+    from manetd.mission.linkquality import LinkObservation
+
+    b = Brain("r1", "robot", "base", "agent", BrainParams())
+    good = LinkObservation(lq=0.9, nlq=0.8, etx=1.39, signal_dbm=-70.0)
+    pose = Pose(1.0, 0.0, 0.0)
+    b.step(0.0, BrainInputs(pose, ROUTES, link_obs={"base": good}))
+    assert b.link_obs == {"base": good} and not b.dropped
+    assert b.snapshot()["link_obs"] == {"base": good.as_dict()}
+    hostile: dict[object, object] = {"base": good, "r2": {"lq": 0.5}, "r3": None, 7: good, "r1": good}
+    b.step(0.1, BrainInputs(pose, ROUTES, link_obs=hostile))  # type: ignore[arg-type]
+    assert b.link_obs == {"base": good} and b.dropped == {"bad_link_obs": 1}  # own entry ignored
+    b.step(0.2, BrainInputs(pose, ROUTES, link_obs=7))  # type: ignore[arg-type]
+    assert b.link_obs == {} and b.dropped == {"bad_link_obs": 2}
+    b.step(0.3, BrainInputs(pose, ROUTES))
+    assert b.link_obs == {}
+    with pytest.raises(ValueError, match="lq"):
+        LinkObservation(lq=math.nan)
