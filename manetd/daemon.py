@@ -246,7 +246,9 @@ class Daemon:
             config.status.socket, self.snapshot,
             request_timeout_s=config.status.request_timeout_s,
             write_timeout_s=config.status.request_timeout_s,
-            max_clients=config.status.max_clients)
+            max_clients=config.status.max_clients,
+            version=lambda: self.ticks_done)  # one snapshot per tick, however many ask
+        self.ticks_done = 0
         self.errors: Counter[str] = Counter()
         self.task_failures: dict[str, str] = {}
         self.started_mono_s = time.monotonic()
@@ -402,6 +404,7 @@ class Daemon:
             if self.healthy:
                 self._watchdog(now)
             self._status_notify(now)
+            self.ticks_done += 1
 
     def _parts_alive(self) -> bool:
         essential = ["wheels", "routes", "link"]

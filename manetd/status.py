@@ -4,11 +4,17 @@ Contract (the telemetry sender and ``manetd status`` use it): a client connects 
 the socket (default ``/run/manetd/status.sock``), sends ``status\\n``; the server
 answers one JSON object followed by ``\\n`` and closes the connection.
 
-A slow or hostile client cannot hold the daemon: the request line is limited to
-:data:`MAX_REQUEST_BYTES`, it must arrive within ``request_timeout_s``, the answer
-must be taken within ``write_timeout_s``, and at most ``max_clients`` connections are
-served at once (more are closed at once). Every refusal is counted by reason in
-:attr:`StatusServer.rejected`.
+A slow or hostile client cannot hold the daemon, nor a crowd of them starve a
+genuine poll or delay the control tick (:class:`StatusServer`): the request line is
+limited to :data:`MAX_REQUEST_BYTES`, it must arrive within ``request_timeout_s``,
+the answer must be taken within ``write_timeout_s``, at most ``max_clients``
+connections hold a slot (the oldest silent one makes room for a newcomer), accepts
+are paced, and the answer is built at most once per control tick. Every refusal is
+counted by reason in :attr:`StatusServer.rejected`.
+
+The clients (:func:`query_status`, :func:`async_query_status`, :func:`parse_answer`)
+raise only :class:`StatusError`, whatever the answer holds (numbers too large,
+nesting too deep, bytes that are not UTF-8).
 """
 
 from __future__ import annotations
@@ -20,9 +26,11 @@ import math
 import os
 import socket
 import stat
+import struct
 import time
 from collections import Counter
 from collections.abc import Callable, Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -33,8 +41,18 @@ MAX_ANSWER_BYTES = 1 << 20
 REQUEST = b"status\n"
 
 
+MAX_ANSWER_DEPTH = 32
+"""Deepest nesting of arrays and objects an answer may have (the daemon's is 4)."""
+MAX_NUMBER_DIGITS = 20
+"""Longest integer an answer may hold (digits; a 64-bit counter has at most 20)."""
+
+
 class StatusError(Exception):
     """The status socket could not be reached or answered wrongly."""
+
+
+class StatusAnswerError(StatusError):
+    """The status socket answered, but not with a usable status object."""
 
 
 def _jsonable(value: Any) -> Any:
@@ -54,11 +72,41 @@ def encode_answer(snapshot: Mapping[str, Any]) -> bytes:
     return json.dumps(_jsonable(snapshot), separators=(",", ":"), default=str).encode() + b"\n"
 
 
+@dataclass(eq=False)
+class _Client:
+    """One accepted connection: what it sent so far, or what is left to send it."""
+
+    sock: socket.socket
+    since_s: float
+    request: bytes = b""
+    pending: memoryview | None = None  # answer not yet taken (writing), None while reading
+    counts_as_served: bool = False
+    timer: asyncio.TimerHandle | None = None
+
+
 class StatusServer:
     """Serves ``snapshot()`` (a JSON-ready mapping) on a Unix stream socket at ``path``.
 
-    ``request_timeout_s`` / ``write_timeout_s``: time (s) a client has to send its
-    request / take the answer; ``max_clients``: concurrent connections served.
+    It cannot be monopolised, and it cannot delay the event loop's other work (the
+    control tick) by more than a few short callbacks:
+
+    - ``max_clients`` slots. A connection that has not sent its request yet is
+      *silent*; when every slot is taken, the oldest silent client is dropped
+      (``silent_dropped``) to make room, so silent clients that reconnect at once
+      only push each other out. A client that asked is never dropped for another;
+      with every slot writing, a newcomer is refused (``too_many_clients``).
+    - A request that is already there when the connection is accepted (as from
+      every genuine client) is answered at once, in the same callback.
+    - Time limits per client: ``request_timeout_s`` (s) to send the request,
+      ``write_timeout_s`` (s) to take the answer.
+    - Connections are accepted at most ``accepts_per_wake`` per loop wake-up and
+      ``max_accepts_per_s`` per second (further ones wait in the kernel's backlog),
+      so a connect/close flood costs the loop a bounded share of its time.
+    - The answer is encoded once per ``version()`` (the daemon passes its count of
+      finished ticks: at most one snapshot per tick, whatever the number of
+      requests); without ``version`` it is built for every request.
+
+    Every refusal is counted by reason in :attr:`rejected`.
     """
 
     def __init__(
@@ -69,15 +117,27 @@ class StatusServer:
         write_timeout_s: float = 1.0,
         max_clients: int = 8,
         mode: int = 0o660,
+        *,
+        version: Callable[[], int] | None = None,
+        accepts_per_wake: int = 4,
+        max_accepts_per_s: float = 1000.0,
     ) -> None:
         self.path = Path(path)
         self._snapshot = snapshot
+        self._version = version
         self.request_timeout_s = request_timeout_s
         self.write_timeout_s = write_timeout_s
         self.max_clients = max_clients
         self.mode = mode
-        self._server: asyncio.Server | None = None
-        self._clients: dict[asyncio.Task[None], asyncio.StreamWriter] = {}
+        self.accepts_per_wake = accepts_per_wake
+        self.max_accepts_per_s = max_accepts_per_s
+        self._listener: socket.socket | None = None
+        self._loop: asyncio.AbstractEventLoop | None = None
+        self._clients: dict[socket.socket, _Client] = {}  # in arrival order
+        self._tokens = float(accepts_per_wake)
+        self._tokens_at_s = 0.0
+        self._resume: asyncio.TimerHandle | None = None
+        self._cached: tuple[int, bytes] | None = None
         self.served = 0
         self.rejected: Counter[str] = Counter()
 
@@ -89,77 +149,170 @@ class StatusServer:
             raise StatusError(problem)
         _remove_stale_socket(self.path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._server = await asyncio.start_unix_server(
-            self._on_client, path=str(self.path), limit=MAX_REQUEST_BYTES)
-        os.chmod(self.path, self.mode)
+        lsock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM | socket.SOCK_CLOEXEC)
+        try:
+            lsock.bind(str(self.path))
+            os.chmod(self.path, self.mode)
+            lsock.listen(max(16, 4 * self.max_clients))
+            lsock.setblocking(False)
+        except OSError as exc:
+            lsock.close()
+            raise StatusError(f"{self.path}: cannot listen: {exc.strerror or exc}") from exc
+        self._loop = asyncio.get_running_loop()
+        self._listener = lsock
+        self._tokens_at_s = self._loop.time()
+        self._loop.add_reader(lsock, self._on_acceptable)
 
     async def close(self) -> None:
         """Stop listening, drop the clients, remove the socket file; idempotent."""
-        server, self._server = self._server, None
-        if server is not None:
-            server.close()
+        lsock, self._listener = self._listener, None
+        if self._resume is not None:
+            self._resume.cancel()
+            self._resume = None
+        if lsock is not None and self._loop is not None:
+            self._loop.remove_reader(lsock)
+            lsock.close()
             with contextlib.suppress(FileNotFoundError):
                 self.path.unlink()
-        # abort the clients' connections: their handlers end by themselves (a
-        # cancelled handler task makes asyncio's stream callback log an error)
-        for writer in list(self._clients.values()):
-            writer.transport.abort()
-        if self._clients:
-            await asyncio.wait(list(self._clients), timeout=1.0)
-        if server is not None:
-            await server.wait_closed()
+        for c in list(self._clients.values()):
+            self._drop(c)
 
-    async def _on_client(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
-        task = asyncio.current_task()
-        if task is None or len(self._clients) >= self.max_clients or self._server is None:
-            self.rejected["too_many_clients"] += 1
-            writer.close()
-            return
-        self._clients[task] = writer
-        try:
-            await self._serve(reader, writer)
-        finally:
-            self._clients.pop(task, None)
-            writer.close()
-            with contextlib.suppress(Exception):
-                async with asyncio.timeout(self.write_timeout_s):
-                    await writer.wait_closed()
+    # -- accepting ---------------------------------------------------------------------
 
-    async def _serve(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
-        try:
-            async with asyncio.timeout(self.request_timeout_s):
-                line = await reader.readline()
-        except TimeoutError:
-            self.rejected["request_timeout"] += 1
+    def _on_acceptable(self) -> None:
+        loop, lsock = self._loop, self._listener
+        if loop is None or lsock is None:
             return
-        except (asyncio.LimitOverrunError, ValueError):
-            self.rejected["request_too_long"] += 1
+        now = loop.time()
+        self._tokens = min(float(self.accepts_per_wake),
+                           self._tokens + (now - self._tokens_at_s) * self.max_accepts_per_s)
+        self._tokens_at_s = now
+        for _ in range(self.accepts_per_wake):
+            if self._tokens < 1.0:
+                loop.remove_reader(lsock)  # the rest waits in the backlog
+                self._resume = loop.call_later((1.0 - self._tokens) / self.max_accepts_per_s,
+                                               self._resume_accepting)
+                return
+            try:
+                sock, _ = lsock.accept()
+            except (BlockingIOError, InterruptedError):
+                return
+            except OSError:
+                self.rejected["accept_error"] += 1
+                return
+            self._tokens -= 1.0
+            self._admit(sock, now)
+
+    def _resume_accepting(self) -> None:
+        self._resume = None
+        if self._loop is not None and self._listener is not None:
+            self._loop.add_reader(self._listener, self._on_acceptable)
+
+    def _admit(self, sock: socket.socket, now: float) -> None:
+        assert self._loop is not None
+        sock.setblocking(False)
+        if len(self._clients) >= self.max_clients:
+            silent = next((c for c in self._clients.values() if c.pending is None), None)
+            if silent is None:
+                self.rejected["too_many_clients"] += 1
+                sock.close()
+                return
+            self.rejected["silent_dropped"] += 1
+            self._drop(silent)
+        c = _Client(sock, now)
+        self._clients[sock] = c
+        c.timer = self._loop.call_later(self.request_timeout_s, self._timed_out, c, "request_timeout")
+        self._loop.add_reader(sock, self._on_readable, c)
+        self._on_readable(c)  # a genuine client's request is usually there already
+
+    # -- one client --------------------------------------------------------------------
+
+    def _on_readable(self, c: _Client) -> None:
+        if c.pending is not None or c.sock not in self._clients:
+            return
+        try:
+            data = c.sock.recv(MAX_REQUEST_BYTES + 1 - len(c.request))
+        except (BlockingIOError, InterruptedError):
             return
         except OSError:
-            self.rejected["connection_error"] += 1
+            self._refuse(c, "connection_error")
             return
-        if line.strip() != b"status":
-            self.rejected["bad_request" if line else "empty_request"] += 1
-            with contextlib.suppress(OSError):
-                writer.write(encode_answer({"error": "send 'status\\n'"}))
+        if not data:
+            self._refuse(c, "bad_request" if c.request else "empty_request")
             return
+        c.request += data
+        line, newline, _ = c.request.partition(b"\n")
+        if not newline:
+            if len(c.request) >= MAX_REQUEST_BYTES:
+                self._refuse(c, "request_too_long")
+            return
+        if len(line) + 1 > MAX_REQUEST_BYTES:
+            self._refuse(c, "request_too_long")
+        elif line.strip() != b"status":
+            self.rejected["bad_request"] += 1
+            self._answer(c, encode_answer({"error": "send 'status\\n'"}), served=False)
+        else:
+            self._answer(c, self._status_answer(), served=True)
+
+    def _status_answer(self) -> bytes:
+        version = self._version() if self._version is not None else None
+        if version is not None and self._cached is not None and self._cached[0] == version:
+            return self._cached[1]
         try:
             answer = encode_answer(self._snapshot())
         except Exception as exc:  # a status bug must not break the socket
             self.rejected["snapshot_error"] += 1
-            answer = encode_answer({"error": f"snapshot failed: {type(exc).__name__}"})
+            return encode_answer({"error": f"snapshot failed: {type(exc).__name__}"})
+        if version is not None:
+            self._cached = (version, answer)
+        return answer
+
+    def _answer(self, c: _Client, answer: bytes, served: bool) -> None:
+        assert self._loop is not None
+        self._loop.remove_reader(c.sock)
+        if c.timer is not None:
+            c.timer.cancel()
+        c.pending = memoryview(answer)
+        c.counts_as_served = served
+        c.timer = self._loop.call_later(self.write_timeout_s, self._timed_out, c, "write_timeout")
+        if self._on_writable(c):
+            self._loop.add_writer(c.sock, self._on_writable, c)
+
+    def _on_writable(self, c: _Client) -> bool:
+        """Send what the socket takes; True while some of the answer is left."""
+        assert c.pending is not None
         try:
-            writer.write(answer)
-            async with asyncio.timeout(self.write_timeout_s):
-                await writer.drain()
-        except TimeoutError:
-            self.rejected["write_timeout"] += 1
-            writer.transport.abort()
-            return
+            sent = c.sock.send(c.pending)
+        except (BlockingIOError, InterruptedError):
+            return True
         except OSError:
-            self.rejected["connection_error"] += 1
+            self._refuse(c, "connection_error")
+            return False
+        c.pending = c.pending[sent:]
+        if len(c.pending):
+            return True
+        if c.counts_as_served:
+            self.served += 1
+        self._drop(c)
+        return False
+
+    def _timed_out(self, c: _Client, reason: str) -> None:
+        c.timer = None
+        self._refuse(c, reason)
+
+    def _refuse(self, c: _Client, reason: str) -> None:
+        self.rejected[reason] += 1
+        self._drop(c)
+
+    def _drop(self, c: _Client) -> None:
+        if self._clients.pop(c.sock, None) is None:
             return
-        self.served += 1
+        if c.timer is not None:
+            c.timer.cancel()
+        if self._loop is not None:
+            self._loop.remove_reader(c.sock)
+            self._loop.remove_writer(c.sock)
+        c.sock.close()
 
 
 MAX_SOCKET_PATH_BYTES = 107
@@ -216,12 +369,17 @@ def query_status(path: str | Path, timeout_s: float = 2.0) -> dict[str, Any]:
     the answer is not one JSON object.
     """
     sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM | socket.SOCK_CLOEXEC)
-    sock.settimeout(timeout_s)
     deadline = time.monotonic() + timeout_s
     chunks: list[bytes] = []
     size = 0
     try:
+        # a blocking connect bounded by SO_SNDTIMEO: with the server's backlog full it
+        # waits its turn in the kernel's queue (a socket timeout would fail at once)
+        whole, frac = divmod(max(timeout_s, 1e-3), 1.0)
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_SNDTIMEO,
+                        struct.pack("ll", int(whole), int(frac * 1e6)))
         sock.connect(str(path))
+        sock.settimeout(max(deadline - time.monotonic(), 1e-3))
         sock.sendall(REQUEST)
         while True:
             left = deadline - time.monotonic()
@@ -239,7 +397,7 @@ def query_status(path: str | Path, timeout_s: float = 2.0) -> dict[str, Any]:
         raise StatusError(f"{path}: no status socket (is manetd running?)") from exc
     except ConnectionRefusedError as exc:
         raise StatusError(f"{path}: connection refused (daemon not running?)") from exc
-    except TimeoutError as exc:
+    except (TimeoutError, BlockingIOError) as exc:
         raise StatusError(f"{path}: no answer within {timeout_s} s") from exc
     except OSError as exc:
         raise StatusError(f"{path}: {exc.strerror or exc}") from exc
@@ -285,13 +443,38 @@ async def _read_to_eof(reader: asyncio.StreamReader) -> bytes:
 
 
 def parse_answer(data: bytes, source: str = "status") -> dict[str, Any]:
-    """Decode one answer: a JSON object and a newline."""
+    """Decode one answer: a JSON object and a newline. Raises only
+    :class:`StatusAnswerError`: truncated, not JSON, not an object, an integer longer
+    than :data:`MAX_NUMBER_DIGITS` digits, nesting deeper than :data:`MAX_ANSWER_DEPTH`."""
     if not data.endswith(b"\n"):
-        raise StatusError(f"{source}: truncated answer ({len(data)} bytes, no newline)")
+        raise StatusAnswerError(f"{source}: truncated answer ({len(data)} bytes, no newline)")
     try:
-        obj = json.loads(data)
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise StatusError(f"{source}: answer is not JSON: {exc}") from exc
+        obj = json.loads(data, parse_int=_bounded_int)
+    except (UnicodeDecodeError, ValueError) as exc:  # JSONDecodeError is a ValueError
+        raise StatusAnswerError(f"{source}: answer is not JSON: {exc}") from exc
+    except RecursionError as exc:
+        raise StatusAnswerError(f"{source}: answer nested deeper than {MAX_ANSWER_DEPTH}") from exc
     if not isinstance(obj, dict):
-        raise StatusError(f"{source}: answer is not a JSON object")
+        raise StatusAnswerError(f"{source}: answer is not a JSON object")
+    if _depth(obj) > MAX_ANSWER_DEPTH:
+        raise StatusAnswerError(f"{source}: answer nested deeper than {MAX_ANSWER_DEPTH}")
     return obj
+
+
+def _bounded_int(text: str) -> int:
+    if len(text.lstrip("-")) > MAX_NUMBER_DIGITS:
+        raise ValueError(f"an integer of {len(text)} digits (at most {MAX_NUMBER_DIGITS})")
+    return int(text)
+
+
+def _depth(obj: Any) -> int:
+    """Nesting depth of decoded JSON (1 for a flat object), without recursion."""
+    deepest, stack = 0, [(obj, 1)]
+    while stack:
+        item, d = stack.pop()
+        deepest = max(deepest, d)
+        if d > MAX_ANSWER_DEPTH:
+            break
+        children = item.values() if isinstance(item, dict) else item if isinstance(item, list) else ()
+        stack.extend((c, d + 1) for c in children if isinstance(c, dict | list))
+    return deepest

@@ -262,6 +262,11 @@ def main(argv: Sequence[str] | None = None) -> int:
            f"{res.with_pose} with pose, {res.resyncs} schedule resyncs")
     if res.last_error:
         msg += f"; last send error: {res.last_error}"
+    if poller is not None:
+        msg += (f"; pose polls {poller.queries}, {poller.failures} failed "
+                f"({poller.bad_answers} bad answers)")
+        if poller.last_error:
+            msg += f", last: {poller.last_error}"
     print(msg, flush=True)
     return 0
 

@@ -4,7 +4,7 @@ Contract (served by the daemon): a Unix stream socket; the client connects, send
 ``status\\n``; the server answers one JSON object and ``\\n`` and closes. The object
 may carry ``"pose": {"x_m": float, "y_m": float, "theta_rad": float}``.
 
-:func:`pose_from_status` is sans-IO and raises only :class:`StatusError`; the
+:func:`pose_from_status` is sans-IO and raises only :class:`StatusAnswerError`; the
 exchange itself is :func:`manetd.status.query_status`, shared with ``manetd status``.
 :class:`PosePoller` queries in its own thread at a low rate (timeout 0.2 s by
 default) and keeps the last known pose, so the sender never waits for the socket.
@@ -12,6 +12,7 @@ default) and keeps the last known pose, so the sender never waits for the socket
 
 from __future__ import annotations
 
+import contextlib
 import math
 import threading
 import time
@@ -19,7 +20,7 @@ from dataclasses import dataclass
 from typing import Any, Final
 
 from manetd.geometry import Pose
-from manetd.status import StatusError, parse_answer
+from manetd.status import StatusAnswerError, StatusError, parse_answer
 from manetd.status import query_status as query_daemon_status
 
 DEFAULT_STATUS_SOCKET: Final = "/run/manetd/status.sock"
@@ -28,21 +29,31 @@ DEFAULT_STATUS_SOCKET: Final = "/run/manetd/status.sock"
 def pose_from_status(obj: dict[str, Any]) -> Pose | None:
     """The pose in one decoded status answer (None when the daemon reports no pose).
 
-    Raises :class:`StatusError` when ``pose`` is not three finite numbers ``x_m``,
-    ``y_m``, ``theta_rad``.
+    Raises :class:`StatusAnswerError` (a :class:`StatusError`) when ``pose`` is not
+    three finite numbers ``x_m``, ``y_m``, ``theta_rad``.
     """
     pose = obj.get("pose")
     if pose is None:
         return None
     if not isinstance(pose, dict):
-        raise StatusError("'pose' is not an object")
+        raise StatusAnswerError("'pose' is not an object")
     values: list[float] = []
     for key in ("x_m", "y_m", "theta_rad"):
         v = pose.get(key)
-        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-            raise StatusError(f"pose.{key} is {v!r}, not a finite number")
-        values.append(float(v))
+        f = math.nan
+        if isinstance(v, int | float) and not isinstance(v, bool):
+            with contextlib.suppress(OverflowError):  # an int beyond float range
+                f = float(v)
+        if not math.isfinite(f):
+            raise StatusAnswerError(f"pose.{key} is {_quote(v)}, not a finite number")
+        values.append(f)
     return Pose(values[0], values[1], values[2])
+
+
+def _quote(value: object, limit: int = 40) -> str:
+    """``repr`` of a hostile value, cut to ``limit`` characters."""
+    text = repr(value) if not isinstance(value, int) or abs(value) < 10**limit else "a huge integer"
+    return text if len(text) <= limit else text[:limit] + "..."
 
 
 def parse_status_reply(data: bytes) -> Pose | None:
@@ -69,7 +80,10 @@ class PosePoller:
 
     :meth:`latest` returns the last pose read no more than ``max_age_s`` (s) ago, or
     None; it never blocks on the socket. ``failures`` counts queries that failed
-    (absent socket, timeout, bad reply); ``last_error`` says why the last one did.
+    (absent socket, timeout, bad reply), ``bad_answers`` those of them that got an
+    answer it could not use (not JSON, too deep, numbers out of range, no pose of
+    three finite numbers); ``last_error`` says why the last one failed. Nothing an
+    answer holds stops the thread.
     """
 
     def __init__(self, path: str, *, interval_s: float = 0.5, timeout_s: float = 0.2,
@@ -80,6 +94,7 @@ class PosePoller:
         self.max_age_s = max_age_s
         self.queries = 0
         self.failures = 0
+        self.bad_answers = 0
         self.last_error = ""
         self._sample: PoseSample | None = None
         self._stop = threading.Event()
@@ -92,6 +107,8 @@ class PosePoller:
             pose = query_status(self.path, self.timeout_s)
         except (OSError, StatusError) as exc:
             self.failures += 1
+            if isinstance(exc, StatusAnswerError):
+                self.bad_answers += 1
             self.last_error = str(exc) or type(exc).__name__
             return
         if pose is not None:
@@ -112,7 +129,11 @@ class PosePoller:
 
     def _run(self) -> None:
         while not self._stop.is_set():
-            self.poll_once()
+            try:
+                self.poll_once()
+            except Exception as exc:  # a bug must not end the pose for the whole run
+                self.failures += 1
+                self.last_error = f"{type(exc).__name__}: {exc}"
             self._stop.wait(self.interval_s)
 
     def close(self) -> None:

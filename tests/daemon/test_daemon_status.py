@@ -24,17 +24,18 @@ from manetd.status import (
 
 
 async def _raw(path: Path, data: bytes) -> bytes:
-    """Send ``data``, read to the end; a connection the server cut (reset) reads as b""."""
+    """Send ``data``, read to the end; a connection the server cut (reset, or closed
+    before the request went out) reads as b""."""
     reader, writer = await asyncio.open_unix_connection(str(path))
     try:
         writer.write(data)
         await writer.drain()
         return await reader.read()
-    except ConnectionResetError:
+    except (ConnectionResetError, BrokenPipeError):
         return b""
     finally:
         writer.close()
-        with contextlib.suppress(ConnectionResetError):
+        with contextlib.suppress(ConnectionResetError, BrokenPipeError):
             await writer.wait_closed()
 
 
