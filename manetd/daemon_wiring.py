@@ -33,6 +33,8 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from manetd.config import DaemonConfig
 from manetd.daemon import Decision, LaserScan, Parts
 from manetd.geometry import Obstacle, Pose, wrap_angle
@@ -435,7 +437,7 @@ class EkfLocalizer:
 def build_parts(cfg: DaemonConfig) -> Parts:
     """The parts ``cfg`` names. Reads the team key (:class:`TeamKeyError` if unusable);
     opens nothing (the daemon opens the parts in order)."""
-    from manetd.hw.obstacles import scan_to_obstacles
+    from manetd.hw.obstacle_memory import ObstacleMemory
     from manetd.net.beacons import BeaconCodec, BeaconVerifier, load_team_key
     from manetd.net.link import UdpLink
     from manetd.net.routes import RouteFilter, roster_by_address
@@ -481,9 +483,13 @@ def build_parts(cfg: DaemonConfig) -> Parts:
         max_range = min(hw.laser.max_range_m, cfg.control.obstacle_range_m)
         max_obstacles = cfg.control.max_obstacles
 
+        # what the recent scans saw, for the sector behind the laser (as the simulator)
+        memory = ObstacleMemory(1, max_range, mount=mount)
+
         def obstacles(scan: LaserScan, pose: Pose) -> Sequence[Obstacle]:
-            return scan_to_obstacles(scan.ranges_m, scan.angles_rad, pose, max_range, mount=mount,
-                                     max_obstacles=max_obstacles)
+            ranges = np.asarray(scan.ranges_m, dtype=np.float64).reshape(1, -1)
+            return memory.obstacles((0,), ranges, scan.angles_rad, [pose], scan.stamp_s,
+                                    max_obstacles=max_obstacles)[0]
 
     localizer = None
     if cfg.localization.mode == "ekf":

@@ -114,12 +114,17 @@ def scans_to_obstacles(
     max_obstacles: int = 16,
 ) -> list[list[Obstacle]]:
     """:func:`scan_to_obstacles` of each of S scans at once: ``ranges_m`` (S, n), row
-    ``s`` taken at ``poses[s]``, every scan with the same beam ``angles_rad`` (n,)
-    and sensor ``mount``. Returns one list per scan, equal to what
+    ``s`` taken at ``poses[s]``, every scan with the same beam ``angles_rad`` (n,), or
+    each with its own (``angles_rad`` (S, n), row ``s`` in scan ``s``'s beam order), and
+    the same sensor ``mount``. Returns one list per scan, equal to what
     :func:`scan_to_obstacles` returns for that scan alone."""
     rr = np.asarray(ranges_m, dtype=np.float64)
-    a = np.asarray(angles_rad, dtype=np.float64).ravel()
-    if rr.ndim != 2 or rr.shape[1] != a.shape[0]:
+    a = np.asarray(angles_rad, dtype=np.float64)
+    own_angles = a.ndim == 2  # each scan its own beam angles
+    if own_angles and a.shape != rr.shape:
+        raise ValueError(f"ranges_m has shape {rr.shape} but angles_rad {a.shape}")
+    a = a.reshape(-1) if own_angles else a.ravel()
+    if rr.ndim != 2 or (not own_angles and rr.shape[1] != a.shape[0]):
         raise ValueError(f"ranges_m has shape {rr.shape} but angles_rad {a.shape[0]} values")
     ns = rr.shape[0]
     if len(poses) != ns:
@@ -131,7 +136,7 @@ def scans_to_obstacles(
     valid = rr >= min_range_m
     valid &= rr < max_range_m
     if np.count_nonzero(np.isfinite(a)) < a.size:
-        valid &= np.isfinite(a)
+        valid &= np.isfinite(a).reshape(rr.shape) if own_angles else np.isfinite(a)
     # the valid returns, scan by scan in beam order: everything below works on them
     # only (a scan holds a few hundred at most within an obstacle range of metres)
     flat = valid.reshape(-1).nonzero()[0]  # (a 1-D nonzero is several times cheaper)
@@ -148,7 +153,7 @@ def scans_to_obstacles(
         sx = sx + c * m.x_m - s * m.y_m
         sy = sy + s * m.x_m + c * m.y_m
     rv = rr.reshape(-1)[flat]
-    bearing = a[beam] + pz[scan, 2]  # world-frame beam direction (rad)
+    bearing = (a[flat] if own_angles else a[beam]) + pz[scan, 2]  # world-frame beam direction (rad)
     bearing += m.theta_rad
     xw = np.cos(bearing)
     xw *= rv

@@ -9,7 +9,9 @@ A thin loop; every tick of ``tick_s`` (s):
    routing view, the messages delivered to it and (robots and agent) the obstacles
    from its last laser scan through :func:`manetd.hw.obstacles.scan_to_obstacles`
    (all scans of the tick at once by :func:`~manetd.hw.obstacles.scans_to_obstacles`),
-   exactly as the daemon feeds it; its outbox goes on the air;
+   the sector behind the laser filled from its recent scans by
+   :class:`~manetd.hw.obstacle_memory.ObstacleMemory`, exactly as the daemon feeds it;
+   its outbox goes on the air;
 5. the point velocity becomes wheel speeds through
    :func:`manetd.control.unicycle.point_velocity_to_wheels` (as on a robot) and
    the world moves; nodes that are not mobile ignore the command.
@@ -45,7 +47,7 @@ import numpy as np
 
 from manetd.control.unicycle import point_velocity_to_wheels
 from manetd.geometry import Obstacle, Pose
-from manetd.hw.obstacles import scans_to_obstacles
+from manetd.hw.obstacle_memory import ObstacleMemory
 from manetd.loc.params import LocParams
 from manetd.mission.brain import Brain, BrainInputs
 from manetd.mission.role import Role
@@ -56,7 +58,7 @@ from manetd.sim.odometry import Odometry
 from manetd.sim.radio import DiskRadio, LogDistanceRadio, RadioModel, ShadowingRadio, links
 from manetd.sim.routing import LinkStateRouting
 from manetd.sim.scenario import LoadedScenario, RadioSpec
-from manetd.sim.trace import Trace
+from manetd.sim.trace import Trace, heading_reversals_per_min
 from manetd.sim.traffic import MessageBus, OutgoingLike, Telemetry
 from manetd.sim.world import World
 
@@ -199,6 +201,8 @@ class Simulation:
                         scn.odometry.sigma_wheel_mismatch)
         self._obstacles: list[Sequence[Obstacle]] = [() for _ in self.ids]
         self._obstacle_range_m = scn.laser.obstacle_range_m
+        # what each robot's recent scans saw, for its laser's blind sector (as the daemon)
+        self._memory = ObstacleMemory(len(self.ids), self._obstacle_range_m)
         # Without the EKF the only reader of a scan is scan_to_obstacles, which drops
         # returns past the obstacle range: cast only as far (plus 10 noise std, so a
         # return that noise brings inside the range is still cast). The EKF reads it all.
@@ -280,10 +284,10 @@ class Simulation:
         poses = self._poses()  # after the EKF took the scans: what each node believes
         if due:
             ta = clock()
-            # each robot maps its scan with its own pose estimate, as the daemon does
-            # (scans_to_obstacles: scan_to_obstacles of every scan, in one pass)
-            found = scans_to_obstacles(scans, world.laser.angles_rad, [poses[i] for i in due],
-                                       self._obstacle_range_m)
+            # each robot maps its scan with its own pose estimate, its blind sector
+            # filled from its recent scans, as the daemon does (all scans in one pass)
+            found = self._memory.obstacles(due, scans, world.laser.angles_rad,
+                                           [poses[i] for i in due], now)
             for k, i in enumerate(due):
                 self._next_scan[i] = now + laser_period
                 self._obstacles[i] = found[k]
@@ -459,6 +463,7 @@ class Simulation:
             "agent_final_distance_to_start_m": back,
             "agent_back_at_start": back <= 1.0,
             "outbound_end": getattr(self.controllers[self.agent_i], "outbound_end", None),
+            "heading_reversals_max_per_min": self.heading_reversals_max_per_min(),
             "route_fraction": acc.route_ticks / acc.ticks if acc.ticks else 0.0,
             "packets_lost_by_reason": tel.lost_by_reason(),
             "telemetry_radio_hops": tel.radio_hops,
@@ -467,6 +472,14 @@ class Simulation:
             **({"faults": list(self.faults_done)} if self.faults_done or self.faults.pending else {}),
             **({"localization": self.localization_metrics()} if self.localizers else {}),
         }
+
+    def heading_reversals_max_per_min(self) -> float:
+        """Heading chatter of the worst moving node (:func:`~manetd.sim.trace.heading_reversals_per_min`
+        of the trace's true headings, worst minute)."""
+        tr = self.trace.arrays()
+        per_node = heading_reversals_per_min(np.asarray(tr["t_s"], dtype=np.float64),
+                                             np.asarray(tr["pose"][:, self.mobile_idx, 2], dtype=np.float64))
+        return float(per_node.max()) if per_node.size else 0.0
 
     def localization_metrics(self) -> dict[str, dict[str, Any]]:
         """Per-node EKF and dead-reckoning figures (``metrics.json`` key

@@ -103,3 +103,42 @@ def load_trace(path: str | Path) -> dict[str, npt.NDArray[np.generic]]:
     """The arrays of a saved trace (see the module docstring)."""
     with np.load(path, allow_pickle=False) as z:
         return {k: z[k] for k in z.files}
+
+
+HEADING_REVERSAL_RADPS = 2.0
+"""Heading rate (rad/s) a turn must exceed, one way and then the other, to count as a
+heading reversal in :func:`heading_reversals_per_min`: 0.2 rad (11 degrees) in one
+0.1 s tick, about a third of a Khepera III's fastest turn. A robot steering round an
+obstacle stays far below it; heading chatter (the heading flipping back and forth
+from tick to tick) is far above it."""
+
+
+def heading_reversals_per_min(t_s: FloatArray, theta_rad: FloatArray,
+                              threshold_radps: float = HEADING_REVERSAL_RADPS,
+                              window_s: float = 60.0) -> FloatArray:
+    """Heading chatter of each node: the most heading reversals in any ``window_s`` (s)
+    of the trace, per minute.
+
+    ``t_s`` (T,) are the trace times (s), ``theta_rad`` (T, N) the headings (rad). The
+    heading rate is the wrapped heading change over each interval; a reversal is a
+    turn faster than ``threshold_radps`` (rad/s) one way following one faster than it
+    the other way (slower turns in between are skipped). Returns (N,) reversals per
+    minute (0 for a trace shorter than two samples)."""
+    t = np.asarray(t_s, dtype=np.float64)
+    th = np.asarray(theta_rad, dtype=np.float64)
+    n = th.shape[1] if th.ndim == 2 else 0
+    out = np.zeros(n)
+    if t.size < 2 or n == 0:
+        return out
+    dth = np.diff(th, axis=0)
+    dth = (dth + np.pi) % (2.0 * np.pi) - np.pi  # wrapped into [-pi, pi)
+    rate = dth / np.diff(t)[:, None]
+    fast = np.sign(rate) * (np.abs(rate) > threshold_radps)
+    for j in range(n):
+        k = np.flatnonzero(fast[:, j])
+        s = fast[k, j]
+        at = t[1:][k[1:][s[1:] != s[:-1]]]  # times of the reversals
+        if at.size:
+            last = np.searchsorted(at, at + window_s, side="left")
+            out[j] = float((last - np.arange(at.size)).max()) * 60.0 / window_s
+    return out

@@ -203,3 +203,18 @@ def test_many_scans_shape_errors() -> None:
         scans_to_obstacles(np.ones((2, 4)), np.zeros(4), [Pose(0, 0, 0)])
     with pytest.raises(ValueError, match="angles_rad"):
         scans_to_obstacles(np.ones((2, 4)), np.zeros(3), [Pose(0, 0, 0)] * 2)
+
+
+def test_each_scan_may_have_its_own_beam_order() -> None:
+    """Angles (S, n): row s in scan s's order (a scan turned to start elsewhere) gives
+    what that scan gives alone."""
+    walls = np.array([[0.0, 2.0, 4.0, 2.0], [-1.0, -1.0, -1.0, 3.0]])
+    poses = [Pose(2.0, 1.0, math.pi / 2), Pose(0.0, 0.5, math.pi)]
+    rows = [raycast(p.x_m, p.y_m, URG_ANGLES + p.theta_rad, walls, 5.6) for p in poses]
+    turned = np.roll(URG_ANGLES, 200)
+    ranges = np.stack([rows[0], np.roll(rows[1], 200)])
+    angles = np.stack([URG_ANGLES, turned])
+    got = scans_to_obstacles(ranges, angles, poses)
+    assert got[0] == scan_to_obstacles(rows[0], URG_ANGLES, poses[0])
+    alone = scan_to_obstacles(np.roll(rows[1], 200), turned, poses[1])
+    assert got[1] == alone and alone
