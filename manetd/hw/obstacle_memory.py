@@ -24,12 +24,15 @@ one into the same segments. The rules, per call:
 3. Of the points left, the closest in each pseudo-beam is kept (the others are
    behind it): at most one per pseudo-beam, and the pseudo-beam's range is its
    distance from the sensor.
-4. Every ``stride``-th valid return of the current scan (within the reach) is
-   remembered, in the world frame of the pose the scan is mapped with.
+4. Every ``stride``-th valid return of the current scan (within the reach) whose
+   beam lies within ``edge_rad`` of an edge of the field of view is remembered, in
+   the world frame of the pose the scan is mapped with: a point can only enter the
+   blind sector across an edge, and before the next scan it moves less than that
+   (a Khepera III turns 0.7 rad at most in a 0.1 s scan period).
 
-So a robot remembers at most ``blind_beams + ceil(n_beams / stride)`` points
+So a robot remembers at most ``blind_beams`` + (the edge beams / ``stride``) points
 (``blind_beams`` = the blind sector / ``bin_rad``: 120 for the URG's 240 degrees at
-1 degree). A point enters the blind sector only through the robot's own motion: a
+1 degree; 114 edge beams at the defaults). A point enters the blind sector only through the robot's own motion: a
 robot standing still keeps nothing there, and an object that walks behind it on its
 own is not remembered where it went (its old points stay in view and are dropped).
 
@@ -72,15 +75,18 @@ class MemoryParams:
         Angular width (rad) of one pseudo-beam of the blind sector.
     stride:
         Every ``stride``-th beam of a scan is remembered (beams).
+    edge_rad:
+        Only beams this close (rad) to an edge of the field of view are remembered.
     """
 
     max_age_s: float = field(default=120.0, metadata={"gt": 0.0, "doc": "s"})
     max_travel_m: float = field(default=1.0, metadata={"gt": 0.0, "doc": "m"})
     bin_rad: float = field(default=math.radians(1.0), metadata={"gt": 0.0, "doc": "rad"})
     stride: int = field(default=3, metadata={"ge": 1, "doc": "beams"})
+    edge_rad: float = field(default=math.radians(60.0), metadata={"gt": 0.0, "doc": "rad"})
 
     def __post_init__(self) -> None:
-        for name in ("max_age_s", "max_travel_m", "bin_rad"):
+        for name in ("max_age_s", "max_travel_m", "bin_rad", "edge_rad"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
                 raise ValueError(f"MemoryParams.{name} must be a finite number > 0, got {value!r}")
@@ -94,7 +100,7 @@ class _Sector:
     """The blind sector of one beam layout: the pseudo-beams that continue the scan
     from its last beam round to its first."""
 
-    def __init__(self, angles_rad: FloatArray, bin_rad: float) -> None:
+    def __init__(self, angles_rad: FloatArray, bin_rad: float, stride: int, edge_rad: float) -> None:
         a = np.asarray(angles_rad, dtype=np.float64).ravel()
         if a.size == 0 or not np.isfinite(a).all():
             raise ValueError("obstacle memory: the beam angles must be finite and not empty")
@@ -109,6 +115,11 @@ class _Sector:
         blind = last + self.sign * (np.arange(self.n_bins) + 0.5) * self.bin
         self.all_angles = np.concatenate((a, blind))
         """The scan's beam angles followed by the pseudo-beams (rad, sensor frame)."""
+        every = np.arange(0, a.size, stride)
+        near = np.minimum(np.abs(a[every] - first), np.abs(a[every] - last)) <= edge_rad
+        self.kept = every[near] if self.n_bins else every[:0]
+        """The beams whose returns are remembered."""
+        self.kept_angles = a[self.kept]
 
     def same(self, angles_rad: FloatArray) -> bool:
         a = np.asarray(angles_rad)
@@ -184,7 +195,8 @@ class ObstacleMemory:
             raise ValueError(f"obstacle memory: ranges_m must be (scans, beams), got shape {rr.shape}")
         sec = self._sector
         if sec is None or not sec.same(angles_rad):
-            sec = self._sector = _Sector(angles_rad, self.params.bin_rad)
+            pr = self.params
+            sec = self._sector = _Sector(angles_rad, pr.bin_rad, pr.stride, pr.edge_rad)
             self._owner, self._pts = self._owner[:0], self._pts[:0]  # another layout: start again
         ns, nb = rr.shape[0], sec.n_bins
         if rr.shape[1] != sec.n_beams:
@@ -206,10 +218,13 @@ class ObstacleMemory:
         self._last_xy[rob] = pz[:, :2]
         self._has_pose[rob] = True
         m = self.mount
-        c, s = np.cos(pz[:, 2]), np.sin(pz[:, 2])
-        sx = pz[:, 0] + c * m.x_m - s * m.y_m  # sensor pose, world frame
-        sy = pz[:, 1] + s * m.x_m + c * m.y_m
-        sth = pz[:, 2] + m.theta_rad
+        sx, sy, sth = pz[:, 0], pz[:, 1], pz[:, 2]  # sensor pose, world frame
+        if m.x_m != 0.0 or m.y_m != 0.0:
+            c, s = np.cos(sth), np.sin(sth)
+            sx = sx + c * m.x_m - s * m.y_m
+            sy = sy + s * m.x_m + c * m.y_m
+        if m.theta_rad != 0.0:
+            sth = sth + m.theta_rad
 
         out = np.full((ns, sec.n_beams + nb), np.nan)
         out[:, :sec.n_beams] = rr
@@ -243,14 +258,13 @@ class ObstacleMemory:
                 out[r[sel], sec.n_beams + b[sel]] = dist[sel]
                 keep_owner = np.concatenate((keep_owner, rob[r[sel]]))
                 keep_pts = np.concatenate((keep_pts, p[sel]))
-        # remember every stride-th valid return of the current scans (within the reach)
-        beams = np.arange(0, sec.n_beams, self.params.stride)
-        sub = rr[:, beams]
+        # remember the current scans' returns near the edges of the view (within the reach)
+        sub = rr[:, sec.kept]
         valid = (sub >= self.min_range_m) & (sub < self.reach_m)  # nan compares False
         si, bi = valid.nonzero()
         if si.size:
             rv = sub[si, bi]
-            bearing = sec.angles[beams[bi]] + sth[si]
+            bearing = sec.kept_angles[bi] + sth[si]
             new = np.empty((si.size, 4))
             new[:, 0] = sx[si] + rv * np.cos(bearing)
             new[:, 1] = sy[si] + rv * np.sin(bearing)
@@ -275,13 +289,19 @@ class ObstacleMemory:
                                   mount=self.mount, max_obstacles=max_obstacles)
 
     def _from_an_opening(self, filled: FloatArray, angles: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """Each filled scan (a full circle) turned to start at its first beam without a
-        return, with its own angles (S, n + b): a wall that crosses the scan's first
-        beam is then one run, not two (two pieces of one wall meeting at a corner
+        """Each filled scan (a full circle) with returns on both sides of its first beam
+        turned to start at its first beam without a return, with its own angles
+        (S, n + b) (the others as they are): a wall that crosses the scan's first beam
+        is then one run, not two (two pieces of one wall meeting at a corner
         that is not there would each get an avoidance task, and the corner's, pulling
         sideways, would switch on and off)."""
+        ends = filled[:, [0, -1]]
+        joined = ((ends >= self.min_range_m) & (ends < self.reach_m)).all(axis=1)
+        if not np.count_nonzero(joined):
+            return filled, angles  # no scan has returns on both sides of its first beam
         no_return = ~((filled >= self.min_range_m) & (filled < self.reach_m))
         start = no_return.argmax(axis=1)  # 0 when every beam has a return
+        start[~joined] = 0  # a scan is turned only when it needs it, whatever the others
         if not np.count_nonzero(start):
             return filled, angles
         n = filled.shape[1]

@@ -159,7 +159,7 @@ def test_bounded_per_robot(path: list[tuple[float, float, float]]) -> None:
     mem = ObstacleMemory(1, REACH_M, params)
     walls = np.array([[0.5, -3.0, 0.5, 3.0], [-3.0, 0.6, 3.0, 0.6], [-0.9, -3.0, -0.9, 3.0]])
     blind_beams = math.ceil((2 * math.pi - (ANGLES[-1] - ANGLES[0])) / params.bin_rad - 1e-9)
-    bound = blind_beams + math.ceil(ANGLES.size / params.stride)
+    bound = blind_beams + math.ceil(ANGLES.size / params.stride)  # more than the edge beams
     for k, (x, y, th) in enumerate(path):
         step(mem, Pose(x, y, th), 0.1 * k, walls)
         assert mem.count(0) <= bound
