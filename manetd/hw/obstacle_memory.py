@@ -32,9 +32,10 @@ one into the same segments. The rules, per call:
 
 So a robot remembers at most ``blind_beams`` + (the edge beams / ``stride``) points
 (``blind_beams`` = the blind sector / ``bin_rad``: 120 for the URG's 240 degrees at
-1 degree; 114 edge beams at the defaults). A point enters the blind sector only through the robot's own motion: a
-robot standing still keeps nothing there, and an object that walks behind it on its
-own is not remembered where it went (its old points stay in view and are dropped).
+1 degree; 114 edge beams at the defaults). A point enters the blind sector only
+through the robot's own motion: a robot standing still keeps nothing there, and an
+object that walks behind it on its own is not remembered where it went (its old
+points stay in view and are dropped).
 
 World frame means the frame of the poses given (odometry or the EKF): a point is
 carried forward by the pose, exact when the pose is, and the travel bound limits what
