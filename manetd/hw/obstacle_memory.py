@@ -105,6 +105,8 @@ class _Sector:
         a = np.asarray(angles_rad, dtype=np.float64).ravel()
         if a.size == 0 or not np.isfinite(a).all():
             raise ValueError("obstacle memory: the beam angles must be finite and not empty")
+        self.given = angles_rad
+        """The array this layout was made from (the same array next time: no comparison)."""
         self.angles = a
         self.n_beams = a.size
         first, last = float(a[0]), float(a[-1])
@@ -123,8 +125,10 @@ class _Sector:
         self.kept_angles = a[self.kept]
 
     def same(self, angles_rad: FloatArray) -> bool:
+        if angles_rad is self.given:
+            return True
         a = np.asarray(angles_rad)
-        return a is self.angles or (a.size == self.n_beams and bool(np.array_equal(a.ravel(), self.angles)))
+        return a.size == self.n_beams and bool(np.array_equal(a.ravel(), self.angles))
 
 
 class ObstacleMemory:
@@ -285,7 +289,7 @@ class ObstacleMemory:
         the simulator (all robots of a tick) both call this."""
         filled, angles = self.fill(robots, ranges_m, angles_rad, poses, now_s)
         if self._sector is not None and self._sector.n_bins:
-            filled, angles = self._from_an_opening(filled, angles)
+            filled, angles = self._from_an_opening(filled, angles)  # (turns ``filled`` in place)
         return scans_to_obstacles(filled, angles, poses, self.reach_m, min_range_m=self.min_range_m,
                                   mount=self.mount, max_obstacles=max_obstacles)
 
@@ -306,6 +310,13 @@ class ObstacleMemory:
         if not np.count_nonzero(start):
             return filled, angles
         n = filled.shape[1]
-        idx = np.arange(n) + start[:, None]
-        idx[idx >= n] -= n
-        return np.take_along_axis(filled, idx, axis=1), angles[idx]
+        turned = np.empty((filled.shape[0], n))
+        turned[:] = angles
+        for j, k in enumerate(start.tolist()):  # a few rows: slices beat a fancy index
+            if k:
+                row = filled[j].copy()
+                filled[j, :n - k] = row[k:]
+                filled[j, n - k:] = row[:k]
+                turned[j, :n - k] = angles[k:]
+                turned[j, n - k:] = angles[:k]
+        return filled, turned
