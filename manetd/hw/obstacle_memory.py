@@ -179,7 +179,8 @@ class ObstacleMemory:
         return int(np.count_nonzero(self._owner == robot))
 
     def forget(self, robot: int) -> None:
-        """Drop everything remembered for ``robot`` (and its travelled path)."""
+        """Drop everything remembered for ``robot`` and its travelled path (its daemon
+        restarted: nothing of the old one survives)."""
         keep = self._owner != robot
         self._owner, self._pts = self._owner[keep], self._pts[keep]
         self._has_pose[robot] = False

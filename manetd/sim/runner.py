@@ -354,6 +354,7 @@ class Simulation:
             if until <= now and until > -math.inf:
                 self._dead_until[i] = -math.inf
                 self.controllers[i] = self._new_controller(i)
+                self._memory.forget(i)
         robots = [r.id for r in self.scenario.robots]
 
         def on_path_robot() -> str | None:

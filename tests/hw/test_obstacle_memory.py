@@ -101,6 +101,14 @@ def test_forgotten_after_max_travel() -> None:
     assert dist(obs, 0.0, 0.7) < 0.75
 
 
+def test_a_restarted_daemon_remembers_nothing() -> None:
+    mem = ObstacleMemory(1, REACH_M)
+    t = turn_away(mem)
+    mem.forget(0)
+    assert mem.count(0) == 0
+    assert dist(step(mem, Pose(0.0, 0.0, math.pi), t), 0.0, 0.0) == pytest.approx(1.0, abs=0.01)
+
+
 def test_a_remembered_point_back_in_view_is_dropped() -> None:
     """The wall is taken away while it is behind; facing its place again, the robot
     sees nothing there and the memory does not bring it back."""
