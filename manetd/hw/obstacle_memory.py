@@ -219,8 +219,9 @@ class ObstacleMemory:
         if not np.isfinite(pz).all():
             raise ValueError("obstacle memory: a pose is not finite")
         # travel: path length of the poses given (a robot's first pose starts it)
-        moved = np.hypot(pz[:, 0] - self._last_xy[rob, 0], pz[:, 1] - self._last_xy[rob, 1])
-        self._odometer[rob] += np.where(self._has_pose[rob], moved, 0.0)
+        last = self._last_xy[rob]
+        moved = np.hypot(pz[:, 0] - last[:, 0], pz[:, 1] - last[:, 1])
+        self._odometer[rob] += moved * self._has_pose[rob]
         self._last_xy[rob] = pz[:, :2]
         self._has_pose[rob] = True
         m = self.mount
@@ -239,11 +240,15 @@ class ObstacleMemory:
         owner, pts = self._owner, self._pts
         row = row_of[owner]
         mine = row >= 0
-        others = ~mine
-        keep_owner, keep_pts = owner[others], pts[others]
-        if nb and np.count_nonzero(mine):
-            r = row[mine]
-            p = pts[mine]
+        n_mine = int(np.count_nonzero(mine))
+        if n_mine == mine.size:  # every robot with points scanned (the simulator's usual tick)
+            keep_owner, keep_pts = owner[:0], pts[:0]
+            r, p = row, pts
+        else:
+            others = ~mine
+            keep_owner, keep_pts = owner[others], pts[others]
+            r, p = row[mine], pts[mine]
+        if nb and n_mine:
             dx = p[:, 0] - sx[r]
             dy = p[:, 1] - sy[r]
             dist = np.hypot(dx, dy)
@@ -256,7 +261,8 @@ class ObstacleMemory:
                 r, p, dist = r[ok], p[ok], dist[ok]
                 b = np.minimum((rel[ok] / sec.bin).astype(np.intp), nb - 1)
                 key = r * nb + b
-                order = np.lexsort((dist, key))  # by pseudo-beam, closest first
+                # by pseudo-beam, closest first (dist / reach < 1: one float sort, no lexsort)
+                order = (key + dist * (1.0 / self.reach_m)).argsort()
                 k = key[order]
                 first = np.ones(k.size, dtype=bool)
                 first[1:] = k[1:] != k[:-1]
