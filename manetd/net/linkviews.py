@@ -142,6 +142,14 @@ def _number(v: Any) -> float | None:
     return float(v)
 
 
+def olsr_observation(lq: float, nlq: float) -> LinkObservation:
+    """An olsrd link entry's figures from its LQ and NLQ (0..1): the etx_ff cost
+    ``1 / (LQ * NLQ)``, infinite when either is 0 (the simulator's routing model, which
+    has no jsoninfo to ask)."""
+    product = lq * nlq
+    return LinkObservation(lq=lq, nlq=nlq, etx=1.0 / product if product > 0.0 else math.inf)
+
+
 # --- babeld local interface ----------------------------------------------------------------------
 
 

@@ -6,12 +6,14 @@ A thin loop; every tick of ``tick_s`` (s):
 2. the routing model advances (hellos, TCs, expiries, tables);
 3. the agent's telemetry packets due are forwarded hop by hop;
 4. every node's :class:`~manetd.mission.brain.Brain` steps with its pose, its own
-   routing view, the messages delivered to it and (robots and agent) the obstacles
+   routing view, the messages delivered to it, (robots and agent) the obstacles
    from its last laser scan through :func:`manetd.hw.obstacles.scan_to_obstacles`
    (all scans of the tick at once by :func:`~manetd.hw.obstacles.scans_to_obstacles`),
    the sector behind the laser filled from its recent scans by
-   :class:`~manetd.hw.obstacle_memory.ObstacleMemory`, exactly as the daemon feeds it;
-   its outbox goes on the air;
+   :class:`~manetd.hw.obstacle_memory.ObstacleMemory`, and the routing model's link
+   figures (``link_obs``: LQ, NLQ, ETX of its link entries with the ``etx`` metric,
+   read every ``LINK_POLL_S`` as the daemon polls olsrd's jsoninfo; none with
+   ``hop_count``), exactly as the daemon feeds it; its outbox goes on the air;
 5. the point velocity becomes wheel speeds through
    :func:`manetd.control.unicycle.point_velocity_to_wheels` (as on a robot) and
    the world moves; nodes that are not mobile ignore the command.
@@ -38,7 +40,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from itertools import starmap
 from typing import Any, Protocol
@@ -50,7 +52,10 @@ from manetd.geometry import Obstacle, Pose
 from manetd.hw.obstacle_memory import ObstacleMemory
 from manetd.loc.params import LocParams
 from manetd.mission.brain import Brain, BrainInputs
+from manetd.mission.linkquality import NO_LINK_OBS, LinkObservation
+from manetd.mission.messages import NodeId
 from manetd.mission.role import Role
+from manetd.net.linkviews import olsr_observation
 from manetd.sim.faults import Fault, FaultSchedule, Wait, fault_target
 from manetd.sim.laser import LaserModel
 from manetd.sim.localization import NodeLocalizer
@@ -71,6 +76,9 @@ physics, EKF prediction and update with the error figures (``localization``)."""
 
 
 STOP_AFTER_KILL_S = 0.5
+LINK_POLL_S = 1.0
+"""The routing model's link figures reach the Brains this often (s), as the daemon's
+``LinkReader`` polls olsrd's jsoninfo."""
 """A killed daemon's wheels stop this long (s) after its last command: manetd's own
 motor watchdog dies with it, the service's ``ExecStopPost`` stop command (systemd runs
 it however the process ended) puts zero speed on the wire."""
@@ -200,6 +208,8 @@ class Simulation:
                         scn.odometry.sigma_dist_1m_m, scn.odometry.sigma_scale,
                         scn.odometry.sigma_wheel_mismatch)
         self._obstacles: list[Sequence[Obstacle]] = [() for _ in self.ids]
+        self._link_obs: list[Mapping[NodeId, LinkObservation]] = [NO_LINK_OBS for _ in self.ids]
+        self._next_link_poll_s = -math.inf
         self._obstacle_range_m = scn.laser.obstacle_range_m
         # what each robot's recent scans saw, for its laser's blind sector (as the daemon)
         self._memory = ObstacleMemory(len(self.ids), self._obstacle_range_m)
@@ -292,6 +302,10 @@ class Simulation:
                 self._next_scan[i] = now + laser_period
                 self._obstacles[i] = found[k]
             st["obstacles"] += clock() - ta
+        if now + 1e-9 >= self._next_link_poll_s:
+            self._next_link_poll_s = now + LINK_POLL_S
+            self._link_obs = [{n: olsr_observation(*f) for n, f in routes.link_quality(nid).items()}
+                              or NO_LINK_OBS for nid in self.ids]
         for i, ctl in enumerate(self.controllers):
             nid = self.ids[i]
             pose = poses[i]
@@ -302,7 +316,7 @@ class Simulation:
                 continue
             ta = clock()
             out = ctl.step(now, BrainInputs(pose, routes.route_view(nid), bus.take(i),
-                                            self._obstacles[i]))
+                                            self._obstacles[i], self._link_obs[i]))
             tb = clock()
             st["brain"] += tb - ta
             bus.send(i, out.outbox)
