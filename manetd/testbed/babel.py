@@ -20,8 +20,15 @@ def babeld_path() -> str:
     return path
 
 
+def babeld_socket(run_dir: Path, node: str) -> Path:
+    """The Unix socket of ``node``'s babeld local interface (``local-path``): its link
+    costs, which that node's manetd reads like a robot's (``mesh.link_quality``)."""
+    return run_dir / f"babeld-{node}.sock"
+
+
 def babeld_command(mesh: Mesh, node: str, run_dir: Path, hello_s: float) -> list[str]:
-    """The babeld command line for ``node``: own /32 only, wireless link costs.
+    """The babeld command line for ``node``: own /32 only, wireless link costs, the
+    local interface on :func:`babeld_socket`.
 
     ``smoothing-half-life 0``: no metric smoothing, so a route whose link stopped
     carrying hellos is replaced as soon as its cost rises (about 1 s with 0.2 s
@@ -35,6 +42,7 @@ def babeld_command(mesh: Mesh, node: str, run_dir: Path, hello_s: float) -> list
         "-I", f"{base}.pid", "-S", f"{base}.state", "-L", f"{base}.log",
         "-C", f"default type wireless hello-interval {hello_s:g}",
         "-C", "smoothing-half-life 0",
+        "-C", f"local-path {babeld_socket(run_dir, node)}",
         "-C", f"redistribute local ip {addr}/32 allow",
         "-C", "redistribute local deny",
         "-C", "redistribute deny",

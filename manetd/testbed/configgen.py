@@ -54,12 +54,14 @@ def brain_section(loaded: LoadedScenario) -> dict[str, Any]:
 def daemon_config(loaded: LoadedScenario, node: str, roster: dict[str, str], key_file: Path,
                   status_socket: Path, urg_port: str | None, khepera_port: str | None,
                   start: tuple[float, float, float], control_rate_hz: float = 20.0,
-                  state_file: Path | None = None) -> dict[str, Any]:
+                  state_file: Path | None = None, babeld_socket: Path | None = None) -> dict[str, Any]:
     """The ``manetd run`` configuration of ``node`` (a dict ready for YAML).
 
     ``roster``: node id -> mesh address; ``urg_port`` / ``khepera_port``: the fakes'
     pty paths (None on the base); ``start``: the pose odometry starts from (m, rad);
-    ``state_file``: where the daemon keeps its pose across restarts (None: not kept).
+    ``state_file``: where the daemon keeps its pose across restarts (None: not kept);
+    ``babeld_socket``: its babeld's local interface, read for link costs (None: none;
+    the emulated links are not wireless, so no signal levels either).
     """
     scn = loaded.scenario
     kind = node_kind(loaded, node)
@@ -69,7 +71,9 @@ def daemon_config(loaded: LoadedScenario, node: str, roster: dict[str, str], key
         "node": {"id": node, "kind": kind},
         "team": {"base": scn.base.id, "agent": scn.agent.id, "roster": dict(roster)},
         "mesh": {"interface": MESH_IF,
-                 "routing": {"source": "netlink", "daemon": "babeld", "protocol": BABEL_PROTO}},
+                 "routing": {"source": "netlink", "daemon": "babeld", "protocol": BABEL_PROTO},
+                 "link_quality": {"source": "none"} if babeld_socket is None else
+                 {"babeld_local": str(babeld_socket), "signal": False}},
         "beacons": {"port": BEACON_PORT, "key_file": str(key_file)},
         "control": {"rate_hz": control_rate_hz},
         "drive": drive,

@@ -46,7 +46,7 @@ from manetd.sim.faults import Fault, FaultSchedule, Wait, fault_target
 from manetd.sim.scenario import LoadedScenario
 from manetd.sim.trace import Trace
 from manetd.status import StatusError, query_status
-from manetd.testbed.babel import BABEL_PROTO, babeld_command
+from manetd.testbed.babel import BABEL_PROTO, babeld_command, babeld_socket
 from manetd.testbed.configgen import daemon_config, node_kind, write_config, write_team_key
 from manetd.testbed.linkemu import LinkEmulator
 from manetd.testbed.netns import Mesh, TestbedError, sh
@@ -320,7 +320,7 @@ class TestbedRun:
                             self.world.urg_port(node) if mobile else None,
                             self.world.khepera_port(node) if mobile else None,
                             (pose.x_m, pose.y_m, pose.theta_rad),
-                            state_file=state / f"{node}.json")
+                            state_file=state / f"{node}.json", babeld_socket=babeld_socket(self.work, node))
         return write_config(self.work / f"manetd-{node}.yaml", cfg)
 
     def restart_manetd(self, node: str) -> None:

@@ -11,6 +11,7 @@ import pytest
 from manetd.config import load_config
 from manetd.net.beacons import load_team_key
 from manetd.sim.scenario import load_scenario
+from manetd.testbed.babel import babeld_socket
 from manetd.testbed.configgen import daemon_config, write_config, write_team_key
 
 SCENARIOS = Path(__file__).resolve().parents[2] / "configs" / "scenarios"
@@ -31,8 +32,12 @@ def test_every_node_config_validates(name: str, tmp_path: Path) -> None:
         cfg = daemon_config(loaded, n, roster, key, tmp_path / f"{n}.sock",
                             f"/dev/pts/{n}-urg" if robot else None,
                             f"/dev/pts/{n}-k3" if robot else None, (p.x_m, p.y_m, p.theta_rad),
-                            state_file=tmp_path / "state" / f"{n}.json")
+                            state_file=tmp_path / "state" / f"{n}.json",
+                            babeld_socket=babeld_socket(tmp_path, n))
         dc = load_config(write_config(tmp_path / f"{n}.yaml", cfg))
+        # its manetd reads its own babeld's local interface (babeld_command opens it there)
+        assert dc.mesh.link_quality.babeld_local == str(babeld_socket(tmp_path, n))
+        assert not dc.mesh.link_quality.signal  # veth pairs have no radio
         assert dc.node.id == n
         assert dc.team.roster == roster
         assert dc.own_address == roster[n]
