@@ -25,6 +25,11 @@ mesh:
     daemon: olsrd
     table: 254                 # olsrd RtTable (main)
     protocol: 100              # olsrd RtProto (configs/olsrd.conf): never 3 (boot)
+  link_quality:                # the daemon's link figures for the Brain (polled at 1 Hz)
+    source: routing            # olsrd jsoninfo (LQ, NLQ, ETX) or babeld's local interface
+    olsrd_jsoninfo: 127.0.0.1:9090
+    babeld_local: "[::1]:33123"  # configs/babeld.conf local-port
+    signal: true               # nl80211 signal level per station on mesh.interface
 
 beacons:
   port: 7070

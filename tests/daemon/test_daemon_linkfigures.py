@@ -207,3 +207,15 @@ async def until(cond: Callable[[], bool], timeout_s: float = 5.0) -> None:
     while not cond():
         assert time.monotonic() < t_end, "condition not met in time"
         await asyncio.sleep(0.02)
+
+
+def test_a_bad_endpoint_or_period_is_a_config_error_naming_the_key(short_tmp: Path) -> None:
+    from manetd.yamlconf import ConfigError
+
+    for lq, key in [({"babeld_local": "localhost"}, "mesh.link_quality.babeld_local"),
+                    ({"olsrd_jsoninfo": "h:0"}, "mesh.link_quality.olsrd_jsoninfo"),
+                    ({"poll_interval_s": 0}, "mesh.link_quality.poll_interval_s"),
+                    ({"timeout_s": 1e9}, "mesh.link_quality.timeout_s"),
+                    ({"source": "olsrd"}, "mesh.link_quality.source")]:
+        with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
+            make_config(short_tmp, mesh={"link_quality": lq})
