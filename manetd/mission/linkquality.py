@@ -76,8 +76,10 @@ class _Link:
         self.span = 1
         """Beacon periods the mask covers (at most the window)."""
         self.heard = 1
-        self.tx: float | None = None
-        """Its latest figure for our beacons (0..1), None if it never reported us."""
+        """Beacons heard, counted until the window has filled and it is measured (then
+        ``window + 1`` for good)."""
+        self.tx: int | None = None
+        """Its latest figure for our beacons (0..LQ_SCALE), None if it never reported us."""
         self.tx_s = now_s
 
 
@@ -153,8 +155,8 @@ class LinkEstimate:
     tx: float | None
     quality: float | None
     etx: float | None
-    heard: int
-    """Beacons of it heard since it was first heard."""
+    measured: bool
+    """``lq_min_beacons`` of its beacons heard (before that, every figure is None)."""
 
 
 class LinkQualityTable:
@@ -193,6 +195,11 @@ class LinkQualityTable:
         self.reports_per_beacon = reports_per_beacon
         self._inv_period = 1.0 / beacon_period_s
         self._full = (1 << window) - 1
+        self._steady = window + 1
+        """``heard`` of a link whose window is full and that is measured: counting is over."""
+        self._pct = [[round(k * LQ_SCALE / span) if span else 0 for k in range(span + 1)]
+                     for span in range(window + 1)]
+        """[span][heard]: heard / span in percent, rounded (the report's figures)."""
         self._window_s = window * beacon_period_s
         self._links: dict[NodeId, _Link] = {}
         self._turn = 0
@@ -223,22 +230,22 @@ class LinkQualityTable:
             d = (seq - e.seq) % BEACON_SEQ_MODULUS
             if 0 < d <= late + SEQ_SLACK and late < _WRAP_LATE:  # the common case
                 e.mask = ((e.mask << d) | 1) & self._full
-                span = e.span
-                if span < self.window:
-                    e.span = span + d if span + d < self.window else self.window
+                if e.heard < self._steady:  # until the window is full and the link measured
+                    e.span = min(e.span + d, self.window)
+                    e.heard = self._steady if e.span == self.window and e.heard >= self.min_beacons \
+                        else e.heard + 1
             elif d == 0 and late < _WRAP_LATE:
                 self.duplicates += 1
                 return
             else:
                 self._resync(e, late)
-            e.heard += 1
             e.seq = seq
             e.rx_s = now_s
         ids = b.lq_ids
         if ids:
             me = self.self_id
             if me in ids:
-                e.tx = b.lq_rx[ids.index(me)] * _INV_SCALE
+                e.tx = b.lq_rx[ids.index(me)]
                 e.tx_s = now_s
 
     def _resync(self, e: _Link, late: float) -> None:
@@ -246,13 +253,13 @@ class LinkQualityTable:
         enough for it to wrap, start afresh; else the sender restarted, and the time
         says how many beacons were missed."""
         if late >= _WRAP_LATE:
-            e.mask = e.span = 1
-            e.heard = 0
+            e.mask = e.span = e.heard = 1
             return
         self.restarts += 1
         d = max(1, round(late))
         e.mask = ((e.mask << d) | 1) & self._full
         e.span = min(self.window, e.span + d)
+        e.heard = min(e.heard + 1, self._steady)
 
     def _add(self, sender: NodeId, seq: int, now_s: float) -> _Link:
         links = self._links
@@ -288,7 +295,7 @@ class LinkQualityTable:
         e = self._links.get(node) if node is not None else None
         if e is None or e.tx is None:
             return None
-        return e.tx if now_s - e.tx_s <= self._window_s else 0.0
+        return e.tx * _INV_SCALE if now_s - e.tx_s <= self._window_s else 0.0
 
     def quality(self, node: NodeId | None, now_s: float) -> float | None:
         """``d_f * d_r`` (0..1): the chance a frame and its reply both get through; None
@@ -312,7 +319,8 @@ class LinkQualityTable:
             return None
         q = self.quality(node, now_s)
         return LinkEstimate(node, self.rx_ratio(node, now_s), self.tx_ratio(node, now_s), q,
-                            None if q is None else (1.0 / q if q > 0.0 else math.inf), e.heard)
+                            None if q is None else (1.0 / q if q > 0.0 else math.inf),
+                            e.heard >= self.min_beacons)
 
     def nodes(self) -> Iterator[NodeId]:
         """Neighbours remembered, in the order first heard."""
@@ -325,13 +333,15 @@ class LinkQualityTable:
         limit = now_s - self._window_s
         due = now_s - 2.0 * self.beacon_period_s  # heard since: no beacon overdue yet
         need = self.min_beacons
+        pct = self._pct
         ids: list[NodeId] = []
         rx: list[int] = []
+        add_id, add_rx = ids.append, rx.append
         for node, e in self._links.items():
-            if e.rx_s >= limit and e.heard >= need:
-                ids.append(node)
-                rx.append(round(e.mask.bit_count() * LQ_SCALE / e.span) if e.rx_s > due
-                          else round(self._rx(e, now_s) * LQ_SCALE))
+            t = e.rx_s
+            if t >= limit and e.heard >= need:
+                add_id(node)
+                add_rx(pct[e.span][e.mask.bit_count()] if t > due else round(self._rx(e, now_s) * LQ_SCALE))
         k = self.reports_per_beacon
         n = len(ids)
         if n <= k:
@@ -341,14 +351,14 @@ class LinkQualityTable:
         pick = [(start + i) % n for i in range(k)]
         return tuple(ids[i] for i in pick), tuple(rx[i] for i in pick)
 
-    def snapshot(self, now_s: float) -> dict[str, dict[str, float | int | None]]:
-        """JSON-able links by neighbour (``rx``, ``tx``, ``quality``, ``etx``, ``heard``)
-        and the counters, for ``manetd status``."""
-        out: dict[str, dict[str, float | int | None]] = {}
+    def snapshot(self, now_s: float) -> dict[str, dict[str, float | bool | None]]:
+        """JSON-able links by neighbour (``rx``, ``tx``, ``quality``, ``etx``, ``measured``;
+        an infinite ETX as None), for ``manetd status``."""
+        out: dict[str, dict[str, float | bool | None]] = {}
         for node in self._links:
             est = self.estimate(node, now_s)
             assert est is not None
             etx = est.etx if est.etx is None or math.isfinite(est.etx) else None
             out[node] = {"rx": est.rx, "tx": est.tx, "quality": est.quality, "etx": etx,
-                         "heard": est.heard}
+                         "measured": est.measured}
         return out
