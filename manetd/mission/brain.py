@@ -37,9 +37,11 @@ from manetd.control.tasks import Task, distance_task, equal_distance_task, goal_
 from manetd.control.unicycle import saturate
 from manetd.geometry import Obstacle, Pose
 from manetd.mission.help import HelpRequester, HelpResponder
+from manetd.mission.linkprior import LinkPrior, Segment
 from manetd.mission.linkquality import NO_LINK_OBS, LinkObservation, LinkQualityTable
 from manetd.mission.messages import (
     BEACON_SEQ_MODULUS,
+    LQ_SCALE,
     Beacon,
     HelpAssign,
     HelpOffer,
@@ -157,11 +159,15 @@ class Brain:
         Gains, thresholds, timeouts and rates.
     waypoints:
         The agent's waypoints (m), visited in order then back; ignored otherwise.
+    walls:
+        The known map's walls ``(x1, y1, x2, y2)`` (m), for the link prior and relay
+        placement (:mod:`manetd.mission.linkprior`); none: links judged in free space.
     """
 
     def __init__(
         self, node_id: NodeId, kind: Literal["base", "agent", "robot"], base_id: NodeId, agent_id: NodeId,
         params: BrainParams, waypoints: Sequence[tuple[float, float]] = (),
+        walls: Sequence[Segment] = (),
     ) -> None:
         if kind not in ("base", "agent", "robot"):
             raise ValueError(f"Brain: kind must be 'base', 'agent' or 'robot', got {kind!r}")
@@ -187,6 +193,10 @@ class Brain:
         self._robot_avoid = AvoidanceParams(params.robot_threshold_m, params.robot_d_safe_m,
                                             params.avoid_gain_per_s)
         self.table = NeighbourTable(params.neighbour_timeout_s, params.max_known_nodes)
+        self._aware = params.link_awareness == "quality"
+        self.prior = LinkPrior(walls if self._aware else (), params.prior_wall_loss_db,
+                               params.prior_path_loss_exponent, params.relay_corner_offset_m)
+        """The known map's walls as a link prior (none with ``link_awareness: distance``)."""
         self.links = LinkQualityTable(node_id, params.beacon_period_s, params.lq_window,
                                       params.lq_min_beacons, params.max_known_nodes,
                                       params.lq_reports_per_beacon)
@@ -540,16 +550,30 @@ class Brain:
             self._wait_since_s = None
             return False
         bx, by = b.x_m, b.y_m
-        d = _hypot(bx - px, by - py)
+        here, there = (px, py), (bx, by)
+        d = self._length(here, there)
+        gd = _hypot(goal[0] - px, goal[1] - py)
+        if self.prior.walls and gd > 0.0:  # the link a little farther on: before a corner
+            k = min(p.wait_lookahead_m, gd) / gd
+            d = max(d, self._length((px + k * (goal[0] - px), py + k * (goal[1] - py)), there))
         hold = p.hold_fraction * p.r_max_m
         if was_waiting:
             hold -= _WAIT_HYSTERESIS * p.r_max_m
-        if d <= hold or _hypot(bx - goal[0], by - goal[1]) <= d or not self._team_heard():
+        q = self._quality(pred, now_s)
+        weak = q is not None and q < p.lq_hold + (_WAIT_HYSTERESIS if was_waiting else 0.0)
+        if ((d <= hold and not weak) or _hypot(bx - goal[0], by - goal[1]) <= _hypot(bx - px, by - py)
+                or not self._team_heard()):
             self._ready_since_s = None
             self._going_on = None
             self._wait_since_s = None
             return False
+        # a relay is ready within reach of both ends to let the agent go on, and stays
+        # ready within the hold distance (measured link quality): the agent then goes
+        # on until the routing daemon hands its traffic over, which under ETX and a good
+        # radio is well past the reach
         reach = p.help_release_fraction * p.r_max_m
+        if self._aware and self._going_on == pred:
+            reach = p.hold_fraction * p.r_max_m
         ready = False
         for e in self.table.fresh_entries(now_s):
             c = e.beacon
@@ -557,8 +581,7 @@ class Brain:
                     or c.hop_to_base is None or c.hop_to_base == self.node_id
                     or routes.first_hop(c.sender) != c.sender):
                 continue
-            cx, cy = e.xy
-            if _hypot(cx - px, cy - py) <= reach and _hypot(cx - bx, cy - by) <= reach:
+            if self._relay_ready(e.xy, c, here, there, pred, reach, now_s):
                 ready = True
                 break
         if ready:
@@ -579,6 +602,25 @@ class Brain:
             self._wait_since_s = None
             self._end_outbound("no_relay")
             return False
+        return True
+
+    def _relay_ready(self, xy: tuple[float, float], c: Beacon, here: tuple[float, float],
+                     there: tuple[float, float], pred: NodeId, reach: float, now_s: float) -> bool:
+        """Whether the robot of beacon ``c`` at ``xy`` can relay between the agent at
+        ``here`` and its predecessor ``pred`` at ``there`` (m): both links within
+        ``reach`` (effective distance) and, where measured, of quality ``lq_ready`` or
+        better: the agent's own measure of its link to the robot, and the robot's
+        report of the predecessor's beacons (one direction, squared)."""
+        if self._length(here, xy) > reach or self._length(xy, there) > reach:
+            return False
+        lq = self.params.lq_ready
+        q = self._quality(c.sender, now_s)
+        if q is not None and q < lq:
+            return False
+        if self._aware and pred in c.lq_ids:
+            rx = c.lq_rx[c.lq_ids.index(pred)] / LQ_SCALE
+            if rx * rx < lq:
+                return False
         return True
 
     def _team_heard(self) -> bool:
@@ -692,7 +734,8 @@ class Brain:
                     self._successor = self.path.successor
                     self._target = goal
                     if goal is not None:
-                        tasks.append(goal_task(px, py, goal[0], goal[1], p.goal_gain_per_s))
+                        way = self.prior.via((px, py), goal)
+                        tasks.append(goal_task(px, py, way[0], way[1], p.goal_gain_per_s))
                     self._poll_help(now_s, px, py, None, None, out, on_path=False)
                     return
 
@@ -705,7 +748,7 @@ class Brain:
             pp = table.last_position(pred)
             sp = table.last_position(succ)
             if pp is not None and sp is not None:
-                self._hold_task(px, py, pp, tasks)
+                self._hold_task(px, py, pp, tasks, pred, now_s)
                 self._bisector_tasks(px, py, pp, sp, tasks)
             else:
                 self._target = None
@@ -735,15 +778,36 @@ class Brain:
                 # joined it, and a helper left at the old midpoint would offer the
                 # routing daemon a route as short as the new one but at its range limit
                 ap, bp = cur
-            if ap is not None and bp is not None:
-                goal = (0.5 * (ap[0] + bp[0]), 0.5 * (ap[1] + bp[1]))
-            else:
-                goal = (a.x_m, a.y_m)
+            # the midpoint, or a corner that sees both ends
+            goal = self.prior.relay_point(ap, bp) if ap is not None and bp is not None else (a.x_m, a.y_m)
             self._target = goal
-            tasks.append(goal_task(px, py, goal[0], goal[1], p.goal_gain_per_s))
+            way = self.prior.via((px, py), goal)
+            tasks.append(goal_task(px, py, way[0], way[1], p.goal_gain_per_s))
             return
         self.role = Role.OFF_PATH
         self._off_path(now_s, px, py, tasks)
+
+    def _agent_waits_on_me(self, now_s: float) -> bool:
+        """The agent is this node's successor and beacons that it waits: it judged
+        their link stretched (a little farther on its way, through the map's walls),
+        so the link asks for help whatever this end measures of it."""
+        if not self._aware or self._successor != self.agent_id:
+            return False
+        b = self.table.fresh(self.agent_id, now_s)
+        return b is not None and b.role is Role.AGENT_WAITING
+
+    def _length(self, a: tuple[float, float], b: tuple[float, float]) -> float:
+        """A link's length (m) for the distance rules: the effective distance through
+        the known map's walls (plain distance without a map or with
+        ``link_awareness: distance``)."""
+        return self.prior.effective_distance(a, b)
+
+    def _quality(self, node: NodeId | None, now_s: float) -> float | None:
+        """The measured quality of the link to ``node`` (d_f * d_r), None while not
+        measured (or with ``link_awareness: distance``)."""
+        if not self._aware or node is None:
+            return None
+        return self.links.quality(node, now_s)
 
     def _agent_link(self, now_s: float) -> tuple[tuple[float, float], tuple[float, float]] | None:
         """Positions (m) of the agent's predecessor and of the agent, from the agent's
@@ -755,22 +819,46 @@ class Brain:
         pp = self.table.last_position(ab.predecessor)
         return None if pp is None else (pp, (ab.x_m, ab.y_m))
 
-    def _hold_task(self, px: float, py: float, pred: tuple[float, float], tasks: list[Task]) -> None:
-        """Farther than ``hold_fraction * r_max_m`` from the predecessor at ``pred`` (m):
-        back to that distance, above everything else but avoidance. A relay that follows
-        the agent would otherwise stretch its own link to the predecessor, and the
-        chain would break where no helper waits."""
+    def _hold_task(self, px: float, py: float, pred: tuple[float, float], tasks: list[Task],
+                   pred_id: NodeId | None = None, now_s: float = 0.0) -> None:
+        """Farther than ``hold_fraction * r_max_m`` from the predecessor at ``pred`` (m)
+        (effective distance: through the map's walls), or on a link to it
+        (``pred_id``) measured below ``lq_hold``: back towards it, above everything
+        else but avoidance. A relay that follows the agent would otherwise stretch its
+        own link to the predecessor, and the chain would break where no helper waits.
+
+        The task is the distance task ``sigma = |p - p_pred|``, ``J = r_hat^T``, with the
+        desired distance the Euclidean length whose effective distance is the hold
+        (``hold * d / d_eff``), or, on a weak measured link, 1 m closer than now
+        (``quality hold``: it pulls the relay in until the link is measured good)."""
         p = self.params
         hold = p.hold_fraction * p.r_max_m
-        if _hypot(px - pred[0], py - pred[1]) > hold:
-            tasks.append(distance_task(px, py, pred[0], pred[1], hold, p.goal_gain_per_s, name="hold"))
+        d = _hypot(px - pred[0], py - pred[1])
+        de = self._length((px, py), pred)
+        want = math.inf
+        if de > hold:
+            want = hold * d / de
+        q = self._quality(pred_id, now_s)
+        if q is not None and q < p.lq_hold:
+            want = min(want, max(d - 1.0, 0.5 * hold * d / max(de, 1e-9)))
+        if want < d:
+            name = "hold" if want == hold * d / max(de, 1e-9) else "quality_hold"
+            tasks.append(distance_task(px, py, pred[0], pred[1], want, p.goal_gain_per_s, name=name))
 
     def _bisector_tasks(self, px: float, py: float, p1: tuple[float, float], p2: tuple[float, float],
                         tasks: list[Task]) -> None:
-        """Equal distance from ``p1`` and ``p2`` (priority 1), on their line (priority 2)."""
+        """Equal distance from ``p1`` and ``p2`` (priority 1), on their line (priority 2);
+        when the known map puts a wall between their midpoint and either end, to the
+        corner that sees both instead (:meth:`LinkPrior.relay_point`: the ``los_point``
+        goal task, ``J = I``)."""
         p = self.params
         mid = (0.5 * (p1[0] + p2[0]), 0.5 * (p1[1] + p2[1]))
-        self._target = mid
+        spot = self.prior.relay_point(p1, p2)
+        self._target = spot
+        if spot != mid:
+            way = self.prior.via((px, py), spot)
+            tasks.append(goal_task(px, py, way[0], way[1], p.goal_gain_per_s, "los_point"))
+            return
         if _hypot(p1[0] - p2[0], p1[1] - p2[1]) < _MIN_SEPARATION_M:
             tasks.append(goal_task(px, py, mid[0], mid[1], p.goal_gain_per_s))
             return
@@ -811,7 +899,7 @@ class Brain:
             if pa is not None and pb is not None and ra != rb:
                 hb = table.last_position(hop_base)
                 if hb is not None:
-                    self._hold_task(px, py, hb, tasks)
+                    self._hold_task(px, py, hb, tasks, hop_base, now_s)
                 self._bisector_tasks(px, py, pa, pb, tasks)
                 return
         self._target = (px, py)
@@ -832,17 +920,23 @@ class Brain:
         """
         p = self.params
         req = self.requester
-        dp = _hypot(pp[0] - px, pp[1] - py) if pp is not None else 0.0
-        ds = _hypot(sp[0] - px, sp[1] - py) if sp is not None else 0.0
+        me = (px, py)
+        dp = self._length(me, pp) if pp is not None else 0.0
+        ds = self._length(me, sp) if sp is not None else 0.0
         longest = max(dp, ds)
         limit = p.help_fraction * p.r_max_m
         # a link to the agent that broke lately (the agent said it was cut off) asks for
-        # help at any length: walls, not distance, may be what breaks it
-        weak = (self._successor == self.agent_id and sp is not None
-                and now_s - self._agent_cut_s <= p.weak_link_memory_s)
-        # the predecessor's link asks only beyond the hold distance, which relays keep
-        # (_hold_task): a helper waiting there would never be routed through
-        if on_path and req.state == "idle" and (ds > limit or weak or dp > p.hold_fraction * p.r_max_m):
+        # help at any length: walls, not distance, may be what breaks it; so does a
+        # link measured weak
+        qs = self._quality(self._successor, now_s) if sp is not None else None
+        qp = self._quality(self._predecessor, now_s) if pp is not None else None
+        weak = ((self._successor == self.agent_id and sp is not None
+                 and now_s - self._agent_cut_s <= p.weak_link_memory_s)
+                or (qs is not None and qs < p.lq_help) or self._agent_waits_on_me(now_s))
+        # the predecessor's link asks only beyond the hold distance (or quality), which
+        # relays keep (_hold_task): a helper waiting there would never be routed through
+        pred_weak = dp > p.hold_fraction * p.r_max_m or (qp is not None and qp < p.lq_hold)
+        if on_path and req.state == "idle" and (ds > limit or weak or pred_weak):
             # the successor's link first: it is nearer the agent
             rank = len(self.path.last_hops)
             if ds > limit or weak:
@@ -850,12 +944,12 @@ class Brain:
             else:
                 other, op, rank = self._predecessor, pp, rank + 1
             if other is not None and op is not None:
-                me = self.node_id
+                nid = self.node_id
                 cands = [e.beacon.sender for e in self.table.fresh_entries(now_s)
                          if e.beacon.role in _ASKABLE and e.beacon.sender not in
-                         (me, self.base_id, self.agent_id)]
-                mid = (0.5 * (px + op[0]), 0.5 * (py + op[1]))
-                for dest, msg in req.start(now_s, me, other, mid, cands, rank):
+                         (nid, self.base_id, self.agent_id)]
+                mid = self.prior.relay_point(me, op)
+                for dest, msg in req.start(now_s, nid, other, mid, cands, rank):
                     self._send(out, dest, msg)
             return
         if req.state == "idle":
@@ -864,9 +958,12 @@ class Brain:
         if req.link is not None:
             far = self.table.last_position(req.link[1])
             if far is not None:
-                cur_mid = (0.5 * (px + far[0]), 0.5 * (py + far[1]))
+                cur_mid = self.prior.relay_point(me, far)
                 if not on_path:
-                    longest = _hypot(far[0] - px, far[1] - py)
+                    longest = self._length(me, far)
+            q = self._quality(req.link[1], now_s)
+            if q is not None and q < p.lq_release:
+                weak = True  # not released before the link is measured good again
         helper_b = self.table.fresh(req.helper, now_s)
         helper_on_path = helper_b is not None and helper_b.on_path
         res = req.poll(now_s, cur_mid, None if helper_b is None else helper_b.role, helper_on_path,

@@ -12,6 +12,13 @@ from typing import Literal
 
 from manetd.yamlconf import ConfigError
 
+LinkAwareness = Literal["quality", "distance"]
+"""What the Brain judges links by. ``quality`` (default): measured link quality
+(:mod:`manetd.mission.linkquality`) and the known map (walls make a link count as
+longer: :mod:`manetd.mission.linkprior`; relays stand where they see both ends), with
+distance as the prior of links not measured yet. ``distance``: Euclidean distance
+only, as in the seed paper (kept for comparisons)."""
+
 OffPathPolicy = Literal["agent_link", "base_first_node", "between_first_hops"]
 """How an off-path robot stays ready (DESIGN.md: the seed paper's two policies, and a
 third for hop-count routing).
@@ -54,7 +61,7 @@ class BrainParams:
         default=5.0, metadata=_pos("a robot this long within help_release_fraction * r_max_m of both "
                                    "ends of the agent's stretched link lets the agent go on", "s"))
     agent_wait_timeout_s: float = field(
-        default=120.0, metadata=_pos("the agent waits at most this long at the hold for a relay, then "
+        default=180.0, metadata=_pos("the agent waits at most this long at the hold for a relay, then "
                                      "ends its outbound leg and comes back (no_relay)", "s"))
     agent_max_link_losses: int = field(
         default=3, metadata={"gt": 0, "doc": "the agent's outbound leg ends (link_lost) when it has "
@@ -101,6 +108,34 @@ class BrainParams:
         default=3.0, metadata=_pos("held still this long, far from its target: step aside", "s"))
     bypass_time_s: float = field(
         default=3.0, metadata=_pos("how long a node steps aside, away from the closest obstacle", "s"))
+    link_awareness: LinkAwareness = "quality"
+    lq_help: float = field(
+        default=0.7, metadata={"gt": 0.0, "le": 1.0,
+                               "doc": "a link whose measured quality (d_f * d_r of beacons) is below "
+                                      "this asks for help, whatever its length"})
+    lq_hold: float = field(
+        default=0.5, metadata={"gt": 0.0, "le": 1.0,
+                               "doc": "below this measured quality the agent waits and a relay closes "
+                                      "up on its predecessor (the routing daemon's ETX of such a link, "
+                                      "above 2, prefers any two good hops)"})
+    lq_ready: float = field(
+        default=0.7, metadata={"gt": 0.0, "le": 1.0,
+                               "doc": "a robot is a ready relay with both its links (to the agent, "
+                                      "and its report of the predecessor's beacons squared) at least this"})
+    lq_release: float = field(
+        default=0.85, metadata={"gt": 0.0, "le": 1.0,
+                                "doc": "help is released only once the link's measured quality is back "
+                                       "above this (and its length below the release distance)"})
+    prior_wall_loss_db: float = field(
+        default=6.0, metadata={"ge": 0.0, "le": 60.0, "unit": "dB",
+                               "doc": "attenuation assumed per wall the map puts across a link"})
+    prior_path_loss_exponent: float = field(
+        default=3.0, metadata={"gt": 0.0, "le": 8.0, "doc": "log-distance exponent assumed for it"})
+    relay_corner_offset_m: float = field(
+        default=1.0, metadata=_pos("a relay turning a corner stands this far from its wall end", "m"))
+    wait_lookahead_m: float = field(
+        default=1.0, metadata=_pos("the agent judges its link also this far ahead on its way: it stops "
+                                   "before a corner hides its predecessor, not after", "m"))
     off_path_policy: OffPathPolicy = "agent_link"
     lq_window: int = field(
         default=32, metadata={"gt": 0, "le": 64, "unit": "beacons",
@@ -136,6 +171,10 @@ class BrainParams:
             raise ConfigError("BrainParams", "lq_min_beacons",
                               f"must be at most lq_window ({self.lq_window}), got {self.lq_min_beacons}",
                               "lower lq_min_beacons or raise lq_window")
+        if not self.lq_hold < self.lq_help <= self.lq_release:
+            raise ConfigError("BrainParams", "lq_help",
+                              f"need lq_hold ({self.lq_hold}) < lq_help ({self.lq_help}) <= "
+                              f"lq_release ({self.lq_release})", "help before the hold, release above help")
         if self.wall_d_safe_m >= self.wall_threshold_m:
             raise ConfigError("BrainParams", "wall_d_safe_m",
                               f"must be below wall_threshold_m ({self.wall_threshold_m})",

@@ -175,7 +175,13 @@ class Simulation:
         self.telemetry = Telemetry(self.agent_i, self.base_i, scn.traffic.telemetry_rate_hz, rngs[2],
                                    scn.radio.min_quality, scn.radio.mac_retries,
                                    scn.traffic.hop_limit)
-        self._factory = controller_factory if controller_factory is not None else _brain
+        known_walls = tuple(tuple(w) for w in walls.tolist())  # the map every node knows
+
+        def brain(node_id: str, kind: str, base_id: str, agent_id: str, params: Any,
+                  waypoints: Sequence[tuple[float, float]]) -> Controller:
+            return _brain(node_id, kind, base_id, agent_id, params, waypoints, known_walls)
+
+        self._factory = controller_factory if controller_factory is not None else brain
         self.controllers = [self._new_controller(i) for i in range(len(self.ids))]
         self.faults = FaultSchedule(scn.faults)
         self.faults_done: list[dict[str, Any]] = []
@@ -507,8 +513,8 @@ def dataclass_dict(obj: object) -> dict[str, Any]:
 
 
 def _brain(node_id: str, kind: str, base_id: str, agent_id: str, params: Any,
-           waypoints: Sequence[tuple[float, float]]) -> Controller:
+           waypoints: Sequence[tuple[float, float]], walls: Sequence[Any] = ()) -> Controller:
     if kind not in ("base", "agent", "robot"):
         raise ValueError(f"unknown node kind {kind!r}")
-    return Brain(node_id, kind, base_id, agent_id, params, waypoints)  # type: ignore[arg-type]
+    return Brain(node_id, kind, base_id, agent_id, params, waypoints, walls)  # type: ignore[arg-type]
 

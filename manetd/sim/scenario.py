@@ -259,7 +259,9 @@ class LoadedScenario:
 
 def brain_params(scn: Scenario, source: str) -> Any:
     """Build the Brain's parameters: ``brain:`` overrides on top of the defaults, with
-    ``r_max_m`` from the radio and ``v_max_mps`` from ``speed_mps`` unless overridden."""
+    ``r_max_m`` from the radio, ``v_max_mps`` from ``speed_mps`` and the link prior
+    (``prior_wall_loss_db``: 0 for a disk, else the radio's; its path-loss exponent)
+    unless overridden."""
     from manetd.mission.params import BrainParams
 
     names = {f.name for f in dataclasses.fields(BrainParams)}
@@ -268,6 +270,11 @@ def brain_params(scn: Scenario, source: str) -> Any:
         data.setdefault("r_max_m", scn.radio.r_max_m)
     if "v_max_mps" in names:
         data.setdefault("v_max_mps", scn.speed_mps)
+    # the Brain's link prior is the radio the scenario says: walls do not matter to a
+    # disk; the others cost their wall loss under their path-loss exponent
+    r = scn.radio
+    data.setdefault("prior_wall_loss_db", 0.0 if r.model == "disk" else r.wall_loss_db)
+    data.setdefault("prior_path_loss_exponent", r.path_loss_exponent)
     return build(BrainParams, data, source, "brain")
 
 
