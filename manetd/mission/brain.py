@@ -803,11 +803,17 @@ class Brain:
         return self.prior.effective_distance(a, b)
 
     def _quality(self, node: NodeId | None, now_s: float) -> float | None:
-        """The measured quality of the link to ``node`` (d_f * d_r), None while not
-        measured (or with ``link_awareness: distance``)."""
+        """The measured quality of the link to ``node``: d_f * d_r of beacons, else
+        olsrd's LQ * NLQ from ``link_obs``; None while neither has measured it (or with
+        ``link_awareness: distance``)."""
         if not self._aware or node is None:
             return None
-        return self.links.quality(node, now_s)
+        q = self.links.quality(node, now_s)
+        if q is None:  # not measured from beacons yet: the routing daemon's figure, if any
+            o = self.link_obs.get(node)
+            if o is not None and o.lq is not None and o.nlq is not None:
+                q = o.lq * o.nlq
+        return q
 
     def _agent_link(self, now_s: float) -> tuple[tuple[float, float], tuple[float, float]] | None:
         """Positions (m) of the agent's predecessor and of the agent, from the agent's
