@@ -1,0 +1,128 @@
+"""Control by link quality (``link_awareness: quality``): the agent waits on a link
+measured weak however short it is, its predecessor asks for help when it waits, a
+relay counts as ready only on links measured good, and the known map makes a link
+through a wall count as longer. ``link_awareness: distance`` keeps the paper's rules."""
+
+from __future__ import annotations
+
+import dataclasses
+
+from manetd.geometry import Pose
+from manetd.mission.brain import Brain, BrainInputs, BrainOutputs
+from manetd.mission.messages import Beacon, HelpRequest, NodeId
+from manetd.mission.params import BrainParams
+from manetd.mission.role import Role
+from manetd.net.routeview import RouteView
+from manetd.sim.scenario import load_scenario
+
+from .test_linkprior import L_WALLS
+
+P = BrainParams(r_max_m=20.0, relay_ready_s=1.0)
+HOLD = 0.85 * 20.0
+ROUTES = RouteView({"base": "r1", "r1": "r1", "h": "h"})
+
+
+def bcn(sender: NodeId, t: float, x: float, y: float, seq: int, role: Role = Role.ON_PATH,
+        on_path: bool = True, reports: dict[str, int] | None = None) -> Beacon:
+    rep = reports or {}
+    return Beacon(sender, t, x, y, 0.0, 0.0, 0.0, role, on_path, "base" if on_path else None,
+                  "agent" if on_path else None, "base" if sender != "base" else None, "agent",
+                  seq % 65536, tuple(rep), tuple(rep.values()))
+
+
+def run_agent(params: BrainParams, x: float, every: int, seconds: float = 6.0,
+              walls: tuple[tuple[float, float, float, float], ...] = (),
+              y: float = 0.0, pred_xy: tuple[float, float] = (0.0, 0.0),
+              goal: tuple[float, float] = (60.0, 0.0)) -> list[BrainOutputs]:
+    """The agent standing at (x, y) with its predecessor r1 at ``pred_xy``; r1 beacons
+    every tick but only one in ``every`` reaches the agent, and r1 reports hearing all
+    of the agent's."""
+    b = Brain("agent", "agent", "base", "agent", params, waypoints=[goal], walls=walls)
+    outs = []
+    for k in range(round(seconds / 0.1)):
+        t = round(k * 0.1, 9)
+        inbox = (bcn("r1", t, *pred_xy, k, reports={"agent": 100}),) if k % every == 0 else ()
+        outs.append(b.step(t, BrainInputs(Pose(x, y, 0.0), ROUTES, inbox)))
+    return outs
+
+
+def test_the_agent_waits_on_a_short_link_measured_weak() -> None:
+    # 10 m, well below the 17 m hold, but only a third of r1's beacons arrive: 0.33 < lq_hold
+    outs = run_agent(P, 10.0, every=3)
+    assert outs[-1].role is Role.AGENT_WAITING
+    # the same link measured good: it walks on
+    assert run_agent(P, 10.0, every=1)[-1].role is Role.AGENT
+
+
+def test_distance_awareness_ignores_the_measured_quality() -> None:
+    outs = run_agent(dataclasses.replace(P, link_awareness="distance"), 10.0, every=3)
+    assert outs[-1].role is Role.AGENT
+
+
+def test_a_wall_between_the_agent_and_its_predecessor_counts_as_distance() -> None:
+    # the L corridor: r1 in the first leg at (8, 0), the agent round the corner at (20, 9):
+    # 15.6 m apart (below the hold) but through the corner's two walls
+    walls = tuple(L_WALLS)
+    outs = run_agent(P, 20.0, every=1, walls=walls, y=9.0, pred_xy=(8.0, 0.0), goal=(20.0, 28.0))
+    assert outs[-1].role is Role.AGENT_WAITING
+    # without the map it would walk on into the shadow
+    assert run_agent(P, 20.0, every=1, y=9.0, pred_xy=(8.0, 0.0), goal=(20.0, 28.0))[-1].role is Role.AGENT
+
+
+def test_the_predecessor_asks_for_help_when_the_agent_waits_on_its_link() -> None:
+    r1 = Brain("r1", "robot", "base", "agent", P)
+    routes = RouteView({"base": "base", "agent": "agent", "h": "h"})
+    from manetd.mission.messages import PathMsg
+
+    sent: list[object] = []
+    for k in range(30):
+        t = round(k * 0.1, 9)
+        inbox = (bcn("base", t, 0.0, 0.0, k, Role.BASE, False),
+                 bcn("agent", t, 18.0, 0.0, k, Role.AGENT_WAITING if k >= 10 else Role.AGENT, True),
+                 bcn("h", t, 5.0, 1.0, k, Role.OFF_PATH, False),
+                 PathMsg("agent", "agent", k + 1, t, ("agent",)))
+        out = r1.step(t, BrainInputs(Pose(9.0, 0.0, 0.0), routes, inbox))
+        sent.extend(og.msg for og in out.outbox)
+    # 9 m each way, measured perfect: only the agent's wait makes the link ask
+    reqs = [m for m in sent if isinstance(m, HelpRequest)]
+    assert reqs and reqs[0].b == "agent" and reqs[0].time_s >= 1.0
+    r1d = Brain("r1", "robot", "base", "agent", dataclasses.replace(P, link_awareness="distance"))
+    sent = []
+    for k in range(30):
+        t = round(k * 0.1, 9)
+        inbox = (bcn("base", t, 0.0, 0.0, k, Role.BASE, False),
+                 bcn("agent", t, 18.0, 0.0, k, Role.AGENT_WAITING, True),
+                 bcn("h", t, 5.0, 1.0, k, Role.OFF_PATH, False),
+                 PathMsg("agent", "agent", k + 1, t, ("agent",)))
+        sent.extend(og.msg for og in r1d.step(t, BrainInputs(Pose(9.0, 0.0, 0.0), routes, inbox)).outbox)
+    assert not [m for m in sent if isinstance(m, HelpRequest)]
+
+
+def relay_lets_agent_go(params: BrainParams, helper_hears_r1: int) -> bool:
+    """The agent waits beyond the hold; a free robot h stands at the link's midpoint and
+    reports ``helper_hears_r1`` % of r1's beacons. Does the agent go on?"""
+    b = Brain("agent", "agent", "base", "agent", params, waypoints=[(60.0, 0.0)])
+    x = HOLD + 1.0
+    out = None
+    for k in range(60):
+        t = round(k * 0.1, 9)
+        inbox = (bcn("r1", t, 0.0, 0.0, k, reports={"agent": 100}),
+                 bcn("h", t, x / 2, 0.5, k, Role.OFF_PATH, False,
+                     reports={"agent": 100, "r1": helper_hears_r1}))
+        out = b.step(t, BrainInputs(Pose(x, 0.0, 0.0), ROUTES, inbox))
+    assert out is not None
+    return out.role is Role.AGENT
+
+
+def test_a_relay_is_ready_only_on_links_measured_good() -> None:
+    assert relay_lets_agent_go(P, 100)
+    assert not relay_lets_agent_go(P, 50)  # it hears half of r1's beacons: 0.25 < lq_ready
+    assert relay_lets_agent_go(dataclasses.replace(P, link_awareness="distance"), 50)
+
+
+def test_the_scenario_radio_sets_the_brains_link_prior() -> None:
+    root = "configs/scenarios/"
+    assert load_scenario(root + "corridor.yaml").brain_params.prior_wall_loss_db == 0.0  # disk
+    walls = load_scenario(root + "corridor_walls.yaml")
+    assert walls.brain_params.prior_wall_loss_db == walls.scenario.radio.wall_loss_db == 6.0
+    assert walls.brain_params.prior_path_loss_exponent == walls.scenario.radio.path_loss_exponent
