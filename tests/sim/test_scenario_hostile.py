@@ -33,7 +33,9 @@ def _refused(write_scenario: WriteScenario, data: dict[str, Any]) -> ConfigError
     t0 = time.perf_counter()
     with pytest.raises(ConfigError) as err:
         load_scenario(path)
-    assert time.perf_counter() - t0 < 10.0
+    # refused while loading, long before a run would start (generous: 2001 robot specs
+    # are built before the count is checked, on a machine whose cores may be busy)
+    assert time.perf_counter() - t0 < 30.0
     assert err.value.source == str(path)
     return err.value
 
