@@ -35,6 +35,7 @@ import numpy as np
 import numpy.typing as npt
 
 from manetd.geometry import FloatArray
+from manetd.sim.etx_kernel import lq_tick
 
 IntArray = npt.NDArray[np.int64]
 BoolArray = npt.NDArray[np.bool_]
@@ -45,27 +46,8 @@ QUICKSTART_BUCKETS = 4
 """Window size (buckets) of a new link entry (``LQ_FF_QUICKSTART_INIT``)."""
 QUICKSTART_TOTAL = 3
 """Packets counted as sent in every bucket of a new link entry."""
-MIN_LQ_BYTE = 25
-"""``255 * MINIMAL_USEFUL_LQ`` (0.1), truncated: below it a link is broken."""
 SEQ_JUMP = 256
 """A sequence gap above this counts as 1 (a restarted neighbour)."""
-
-
-def etx_cost(lq_byte: IntArray, nlq_byte: IntArray) -> FloatArray:
-    """ETX ``255^2 / (LQ x NLQ)`` of byte-valued pairs; ``inf`` when either is below
-    :data:`MIN_LQ_BYTE` (broken)."""
-    ok = (lq_byte >= MIN_LQ_BYTE) & (nlq_byte >= MIN_LQ_BYTE)
-    with np.errstate(divide="ignore"):
-        c = 65025.0 / (lq_byte * nlq_byte).astype(np.float64)
-    return np.asarray(np.where(ok, np.maximum(c, 1.0), math.inf), dtype=np.float64)
-
-
-def _relevant(cur: IntArray, smooth: IntArray) -> BoolArray:
-    """etx_ff's hysteresis: a change of more than a tenth of the smoothed byte, or a
-    rise to 255."""
-    up = (smooth < cur) & ((cur == 255) | (cur - smooth > smooth // 10))
-    down = (smooth > cur) & (smooth - cur > smooth // 10)
-    return np.asarray(up | down, dtype=bool)
 
 
 class EtxFF:
@@ -138,49 +120,12 @@ class EtxFF:
     def tick(self, j: int, exists: BoolArray, last_hello_s: FloatArray, now_s: float,
              hello_interval_s: float) -> bool:
         """Node ``j``'s one-second timer over its link entries ``exists`` (N,):
-        LQ from the window, then the hysteresis. ``last_hello_s`` (N,): when j last
+        LQ from the window, then the hysteresis (one loop kernel,
+        :func:`manetd.sim.etx_kernel.lq_tick`). ``last_hello_s`` (N,): when j last
         heard each neighbour's hello. Returns whether a link cost changed."""
-        ii = exists.nonzero()[0]
-        if ii.size == 0:
-            return False
-        w = self.window
-        size = np.minimum(self.size[j, ii] + 1, w)
-        self.size[j, ii] = size
-        used = np.arange(w)[None, :] < size[:, None]
-        rec = np.sum(self.received[j, ii] * used, axis=1)
-        tot = np.sum(self.total[j, ii] * used, axis=1)
-        h = hello_interval_s
-        fires = np.floor((now_s - last_hello_s[ii] - 1.5 * h) / h) + 1.0
-        before = np.floor((self.last_packet_s[j, ii] - last_hello_s[ii] - 1.5 * h) / h) + 1.0
-        missed = np.maximum(fires, 0.0) - np.maximum(before, 0.0)
-        interval = np.floor(missed * h).astype(np.int64)
-        scaled = np.where(interval > w, 0, (rec * (w - interval)) // w)
-        rec = np.where(missed > 1, scaled, rec)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            lq = np.where(tot > 0, np.floor(255.0 * rec / np.maximum(tot, 1)), 0.0)
-        self.lq[j, ii] = np.minimum(lq.astype(np.int64), 255)
-        act = (self.active[j, ii] + 1) % w
-        self.active[j, ii] = act
-        self.received[j, ii, act] = 0
-        self.total[j, ii, act] = 0
-        return self._smooth(j, ii)
-
-    def _smooth(self, j: int, ii: IntArray) -> bool:
-        lq, nlq = self.lq[j, ii], self.nlq[j, ii]
-        slq, snlq = self.smooth_lq[j, ii], self.smooth_nlq[j, ii]
-        relevant = _relevant(lq, slq) | _relevant(nlq, snlq)
-        if not relevant.any():
-            return False
-        perfect = (slq == 255) & (snlq == 255)
-        take = relevant | (~perfect & ((slq != lq) | (snlq != nlq)))
-        slq = np.where(take, lq, slq)
-        snlq = np.where(take, nlq, snlq)
-        self.smooth_lq[j, ii] = slq
-        self.smooth_nlq[j, ii] = snlq
-        old = self.cost[j, ii]
-        new = etx_cost(slq, snlq)
-        self.cost[j, ii] = new
-        return not np.array_equal(old, new)
+        return bool(lq_tick(j, exists, last_hello_s, now_s, hello_interval_s, self.received,
+                            self.total, self.size, self.active, self.last_packet_s, self.lq,
+                            self.nlq, self.smooth_lq, self.smooth_nlq, self.cost))
 
     def drop(self, exists: BoolArray) -> None:
         """Forget the cost of link entries no longer in ``exists`` (N, N)."""

@@ -56,6 +56,7 @@ from manetd.geometry import FloatArray
 from manetd.mission.messages import NodeId
 from manetd.net.routeview import RouteView
 from manetd.sim.etx import LQ_BUCKET_S, QUICKSTART_BUCKETS, EtxFF
+from manetd.sim.etx_kernel import shortest_paths
 from manetd.yamlconf import ConfigError
 
 IntArray = npt.NDArray[np.int64]
@@ -360,32 +361,15 @@ class LinkStateRouting:
     def _recompute_etx(self, m: int) -> None:
         """Dijkstra on ETX from m over m's own view: its own links' costs (symmetric
         neighbours, not broken) and the TC edges it holds, each edge only with its
-        reverse edge known (olsrd's SPF)."""
+        reverse edge known (olsrd's SPF; :func:`manetd.sim.etx_kernel.shortest_paths`)."""
         assert self.etx is not None
         n = self.n
-        w = self._topo_cost[m].copy()
-        w[m] = np.where(self.neighbours[m], self.etx.cost[m], math.inf)
-        known = np.isfinite(w)
-        w = np.where(known & known.T, w, math.inf)
-        w[:, m] = math.inf
-        dist = np.full(n, math.inf)
-        dist[m] = 0.0
-        done = np.zeros(n, dtype=bool)
-        nh = np.full(n, -1, dtype=np.int64)
-        hops = np.zeros(n, dtype=np.int64)
-        for _ in range(n):
-            u = int(np.argmin(np.where(done, math.inf, dist)))
-            if done[u] or not math.isfinite(dist[u]):
-                break
-            done[u] = True
-            via = dist[u] + w[u]
-            better = (via < dist) & ~done
-            if better.any():
-                dist[better] = via[better]
-                nh[better] = better.nonzero()[0] if u == m else nh[u]
-                hops[better] = hops[u] + 1
-        hops[nh < 0] = -1
-        self.path_cost[m] = np.where(nh >= 0, dist, math.inf)
+        own = np.where(self.neighbours[m], self.etx.cost[m], math.inf)
+        dist = np.empty(n)
+        nh = np.empty(n, dtype=np.int64)
+        hops = np.empty(n, dtype=np.int64)
+        shortest_paths(m, own, self._topo_cost[m], dist, nh, hops)
+        self.path_cost[m] = dist
         self._store(m, nh, hops)
 
     # --- faults ------------------------------------------------------------------

@@ -167,3 +167,35 @@ def test_bad_routing_keys_are_rejected_naming_the_key(write_scenario, corridor_d
         with pytest.raises(ConfigError) as exc:
             load_scenario(write_scenario(data))
         assert exc.value.key == key
+
+
+def test_etx_kernels_compiled_and_plain_agree(monkeypatch: pytest.MonkeyPatch) -> None:
+    """manetd.jit compiles the etx_ff timer and the Dijkstra when numba is installed;
+    the plain Python code (what runs without numba) gives the same tables and LQ."""
+    from manetd.jit import plain
+    from manetd.sim import etx, etx_kernel, routing
+
+    ids = [f"n{k}" for k in range(7)]
+    rng = np.random.default_rng(9)
+    xy0 = rng.uniform(0.0, 45.0, (7, 2))
+
+    def run() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        radio = ShadowingRadio(33.0, np.zeros((0, 4)), np.random.default_rng(1), sigma_db=4.0)
+        rt = LinkStateRouting(ids, ETX, np.random.default_rng(2))
+        for k in range(600):
+            xy = xy0 + np.array([[0.02 * k * (i % 3 - 1), 0.01 * k] for i in range(7)])
+            rt.step(k * 0.1, radio.quality(xy))
+        assert rt.etx is not None
+        return rt.next_hop.copy(), rt.path_cost.copy(), rt.etx.smooth_lq.copy()
+
+    compiled = run()
+    for name, fn in list(vars(etx_kernel).items()):
+        if hasattr(fn, "py_func"):
+            monkeypatch.setattr(etx_kernel, name, plain(fn))
+    monkeypatch.setattr(etx, "lq_tick", plain(etx_kernel.lq_tick))
+    monkeypatch.setattr(routing, "shortest_paths", plain(etx_kernel.shortest_paths))
+    py = run()
+    assert (compiled[0] >= 0).sum() > 20  # the tables are not empty
+    assert np.array_equal(compiled[0], py[0])
+    assert np.array_equal(compiled[1], py[1])
+    assert np.array_equal(compiled[2], py[2])
