@@ -13,6 +13,7 @@ import socket
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from manetd.telemetry.analysis import missing_seqs
 from manetd.telemetry.report import main as report_main
@@ -79,8 +80,19 @@ async def test_report_counts_exactly_the_induced_faults(procs: Procs, tmp_path: 
     assert s["duplicates"] == len(dup)
     assert s["reordered"] == len(delay)
     assert abs(s["loss_ratio"] - len(drop) / COUNT) < 1e-12
-    # 40 consecutive packets lost at 1 ms: 41 periods between the packets around them
-    assert 0.030 < s["longest_outage_s"] < 0.080
+    # the longest run of lost packets, timed by the sender's own send times of the
+    # packets around it (the sender may stall on a busy machine: 41 periods of 1 ms at
+    # best); no run of lost ones lasts longer
+    send = {int(q): int(t) for q, t in zip(rows.seq.tolist(), rows.send_ns.tolist(), strict=True)}
+    runs = []
+    for q in sorted(drop):
+        if q - 1 not in drop:
+            end = q
+            while end in drop:
+                end += 1
+            runs.append((send[end] - send[q - 1]) / 1e9)
+    assert s["longest_outage_s"] == pytest.approx(max(runs), abs=1e-9)
+    assert max(runs) >= 0.040  # the 40-packet outage at 1000 Hz
     # the sender flagged its clock synced, the logger's kernel did not: no latency quoted
     assert s["clocks_synced"] is False and s["latency_p50_s"] is None
 
