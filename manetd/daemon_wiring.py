@@ -202,6 +202,8 @@ class KheperaWheels:
             problem = resume_problem(state, ctx)
         if problem is not None:
             reason, why = problem
+            refused = self.resume.setdefault("refused", {})
+            refused[reason] = refused.get(reason, 0) + 1
             self.resume.update(reason=reason, detail=why)
             level = logging.INFO if reason == "missing" else logging.WARNING
             log.log(level, "%s: starting at the initial pose %s: %s", self.driver.url,
@@ -315,7 +317,7 @@ class KheperaWheels:
                 "watchdog_stops": st.watchdog_stops, "refused_commands": st.refused_commands,
                 "failures": self.failures,
                 "healthy": self.healthy(), "last_error": self.last_error or st.last_error,
-                "resume": dict(self.resume),
+                "resume": {k: dict(v) if isinstance(v, dict) else v for k, v in self.resume.items()},
                 "state": {"writes": self.state_writes, "write_failures": self.state_write_failures}}
 
 

@@ -101,6 +101,7 @@ async def test_wheels_refuse_another_boots_state_and_start_at_the_initial_pose(
             await second.close()
     assert pose == START
     assert snap["resumed"] is False and snap["reason"] == "other_boot"
+    assert snap["refused"] == {"other_boot": 1}
     assert "starting at the initial pose (2.000 m, 0.500 m, 17.2 deg): written during boot" in caplog.text
 
 
@@ -116,7 +117,7 @@ async def test_a_broken_state_file_is_logged_and_the_daemon_starts_at_the_initia
             await _drive(w, 0.05, 0.05, 0.3)
         finally:
             await w.close()
-    assert pose == START and snap["reason"] == "malformed", snap
+    assert pose == START and snap["reason"] == "malformed" and snap["refused"] == {"malformed": 1}, snap
     assert "not a JSON state" in caplog.text
     assert load_state(tmp_path / "pose-state.json").node == "r1"  # replaced by a good one
 

@@ -73,6 +73,6 @@ def test_faults_on_a_relay_no_crash_mission_finishes(make_run: Callable[..., Any
     # state file and the encoders: within a few cm and degrees of the truth
     assert run.manetd[relay_m].posts[0] == 0
     kill = done["kill_manetd"]
-    assert kill["resumed"] is True, kill
+    assert kill.get("resumed") is True, kill  # missing: the new daemon never answered
     assert kill["restart_pose_error_m"] < 0.1 and kill["restart_heading_error_deg"] < 3.0, kill
     assert m["max_agent_distance_m"] >= 55.0
