@@ -12,8 +12,9 @@ one line per file; exit status 0 when every file is accepted, 2 otherwise.
 
 A team key is a shared secret of at least 16 bytes; make one per team with::
 
-    install -d -m 700 /etc/manetd && openssl rand -hex 32 > /etc/manetd/team.key
-    chmod 600 /etc/manetd/team.key      # or: head -c 32 /dev/urandom > team.key
+    install -d -m 750 -g manetd /etc/manetd && openssl rand -hex 32 > /etc/manetd/team.key
+    chgrp manetd /etc/manetd/team.key && chmod 640 /etc/manetd/team.key
+    # (or: head -c 32 /dev/urandom > team.key): the daemon's group reads it, no one else
 
 and copy the same file to every node. Never commit a real key.
 """

@@ -28,7 +28,12 @@ def load(path: Path) -> object:
 
 def main(argv: list[str]) -> int:
     sys.path.insert(0, str(BENCH))  # for tables.py, the bench helpers
+    known = sorted(p.stem.removeprefix("bench_") for p in BENCH.glob("bench_*.py"))
     wanted = set(argv)
+    if wanted - set(known):
+        print(f"bench: unknown area(s) {', '.join(sorted(wanted - set(known)))}; "
+              f"known: {', '.join(known)}", file=sys.stderr)
+        return 2
     failed = 0
     for path in sorted(BENCH.glob("bench_*.py")):
         if wanted and path.stem.removeprefix("bench_") not in wanted:
@@ -39,7 +44,7 @@ def main(argv: list[str]) -> int:
             print()
             failed += table.missed
     print(f"bench: {failed} target(s) missed" if failed else "bench: all targets met")
-    return 0
+    return 0  # a missed target is a figure to read, not a failed run
 
 
 if __name__ == "__main__":

@@ -612,7 +612,8 @@ def load_team_key(path: str | os.PathLike[str]) -> bytes:
     other users may read or change it.
     """
     p = Path(path)
-    fix_new = f"create it with: openssl rand -hex 32 > {p} && chmod 600 {p}"
+    fix_new = (f"create it with: openssl rand -hex 32 > {p} && chgrp manetd {p} && chmod 640 {p}, "
+               "readable by the daemon's group only")
     try:
         st = p.stat()
         if not stat.S_ISREG(st.st_mode):
@@ -624,8 +625,8 @@ def load_team_key(path: str | os.PathLike[str]) -> bytes:
         raise TeamKeyError(f"{p}: cannot read team key file: {exc.strerror} "
                            "(fix: let the daemon's user read it)") from None
     if st.st_mode & (stat.S_IROTH | stat.S_IWOTH | stat.S_IWGRP):
-        log.warning("%s: team key file is accessible by other users (mode %o): chmod 600 %s",
-                    p, stat.S_IMODE(st.st_mode), p)
+        log.warning("%s: team key file is accessible by other users (mode %o): chmod 640 %s "
+                    "(group manetd) or chmod 600 for the daemon's own user", p, stat.S_IMODE(st.st_mode), p)
     text = raw.strip()
     is_hex = bool(text) and all(c in b"0123456789abcdefABCDEF" for c in text)
     if is_hex and len(text) % 2:

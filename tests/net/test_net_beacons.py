@@ -392,7 +392,7 @@ def test_load_team_key(tmp_path: Path, caplog: pytest.LogCaptureFixture) -> None
     p.chmod(0o644)
     with caplog.at_level(logging.WARNING):
         assert load_team_key(p) == KEY
-    assert "chmod 600" in caplog.text
+    assert "chmod 640" in caplog.text
 
 
 @pytest.mark.parametrize("key_len", [16, 32, 64, 65, 200])
