@@ -30,8 +30,10 @@ from pathlib import Path
 
 from manetd.sim.scenario import Scenario
 
-BASE_BYTES = 250 << 20
-"""The process before the first tick: interpreter, numpy, numba, kernels (bytes)."""
+BASE_BYTES = 420 << 20
+"""The process before the first tick: interpreter, numpy, numba, kernels (bytes). The
+first run after an install also compiles the kernels (LLVM), which peaked at 380 MB
+for a short swarm50 run against 263 MB with the kernels cached."""
 ROUTING_PAIR_BYTES = 120
 """Routing model tables and step temporaries per node pair (bytes)."""
 RADIO_PAIR_BYTES = 60

@@ -203,7 +203,9 @@ def stacks(draw: st.DrawFn) -> list[Task]:
                 bx, by = draw(st.sampled_from(seen))
                 k = draw(st.floats(-3.0, 3.0).map(_no_tiny))
                 tilt = draw(st.sampled_from([0.0, 1e-12, 1e-8, 1e-7, 1e-4]))
-                row = (k * bx - tilt * by, k * by + tilt * bx)
+                # a multiple of an earlier row, tilted a little; with k = 0 the tilt
+                # alone would be a row 1e-7 times an already tiny one: no task's
+                row = (k * bx - tilt * by, k * by + tilt * bx) if k != 0.0 else (0.0, 0.0)
             else:
                 row = draw(row_st)
             rows.append(row)
