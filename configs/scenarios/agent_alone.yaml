@@ -3,7 +3,7 @@
 name: agent_alone
 map: ../maps/corridor.yaml
 seed: 1
-duration_s: 200
+duration_s: 400        # out to where the base is lost (~120 s), then home (~130 s)
 speed_mps: 0.2
 base:
   position: [1.3, -1.5]
