@@ -841,14 +841,14 @@ class Brain:
         hold = p.hold_fraction * p.r_max_m
         d = _hypot(px - pred[0], py - pred[1])
         de = self._length((px, py), pred)
-        want = math.inf
-        if de > hold:
-            want = hold * d / de
+        at_hold = hold * d / max(de, 1e-9)  # the Euclidean length whose d_eff is the hold
+        want, name = (at_hold, "hold") if de > hold else (math.inf, "")
         q = self._quality(pred_id, now_s)
         if q is not None and q < p.lq_hold:
-            want = min(want, max(d - 1.0, 0.5 * hold * d / max(de, 1e-9)))
+            closer = max(d - 1.0, 0.5 * at_hold)
+            if closer < want:
+                want, name = closer, "quality_hold"
         if want < d:
-            name = "hold" if want == hold * d / max(de, 1e-9) else "quality_hold"
             tasks.append(distance_task(px, py, pred[0], pred[1], want, p.goal_gain_per_s, name=name))
 
     def _bisector_tasks(self, px: float, py: float, p1: tuple[float, float], p2: tuple[float, float],

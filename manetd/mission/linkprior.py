@@ -40,8 +40,6 @@ CACHE_SIZE = 4096
 _CELLS_PER_M = 1.0 / CACHE_CELL_M
 RELAY_CELL_M = 0.25
 """Grid (m) of the ends for the cache of :meth:`LinkPrior.relay_point`."""
-_SAMPLES = (0.0,)
-"""Fractions of the way from a corner point to either end tried as relay points."""
 
 
 class LinkPrior:
@@ -75,6 +73,10 @@ class LinkPrior:
         self._relay_cache: dict[tuple[int, int, int, int], Point] = {}
         self.corners = self._corners()
         """Wall ends with the unit vector into their free side: ``(x, y, ux, uy)``."""
+        self.corner_points: tuple[Point, ...] = tuple(
+            (x + corner_offset_m * ux, y + corner_offset_m * uy) for x, y, ux, uy in self.corners)
+        """Where a relay or a node turning each corner stands: ``corner_offset_m`` along
+        its free side."""
 
     # ------------------------------------------------------------------ queries
 
@@ -130,10 +132,9 @@ class LinkPrior:
 
     def relay_point(self, a: Point, b: Point) -> Point:
         """Where one relay between ``a`` and ``b`` should stand (m): their midpoint
-        when it sees both; else, of the points on the ways round the map's corners
-        (``a`` to a corner point to ``b``, sampled), the one whose longer link is
-        shortest in effective distance (a short link through a wall may beat a long
-        one round it). Cached on a ``RELAY_CELL_M`` grid of the ends."""
+        when it sees both; else, of the corner points that see both ends, the one
+        whose longer link is shortest in effective distance; the midpoint when none
+        does. Cached on a ``RELAY_CELL_M`` grid of the ends."""
         mid = (0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1]))
         if not self.walls or (self.sees(mid, a) and self.sees(mid, b)):
             return mid
@@ -145,17 +146,12 @@ class LinkPrior:
         if len(self._relay_cache) >= CACHE_SIZE:
             self._relay_cache.clear()
         best, best_d = mid, math.inf
-        off = self.corner_offset_m
-        for x, y, ux, uy in self.corners:
-            c = (x + off * ux, y + off * uy)
+        for c in self.corner_points:
             if not (self.sees(a, c) and self.sees(c, b)):
                 continue
-            for end in (b, a):
-                for t in _SAMPLES:
-                    p = (c[0] + t * (end[0] - c[0]), c[1] + t * (end[1] - c[1]))
-                    d = max(self.effective_distance(p, a), self.effective_distance(p, b))
-                    if d < best_d:
-                        best, best_d = p, d
+            d = max(self.effective_distance(c, a), self.effective_distance(c, b))
+            if d < best_d:
+                best, best_d = c, d
         self._relay_cache[key] = best
         return best
 
@@ -168,9 +164,7 @@ class LinkPrior:
             return target
         best = target
         best_d = math.inf
-        off = self.corner_offset_m
-        for x, y, ux, uy in self.corners:
-            c = (x + off * ux, y + off * uy)
+        for c in self.corner_points:
             d = _hypot(c[0] - p[0], c[1] - p[1]) + _hypot(target[0] - c[0], target[1] - c[1])
             if d < best_d and _hypot(c[0] - p[0], c[1] - p[1]) > 0.1 and self.sees(p, c) \
                     and self.sees(c, target):

@@ -38,6 +38,11 @@ def _pos(doc: str, unit: str) -> dict[str, object]:
     return {"gt": 0.0, "unit": unit, "doc": doc}
 
 
+def _quality(doc: str) -> dict[str, object]:
+    """A link quality threshold, a share in (0, 1]."""
+    return {"gt": 0.0, "le": 1.0, "doc": doc}
+
+
 @dataclass(frozen=True)
 class BrainParams:
     """Configuration of :class:`manetd.mission.brain.Brain` (units in the names)."""
@@ -110,22 +115,22 @@ class BrainParams:
         default=3.0, metadata=_pos("how long a node steps aside, away from the closest obstacle", "s"))
     link_awareness: LinkAwareness = "quality"
     lq_help: float = field(
-        default=0.7, metadata={"gt": 0.0, "le": 1.0,
-                               "doc": "a link whose measured quality (d_f * d_r of beacons) is below "
-                                      "this asks for help, whatever its length"})
+        default=0.7, metadata=_quality(
+            "a link whose measured quality (d_f * d_r of beacons) is below "
+            "this asks for help, whatever its length"))
     lq_hold: float = field(
-        default=0.5, metadata={"gt": 0.0, "le": 1.0,
-                               "doc": "below this measured quality the agent waits and a relay closes "
-                                      "up on its predecessor (the routing daemon's ETX of such a link, "
-                                      "above 2, prefers any two good hops)"})
+        default=0.5, metadata=_quality(
+            "below this measured quality the agent waits and a relay closes "
+            "up on its predecessor (the routing daemon's ETX of such a link, "
+            "above 2, prefers any two good hops)"))
     lq_ready: float = field(
-        default=0.7, metadata={"gt": 0.0, "le": 1.0,
-                               "doc": "a robot is a ready relay with both its links (to the agent, "
-                                      "and its report of the predecessor's beacons squared) at least this"})
+        default=0.7, metadata=_quality(
+            "a robot is a ready relay with both its links (to the agent, "
+            "and its report of the predecessor's beacons squared) at least this"))
     lq_release: float = field(
-        default=0.85, metadata={"gt": 0.0, "le": 1.0,
-                                "doc": "help is released only once the link's measured quality is back "
-                                       "above this (and its length below the release distance)"})
+        default=0.85, metadata=_quality(
+            "help is released only once the link's measured quality is back "
+            "above this (and its length below the release distance)"))
     prior_wall_loss_db: float = field(
         default=6.0, metadata={"ge": 0.0, "le": 60.0, "unit": "dB",
                                "doc": "attenuation assumed per wall the map puts across a link"})
