@@ -55,7 +55,13 @@ def test_daemon_process_ready_status_rate_and_sigterm_stops_wheels(rehearsal: Da
         with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
             s.bind(("127.0.0.11", 0))  # the agent's address, wrong key
             s.sendto(b"\x9e" + bytes(60), (DAEMON_ADDRESS, r.port))
+        # the datagram is read and the status answer rebuilt by later ticks: on a busy
+        # host that can take a few of them
+        deadline = time.monotonic() + 5.0
         st = r.status()
+        while sum(st["rejected"].values()) < 1 and time.monotonic() < deadline:
+            time.sleep(0.05)
+            st = r.status()
         human = subprocess.run([sys.executable, "-m", "manetd.cli", "status", "--socket", str(r.status_path)],
                                capture_output=True, text=True, timeout=30)
         raw = subprocess.run([sys.executable, "-m", "manetd.cli", "status", "--json", "--config",
