@@ -76,12 +76,12 @@ physics, EKF prediction and update with the error figures (``localization``)."""
 
 
 STOP_AFTER_KILL_S = 0.5
-LINK_POLL_S = 1.0
-"""The routing model's link figures reach the Brains this often (s), as the daemon's
-``LinkReader`` polls olsrd's jsoninfo."""
 """A killed daemon's wheels stop this long (s) after its last command: manetd's own
 motor watchdog dies with it, the service's ``ExecStopPost`` stop command (systemd runs
 it however the process ended) puts zero speed on the wire."""
+LINK_POLL_S = 1.0
+"""The routing model's link figures reach the Brains this often (s), as the daemon's
+``LinkReader`` polls olsrd's jsoninfo."""
 
 
 class OutputsLike(Protocol):
