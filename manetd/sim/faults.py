@@ -8,7 +8,8 @@ and when (mission time, s):
   restarted by SIGTERM; the testbed restarts the real daemon).
 - ``kill_manetd``: the node's manetd dies (SIGKILL) and starts again after
   ``restart_after_s``. Everything its Brain knew is lost; the wheels stop when the
-  motor watchdog fires; the routing daemon and kernel forwarding go on.
+  service's stop command runs (its own motor watchdog dies with it); the routing
+  daemon and kernel forwarding go on.
 - ``mesh_loss``: every link of the mesh loses a further fraction ``loss`` of its
   frames, until ``mesh_loss_clear``.
 
