@@ -34,3 +34,8 @@ def plain(fn: F) -> F:
     """The plain Python function behind a :func:`compiled` one (itself if it was not
     compiled)."""
     return cast(F, getattr(fn, "py_func", fn))
+
+
+def is_compiled(fn: Callable[..., Any]) -> bool:
+    """Whether ``fn`` (a :func:`compiled` function) runs compiled (numba is installed)."""
+    return plain(fn) is not fn

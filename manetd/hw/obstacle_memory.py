@@ -185,6 +185,35 @@ class ObstacleMemory:
         self._owner, self._pts = self._owner[keep], self._pts[keep]
         self._has_pose[robot] = False
 
+    def _checked(self, robots: Sequence[int] | IntArray, ranges_m: FloatArray, angles_rad: FloatArray,
+                 poses: Sequence[Pose]) -> tuple[FloatArray, _Sector, IntArray, FloatArray]:
+        """The arguments of :meth:`fill` checked (``ValueError`` naming what is wrong):
+        the ranges (S, n), the beam layout (a new one starts the memory again), the
+        robot indices (S,) and the poses as rows ``x, y, theta`` (S, 3)."""
+        rr = np.asarray(ranges_m, dtype=np.float64)
+        if rr.ndim != 2:
+            raise ValueError(f"obstacle memory: ranges_m must be (scans, beams), got shape {rr.shape}")
+        sec = self._sector
+        if sec is None or not sec.same(angles_rad):
+            pr = self.params
+            sec = self._sector = _Sector(angles_rad, pr.bin_rad, pr.stride, pr.edge_rad)
+            self._owner, self._pts = self._owner[:0], self._pts[:0]  # another layout: start again
+        ns = rr.shape[0]
+        if rr.shape[1] != sec.n_beams:
+            raise ValueError(f"obstacle memory: ranges_m has {rr.shape[1]} beams but angles_rad "
+                             f"{sec.n_beams}")
+        rob = np.asarray(robots, dtype=np.intp).ravel()
+        if rob.size != ns or len(poses) != ns:
+            raise ValueError(f"obstacle memory: {ns} scans, {rob.size} robots and {len(poses)} poses")
+        if ns == 0:
+            return rr, sec, rob, np.zeros((0, 3))
+        if int(rob.min()) < 0 or int(rob.max()) >= self.n_robots:
+            raise ValueError(f"obstacle memory: robot index outside 0..{self.n_robots - 1}")
+        pz = np.array([(p.x_m, p.y_m, p.theta_rad) for p in poses], dtype=np.float64)
+        if not np.isfinite(pz).all():
+            raise ValueError("obstacle memory: a pose is not finite")
+        return rr, sec, rob, pz
+
     def fill(self, robots: Sequence[int] | IntArray, ranges_m: FloatArray, angles_rad: FloatArray,
              poses: Sequence[Pose], now_s: float) -> tuple[FloatArray, FloatArray]:
         """The scans with their blind sectors filled from memory, and the memory updated.
@@ -196,28 +225,10 @@ class ObstacleMemory:
         pseudo-beams hold the closest remembered point in each (``nan`` where none),
         and their (n + b,) angles, continuing the scan's order round the blind sector.
         """
-        rr = np.asarray(ranges_m, dtype=np.float64)
-        if rr.ndim != 2:
-            raise ValueError(f"obstacle memory: ranges_m must be (scans, beams), got shape {rr.shape}")
-        sec = self._sector
-        if sec is None or not sec.same(angles_rad):
-            pr = self.params
-            sec = self._sector = _Sector(angles_rad, pr.bin_rad, pr.stride, pr.edge_rad)
-            self._owner, self._pts = self._owner[:0], self._pts[:0]  # another layout: start again
+        rr, sec, rob, pz = self._checked(robots, ranges_m, angles_rad, poses)
         ns, nb = rr.shape[0], sec.n_bins
-        if rr.shape[1] != sec.n_beams:
-            raise ValueError(f"obstacle memory: ranges_m has {rr.shape[1]} beams but angles_rad "
-                             f"{sec.n_beams}")
-        rob = np.asarray(robots, dtype=np.intp).ravel()
-        if rob.size != ns or len(poses) != ns:
-            raise ValueError(f"obstacle memory: {ns} scans, {rob.size} robots and {len(poses)} poses")
         if ns == 0:
             return np.zeros((0, sec.n_beams + nb)), sec.all_angles
-        if int(rob.min()) < 0 or int(rob.max()) >= self.n_robots:
-            raise ValueError(f"obstacle memory: robot index outside 0..{self.n_robots - 1}")
-        pz = np.array([(p.x_m, p.y_m, p.theta_rad) for p in poses], dtype=np.float64)
-        if not np.isfinite(pz).all():
-            raise ValueError("obstacle memory: a pose is not finite")
         # travel: path length of the poses given (a robot's first pose starts it)
         last = self._last_xy[rob]
         moved = np.hypot(pz[:, 0] - last[:, 0], pz[:, 1] - last[:, 1])

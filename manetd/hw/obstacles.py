@@ -41,6 +41,10 @@ URG_MIN_RANGE_M = 0.02
 #: Brain's default ``wall_threshold_m`` (0.5 m), inside which its wall avoidance acts;
 #: farther returns never move the robot and would only cost extraction time.
 OBSTACLE_RANGE_M = 1.5
+#: Default gap (m) between neighbouring returns that starts a new obstacle.
+GAP_M = 0.15
+#: Default largest distance (m) of a return from the segment that stands for it.
+TOL_M = 0.05
 
 IntArray = npt.NDArray[np.intp]
 
@@ -58,8 +62,8 @@ def scan_to_obstacles(
     *,
     min_range_m: float = URG_MIN_RANGE_M,
     mount: Pose | None = None,
-    gap_m: float = 0.15,
-    tol_m: float = 0.05,
+    gap_m: float = GAP_M,
+    tol_m: float = TOL_M,
     max_obstacles: int = 16,
 ) -> list[Obstacle]:
     """The closest obstacles (world frame) seen in one scan, closest first.
@@ -109,8 +113,8 @@ def scans_to_obstacles(
     *,
     min_range_m: float = URG_MIN_RANGE_M,
     mount: Pose | None = None,
-    gap_m: float = 0.15,
-    tol_m: float = 0.05,
+    gap_m: float = GAP_M,
+    tol_m: float = TOL_M,
     max_obstacles: int = 16,
 ) -> list[list[Obstacle]]:
     """:func:`scan_to_obstacles` of each of S scans at once: ``ranges_m`` (S, n), row
@@ -210,13 +214,19 @@ def scans_to_obstacles(
     cnt = np.bincount(seg_scan, minlength=ns)
     if int(np.maximum.reduce(cnt)) > max_obstacles:
         o = o[np.arange(o.size) - (cnt.cumsum() - cnt)[seg_scan[o]] < max_obstacles]
+    return obstacles_by_scan(segs[o], np.minimum(cnt, max_obstacles).tolist())
+
+
+def obstacles_by_scan(rows: FloatArray, counts: list[int]) -> list[list[Obstacle]]:
+    """The obstacles of each scan from ``rows`` (``x1, y1, x2, y2``, m) that hold
+    ``counts[s]`` rows of scan ``s``, scan after scan."""
     # Obstacle(*row) without the named tuple's Python-level __new__ frame
-    obs = [_new_tuple(Obstacle, row) for row in segs[o].tolist()]
-    if ns == 1:
-        out[0] = obs
-        return out
+    obs = [_new_tuple(Obstacle, row) for row in rows.tolist()]
+    if len(counts) == 1:
+        return [obs]
+    out: list[list[Obstacle]] = [[] for _ in counts]
     lo = 0
-    for k, c_k in enumerate(np.minimum(cnt, max_obstacles).tolist()):
+    for k, c_k in enumerate(counts):
         if c_k:
             out[k] = obs[lo:lo + c_k]
             lo += c_k

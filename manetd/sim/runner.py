@@ -10,7 +10,8 @@ A thin loop; every tick of ``tick_s`` (s):
    from its last laser scan through :func:`manetd.hw.obstacles.scan_to_obstacles`
    (all scans of the tick at once by :func:`~manetd.hw.obstacles.scans_to_obstacles`),
    the sector behind the laser filled from its recent scans by
-   :class:`~manetd.hw.obstacle_memory.ObstacleMemory`, and the routing model's link
+   :class:`~manetd.hw.obstacle_memory.ObstacleMemory` (the same as compiled loops:
+   :mod:`manetd.sim.obstacles`), and the routing model's link
    figures (``link_obs``: LQ, NLQ, ETX of its link entries with the ``etx`` metric,
    read every ``LINK_POLL_S`` as the daemon polls olsrd's jsoninfo; none with
    ``hop_count``), exactly as the daemon feeds it; its outbox goes on the air;
@@ -49,7 +50,6 @@ import numpy as np
 
 from manetd.control.unicycle import point_velocity_to_wheels
 from manetd.geometry import Obstacle, Pose
-from manetd.hw.obstacle_memory import ObstacleMemory
 from manetd.loc.params import LocParams
 from manetd.mission.brain import Brain, BrainInputs
 from manetd.mission.linkquality import NO_LINK_OBS, LinkObservation
@@ -59,6 +59,7 @@ from manetd.net.linkviews import olsr_observation
 from manetd.sim.faults import Fault, FaultSchedule, Wait, fault_target
 from manetd.sim.laser import LaserModel
 from manetd.sim.localization import NodeLocalizer
+from manetd.sim.obstacles import sim_obstacle_memory
 from manetd.sim.odometry import Odometry
 from manetd.sim.radio import DiskRadio, LogDistanceRadio, RadioModel, ShadowingRadio, links
 from manetd.sim.routing import LinkStateRouting
@@ -218,7 +219,7 @@ class Simulation:
         self._next_link_poll_s = -math.inf
         self._obstacle_range_m = scn.laser.obstacle_range_m
         # what each robot's recent scans saw, for its laser's blind sector (as the daemon)
-        self._memory = ObstacleMemory(len(self.ids), self._obstacle_range_m)
+        self._memory = sim_obstacle_memory(len(self.ids), self._obstacle_range_m)
         # Without the EKF the only reader of a scan is scan_to_obstacles, which drops
         # returns past the obstacle range: cast only as far (plus 10 noise std, so a
         # return that noise brings inside the range is still cast). The EKF reads it all.

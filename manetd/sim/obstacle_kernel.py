@@ -1,0 +1,408 @@
+"""The laser's obstacle pipeline of all robots of a tick as loop kernels (compiled by
+:mod:`manetd.jit`): blind-sector memory, turning a scan to start at an opening, and
+obstacle extraction.
+
+The robot path is the numpy code of :mod:`manetd.hw.obstacle_memory` and
+:mod:`manetd.hw.obstacles` (the daemon needs no compiler); this is the same arithmetic
+in the same order, one loop per step instead of a few dozen numpy calls on a few
+hundred returns each (the calls, not the returns, made ~80 % of the simulator's
+obstacle stage: bench ``sim``, "per scan_to_obstacles"). Rules and units are those
+modules' (m, rad, s); each function below names the numpy one it stands for.
+``tests/sim/test_obstacle_kernel.py`` checks that both give the same obstacles and the
+same memory, bit for bit, over a corridor run and random scans.
+
+Two places cannot be bit for bit in principle, and never differed in those tests:
+items of the same sort key (numpy's ``argsort`` does not say which comes first; here
+the earlier one), and the end-point fit of a run by run (``_fit_each_run``), whose
+tolerance uses Python's ``math.hypot`` (a different rounding from the C library's, to
+the last bit, about once in 200 calls: a split then differs only if a return lies
+exactly on the tolerance).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import numpy.typing as npt
+
+from manetd.geometry import FloatArray
+from manetd.jit import compiled
+
+IntArray = npt.NDArray[np.intp]
+BoolArray = npt.NDArray[np.bool_]
+
+_TWO_PI = 2.0 * math.pi
+_FEW_RUNS = 4
+"""As :data:`manetd.hw.obstacles._FEW_RUNS`: up to this many runs are fitted one by one."""
+
+
+@compiled
+def fill_memory(rr: FloatArray, rob: IntArray, pz: FloatArray, now_s: float, owner: IntArray,
+                pts: FloatArray, odometer: FloatArray, last_xy: FloatArray, has_pose: BoolArray,
+                kept: IntArray, kept_angles: FloatArray, sign: float, last: float, width: float,
+                n_bins: int, bin_rad: float, reach_m: float, min_range_m: float, max_age_s: float,
+                max_travel_m: float, mount: FloatArray, out: FloatArray) -> tuple[IntArray, FloatArray]:
+    """:meth:`manetd.hw.obstacle_memory.ObstacleMemory.fill` after its checks.
+
+    ``rr`` (S, n) the scans of robots ``rob`` at poses ``pz`` (rows ``x, y, theta``);
+    ``owner``/``pts`` the remembered points (columns ``x, y, t_seen, odometer``);
+    ``odometer``, ``last_xy``, ``has_pose``: per robot, updated here; ``kept``,
+    ``kept_angles``, ``sign``, ``last``, ``width``, ``n_bins``, ``bin_rad``: the beam
+    layout's blind sector; ``mount`` the sensor pose (x, y, theta) in the robot frame.
+    Writes the filled scans into ``out`` (S, n + n_bins); returns the new memory."""
+    ns, n = rr.shape
+    sx = np.empty(ns)
+    sy = np.empty(ns)
+    sth = np.empty(ns)
+    for s in range(ns):
+        i = rob[s]
+        moved = math.hypot(pz[s, 0] - last_xy[i, 0], pz[s, 1] - last_xy[i, 1])
+        odometer[i] += moved * (1.0 if has_pose[i] else 0.0)
+        last_xy[i, 0] = pz[s, 0]
+        last_xy[i, 1] = pz[s, 1]
+        has_pose[i] = True
+        sx[s], sy[s], sth[s] = pz[s, 0], pz[s, 1], pz[s, 2]
+        if mount[0] != 0.0 or mount[1] != 0.0:
+            c, si = math.cos(pz[s, 2]), math.sin(pz[s, 2])
+            sx[s] = sx[s] + c * mount[0] - si * mount[1]
+            sy[s] = sy[s] + si * mount[0] + c * mount[1]
+        if mount[2] != 0.0:
+            sth[s] = sth[s] + mount[2]
+        for b in range(n):
+            out[s, b] = rr[s, b]
+        for b in range(n, n + n_bins):
+            out[s, b] = np.nan
+    row_of = np.full(odometer.size, -1, dtype=np.intp)
+    for s in range(ns):
+        row_of[rob[s]] = s
+    n_pts = owner.size
+    cap = n_pts + ns * kept.size
+    new_owner = np.empty(cap, dtype=np.intp)
+    new_pts = np.empty((cap, 4))
+    c_out = 0
+    n_mine = 0
+    for j in range(n_pts):  # the robots that did not scan keep theirs, in order
+        if row_of[owner[j]] < 0:
+            new_owner[c_out] = owner[j]
+            new_pts[c_out] = pts[j]
+            c_out += 1
+        else:
+            n_mine += 1
+    if n_bins and n_mine:
+        best = np.full(ns * n_bins, -1, dtype=np.intp)
+        best_key = np.empty(ns * n_bins)
+        best_dist = np.empty(ns * n_bins)
+        inv_reach = 1.0 / reach_m
+        for j in range(n_pts):
+            r = row_of[owner[j]]
+            if r < 0:
+                continue
+            dx = pts[j, 0] - sx[r]
+            dy = pts[j, 1] - sy[r]
+            dist = math.hypot(dx, dy)
+            rel = (sign * (math.atan2(dy, dx) - sth[r] - last)) % _TWO_PI
+            if not (rel > 0.0 and rel < width and dist < reach_m and dist >= min_range_m
+                    and now_s - pts[j, 2] <= max_age_s
+                    and odometer[rob[r]] - pts[j, 3] <= max_travel_m):
+                continue
+            key = r * n_bins + min(int(rel / bin_rad), n_bins - 1)
+            sort_key = key + dist * inv_reach  # as the numpy code's one float sort
+            if best[key] < 0 or sort_key < best_key[key]:
+                best[key] = j
+                best_key[key] = sort_key
+                best_dist[key] = dist
+        for key in range(ns * n_bins):  # the closest of each pseudo-beam, in beam order
+            j = best[key]
+            if j >= 0:
+                r = key // n_bins
+                out[r, n + key - r * n_bins] = best_dist[key]
+                new_owner[c_out] = rob[r]
+                new_pts[c_out] = pts[j]
+                c_out += 1
+    for s in range(ns):  # remember the returns near the edges of the view
+        for q in range(kept.size):
+            v = rr[s, kept[q]]
+            if v >= min_range_m and v < reach_m:
+                bearing = kept_angles[q] + sth[s]
+                new_owner[c_out] = rob[s]
+                new_pts[c_out, 0] = sx[s] + v * math.cos(bearing)
+                new_pts[c_out, 1] = sy[s] + v * math.sin(bearing)
+                new_pts[c_out, 2] = now_s
+                new_pts[c_out, 3] = odometer[rob[s]]
+                c_out += 1
+    return new_owner[:c_out].copy(), new_pts[:c_out].copy()
+
+
+@compiled
+def opening_starts(filled: FloatArray, min_range_m: float, reach_m: float) -> IntArray:
+    """:meth:`manetd.hw.obstacle_memory.ObstacleMemory._from_an_opening`: per filled
+    scan, the beam it is turned to start at (its first beam without a return, when it
+    has returns on both sides of its first beam; else 0)."""
+    ns, m = filled.shape
+    start = np.zeros(ns, dtype=np.intp)
+    for s in range(ns):
+        e0, e1 = filled[s, 0], filled[s, m - 1]
+        if e0 >= min_range_m and e0 < reach_m and e1 >= min_range_m and e1 < reach_m:
+            for b in range(m):
+                v = filled[s, b]
+                if not (v >= min_range_m and v < reach_m):
+                    start[s] = b
+                    break
+    return start
+
+
+@compiled
+def _stable_order(scan: IntArray, value: FloatArray, one_scan: bool) -> IntArray:
+    """:func:`manetd.hw.obstacles._by_scan_then`: by ``scan``, then by ``value``."""
+    if one_scan or scan.size == 0:
+        return np.argsort(value, kind="mergesort")
+    top = value[0]
+    for v in value:
+        top = max(top, v)
+    return np.argsort(scan * (top + 1.0) + value, kind="mergesort")
+
+
+@compiled
+def _fit_each_run(x: FloatArray, y: FloatArray, first: IntArray, last: IntArray, tol_m: float,
+                  out_a: IntArray, out_b: IntArray) -> int:
+    """:func:`manetd.hw.obstacles._fit_each_run`: the pieces' ends into ``out_a``,
+    ``out_b``; returns how many."""
+    k_out = 0
+    stack = np.empty((x.size + 2, 2), dtype=np.intp)
+    for j in range(first.size):
+        stack[0, 0], stack[0, 1] = first[j], last[j]
+        top = 1
+        while top:
+            top -= 1
+            a, b = stack[top, 0], stack[top, 1]
+            if b - a < 2:
+                out_a[k_out], out_b[k_out] = a, b
+                k_out += 1
+                continue
+            dx, dy = x[b] - x[a], y[b] - y[a]
+            zero = dx == 0.0 and dy == 0.0
+            lim = tol_m if zero else tol_m * math.hypot(dx, dy)
+            worst = -1.0
+            k = 0
+            for i in range(a + 1, b):
+                px, py = x[i] - x[a], y[i] - y[a]
+                dev = math.hypot(px, py) if zero else abs(px * dy - py * dx)
+                if dev > worst:
+                    worst, k = dev, i
+            if worst <= lim:
+                out_a[k_out], out_b[k_out] = a, b
+                k_out += 1
+            else:
+                stack[top, 0], stack[top, 1] = k, b
+                stack[top + 1, 0], stack[top + 1, 1] = a, k
+                top += 2
+    return k_out
+
+
+@compiled
+def _fit_all_runs(x: FloatArray, y: FloatArray, first: IntArray, last: IntArray, tol_m: float,
+                  out_a: IntArray, out_b: IntArray) -> int:
+    """:func:`manetd.hw.obstacles._fit_all_runs` (one pass per level of splitting, the
+    pieces in its order): the pieces' ends into ``out_a``, ``out_b``; returns how many."""
+    k_out = 0
+    pa, pb = first.copy(), last.copy()
+    while pa.size:
+        n_long = 0
+        for j in range(pa.size):
+            if pb[j] - pa[j] < 2:
+                out_a[k_out], out_b[k_out] = pa[j], pb[j]
+                k_out += 1
+            else:
+                pa[n_long], pb[n_long] = pa[j], pb[j]
+                n_long += 1
+        if not n_long:
+            break
+        at = np.empty(n_long, dtype=np.intp)
+        split = np.zeros(n_long, dtype=np.bool_)
+        n_split = 0
+        for j in range(n_long):
+            a, b = pa[j], pb[j]
+            xa, ya = x[a], y[a]
+            dx, dy = x[b] - xa, y[b] - ya
+            length = math.hypot(dx, dy)
+            zero = length <= 0.0
+            if zero:
+                length = 1.0
+            c0 = xa * dy - ya * dx
+            worst = -1.0
+            k = a + 1
+            for i in range(a + 1, b):
+                cross = math.hypot(x[i] - xa, y[i] - ya) if zero else abs(x[i] * dy - y[i] * dx - c0)
+                if cross > worst:
+                    worst, k = cross, i
+            if worst <= tol_m * length:
+                out_a[k_out], out_b[k_out] = a, b
+                k_out += 1
+            else:
+                split[j] = True
+                at[n_split] = k
+                n_split += 1
+        if not n_split:
+            break
+        na = np.empty(2 * n_split, dtype=np.intp)
+        nb = np.empty(2 * n_split, dtype=np.intp)
+        q = 0
+        for j in range(n_long):
+            if split[j]:
+                na[q], nb[q] = pa[j], at[q]
+                na[n_split + q], nb[n_split + q] = at[q], pb[j]
+                q += 1
+        pa, pb = na, nb
+    return k_out
+
+
+@compiled
+def _fit(x: FloatArray, y: FloatArray, scan: IntArray, first: IntArray, last: IntArray, tol_m: float,
+         px: FloatArray, py: FloatArray) -> tuple[FloatArray, IntArray, FloatArray]:
+    """:func:`manetd.hw.obstacles._fit_runs` and then the distance of each segment
+    from its scan's robot at ``(px, py)`` (:func:`manetd.hw.obstacles._segment_distances`):
+    segments (k, 4), their scans, their distances (m)."""
+    cap = 0
+    for j in range(first.size):
+        cap += last[j] - first[j] + 1
+    out_a = np.empty(cap, dtype=np.intp)
+    out_b = np.empty(cap, dtype=np.intp)
+    if first.size <= _FEW_RUNS:
+        k = _fit_each_run(x, y, first, last, tol_m, out_a, out_b)
+    else:
+        k = _fit_all_runs(x, y, first, last, tol_m, out_a, out_b)
+    segs = np.empty((k, 4))
+    seg_scan = np.empty(k, dtype=np.intp)
+    d = np.empty(k)
+    for j in range(k):
+        a, b = out_a[j], out_b[j]
+        x1, y1 = x[a], y[a]
+        segs[j, 0], segs[j, 1], segs[j, 2], segs[j, 3] = x1, y1, x[b], y[b]
+        s = scan[a]
+        seg_scan[j] = s
+        ex, ey = x[b] - x1, y[b] - y1
+        wx, wy = px[s] - x1, py[s] - y1
+        ll = max(ex * ex + ey * ey, 1e-300)
+        t = min(max((wx * ex + wy * ey) / ll, 0.0), 1.0)
+        d[j] = math.hypot(wx - t * ex, wy - t * ey)
+    return segs, seg_scan, d
+
+
+@compiled
+def _counts(scan: IntArray, ns: int) -> IntArray:
+    cnt = np.zeros(ns, dtype=np.intp)
+    for s in scan:
+        cnt[s] += 1
+    return cnt
+
+
+@compiled
+def extract_obstacles(filled: FloatArray, angles: FloatArray, start: IntArray, pz: FloatArray,
+                      max_range_m: float, min_range_m: float, mount: FloatArray, gap_m: float,
+                      tol_m: float, max_obstacles: int) -> tuple[FloatArray, IntArray]:
+    """:func:`manetd.hw.obstacles.scans_to_obstacles` of the scans ``filled`` (S, m),
+    beam angles ``angles`` (m,), scan ``s`` read from beam ``start[s]`` round to the one
+    before it (:func:`opening_starts`), taken at poses ``pz`` (rows ``x, y, theta``).
+    Returns the obstacles as rows ``x1, y1, x2, y2`` (m), scan by scan, closest first,
+    and how many each scan has."""
+    ns, m = filled.shape
+    total = ns * m
+    xw = np.empty(total)
+    yw = np.empty(total)
+    dist = np.empty(total)
+    scan = np.empty(total, dtype=np.intp)
+    off_origin = mount[0] != 0.0 or mount[1] != 0.0
+    n = 0
+    for s in range(ns):
+        sx, sy = pz[s, 0], pz[s, 1]
+        if off_origin:
+            c, si = math.cos(pz[s, 2]), math.sin(pz[s, 2])
+            sx = sx + c * mount[0] - si * mount[1]
+            sy = sy + si * mount[0] + c * mount[1]
+        for t in range(m):
+            b = start[s] + t
+            if b >= m:
+                b -= m
+            v = filled[s, b]
+            a = angles[b]
+            if v >= min_range_m and v < max_range_m and math.isfinite(a):
+                bearing = a + pz[s, 2]
+                bearing += mount[2]
+                xw[n] = math.cos(bearing) * v + sx
+                yw[n] = math.sin(bearing) * v + sy
+                dist[n] = v if not off_origin else math.hypot(xw[n] - pz[s, 0], yw[n] - pz[s, 1])
+                scan[n] = s
+                n += 1
+    counts = np.zeros(ns, dtype=np.intp)
+    if max_obstacles <= 0 or n == 0:
+        return np.empty((0, 4)), counts
+    # runs of neighbouring returns
+    gap2 = gap_m * gap_m
+    run_at = np.empty(n, dtype=np.intp)
+    n_runs = 1
+    run_at[0] = 0
+    for i in range(1, n):
+        ddx = xw[i] - xw[i - 1]
+        ddy = yw[i] - yw[i - 1]
+        if ddx * ddx + ddy * ddy > gap2 or scan[i] != scan[i - 1]:
+            run_at[n_runs] = i
+            n_runs += 1
+    starts = run_at[:n_runs].copy()
+    ends = np.empty(n_runs, dtype=np.intp)
+    run_min = np.empty(n_runs)
+    for j in range(n_runs):
+        e = run_at[j + 1] - 1 if j + 1 < n_runs else n - 1
+        ends[j] = e
+        lo = dist[starts[j]]
+        for i in range(starts[j] + 1, e + 1):
+            lo = min(lo, dist[i])
+        run_min[j] = lo
+    run_scan = scan[starts]
+    per_scan = _counts(run_scan, ns)
+    one = ns == 1
+    if per_scan.max() <= max_obstacles:
+        sel = np.arange(n_runs)
+        rest = sel[:0]
+    else:
+        order = _stable_order(run_scan, run_min, one)
+        before = np.cumsum(per_scan) - per_scan
+        first = np.empty(n_runs, dtype=np.bool_)
+        for q in range(n_runs):
+            first[q] = q - before[run_scan[order[q]]] < max_obstacles
+        sel, rest = order[first], order[~first]
+    px, py = pz[:, 0].copy(), pz[:, 1].copy()
+    segs, seg_scan, d = _fit(xw, yw, scan, starts[sel], ends[sel], tol_m, px, py)
+    if rest.size:
+        o = _stable_order(seg_scan, d, one)
+        cnt = _counts(seg_scan, ns)
+        first_i = np.cumsum(cnt) - cnt
+        kth = np.full(ns, np.inf)
+        for s in range(ns):
+            if cnt[s] >= max_obstacles:
+                kth[s] = d[o[first_i[s] + max_obstacles - 1]]
+        slack = tol_m + 0.5 * gap_m
+        more = np.empty(rest.size, dtype=np.intp)
+        n_more = 0
+        for j in rest:
+            if run_min[j] - slack < kth[run_scan[j]]:
+                more[n_more] = j
+                n_more += 1
+        if n_more:
+            segs2, scan2, d2 = _fit(xw, yw, scan, starts[more[:n_more]], ends[more[:n_more]], tol_m, px, py)
+            segs = np.concatenate((segs, segs2))
+            seg_scan = np.concatenate((seg_scan, scan2))
+            d = np.concatenate((d, d2))
+    o = _stable_order(seg_scan, d, one)
+    cnt = _counts(seg_scan, ns)
+    before = np.cumsum(cnt) - cnt
+    keep = np.empty(o.size, dtype=np.intp)
+    k = 0
+    for q in range(o.size):
+        s = seg_scan[o[q]]
+        if q - before[s] < max_obstacles:
+            keep[k] = o[q]
+            k += 1
+    for s in range(ns):
+        counts[s] = min(cnt[s], max_obstacles)
+    return segs[keep[:k]], counts

@@ -1,0 +1,58 @@
+"""The simulator's obstacle stage: every robot's blind-sector memory and obstacles of
+a tick in one call (:func:`sim_obstacle_memory`).
+
+With numba (the ``sim`` extra) the stage runs as the loop kernels of
+:mod:`manetd.sim.obstacle_kernel`, the same arithmetic as the daemon's numpy code;
+without it, that numpy code itself (:class:`manetd.hw.obstacle_memory.ObstacleMemory`).
+Either way the robots get the obstacles the daemon would extract.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from manetd.geometry import FloatArray, Obstacle, Pose
+from manetd.hw.obstacle_memory import IntArray, MemoryParams, ObstacleMemory
+from manetd.hw.obstacles import GAP_M, TOL_M, URG_MIN_RANGE_M, obstacles_by_scan
+from manetd.jit import is_compiled
+from manetd.sim.obstacle_kernel import extract_obstacles, fill_memory, opening_starts
+
+
+class CompiledObstacleMemory(ObstacleMemory):
+    """An :class:`~manetd.hw.obstacle_memory.ObstacleMemory` whose :meth:`obstacles`
+    runs as compiled loops (same arguments, checks, state and results)."""
+
+    def __init__(self, n_robots: int, reach_m: float, params: MemoryParams | None = None,
+                 mount: Pose | None = None, min_range_m: float = URG_MIN_RANGE_M) -> None:
+        super().__init__(n_robots, reach_m, params, mount, min_range_m)
+        m = self.mount
+        self._mount = np.array((m.x_m, m.y_m, m.theta_rad))
+        # load the compiled kernels now, not in the first scan
+        self.obstacles(np.zeros(0, dtype=np.intp), np.zeros((0, 2)), np.array((-1.0, 1.0)), [], 0.0)
+
+    def obstacles(self, robots: Sequence[int] | IntArray, ranges_m: FloatArray, angles_rad: FloatArray,
+                  poses: Sequence[Pose], now_s: float, *, max_obstacles: int = 16
+                  ) -> list[list[Obstacle]]:
+        rr, sec, rob, pz = self._checked(robots, ranges_m, angles_rad, poses)
+        pr = self.params
+        filled = np.empty((rr.shape[0], sec.n_beams + sec.n_bins))
+        self._owner, self._pts = fill_memory(
+            rr, rob, pz, now_s, self._owner, self._pts, self._odometer, self._last_xy, self._has_pose,
+            sec.kept, sec.kept_angles, sec.sign, sec.last, sec.width, sec.n_bins, sec.bin, self.reach_m,
+            self.min_range_m, pr.max_age_s, pr.max_travel_m, self._mount, filled)
+        start = opening_starts(filled, self.min_range_m, self.reach_m)
+        if not sec.n_bins:
+            start[:] = 0
+        rows, counts = extract_obstacles(filled, sec.all_angles, start, pz, self.reach_m, self.min_range_m,
+                                         self._mount, GAP_M, TOL_M, max_obstacles)
+        return obstacles_by_scan(rows, counts.tolist()) if rr.shape[0] else []
+
+
+def sim_obstacle_memory(n_robots: int, reach_m: float) -> ObstacleMemory:
+    """The obstacle memory of ``n_robots`` robots, obstacles within ``reach_m`` (m):
+    compiled when numba is installed."""
+    if is_compiled(fill_memory):
+        return CompiledObstacleMemory(n_robots, reach_m)
+    return ObstacleMemory(n_robots, reach_m)
