@@ -11,8 +11,9 @@ $(STAMP): pyproject.toml
 	$(BIN)/pip install -q --disable-pip-version-check -e '.[dev,plot,sim]'
 	touch $(STAMP)
 
-# System packages the namespace tests need (babeld, nftables, iproute2); installs
-# them only when running as root and they are missing.
+# System packages the namespace tests need (babeld, nftables, iproute2) and olsrd
+# with its jsoninfo plugin, built from ../shared/third_party/olsrd when no olsrd is
+# on PATH; only when running as root and they are missing.
 sysdeps:
 	@tools/install-sysdeps
 
@@ -30,7 +31,7 @@ bench: $(STAMP)
 	$(BIN)/python tools/bench.py
 
 testbed: $(STAMP) sysdeps
-	$(BIN)/python tools/testbed configs/scenarios/corridor.yaml --out report-testbed --hello-interval 0.2
+	$(BIN)/python tools/testbed configs/scenarios/corridor.yaml --out report-testbed --hello-interval 0.2 --daemon babeld
 
 clean:
 	rm -rf $(VENV) report report-testbed .pytest_cache .mypy_cache .ruff_cache

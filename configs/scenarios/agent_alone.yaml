@@ -15,6 +15,7 @@ radio:
   model: disk
   r_max_m: 25.0
 routing:                 # the model's timers before they followed configs/olsrd.conf
+  daemon: olsrd            # olsrd | babeld: the daemon it stands for, the testbed runs it
   hello_interval_s: 1.0
   hello_jitter_s: 0.1
   hellos_to_detect: 2

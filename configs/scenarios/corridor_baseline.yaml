@@ -33,6 +33,7 @@ radio:
   r_max_m: 25.0
   mac_retries: 3
 routing:                 # olsrd-like link-state daemon
+  daemon: olsrd            # olsrd | babeld: the daemon it stands for, the testbed runs it
   hello_interval_s: 1.0
   hello_jitter_s: 0.1
   hellos_to_detect: 2

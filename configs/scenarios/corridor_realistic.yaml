@@ -42,6 +42,7 @@ radio:
   fading_m: 3.3            # Nakagami-m of 38.901's line-of-sight Rician K of 7 dB
   mac_retries: 3
 routing:                   # olsrd with configs/olsrd.conf: LinkQualityLevel 2 (etx_ff)
+  daemon: olsrd            # olsrd | babeld: the daemon it stands for, the testbed runs it
   metric: etx
   hello_interval_s: 1.0    # HelloInterval
   neighbour_hold_s: 6.0    # HelloValidityTime

@@ -27,6 +27,7 @@ radio:
   r_max_m: 28.0
   mac_retries: 3
 routing:                 # babeld in the testbed: hello_interval_s is its hello interval
+  daemon: babeld            # olsrd | babeld: the daemon it stands for, the testbed runs it
   hello_interval_s: 0.2
   hello_jitter_s: 0.02
   hellos_to_detect: 2

@@ -24,6 +24,7 @@ radio:
   r_max_m: 25.0
   mac_retries: 3
 routing:
+  daemon: olsrd            # olsrd | babeld: the daemon it stands for, the testbed runs it
   hello_interval_s: 0.2
   hello_jitter_s: 0.02
   hellos_to_detect: 2

@@ -89,6 +89,10 @@ class RoutingTimers:
     """etx: one-second buckets in the LQ window (etx_ff's ``LQ_FF_WINDOW``)."""
     lq_fisheye: bool = True
     """etx: TC TTLs cycle as with olsrd's ``LinkQualityFishEye 1``."""
+    daemon: Literal["olsrd", "babeld"] = "olsrd"
+    """The routing daemon the scenario stands for: the one the testbed runs in each
+    namespace (olsrd from ``configs/olsrd.conf`` with these timers, or babeld with
+    ``hello_interval_s``); the model itself is olsrd's."""
 
     def validate(self) -> None:
         if self.hello_jitter_s >= self.hello_interval_s:

@@ -1,6 +1,7 @@
 """``tools/testbed SCENARIO --out DIR [--seed N]`` and ``tools/testbed --cleanup``.
 
-Runs a scenario (the simulator's format) in network namespaces with real babeld,
+Runs a scenario (the simulator's format) in network namespaces with its real
+routing daemon (``routing.daemon``: olsrd or babeld; ``--daemon`` overrides),
 the real daemon on every node and the telemetry logger, in real time; writes the
 same report as ``manetd sim`` plus ``loss/`` (the logger's packet-loss report) and
 ``logs/``. Needs root. Ctrl-C or SIGTERM tears everything down; ``--cleanup``
@@ -29,7 +30,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=None, help="random seed (default: the scenario's)")
     p.add_argument("--duration", type=float, default=None, help="mission time limit (s)")
     p.add_argument("--hello-interval", type=float, default=None, metavar="S",
-                   help="babeld hello interval (s) instead of the scenario's routing.hello_interval_s")
+                   help="the routing daemon's hello interval (s) instead of the scenario's "
+                        "routing.hello_interval_s")
+    p.add_argument("--daemon", choices=("olsrd", "babeld"), default=None,
+                   help="routing daemon instead of the scenario's routing.daemon")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     p.add_argument("--state-dir", type=Path, default=None,
                    help="where run records are kept (default /run/manetd-testbed)")
@@ -71,7 +75,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     bar = None if args.quiet else ProgressBar(sys.stderr)
     opts = RunOptions(duration_s=args.duration, state_dir=state_dir, progress=bar,
-                      hello_interval_s=args.hello_interval)
+                      hello_interval_s=args.hello_interval, daemon=args.daemon)
     out = Path(args.out)
     restore = install_signal_teardown()
     run = TestbedRun(loaded, seed=args.seed, options=opts)

@@ -3,7 +3,9 @@ per node (:class:`manetd.config.DaemonConfig` as YAML), from a scenario.
 
 Every node runs ``manetd``: the base without laser and wheels, the support robots
 and the agent with the fake URG and fake Khepera III the world serves on ptys.
-Routes come from the kernel table babeld writes (protocol 42) on ``mesh0``; drive
+Routes come from the kernel table the run's routing daemon writes on ``mesh0``
+(:meth:`manetd.testbed.routingd.RoutingDaemons.mesh_section`: olsrd's ``RtProto``
+and ``RtTable`` and jsoninfo, or babeld's protocol 42 and local socket); drive
 geometry, speeds and the Brain's parameters are the scenario's, so the daemons
 decide as the simulator's Brains do.
 """
@@ -12,6 +14,7 @@ from __future__ import annotations
 
 import os
 import secrets
+from collections.abc import Mapping
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any
@@ -54,14 +57,16 @@ def brain_section(loaded: LoadedScenario) -> dict[str, Any]:
 def daemon_config(loaded: LoadedScenario, node: str, roster: dict[str, str], key_file: Path,
                   status_socket: Path, urg_port: str | None, khepera_port: str | None,
                   start: tuple[float, float, float], control_rate_hz: float = 20.0,
-                  state_file: Path | None = None, babeld_socket: Path | None = None) -> dict[str, Any]:
+                  state_file: Path | None = None,
+                  mesh_routing: Mapping[str, Any] | None = None) -> dict[str, Any]:
     """The ``manetd run`` configuration of ``node`` (a dict ready for YAML).
 
     ``roster``: node id -> mesh address; ``urg_port`` / ``khepera_port``: the fakes'
     pty paths (None on the base); ``start``: the pose odometry starts from (m, rad);
     ``state_file``: where the daemon keeps its pose across restarts (None: not kept);
-    ``babeld_socket``: its babeld's local interface, read for link costs (None: none;
-    the emulated links are not wireless, so no signal levels either).
+    ``mesh_routing``: the ``routing`` and ``link_quality`` sections of ``mesh`` for the
+    run's routing daemon (None: babeld's routes, no link figures; the emulated links
+    are not wireless, so never signal levels).
     """
     scn = loaded.scenario
     kind = node_kind(loaded, node)
@@ -71,9 +76,9 @@ def daemon_config(loaded: LoadedScenario, node: str, roster: dict[str, str], key
         "node": {"id": node, "kind": kind},
         "team": {"base": scn.base.id, "agent": scn.agent.id, "roster": dict(roster)},
         "mesh": {"interface": MESH_IF,
-                 "routing": {"source": "netlink", "daemon": "babeld", "protocol": BABEL_PROTO},
-                 "link_quality": {"source": "none"} if babeld_socket is None else
-                 {"babeld_local": str(babeld_socket), "signal": False}},
+                 **(dict(mesh_routing) if mesh_routing is not None else
+                    {"routing": {"source": "netlink", "daemon": "babeld", "protocol": BABEL_PROTO},
+                     "link_quality": {"source": "none"}})},
         "beacons": {"port": BEACON_PORT, "key_file": str(key_file)},
         "control": {"rate_hz": control_rate_hz},
         "drive": drive,

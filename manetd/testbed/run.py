@@ -1,10 +1,12 @@
-"""One testbed run: namespaces, links, babeld, the world, ``manetd`` per node, the
-agent's telemetry and the base's logger, in real time.
+"""One testbed run: namespaces, links, the routing daemon (olsrd or babeld), the
+world, ``manetd`` per node, the agent's telemetry and the base's logger, in real time.
 
 :class:`TestbedRun` is a context manager; :meth:`TestbedRun.start` brings the run
 up in this order: the mesh (:class:`~manetd.testbed.netns.Mesh`, recorded before
-each creation), the link emulator with the radio model's delivery ratios, babeld
-in every namespace (until the agent and every robot have a route to the base, or
+each creation), the link emulator with the radio model's delivery ratios, the
+routing daemon (:class:`~manetd.testbed.routingd.RoutingDaemons`: the scenario's
+``routing.daemon`` unless :attr:`RunOptions.daemon` says otherwise) in every
+namespace (until the agent and every robot have a route to the base, or
 ``warmup_timeout_s``), ``manet-lossd`` in the base's namespace, ``manetd run`` in
 every node's namespace (base, robots, then the agent; until every status socket
 answers) and ``manet-telemetry`` in the agent's. Mission time 0 is when the
@@ -16,7 +18,7 @@ loss changed), faults at their mission times, the trace every ``trace_period_s``
 process exits collected every 0.5 s. The daemons' status (role, path, first hops)
 comes from a poller thread on their status sockets.
 
-:meth:`TestbedRun.finish` stops telemetry, logger, daemons and babeld (SIGTERM by
+:meth:`TestbedRun.finish` stops telemetry, logger, daemons and routing daemons (SIGTERM by
 pid), reads the logger's database, and returns the metrics (the simulator's keys,
 see :data:`manetd.sim.report.METRIC_KEYS`, plus the testbed's own).
 :meth:`TestbedRun.close` tears everything down; idempotent, also on failure.
@@ -24,7 +26,6 @@ see :data:`manetd.sim.report.METRIC_KEYS`, plus the testbed's own).
 
 from __future__ import annotations
 
-import json
 import math
 import shutil
 import signal
@@ -46,11 +47,11 @@ from manetd.sim.faults import Fault, FaultSchedule, Wait, fault_target
 from manetd.sim.scenario import LoadedScenario
 from manetd.sim.trace import Trace
 from manetd.status import StatusError, query_status
-from manetd.testbed.babel import BABEL_PROTO, babeld_command, babeld_socket
 from manetd.testbed.configgen import daemon_config, node_kind, write_config, write_team_key
 from manetd.testbed.linkemu import LinkEmulator
-from manetd.testbed.netns import Mesh, TestbedError, sh
+from manetd.testbed.netns import Mesh, TestbedError
 from manetd.testbed.procs import Exit, ManagedProcess
+from manetd.testbed.routingd import DaemonName, RoutingDaemons
 from manetd.testbed.world import TestbedWorld
 
 Pair = tuple[str, str]
@@ -74,7 +75,11 @@ class RunOptions:
     finish_tolerance_m: float = 1.0
     faults: tuple[Fault, ...] = ()
     hello_interval_s: float | None = None
-    """babeld's hello interval (s); None: the scenario's ``routing.hello_interval_s``."""
+    """The routing daemon's hello interval (s); None: the scenario's ``routing.hello_interval_s``."""
+    daemon: DaemonName | None = None
+    """The routing daemon; None: the scenario's ``routing.daemon``."""
+    olsrd_conf: Path | None = None
+    """The olsrd configuration templated for each node; None: the shipped ``configs/olsrd.conf``."""
     warmup_timeout_s: float = 30.0
     startup_timeout_s: float = 60.0
     prefix: str | None = None
@@ -196,7 +201,11 @@ class TestbedRun:
         self.emu: LinkEmulator | None = None
         self.world: TestbedWorld | None = None
         self.poller: StatusPoller | None = None
-        self.babeld: dict[str, ManagedProcess] = {}
+        self.daemon: DaemonName = self.opt.daemon or self.scn.routing.daemon
+        self.routingd: RoutingDaemons | None = None
+        self.routing: dict[str, ManagedProcess] = {}
+        self.routing_binary = ""
+        """Each node's routing daemon process (``olsrd-NODE`` or ``babeld-NODE``)."""
         self.manetd: dict[str, ManagedProcess] = {}
         self.lossd: ManagedProcess | None = None
         self.telemetry: ManagedProcess | None = None
@@ -264,13 +273,12 @@ class TestbedRun:
         self.world = TestbedWorld(self.loaded, self.work / "dev", seed=self.seed)
         self.emu = LinkEmulator(self.mesh)
         self._apply_links()
-        hello = self.opt.hello_interval_s or scn.routing.hello_interval_s
+        self.routingd = RoutingDaemons(self.daemon, self.mesh, self.work, self.logs, scn.routing,
+                                       self.opt.hello_interval_s, self.opt.olsrd_conf)
+        self.routing_binary = self.routingd.binary  # missing: the error names it and how to build it
         for n in self.ids:
-            cmd = babeld_command(self.mesh, n, self.work, hello)
-            # keep babeld's log in logs/ and its pid/state files in the work dir
-            cmd[cmd.index("-L") + 1] = str(self.logs / f"babeld-{n}.log")
-            self.babeld[n] = self._proc(f"babeld-{n}", n, cmd)
-            self._start(self.babeld[n])
+            self.routing[n] = self._proc(f"{self.daemon}-{n}", n, self.routingd.command(n))
+            self._start(self.routing[n])
         self._wait_routes()
         self.lossd = self._proc("lossd", self.base, [
             sys.executable, "-m", "manetd.telemetry.lossd", "--db", str(self.db),
@@ -320,7 +328,8 @@ class TestbedRun:
                             self.world.urg_port(node) if mobile else None,
                             self.world.khepera_port(node) if mobile else None,
                             (pose.x_m, pose.y_m, pose.theta_rad),
-                            state_file=state / f"{node}.json", babeld_socket=babeld_socket(self.work, node))
+                            state_file=state / f"{node}.json",
+                            mesh_routing=None if self.routingd is None else self.routingd.mesh_section(node))
         return write_config(self.work / f"manetd-{node}.yaml", cfg)
 
     def restart_manetd(self, node: str) -> None:
@@ -333,32 +342,30 @@ class TestbedRun:
             return
         p.start()
 
-    def babel_routes(self, node: str) -> dict[str, str]:
-        """Destination address -> gateway of ``node``'s babeld routes (kernel table)."""
-        assert self.mesh is not None
-        out = sh(["ip", "netns", "exec", self.mesh.ns(node), "ip", "-json", "-4", "route", "show",
-                  "proto", str(BABEL_PROTO)], check=False)
-        routes = {}
-        try:
-            entries = json.loads(out or "[]")
-        except ValueError:
-            return {}
-        for r in entries:
-            if r.get("type", "unicast") == "unicast":
-                routes[str(r.get("dst", "")).split("/")[0]] = str(r.get("gateway", r.get("dst", "")))
-        return routes
+    def mesh_routes(self, node: str) -> dict[str, str]:
+        """Destination address -> gateway of the routes ``node``'s routing daemon wrote
+        (its kernel table and protocol)."""
+        assert self.routingd is not None
+        return self.routingd.routes(node)
 
     def _wait_routes(self) -> None:
-        assert self.mesh is not None
+        """Until every node has a route to the base; TestbedError naming the daemon's
+        binary, how to get it and its log when one exits at start or none comes."""
+        assert self.mesh is not None and self.routingd is not None
         base_addr = self.mesh.address(self.base)
         t_end = time.monotonic() + self.opt.warmup_timeout_s
         nodes = [n for n in self.ids if n != self.base]
+        rd = self.routingd
         while time.monotonic() < t_end:
-            self._check_health()
-            if all(base_addr in self.babel_routes(n) for n in nodes):
+            for n, p in self.routing.items():
+                ex = p.poll()
+                if ex is not None:
+                    raise TestbedError(f"{rd.binary} (node {n}) exited at start with status "
+                                       f"{ex.returncode} ({rd.install_hint}); its log: {p.log_tail(1500)}")
+            if all(base_addr in self.mesh_routes(n) for n in nodes):
                 return
             time.sleep(0.2)
-        raise TestbedError(f"babeld: no route to the base after {self.opt.warmup_timeout_s:g} s "
+        raise TestbedError(f"{self.daemon}: no route to the base after {self.opt.warmup_timeout_s:g} s "
                            f"(logs in {self.logs})")
 
     # -- links and faults ---------------------------------------------------------------
@@ -413,7 +420,7 @@ class TestbedRun:
             rec["node_on_path"] = bool((self.poller.latest(node, max_age_s=3.0) or {}).get("on_path"))
         if f.action == "restart_routing":
             assert node is not None
-            self.babeld[node].restart()
+            self.routing[node].restart()
         elif f.action == "kill_manetd":
             assert node is not None
             self._restarted[node] = (rec, self.manetd[node].pid)
@@ -458,7 +465,7 @@ class TestbedRun:
         rec["resume_reason"] = resume.get("reason")
 
     def _procs(self) -> list[ManagedProcess]:
-        procs = [*self.babeld.values(), *self.manetd.values(), self.lossd, self.telemetry]
+        procs = [*self.routing.values(), *self.manetd.values(), self.lossd, self.telemetry]
         return [p for p in procs if p is not None]
 
     def _check_health(self) -> None:
@@ -588,7 +595,7 @@ class TestbedRun:
 
     # -- the end ----------------------------------------------------------------------
     def stop_processes(self) -> dict[str, list[dict[str, Any]]]:
-        """Stop telemetry, logger, daemons, babeld (SIGTERM by pid); every exit by name."""
+        """Stop telemetry, logger, daemons, routing daemons (SIGTERM by pid); every exit by name."""
         if self.telemetry is not None:
             self.telemetry.stop()
             time.sleep(0.3)  # datagrams in flight over the mesh reach the logger
@@ -597,7 +604,7 @@ class TestbedRun:
         for n in reversed(self.ids):
             if n in self.manetd:
                 self.manetd[n].stop()
-        for b in self.babeld.values():
+        for b in self.routing.values():
             b.stop()
         exits: dict[str, list[dict[str, Any]]] = {}
         for p in self._procs():
@@ -682,6 +689,8 @@ class TestbedRun:
             "realtime_factor": mission_s / wall if wall > 0 else 0.0,
             # beyond the contract
             "testbed": True,
+            "routing_daemon": self.daemon,
+            "routing_binary": self.routing_binary,
             "mission_finished": finished or self._finished_at is not None,
             "mission_finished_at_s": self._finished_at,
             "route_points_reached": f"{self._route_index}/{route_len}",
@@ -723,7 +732,8 @@ class TestbedRun:
     def copy_logs(self, dest: Path) -> Path:
         """Logs and generated configurations into ``dest``."""
         dest.mkdir(parents=True, exist_ok=True)
-        for p in [*self.logs.glob("*.log"), *self.work.glob("manetd-*.yaml")]:
+        configs = [*self.work.glob("manetd-*.yaml"), *self.work.glob("olsrd-*.conf")]
+        for p in [*self.logs.glob("*.log"), *configs]:
             shutil.copy2(p, dest / p.name)
         return dest
 
@@ -736,7 +746,7 @@ class TestbedRun:
         problems: list[str] = []
         if self.poller is not None:
             self.poller.close()
-        for q in [self.telemetry, self.lossd, *self.manetd.values(), *self.babeld.values()]:
+        for q in [self.telemetry, self.lossd, *self.manetd.values(), *self.routing.values()]:
             if q is not None:
                 try:
                     q.stop()

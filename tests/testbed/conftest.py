@@ -1,8 +1,8 @@
-"""Testbed fixtures: root and babeld required; under CI=true these tests must run.
+"""Testbed fixtures: root, babeld and olsrd required; under CI=true these tests must run.
 
 ``make_run`` builds :class:`~manetd.testbed.run.TestbedRun` objects from the shipped
 scenarios and, after the test (also when it fails), tears them down and asserts
-that nothing of theirs is left: no namespace, no process (babeld, manetd,
+that nothing of theirs is left: no namespace, no process (olsrd, babeld, manetd,
 telemetry, logger) by pid, no run record, no mesh link in the host namespace.
 """
 
@@ -17,7 +17,8 @@ from typing import Any
 
 import pytest
 
-from manetd.testbed.netns import existing_namespaces
+from manetd.testbed.netns import TestbedError, existing_namespaces
+from manetd.testbed.olsr import olsrd_path
 
 ROOT = Path(__file__).resolve().parents[2]
 SCENARIOS = ROOT / "configs" / "scenarios"
@@ -31,6 +32,10 @@ def require_root_and_babeld() -> None:
     for tool in ("babeld", "nft", "ip"):
         if shutil.which(tool) is None:
             missing.append(tool)
+    try:
+        olsrd_path()
+    except TestbedError:
+        missing.append("olsrd")
     if missing:
         reason = f"testbed needs {', '.join(missing)} (make test installs the tools as root)"
         if os.environ.get("CI") == "true":

@@ -1,5 +1,7 @@
 """Generated ``manetd run`` configurations load and validate as the daemon's own
-(:func:`manetd.config.load_config`) and carry the scenario's geometry and mission."""
+(:func:`manetd.config.load_config`) and carry the scenario's geometry, mission and
+routing daemon; olsrd's configuration is the shipped one with only the interface and
+the scenario's timers changed."""
 
 from __future__ import annotations
 
@@ -10,9 +12,14 @@ import pytest
 
 from manetd.config import load_config
 from manetd.net.beacons import load_team_key
+from manetd.sim.routing import RoutingTimers
 from manetd.sim.scenario import load_scenario
+from manetd.testbed import netns
 from manetd.testbed.babel import babeld_socket
 from manetd.testbed.configgen import daemon_config, write_config, write_team_key
+from manetd.testbed.netns import Mesh, RunRecord
+from manetd.testbed.olsr import SHIPPED_CONF, olsrd_config, olsrd_routing
+from manetd.testbed.routingd import RoutingDaemons
 
 SCENARIOS = Path(__file__).resolve().parents[2] / "configs" / "scenarios"
 
@@ -21,6 +28,8 @@ SCENARIOS = Path(__file__).resolve().parents[2] / "configs" / "scenarios"
 def test_every_node_config_validates(name: str, tmp_path: Path) -> None:
     loaded = load_scenario(SCENARIOS / f"{name}.yaml")
     scn = loaded.scenario
+    mesh = Mesh("mtx", list(scn.node_ids), RunRecord(tmp_path / "mtx.json"))
+    routing = RoutingDaemons(scn.routing.daemon, mesh, tmp_path, tmp_path, scn.routing)
     key = write_team_key(tmp_path / "team.key")
     assert stat.S_IMODE(key.stat().st_mode) == 0o600
     assert len(load_team_key(key)) == 32
@@ -33,15 +42,24 @@ def test_every_node_config_validates(name: str, tmp_path: Path) -> None:
                             f"/dev/pts/{n}-urg" if robot else None,
                             f"/dev/pts/{n}-k3" if robot else None, (p.x_m, p.y_m, p.theta_rad),
                             state_file=tmp_path / "state" / f"{n}.json",
-                            babeld_socket=babeld_socket(tmp_path, n))
+                            mesh_routing=routing.mesh_section(n))
         dc = load_config(write_config(tmp_path / f"{n}.yaml", cfg))
-        # its manetd reads its own babeld's local interface (babeld_command opens it there)
-        assert dc.mesh.link_quality.babeld_local == str(babeld_socket(tmp_path, n))
+        assert dc.mesh.routing.daemon == scn.routing.daemon
+        if scn.routing.daemon == "babeld":
+            # its manetd reads its own babeld's local interface (babeld_command opens it there)
+            assert dc.mesh.link_quality.babeld_local == str(babeld_socket(tmp_path, n))
+            assert dc.mesh.routing.protocol == 42
+        else:
+            # jsoninfo on the namespace's loopback, routes as the robots' configuration says
+            robot = load_config(SCENARIOS.parent / "robot.yaml")
+            assert dc.mesh.link_quality.olsrd_jsoninfo == robot.mesh.link_quality.olsrd_jsoninfo
+            assert (dc.mesh.routing.protocol, dc.mesh.routing.table) == \
+                (robot.mesh.routing.protocol, robot.mesh.routing.table) == (100, 254)
         assert not dc.mesh.link_quality.signal  # veth pairs have no radio
         assert dc.node.id == n
         assert dc.team.roster == roster
         assert dc.own_address == roster[n]
-        assert dc.mesh.interface == "mesh0" and dc.mesh.routing.protocol == 42
+        assert dc.mesh.interface == "mesh0"
         assert dc.brain.r_max_m == scn.radio.r_max_m
         assert dc.brain.v_max_mps == scn.speed_mps
         assert dc.drive == scn.body.drive
@@ -63,3 +81,33 @@ def test_every_node_config_validates(name: str, tmp_path: Path) -> None:
             assert dc.waypoints == tuple(scn.agent.route())
         else:
             assert dc.waypoints == ()
+
+
+def test_olsrd_conf_is_the_shipped_one_with_interface_and_timers_only() -> None:
+    text = SHIPPED_CONF.read_text()
+    timers = RoutingTimers(hello_interval_s=0.2, neighbour_hold_s=0.6, tc_interval_s=0.4, topology_hold_s=1.2)
+    out = olsrd_config(text, "mesh0", timers)
+    changed = [(a.strip(), b.strip()) for a, b in zip(text.splitlines(), out.splitlines(), strict=True)
+               if a != b]
+    assert changed == [('Interface "wlan0"', 'Interface "mesh0"'),
+                       ("HelloInterval       1.0", "HelloInterval       0.2"),
+                       ("HelloValidityTime   6.0", "HelloValidityTime   0.6"),
+                       ("TcInterval          2.0", "TcInterval          0.4"),
+                       ("TcValidityTime      15.0", "TcValidityTime      1.2")]
+    assert "HelloInterval       0.5" in olsrd_config(text, "mesh0", timers, hello_interval_s=0.5)
+    spec = olsrd_routing(out)
+    assert (spec.protocol, spec.table, spec.jsoninfo) == (100, 254, "127.0.0.1:9090")
+
+
+@pytest.mark.parametrize(("edit", "problem"), [
+    (lambda t: t.replace('Interface "wlan0"', 'Interface "wlan0" "wlan1"\nInterface "eth0"'),
+     "one Interface block, found 2"),
+    (lambda t: t.replace("    TcInterval          2.0\n", ""), "one TcInterval line, found 0"),
+    (lambda t: t.replace("RtProto         100", "RtProto         x"), "RtProto"),
+    (lambda t: t.split("LoadPlugin")[0], "olsrd_jsoninfo"),
+])
+def test_an_olsrd_conf_that_cannot_be_templated_is_an_error_naming_what(edit, problem: str) -> None:  # type: ignore[no-untyped-def]
+    text = edit(SHIPPED_CONF.read_text())
+    with pytest.raises(netns.TestbedError, match=problem):
+        olsrd_config(text, "mesh0", RoutingTimers())
+        olsrd_routing(text)

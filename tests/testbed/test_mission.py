@@ -1,6 +1,7 @@
 """The short mission in the testbed (base, 2 support robots, agent; straight 60 m
-corridor; real babeld, manetd, telemetry and logger), without and with faults on a
-relay. Each test takes about three to four minutes of real time."""
+corridor; real babeld, the scenarios' routing daemon, manetd, telemetry and logger),
+without and with faults on a relay. Each test takes about three to four minutes of
+real time."""
 
 from __future__ import annotations
 
@@ -64,7 +65,7 @@ def test_faults_on_a_relay_no_crash_mission_finishes(make_run: Callable[..., Any
     relay_b, relay_m = relayed
     # both faults hit a robot its daemon said was on the agent's path right then
     assert done["restart_routing"]["node_on_path"] and done["kill_manetd"]["node_on_path"], done
-    assert run.babeld[relay_b].starts == 2
+    assert run.routing[relay_b].starts == 2
     mexits = m["process_exits"][f"manetd-{relay_m}"]
     assert [e["signal"] for e in mexits] == [signal.SIGKILL, signal.SIGTERM]
     assert mexits[1]["returncode"] == 0  # the restarted daemon ran to the end and stopped cleanly

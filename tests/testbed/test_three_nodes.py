@@ -1,26 +1,34 @@
-"""Three nodes in a line, base - robot - agent, every process real: when the direct
-base-agent link is cut, babeld routes via the robot within 8 s and the robot's
-``manetd status`` puts it on the path between the base and the agent."""
+"""Three nodes in a line, base - robot - agent, every process real, under olsrd (from
+the shipped configs/olsrd.conf) and under babeld: when the direct base-agent link is
+cut, the routing daemon routes via the robot within 8 s and the robot's ``manetd
+status`` puts it on the path between the base and the agent. Each takes about 20-30 s.
+
+A routing daemon that exits at start fails the run with its binary and log named, and
+leaves nothing behind (the ``make_run`` fixture checks namespaces, pids and links)."""
 
 from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import pytest
 
 from manetd.status import query_status
+from manetd.testbed import netns
+from manetd.testbed.olsr import SHIPPED_CONF
 
 pytestmark = pytest.mark.netns
 
 
-def test_cut_link_routes_via_robot_and_robot_is_on_path(make_run: Callable[..., Any]) -> None:
-    run = make_run("testbed_three", stop_when_finished=False)
+@pytest.mark.parametrize("daemon", ["olsrd", "babeld"])
+def test_cut_link_routes_via_robot_and_robot_is_on_path(make_run: Callable[..., Any], daemon: str) -> None:
+    run = make_run("testbed_three", stop_when_finished=False, daemon=daemon)
     run.start()
     base, robot = run.mesh.address("base"), run.mesh.address("robot")
     # all three in range: the agent reaches the base directly, the robot is not needed
-    assert run.run_until(lambda: run.babel_routes("agent").get(base) == base, 20.0)
+    assert run.run_until(lambda: run.mesh_routes("agent").get(base) == base, 20.0)
     t_cut = time.monotonic()
     run.block("base", "agent")
     assert run.emu.loss_percent("base", "agent") == 100
@@ -31,8 +39,8 @@ def test_cut_link_routes_via_robot_and_robot_is_on_path(make_run: Callable[..., 
         return bool(st.get("on_path")) and st.get("predecessor") == "base" \
             and st.get("successor") == "agent"
 
-    assert run.run_until(lambda: run.babel_routes("agent").get(base) == robot, 8.0), \
-        f"no route via the robot 8 s after the cut: {run.babel_routes('agent')}"
+    assert run.run_until(lambda: run.mesh_routes("agent").get(base) == robot, 8.0), \
+        f"no route via the robot 8 s after the cut: {run.mesh_routes('agent')}"
     t_route = time.monotonic() - t_cut
     assert run.run_until(robot_on_path, max(0.1, 8.0 - (time.monotonic() - t_cut))), \
         f"robot's status after the cut: {run.poller.latest('robot')}"
@@ -41,7 +49,25 @@ def test_cut_link_routes_via_robot_and_robot_is_on_path(make_run: Callable[..., 
     st = query_status(run.poller.sockets["robot"])
     assert st["on_path"] and st["path"]["hop_to_base"] == "base" \
         and st["path"]["hop_to_agent"] == "agent"
-    print(f"route via the robot after {t_route:.1f} s, robot on the path after {t_path:.1f} s")
+    # the agent's daemon reads its routing daemon's routes (olsrd: the shipped RtProto)
+    agent = query_status(run.poller.sockets["agent"])
+    assert agent["path"]["hop_to_base"] == "robot"
+    assert agent["parts"]["links"]["source"] == daemon
+    print(f"{daemon}: route via the robot after {t_route:.1f} s, robot on the path after {t_path:.1f} s")
     metrics = run.finish()
+    assert metrics["routing_daemon"] == daemon
     assert not metrics["crashes"], metrics["crashes"]
     assert all(e["returncode"] == 0 for exits in metrics["process_exits"].values() for e in exits)
+
+
+def test_olsrd_that_exits_at_start_fails_the_run_naming_it(make_run: Callable[..., Any],
+                                                           tmp_path: Path) -> None:
+    bad = tmp_path / "olsrd.conf"  # templates fine, olsrd refuses it
+    bad.write_text(SHIPPED_CONF.read_text().replace("LinkQualityLevel    2", "LinkQualityLevel    7"))
+    run = make_run("testbed_three", daemon="olsrd", olsrd_conf=bad, warmup_timeout_s=20.0)
+    t0 = time.monotonic()
+    with pytest.raises(netns.TestbedError, match=r"olsrd \(node \w+\) exited at start") as err:
+        run.start()
+    assert "install-sysdeps" in str(err.value) and time.monotonic() - t0 < 15.0
+    assert run.close() == []  # as tools/testbed does on a failure; the fixture checks the rest
+    assert run.routing and all(not p.alive for p in run.routing.values())
