@@ -47,14 +47,20 @@ def babeld_unreachable(dst: str, *, table: int = RT_TABLE_MAIN) -> RouteEntry:
                       onlink=False)
 
 
-def olsrd_route(dst: str, via: str, oif: int = 2, *, rt_proto: int = 3, table: int = RT_TABLE_MAIN,
+def olsrd_route(dst: str, via: str, oif: int = 2, *, rt_proto: int = 100, table: int = RT_TABLE_MAIN,
                 metric: int = 2) -> RouteEntry:
-    """olsrd's route to host ``dst`` through ``via``: ``RtProto`` protocol (0 -> boot, 3),
-    ``FIBMetric "flat"`` metric 2, gateway == destination (onlink) for a one-hop neighbour."""
+    """olsrd's route to host ``dst`` through ``via``.
+
+    As olsrd pre-0.9.9 writes them with ``configs/olsrd.conf`` (seen with ``ip route``
+    and netlink in namespaces, ``tests/net/test_net_olsrd.py``): protocol ``RtProto``
+    (100; ``RtProto 0`` would be boot, 3), table ``RtTable`` (254), ``FIBMetric
+    "flat"`` metric 2 whatever the hop count, ``onlink`` for every route, one hop
+    (gateway == destination) or more (gateway = the first hop):
+    ``10.77.0.1 via 10.77.0.2 dev mesh0 proto 100 metric 2 onlink``.
+    """
     d, fam, plen = _family(dst)
-    gw = _family(via)[0]
-    return RouteEntry(dst=d, dst_len=plen, gateway=gw, oif=oif, table=table, protocol=rt_proto,
-                      type=RTN_UNICAST, family=fam, priority=metric, onlink=gw == d)
+    return RouteEntry(dst=d, dst_len=plen, gateway=_family(via)[0], oif=oif, table=table, protocol=rt_proto,
+                      type=RTN_UNICAST, family=fam, priority=metric, onlink=True)
 
 
 def connected_route(prefix: str, oif: int = 2) -> RouteEntry:

@@ -59,8 +59,7 @@ def test_olsrd_routes_with_configured_rtproto_flat_metric_and_onlink() -> None:
                olsrd_route("10.0.0.9", "10.0.0.2", rt_proto=100),
                olsrd_route("10.0.0.3", "10.0.0.3", rt_proto=3),  # another daemon's (boot) route
                babeld_route("10.0.0.4", "10.0.0.4")]
-    assert all(e.priority == 2 for e in entries[:3])
-    assert entries[0].onlink and not entries[1].onlink
+    assert all(e.priority == 2 and e.onlink for e in entries[:3])  # 2-hop routes onlink too (real olsrd)
     view = route_view(entries, ROSTER4, RouteFilter(table=254, protocol=100))
     assert view.next_hop == {"r1": "r1", "agent": "r1"}
     # protocol None keeps every protocol's routes
