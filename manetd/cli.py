@@ -18,6 +18,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "status": ("manetd.status_cli", "show a running daemon's state"),
     "check-config": ("manetd.config_cli", "validate a robot configuration file"),
     "routes": ("manetd.net.cli", "print the routing view from the kernel table"),
+    "links": ("manetd.links_cli", "per neighbour: routing daemon's link figures, beacon quality, distance"),
     "laser": ("manetd.hw.cli_laser", "bring-up: print a URG laser's VV/PP and scans"),
     "drive": ("manetd.hw.cli_drive", "bring-up: drive a Khepera III's wheels and print sensors"),
     "stop-wheels": ("manetd.hw.wheelstop", "zero wheel speed on a Khepera III whose daemon is gone"),

@@ -41,6 +41,7 @@ from typing import Any, Protocol
 from manetd.config import DaemonConfig
 from manetd.control.unicycle import point_velocity_to_wheels
 from manetd.geometry import FloatArray, Obstacle, Pose
+from manetd.linktable import neighbour_links
 from manetd.mission.linkquality import NO_LINK_OBS, LinkObservation
 from manetd.mission.messages import Message, NodeId
 from manetd.net.routeview import RouteView
@@ -532,6 +533,7 @@ class Daemon:
             brain = dict(p.decider.snapshot())
         except Exception as exc:
             brain = {"error": f"{type(exc).__name__}: {exc}"}
+        pose = {"x_m": self.pose.x_m, "y_m": self.pose.y_m, "theta_rad": self.pose.theta_rad}
         return {
             "node": cfg.node.id,
             "kind": cfg.node.kind,
@@ -539,7 +541,7 @@ class Daemon:
             "uptime_s": round(time.monotonic() - self.started_mono_s, 3),
             "healthy": self.healthy,
             "role": role.lower() if isinstance(role, str) else None,
-            "pose": {"x_m": self.pose.x_m, "y_m": self.pose.y_m, "theta_rad": self.pose.theta_rad},
+            "pose": pose,
             "on_path": bool(out.on_path) if out is not None else False,
             "predecessor": out.predecessor if out is not None else None,
             "successor": out.successor if out is not None else None,
@@ -567,4 +569,5 @@ class Daemon:
                               "rejected": dict(self.status_server.rejected)},
             "parts": parts_state,
             "brain": brain,
+            "links": neighbour_links(pose, brain, cfg.mesh.routing.daemon),
         }

@@ -20,6 +20,12 @@ from manetd.status import StatusError, query_status
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print the raw JSON answer")
+    add_socket_arguments(parser)
+
+
+def add_socket_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--socket``, ``--config`` and ``--timeout``: where and how long to ask (also
+    ``manetd links``)."""
     parser.add_argument("--socket", metavar="PATH", help=f"status socket (default {DEFAULT_STATUS_SOCKET})")
     parser.add_argument("--config", "-c", metavar="FILE", help="take the socket path from this configuration")
     parser.add_argument("--timeout", type=float, default=2.0, help="seconds to wait for the answer")
@@ -61,7 +67,9 @@ def render(st: Mapping[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def run(args: argparse.Namespace) -> int:
+def ask(args: argparse.Namespace, command: str) -> dict[str, Any] | int:
+    """The daemon's answer for the socket that ``args`` name, or the exit status after
+    printing why there is none (2: bad configuration, 1: no answer)."""
     path = args.socket
     if path is None and args.config:
         from manetd.config import load_config
@@ -70,12 +78,18 @@ def run(args: argparse.Namespace) -> int:
         try:
             path = load_config(args.config).status.socket
         except ConfigError as exc:
-            print(f"manetd status: {exc}", file=sys.stderr)
+            print(f"manetd {command}: {exc}", file=sys.stderr)
             return 2
     try:
-        st = query_status(path or DEFAULT_STATUS_SOCKET, args.timeout)
+        return query_status(path or DEFAULT_STATUS_SOCKET, args.timeout)
     except StatusError as exc:
-        print(f"manetd status: {exc}", file=sys.stderr)
+        print(f"manetd {command}: {exc}", file=sys.stderr)
         return 1
+
+
+def run(args: argparse.Namespace) -> int:
+    st = ask(args, "status")
+    if isinstance(st, int):
+        return st
     print(json.dumps(st, indent=2, sort_keys=True) if args.json else render(st))
     return 0

@@ -990,7 +990,8 @@ class Brain:
             link = links.get(b.sender, {})
             neighbours.append({"id": b.sender, "age_s": now - e.rx_s, "x_m": b.x_m, "y_m": b.y_m,
                                "role": b.role.name.lower(), "on_path": b.on_path,
-                               "rx": link.get("rx"), "tx": link.get("tx"), "etx": link.get("etx")})
+                               "rx": link.get("rx"), "tx": link.get("tx"), "quality": link.get("quality"),
+                               "etx": link.get("etx")})
         neighbours.sort(key=lambda n: str(n["id"]))
         path = self.path
         return {

@@ -106,6 +106,8 @@ class LinkReader:
         self._radio_job: asyncio.Future[tuple[list[tuple[str, Any]], dict[str, str]]] | None = None
         self.signal = "off" if interface is None else "starting"
         """Radio figures: off, starting, on, or why not (``not wireless``)."""
+        self.daemon_state = "starting" if source != "none" else "none"
+        """The routing daemon's last poll: ``ok``, or what went wrong (for the status)."""
         self.polls = 0
         self.errors: Counter[str] = Counter()
         """Failed polls by reason (``unreachable``, ``timeout``, ``bad_answer``, ...)."""
@@ -149,6 +151,7 @@ class LinkReader:
             view = await self._guarded(self._poll_daemon(), "daemon")
             if view is not None:
                 self._daemon, self._daemon_ok_s = view, now_s
+                self.daemon_state = "ok"
             elif now_s - self._daemon_ok_s > self.stale_s:
                 self._daemon = LinkView()
         if self.signal in ("starting", "on"):
@@ -177,6 +180,8 @@ class LinkReader:
 
     def _fail(self, what: str, reason: str, detail: str) -> None:
         self.errors[f"{what}_{reason}"] += 1
+        if what == "daemon":
+            self.daemon_state = f"{reason}: {detail[:120]}"
         if what == "daemon" and self._babel is not None:
             _close(self._babel[1])
             self._babel = None
@@ -264,5 +269,6 @@ class LinkReader:
         return self._view
 
     def snapshot(self) -> Mapping[str, Any]:
-        return {"source": self.source, "signal": self.signal, "polls": self.polls,
-                "links": len(self._view), "errors": dict(self.errors), "skipped": dict(self.skipped)}
+        return {"source": self.source, "daemon": self.daemon_state, "signal": self.signal,
+                "polls": self.polls, "links": len(self._view), "errors": dict(self.errors),
+                "skipped": dict(self.skipped)}

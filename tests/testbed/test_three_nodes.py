@@ -1,13 +1,19 @@
 """Three nodes in a line, base - robot - agent, every process real, under olsrd (from
 the shipped configs/olsrd.conf) and under babeld: when the direct base-agent link is
 cut, the routing daemon routes via the robot within 8 s and the robot's ``manetd
-status`` puts it on the path between the base and the agent. Each takes about 20-30 s.
+status`` puts it on the path between the base and the agent; ``manetd links`` on the
+agent shows the routing daemon's own figures of its link to the robot (olsrd LQ, NLQ,
+ETX; babeld rxcost, txcost, cost) beside the beacon quality and the distance. Each
+takes about 10-20 s.
 
 A routing daemon that exits at start fails the run with its binary and log named, and
 leaves nothing behind (the ``make_run`` fixture checks namespaces, pids and links)."""
 
 from __future__ import annotations
 
+import json
+import subprocess
+import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -15,6 +21,7 @@ from typing import Any
 
 import pytest
 
+from manetd.linktable import ROUTING_FIELDS
 from manetd.status import query_status
 from manetd.testbed import netns
 from manetd.testbed.olsr import SHIPPED_CONF
@@ -53,6 +60,23 @@ def test_cut_link_routes_via_robot_and_robot_is_on_path(make_run: Callable[..., 
     agent = query_status(run.poller.sockets["agent"])
     assert agent["path"]["hop_to_base"] == "robot"
     assert agent["parts"]["links"]["source"] == daemon
+    def manetd_links(*args: str) -> str:
+        res = subprocess.run([sys.executable, "-m", "manetd.cli", "links", *args, "--socket",
+                              str(run.poller.sockets["agent"]), "--timeout", "5"],
+                             capture_output=True, text=True, timeout=30, check=False)
+        assert res.returncode == 0, res.stderr
+        return res.stdout
+
+    links = json.loads(manetd_links("--json"))
+    assert links["routing"]["source"] == daemon and links["routing"]["daemon"] == "ok", links["routing"]
+    row = next(r for r in links["links"] if r["id"] == "robot")
+    assert row["routing"]["daemon"] == daemon, row
+    assert all(row["routing"][f] is not None for f in ROUTING_FIELDS[daemon]), row
+    assert row["beacon"]["quality"] is not None and row["beacon"]["quality"] > 0.5, row  # a clean link
+    assert 8.0 < row["distance_m"] < 10.0, row  # agent at 19 m (stays near it), robot at 10 m
+    text = manetd_links()
+    assert text.startswith(f"routing daemon  {daemon}: ok") and "\nrobot " in text, text
+    print(text)
     print(f"{daemon}: route via the robot after {t_route:.1f} s, robot on the path after {t_path:.1f} s")
     metrics = run.finish()
     assert metrics["routing_daemon"] == daemon
