@@ -3,7 +3,8 @@
 For the daemon's tests, its benchmark and bring-up rehearsals on a PC:
 
 - :class:`FakePeers`: team members on loopback (``127.0.0.k``) sending signed
-  beacons at a fixed rate to the daemon and taking (counting) what it sends them;
+  beacons at a fixed rate to the daemon, proving themselves live when it challenges
+  them (and challenging it), and counting the messages it sends them;
 - :class:`DaemonRehearsal`: a fake Khepera III and a fake URG on real
   pseudo-terminals (``manetd.hw.fake_khepera``, ``manetd.hw.fake_urg``), a team key
   file, a configuration naming the pty paths, a static routing view and a pose
@@ -40,7 +41,7 @@ import yaml
 from manetd.geometry import Pose
 from manetd.mission.messages import Beacon
 from manetd.mission.role import Role
-from manetd.net.beacons import BeaconCodec
+from manetd.net.beacons import BeaconCodec, BeaconVerifier
 from manetd.status import query_status
 
 DAEMON_ADDRESS = "127.0.0.2"
@@ -54,26 +55,34 @@ def free_udp_port(host: str = "127.0.0.1") -> int:
 
 
 class FakePeers:
-    """Peers ``{node: (address, (x_m, y_m))}`` beaconing at ``rate_hz`` to ``target``.
+    """Peers ``{node: (address, (x_m, y_m))}`` beaconing at ``rate_hz`` to ``target``,
+    the daemon ``daemon`` (a roster id).
 
     One thread sends every peer's beacon each period (deadline-scheduled) and reads
-    whatever the daemon sent to the peers (counted in :attr:`received`).
+    whatever the daemon sent to the peers, each through the peer's own verifier: the
+    challenges are answered (and the daemon is challenged in turn) as a daemon would,
+    the messages accepted are counted in :attr:`received`, every datagram in
+    :attr:`received_bytes`.
     """
 
     def __init__(self, key: bytes, peers: Mapping[str, tuple[str, tuple[float, float]]],
                  target: tuple[str, int], rate_hz: float = 10.0,
-                 roles: Mapping[str, Role] | None = None) -> None:
+                 roles: Mapping[str, Role] | None = None, daemon: str = "r1") -> None:
         self.target = target
         self.period_s = 1.0 / rate_hz
         self.sent = 0
         self.received = 0
         self.received_bytes = 0
         self._peers: list[tuple[str, socket.socket, BeaconCodec, tuple[float, float], Role]] = []
+        self._verifiers: dict[socket.socket, tuple[BeaconCodec, BeaconVerifier]] = {}
         roles = roles or {}
+        team = [*peers, daemon]
         try:
             for node, (addr, pos) in peers.items():
                 s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-                self._peers.append((node, s, BeaconCodec(key, node), pos, roles.get(node, Role.OFF_PATH)))
+                codec = BeaconCodec(key, node)
+                self._peers.append((node, s, codec, pos, roles.get(node, Role.OFF_PATH)))
+                self._verifiers[s] = (codec, BeaconVerifier(key, team, self_id=node, rate_hz=1e6, burst=1e6))
                 s.bind((addr, target[1]))
                 s.setblocking(False)
         except OSError:
@@ -108,13 +117,19 @@ class FakePeers:
                 for s in ready:
                     with contextlib.suppress(OSError):
                         while True:
-                            data = s.recv(65536)
-                            with self._got:
-                                self.received += 1
-                                self.received_bytes += len(data)
-                                self._got.notify_all()
+                            self._take(s, *s.recvfrom(65536))
                 if self._stop.is_set():
                     return
+
+    def _take(self, s: socket.socket, data: bytes, addr: tuple[str, int]) -> None:
+        codec, verifier = self._verifiers[s]
+        msg = verifier.decode(data, addr, time.monotonic())
+        for _, ctl in verifier.take_outbox():
+            s.sendto(codec.encode(ctl), self.target)
+        with self._got:
+            self.received += msg is not None
+            self.received_bytes += len(data)
+            self._got.notify_all()
 
     def wait_received(self, count: int, timeout_s: float = 10.0) -> bool:
         """Block until the peers received ``count`` datagrams (False after ``timeout_s``)."""
@@ -349,7 +364,8 @@ class DaemonRehearsal:
         where = {"base": (0.0, 0.0), "agent": (10.0, 0.0)}
         peers = {n: (addrs[n], where.get(n, (float(i), 1.0))) for i, n in enumerate(names)}
         roles = {"base": Role.BASE, "agent": Role.AGENT}
-        return FakePeers(self.key, peers, (DAEMON_ADDRESS, self.port), rate_hz, roles)
+        return FakePeers(self.key, peers, (DAEMON_ADDRESS, self.port), rate_hz, roles,
+                         daemon=self.config["node"]["id"])
 
     def close(self) -> None:
         """Stop the child (SIGTERM, then SIGKILL, by pid) and remove everything made."""

@@ -6,7 +6,7 @@
 - :mod:`~manetd.net.netlink`: ``NetlinkRouteSource`` (pyroute2) and ``FakeRouteSource``.
 - :mod:`~manetd.net.beacons`: wire form of the messages: ``BeaconCodec``, ``BeaconVerifier``,
   ``load_team_key`` (sans-IO apart from the key file).
-- :mod:`~manetd.net.counterstore`: beacon counter starts that grow across restarts.
+- :mod:`~manetd.net.beacons_fresh`: freshness: session counters, challenge and reply (sans-IO).
 - :mod:`~manetd.net.transport`: ``MessageEndpoint``, the UDP ``DatagramProtocol``.
 - :mod:`~manetd.net.link`: ``UdpLink``, neighbour fan-out and inbox for the daemon.
 - :mod:`~manetd.net.cli`: ``manetd routes [--json]``.

@@ -1,16 +1,18 @@
 """Authenticated wire form of the mission messages (sans-IO): codec, verifier, team key.
 
-Wire format (version 3)::
+Wire format (version 4)::
 
     datagram = body || mac
     body     = msgpack array [version, tag, counter, field_1, ..., field_n]
     mac      = HMAC-SHA256(team_key, body)[:16]          (128 bits kept)
 
-- ``version`` is 3 (2 sent every string in full and speeds as float32, 1 had no
-  beacon counter and link report); ``tag`` the message
-  type (``manetd.mission.messages.MESSAGE_TYPES``); ``counter`` the sender's
-  per-message counter (uint64, strictly increasing); fields follow the message
-  dataclass in declaration order (``sender`` first).
+- ``version`` is 4 (3 counted from the sender's wall clock in microseconds, 2 sent
+  every string in full and speeds as float32, 1 had no beacon counter and link
+  report); ``tag`` the message type (``manetd.mission.messages.MESSAGE_TYPES``, and
+  the freshness messages of :data:`manetd.net.beacons_fresh.CONTROL_TYPES`);
+  ``counter`` (uint64) is ``session << 32 | count``: a random session per sender
+  start, and the sender's count of messages in it (from 1, +1 per message); fields
+  follow the message dataclass in declaration order (``sender`` first).
 - Generic over the dataclasses: each field's annotation gives its check.
   ``float`` fields whose name ends in ``_m``, ``_rad``, ``_mps`` or ``_radps`` go on
   the wire as float32 (resolution 61 um at 1 km, 0.24 urad at pi: far below what the
@@ -33,26 +35,32 @@ Wire format (version 3)::
   predecessor and successor ``r1``/``r3``) and no link report; each new name costs
   its length + 1 byte, a repeated one 1 byte, each reported figure 1 byte. At full
   speed: 92 bytes reporting on ``r1 r3 r4 r5 r6``, 97 on ``r1 r3 r4 base agent``
-  (``tests/net/test_net_beacons.py``).
+  (``tests/net/test_net_beacons.py``). A :class:`~manetd.net.beacons_fresh.Challenge`
+  or its reply is about 40 bytes.
 
-Counter: starts at ``counter_start`` (by default the wall clock in microseconds
-at construction, :func:`counter_start_from_clock`), so a restarted sender continues
-above what it sent before and is accepted again without the receivers keeping any
-history. This needs a clock that does not go back across a restart (NTP or an RTC);
-without one, take it from :func:`manetd.net.counterstore.next_counter_start`, which
-also remembers the last start in a file.
+Freshness (:mod:`manetd.net.beacons_fresh`): a receiver accepts a sender's messages
+only in a session the sender proved live by answering a challenge, so a node is
+accepted one round trip after it restarts whatever its clock reads, a restarted
+receiver accepts no recording, and a counter beyond what the sender can have
+counted is refused, never adopted. Nothing is kept across restarts and no clock of
+the sender's is trusted.
 
 Receiver (:class:`BeaconVerifier`), in order, cheapest first. The receiver keeps
-state only per authenticated sender (replay window, token bucket), and changes it
-only for a message that passed every check before: a forged, replayed or
-malformed datagram changes nothing, whatever source address it claims.
+state only per authenticated sender (counter window, challenge, token buckets), and
+changes it only for a message that passed every check before: a forged or malformed
+datagram changes nothing, whatever source address it claims; a replayed one can at
+most make the receiver challenge the sender (rate-limited).
 
 1. size (``undersized``/``oversized``), 2. MAC (``bad_mac``), 3. msgpack decode
 with limits (``malformed``), 4. version/tag/counter/field checks (``bad_version``,
 ``unknown_type``, ``bad_counter``, ``bad_field_count``, ``bad_field``),
-5. sender known (``unknown_sender``, ``own_message``, ``address_mismatch``),
-6. replay window (``replayed``, ``too_old``), 7. per-source token bucket on
-``now_s`` (``rate_limited``), the source being the authenticated sender.
+5. sender known (``unknown_sender``, ``own_message``, ``address_mismatch``; a
+freshness message for another node: ``not_for_us``), 6. a challenge reply: the
+outstanding nonce (``stale_reply``), 7. freshness (``unknown_session``,
+``too_old``, ``replayed``, ``too_far_ahead``: every one but ``replayed`` queues a
+challenge in :attr:`BeaconVerifier.outbox`; a challenge that is not fresh is still
+answered within its own budget, ``reply_limited`` beyond), 8. per-source token
+bucket on ``now_s`` (``rate_limited``), the source being the authenticated sender.
 
 The rate limit comes after the MAC on purpose: a limit keyed by the claimed
 source address before it would let anyone on the link, spoofing a neighbour's
@@ -63,15 +71,17 @@ cheap to reject anyway.
 
 from __future__ import annotations
 
+import collections
+import dataclasses
 import enum
 import hashlib
 import hmac
 import logging
 import math
 import os
+import secrets
 import stat
 import struct
-import time
 import types
 import typing
 from collections import Counter
@@ -83,10 +93,22 @@ from typing import Any
 import msgpack
 
 from manetd.mission.messages import MESSAGE_CHECKS, MESSAGE_TYPES, FixedPoint, IntRange, Message, NodeId
+from manetd.net.beacons_fresh import (
+    CONTROL_TYPES,
+    COUNT_MAX,
+    SESSION_BITS,
+    Challenge,
+    ChallengeReply,
+    ControlMessage,
+    Freshness,
+    FreshnessParams,
+    join_counter,
+    split_counter,
+)
 
 log = logging.getLogger(__name__)
 
-WIRE_VERSION = 3
+WIRE_VERSION = 4
 MAC_BYTES = 16
 """Truncated HMAC-SHA256 length on the wire (bytes)."""
 MIN_KEY_BYTES = 16
@@ -99,7 +121,7 @@ MAX_TUPLE_ITEMS = 32
 MAX_STRING_REFS = 128
 """Strings of one message a later string may refer to (a positive fixint, one byte)."""
 REPLAY_WINDOW = 64
-"""Counters accepted out of order behind the highest one seen, per sender."""
+"""Counts accepted out of order behind the highest one seen, per sender."""
 COUNTER_MAX = 2**64 - 1
 INT_MIN, INT_MAX = -(2**63), 2**63 - 1
 FLOAT32_SUFFIXES = ("_m", "_rad", "_mps", "_radps")
@@ -108,7 +130,8 @@ F32_MAX = 3.4028234663852886e38
 REJECT_REASONS = (
     "undersized", "oversized", "bad_mac", "malformed", "bad_version", "unknown_type",
     "bad_counter", "bad_field_count", "bad_field", "unknown_sender", "own_message",
-    "address_mismatch", "replayed", "too_old", "rate_limited", "internal_error",
+    "address_mismatch", "not_for_us", "stale_reply", "unknown_session", "replayed", "too_old",
+    "too_far_ahead", "reply_limited", "rate_limited", "internal_error",
 )
 """Every reason :meth:`BeaconVerifier.decode` may count in ``rejected``."""
 
@@ -297,13 +320,14 @@ def _field_for(name: str, tp: Any, pack: Callable[[Any], bytes]) -> _Field:
 @dataclass(frozen=True, slots=True)
 class _MessageSpec:
     tag: int
-    cls: type[Message]
+    cls: type[Any]
+    """A mission message (``Message``) or a freshness message (``ControlMessage``)."""
     fields: tuple[_Field, ...]
     problem: Callable[[Any], str | None] | None
     """Check across the fields (``MESSAGE_CHECKS``), or None."""
 
 
-def _build_schema(message_types: Mapping[int, type[Message]]) -> dict[int, _MessageSpec]:
+def _build_schema(message_types: Mapping[int, type[Any]]) -> dict[int, _MessageSpec]:
     pack = msgpack.Packer(use_bin_type=True).pack
     out: dict[int, _MessageSpec] = {}
     for tag, cls in message_types.items():
@@ -345,9 +369,14 @@ class TruncatedHmac:
 # --- sender side ---------------------------------------------------------------------------
 
 
-def counter_start_from_clock(wall_time_s: float) -> int:
-    """First counter of a process started at ``wall_time_s`` (s since the Unix epoch): microseconds."""
-    return int(wall_time_s * 1e6)
+def new_session() -> int:
+    """A random 32-bit session for a sender that starts (``secrets``: the OS's randomness)."""
+    return secrets.randbits(SESSION_BITS)
+
+
+def new_nonce() -> int:
+    """A random challenge nonce in [0, 2^63)."""
+    return secrets.randbits(63)
 
 
 class BeaconCodec:
@@ -359,52 +388,62 @@ class BeaconCodec:
         shared secret (>= 16 bytes), see :func:`load_team_key`.
     sender:
         this node's id; every encoded message must name it as ``sender``.
-    counter_start:
-        counter of the first message minus one (default: wall clock at
-        construction, microseconds: the only clock read of this module).
+    session:
+        this process's session (32 bits; default: :func:`new_session`). Counts start
+        at 1; after :data:`~manetd.net.beacons_fresh.COUNT_MAX` messages the codec
+        draws a new session from ``sessions``.
     message_types:
-        tag -> message dataclass (default ``MESSAGE_TYPES``).
+        tag -> message dataclass (default ``MESSAGE_TYPES``); the freshness messages
+        (:data:`~manetd.net.beacons_fresh.CONTROL_TYPES`) are always added.
     """
 
-    def __init__(self, team_key: bytes, sender: NodeId, *, counter_start: int | None = None,
+    def __init__(self, team_key: bytes, sender: NodeId, *, session: int | None = None,
                  message_types: Mapping[int, type[Message]] = MESSAGE_TYPES,
-                 max_datagram_bytes: int = MAX_DATAGRAM_BYTES) -> None:
+                 max_datagram_bytes: int = MAX_DATAGRAM_BYTES,
+                 sessions: Callable[[], int] = new_session) -> None:
         _check_key(team_key)
-        if counter_start is None:
-            counter_start = counter_start_from_clock(time.time())
-        if not 0 <= counter_start < COUNTER_MAX:
-            raise ValueError(f"counter_start {counter_start} outside [0, 2^64-1)")
+        if session is None:
+            session = sessions()
+        if not 0 <= session < 2**SESSION_BITS:
+            raise ValueError(f"session {session} outside [0, 2^{SESSION_BITS})")
         self._mac = TruncatedHmac(bytes(team_key))
         self.sender = sender
-        self.counter = counter_start
-        """Counter of the last message encoded."""
+        self.session = session
+        self.count = 0
+        """Count of the last message encoded in :attr:`session`."""
+        self._sessions = sessions
         self._max = max_datagram_bytes
-        self._specs = {spec.cls: spec for spec in _build_schema(message_types).values()}
+        self._specs = {spec.cls: spec for spec in _build_schema(_with_control(message_types)).values()}
         self._pack = msgpack.Packer(use_bin_type=True).pack
 
-    def encode(self, msg: Message) -> bytes:
+    @property
+    def counter(self) -> int:
+        """Wire counter of the last message encoded."""
+        return join_counter(self.session, self.count)
+
+    def encode(self, msg: Message | ControlMessage) -> bytes:
         """Signed datagram of ``msg``; raises :class:`BeaconError` on a field that has no wire form."""
         spec = self._specs.get(type(msg))
         if spec is None:
             raise BeaconError(f"{type(msg).__name__} is not a registered message type")
         if msg.sender != self.sender:
             raise BeaconError(f"message sender {msg.sender!r} is not this node ({self.sender!r})")
-        if self.counter >= COUNTER_MAX:
-            raise BeaconError("counter exhausted: restart with a new counter_start")
         if spec.problem is not None:
             problem = spec.problem(msg)
             if problem is not None:
                 raise BeaconError(f"{type(msg).__name__}: {problem}")
-        self.counter += 1
         n = 3 + len(spec.fields)
         head = bytes([0x90 | n]) if n < 16 else b"\xdc" + struct.pack(">H", n)
         pack = self._pack
         strs: dict[str, int] = {}
-        body = b"".join([head, pack(WIRE_VERSION), pack(spec.tag), pack(self.counter),
-                         *[f.encode(getattr(msg, f.name), strs) for f in spec.fields]])
+        parts = [f.encode(getattr(msg, f.name), strs) for f in spec.fields]
+        if self.count >= COUNT_MAX:  # receivers challenge the new session once
+            self.session, self.count = self._sessions(), 0
+        body = b"".join([head, pack(WIRE_VERSION), pack(spec.tag), pack(self.counter + 1), *parts])
         if len(body) + MAC_BYTES > self._max:
             raise BeaconError(f"{type(msg).__name__} is {len(body) + MAC_BYTES} bytes on the wire, "
                               f"more than {self._max}")
+        self.count += 1
         return body + self._mac.mac(body)
 
 
@@ -413,19 +452,24 @@ def sign_body(team_key: bytes, body: bytes) -> bytes:
     return body + hmac.digest(team_key, body, "sha256")[:MAC_BYTES]
 
 
+def _with_control(message_types: Mapping[int, type[Message]]) -> dict[int, type[Any]]:
+    clash = set(message_types) & set(CONTROL_TYPES)
+    if clash:
+        raise TypeError(f"message tags {sorted(clash)} are the freshness messages' (CONTROL_TYPES)")
+    return {**message_types, **CONTROL_TYPES}
+
+
 # --- receiver side -------------------------------------------------------------------------
-
-
-@dataclass(slots=True)
-class _Window:
-    high: int
-    mask: int  # bit i set: counter (high - i) seen
 
 
 @dataclass(slots=True)
 class _Bucket:
     tokens: float
     last_s: float
+
+
+OUTBOX_MAX = 64
+"""Freshness messages kept for the transport to send (the oldest dropped beyond)."""
 
 
 class BeaconVerifier:
@@ -438,40 +482,53 @@ class BeaconVerifier:
     senders:
         node ids accepted as ``sender`` (the team roster).
     self_id:
-        this node's id: its own messages (looped back) are rejected.
+        this node's id: its own messages (looped back) are rejected, and it signs
+        the challenges it sends.
     source_addresses:
         if given, address -> node id: a message must come from an address of its sender.
     window:
-        replay window (counters behind the highest seen accepted once).
+        replay window (counts behind the highest seen accepted once).
     rate_hz, burst:
         per-sender token bucket: sustained messages/s and bucket depth.
+    freshness:
+        limits of the counter check and the challenges (:class:`FreshnessParams`;
+        ``window`` overrides its window).
+    nonces:
+        source of challenge nonces (default :func:`new_nonce`).
+
+    Freshness messages to send (challenges, answers) wait in :attr:`outbox` as
+    (destination node, message) for the transport, which signs them with this
+    node's :class:`BeaconCodec` and sends them to the node's roster address.
     """
 
-    def __init__(self, team_key: bytes, senders: Iterable[NodeId], *, self_id: NodeId | None = None,
+    def __init__(self, team_key: bytes, senders: Iterable[NodeId], *, self_id: NodeId,
                  source_addresses: Mapping[str, NodeId] | None = None, window: int = REPLAY_WINDOW,
                  rate_hz: float = 50.0, burst: float = 50.0,
                  message_types: Mapping[int, type[Message]] = MESSAGE_TYPES,
-                 max_datagram_bytes: int = MAX_DATAGRAM_BYTES) -> None:
+                 max_datagram_bytes: int = MAX_DATAGRAM_BYTES,
+                 freshness: FreshnessParams | None = None,
+                 nonces: Callable[[], int] = new_nonce) -> None:
         _check_key(team_key)
-        if not 1 <= window <= 1024:
-            raise ValueError(f"window {window} outside [1, 1024]")
+        params = dataclasses.replace(freshness or FreshnessParams(), window=window)
         self._mac = TruncatedHmac(bytes(team_key))
         self._senders = frozenset(senders)
         self._self_id = self_id
         self._addresses = None if source_addresses is None else {
             _host(a): n for a, n in source_addresses.items()}
-        self._window = window
-        self._window_mask = (1 << window) - 1
         self._rate_hz = rate_hz
         self._burst = burst
         self.max_datagram_bytes = max_datagram_bytes
-        self._specs = _build_schema(message_types)
+        self._specs = _build_schema(_with_control(message_types))
         self._max_fields = max(len(s.fields) for s in self._specs.values()) + 3
-        self._windows: dict[NodeId, _Window] = {}
+        self.fresh = Freshness(nonces, params)
         self._buckets: dict[str, _Bucket] = {}
+        self.outbox: collections.deque[tuple[NodeId, ControlMessage]] = collections.deque(maxlen=OUTBOX_MAX)
         self.accepted = 0
         self.rejected: Counter[str] = Counter()
         """Rejections by reason (see :data:`REJECT_REASONS`)."""
+        self.freshness: Counter[str] = Counter()
+        """The challenge exchange: ``challenges`` sent, ``answers`` sent, ``synced`` (a
+        sender proved live)."""
 
     def reject(self, reason: str, source: tuple[Any, ...] | None = None, detail: str = "") -> None:
         """Count (and log at debug) a rejected datagram; also used by the transport."""
@@ -480,13 +537,20 @@ class BeaconVerifier:
             log.debug("datagram from %s rejected: %s%s", source, reason, f" ({detail})" if detail else "")
 
     def last_counter(self, sender: NodeId) -> int | None:
-        """Highest counter accepted from ``sender``, or None."""
-        w = self._windows.get(sender)
-        return None if w is None else w.high
+        """Wire counter of the highest message accepted from ``sender`` in its session, or None."""
+        held = self.fresh.session_of(sender)
+        return None if held is None else join_counter(*held)
+
+    def take_outbox(self) -> list[tuple[NodeId, ControlMessage]]:
+        """The freshness messages queued since the last call, oldest first."""
+        out = list(self.outbox)
+        self.outbox.clear()
+        return out
 
     def decode(self, datagram: bytes, source: tuple[Any, ...], now_s: float) -> Message | None:
-        """The message in ``datagram`` from ``source`` (host, port[, ...]) at ``now_s`` (s, receiver
-        clock), or None after counting the reason. Never raises."""
+        """The mission message in ``datagram`` from ``source`` (host, port[, ...]) at ``now_s``
+        (s, receiver clock), or None: rejected (the reason counted) or a freshness
+        message (handled here). Never raises."""
         try:
             return self._decode(datagram, source, now_s)
         except _RejectError as rej:
@@ -496,7 +560,7 @@ class BeaconVerifier:
             self.reject("internal_error", source, str(exc))
         return None
 
-    def _decode(self, datagram: bytes, source: tuple[Any, ...], now_s: float) -> Message:
+    def _decode(self, datagram: bytes, source: tuple[Any, ...], now_s: float) -> Message | None:
         if not isinstance(datagram, bytes | bytearray | memoryview):
             raise _RejectError("malformed", f"not bytes: {type(datagram).__name__}")
         n = len(datagram)
@@ -523,7 +587,7 @@ class BeaconVerifier:
         spec = self._specs.get(tag) if type(tag) is int else None
         if spec is None:
             raise _RejectError("unknown_type", repr(tag)[:20])
-        if type(counter) is not int or not 0 < counter <= COUNTER_MAX:
+        if type(counter) is not int or not 0 < counter <= COUNTER_MAX or not counter & COUNT_MAX:
             raise _RejectError("bad_counter", repr(counter)[:30])
         values = items[3:]
         if len(values) != len(spec.fields):
@@ -542,12 +606,57 @@ class BeaconVerifier:
             raise _RejectError("own_message", sender)
         if self._addresses is not None and self._addresses.get(host) != sender:
             raise _RejectError("address_mismatch", f"{sender} from {host}")
-        self._check_counter(sender, counter)
+        if spec.tag in CONTROL_TYPES:
+            self._control(msg, counter, now_s)
+            return None
+        stale = self.fresh.check(sender, counter, now_s)
+        if stale is not None:
+            self._refused(sender, stale, now_s)
         if not self._take_token(sender, now_s):
             raise _RejectError("rate_limited", f"{sender} from {host}")
-        self._commit_counter(sender, counter)
+        self.fresh.commit(sender, counter, now_s)
         self.accepted += 1
-        return msg
+        out: Message = msg
+        return out
+
+    def _refused(self, sender: NodeId, stale: tuple[str, str], now_s: float) -> typing.NoReturn:
+        """Raise the refusal; a sender that may be live and out of step is challenged."""
+        reason, detail = stale
+        if reason != "replayed":
+            self._challenge(sender, now_s)
+        raise _RejectError(reason, detail)
+
+    def _challenge(self, sender: NodeId, now_s: float) -> None:
+        nonce = self.fresh.challenge(sender, now_s)
+        if nonce is not None:
+            self.outbox.append((sender, Challenge(self._self_id, sender, nonce)))
+            self.freshness["challenges"] += 1
+
+    def _control(self, msg: Any, counter: int, now_s: float) -> None:
+        """A :class:`Challenge` or a :class:`ChallengeReply` (signed, from a roster member)."""
+        sender = msg.sender
+        if msg.to != self._self_id:
+            raise _RejectError("not_for_us", f"{type(msg).__name__} from {sender} for {msg.to}")
+        if isinstance(msg, ChallengeReply):
+            stale = self.fresh.sync(sender, counter, msg.nonce, now_s)
+            if stale is not None:
+                raise _RejectError(*stale)
+            self.freshness["synced"] += 1
+            log.debug("%s proved live (session %08x)", sender, split_counter(counter)[0])
+            return
+        stale = self.fresh.check(sender, counter, now_s)
+        if stale is None:
+            if not self._take_token(sender, now_s):
+                raise _RejectError("rate_limited", f"challenge from {sender}")
+            self.fresh.commit(sender, counter, now_s)
+        elif stale[0] == "replayed":
+            raise _RejectError(*stale)
+        else:  # out of step with us: answer within budget, and ask it in turn
+            self._challenge(sender, now_s)
+            if not self.fresh.may_answer(sender, now_s):
+                raise _RejectError("reply_limited", f"{stale[0]} challenge from {sender}")
+        self.outbox.append((sender, ChallengeReply(self._self_id, sender, msg.nonce)))
+        self.freshness["answers"] += 1
 
     def _take_token(self, sender: NodeId, now_s: float) -> bool:
         b = self._buckets.get(sender)  # one per roster member: bounded
@@ -560,29 +669,6 @@ class BeaconVerifier:
             return False
         b.tokens -= 1.0
         return True
-
-    def _check_counter(self, sender: NodeId, counter: int) -> None:
-        """Raise if ``counter`` is a replay or behind the window; changes nothing."""
-        w = self._windows.get(sender)
-        if w is None or counter > w.high:
-            return
-        back = w.high - counter
-        if back >= self._window:
-            raise _RejectError("too_old", f"{sender}: counter {counter} < {w.high - self._window + 1}")
-        if (w.mask >> back) & 1:
-            raise _RejectError("replayed", f"{sender}: counter {counter}")
-
-    def _commit_counter(self, sender: NodeId, counter: int) -> None:
-        """Remember ``counter`` (checked by :meth:`_check_counter`) as seen."""
-        w = self._windows.get(sender)
-        if w is None:
-            self._windows[sender] = _Window(counter, 1)
-        elif counter > w.high:
-            shift = counter - w.high
-            w.mask = ((w.mask << shift) | 1) & self._window_mask if shift < self._window else 1
-            w.high = counter
-        else:
-            w.mask |= 1 << (w.high - counter)
 
 
 def _host(addr: Any) -> str:

@@ -9,7 +9,8 @@
   names the node, which is a one-hop neighbour or its first hop);
 - addresses from the roster (node id -> address) at one UDP ``port``;
 - received messages wait in a bounded inbox (oldest dropped, counted as
-  ``inbox_overflow``) until ``drain()``.
+  ``inbox_overflow``) until ``drain()``;
+- the verifier's challenges and answers go to the node's roster address at ``port``.
 """
 
 from __future__ import annotations
@@ -65,7 +66,7 @@ class UdpLink:
         if self._endpoint is None:
             self.arrived = asyncio.Event()
             self._endpoint = await open_endpoint(self.codec, self.verifier, self._received, self.bind,
-                                                 interface=self.interface)
+                                                 interface=self.interface, peer_address=self._address)
 
     async def run(self) -> None:
         """Nothing to run: datagrams arrive through the endpoint's callbacks."""
@@ -81,6 +82,11 @@ class UdpLink:
         if self._endpoint is None:
             raise RuntimeError("link not open")
         return self._endpoint.local_address
+
+    def _address(self, node: NodeId) -> Address | None:
+        """Where ``node`` listens: its roster address at :attr:`port`."""
+        addr = self.addresses.get(node)
+        return None if addr is None else (addr, self.port)
 
     def _received(self, msg: Message, addr: Address) -> None:
         if len(self._inbox) >= self._inbox_max:
@@ -121,5 +127,6 @@ class UdpLink:
         """Counters for the status socket."""
         ep = self._endpoint
         return {"accepted": self.verifier.accepted, "rejected": dict(self.verifier.rejected),
+                "freshness": dict(self.verifier.freshness),
                 "dropped": dict(self.dropped), "sent": ep.stats.sent if ep else 0,
                 "send_errors": ep.stats.send_errors if ep else 0, "inbox": len(self._inbox)}

@@ -2,9 +2,11 @@
 
 ``datagram_received`` checks the size, hands the bytes to
 :meth:`BeaconVerifier.decode <manetd.net.beacons.BeaconVerifier.decode>` with the
-loop's clock, and passes an accepted message to ``on_message``. Sending encodes
-with :class:`~manetd.net.beacons.BeaconCodec`. No decisions here: who gets what is
-the Brain's and the daemon's business.
+loop's clock, passes an accepted message to ``on_message``, and sends the freshness
+messages the verifier queued (challenges and answers, to the node's address from
+``peer_address``, else back to the datagram's source). Sending encodes with
+:class:`~manetd.net.beacons.BeaconCodec`. No decisions here: who gets what is the
+Brain's and the daemon's business.
 
     ep = await open_endpoint(codec, verifier, on_message, local_addr=("::", 7700))
     ep.send(beacon, ("10.0.0.2", 7700))
@@ -22,14 +24,17 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from manetd.mission.messages import Message
+from manetd.mission.messages import Message, NodeId
 from manetd.net.beacons import BeaconCodec, BeaconError, BeaconVerifier
+from manetd.net.beacons_fresh import ControlMessage
 
 log = logging.getLogger(__name__)
 
 Address = tuple[Any, ...]
 """A socket address as asyncio gives it: (host, port) or (host, port, flowinfo, scope_id)."""
 MessageHandler = Callable[[Message, Address], None]
+PeerAddress = Callable[[NodeId], Address | None]
+"""Where a node listens (its roster address and port), or None when unknown."""
 
 
 @dataclass
@@ -44,15 +49,18 @@ class TransportStats:
 class MessageEndpoint(asyncio.DatagramProtocol):
     """One UDP socket carrying signed mission messages both ways.
 
-    ``clock`` gives the receive time (s) passed to the verifier (default: the loop's clock).
+    ``clock`` gives the receive time (s) passed to the verifier (default: the loop's clock);
+    ``peer_address`` where the verifier's freshness messages go (default: back to the
+    source of the datagram that caused them).
     """
 
     def __init__(self, codec: BeaconCodec, verifier: BeaconVerifier, on_message: MessageHandler,
-                 clock: Callable[[], float] | None = None) -> None:
+                 clock: Callable[[], float] | None = None, peer_address: PeerAddress | None = None) -> None:
         self.codec = codec
         self.verifier = verifier
         self.on_message = on_message
         self._clock = clock
+        self._peer_address = peer_address
         self.transport: asyncio.DatagramTransport | None = None
         self.stats = TransportStats()
         self._closed: asyncio.Future[None] | None = None
@@ -72,12 +80,22 @@ class MessageEndpoint(asyncio.DatagramProtocol):
             return
         now = self._clock() if self._clock is not None else asyncio.get_running_loop().time()
         msg = self.verifier.decode(data, addr, now)
+        if self.verifier.outbox:
+            self._send_control(addr)
         if msg is None:
             return
         try:
             self.on_message(msg, addr)
         except Exception:
             log.exception("message handler failed on %s from %s", type(msg).__name__, addr)
+
+    def _send_control(self, source: Address) -> None:
+        for dest, ctl in self.verifier.take_outbox():
+            addr = source if self._peer_address is None else self._peer_address(dest)
+            if addr is None:
+                self.stats.send_errors += 1
+                continue
+            self.send_many(ctl, [addr])
 
     def error_received(self, exc: Exception) -> None:
         # ICMP port/host unreachable after a send to a neighbour that went away: not fatal.
@@ -97,11 +115,11 @@ class MessageEndpoint(asyncio.DatagramProtocol):
             raise RuntimeError("endpoint not open")
         return tuple(self.transport.get_extra_info("sockname"))
 
-    def send(self, msg: Message, addr: Address) -> bool:
+    def send(self, msg: Message | ControlMessage, addr: Address) -> bool:
         """Encode, sign and send ``msg`` to ``addr``; False (counted, logged) if it could not go."""
         return self.send_many(msg, [addr]) == 1
 
-    def send_many(self, msg: Message, addrs: Sequence[Address]) -> int:
+    def send_many(self, msg: Message | ControlMessage, addrs: Sequence[Address]) -> int:
         """Encode and sign ``msg`` once, send it to each of ``addrs``; how many went out."""
         if self.transport is None or self.transport.is_closing():
             self.stats.send_errors += len(addrs)
@@ -136,7 +154,8 @@ class MessageEndpoint(asyncio.DatagramProtocol):
 
 async def open_endpoint(codec: BeaconCodec, verifier: BeaconVerifier, on_message: MessageHandler,
                         local_addr: tuple[str, int], *, clock: Callable[[], float] | None = None,
-                        interface: str | None = None) -> MessageEndpoint:
+                        interface: str | None = None,
+                        peer_address: PeerAddress | None = None) -> MessageEndpoint:
     """Bind a UDP socket at ``local_addr`` and return its :class:`MessageEndpoint`.
 
     ``local_addr`` ``("::", port)`` takes IPv4 and IPv6 (dual stack); ``interface``
@@ -155,7 +174,7 @@ async def open_endpoint(codec: BeaconCodec, verifier: BeaconVerifier, on_message
         sock.setblocking(False)
         loop = asyncio.get_running_loop()
         _, proto = await loop.create_datagram_endpoint(
-            lambda: MessageEndpoint(codec, verifier, on_message, clock), sock=sock)
+            lambda: MessageEndpoint(codec, verifier, on_message, clock, peer_address), sock=sock)
     except OSError as exc:
         sock.close()
         if exc.errno == errno.EADDRINUSE:

@@ -19,6 +19,7 @@ from tables import Table, median_time_s
 from manetd.mission.messages import Beacon
 from manetd.mission.role import Role
 from manetd.net.beacons import BeaconCodec, BeaconVerifier
+from manetd.net.beacons_fresh import ChallengeReply
 
 KEY = bytes(range(32))
 TEAM = ["base", "r1", "r2", "r3", "r4", "r5", "agent"]
@@ -32,18 +33,18 @@ def _beacon(sender: str = "r2", names: tuple[str, str, str, str] = ("r1", "r3", 
 
 def run() -> list[Table]:
     msg = _beacon()
-    codec = BeaconCodec(KEY, "r2", counter_start=1_765_000_000_000_000)
+    codec = BeaconCodec(KEY, "r2", session=0xFFFF_FFFF)
     datagram = codec.encode(msg)
     fields = [getattr(msg, f.name) for f in dataclasses.fields(msg)]
     fields_plain = [1, 1, codec.counter, *[int(v) if isinstance(v, Role) else v for v in fields]]
     plain = msgpack.packb(fields_plain)
     as_json = json.dumps({f.name: getattr(msg, f.name) for f in dataclasses.fields(msg)}).encode()
     long_names = _beacon("robot-north-07", ("base-station", "agent-rover", "base-station", "agent-rover"))
-    long_codec = BeaconCodec(KEY, "robot-north-07", counter_start=1)
+    long_codec = BeaconCodec(KEY, "robot-north-07", session=0xFFFF_FFFF)
     long_size = len(long_codec.encode(long_names))
     reporting = dataclasses.replace(msg, seq=77, lq_ids=("r1", "r3", "r4", "base", "agent"),
                                     lq_rx=(100, 97, 64, 88, 31))
-    report_size = len(BeaconCodec(KEY, "r2", counter_start=1_765_000_000_000_000).encode(reporting))
+    report_size = len(BeaconCodec(KEY, "r2", session=0xFFFF_FFFF).encode(reporting))
 
     size = Table("beacons: size on the wire (one Beacon, 2-character names)")
     size.add("signed beacon", len(datagram), "B", "<= 100 B", len(datagram) <= 100, fmt="d")
@@ -58,8 +59,11 @@ def run() -> list[Table]:
     pack_s = median_time_s(lambda: msgpack.packb(fields_plain), REPEAT, WARMUP)
 
     n = REPEAT + WARMUP
+    verifier = BeaconVerifier(KEY, TEAM, self_id="base", rate_hz=1e9, burst=1e9)
+    verifier.decode(codec.encode(msg), ("10.0.0.2", 7070), 0.0)  # a new session: challenged, answered
+    ((_, challenge),) = verifier.take_outbox()
+    verifier.decode(codec.encode(ChallengeReply("r2", "base", challenge.nonce)), ("10.0.0.2", 7070), 0.0)
     fresh = [codec.encode(msg) for _ in range(n)]
-    verifier = BeaconVerifier(KEY, TEAM, rate_hz=1e9, burst=1e9)
     it: Iterator[bytes] = iter(fresh)
     decode_s = median_time_s(lambda: verifier.decode(next(it), ("10.0.0.2", 7070), 0.0), REPEAT, WARMUP)
     assert verifier.accepted == n, verifier.rejected

@@ -96,7 +96,12 @@ def run() -> list[Table]:
     t.add("overruns / skipped", f"{loop['overruns']} / {loop['skipped']}")
     t.add("beacons accepted by the daemon", link["accepted"], "", "", None, "d")
     t.add("datagrams the daemon sent to peers", received, "", "", None, "d")
-    t.add("rejected datagrams", sum(st1["rejected"].values()), "", "0", not st1["rejected"], "d")
+    # each peer's first beacon comes in a session not yet proven live: refused, then challenged
+    other = {k: v for k, v in st1["rejected"].items() if k != "unknown_session"}
+    unproven = st1["rejected"].get("unknown_session", 0)
+    t.add("first beacons refused (a session to prove)", unproven, "", f"<= {len(NEIGHBOURS)}",
+          unproven <= len(NEIGHBOURS), "d")
+    t.add("other rejected datagrams", sum(other.values()), "", "0", not other, "d")
     t.add("laser / healthy / exit status", f"{st1['laser']} / {st1['healthy']} / {rc}", "",
           "fresh / True / 0", st1["laser"] == "fresh" and st1["healthy"] and rc == 0)
     return [t]

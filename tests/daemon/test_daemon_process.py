@@ -59,7 +59,7 @@ def test_daemon_process_ready_status_rate_and_sigterm_stops_wheels(rehearsal: Da
         # host that can take a few of them
         deadline = time.monotonic() + 5.0
         st = r.status()
-        while sum(st["rejected"].values()) < 1 and time.monotonic() < deadline:
+        while st["rejected"].get("bad_mac", 0) < 1 and time.monotonic() < deadline:
             time.sleep(0.05)
             st = r.status()
         human = subprocess.run([sys.executable, "-m", "manetd.cli", "status", "--socket", str(r.status_path)],
@@ -79,7 +79,7 @@ def test_daemon_process_ready_status_rate_and_sigterm_stops_wheels(rehearsal: Da
     assert st["laser"] == "fresh" and st["driving"] == "driving"
     assert st["loop"]["rate_hz"] == pytest.approx(20.0, rel=0.15)
     assert st["loop"]["period_s"] == 0.05 and st["loop"]["ticks"] >= 20
-    assert sum(st["rejected"].values()) >= 1
+    assert st["rejected"].get("bad_mac", 0) == 1
     assert st["healthy"] is True and not st["task_failures"]
     assert st["pose"]["x_m"] != first["pose"]["x_m"]  # odometry follows the wheels
     # WATCHDOG=1 pings from the control loop (every 0.1 s for WATCHDOG_USEC 0.4 s)
@@ -217,7 +217,8 @@ def test_base_runs_without_devices_and_beacons_to_its_neighbours(tmp_path: Path)
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
     try:
         notify.wait_for("READY")
-        with FakePeers(key.read_bytes(), {"r1": (roster["r1"], (5.0, 0.0))}, (roster["base"], port)) as peer:
+        with FakePeers(key.read_bytes(), {"r1": (roster["r1"], (5.0, 0.0))}, (roster["base"], port),
+                       daemon="base") as peer:
             assert peer.wait_received(5)  # the base's beacons reach its one-hop neighbour
             st = query_status(tmp_path / "s.sock")
         assert st["role"] == "base" and st["neighbours"] == ["r1"] and st["laser"] == "none"

@@ -52,7 +52,8 @@ def test_unit_is_notify_watchdog_restart_and_hardened() -> None:
     assert one["Restart"] == "on-failure"
     assert one["CapabilityBoundingSet"] == "" and one["AmbientCapabilities"] == ""
     assert one["NoNewPrivileges"] == "yes" and one["ProtectSystem"] == "strict"
-    assert one["StateDirectory"] == "manetd" and one["RuntimeDirectory"] == "manetd"
+    assert one["RuntimeDirectory"] == "manetd"
+    assert "StateDirectory" not in svc  # beacons keep nothing across restarts
     assert one["SupplementaryGroups"] == "dialout"
     assert set(one["RestrictAddressFamilies"].split()) == {"AF_UNIX", "AF_INET", "AF_INET6", "AF_NETLINK"}
     assert one["DevicePolicy"] == "closed"

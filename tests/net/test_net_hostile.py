@@ -22,6 +22,9 @@ from manetd.net.beacons import (
     BeaconVerifier,
     sign_body,
 )
+from manetd.net.beacons_fresh import FreshnessParams, join_counter
+
+from .proving import prove
 
 KEY = bytes(range(100, 132))
 SENDERS = {"base": "10.0.0.1", "r1": "10.0.0.2", "r2": "10.0.0.3", "r3": "10.0.0.4", "agent": "10.0.0.9"}
@@ -48,7 +51,7 @@ def received(b: Beacon) -> Beacon:
 
 def signed_hostile_bodies() -> list[tuple[bytes, str]]:
     """Bodies signed with the team key (a buggy or compromised member) and the reason each gets."""
-    template = BeaconCodec(KEY, "r1", counter_start=1).encode(
+    template = BeaconCodec(KEY, "r1", session=1).encode(
         genuine_beacon("r1", random.Random(0), 1.0))[:-MAC_BYTES]
     good = list(msgpack.unpackb(template))
     hints = typing.get_type_hints(Beacon, include_extras=True)
@@ -67,7 +70,7 @@ def signed_hostile_bodies() -> list[tuple[bytes, str]]:
         out.append((msgpack.packb([version, *good[1:]]), "bad_version"))
     for tag in (0, 7, 99, -3, "beacon", None, 1.0):
         out.append((msgpack.packb([WIRE_VERSION, tag, *good[2:]]), "unknown_type"))
-    for counter in (0, -5, 1.5, "9", None, [1]):
+    for counter in (0, -5, 1.5, "9", None, [1], join_counter(7, 0)):
         out.append((msgpack.packb([WIRE_VERSION, 1, counter, *good[3:]]), "bad_counter"))
     out.append((msgpack.packb([*good, "extra"]), "bad_field_count"))
     out.append((msgpack.packb(good[:-2]), "bad_field_count"))
@@ -102,7 +105,7 @@ def signed_hostile_bodies() -> list[tuple[bytes, str]]:
     stranger = list(good)
     stranger[3] = "mallory"
     out.append((msgpack.packb(stranger), "unknown_sender"))
-    path = BeaconCodec(KEY, "r1", counter_start=1).encode(PathMsg("r1", "agent", 1, 0.0, ("agent",)))
+    path = BeaconCodec(KEY, "r1", session=1).encode(PathMsg("r1", "agent", 1, 0.0, ("agent",)))
     hops = list(msgpack.unpackb(path[:-MAC_BYTES]))
     out.append((msgpack.packb([*hops[:-1], ["a"] * 40]), "malformed"))  # beyond max_array_len
     out.append((msgpack.packb([*hops[:-1], [1, 2]]), "bad_field"))
@@ -112,9 +115,11 @@ def signed_hostile_bodies() -> list[tuple[bytes, str]]:
 
 def test_hostile_datagrams_interleaved_with_genuine_beacons() -> None:
     rnd = random.Random(20261213)
-    verifier = BeaconVerifier(KEY, [*SENDERS, "r9"], window=WINDOW, rate_hz=5000.0, burst=BURST)
-    codecs = {s: BeaconCodec(KEY, s, counter_start=rnd.randrange(10**15, 2 * 10**15)) for s in SENDERS}
-    forger = BeaconCodec(bytes(32), "r1", counter_start=2**64 - 2**40)
+    verifier = BeaconVerifier(KEY, [*SENDERS, "r9"], self_id="r8", window=WINDOW, rate_hz=5000.0,
+                              burst=BURST)
+    codecs = {s: BeaconCodec(KEY, s, session=rnd.randrange(2**32)) for s in SENDERS}
+    forger = BeaconCodec(bytes(32), "r1", session=2**32 - 1)
+    forger.count = 2**32 - 2**20
     now = 1000.0
     signed = signed_hostile_bodies()
     spoiled = [codecs[s].encode(genuine_beacon(s, rnd, now)) for s in SENDERS for _ in range(100)]
@@ -124,8 +129,10 @@ def test_hostile_datagrams_interleaved_with_genuine_beacons() -> None:
     accepted: dict[str, list[tuple[int, bytes]]] = {s: [] for s in SENDERS}
     high: dict[str, int] = {}
     genuine_sent = genuine_ok = hostile = 0
-    flooder = BeaconCodec(KEY, "r9", counter_start=1)
+    flooder = BeaconCodec(KEY, "r9", session=1)
     flood_ok = 0
+    for s, codec in [*codecs.items(), ("r9", flooder)]:
+        prove(verifier, codec, now, (SENDERS.get(s, "10.0.0.99"), 7070))
 
     def hostile_datagram() -> tuple[bytes, str]:
         kind = rnd.randrange(10)
@@ -162,7 +169,11 @@ def test_hostile_datagrams_interleaved_with_genuine_beacons() -> None:
                 verifier.decode(flooder.encode(genuine_beacon("r9", rnd, now)), ("10.0.0.99", 7070), now)
                 hostile += 1
             flood_ok += int(BURST)
-            expected["rate_limited"] += 500 - int(BURST)
+            # beyond the bucket: rate limited, until its count is further ahead of the last
+            # accepted than a sender counts at once (FreshnessParams.max_jump)
+            ahead = max(0, 500 - int(BURST) - FreshnessParams().max_jump)
+            expected["rate_limited"] += 500 - int(BURST) - ahead
+            expected["too_far_ahead"] += ahead
         data, reason = hostile_datagram()
         assert verifier.decode(data, (rnd.choice(HOSTILE_SOURCES), rnd.randrange(1, 65536)), now) is None, \
             reason

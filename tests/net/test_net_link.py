@@ -22,7 +22,7 @@ async def links(port: int = 0, inbox_max: int = 256) -> dict[str, UdpLink]:
     out: dict[str, UdpLink] = {}
     for node, addr in ADDRS.items():
         verifier = BeaconVerifier(KEY, list(ADDRS), self_id=node)
-        link = UdpLink(BeaconCodec(KEY, node, counter_start=1), verifier,
+        link = UdpLink(BeaconCodec(KEY, node), verifier,
                        {**ADDRS, "ghost": "127.0.0.9"} if node == "r1" else ADDRS, port, (addr, port),
                        inbox_max=inbox_max)
         await link.open()
@@ -30,7 +30,27 @@ async def links(port: int = 0, inbox_max: int = 256) -> dict[str, UdpLink]:
         out[node] = link
     for link in out.values():
         link.port = port
+    await introduce(out)
     return out
+
+
+async def introduce(ls: dict[str, UdpLink]) -> None:
+    """Beacon until every link proved itself to every other (each first beacon is refused:
+    its session is new), then forget the introductions."""
+    everyone = RouteView({n: n for n in ls})
+    for _ in range(100):
+        if all(link.verifier.freshness["synced"] >= len(ls) - 1 for link in ls.values()):
+            break
+        for node, link in ls.items():
+            link.send(None, beacon(node), everyone)
+        await asyncio.sleep(0.02)
+    else:
+        raise AssertionError(f"links never in step: {[dict(x.verifier.freshness) for x in ls.values()]}")
+    await asyncio.sleep(0.05)
+    for link in ls.values():
+        link.drain()
+        link.verifier.rejected.clear()
+        link.verifier.accepted = 0
 
 
 async def inbox(link: UdpLink, n: int) -> list[Message]:
@@ -47,6 +67,7 @@ async def test_broadcast_to_neighbours_and_directed_messages() -> None:
     ls = await links()
     try:
         routes = RouteView({"r2": "r2", "r3": "r3", "agent": "r2", "ghost": "ghost"})
+        sent = ls["r1"].snapshot()["sent"]
         ls["r1"].send(None, beacon("r1"), routes)           # to r2, r3 and the unroutable ghost
         assert await inbox(ls["r2"], 1) == [beacon("r1")]
         assert await inbox(ls["r3"], 1) == [beacon("r1")]
@@ -56,7 +77,7 @@ async def test_broadcast_to_neighbours_and_directed_messages() -> None:
         assert await inbox(ls["r3"], 1) == [path]
         assert ls["r2"].drain() == []
         snap = ls["r1"].snapshot()
-        assert snap["sent"] == 4 and snap["dropped"] == {"no_address": 1}  # ghost had an address
+        assert snap["sent"] - sent == 4 and snap["dropped"] == {"no_address": 1}  # ghost had an address
         assert ls["r2"].rejected() == {}
     finally:
         for link in ls.values():

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import asyncio
 import socket
+from collections import Counter
 
 import pytest
 
@@ -33,26 +34,40 @@ class Inbox:
 
 async def pair(host: str) -> tuple[MessageEndpoint, MessageEndpoint, Inbox, Inbox]:
     ia, ib = Inbox(), Inbox()
-    a = await open_endpoint(BeaconCodec(KEY, "r1", counter_start=1), BeaconVerifier(KEY, TEAM, self_id="r1"),
-                            ia, (host, 0))
-    b = await open_endpoint(BeaconCodec(KEY, "r2", counter_start=1), BeaconVerifier(KEY, TEAM, self_id="r2"),
-                            ib, (host, 0))
+    a = await open_endpoint(BeaconCodec(KEY, "r1"), BeaconVerifier(KEY, TEAM, self_id="r1"), ia, (host, 0))
+    b = await open_endpoint(BeaconCodec(KEY, "r2"), BeaconVerifier(KEY, TEAM, self_id="r2"), ib, (host, 0))
     return a, b, ia, ib
+
+
+async def introduce(a: MessageEndpoint, b: MessageEndpoint, to_b: Address) -> None:
+    """``a`` beacons to ``b`` until each proved itself to the other: ``b`` challenges the
+    first beacon (back to its source), ``a`` answers and challenges ``b`` in turn."""
+    for _ in range(100):
+        if a.verifier.freshness["synced"] and b.verifier.freshness["synced"]:
+            return
+        a.send(beacon(a.codec.sender), to_b)
+        await asyncio.sleep(0.02)
+    raise AssertionError(f"never in step: {a.verifier.freshness}, {b.verifier.freshness}")
 
 
 @pytest.mark.parametrize("host", ["127.0.0.1", "::1"])
 async def test_messages_both_ways(host: str) -> None:
     a, b, ia, ib = await pair(host)
     try:
+        assert not a.send(beacon("r2"), b.local_address[:2])  # not this node's message: refused
+        assert a.stats.send_errors == 1 and a.stats.sent == 0
+        await introduce(a, b, b.local_address[:2])
+        assert b.verifier.rejected["unknown_session"] >= 1  # the first beacon: a session to prove
+        while not ib.queue.empty():
+            ib.queue.get_nowait()
+        sent_a, sent_b = a.stats.sent, b.stats.sent
         assert a.send(beacon("r1"), b.local_address[:2])
         msg, addr = await ib.get()
         assert msg == beacon("r1") and addr[1] == a.local_address[1]
         offer = HelpOffer("r2", "r1", 3, 1.25)
         assert b.send(offer, addr)
         assert (await ia.get())[0] == offer
-        assert a.stats.sent == 1 and b.stats.sent == 1
-        assert not a.send(beacon("r2"), b.local_address[:2])  # not this node's message: refused
-        assert a.stats.send_errors == 1
+        assert a.stats.sent == sent_a + 1 and b.stats.sent == sent_b + 1
     finally:
         await a.close()
         await b.close()
@@ -61,12 +76,13 @@ async def test_messages_both_ways(host: str) -> None:
 
 async def test_dual_stack_socket_talks_to_ipv4_peers() -> None:
     inbox = Inbox()
-    pinned = BeaconVerifier(KEY, TEAM, source_addresses={"127.0.0.1": "r1"})
-    ep = await open_endpoint(BeaconCodec(KEY, "r2", counter_start=1), pinned, inbox, ("::", 0))
-    v4 = await open_endpoint(BeaconCodec(KEY, "r1", counter_start=1), BeaconVerifier(KEY, TEAM),
+    pinned = BeaconVerifier(KEY, TEAM, self_id="r2", source_addresses={"127.0.0.1": "r1"})
+    ep = await open_endpoint(BeaconCodec(KEY, "r2"), pinned, inbox, ("::", 0))
+    v4 = await open_endpoint(BeaconCodec(KEY, "r1"), BeaconVerifier(KEY, TEAM, self_id="r1"),
                              Inbox(), ("127.0.0.1", 0))
     try:
         port = ep.local_address[1]
+        await introduce(v4, ep, ("127.0.0.1", port))  # challenges go back through the dual stack
         assert v4.send(beacon("r1"), ("127.0.0.1", port))
         msg, addr = await inbox.get()
         assert msg == beacon("r1") and addr[0] == "::ffff:127.0.0.1"  # source check unmapped it
@@ -90,9 +106,11 @@ async def test_bad_datagrams_are_counted_and_the_endpoint_keeps_working() -> Non
             raise RuntimeError("handler bug")
 
         b.on_message = boom  # a failing handler is logged, not fatal
+        await introduce(a, b, dest)
         a.send(beacon("r1"), dest)
         assert (await ib.get())[0] == beacon("r1")
-        assert b.verifier.rejected == {"oversized": 1, "undersized": 1, "bad_mac": 1}
+        assert b.verifier.rejected - Counter({"unknown_session": 5}) == {
+            "oversized": 1, "undersized": 1, "bad_mac": 1}
         a.send(beacon("r1"), dest)
         assert (await ib.get())[0] == beacon("r1")
     finally:
@@ -106,7 +124,7 @@ async def test_port_in_use_is_a_clear_error() -> None:
     a, b, _, _ = await pair("127.0.0.1")
     try:
         with pytest.raises(OSError, match="in use"):
-            await open_endpoint(BeaconCodec(KEY, "r1", counter_start=1), BeaconVerifier(KEY, TEAM),
+            await open_endpoint(BeaconCodec(KEY, "r1"), BeaconVerifier(KEY, TEAM, self_id="r1"),
                                 Inbox(), ("127.0.0.1", a.local_address[1]))
     finally:
         await a.close()

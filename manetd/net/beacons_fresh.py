@@ -1,0 +1,231 @@
+"""Freshness of authenticated messages (sans-IO): session counters and a challenge for
+a sender not yet proven live, after babeld's HMAC (RFC 8967).
+
+A MAC says *who* sent a datagram, not *when*: a recording replays with a valid MAC.
+Freshness here needs no clock of the sender's and no state kept across restarts:
+
+- **Counter** (one uint64 on the wire): ``session << 32 | count``. A sender draws a
+  random 32-bit ``session`` at every start and counts its messages 1, 2, ... in it
+  (:func:`join_counter`); after 2^32 - 1 messages it draws a new session.
+- **Window** per sender: the session it is known to be in, the highest count
+  accepted and which of the :attr:`FreshnessParams.window` counts behind it were
+  seen. A count already seen is ``replayed``; one behind the window ``too_old``;
+  one further ahead than the sender can have counted since its last accepted
+  message (``max_jump`` + ``max_rate_hz`` per second of the receiver's clock) is
+  ``too_far_ahead``: refused, never adopted. A session the receiver is not in
+  (a sender or a receiver that restarted, or a recording of an earlier session)
+  is ``unknown_session``.
+- **Challenge**: every refusal but ``replayed`` makes the receiver ask the sender,
+  at its roster address, for proof that it is live: a :class:`Challenge` with a
+  random 63-bit nonce (at most one per ``challenge_interval_s`` per sender, the same
+  nonce until answered or ``challenge_ttl_s`` old). The sender answers with a
+  :class:`ChallengeReply` carrying the nonce, signed as every message, under its
+  current counter. A reply with the outstanding nonce puts the receiver into the
+  sender's current session at that count (everything counted before it is old);
+  any other reply is ``stale_reply``. A challenge is answered when it is fresh
+  itself, or else at most ``reply_rate_hz`` a second per requester (two nodes that
+  both restarted prove themselves to each other at once; replayed challenges cannot
+  use up the answers to a genuine one from a node in step).
+
+What that gives: a restarted node, whatever its clock reads (1970 after a boot
+without RTC), is accepted by every neighbour one round trip after its first
+message reaches it; a restarted receiver accepts nothing recorded, since nothing
+recorded can answer a nonce drawn after the recording; and no single datagram can
+lock a sender out: a counter far ahead is refused, and any refusal of a live
+sender's message ends in a challenge it answers. Times ``now_s`` are the receiver's
+clock (s); nonces come from the caller's source, so the state machine is
+deterministic under test. The senders' message times (``time_s`` fields) play no
+part: they are their clocks, and may read 1970.
+
+State is kept per roster member only (the caller checks the sender first).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Annotated
+
+from manetd.mission.messages import IntRange, NodeId
+
+SESSION_BITS = 32
+COUNT_MAX = 2**SESSION_BITS - 1
+"""Messages counted in one session (the low 32 bits of the counter)."""
+NONCE_MAX = 2**63 - 1
+Nonce = Annotated[int, IntRange(0, NONCE_MAX)]
+
+
+def join_counter(session: int, count: int) -> int:
+    """The wire counter of message ``count`` (1..:data:`COUNT_MAX`) in ``session`` (32 bits)."""
+    return session << SESSION_BITS | count
+
+
+def split_counter(counter: int) -> tuple[int, int]:
+    """(session, count) of a wire counter."""
+    return counter >> SESSION_BITS, counter & COUNT_MAX
+
+
+@dataclass(frozen=True, slots=True)
+class Challenge:
+    """``sender`` asks ``to`` to prove it is live: answer with ``nonce``."""
+
+    sender: NodeId
+    to: NodeId
+    nonce: Nonce
+
+
+@dataclass(frozen=True, slots=True)
+class ChallengeReply:
+    """``sender``'s answer to ``to``'s challenge ``nonce``; its counter is the sender's now."""
+
+    sender: NodeId
+    to: NodeId
+    nonce: Nonce
+
+
+ControlMessage = Challenge | ChallengeReply
+CONTROL_TYPES: dict[int, type[ControlMessage]] = {126: Challenge, 127: ChallengeReply}
+"""Wire tags of the freshness messages (beside the mission's ``MESSAGE_TYPES``)."""
+
+
+@dataclass(frozen=True, slots=True)
+class FreshnessParams:
+    """Limits of :class:`Freshness` (counts, s, Hz)."""
+
+    window: int = 64
+    """Counts behind the highest accepted that may still arrive (reordering)."""
+    max_jump: int = 256
+    """Counts ahead of the highest accepted taken at once ..."""
+    max_rate_hz: float = 200.0
+    """... plus this many per second since it was accepted (a sender counts every
+    message it sends, to anyone: beacons at 10 Hz, path and help messages)."""
+    challenge_interval_s: float = 0.2
+    challenge_ttl_s: float = 2.0
+    reply_rate_hz: float = 5.0
+    reply_burst: float = 5.0
+
+    def __post_init__(self) -> None:
+        if not 1 <= self.window <= 1024:
+            raise ValueError(f"window {self.window} outside [1, 1024]")
+        if self.max_jump < 1 or not (math.isfinite(self.max_rate_hz) and self.max_rate_hz >= 0):
+            raise ValueError("max_jump must be >= 1 and max_rate_hz finite and >= 0")
+        if not 0 < self.challenge_interval_s <= self.challenge_ttl_s:
+            raise ValueError("need 0 < challenge_interval_s <= challenge_ttl_s")
+
+
+@dataclass(slots=True)
+class _Peer:
+    session: int | None = None
+    high: int = 0
+    mask: int = 0  # bit i set: count (high - i) seen
+    last_s: float = -math.inf
+    nonce: int | None = None
+    nonce_s: float = -math.inf
+    challenged_s: float = -math.inf
+    reply_tokens: float = 0.0
+    reply_s: float = -math.inf
+
+
+class Freshness:
+    """Per-sender counter windows and challenges (see the module docstring).
+
+    :meth:`check` never changes anything; :meth:`commit` records an accepted
+    message; :meth:`challenge`, :meth:`sync` and :meth:`may_answer` run the
+    challenge exchange. ``nonces`` draws a nonce in [0, :data:`NONCE_MAX`].
+    """
+
+    def __init__(self, nonces: Callable[[], int], params: FreshnessParams | None = None) -> None:
+        self.params = p = params or FreshnessParams()
+        self._nonces = nonces
+        self._mask = (1 << p.window) - 1
+        self._peers: dict[NodeId, _Peer] = {}
+
+    def _peer(self, sender: NodeId) -> _Peer:
+        peer = self._peers.get(sender)
+        if peer is None:
+            peer = self._peers[sender] = _Peer(reply_tokens=self.params.reply_burst)
+        return peer
+
+    def session_of(self, sender: NodeId) -> tuple[int, int] | None:
+        """(session, highest count accepted) the receiver holds for ``sender``, or None."""
+        peer = self._peers.get(sender)
+        if peer is None or peer.session is None:
+            return None
+        return peer.session, peer.high
+
+    def check(self, sender: NodeId, counter: int, now_s: float) -> tuple[str, str] | None:
+        """(reason, detail) why ``counter`` is not fresh from ``sender`` at ``now_s``, or None."""
+        peer = self._peers.get(sender)
+        session, count = split_counter(counter)
+        if peer is None or peer.session != session:
+            return "unknown_session", f"{sender}: session {session:08x} not proven live"
+        if count > peer.high:
+            allowed = self.params.max_jump + self.params.max_rate_hz * max(0.0, now_s - peer.last_s)
+            if count - peer.high > allowed:
+                return "too_far_ahead", f"{sender}: count {count} > {peer.high} + {allowed:.0f}"
+            return None
+        back = peer.high - count
+        if back >= self.params.window:
+            return "too_old", f"{sender}: count {count} < {peer.high - self.params.window + 1}"
+        if (peer.mask >> back) & 1:
+            return "replayed", f"{sender}: count {count}"
+        return None
+
+    def commit(self, sender: NodeId, counter: int, now_s: float) -> None:
+        """Record ``counter`` (passed by :meth:`check`) as accepted at ``now_s``."""
+        peer = self._peer(sender)
+        _, count = split_counter(counter)
+        if count > peer.high:
+            shift = count - peer.high
+            peer.mask = ((peer.mask << shift) | 1) & self._mask if shift < self.params.window else 1
+            peer.high = count
+            peer.last_s = max(peer.last_s, now_s)
+        else:
+            peer.mask |= 1 << (peer.high - count)
+
+    def challenge(self, sender: NodeId, now_s: float) -> int | None:
+        """The nonce to send ``sender`` in a :class:`Challenge` now, or None (one went out
+        less than ``challenge_interval_s`` ago)."""
+        p = self.params
+        peer = self._peer(sender)
+        if now_s - peer.challenged_s < p.challenge_interval_s:
+            return None
+        peer.challenged_s = now_s
+        if peer.nonce is None or now_s - peer.nonce_s > p.challenge_ttl_s:
+            peer.nonce = self._nonces()
+            peer.nonce_s = now_s
+        return peer.nonce
+
+    def sync(self, sender: NodeId, counter: int, nonce: int, now_s: float) -> tuple[str, str] | None:
+        """Take a :class:`ChallengeReply` of ``sender`` carrying ``nonce`` under ``counter``:
+        None when it answered the outstanding challenge (the receiver is now in the
+        sender's session), else (reason, detail)."""
+        peer = self._peers.get(sender)
+        if (peer is None or peer.nonce is None or nonce != peer.nonce
+                or now_s - peer.nonce_s > self.params.challenge_ttl_s):
+            return "stale_reply", f"{sender}: nonce {nonce} is not outstanding"
+        session, count = split_counter(counter)
+        back = peer.high - count
+        if peer.session == session and 0 <= back < self.params.window:
+            # messages sent after the reply arrived first: keep them, the rest is old
+            peer.mask |= self._mask & ~((1 << back) - 1)
+        else:
+            peer.session, peer.high, peer.mask = session, count, self._mask
+        peer.last_s = now_s
+        peer.nonce = None
+        peer.challenged_s = -math.inf
+        return None
+
+    def may_answer(self, sender: NodeId, now_s: float) -> bool:
+        """Whether a challenge from ``sender`` that is not fresh may be answered now
+        (token bucket: ``reply_rate_hz``, ``reply_burst``); takes the token."""
+        p = self.params
+        peer = self._peer(sender)
+        peer.reply_tokens = min(p.reply_burst,
+                                peer.reply_tokens + max(0.0, now_s - peer.reply_s) * p.reply_rate_hz)
+        peer.reply_s = max(peer.reply_s, now_s)
+        if peer.reply_tokens < 1.0:
+            return False
+        peer.reply_tokens -= 1.0
+        return True
