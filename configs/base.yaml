@@ -27,7 +27,7 @@ mesh:
 
 beacons:
   port: 7070
-  key_file: /etc/manetd/team.key   # openssl rand -hex 32 > /etc/manetd/team.key
+  key_file: /etc/manetd/team.key   # make it once per team: manetd keygen /etc/manetd/team.key
 
 control:
   rate_hz: 20.0

@@ -33,8 +33,8 @@ mesh:
 
 beacons:
   port: 7070
-  # The team key: the same secret on every node, group manetd, mode 640, never committed.
-  # Make one: openssl rand -hex 32 > /etc/manetd/team.key && chgrp manetd /etc/manetd/team.key && chmod 640 /etc/manetd/team.key
+  # The team key: the same secret on every node, root:manetd, mode 640, never committed.
+  # Make it once per team (then copy the file to every node): manetd keygen /etc/manetd/team.key
   key_file: /etc/manetd/team.key
   max_datagram_bytes: 512
   max_rate_per_source_hz: 50.0

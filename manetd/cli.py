@@ -17,6 +17,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "run": ("manetd.daemon_cli", "run the robot daemon (--config FILE)"),
     "status": ("manetd.status_cli", "show a running daemon's state"),
     "check-config": ("manetd.config_cli", "validate a robot configuration file"),
+    "keygen": ("manetd.keys_cli", "make a team or telemetry key file (root:manetd, mode 640)"),
     "routes": ("manetd.net.cli", "print the routing view from the kernel table"),
     "links": ("manetd.links_cli", "per neighbour: routing daemon's link figures, beacon quality, distance"),
     "laser": ("manetd.hw.cli_laser", "bring-up: print a URG laser's VV/PP and scans"),

@@ -66,8 +66,6 @@ DEFAULT_STATUS_SOCKET = "/run/manetd/status.sock"
 DEFAULT_STATE_FILE = "/run/manetd/pose-state.json"
 """The pose kept across daemon restarts (the unit's RuntimeDirectory, kept on restart)."""
 DEFAULT_BEACON_PORT = 7070
-KEY_BYTES_MIN = 16
-"""Shortest accepted team key (bytes); ``head -c 32 /dev/urandom`` makes a good one."""
 
 
 @dataclass(frozen=True)

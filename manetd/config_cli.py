@@ -10,11 +10,11 @@ devices (a path that is there must be a character device; one that is not there
 now is noted on the ``ok`` line, since a device may be plugged in later). Prints
 one line per file; exit status 0 when every file is accepted, 2 otherwise.
 
-A team key is a shared secret of at least 16 bytes; make one per team with::
+A team key is a shared secret of at least 16 random bytes under the key-file rule
+(:mod:`manetd.keys`: root:manetd, mode 0640, no symbolic link, no weak key); make one
+per team with::
 
-    install -d -m 750 -g manetd /etc/manetd && openssl rand -hex 32 > /etc/manetd/team.key
-    chgrp manetd /etc/manetd/team.key && chmod 640 /etc/manetd/team.key
-    # (or: head -c 32 /dev/urandom > team.key): the daemon's group reads it, no one else
+    install -d -m 750 -g manetd /etc/manetd && manetd keygen /etc/manetd/team.key
 
 and copy the same file to every node. Never commit a real key.
 """

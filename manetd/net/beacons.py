@@ -74,24 +74,22 @@ from __future__ import annotations
 import collections
 import dataclasses
 import enum
-import hashlib
 import hmac
 import logging
 import math
 import os
 import secrets
-import stat
 import struct
 import types
 import typing
 from collections import Counter
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, fields
-from pathlib import Path
 from typing import Any
 
 import msgpack
 
+from manetd.keys import MAC_BYTES, MIN_KEY_BYTES, KeyFileError, TruncatedHmac, load_key
 from manetd.mission.messages import MESSAGE_CHECKS, MESSAGE_TYPES, FixedPoint, IntRange, Message, NodeId
 from manetd.net.beacons_fresh import (
     CONTROL_TYPES,
@@ -109,10 +107,6 @@ from manetd.net.beacons_fresh import (
 log = logging.getLogger(__name__)
 
 WIRE_VERSION = 4
-MAC_BYTES = 16
-"""Truncated HMAC-SHA256 length on the wire (bytes)."""
-MIN_KEY_BYTES = 16
-"""Shortest team key accepted (bytes, 128 bits)."""
 MAX_DATAGRAM_BYTES = 512
 """Largest datagram accepted or produced (bytes)."""
 MIN_DATAGRAM_BYTES = MAC_BYTES + 4
@@ -140,8 +134,8 @@ class BeaconError(ValueError):
     """A message cannot be encoded (bad field value, too large, wrong sender)."""
 
 
-class TeamKeyError(ValueError):
-    """The team key file is missing, unreadable or too short. ``str()`` names the file and the fix."""
+TeamKeyError = KeyFileError
+"""The team key file is missing, unreadable, exposed or weak. ``str()`` names the file and the fix."""
 
 
 # --- schema: field checks from the message dataclasses ----------------------------------
@@ -341,29 +335,6 @@ def _build_schema(message_types: Mapping[int, type[Any]]) -> dict[int, _MessageS
         out[tag] = _MessageSpec(tag, cls, tuple(_field_for(n, hints[n], pack) for n in names),
                                 MESSAGE_CHECKS.get(cls))
     return out
-
-
-class TruncatedHmac:
-    """HMAC-SHA256 (RFC 2104) under one key, truncated to :data:`MAC_BYTES`.
-
-    The padded-key hash states are computed once, so a MAC costs two SHA-256 state
-    copies (about 5x faster than ``hmac.digest``, which sets the key up per call).
-    """
-
-    def __init__(self, key: bytes) -> None:
-        if len(key) > 64:
-            key = hashlib.sha256(key).digest()
-        padded = key.ljust(64, b"\0")
-        self._inner = hashlib.sha256(bytes(b ^ 0x36 for b in padded))
-        self._outer = hashlib.sha256(bytes(b ^ 0x5C for b in padded))
-
-    def mac(self, data: bytes) -> bytes:
-        """The first :data:`MAC_BYTES` bytes of HMAC-SHA256(key, ``data``)."""
-        inner = self._inner.copy()
-        inner.update(data)
-        outer = self._outer.copy()
-        outer.update(inner.digest())
-        return outer.digest()[:MAC_BYTES]
 
 
 # --- sender side ---------------------------------------------------------------------------
@@ -688,38 +659,7 @@ def _check_key(key: bytes) -> None:
 
 
 def load_team_key(path: str | os.PathLike[str]) -> bytes:
-    """Read the team key from ``path``.
-
-    Two forms: hex text (``openssl rand -hex 32 > team.key``; whitespace around it
-    ignored), or raw bytes (``head -c 32 /dev/urandom > team.key``): a file whose
-    content, stripped, is only hex digits is read as hex, any other as raw bytes.
-    Raises :class:`TeamKeyError` naming the file and the fix if it is missing,
-    unreadable, or shorter than 16 bytes (after hex decoding). Logs a warning if
-    other users may read or change it.
-    """
-    p = Path(path)
-    fix_new = (f"create it with: openssl rand -hex 32 > {p} && chgrp manetd {p} && chmod 640 {p}, "
-               "readable by the daemon's group only")
-    try:
-        st = p.stat()
-        if not stat.S_ISREG(st.st_mode):
-            raise TeamKeyError(f"{p}: team key is not a regular file ({fix_new})")
-        raw = p.read_bytes()
-    except FileNotFoundError:
-        raise TeamKeyError(f"{p}: team key file not found ({fix_new})") from None
-    except OSError as exc:
-        raise TeamKeyError(f"{p}: cannot read team key file: {exc.strerror} "
-                           "(fix: let the daemon's user read it)") from None
-    if st.st_mode & (stat.S_IROTH | stat.S_IWOTH | stat.S_IWGRP):
-        log.warning("%s: team key file is accessible by other users (mode %o): chmod 640 %s "
-                    "(group manetd) or chmod 600 for the daemon's own user", p, stat.S_IMODE(st.st_mode), p)
-    text = raw.strip()
-    is_hex = bool(text) and all(c in b"0123456789abcdefABCDEF" for c in text)
-    if is_hex and len(text) % 2:
-        raise TeamKeyError(f"{p}: team key looks like hex but has an odd number of digits ({fix_new})")
-    key = bytes.fromhex(text.decode("ascii")) if is_hex else raw
-    if len(key) < MIN_KEY_BYTES:
-        form = "hex key" if is_hex else "key"
-        raise TeamKeyError(f"{p}: {form} is {len(key)} bytes, at least {MIN_KEY_BYTES} needed "
-                           f"({fix_new})")
-    return key
+    """The team key in ``path`` under the key-file rule (:func:`manetd.keys.load_key`):
+    :class:`TeamKeyError` naming the file and the fix when it is missing, unreadable,
+    a symbolic link, open to other users or weak."""
+    return load_key(path, "team key")

@@ -12,8 +12,6 @@ decide as the simulator's Brains do.
 
 from __future__ import annotations
 
-import os
-import secrets
 from collections.abc import Mapping
 from dataclasses import asdict
 from pathlib import Path
@@ -21,6 +19,7 @@ from typing import Any
 
 import yaml
 
+from manetd.keys import write_key
 from manetd.sim.scenario import LoadedScenario
 from manetd.testbed.babel import BABEL_PROTO
 from manetd.testbed.netns import MESH_IF
@@ -29,10 +28,9 @@ BEACON_PORT = 7070
 
 
 def write_team_key(path: Path) -> Path:
-    """A fresh 32-byte team key as hex, mode 0600."""
-    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
-    with os.fdopen(fd, "w") as f:
-        f.write(secrets.token_hex(32) + "\n")
+    """A fresh 32-byte key as hex, mode 0600 (:func:`manetd.keys.write_key`: the daemons run
+    as root here, no manetd group)."""
+    write_key(path, group=None, force=True)
     return path
 
 

@@ -46,10 +46,15 @@ def test_check_config_also_checks_the_team_key(tmp_path: Path, capsys: pytest.Ca
     cfg.write_text(text.replace("/etc/manetd/team.key", "team.key"))  # relative: next to the file
     assert _check([str(cfg)]) == 2
     err = capsys.readouterr().err
-    assert f"{tmp_path / 'team.key'}: team key file not found" in err and "openssl rand" in err
+    assert f"{tmp_path / 'team.key'}: team key file not found" in err and "manetd keygen" in err
     (tmp_path / "team.key").write_text("00" * 8)  # 8 bytes: too short
+    (tmp_path / "team.key").chmod(0o640)
     assert _check([str(cfg)]) == 2
-    assert "hex key is 8 bytes, at least 16 needed" in capsys.readouterr().err
+    assert "hex team key is 8 bytes, at least 16 needed" in capsys.readouterr().err
+    (tmp_path / "team.key").write_bytes(bytes(range(32)))
+    (tmp_path / "team.key").chmod(0o644)  # others may read it
+    assert _check([str(cfg)]) == 2
+    assert "mode 644): refused (fix: chown root:manetd" in capsys.readouterr().err
     (tmp_path / "team.key").write_bytes(bytes(range(32)))
     (tmp_path / "team.key").chmod(0o600)
     assert _check([str(cfg)]) == 0

@@ -191,7 +191,8 @@ def test_run_refuses_a_missing_team_key(tmp_path: Path) -> None:
     p = subprocess.run([sys.executable, "-m", "manetd.cli", "run", "--config", str(cfg)],
                        capture_output=True, text=True, timeout=60)
     assert p.returncode == 2
-    assert "none.key: team key file not found" in p.stderr and "openssl rand" in p.stderr
+    assert "none.key: team key file not found" in p.stderr
+    assert f"manetd keygen {tmp_path / 'none.key'}" in p.stderr
 
 
 def test_base_runs_without_devices_and_beacons_to_its_neighbours(tmp_path: Path) -> None:
@@ -235,6 +236,7 @@ def test_base_runs_without_devices_and_beacons_to_its_neighbours(tmp_path: Path)
 def test_run_refuses_simulated_devices(tmp_path: Path) -> None:
     key = tmp_path / "team.key"
     key.write_bytes(bytes(range(32)))
+    key.chmod(0o640)
     cfg = tmp_path / "robot.yaml"
     cfg.write_text((CONFIGS / "robot.yaml").read_text().replace("/etc/manetd/team.key", str(key))
                    .replace("    backend: urg\n", "    backend: sim\n"))

@@ -521,44 +521,31 @@ def test_signed_but_malformed_bodies_are_rejected_by_reason() -> None:
 # --- team key file ---------------------------------------------------------------------------
 
 
-def test_load_team_key(tmp_path: Path, caplog: pytest.LogCaptureFixture) -> None:
+def test_load_team_key(tmp_path: Path) -> None:
+    """The forms and the short or malformed ones (the rule itself: ``test_net_keyfile.py``)."""
     p = tmp_path / "team.key"
-    with pytest.raises(TeamKeyError, match=r"not found.*openssl rand"):
+    with pytest.raises(TeamKeyError, match=r"not found.*manetd keygen"):
         load_team_key(p)
-    p.write_text("zz not hex\n")
-    with pytest.raises(TeamKeyError, match="11 bytes, at least 16"):
-        load_team_key(p)
-    p.write_text("00" * 15)
-    with pytest.raises(TeamKeyError, match="hex key is 15 bytes, at least 16"):
-        load_team_key(p)
-    p.write_text("abc" * 11)
-    with pytest.raises(TeamKeyError, match="odd number"):
-        load_team_key(p)
-    p.write_bytes(b"")
-    with pytest.raises(TeamKeyError, match="0 bytes"):
-        load_team_key(p)
+    for content, problem in [("zz not hex\n", "11 bytes, at least 16"), ("abc" * 11, "odd number"),
+                             ("00" * 15, "hex team key is 15 bytes, at least 16"), ("", "0 bytes")]:
+        p.write_text(content)
+        p.chmod(0o600)
+        with pytest.raises(TeamKeyError, match=problem):
+            load_team_key(p)
     raw = bytes(range(200, 232)) + b"\n"  # head -c 32 /dev/urandom: raw bytes, used as they are
     p.write_bytes(raw)
     assert load_team_key(p) == raw
     with pytest.raises(TeamKeyError, match="not a regular file"):
         load_team_key(tmp_path)
     p.write_text(KEY.hex() + "\n")
-    p.chmod(0o600)
-    caplog.clear()
-    with caplog.at_level(logging.WARNING):
-        assert load_team_key(p) == KEY
-    assert not caplog.records
-    p.chmod(0o644)
-    with caplog.at_level(logging.WARNING):
-        assert load_team_key(p) == KEY
-    assert "chmod 640" in caplog.text
+    assert load_team_key(p) == KEY
 
 
 @pytest.mark.parametrize("key_len", [16, 32, 64, 65, 200])
 def test_truncated_hmac_is_hmac_sha256(key_len: int) -> None:
     import hmac
 
-    from manetd.net.beacons import TruncatedHmac
+    from manetd.keys import TruncatedHmac
 
     key = bytes((i * 7 + 3) % 256 for i in range(key_len))
     mac = TruncatedHmac(key)
