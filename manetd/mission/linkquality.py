@@ -293,16 +293,18 @@ class LinkQualityTable:
         report on us); 0.0 when it has not reported us for ``window`` periods; None if it
         never reported us."""
         e = self._links.get(node) if node is not None else None
-        if e is None or e.tx is None:
+        if e is None or e.tx is None or e.heard < self.min_beacons:
             return None
         return e.tx * _INV_SCALE if now_s - e.tx_s <= self._window_s else 0.0
 
     def quality(self, node: NodeId | None, now_s: float) -> float | None:
         """``d_f * d_r`` (0..1): the chance a frame and its reply both get through; None
-        while either direction is unmeasured."""
-        rx = self.rx_ratio(node, now_s)
-        tx = self.tx_ratio(node, now_s)
-        return None if rx is None or tx is None else rx * tx
+        while either direction is unmeasured. (:meth:`rx_ratio` times :meth:`tx_ratio`
+        with one look-up: the Brain asks for two or three links every tick.)"""
+        e = self._links.get(node) if node is not None else None
+        if e is None or e.tx is None or e.heard < self.min_beacons:
+            return None
+        return self._rx(e, now_s) * (e.tx * _INV_SCALE if now_s - e.tx_s <= self._window_s else 0.0)
 
     def etx(self, node: NodeId | None, now_s: float) -> float | None:
         """``1 / (d_f * d_r)`` (expected transmissions, >= 1; inf for a dead link), None

@@ -8,6 +8,8 @@ import math
 import random
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from manetd.geometry import Pose
 from manetd.mission.brain import Brain, BrainInputs
@@ -138,6 +140,26 @@ def test_forward_figure_from_the_neighbours_report_and_etx() -> None:
         t.on_beacon(bcn("a", k, {"x": 90}), k * P)
     assert t.tx_ratio("a", 2.1) == pytest.approx(0.5)  # reported 0.9 s ago, within the window
     assert t.tx_ratio("a", 2.9) == 0.0 and t.quality("a", 2.9) == 0.0 and t.etx("a", 2.9) == math.inf
+
+
+@settings(max_examples=80, deadline=None, derandomize=True)
+@given(st.lists(st.tuples(st.integers(1, 4), st.floats(0.05, 0.5), st.none() | st.integers(0, LQ_SCALE)),
+                min_size=1, max_size=40),
+       st.floats(0.0, 3.0))
+def test_quality_is_the_product_of_both_directions(beacons: list[tuple[int, float, int | None]],
+                                                   later_s: float) -> None:
+    """Whatever the history (gaps, late beacons, reports on us or not), the quality is
+    ``rx_ratio * tx_ratio``, None while either is, at any time after the last beacon."""
+    t = table(window=10, min_beacons=3)
+    seq, now = 0, 0.0
+    for gap, dt, figure in beacons:
+        seq += gap
+        now += dt
+        t.on_beacon(bcn("a", seq, None if figure is None else {"x": 70, "me": figure}), now)
+        for at in (now, now + later_s):
+            rx, tx = t.rx_ratio("a", at), t.tx_ratio("a", at)
+            assert t.quality("a", at) == (None if rx is None or tx is None else rx * tx)
+    assert t.quality("b", now) is None and t.quality(None, now) is None
 
 
 def test_estimates_report_measured_neighbours_heard_within_the_window() -> None:
