@@ -337,21 +337,23 @@ class LinkQualityTable:
         need = self.min_beacons
         pct = self._pct
         ids: list[NodeId] = []
-        rx: list[int] = []
-        add_id, add_rx = ids.append, rx.append
+        live: list[_Link] = []
         for node, e in self._links.items():
-            t = e.rx_s
-            if t >= limit and e.heard >= need:
-                add_id(node)
-                add_rx(pct[e.span][e.mask.bit_count()] if t > due else round(self._rx(e, now_s) * LQ_SCALE))
+            if e.rx_s >= limit and e.heard >= need:
+                ids.append(node)
+                live.append(e)
         k = self.reports_per_beacon
         n = len(ids)
-        if n <= k:
-            return tuple(ids), tuple(rx)
-        start = self._turn % n
-        self._turn = start + k
-        pick = [(start + i) % n for i in range(k)]
-        return tuple(ids[i] for i in pick), tuple(rx[i] for i in pick)
+        if n > k:  # in turns: the k after those of the last report (figures only for them)
+            start = self._turn % n
+            end = self._turn = start + k
+            ids = ids[start:end] + ids[:end - n] if end > n else ids[start:end]
+            live = live[start:end] + live[:end - n] if end > n else live[start:end]
+        rx: list[int] = []
+        for e in live:  # heard lately: the table's figure; else the decayed ratio
+            rx.append(pct[e.span][e.mask.bit_count()] if e.rx_s > due
+                      else round(self._rx(e, now_s) * LQ_SCALE))
+        return tuple(ids), tuple(rx)
 
     def snapshot(self, now_s: float) -> dict[str, dict[str, float | bool | None]]:
         """JSON-able links by neighbour (``rx``, ``tx``, ``quality``, ``etx``, ``measured``;

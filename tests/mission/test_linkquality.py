@@ -185,6 +185,24 @@ def test_estimates_take_turns_when_more_neighbours_than_a_beacon_reports() -> No
     assert all(seen.count(f"n{i}") == 3 for i in range(7))  # 21 slots shared evenly
 
 
+def test_reports_in_turns_carry_each_neighbours_own_figure_in_first_heard_order() -> None:
+    """Seven neighbours heard at seven different ratios, three a report: every report
+    is the next three in the order first heard (wrapping round), each with its own
+    figure, the ratio in percent."""
+    t = table(window=10, min_beacons=1, reports_per_beacon=3)
+    names = [f"n{i}" for i in range(7)]
+    for i, n in enumerate(names):  # n_i misses i of the 10 beacons of the window
+        feed(t, n, [0, *range(i + 1, 10)])
+    now = 0.9
+    want = {n: round(t.rx_ratio(n, now) * LQ_SCALE) for n in names}
+    assert len(set(want.values())) == 7
+    for turn in range(5):
+        ids, rx = t.estimates(now)
+        start = 3 * turn % 7
+        assert ids == tuple(names[(start + i) % 7] for i in range(3))
+        assert rx == tuple(want[n] for n in ids)
+
+
 def test_memory_is_bounded_and_the_longest_silent_is_forgotten() -> None:
     t = table(max_nodes=4)
     for i in range(1000):
