@@ -28,6 +28,12 @@ beacons:
   port: 7070
   key_file: /etc/manetd/team.key   # make it once per team: manetd keygen /etc/manetd/team.key
 
+telemetry:
+  # The key manet-telemetry signs the agent's telemetry with (the base's
+  # manet-lossd verifies it): the agent and the base hold it, no robot.
+  # Make it once: manetd keygen /etc/manetd/telemetry.key
+  key_file: /etc/manetd/telemetry.key
+
 control:
   rate_hz: 20.0
   laser_stale_s: 0.5

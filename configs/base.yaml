@@ -29,6 +29,12 @@ beacons:
   port: 7070
   key_file: /etc/manetd/team.key   # make it once per team: manetd keygen /etc/manetd/team.key
 
+telemetry:
+  # The key manet-lossd verifies the agent's telemetry with (the agent's
+  # manet-telemetry signs with it): the agent and the base hold it, no robot.
+  # Make it once: manetd keygen /etc/manetd/telemetry.key
+  key_file: /etc/manetd/telemetry.key
+
 control:
   rate_hz: 20.0
 

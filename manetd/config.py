@@ -31,6 +31,11 @@ names the file, the key and the fix. Sections (see ``configs/robot.yaml``):
     ``odometry`` (default) or ``ekf`` on a known map.
 ``status``
     the Unix status socket.
+``telemetry``
+    ``key_file``: the telemetry key this host's ``manet-telemetry`` (the agent) or
+    ``manet-lossd`` (the base) signs or verifies with; empty on the robots, which
+    hold none. ``manetd run`` does not read it; ``manetd check-config`` checks it
+    as it checks the team key.
 ``brain``
     :class:`manetd.mission.params.BrainParams` (gains, thresholds, beacon period).
 ``waypoints``, ``initial_pose``
@@ -315,6 +320,13 @@ class StatusSection:
 
 
 @dataclass(frozen=True)
+class TelemetrySection:
+    """The telemetry key file of this host (empty: none here)."""
+
+    key_file: str = ""
+
+
+@dataclass(frozen=True)
 class DaemonConfig:
     """Everything ``manetd run`` needs; see the module docstring for the sections."""
 
@@ -327,6 +339,7 @@ class DaemonConfig:
     hardware: HardwareSection = field(default_factory=HardwareSection)
     localization: LocalizationSection = field(default_factory=LocalizationSection)
     status: StatusSection = field(default_factory=StatusSection)
+    telemetry: TelemetrySection = field(default_factory=TelemetrySection)
     brain: BrainParams = field(default_factory=BrainParams)
     initial_pose: PoseSection = field(default_factory=PoseSection)
     waypoints: tuple[tuple[float, float], ...] = ()
@@ -395,14 +408,16 @@ class DaemonConfig:
 def load_config(path: str | Path) -> DaemonConfig:
     """Read and validate a robot configuration; :class:`ConfigError` names file, key, fix.
 
-    A relative ``beacons.key_file`` or ``localization.map`` is taken relative to the
-    configuration file's folder.
+    A relative ``beacons.key_file``, ``telemetry.key_file`` or ``localization.map`` is
+    taken relative to the configuration file's folder.
     """
     cfg = load_file(DaemonConfig, path)
     here = Path(path).parent
-    beacons, loc = cfg.beacons, cfg.localization
+    beacons, loc, tele = cfg.beacons, cfg.localization, cfg.telemetry
     if not Path(beacons.key_file).is_absolute():
         beacons = replace(beacons, key_file=str(here / beacons.key_file))
+    if tele.key_file and not Path(tele.key_file).is_absolute():
+        tele = replace(tele, key_file=str(here / tele.key_file))
     if loc.map and not Path(loc.map).is_absolute():
         loc = replace(loc, map=str(here / loc.map))
-    return replace(cfg, beacons=beacons, localization=loc)
+    return replace(cfg, beacons=beacons, localization=loc, telemetry=tele)

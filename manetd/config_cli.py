@@ -34,7 +34,7 @@ from manetd.yamlconf import ConfigError
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("files", nargs="+", metavar="FILE", help="robot configuration (YAML)")
     parser.add_argument("--no-files", action="store_true",
-                        help="check the configuration only, not the team key file it names")
+                        help="check the configuration only, not the key files and devices it names")
 
 
 def summary(cfg: DaemonConfig) -> str:
@@ -53,13 +53,18 @@ def summary(cfg: DaemonConfig) -> str:
 
 
 def check_key(cfg: DaemonConfig) -> str | None:
-    """The team key problem, or None when the key file is usable."""
-    from manetd.net.beacons import TeamKeyError, load_team_key
+    """The problem of the team key or of the telemetry key (when named), or None when
+    both are usable: the one key-file rule (:mod:`manetd.keys`)."""
+    from manetd.keys import KeyFileError, load_key
 
-    try:
-        load_team_key(cfg.beacons.key_file)
-    except TeamKeyError as exc:
-        return f"beacons.key_file: {exc}"
+    for key, path, what in (("beacons.key_file", cfg.beacons.key_file, "team key"),
+                            ("telemetry.key_file", cfg.telemetry.key_file, "telemetry key")):
+        if not path:
+            continue
+        try:
+            load_key(path, what)
+        except KeyFileError as exc:
+            return f"{key}: {exc}"
     return None
 
 

@@ -1,20 +1,33 @@
 """What the logger does with one datagram, apart from the socket (no I/O of its own).
 
-:class:`Ingest` decodes, rejects bad datagrams by reason (counted, never stored as
-telemetry), classifies good ones per run (:class:`~manetd.telemetry.seqtrack.RunTracker`)
-and buffers them in the :class:`~manetd.telemetry.store.PacketStore`. A run first
-seen since this logger started is seeded from the rows already committed, so a
-restarted logger classifies late and duplicate packets as before and counts the
-packets it missed while down as lost.
+:class:`Ingest` verifies and decodes (:class:`~manetd.telemetry.wire.TelemetryCodec`),
+rejects bad datagrams by reason (counted, never stored as telemetry), classifies good
+ones per run (:class:`~manetd.telemetry.seqtrack.RunTracker`) and buffers them in the
+:class:`~manetd.telemetry.store.PacketStore`. A run first seen since this logger
+started is seeded from the rows already committed, so a restarted logger classifies
+late and duplicate packets as before and counts the packets it missed while down as
+lost.
+
+Bounds: a tracker is :data:`~manetd.telemetry.seqtrack.WINDOW` bytes, and at most
+``max_runs`` are kept; a new run takes the place of the one silent longest, if that
+one was silent for ``idle_s`` or more (its rows are committed by then; it is seeded
+again should it come back), else the new run's datagram is refused
+(:data:`TOO_MANY_RUNS`). Only a holder of the telemetry key can start a run at all.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-from manetd.telemetry.seqtrack import Arrival, RunTracker
+from manetd.telemetry.seqtrack import SEQ_JUMP, TOO_LATE, WINDOW, Arrival, RunTracker
 from manetd.telemetry.store import PacketStore
-from manetd.telemetry.wire import REASONS, WireError, decode
+from manetd.telemetry.wire import REASONS, TelemetryCodec, WireError
+
+TOO_MANY_RUNS = "too_many_runs"
+REJECT_REASONS = (*REASONS, TOO_LATE, SEQ_JUMP, TOO_MANY_RUNS)
+"""Every reason a datagram is rejected for (``rejects``)."""
+MAX_RUNS = 64
+IDLE_S = 10.0
 
 
 @dataclass(slots=True)
@@ -29,40 +42,66 @@ class Counts:
 
 
 class Ingest:
-    """Datagram handling for one logger session; ``store`` buffers the rows."""
+    """Datagram handling for one logger session; ``store`` buffers the rows, ``codec``
+    verifies them (the telemetry key)."""
 
-    def __init__(self, store: PacketStore) -> None:
+    def __init__(self, store: PacketStore, codec: TelemetryCodec, *, max_runs: int = MAX_RUNS,
+                 idle_s: float = IDLE_S) -> None:
         self.store = store
+        self.codec = codec
+        self.max_runs = max_runs
+        self.idle_s = idle_s
         self.trackers: dict[int, RunTracker] = {}
+        self._seen_s: dict[int, float] = {}
         self.total = Counts()
         self.interval = Counts()
-        self.rejects: dict[str, int] = dict.fromkeys(REASONS, 0)
+        self.rejects: dict[str, int] = dict.fromkeys(REJECT_REASONS, 0)
         self.last_reject = ""
+        self.evicted = 0
 
-    def tracker(self, run_id: int) -> RunTracker:
-        """The run's tracker, seeded from the database the first time it is needed."""
+    def tracker(self, run_id: int, now_s: float) -> RunTracker | None:
+        """The run's tracker, seeded from the database the first time it is needed; None
+        when ``max_runs`` runs are tracked and none was silent for ``idle_s``."""
         t = self.trackers.get(run_id)
         if t is None:
-            max_seq, missing = self.store.gaps(run_id)
-            t = RunTracker.seeded(max_seq, missing)
+            if len(self.trackers) >= self.max_runs:
+                oldest = min(self._seen_s, key=self._seen_s.__getitem__)
+                if now_s - self._seen_s[oldest] < self.idle_s:
+                    return None
+                del self.trackers[oldest], self._seen_s[oldest]
+                self.evicted += 1
+            t = RunTracker.seeded(*self.store.gaps(run_id, WINDOW))
             self.trackers[run_id] = t
+        self._seen_s[run_id] = now_s
         return t
 
-    def datagram(self, data: bytes, recv_ns: int, src: str) -> Arrival | None:
+    def _reject(self, reason: str, src: str, detail: str) -> None:
+        self.rejects[reason] = self.rejects.get(reason, 0) + 1
+        self.last_reject = f"{src}: {reason}: {detail}"
+        self.store.add_reject(reason, src)
+        self.total.rejected += 1
+        self.interval.rejected += 1
+
+    def datagram(self, data: bytes, recv_ns: int, src: str, now_s: float) -> Arrival | None:
         """Handle one datagram received at ``recv_ns`` (ns since the Unix epoch) from
-        ``src``; returns how the packet arrived, or None when it was rejected."""
+        ``src``, ``now_s`` being the logger's monotonic clock (s); returns how the
+        packet arrived, or None when it was rejected."""
         try:
-            pkt = decode(data)
+            pkt = self.codec.decode(data)
         except WireError as exc:
-            self.rejects[exc.reason] = self.rejects.get(exc.reason, 0) + 1
-            self.last_reject = f"{src}: {exc}"
-            self.store.add_reject(exc.reason, src)
-            self.total.rejected += 1
-            self.interval.rejected += 1
+            self._reject(exc.reason, src, exc.detail)
             return None
-        t = self.tracker(pkt.run_id)
+        t = self.tracker(pkt.run_id, now_s)
+        if t is None:
+            self._reject(TOO_MANY_RUNS, src,
+                         f"{len(self.trackers)} runs active in the last {self.idle_s:g} s")
+            return None
+        refusal = t.refusal(pkt.seq, now_s)
+        if refusal is not None:
+            self._reject(refusal, src, f"run {pkt.run_id:016x} seq {pkt.seq} (highest {t.max_seq})")
+            return None
         lost_before = t.lost
-        arrival = t.add(pkt.seq)
+        arrival = t.add(pkt.seq, now_s)
         self.store.add(pkt, recv_ns, src)
         dlost = t.lost - lost_before
         for c in (self.total, self.interval):
@@ -80,5 +119,5 @@ class Ingest:
         return c
 
     def lost_total(self) -> int:
-        """Sequence numbers currently missing over every run this session has seen."""
+        """Sequence numbers currently missing over every run tracked now."""
         return sum(t.lost for t in self.trackers.values())

@@ -1,13 +1,14 @@
 """``manet-lossd``: the base station's packet-loss logger.
 
-Receives telemetry datagrams on UDP, stores every packet with its receive time in
+Receives telemetry datagrams on UDP, verifies them with the telemetry key
+(``--key-file``, :mod:`manetd.keys`: made by ``manetd keygen``), stores every packet with its receive time in
 SQLite (WAL; see :mod:`manetd.telemetry.store` for what "written" means), commits
 every ``--commit-interval`` (0.1 s), and prints one line of counts per second
 (``--quiet`` for systemd). Receive times are the kernel's (``SO_TIMESTAMPNS``), so a
 commit that blocks for a few ms does not distort them; the kernel's count of
 datagrams dropped on a full socket buffer (``SO_RXQ_OVFL``) is shown and stored.
 
-Exit codes: 0 stopped by SIGTERM/SIGINT after a final commit; 2 bad arguments;
+Exit codes: 0 stopped by SIGTERM/SIGINT after a final commit; 2 bad arguments or key;
 3 the database cannot be opened or written (the message says why, and how many
 received packets were not written); 4 the UDP socket cannot be opened.
 """
@@ -26,11 +27,13 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Final, TextIO
 
+from manetd.keys import KeyFileError, load_key
 from manetd.sdnotify import Notifier
 from manetd.telemetry.clocksync import clock_synced, parse_sync_choice
 from manetd.telemetry.ingest import Ingest
-from manetd.telemetry.sender import DEFAULT_PORT
+from manetd.telemetry.sender import DEFAULT_KEY_FILE, DEFAULT_PORT
 from manetd.telemetry.store import PacketStore, StoreError
+from manetd.telemetry.wire import TelemetryCodec
 
 # Linux socket options (asm-generic values; not all are exported by the socket module).
 SO_TIMESTAMPNS: Final = getattr(socket, "SO_TIMESTAMPNS", 35)
@@ -107,12 +110,12 @@ class LossLogger:
     """The asyncio driver: socket readiness -> :class:`Ingest`; periodic commit and
     live lines. ``run`` returns an exit code."""
 
-    def __init__(self, cfg: LossdConfig, store: PacketStore, sock: socket.socket,
+    def __init__(self, cfg: LossdConfig, store: PacketStore, sock: socket.socket, codec: TelemetryCodec,
                  out: TextIO = sys.stdout, err: TextIO = sys.stderr) -> None:
         self.cfg = cfg
         self.store = store
         self.sock = sock
-        self.ingest = Ingest(store)
+        self.ingest = Ingest(store, codec)
         self.out = out
         self.err = err
         self.error: StoreError | None = None
@@ -144,7 +147,7 @@ class LossLogger:
             if recv_ns == 0:
                 recv_ns = time.time_ns()
             try:
-                ingest.datagram(data, recv_ns, _format_addr(addr))
+                ingest.datagram(data, recv_ns, _format_addr(addr), time.monotonic())
             except StoreError as exc:  # seeding a run read the database and failed
                 self.fail(exc)
                 return
@@ -266,6 +269,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="socket receive buffer (bytes, default 4 MiB)")
     p.add_argument("--clock-synced", default="auto", choices=("auto", "yes", "no"),
                    help="record this host's clock as synchronised (auto: ask the kernel)")
+    p.add_argument("--key-file", default=DEFAULT_KEY_FILE, metavar="PATH",
+                   help=f"the telemetry key the agent signs with (default {DEFAULT_KEY_FILE}; "
+                        "make it with manetd keygen)")
     return p
 
 
@@ -278,6 +284,11 @@ def main(argv: Sequence[str] | None = None) -> int:
                           max_db_bytes=args.max_db_bytes, rcvbuf_b=args.rcvbuf,
                           clock_synced=parse_sync_choice(args.clock_synced))
     except ValueError as exc:
+        print(f"manet-lossd: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    try:
+        codec = TelemetryCodec(load_key(args.key_file, "telemetry key"))
+    except KeyFileError as exc:
         print(f"manet-lossd: {exc}", file=sys.stderr)
         return EXIT_USAGE
     try:
@@ -299,7 +310,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                       f"raise net.core.rmem_max (sysctl) so a slow commit cannot overflow it",
                       file=sys.stderr, flush=True)
             synced = cfg.clock_synced if cfg.clock_synced is not None else bool(clock_synced())
-            logger = LossLogger(cfg, store, sock)
+            logger = LossLogger(cfg, store, sock, codec)
             try:
                 session = store.begin_session(time.time_ns(), logger.local_address, synced)
             except StoreError as exc:

@@ -1,6 +1,7 @@
 """``manet-telemetry``: the agent's fixed-rate UDP telemetry sender.
 
-Sends one datagram (see :mod:`manetd.telemetry.wire`) per period to the base, on
+Sends one datagram (see :mod:`manetd.telemetry.wire`), signed with the telemetry
+key (``--key-file``, :mod:`manetd.keys`: made by ``manetd keygen``), per period to the base, on
 deadlines from the start time (no drift; see :mod:`manetd.telemetry.schedule`), up
 to 1000 Hz. Every start draws a new random 64-bit run id; sequence numbers start at
 0. The agent's pose comes from the local manetd status socket, polled in a separate
@@ -29,13 +30,15 @@ from dataclasses import dataclass
 from types import FrameType
 from typing import Final
 
+from manetd.keys import KeyFileError, load_key
 from manetd.telemetry.clocksync import clock_synced, parse_sync_choice
 from manetd.telemetry.schedule import RateSchedule
+from manetd.telemetry.seqtrack import MAX_RATE_HZ
 from manetd.telemetry.status_client import DEFAULT_STATUS_SOCKET, PosePoller
-from manetd.telemetry.wire import MAX_SIZE, MIN_SIZE, TelemetryPacket, encode, run_id_hex
+from manetd.telemetry.wire import MAX_SIZE, MIN_SIZE, TelemetryCodec, TelemetryPacket, run_id_hex
 
 DEFAULT_PORT: Final = 47600
-MAX_RATE_HZ: Final = 1000.0
+DEFAULT_KEY_FILE: Final = "/etc/manetd/telemetry.key"
 
 
 @dataclass(frozen=True, slots=True)
@@ -134,12 +137,12 @@ def resolve(host: str, port: int) -> tuple[int, tuple[str, int] | tuple[str, int
     return int(family), addr  # type: ignore[return-value]
 
 
-def run_sender(cfg: SenderConfig, stop: StopFlag, *, run_id: int | None = None,
+def run_sender(cfg: SenderConfig, stop: StopFlag, codec: TelemetryCodec, *, run_id: int | None = None,
                poller: PosePoller | None = None,
                hook: Callable[[TelemetryPacket], None] | None = None) -> SendResult:
     """Send until ``stop`` is set, ``cfg.count`` packets are sent or ``cfg.duration_s``
-    has passed. ``poller`` (already started, or None) supplies the pose; ``hook`` sees
-    every packet before it is sent."""
+    has passed, each signed by ``codec``. ``poller`` (already started, or None) supplies
+    the pose; ``hook`` sees every packet before it is sent."""
     rid = secrets.randbits(64) if run_id is None else run_id
     family, addr = resolve(cfg.host, cfg.port)
     synced = cfg.clock_synced if cfg.clock_synced is not None else bool(clock_synced())
@@ -169,7 +172,7 @@ def run_sender(cfg: SenderConfig, stop: StopFlag, *, run_id: int | None = None,
             if hook is not None:
                 hook(pkt)
             try:
-                sock.sendto(encode(pkt), addr)
+                sock.sendto(codec.encode(pkt), addr)
                 sent += 1
                 with_pose += pose is not None
             except OSError as exc:
@@ -201,6 +204,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--clock-synced", default="auto", choices=("auto", "yes", "no"),
                    help="flag packets as sent with a synchronised clock (auto: ask the kernel)")
     p.add_argument("--quiet", action="store_true", help="print only the final count")
+    p.add_argument("--key-file", default=DEFAULT_KEY_FILE, metavar="PATH",
+                   help=f"the telemetry key to sign with, the base logger's (default {DEFAULT_KEY_FILE}; "
+                        "make it with manetd keygen)")
     return p
 
 
@@ -227,7 +233,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                            pose_max_age_s=args.pose_max_age, count=args.count,
                            duration_s=args.duration, clock_synced=parse_sync_choice(args.clock_synced))
         resolve(cfg.host, cfg.port)
-    except (ValueError, OSError) as exc:
+        codec = TelemetryCodec(load_key(args.key_file, "telemetry key"))
+    except (ValueError, OSError, KeyFileError) as exc:
         print(f"manet-telemetry: {exc}", file=sys.stderr)
         return 2
     stop = StopFlag()
@@ -246,7 +253,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"manet-telemetry: run {run_id_hex(rid)} sending to {cfg.host}:{cfg.port} "
               f"at {cfg.rate_hz:g} Hz, {cfg.size_b} bytes", flush=True)
     try:
-        res = run_sender(cfg, stop, run_id=rid, poller=poller)
+        res = run_sender(cfg, stop, codec, run_id=rid, poller=poller)
     except OSError as exc:
         print(f"manet-telemetry: {exc}", file=sys.stderr)
         return 1

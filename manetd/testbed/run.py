@@ -280,10 +280,11 @@ class TestbedRun:
             self.routing[n] = self._proc(f"{self.daemon}-{n}", n, self.routingd.command(n))
             self._start(self.routing[n])
         self._wait_routes()
+        telemetry_key = write_team_key(self.work / "telemetry.key")  # the agent's and the base's
         self.lossd = self._proc("lossd", self.base, [
             sys.executable, "-m", "manetd.telemetry.lossd", "--db", str(self.db),
             "--listen", self.mesh.address(self.base), "--port", str(TELEMETRY_PORT),
-            "--quiet", "--clock-synced", "yes"])
+            "--quiet", "--clock-synced", "yes", "--key-file", str(telemetry_key)])
         self._start(self.lossd)
         self._key = write_team_key(self.work / "team.key")
         sockets = {n: self.work / "status" / f"{n}.sock" for n in self.ids}
@@ -311,7 +312,7 @@ class TestbedRun:
             sys.executable, "-m", "manetd.telemetry.sender",
             f"{self.mesh.address(self.base)}:{TELEMETRY_PORT}",
             "--rate", f"{scn.traffic.telemetry_rate_hz:g}", "--status-socket", str(sockets[self.agent]),
-            "--quiet", "--clock-synced", "yes"])
+            "--quiet", "--clock-synced", "yes", "--key-file", str(telemetry_key)])
         self._start(self.telemetry)
         self.t0 = time.monotonic()
         self._next_trace = 0.0

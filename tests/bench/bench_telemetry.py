@@ -1,10 +1,11 @@
 """Telemetry benchmark (issue 6, acceptance points 3 and 4), over loopback.
 
-Two loggers and three senders run at the same time for ``MANET_BENCH_TELEMETRY_S``
-seconds (default 60): logger A receives 1000 packets/s (all must be recorded; its CPU
-is read from ``/proc/<pid>/stat`` over the sending window, target <= 20 % of one
-core); logger B receives a 10 Hz and a 100 Hz sender, whose rates are measured from
-B's receive times (target: within 1 % of nominal over the whole run).
+Two loggers and three senders (signing with one telemetry key) run at the same time
+for ``MANET_BENCH_TELEMETRY_S`` seconds (default 60): logger A receives 1000 packets/s
+(all must be recorded; its CPU is read from ``/proc/<pid>/stat`` over the sending
+window, target <= 20 % of one core); logger B receives a 10 Hz and a 100 Hz sender,
+whose rates are measured from B's receive times (target: within 1 % of nominal over
+the whole run).
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from pathlib import Path
 import numpy as np
 from tables import Table
 
+from manetd.keys import write_key
 from manetd.telemetry.analysis import summarise
 from manetd.telemetry.store import PacketStore
 
@@ -40,9 +42,9 @@ def _cpu_s(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
-def _lossd(db: Path, port: int) -> subprocess.Popen[str]:
+def _lossd(db: Path, port: int, key: Path) -> subprocess.Popen[str]:
     p = subprocess.Popen([sys.executable, "-m", "manetd.telemetry.lossd", "--db", str(db),
-                          "--listen", LOOPBACK, "--port", str(port), "--quiet"],
+                          "--listen", LOOPBACK, "--port", str(port), "--quiet", "--key-file", str(key)],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     assert p.stdout is not None
     line = p.stdout.readline()
@@ -52,26 +54,29 @@ def _lossd(db: Path, port: int) -> subprocess.Popen[str]:
     return p
 
 
-def _sender(port: int, rate_hz: float, count: int) -> subprocess.Popen[str]:
+def _sender(port: int, rate_hz: float, count: int, key: Path) -> subprocess.Popen[str]:
     return subprocess.Popen([sys.executable, "-m", "manetd.telemetry.sender", f"{LOOPBACK}:{port}",
                              "--rate", f"{rate_hz:g}", "--count", str(count), "--status-socket", "",
-                             "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                             "--quiet", "--key-file", str(key)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
 def run() -> list[Table]:
     with tempfile.TemporaryDirectory(prefix="bench-telemetry-") as tmp:
         db_a, db_b = Path(tmp) / "a.db", Path(tmp) / "b.db"
         port_a, port_b = _port(), _port()
+        key = Path(tmp) / "telemetry.key"
+        write_key(key, group=None)
         procs: list[subprocess.Popen[str]] = []
         try:
-            la = _lossd(db_a, port_a)
+            la = _lossd(db_a, port_a, key)
             procs.append(la)
-            lb = _lossd(db_b, port_b)
+            lb = _lossd(db_b, port_b, key)
             procs.append(lb)
             n_fast = round(1000 * DURATION_S)
             cpu0, t0 = _cpu_s(la.pid), time.monotonic()
-            senders = [_sender(port_a, 1000, n_fast), _sender(port_b, 10, round(10 * DURATION_S)),
-                       _sender(port_b, 100, round(100 * DURATION_S))]
+            senders = [_sender(port_a, 1000, n_fast, key), _sender(port_b, 10, round(10 * DURATION_S), key),
+                       _sender(port_b, 100, round(100 * DURATION_S), key)]
             procs += senders
             senders[0].wait()
             cpu1, t1 = _cpu_s(la.pid), time.monotonic()

@@ -61,6 +61,34 @@ def test_check_config_also_checks_the_team_key(tmp_path: Path, capsys: pytest.Ca
     assert capsys.readouterr().out.startswith(f"ok {cfg}: r1 (robot)")
 
 
+def test_check_config_checks_the_telemetry_key_by_the_same_rule(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """The agent's and the base's configurations name the telemetry key; a robot's none."""
+    team = tmp_path / "team.key"
+    team.write_bytes(bytes(range(32)))
+    team.chmod(0o640)
+    tele = tmp_path / "telemetry.key"
+    for name in ("agent.yaml", "base.yaml"):
+        text = (CONFIGS / name).read_text().replace("/etc/manetd/team.key", str(team))
+        cfg = tmp_path / name
+        cfg.write_text(text.replace("/etc/manetd/telemetry.key", "telemetry.key"))  # relative
+        assert load_config(cfg).telemetry.key_file == str(tele)
+        assert _check([str(cfg)], no_files=True) == 0
+        for content, mode, problem in [(None, 0, "telemetry key file not found"),
+                                       (bytes(range(64, 96)), 0o640, "weak: it is text"),
+                                       (bytes(range(160, 192)), 0o604, "mode 604): refused")]:
+            tele.unlink(missing_ok=True)
+            if content is not None:
+                tele.write_bytes(content)
+                tele.chmod(mode)
+            assert _check([str(cfg)]) == 2
+            err = capsys.readouterr().err
+            assert f"REJECTED {cfg}: telemetry.key_file: {tele}: " in err and problem in err, err
+        tele.chmod(0o640)
+        assert _check([str(cfg)]) == 0, capsys.readouterr().err
+    assert load_config(CONFIGS / "robot.yaml").telemetry.key_file == ""  # robots hold none
+
+
 def _mutate(data: dict[str, Any], dotted: str, value: Any) -> None:
     *path, last = dotted.split(".")
     node = data

@@ -18,9 +18,19 @@ from pathlib import Path
 import pytest
 
 from manetd.telemetry.lossd import SO_RCVBUFFORCE
-from manetd.telemetry.wire import WireError, decode
+from manetd.telemetry.wire import TelemetryCodec, header_seq
 
 LOOPBACK = "127.0.0.1"
+KEY = bytes(range(200, 232))
+"""The telemetry key of the tests (:func:`write_key` puts it in a file under the rule)."""
+CODEC = TelemetryCodec(KEY)
+
+
+def write_key(path: Path, key: bytes = KEY) -> Path:
+    """``key`` as hex in ``path``, mode 0640 (the key-file rule)."""
+    path.write_text(key.hex() + "\n")
+    path.chmod(0o640)
+    return path
 LINE_TIMEOUT_S = 20.0
 _COMMITTED = re.compile(r"committed (\d+)")
 
@@ -92,6 +102,7 @@ class Proc:
 
 @dataclass
 class Procs:
+    key_file: Path
     started: list[Proc] = field(default_factory=list)
 
     async def start(self, module: str, *args: str, name: str = "") -> Proc:
@@ -108,13 +119,15 @@ class Procs:
         """A logger on 127.0.0.1:``port``, live lines every 50 ms; returns once it listens."""
         p = await self.start("manetd.telemetry.lossd", "--db", str(db), "--listen", LOOPBACK,
                              "--port", str(port), "--commit-interval", "0.05",
-                             "--live-interval", "0.05", *extra, name="lossd")
+                             "--live-interval", "0.05", "--key-file", str(self.key_file), *extra,
+                             name="lossd")
         await p.wait_line(lambda s: s.startswith("manet-lossd: listening"))
         return p
 
     async def sender(self, port: int, *extra: str) -> Proc:
         return await self.start("manetd.telemetry.sender", f"{LOOPBACK}:{port}",
-                                "--status-socket", "", *extra, name="sender")
+                                "--status-socket", "", "--key-file", str(self.key_file), *extra,
+                                name="sender")
 
     async def cleanup(self) -> None:
         for p in self.started:
@@ -126,8 +139,8 @@ class Procs:
 
 
 @pytest.fixture
-async def procs() -> AsyncIterator[Procs]:
-    ps = Procs()
+async def procs(tmp_path: Path) -> AsyncIterator[Procs]:
+    ps = Procs(write_key(tmp_path / "telemetry.key"))
     try:
         yield ps
     finally:
@@ -155,6 +168,8 @@ class LossyProxy(asyncio.DatagramProtocol):
         self.transport: asyncio.DatagramTransport | None = None
         self.done = asyncio.Event()
         self.expect: int | None = None
+        self.sample: bytes | None = None
+        """The first datagram received (what anyone on the path sees)."""
 
     def connection_made(self, transport: asyncio.BaseTransport) -> None:
         self.transport = typing.cast(asyncio.DatagramTransport, transport)
@@ -168,9 +183,10 @@ class LossyProxy(asyncio.DatagramProtocol):
 
     def datagram_received(self, data: bytes, addr: tuple[str | object, int]) -> None:
         self.received += 1
-        try:
-            seq = decode(data).seq
-        except WireError:
+        if self.sample is None:
+            self.sample = data
+        seq = header_seq(data)
+        if seq is None:
             seq = -1
         if seq in self.drop:
             pass

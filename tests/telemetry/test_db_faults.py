@@ -19,9 +19,11 @@ import pytest
 
 from manetd.telemetry.lossd import EXIT_DB
 from manetd.telemetry.store import PacketStore
-from manetd.telemetry.wire import TelemetryPacket, encode
+from manetd.telemetry.wire import TelemetryPacket
 
-from .conftest import LOOPBACK, Proc, Procs, free_udp_port
+from .conftest import CODEC, LOOPBACK, Proc, Procs, free_udp_port
+
+encode = CODEC.encode
 
 
 def _send(port: int, seqs: range, run_id: int = 11) -> None:
@@ -67,7 +69,8 @@ async def test_locked_at_start_is_an_error(procs: Procs, tmp_path: Path) -> None
     try:
         holder.execute("BEGIN IMMEDIATE")
         p = await procs.start("manetd.telemetry.lossd", "--db", str(db), "--listen", LOOPBACK,
-                              "--port", str(free_udp_port()), "--busy-timeout", "0.1")
+                              "--port", str(free_udp_port()), "--busy-timeout", "0.1",
+                              "--key-file", str(procs.key_file))
         assert await p.wait() == EXIT_DB
     finally:
         holder.close()
@@ -117,7 +120,8 @@ async def test_full_file_system_is_an_error(procs: Procs, tmp_path: Path) -> Non
     mnt = tmp_path / "mnt"
     mnt.mkdir()
     port = free_udp_port()
-    args = f"--db {mnt}/t.db --listen {LOOPBACK} --port {port} --commit-interval 0.05 --live-interval 0.05"
+    args = (f"--db {mnt}/t.db --listen {LOOPBACK} --port {port} --commit-interval 0.05 --live-interval 0.05 "
+            f"--key-file {procs.key_file}")
     p = await procs.start_argv(_in_tmpfs(mnt, "", args), "lossd-tmpfs")
     await p.wait_line(lambda s: s.startswith("manet-lossd: listening"))
     await _fill_until_exit(p, port, 1000)
@@ -132,7 +136,7 @@ async def test_read_only_file_system_is_an_error(procs: Procs, tmp_path: Path) -
     code = f"from manetd.telemetry.store import PacketStore; PacketStore.open({str(mnt / 't.db')!r}).close()"
     make_db = (f"{shlex.join([sys.executable, '-c', code])} "
                f"&& mount -o remount,ro {shlex.quote(str(mnt))} &&")
-    args = f"--db {mnt}/t.db --listen {LOOPBACK} --port {free_udp_port()}"
+    args = f"--db {mnt}/t.db --listen {LOOPBACK} --port {free_udp_port()} --key-file {procs.key_file}"
     p = await procs.start_argv(_in_tmpfs(mnt, make_db, args), "lossd-ro")
     assert await p.wait() == EXIT_DB
     assert "read-only" in p.stderr, p.stderr

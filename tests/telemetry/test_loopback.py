@@ -18,9 +18,11 @@ import pytest
 from manetd.telemetry.analysis import missing_seqs
 from manetd.telemetry.report import main as report_main
 from manetd.telemetry.store import PacketStore
-from manetd.telemetry.wire import TelemetryPacket, encode, run_id_hex
+from manetd.telemetry.wire import TelemetryCodec, TelemetryPacket, run_id_hex
 
-from .conftest import LOOPBACK, Procs, free_udp_port, start_proxy
+from .conftest import CODEC, LOOPBACK, Procs, free_udp_port, start_proxy
+
+encode = CODEC.encode
 
 COUNT = 1500
 
@@ -155,11 +157,12 @@ async def test_bad_datagrams_are_counted_by_reason_never_stored(procs: Procs, tm
     bad_version[4] = 9
     flipped = bytearray(good)
     flipped[30] ^= 0x10
+    forged = TelemetryCodec(bytes(range(100, 132))).encode(TelemetryPacket(run_id=7, seq=5, send_time_ns=3))
     bad = {
         "not_telemetry": [b"hello", b"", b"GET / HTTP/1.1\r\n\r\n"],
         "truncated": [good[:3], good[:40], good[:79]],
         "unknown_version": [bytes(bad_version)],
-        "bad_checksum": [bytes(flipped)],
+        "bad_mac": [bytes(flipped), forged],  # corrupted; signed with another key
         "bad_length": [good + b"junk"],
     }
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
@@ -173,4 +176,4 @@ async def test_bad_datagrams_are_counted_by_reason_never_stored(procs: Procs, tm
         assert store.reject_counts() == {k: len(v) for k, v in bad.items()}
         (info,) = store.runs()
         assert info.run_id == 7 and info.rows == 2
-    assert "rejected 9 datagrams" in lossd.lines[-1]
+    assert "rejected 10 datagrams" in lossd.lines[-1]

@@ -9,20 +9,23 @@ import sys
 from pathlib import Path
 
 from manetd.telemetry.lossd import EXIT_SOCKET
-from manetd.telemetry.wire import TelemetryPacket, encode
+from manetd.telemetry.wire import TelemetryPacket
 
-from .conftest import LOOPBACK, Procs, free_udp_port
+from .conftest import CODEC, LOOPBACK, Procs, free_udp_port, write_key
+
+encode = CODEC.encode
 
 
 async def test_notifies_systemd_when_ready_and_when_stopping(tmp_path: Path) -> None:
     path = tmp_path / "notify.sock"
+    key = write_key(tmp_path / "telemetry.key")
     with socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM) as notify:
         notify.bind(str(path))
         notify.setblocking(False)
         port = free_udp_port()
         proc = await asyncio.create_subprocess_exec(
             sys.executable, "-m", "manetd.telemetry.lossd", "--db", str(tmp_path / "t.db"),
-            "--listen", LOOPBACK, "--port", str(port), "--quiet",
+            "--listen", LOOPBACK, "--port", str(port), "--quiet", "--key-file", str(key),
             env={**os.environ, "NOTIFY_SOCKET": str(path)},
             stdout=asyncio.subprocess.PIPE, stderr=asyncio.subprocess.PIPE)
         try:
@@ -49,7 +52,8 @@ async def test_port_in_use_exits_4(procs: Procs, tmp_path: Path) -> None:
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as taken:
         taken.bind((LOOPBACK, 0))
         p = await procs.start("manetd.telemetry.lossd", "--db", str(tmp_path / "t.db"), "--listen",
-                              LOOPBACK, "--port", str(taken.getsockname()[1]))
+                              LOOPBACK, "--port", str(taken.getsockname()[1]),
+                              "--key-file", str(procs.key_file))
         assert await p.wait() == EXIT_SOCKET
     assert "cannot listen" in p.stderr and "in use" in p.stderr
 

@@ -157,14 +157,20 @@ def test_fuzz_analysis_raises_only_its_error(data: list[tuple[int, int, int]]) -
 @given(st.lists(st.integers(0, 12) | st.sampled_from([MAX_SEQ, MAX_SEQ - 1, 2**40]) |
                 st.integers(0, MAX_SEQ), min_size=1, max_size=12))
 def test_fuzz_tracker_agrees_with_the_report_on_hostile_seqs(arrivals: list[int]) -> None:
+    """Of what a member's sender might send, the tracker takes some (the others are
+    refused, not stored); the report of what was stored agrees with its counts."""
     t = RunTracker()
-    for q in arrivals:
-        t.add(q)
-    seq = np.array(arrivals, dtype=np.int64)
+    taken = []
+    for i, q in enumerate(arrivals):
+        now_s = 1e16 * i  # time enough for any jump: only what fell behind the window is refused
+        if t.refusal(q, now_s) is None:
+            t.add(q, now_s)
+            taken.append(q)
+    seq = np.array(taken, dtype=np.int64)
     s = summarise(1, seq, np.zeros(len(seq), dtype=np.int64), seq * 0, seq * 0, logger_synced=False)
     assert (t.max_seq + 1, t.received, t.lost, t.duplicates, t.reordered) == (
         s.sent, s.received, s.lost, s.duplicates, s.reordered)
-    assert RunTracker.seeded(t.max_seq, t.missing()).lost == t.lost
+    assert RunTracker.seeded(t.max_seq, t.received, t.missing()).lost == t.lost
 
 
 def test_intervals_and_latency_keep_nanoseconds_near_2_to_the_60() -> None:

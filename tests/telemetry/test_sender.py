@@ -20,9 +20,11 @@ from manetd.telemetry.lossd import SO_RCVBUFFORCE
 from manetd.telemetry.schedule import RateSchedule
 from manetd.telemetry.sender import SenderConfig, StopFlag, main, run_sender, split_base
 from manetd.telemetry.status_client import PosePoller, StatusError, parse_status_reply, query_status
-from manetd.telemetry.wire import TelemetryPacket, decode
+from manetd.telemetry.wire import TelemetryPacket
 
-from .conftest import LOOPBACK, Procs
+from .conftest import CODEC, LOOPBACK, Procs
+
+decode = CODEC.decode
 
 
 def test_deadlines_come_from_the_start_not_from_the_last_send() -> None:
@@ -81,7 +83,7 @@ def test_sends_count_packets_with_consecutive_seqs(receiver: socket.socket) -> N
                        status_socket=None, count=300, clock_synced=True)
     stop = StopFlag()
     try:
-        res = run_sender(cfg, stop, run_id=42)
+        res = run_sender(cfg, stop, CODEC, run_id=42)
     finally:
         stop.close()
     pkts = _collect(receiver, 300)
@@ -100,7 +102,7 @@ def test_each_start_draws_a_new_run_id(receiver: socket.socket) -> None:
         stop = StopFlag()
         try:
             cfg = SenderConfig(host=LOOPBACK, port=port, status_socket=None, count=1)
-            ids.add(run_sender(cfg, stop).run_id)
+            ids.add(run_sender(cfg, stop, CODEC).run_id)
         finally:
             stop.close()
     assert len(ids) == 3
@@ -117,7 +119,7 @@ def test_stop_flag_ends_a_run_promptly(receiver: socket.socket) -> None:
         threading.Timer(0.05, stop.set).start()  # stop while it waits 100 s for packet 1
 
     try:
-        res = run_sender(cfg, stop, hook=hook)
+        res = run_sender(cfg, stop, CODEC, hook=hook)
     finally:
         stop.close()
     assert res.sent == 1 and seen == [0]
@@ -129,7 +131,7 @@ def test_failed_sends_use_up_their_seq(receiver: socket.socket) -> None:
     cfg = SenderConfig(host="255.255.255.255", port=9, rate_hz=1000, status_socket=None, count=5)
     stop = StopFlag()
     try:
-        res = run_sender(cfg, stop)
+        res = run_sender(cfg, stop, CODEC)
     finally:
         stop.close()
     assert res.sent == 0 and res.send_errors == 5 and "ermission" in res.last_error
@@ -209,7 +211,7 @@ async def test_packets_carry_the_pose_when_the_socket_answers(tmp_path: Path,
                                status_socket=str(path), count=50)
             stop = StopFlag()
             try:
-                res = await asyncio.to_thread(run_sender, cfg, stop, poller=poller)
+                res = await asyncio.to_thread(run_sender, cfg, stop, CODEC, poller=poller)
             finally:
                 stop.close()
         finally:

@@ -71,7 +71,7 @@ def test_seeded_tracker_continues_like_the_original(first: list[int], then: list
     full = RunTracker()
     for s in first:
         full.add(s)
-    seeded = RunTracker.seeded(full.max_seq, full.missing())
+    seeded = RunTracker.seeded(full.max_seq, full.received, full.missing())
     assert seeded.lost == full.lost
     for s in then:
         assert seeded.add(s) == full.add(s)
@@ -88,11 +88,13 @@ def test_arrival_kinds() -> None:
 
 def test_seeded_rejects_bad_intervals() -> None:
     with pytest.raises(ValueError):
-        RunTracker.seeded(10, [(5, 3)])
+        RunTracker.seeded(10, 6, [(5, 3)])
     with pytest.raises(ValueError):
-        RunTracker.seeded(10, [(2, 5), (4, 6)])
+        RunTracker.seeded(10, 6, [(2, 5), (4, 6)])
     with pytest.raises(ValueError):
-        RunTracker.seeded(10, [(8, 12)])
+        RunTracker.seeded(10, 6, [(8, 12)])
+    with pytest.raises(ValueError):
+        RunTracker.seeded(10, 12, [])
 
 
 def _run(received: list[int], period_ns: int = 100_000_000, t0: int = 10**18) -> tuple[np.ndarray, ...]:

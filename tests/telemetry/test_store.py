@@ -12,7 +12,11 @@ import pytest
 from manetd.geometry import Pose
 from manetd.telemetry.ingest import Ingest
 from manetd.telemetry.store import PacketStore, StoreError, from_sql_id, to_sql_id
-from manetd.telemetry.wire import TelemetryPacket, encode
+from manetd.telemetry.wire import TelemetryPacket
+
+from .conftest import CODEC
+
+encode = CODEC.encode
 
 HIGH_RUN = 0xF00D_0000_0000_0001  # above 2**63: stored as a negative integer
 
@@ -48,7 +52,7 @@ def test_wal_mode_and_rows_survive_reopen(tmp_path: Path) -> None:
         assert ro.sessions() == [(1, 5, 99, 0, 0)]
     with PacketStore.open(db) as st2:  # a restart appends a session, keeps the rows
         assert st2.begin_session(100, "x", clock_synced=True) == 2
-        assert st2.gaps(HIGH_RUN) == (3, [])
+        assert st2.gaps(HIGH_RUN, 100) == (3, 4, [])
 
 
 def test_gaps_for_seeding_a_restarted_logger(tmp_path: Path) -> None:
@@ -58,24 +62,26 @@ def test_gaps_for_seeding_a_restarted_logger(tmp_path: Path) -> None:
             st.add(_pkt(q), q, "s")
         st.add(_pkt(3, run=7), 0, "s")
         st.commit()
-        assert st.gaps(HIGH_RUN) == (20, [(2, 5), (8, 20)])
-        assert st.gaps(7) == (3, [(0, 3)])
-        assert st.gaps(12345) == (-1, [])
+        assert st.gaps(HIGH_RUN, 100) == (20, 6, [(2, 5), (8, 20)])
+        assert st.gaps(HIGH_RUN, 14) == (20, 6, [(8, 20)])  # only the window below the highest
+        assert st.gaps(HIGH_RUN, 17) == (20, 6, [(4, 5), (8, 20)])
+        assert st.gaps(7, 100) == (3, 1, [(0, 3)])
+        assert st.gaps(12345, 100) == (-1, 0, [])
 
 
 def test_restarted_ingest_counts_only_the_new_loss(tmp_path: Path) -> None:
     db = tmp_path / "t.db"
     with PacketStore.open(db) as st:
         st.begin_session(0, "x", False)
-        ing = Ingest(st)
+        ing = Ingest(st, CODEC)
         for q in (0, 1, 2, 4):
-            ing.datagram(encode(_pkt(q)), q, "s")
+            ing.datagram(encode(_pkt(q)), q, "s", 0.0)
         st.commit()
     with PacketStore.open(db) as st:
         st.begin_session(1, "x", False)
-        ing = Ingest(st)
+        ing = Ingest(st, CODEC)
         for q in (3, 4, 9):  # late, duplicate, new after a gap of 5..8
-            ing.datagram(encode(_pkt(q)), q, "s")
+            ing.datagram(encode(_pkt(q)), q, "s", 0.0)
         assert (ing.total.reordered, ing.total.duplicates, ing.lost_total()) == (1, 1, 4)
 
 
