@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from itertools import repeat
 
 import numpy as np
 import numpy.typing as npt
@@ -220,8 +221,10 @@ def scans_to_obstacles(
 def obstacles_by_scan(rows: FloatArray, counts: list[int]) -> list[list[Obstacle]]:
     """The obstacles of each scan from ``rows`` (``x1, y1, x2, y2``, m) that hold
     ``counts[s]`` rows of scan ``s``, scan after scan."""
-    # Obstacle(*row) without the named tuple's Python-level __new__ frame
-    obs = [_new_tuple(Obstacle, row) for row in rows.tolist()]
+    # Obstacle(*row) without the named tuple's Python-level __new__ frame, the rows
+    # taken by zip from the columns (a quarter less than a comprehension over rows:
+    # the simulator's 50 robots make ~800 a tick, bench sim)
+    obs = list(map(_new_tuple, repeat(Obstacle), zip(*rows.T.tolist(), strict=True)))
     if len(counts) == 1:
         return [obs]
     out: list[list[Obstacle]] = [[] for _ in counts]

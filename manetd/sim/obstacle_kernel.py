@@ -94,6 +94,15 @@ def fill_memory(rr: FloatArray, rob: IntArray, pz: FloatArray, now_s: float, own
         best_key = np.empty(ns * n_bins)
         best_dist = np.empty(ns * n_bins)
         inv_reach = 1.0 / reach_m
+        # the blind sector's middle direction (world frame) per scan: a point more
+        # than half its width (and a margin far above rounding) off it is in view,
+        # dropped without its bearing (the exact test below decides the others)
+        mid_x = np.empty(ns)
+        mid_y = np.empty(ns)
+        for s in range(ns):
+            mid = sth[s] + last + sign * 0.5 * width
+            mid_x[s], mid_y[s] = math.cos(mid), math.sin(mid)
+        in_view = math.cos(0.5 * width) - 1e-9
         for j in range(n_pts):
             r = row_of[owner[j]]
             if r < 0:
@@ -101,10 +110,12 @@ def fill_memory(rr: FloatArray, rob: IntArray, pz: FloatArray, now_s: float, own
             dx = pts[j, 0] - sx[r]
             dy = pts[j, 1] - sy[r]
             dist = math.hypot(dx, dy)
+            if not (dist < reach_m and dist >= min_range_m and now_s - pts[j, 2] <= max_age_s
+                    and odometer[rob[r]] - pts[j, 3] <= max_travel_m
+                    and dx * mid_x[r] + dy * mid_y[r] >= in_view * dist):
+                continue
             rel = (sign * (math.atan2(dy, dx) - sth[r] - last)) % _TWO_PI
-            if not (rel > 0.0 and rel < width and dist < reach_m and dist >= min_range_m
-                    and now_s - pts[j, 2] <= max_age_s
-                    and odometer[rob[r]] - pts[j, 3] <= max_travel_m):
+            if not (rel > 0.0 and rel < width):
                 continue
             key = r * n_bins + min(int(rel / bin_rad), n_bins - 1)
             sort_key = key + dist * inv_reach  # as the numpy code's one float sort
