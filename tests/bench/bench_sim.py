@@ -49,8 +49,8 @@ def stages(title: str, sim: Simulation) -> Table:
         t.add(f"{name}: share of the loop", 100.0 * spent / total, "%", fmt=".1f")
     t.add("per laser scan (ray casting)", 1e6 * sim.stage_s["laser"] / max(1, sim.scans), "us",
           fmt=".0f")
-    t.add("per scan_to_obstacles (manetd.hw)", 1e6 * sim.stage_s["obstacles"] / max(1, sim.scans),
-          "us", fmt=".0f")
+    t.add("per scan: memory + obstacles (manetd.sim.obstacles)",
+          1e6 * sim.stage_s["obstacles"] / max(1, sim.scans), "us", fmt=".0f")
     t.add("per Brain.step (manetd.mission)", 1e6 * sim.stage_s["brain"] / max(1, steps), "us",
           fmt=".0f")
     return t
