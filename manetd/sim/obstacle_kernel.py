@@ -73,7 +73,7 @@ def fill_memory(rr: FloatArray, rob: IntArray, pz: FloatArray, now_s: float, own
             out[s, b] = rr[s, b]
         for b in range(n, n + n_bins):
             out[s, b] = np.nan
-    row_of = np.full(odometer.size, -1, dtype=np.intp)
+    row_of = _filled(odometer.size, -1)
     for s in range(ns):
         row_of[rob[s]] = s
     n_pts = owner.size
@@ -85,12 +85,13 @@ def fill_memory(rr: FloatArray, rob: IntArray, pz: FloatArray, now_s: float, own
     for j in range(n_pts):  # the robots that did not scan keep theirs, in order
         if row_of[owner[j]] < 0:
             new_owner[c_out] = owner[j]
-            new_pts[c_out] = pts[j]
+            for c in range(4):
+                new_pts[c_out, c] = pts[j, c]
             c_out += 1
         else:
             n_mine += 1
     if n_bins and n_mine:
-        best = np.full(ns * n_bins, -1, dtype=np.intp)
+        best = _filled(ns * n_bins, -1)
         best_key = np.empty(ns * n_bins)
         best_dist = np.empty(ns * n_bins)
         inv_reach = 1.0 / reach_m
@@ -129,7 +130,8 @@ def fill_memory(rr: FloatArray, rob: IntArray, pz: FloatArray, now_s: float, own
                 r = key // n_bins
                 out[r, n + key - r * n_bins] = best_dist[key]
                 new_owner[c_out] = rob[r]
-                new_pts[c_out] = pts[j]
+                for c in range(4):
+                    new_pts[c_out, c] = pts[j, c]
                 c_out += 1
     for s in range(ns):  # remember the returns near the edges of the view
         for q in range(kept.size):
@@ -164,14 +166,44 @@ def opening_starts(filled: FloatArray, min_range_m: float, reach_m: float) -> In
 
 
 @compiled
+def _filled(n: int, value: int) -> IntArray:
+    """``n`` integers of ``value``."""
+    out = np.empty(n, dtype=np.intp)
+    for i in range(n):
+        out[i] = value
+    return out
+
+
+@compiled
 def _stable_order(scan: IntArray, value: FloatArray, one_scan: bool) -> IntArray:
-    """:func:`manetd.hw.obstacles._by_scan_then`: by ``scan``, then by ``value``."""
-    if one_scan or scan.size == 0:
-        return np.argsort(value, kind="mergesort")
-    top = value[0]
-    for v in value:
-        top = max(top, v)
-    return np.argsort(scan * (top + 1.0) + value, kind="mergesort")
+    """:func:`manetd.hw.obstacles._by_scan_then`: by ``scan``, then by ``value`` (the
+    same float key, sorted stably: the one order a stable sort gives)."""
+    n = value.size
+    key = np.empty(n)
+    top = value[0] if n else 0.0
+    for i in range(n):
+        top = max(top, value[i])
+    for i in range(n):
+        key[i] = value[i] if one_scan else scan[i] * (top + 1.0) + value[i]
+    order = np.empty(n, dtype=np.intp)
+    for i in range(n):
+        order[i] = i
+    spare = np.empty(n, dtype=np.intp)
+    width = 1
+    while width < n:  # bottom-up merge sort: equal keys keep their order
+        for lo in range(0, n, 2 * width):
+            mid, hi = min(lo + width, n), min(lo + 2 * width, n)
+            i, j = lo, mid
+            for k in range(lo, hi):
+                if j < hi and (i >= mid or key[order[j]] < key[order[i]]):
+                    spare[k] = order[j]
+                    j += 1
+                else:
+                    spare[k] = order[i]
+                    i += 1
+        order, spare = spare, order
+        width *= 2
+    return order
 
 
 @compiled
@@ -302,10 +334,22 @@ def _fit(x: FloatArray, y: FloatArray, scan: IntArray, first: IntArray, last: In
 
 @compiled
 def _counts(scan: IntArray, ns: int) -> IntArray:
+    """Items of each of ``ns`` scans (``np.bincount``)."""
     cnt = np.zeros(ns, dtype=np.intp)
     for s in scan:
         cnt[s] += 1
     return cnt
+
+
+@compiled
+def _starts_of(cnt: IntArray) -> IntArray:
+    """Where each scan's items start when they are in scan order (``cumsum - cnt``)."""
+    out = np.empty(cnt.size, dtype=np.intp)
+    total = 0
+    for s in range(cnt.size):
+        out[s] = total
+        total += cnt[s]
+    return out
 
 
 @compiled
@@ -372,48 +416,71 @@ def extract_obstacles(filled: FloatArray, angles: FloatArray, start: IntArray, p
     run_scan = scan[starts]
     per_scan = _counts(run_scan, ns)
     one = ns == 1
-    if per_scan.max() <= max_obstacles:
-        sel = np.arange(n_runs)
-        rest = sel[:0]
-    else:
+    most = 0
+    for s in range(ns):
+        most = max(most, per_scan[s])
+    sel_first = np.empty(n_runs, dtype=np.intp)  # the runs fitted first, and the rest
+    sel_last = np.empty(n_runs, dtype=np.intp)
+    rest = np.empty(n_runs, dtype=np.intp)
+    n_sel = n_rest = 0
+    if most <= max_obstacles:
+        for j in range(n_runs):
+            sel_first[j], sel_last[j] = starts[j], ends[j]
+        n_sel = n_runs
+    else:  # each scan's max_obstacles closest runs first
         order = _stable_order(run_scan, run_min, one)
-        before = np.cumsum(per_scan) - per_scan
-        first = np.empty(n_runs, dtype=np.bool_)
+        before = _starts_of(per_scan)
         for q in range(n_runs):
-            first[q] = q - before[run_scan[order[q]]] < max_obstacles
-        sel, rest = order[first], order[~first]
-    px, py = pz[:, 0].copy(), pz[:, 1].copy()
-    segs, seg_scan, d = _fit(xw, yw, scan, starts[sel], ends[sel], tol_m, px, py)
-    if rest.size:
+            j = order[q]
+            if q - before[run_scan[j]] < max_obstacles:
+                sel_first[n_sel], sel_last[n_sel] = starts[j], ends[j]
+                n_sel += 1
+            else:
+                rest[n_rest] = j
+                n_rest += 1
+    px = np.empty(ns)
+    py = np.empty(ns)
+    for s in range(ns):
+        px[s], py[s] = pz[s, 0], pz[s, 1]
+    segs, seg_scan, d = _fit(xw, yw, scan, sel_first[:n_sel], sel_last[:n_sel], tol_m, px, py)
+    if n_rest:  # then the runs that may still beat a scan's max_obstacles-th segment
         o = _stable_order(seg_scan, d, one)
         cnt = _counts(seg_scan, ns)
-        first_i = np.cumsum(cnt) - cnt
-        kth = np.full(ns, np.inf)
+        first_i = _starts_of(cnt)
+        kth = np.empty(ns)
         for s in range(ns):
-            if cnt[s] >= max_obstacles:
-                kth[s] = d[o[first_i[s] + max_obstacles - 1]]
+            kth[s] = d[o[first_i[s] + max_obstacles - 1]] if cnt[s] >= max_obstacles else math.inf
         slack = tol_m + 0.5 * gap_m
-        more = np.empty(rest.size, dtype=np.intp)
         n_more = 0
-        for j in rest:
+        for q in range(n_rest):
+            j = rest[q]
             if run_min[j] - slack < kth[run_scan[j]]:
-                more[n_more] = j
+                sel_first[n_more], sel_last[n_more] = starts[j], ends[j]
                 n_more += 1
         if n_more:
-            segs2, scan2, d2 = _fit(xw, yw, scan, starts[more[:n_more]], ends[more[:n_more]], tol_m, px, py)
-            segs = np.concatenate((segs, segs2))
-            seg_scan = np.concatenate((seg_scan, scan2))
-            d = np.concatenate((d, d2))
+            segs2, scan2, d2 = _fit(xw, yw, scan, sel_first[:n_more], sel_last[:n_more], tol_m, px, py)
+            n1, n2 = d.size, d2.size
+            all_segs = np.empty((n1 + n2, 4))
+            all_scan = np.empty(n1 + n2, dtype=np.intp)
+            all_d = np.empty(n1 + n2)
+            for j in range(n1 + n2):
+                src, sj = (segs, j) if j < n1 else (segs2, j - n1)
+                for c in range(4):
+                    all_segs[j, c] = src[sj, c]
+                all_scan[j] = seg_scan[j] if j < n1 else scan2[j - n1]
+                all_d[j] = d[j] if j < n1 else d2[j - n1]
+            segs, seg_scan, d = all_segs, all_scan, all_d
     o = _stable_order(seg_scan, d, one)
     cnt = _counts(seg_scan, ns)
-    before = np.cumsum(cnt) - cnt
-    keep = np.empty(o.size, dtype=np.intp)
+    before = _starts_of(cnt)
+    rows = np.empty((o.size, 4))
     k = 0
-    for q in range(o.size):
-        s = seg_scan[o[q]]
-        if q - before[s] < max_obstacles:
-            keep[k] = o[q]
+    for q in range(o.size):  # scan by scan, closest first, at most max_obstacles each
+        j = o[q]
+        if q - before[seg_scan[j]] < max_obstacles:
+            for c in range(4):
+                rows[k, c] = segs[j, c]
             k += 1
     for s in range(ns):
         counts[s] = min(cnt[s], max_obstacles)
-    return segs[keep[:k]], counts
+    return rows[:k], counts

@@ -14,6 +14,7 @@ from hypothesis import strategies as st
 
 from manetd.geometry import FloatArray, Pose, raycast
 from manetd.hw.obstacle_memory import MemoryParams, ObstacleMemory
+from manetd.hw.obstacles import _by_scan_then
 from manetd.jit import is_compiled, plain
 from manetd.sim import obstacle_kernel
 from manetd.sim import obstacles as sim_obstacles
@@ -110,6 +111,19 @@ def test_random_scans_give_the_daemons_obstacles(seq: list[list[list[float]]], a
         got = fast.obstacles(robots, ranges, angles, poses, 0.1 * k, max_obstacles=max_obstacles)
         assert got == want
         assert same_memory(fast, ref)
+
+
+@settings(max_examples=100, deadline=None, derandomize=True)
+@given(st.lists(st.tuples(st.integers(0, 4), st.sampled_from([0.0, 0.5, 1.0, 1.25]) | st.floats(0.0, 3.0)),
+                max_size=70), st.booleans())
+def test_the_kernels_sort_is_the_daemons_stable_order(items: list[tuple[int, float]], one: bool) -> None:
+    """Items by scan, then value, ties in their order (many ties: a corner's two
+    segments are as far from the robot)."""
+    scan = np.array([0 if one else s for s, _ in items], dtype=np.intp)
+    value = np.array([v for _, v in items], dtype=np.float64)
+    want = _by_scan_then(scan, value, one)
+    assert np.array_equal(obstacle_kernel._stable_order(scan, value, one), want)
+    assert np.array_equal(plain(obstacle_kernel._stable_order)(scan, value, one), want)
 
 
 def test_the_plain_kernels_are_the_same_algorithm(monkeypatch: pytest.MonkeyPatch) -> None:
