@@ -1,7 +1,8 @@
 """Three nodes in a line, base - robot - agent, every process real, under olsrd (from
 the shipped configs/olsrd.conf) and under babeld: when the direct base-agent link is
 cut, the routing daemon routes via the robot within 8 s and the robot's ``manetd
-status`` puts it on the path between the base and the agent; ``manetd links`` on the
+status`` puts it on the path between the base and the agent; UDP from the agent
+reaches the base over the two hops (the relay's kernel forwards); ``manetd links`` on the
 agent shows the routing daemon's own figures of its link to the robot (olsrd LQ, NLQ,
 ETX; babeld rxcost, txcost, cost) beside the beacon quality and the distance. Each
 takes about 10-20 s.
@@ -21,16 +22,44 @@ from typing import Any
 
 import pytest
 
+from manetd.cli import main as cli_main
 from manetd.linktable import ROUTING_FIELDS
 from manetd.status import query_status
 from manetd.testbed import netns
+from manetd.testbed.netns import Mesh, ns_cmd
 from manetd.testbed.olsr import SHIPPED_CONF
 
 pytestmark = pytest.mark.netns
 
+RECV = (
+    "import socket,sys; s=socket.socket(socket.AF_INET,socket.SOCK_DGRAM); "
+    "s.bind((sys.argv[1],47001)); s.settimeout(5); print(s.recvfrom(100)[0].decode())"
+)
+SEND = (
+    "import socket,sys,time\n"
+    "s=socket.socket(socket.AF_INET,socket.SOCK_DGRAM)\n"
+    "for _ in range(10):\n s.sendto(b'probe',(sys.argv[1],47001)); time.sleep(0.05)"
+)
+
+
+def udp_probe(mesh: Mesh, src: str, dst: str) -> bool:
+    """Whether a UDP datagram from ``src`` reaches ``dst`` (in our namespaces only)."""
+    recv = subprocess.Popen(ns_cmd(mesh.ns(dst), [sys.executable, "-c", RECV, mesh.address(dst)]),
+                            stdout=subprocess.PIPE, text=True)
+    try:
+        time.sleep(0.3)  # the receiver must be bound before the burst; no event to await across netns
+        mesh.exec(src, [sys.executable, "-c", SEND, mesh.address(dst)])
+        out, _ = recv.communicate(timeout=10)
+    finally:
+        if recv.poll() is None:
+            recv.kill()
+            recv.wait()
+    return out.strip() == "probe"
+
 
 @pytest.mark.parametrize("daemon", ["olsrd", "babeld"])
-def test_cut_link_routes_via_robot_and_robot_is_on_path(make_run: Callable[..., Any], daemon: str) -> None:
+def test_cut_link_routes_via_robot_and_robot_is_on_path(make_run: Callable[..., Any], daemon: str,
+                                                        capsys: pytest.CaptureFixture[str]) -> None:
     run = make_run("testbed_three", stop_when_finished=False, daemon=daemon)
     run.start()
     base, robot = run.mesh.address("base"), run.mesh.address("robot")
@@ -52,6 +81,7 @@ def test_cut_link_routes_via_robot_and_robot_is_on_path(make_run: Callable[..., 
     assert run.run_until(robot_on_path, max(0.1, 8.0 - (time.monotonic() - t_cut))), \
         f"robot's status after the cut: {run.poller.latest('robot')}"
     t_path = time.monotonic() - t_cut
+    assert udp_probe(run.mesh, "agent", "base"), "no UDP from the agent to the base via the robot"
     # the status socket itself (not only the poller's copy) says so
     st = query_status(run.poller.sockets["robot"])
     assert st["on_path"] and st["path"]["hop_to_base"] == "base" \
@@ -60,12 +90,9 @@ def test_cut_link_routes_via_robot_and_robot_is_on_path(make_run: Callable[..., 
     agent = query_status(run.poller.sockets["agent"])
     assert agent["path"]["hop_to_base"] == "robot"
     assert agent["parts"]["links"]["source"] == daemon
-    def manetd_links(*args: str) -> str:
-        res = subprocess.run([sys.executable, "-m", "manetd.cli", "links", *args, "--socket",
-                              str(run.poller.sockets["agent"]), "--timeout", "5"],
-                             capture_output=True, text=True, timeout=30, check=False)
-        assert res.returncode == 0, res.stderr
-        return res.stdout
+    def manetd_links(*args: str) -> str:  # the command in-process (a child would cost a second)
+        assert cli_main(["links", *args, "--socket", str(run.poller.sockets["agent"]), "--timeout", "5"]) == 0
+        return str(capsys.readouterr().out)
 
     links = json.loads(manetd_links("--json"))
     assert links["routing"]["source"] == daemon and links["routing"]["daemon"] == "ok", links["routing"]
@@ -76,7 +103,8 @@ def test_cut_link_routes_via_robot_and_robot_is_on_path(make_run: Callable[..., 
     assert 8.0 < row["distance_m"] < 10.0, row  # agent at 19 m (stays near it), robot at 10 m
     text = manetd_links()
     assert text.startswith(f"routing daemon  {daemon}: ok") and "\nrobot " in text, text
-    print(text)
+    with capsys.disabled():
+        print(text)
     print(f"{daemon}: route via the robot after {t_route:.1f} s, robot on the path after {t_path:.1f} s")
     metrics = run.finish()
     assert metrics["routing_daemon"] == daemon
