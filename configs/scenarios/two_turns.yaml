@@ -41,13 +41,9 @@ radio:
   d_corr_m: 10.0           # ... decorrelated over 10 m
   fading_m: 3.3            # Nakagami-m of 38.901's line-of-sight Rician K of 7 dB
   mac_retries: 3
-routing:                   # olsrd with configs/olsrd.conf: LinkQualityLevel 2 (etx_ff)
+routing:                   # olsrd as the robots run it: LinkQualityLevel 2 (etx_ff)
   daemon: olsrd            # olsrd | babeld: the daemon it stands for, the testbed runs it
-  metric: etx
-  hello_interval_s: 1.0    # HelloInterval
-  neighbour_hold_s: 6.0    # HelloValidityTime
-  tc_interval_s: 2.0       # TcInterval
-  topology_hold_s: 15.0    # TcValidityTime
+  daemon_config: ../olsrd.conf  # its timers, metric and fisheye (HelloInterval 1 s, ...)
 brain:
   r_max_m: 25.0            # the distance prior: the paper's range, 50 % delivery here
 warmup_s: 10.0

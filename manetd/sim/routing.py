@@ -93,6 +93,11 @@ class RoutingTimers:
     """The routing daemon the scenario stands for: the one the testbed runs in each
     namespace (olsrd from ``configs/olsrd.conf`` with these timers, or babeld with
     ``hello_interval_s``); the model itself is olsrd's."""
+    daemon_config: str = ""
+    """An olsrd configuration (path relative to the scenario file; resolved when it is
+    loaded): the timers, the metric (``LinkQualityLevel``) and the fisheye are that
+    file's (:func:`manetd.sim.olsrconf.model_fields`), and the testbed runs olsrd from
+    it. Empty: the keys above."""
 
     def validate(self) -> None:
         if self.hello_jitter_s >= self.hello_interval_s:

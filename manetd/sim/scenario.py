@@ -21,6 +21,7 @@ from manetd.geometry import Pose
 from manetd.hw.obstacles import OBSTACLE_RANGE_M, URG_MAX_RANGE_M, obstacle_range_problem
 from manetd.loc.params import LocParams
 from manetd.sim.faults import Fault, check_fault_nodes
+from manetd.sim.olsrconf import with_daemon_config
 from manetd.sim.routing import RoutingTimers
 from manetd.sim.world import BodyGeometry
 from manetd.worldmap import WorldMap, load_map
@@ -338,6 +339,8 @@ def _fmt_bounds(wmap: WorldMap) -> str:
 def parse_scenario(data: Any, source: str, base_dir: Path) -> LoadedScenario:
     """Validate scenario data (as YAML gives it); ``base_dir`` resolves the map path."""
     scn = build(Scenario, data, source)
+    if scn.routing.daemon_config:
+        scn = dataclasses.replace(scn, routing=with_daemon_config(scn.routing, data, source, base_dir))
     map_path = (base_dir / scn.map).resolve()
     try:
         wmap = load_map(map_path)

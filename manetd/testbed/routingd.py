@@ -14,21 +14,17 @@ writes, and what each node's manetd reads of it (``mesh.routing`` and
 from __future__ import annotations
 
 import json
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, Literal
 
 from manetd.net.routes import RT_TABLE_MAIN
+from manetd.sim.olsrconf import OlsrConfError, routes_and_jsoninfo, templated
 from manetd.sim.routing import RoutingTimers
 from manetd.testbed.babel import BABEL_PROTO, babeld_command, babeld_path, babeld_socket
 from manetd.testbed.netns import MESH_IF, Mesh, TestbedError, sh
-from manetd.testbed.olsr import (
-    INSTALL_HINT,
-    SHIPPED_CONF,
-    olsrd_command,
-    olsrd_config,
-    olsrd_path,
-    olsrd_routing,
-)
+from manetd.testbed.olsr import INSTALL_HINT, SHIPPED_CONF, olsrd_command, olsrd_path
+from manetd.testbed.procs import ManagedProcess
 
 DaemonName = Literal["olsrd", "babeld"]
 
@@ -38,7 +34,8 @@ class RoutingDaemons:
     sockets and state files go, ``logs``: babeld's log files.
 
     ``hello_interval_s`` overrides the scenario's ``timers.hello_interval_s``;
-    ``olsrd_conf``: the olsrd configuration to template (default: the shipped one).
+    ``olsrd_conf``: the olsrd configuration to template (default: the scenario's
+    ``routing.daemon_config``, else the shipped one).
     Raises :class:`TestbedError` saying what is wrong with an olsrd configuration
     that cannot be templated, and (:attr:`binary`, :meth:`command`) naming the binary
     and how to install it when it is missing.
@@ -53,15 +50,16 @@ class RoutingDaemons:
         self.timers = timers
         self.hello_interval_s = hello_interval_s
         if daemon == "olsrd":
-            conf = olsrd_conf or SHIPPED_CONF
+            conf = olsrd_conf or (Path(timers.daemon_config) if timers.daemon_config else SHIPPED_CONF)
             try:
-                self._template = conf.read_text(encoding="utf-8")
-            except OSError as exc:
+                shipped = conf.read_text(encoding="utf-8")
+                spec = routes_and_jsoninfo(shipped)
+                self._conf_text = templated(shipped, MESH_IF, timers, hello_interval_s)
+            except (OSError, OlsrConfError) as exc:
                 raise TestbedError(f"olsrd configuration {conf}: {exc}") from None
-            spec = olsrd_routing(self._template)
             self.protocol, self.table, self._jsoninfo = spec.protocol, spec.table, spec.jsoninfo
         else:
-            self._template = ""
+            self._conf_text = ""
             self.protocol, self.table, self._jsoninfo = BABEL_PROTO, RT_TABLE_MAIN, ""
 
     @property
@@ -78,13 +76,21 @@ class RoutingDaemons:
         """The command line of ``node``'s daemon (writes its olsrd configuration)."""
         if self.name == "olsrd":
             conf = self.work / f"olsrd-{node}.conf"
-            conf.write_text(olsrd_config(self._template, MESH_IF, self.timers, self.hello_interval_s),
-                            encoding="utf-8")
+            conf.write_text(self._conf_text, encoding="utf-8")
             return olsrd_command(conf)
         hello = self.hello_interval_s or self.timers.hello_interval_s
         cmd = babeld_command(self.mesh, node, self.work, hello)
         cmd[cmd.index("-L") + 1] = str(self.logs / f"babeld-{node}.log")  # its log with the others
         return cmd
+
+    def check_running(self, procs: Mapping[str, ManagedProcess]) -> None:
+        """TestbedError naming the binary, how to get it and the log of the first of
+        ``procs`` (node -> its daemon process) that has exited."""
+        for node, p in procs.items():
+            ex = p.poll()
+            if ex is not None:
+                raise TestbedError(f"{self.binary} (node {node}) exited with status {ex.returncode} "
+                                   f"({self.install_hint}); its log: {p.log_tail(1500)}")
 
     def mesh_section(self, node: str) -> dict[str, Any]:
         """``mesh.routing`` and ``mesh.link_quality`` of ``node``'s manetd configuration."""

@@ -356,13 +356,8 @@ class TestbedRun:
         base_addr = self.mesh.address(self.base)
         t_end = time.monotonic() + self.opt.warmup_timeout_s
         nodes = [n for n in self.ids if n != self.base]
-        rd = self.routingd
         while time.monotonic() < t_end:
-            for n, p in self.routing.items():
-                ex = p.poll()
-                if ex is not None:
-                    raise TestbedError(f"{rd.binary} (node {n}) exited at start with status "
-                                       f"{ex.returncode} ({rd.install_hint}); its log: {p.log_tail(1500)}")
+            self.routingd.check_running(self.routing)
             if all(base_addr in self.mesh_routes(n) for n in nodes):
                 return
             time.sleep(0.2)

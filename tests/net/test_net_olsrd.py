@@ -25,11 +25,12 @@ from manetd.net.netlink import NetlinkRouteSource, dump_routes
 from manetd.net.routes import RouteFilter, roster_by_address
 from manetd.net.routeshapes import olsrd_route
 from manetd.net.routeview import RouteView
+from manetd.sim.olsrconf import routes_and_jsoninfo, templated
 from manetd.sim.routing import RoutingTimers
 from manetd.testbed import netns
 from manetd.testbed.linkemu import LinkEmulator
 from manetd.testbed.netns import MESH_IF, Mesh, existing_namespaces, ns_cmd
-from manetd.testbed.olsr import SHIPPED_CONF, olsrd_command, olsrd_config, olsrd_path, olsrd_routing
+from manetd.testbed.olsr import SHIPPED_CONF, olsrd_command, olsrd_path
 
 from .conftest import ip, require_root
 
@@ -66,7 +67,7 @@ def olsr_mesh(tmp_path: Path) -> Iterator[Mesh]:
                    for x in mesh.nodes for y in mesh.nodes if x != y})
         for n in mesh.nodes:
             conf = tmp_path / f"olsrd-{n}.conf"
-            conf.write_text(olsrd_config(SHIPPED_CONF.read_text(), MESH_IF, TIMERS))
+            conf.write_text(templated(SHIPPED_CONF.read_text(), MESH_IF, TIMERS))
             log = (tmp_path / f"olsrd-{n}.log").open("wb")
             procs.append(subprocess.Popen(ns_cmd(mesh.ns(n), olsrd_command(conf)), stdin=subprocess.DEVNULL,
                                           stdout=log, stderr=subprocess.STDOUT))
@@ -83,7 +84,7 @@ def olsr_mesh(tmp_path: Path) -> Iterator[Mesh]:
 @pytest.mark.netns
 async def test_real_olsrd_routes_are_the_fakes_and_jsoninfo_parses(olsr_mesh: Mesh) -> None:
     mesh = olsr_mesh
-    spec = olsrd_routing(SHIPPED_CONF.read_text())
+    spec = routes_and_jsoninfo(SHIPPED_CONF.read_text())
     addr = {n: mesh.address(n) for n in mesh.nodes}
     roster = {a: n for n, a in addr.items()}
     src = NetlinkRouteSource(roster, RouteFilter(table=spec.table, protocol=spec.protocol), self_id="a",

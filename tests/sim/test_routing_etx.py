@@ -150,10 +150,11 @@ def test_the_defaults_are_configs_olsrd_conf() -> None:
     assert t.lq_fisheye == (value("LinkQualityFishEye") == "1")
     assert t.lq_window == 32  # etx_ff's LQ_FF_WINDOW: LinkQualityAging does not apply
     assert "UseHysteresis" not in text and t.hellos_to_detect == 1
-    # the scenarios that stand for olsrd name its metric and timers
+    # the scenarios that stand for olsrd take its metric and timers from the file
     for name in ("corridor_realistic", "two_turns"):
         scn = load_scenario(ROOT / "configs" / "scenarios" / f"{name}.yaml").scenario
-        assert scn.routing == RoutingTimers(metric="etx")
+        conf = str((ROOT / "configs" / "olsrd.conf").resolve())
+        assert scn.routing == RoutingTimers(metric="etx", daemon_config=conf)
 
 
 def test_bad_routing_keys_are_rejected_naming_the_key(write_scenario, corridor_data) -> None:  # type: ignore[no-untyped-def]

@@ -12,13 +12,13 @@ import pytest
 
 from manetd.config import load_config
 from manetd.net.beacons import load_team_key
+from manetd.sim.olsrconf import OlsrConfError, model_fields, routes_and_jsoninfo, templated
 from manetd.sim.routing import RoutingTimers
 from manetd.sim.scenario import load_scenario
-from manetd.testbed import netns
 from manetd.testbed.babel import babeld_socket
 from manetd.testbed.configgen import daemon_config, write_config, write_team_key
 from manetd.testbed.netns import Mesh, RunRecord
-from manetd.testbed.olsr import SHIPPED_CONF, olsrd_config, olsrd_routing
+from manetd.testbed.olsr import SHIPPED_CONF
 from manetd.testbed.routingd import RoutingDaemons
 
 SCENARIOS = Path(__file__).resolve().parents[2] / "configs" / "scenarios"
@@ -86,7 +86,7 @@ def test_every_node_config_validates(name: str, tmp_path: Path) -> None:
 def test_olsrd_conf_is_the_shipped_one_with_interface_and_timers_only() -> None:
     text = SHIPPED_CONF.read_text()
     timers = RoutingTimers(hello_interval_s=0.2, neighbour_hold_s=0.6, tc_interval_s=0.4, topology_hold_s=1.2)
-    out = olsrd_config(text, "mesh0", timers)
+    out = templated(text, "mesh0", timers)
     changed = [(a.strip(), b.strip()) for a, b in zip(text.splitlines(), out.splitlines(), strict=True)
                if a != b]
     assert changed == [('Interface "wlan0"', 'Interface "mesh0"'),
@@ -94,8 +94,11 @@ def test_olsrd_conf_is_the_shipped_one_with_interface_and_timers_only() -> None:
                        ("HelloValidityTime   6.0", "HelloValidityTime   0.6"),
                        ("TcInterval          2.0", "TcInterval          0.4"),
                        ("TcValidityTime      15.0", "TcValidityTime      1.2")]
-    assert "HelloInterval       0.5" in olsrd_config(text, "mesh0", timers, hello_interval_s=0.5)
-    spec = olsrd_routing(out)
+    assert "HelloInterval       0.5" in templated(text, "mesh0", timers, hello_interval_s=0.5)
+    # the file's own timers are written back as they are: olsrd takes "1.0", not "1"
+    same = templated(text, "wlan0", RoutingTimers(**model_fields(text)))
+    assert same == text, [b for a, b in zip(text.splitlines(), same.splitlines(), strict=True) if a != b]
+    spec = routes_and_jsoninfo(out)
     assert (spec.protocol, spec.table, spec.jsoninfo) == (100, 254, "127.0.0.1:9090")
 
 
@@ -108,6 +111,6 @@ def test_olsrd_conf_is_the_shipped_one_with_interface_and_timers_only() -> None:
 ])
 def test_an_olsrd_conf_that_cannot_be_templated_is_an_error_naming_what(edit, problem: str) -> None:  # type: ignore[no-untyped-def]
     text = edit(SHIPPED_CONF.read_text())
-    with pytest.raises(netns.TestbedError, match=problem):
-        olsrd_config(text, "mesh0", RoutingTimers())
-        olsrd_routing(text)
+    with pytest.raises(OlsrConfError, match=problem):
+        templated(text, "mesh0", RoutingTimers())
+        routes_and_jsoninfo(text)

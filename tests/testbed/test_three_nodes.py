@@ -118,7 +118,7 @@ def test_olsrd_that_exits_at_start_fails_the_run_naming_it(make_run: Callable[..
     bad.write_text(SHIPPED_CONF.read_text().replace("LinkQualityLevel    2", "LinkQualityLevel    7"))
     run = make_run("testbed_three", daemon="olsrd", olsrd_conf=bad, warmup_timeout_s=20.0)
     t0 = time.monotonic()
-    with pytest.raises(netns.TestbedError, match=r"olsrd \(node \w+\) exited at start") as err:
+    with pytest.raises(netns.TestbedError, match=r"olsrd \(node \w+\) exited with status") as err:
         run.start()
     assert "install-sysdeps" in str(err.value) and time.monotonic() - t0 < 15.0
     assert run.close() == []  # as tools/testbed does on a failure; the fixture checks the rest
