@@ -16,7 +16,7 @@ import dataclasses
 import re
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any
 
 from manetd.sim.routing import RoutingTimers
 from manetd.yamlconf import ConfigError
@@ -31,19 +31,6 @@ METRIC_BY_LQ_LEVEL = {"0": "hop_count", "2": "etx"}
 
 class OlsrConfError(ValueError):
     """A configuration that does not say what is needed; ``str()`` names the key."""
-
-
-class Timers(Protocol):
-    """The timers :func:`templated` writes (a :class:`manetd.sim.routing.RoutingTimers`)."""
-
-    @property
-    def hello_interval_s(self) -> float: ...
-    @property
-    def neighbour_hold_s(self) -> float: ...
-    @property
-    def tc_interval_s(self) -> float: ...
-    @property
-    def topology_hold_s(self) -> float: ...
 
 
 def value(text: str, key: str) -> str:
@@ -110,7 +97,7 @@ def routes_and_jsoninfo(text: str) -> OlsrdRoutes:
                        jsoninfo=f"{params.get('accept', '127.0.0.1')}:{port}")
 
 
-def templated(text: str, interface: str, timers: Timers, hello_interval_s: float | None = None) -> str:
+def templated(text: str, interface: str, timers: RoutingTimers, hello_interval_s: float | None = None) -> str:
     """``text`` with its one ``Interface`` block renamed to ``interface`` and the four
     timers set from ``timers`` (s); ``hello_interval_s`` overrides ``HelloInterval``.
     Nothing else changes."""

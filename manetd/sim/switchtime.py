@@ -55,10 +55,10 @@ def switch_times(cut: Callable[[bool], None], first_hop: Callable[[], str | None
 
 
 def model_switch_times(timers: RoutingTimers, cuts: int, seed: int = 1, warmup_s: float = 60.0,
-                       step_s: float = 0.01) -> list[float]:
+                       step_s: float = 0.01, rest_s: float = 0.0) -> list[float]:
     """The switch times of the simulator's routing model with ``timers`` (s), every
-    link delivering all frames but the cut one; each cut comes after a random wait
-    of up to a hello interval past the repair (seeded)."""
+    link delivering all frames but the cut one; each cut comes ``rest_s`` plus a random
+    wait of up to a hello interval (seeded) after the direct route is back."""
     rng = np.random.default_rng(seed)
     model = LinkStateRouting(NODES, timers, rng)
     q = np.ones((3, 3))
@@ -77,5 +77,9 @@ def model_switch_times(timers: RoutingTimers, cuts: int, seed: int = 1, warmup_s
 
     advance(warmup_s)
     phase = np.random.default_rng([seed, 1])
+
+    def settle(k: int) -> float:
+        return rest_s + float(phase.uniform(0.0, timers.hello_interval_s))
+
     return switch_times(cut, lambda: model.route_view("agent").first_hop("base"), advance, cuts,
-                        poll_s=step_s, settle=lambda k: float(phase.uniform(0.0, timers.hello_interval_s)))
+                        poll_s=step_s, settle=settle)

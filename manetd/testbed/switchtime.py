@@ -20,10 +20,12 @@ from manetd.testbed.routingd import DaemonName, RoutingDaemons
 
 
 def testbed_switch_times(daemon: DaemonName, timers: RoutingTimers, cuts: int, work: Path,
-                         seed: int = 1, olsrd_conf: Path | None = None) -> list[float]:
+                         seed: int = 1, olsrd_conf: Path | None = None, rest_s: float = 0.0) -> list[float]:
     """``cuts`` switch times (s) of ``daemon`` run with ``timers`` (olsrd: templated
-    into ``olsrd_conf``, default the shipped one; babeld: its hello interval);
-    ``work``: configurations, logs and the run record."""
+    into ``olsrd_conf``, default the shipped one; babeld: its hello interval), each
+    cut ``rest_s`` plus up to a hello interval after the direct route is back (as
+    :func:`manetd.sim.switchtime.model_switch_times`); ``work``: configurations, logs
+    and the run record."""
     work.mkdir(parents=True, exist_ok=True)
     mesh = Mesh.create(list(NODES), state_dir=work)
     try:
@@ -50,8 +52,10 @@ def testbed_switch_times(daemon: DaemonName, timers: RoutingTimers, cuts: int, w
             rd.check_running(procs)
             return names.get(rd.routes("agent").get(base, ""))
 
-        return switch_times(cut, first_hop, advance, cuts,
-                            settle=lambda k: phase.uniform(0.0, timers.hello_interval_s), limit_s=120.0)
+        def settle(k: int) -> float:
+            return rest_s + phase.uniform(0.0, timers.hello_interval_s)
+
+        return switch_times(cut, first_hop, advance, cuts, settle=settle, limit_s=120.0)
     finally:
         mesh.close()  # stops every recorded process by pid, deletes namespaces and links
         mesh.record.path.unlink(missing_ok=True)

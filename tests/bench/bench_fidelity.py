@@ -3,14 +3,16 @@
 cuts, for the simulator's routing model and for the real daemon with the same timers:
 
 - olsrd with the robots' ``configs/olsrd.conf`` as it is (the model takes the file's
-  timers and metric, as a scenario's ``routing.daemon_config`` does);
+  timers and metric, as a scenario's ``routing.daemon_config`` does), each cut 40 s
+  after the direct route came back (etx_ff's 32 s window full again: a cut soon
+  after a repair finds the link in etx_ff's quick start and switches sooner);
 - olsrd and babeld with ``testbed_three``'s fast timers (0.2 s hellos, 0.6 s neighbour
   hold), which the testbed templates into olsrd's configuration and babeld's hello
   interval.
 
 Target: the medians within 1 s of each other. The testbed rows need root, olsrd and
 babeld (``tools/install-sysdeps``); ``BENCH_FIDELITY_CUTS`` changes the 10 cuts. The
-olsrd.conf row takes about 4 minutes (its links recover slowly after each repair).
+olsrd.conf row takes about 10 minutes.
 """
 
 from __future__ import annotations
@@ -40,14 +42,14 @@ def run() -> list[Table]:
     three = load_scenario(ROOT / "configs" / "scenarios" / "testbed_three.yaml").scenario.routing
     shipped = RoutingTimers(**model_fields(SHIPPED_CONF.read_text()))
     t = Table(f"fidelity: route switch after a cut, three nodes, median of {cuts} cuts (sim / testbed)")
-    cases: list[tuple[str, DaemonName, RoutingTimers]] = [
-        ("olsrd, configs/olsrd.conf (hello 1 s, hold 6 s, etx)", "olsrd", shipped),
-        ("olsrd, testbed_three (hello 0.2 s, hold 0.6 s)", "olsrd", three),
-        ("babeld, testbed_three (hello 0.2 s)", "babeld", three),
+    cases: list[tuple[str, DaemonName, RoutingTimers, float]] = [
+        ("olsrd, configs/olsrd.conf (hello 1 s, hold 6 s, etx; 40 s rest)", "olsrd", shipped, 40.0),
+        ("olsrd, testbed_three (hello 0.2 s, hold 0.6 s)", "olsrd", three, 0.0),
+        ("babeld, testbed_three (hello 0.2 s)", "babeld", three, 0.0),
     ]
-    for name, daemon, timers in cases:
-        sim = statistics.median(model_switch_times(timers, cuts))
-        real = _testbed(daemon, timers, cuts)
+    for name, daemon, timers, rest_s in cases:
+        sim = statistics.median(model_switch_times(timers, cuts, rest_s=rest_s))
+        real = _testbed(daemon, timers, cuts, rest_s)
         if isinstance(real, str):
             t.add(name, f"sim {sim:.2f} s, testbed {real}")
             continue
@@ -56,7 +58,7 @@ def run() -> list[Table]:
     return [t]
 
 
-def _testbed(daemon: DaemonName, timers: RoutingTimers, cuts: int) -> float | str:
+def _testbed(daemon: DaemonName, timers: RoutingTimers, cuts: int, rest_s: float) -> float | str:
     """The testbed's median (s), or why it was skipped."""
     if os.geteuid() != 0:
         return "skipped (needs root)"
@@ -64,7 +66,7 @@ def _testbed(daemon: DaemonName, timers: RoutingTimers, cuts: int) -> float | st
 
     work = Path(tempfile.mkdtemp(prefix="bench-fid-"))
     try:
-        return statistics.median(testbed_switch_times(daemon, timers, cuts, work))
+        return statistics.median(testbed_switch_times(daemon, timers, cuts, work, rest_s=rest_s))
     except TestbedError as exc:
         return f"skipped ({exc})"
     finally:
