@@ -52,8 +52,8 @@ def neighbour_links(pose: Mapping[str, Any], brain: Mapping[str, Any], daemon: s
         beacon = None
         if b is not None:
             bx, by = _num(b.get("x_m")), _num(b.get("y_m"))
-            if None not in (x, y, bx, by):
-                distance = math.hypot(bx - x, by - y)  # type: ignore[operator]
+            if x is not None and y is not None and bx is not None and by is not None:
+                distance = math.hypot(bx - x, by - y)
             rx, tx = _num(b.get("rx")), _num(b.get("tx"))
             quality = _num(b.get("quality"))
             beacon = {"rx": rx, "tx": tx, "quality": quality, "etx": _num(b.get("etx"))}
@@ -68,10 +68,8 @@ def neighbour_links(pose: Mapping[str, Any], brain: Mapping[str, Any], daemon: s
 def routing_state(parts_links: Mapping[str, Any] | None) -> str:
     """One line on the routing daemon's figures from the status's ``parts.links``:
     which daemon, whether its last poll answered, failures by reason."""
-    if not parts_links:
-        return "no routing daemon figures (mesh.link_quality.source: none)"
-    source = parts_links.get("source")
-    if source == "none":
+    source = (parts_links or {}).get("source")
+    if parts_links is None or source in (None, "none"):
         return "no routing daemon figures (mesh.link_quality.source: none)"
     errors = parts_links.get("errors") or {}
     failed = ", ".join(f"{k} {v}" for k, v in sorted(errors.items())) if isinstance(errors, Mapping) else ""

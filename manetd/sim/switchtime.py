@@ -37,8 +37,9 @@ def switch_times(cut: Callable[[bool], None], first_hop: Callable[[], str | None
         while first_hop() != hop:
             now = advance(poll_s)
             if now - since > limit_s:
-                raise SwitchTimeoutError(f"first hop to the base not {hop} {limit_s:g} s after the "
-                                    f"{'cut' if hop == 'relay' else 'repair'} (it is {first_hop()})")
+                what = "cut" if hop == "relay" else "repair"
+                raise SwitchTimeoutError(f"first hop to the base not {hop} {limit_s:g} s after the {what} "
+                                         f"(it is {first_hop()})")
         return now
 
     out = []

@@ -52,9 +52,9 @@ class RoutingDaemons:
         if daemon == "olsrd":
             conf = olsrd_conf or (Path(timers.daemon_config) if timers.daemon_config else SHIPPED_CONF)
             try:
-                shipped = conf.read_text(encoding="utf-8")
-                spec = routes_and_jsoninfo(shipped)
-                self._conf_text = templated(shipped, MESH_IF, timers, hello_interval_s)
+                text = conf.read_text(encoding="utf-8")
+                spec = routes_and_jsoninfo(text)
+                self._conf_text = templated(text, MESH_IF, timers, hello_interval_s)
             except (OSError, OlsrConfError) as exc:
                 raise TestbedError(f"olsrd configuration {conf}: {exc}") from None
             self.protocol, self.table, self._jsoninfo = spec.protocol, spec.table, spec.jsoninfo

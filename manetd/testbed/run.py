@@ -18,8 +18,8 @@ loss changed), faults at their mission times, the trace every ``trace_period_s``
 process exits collected every 0.5 s. The daemons' status (role, path, first hops)
 comes from a poller thread on their status sockets.
 
-:meth:`TestbedRun.finish` stops telemetry, logger, daemons and routing daemons (SIGTERM by
-pid), reads the logger's database, and returns the metrics (the simulator's keys,
+:meth:`TestbedRun.finish` stops telemetry, logger, daemons and routing daemons
+(SIGTERM by pid), reads the logger's database, and returns the metrics (the simulator's keys,
 see :data:`manetd.sim.report.METRIC_KEYS`, plus the testbed's own).
 :meth:`TestbedRun.close` tears everything down; idempotent, also on failure.
 """
@@ -79,7 +79,8 @@ class RunOptions:
     daemon: DaemonName | None = None
     """The routing daemon; None: the scenario's ``routing.daemon``."""
     olsrd_conf: Path | None = None
-    """The olsrd configuration templated for each node; None: the shipped ``configs/olsrd.conf``."""
+    """The olsrd configuration templated for each node; None: the scenario's
+    ``routing.daemon_config``, else the shipped ``configs/olsrd.conf``."""
     warmup_timeout_s: float = 30.0
     startup_timeout_s: float = 60.0
     prefix: str | None = None
@@ -204,8 +205,8 @@ class TestbedRun:
         self.daemon: DaemonName = self.opt.daemon or self.scn.routing.daemon
         self.routingd: RoutingDaemons | None = None
         self.routing: dict[str, ManagedProcess] = {}
-        self.routing_binary = ""
         """Each node's routing daemon process (``olsrd-NODE`` or ``babeld-NODE``)."""
+        self.routing_binary = ""
         self.manetd: dict[str, ManagedProcess] = {}
         self.lossd: ManagedProcess | None = None
         self.telemetry: ManagedProcess | None = None
