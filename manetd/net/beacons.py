@@ -11,7 +11,8 @@ Wire format (version 4)::
   report); ``tag`` the message type (``manetd.mission.messages.MESSAGE_TYPES``, and
   the freshness messages of :data:`manetd.net.beacons_fresh.CONTROL_TYPES`);
   ``counter`` (uint64) is ``session << 32 | count``: a random session per sender
-  start, and the sender's count of messages in it (from 1, +1 per message); fields
+  start, and the milliseconds of the sender's monotonic clock since (+1 at least
+  per message: it counts messages and tells when each was sent); fields
   follow the message dataclass in declaration order (``sender`` first).
 - Generic over the dataclasses: each field's annotation gives its check.
   ``float`` fields whose name ends in ``_m``, ``_rad``, ``_mps`` or ``_radps`` go on
@@ -41,9 +42,9 @@ Wire format (version 4)::
 Freshness (:mod:`manetd.net.beacons_fresh`): a receiver accepts a sender's messages
 only in a session the sender proved live by answering a challenge, so a node is
 accepted one round trip after it restarts whatever its clock reads, a restarted
-receiver accepts no recording, and a counter beyond what the sender can have
-counted is refused, never adopted. Nothing is kept across restarts and no clock of
-the sender's is trusted.
+receiver accepts no recording, a message more than 1 s late is refused, and a
+counter beyond what the sender can have counted is refused, never adopted. Nothing
+is kept across restarts and no wall clock of the sender's is trusted.
 
 Receiver (:class:`BeaconVerifier`), in order, cheapest first. The receiver keeps
 state only per authenticated sender (counter window, challenge, token buckets), and
@@ -57,7 +58,7 @@ with limits (``malformed``), 4. version/tag/counter/field checks (``bad_version`
 5. sender known (``unknown_sender``, ``own_message``, ``address_mismatch``; a
 freshness message for another node: ``not_for_us``), 6. a challenge reply: the
 outstanding nonce (``stale_reply``), 7. freshness (``unknown_session``,
-``too_old``, ``replayed``, ``too_far_ahead``: every one but ``replayed`` queues a
+``too_old``, ``replayed``, ``stale``, ``too_far_ahead``: every one but ``replayed`` queues a
 challenge in :attr:`BeaconVerifier.outbox`; a challenge that is not fresh is still
 answered within its own budget, ``reply_limited`` beyond), 8. per-source token
 bucket on ``now_s`` (``rate_limited``), the source being the authenticated sender.
@@ -80,6 +81,7 @@ import math
 import os
 import secrets
 import struct
+import time
 import types
 import typing
 from collections import Counter
@@ -93,6 +95,7 @@ from manetd.keys import MAC_BYTES, MIN_KEY_BYTES, KeyFileError, TruncatedHmac, l
 from manetd.mission.messages import MESSAGE_CHECKS, MESSAGE_TYPES, FixedPoint, IntRange, Message, NodeId
 from manetd.net.beacons_fresh import (
     CONTROL_TYPES,
+    COUNT_HZ,
     COUNT_MAX,
     SESSION_BITS,
     Challenge,
@@ -114,8 +117,8 @@ MAX_STR_CHARS = 32
 MAX_TUPLE_ITEMS = 32
 MAX_STRING_REFS = 128
 """Strings of one message a later string may refer to (a positive fixint, one byte)."""
-REPLAY_WINDOW = 64
-"""Counts accepted out of order behind the highest one seen, per sender."""
+REPLAY_WINDOW = 1024
+"""Counts (ms of the sender's clock) accepted out of order behind the highest one seen."""
 COUNTER_MAX = 2**64 - 1
 INT_MIN, INT_MAX = -(2**63), 2**63 - 1
 FLOAT32_SUFFIXES = ("_m", "_rad", "_mps", "_radps")
@@ -125,7 +128,7 @@ REJECT_REASONS = (
     "undersized", "oversized", "bad_mac", "malformed", "bad_version", "unknown_type",
     "bad_counter", "bad_field_count", "bad_field", "unknown_sender", "own_message",
     "address_mismatch", "not_for_us", "stale_reply", "unknown_session", "replayed", "too_old",
-    "too_far_ahead", "reply_limited", "rate_limited", "internal_error",
+    "stale", "too_far_ahead", "reply_limited", "rate_limited", "internal_error",
 )
 """Every reason :meth:`BeaconVerifier.decode` may count in ``rejected``."""
 
@@ -360,9 +363,11 @@ class BeaconCodec:
     sender:
         this node's id; every encoded message must name it as ``sender``.
     session:
-        this process's session (32 bits; default: :func:`new_session`). Counts start
-        at 1; after :data:`~manetd.net.beacons_fresh.COUNT_MAX` messages the codec
-        draws a new session from ``sessions``.
+        this process's session (32 bits; default: :func:`new_session`). Counts are
+        the milliseconds of ``clock`` (s, monotonic; default ``time.monotonic``) since
+        the session began, +1 at least per message; after
+        :data:`~manetd.net.beacons_fresh.COUNT_MAX` the codec draws a new session
+        from ``sessions``.
     message_types:
         tag -> message dataclass (default ``MESSAGE_TYPES``); the freshness messages
         (:data:`~manetd.net.beacons_fresh.CONTROL_TYPES`) are always added.
@@ -371,7 +376,8 @@ class BeaconCodec:
     def __init__(self, team_key: bytes, sender: NodeId, *, session: int | None = None,
                  message_types: Mapping[int, type[Message]] = MESSAGE_TYPES,
                  max_datagram_bytes: int = MAX_DATAGRAM_BYTES,
-                 sessions: Callable[[], int] = new_session) -> None:
+                 sessions: Callable[[], int] = new_session,
+                 clock: Callable[[], float] = time.monotonic) -> None:
         _check_key(team_key)
         if session is None:
             session = sessions()
@@ -383,6 +389,8 @@ class BeaconCodec:
         self.count = 0
         """Count of the last message encoded in :attr:`session`."""
         self._sessions = sessions
+        self._clock = clock
+        self._start_s = clock()
         self._max = max_datagram_bytes
         self._specs = {spec.cls: spec for spec in _build_schema(_with_control(message_types)).values()}
         self._pack = msgpack.Packer(use_bin_type=True).pack
@@ -408,13 +416,16 @@ class BeaconCodec:
         pack = self._pack
         strs: dict[str, int] = {}
         parts = [f.encode(getattr(msg, f.name), strs) for f in spec.fields]
-        if self.count >= COUNT_MAX:  # receivers challenge the new session once
-            self.session, self.count = self._sessions(), 0
-        body = b"".join([head, pack(WIRE_VERSION), pack(spec.tag), pack(self.counter + 1), *parts])
+        count = max(self.count + 1, 1 + int((self._clock() - self._start_s) * COUNT_HZ))
+        if count > COUNT_MAX:  # 49 days: receivers challenge the new session once
+            self.session, self.count, self._start_s = self._sessions(), 0, self._clock()
+            count = 1
+        body = b"".join([head, pack(WIRE_VERSION), pack(spec.tag), pack(join_counter(self.session, count)),
+                         *parts])
         if len(body) + MAC_BYTES > self._max:
             raise BeaconError(f"{type(msg).__name__} is {len(body) + MAC_BYTES} bytes on the wire, "
                               f"more than {self._max}")
-        self.count += 1
+        self.count = count
         return body + self._mac.mac(body)
 
 
@@ -458,7 +469,7 @@ class BeaconVerifier:
     source_addresses:
         if given, address -> node id: a message must come from an address of its sender.
     window:
-        replay window (counts behind the highest seen accepted once).
+        replay window (counts, ms of the sender's clock, behind the highest seen accepted once).
     rate_hz, burst:
         per-sender token bucket: sustained messages/s and bucket depth.
     freshness:

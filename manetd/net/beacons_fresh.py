@@ -1,41 +1,49 @@
-"""Freshness of authenticated messages (sans-IO): session counters and a challenge for
-a sender not yet proven live, after babeld's HMAC (RFC 8967).
+"""Freshness of authenticated messages (sans-IO): session counters that tell time, and
+a challenge for a sender not yet proven live, after babeld's HMAC (RFC 8967).
 
 A MAC says *who* sent a datagram, not *when*: a recording replays with a valid MAC.
-Freshness here needs no clock of the sender's and no state kept across restarts:
+Freshness here needs no wall clock, no clocks in step and no state kept across
+restarts:
 
 - **Counter** (one uint64 on the wire): ``session << 32 | count``. A sender draws a
-  random 32-bit ``session`` at every start and counts its messages 1, 2, ... in it
-  (:func:`join_counter`); after 2^32 - 1 messages it draws a new session.
+  random 32-bit ``session`` at every start; ``count`` is the milliseconds of its
+  monotonic clock since then, +1 at least per message (:data:`COUNT_HZ`): it counts
+  messages and tells when each was sent. After 2^32 - 1 (49 days) it draws a new
+  session.
 - **Window** per sender: the session it is known to be in, the highest count
   accepted and which of the :attr:`FreshnessParams.window` counts behind it were
-  seen. A count already seen is ``replayed``; one behind the window ``too_old``;
-  one further ahead than the sender can have counted since its last accepted
-  message (``max_jump`` + ``max_rate_hz`` per second of the receiver's clock) is
-  ``too_far_ahead``: refused, never adopted. A session the receiver is not in
-  (a sender or a receiver that restarted, or a recording of an earlier session)
-  is ``unknown_session``.
+  seen, and the offset from the sender's clock (count / :data:`COUNT_HZ`) to the
+  receiver's: the least seen (receive time - send time), allowed to grow by
+  ``drift`` (clocks run apart). A count already seen is ``replayed``; one behind the
+  window ``too_old``; one sent more than ``max_age_s`` ago by that reckoning
+  ``stale`` (a recording replayed later, also of a message the receiver never got:
+  the air dropped it, someone else heard it); one more than ``max_ahead_s`` ahead
+  (a counter at 2^32 - 1) ``too_far_ahead``: refused, never adopted. A session the
+  receiver is not in (a sender or a receiver that restarted, or a recording of an
+  earlier session) is ``unknown_session``.
 - **Challenge**: every refusal but ``replayed`` makes the receiver ask the sender,
   at its roster address, for proof that it is live: a :class:`Challenge` with a
   random 63-bit nonce (at most one per ``challenge_interval_s`` per sender, the same
   nonce until answered or ``challenge_ttl_s`` old). The sender answers with a
   :class:`ChallengeReply` carrying the nonce, signed as every message, under its
   current counter. A reply with the outstanding nonce puts the receiver into the
-  sender's current session at that count (everything counted before it is old);
-  any other reply is ``stale_reply``. A challenge is answered when it is fresh
-  itself, or else at most ``reply_rate_hz`` a second per requester (two nodes that
-  both restarted prove themselves to each other at once; replayed challenges cannot
-  use up the answers to a genuine one from a node in step).
+  sender's current session at that count (everything counted before it is old) and
+  sets the clock offset from it; any other reply is ``stale_reply``. A challenge is
+  answered when it is fresh itself, or else at most ``reply_rate_hz`` a second per
+  requester (two nodes that both restarted prove themselves to each other at once;
+  replayed challenges cannot use up the answers to a genuine one from a node in step).
 
 What that gives: a restarted node, whatever its clock reads (1970 after a boot
 without RTC), is accepted by every neighbour one round trip after its first
 message reaches it; a restarted receiver accepts nothing recorded, since nothing
-recorded can answer a nonce drawn after the recording; and no single datagram can
-lock a sender out: a counter far ahead is refused, and any refusal of a live
-sender's message ends in a challenge it answers. Times ``now_s`` are the receiver's
-clock (s); nonces come from the caller's source, so the state machine is
-deterministic under test. The senders' message times (``time_s`` fields) play no
-part: they are their clocks, and may read 1970.
+recorded can answer a nonce drawn after the recording; a message held back more
+than ``max_age_s`` is refused; and no single datagram can lock a sender out: a
+counter far ahead is refused, and any refusal of a live sender's message ends in a
+challenge it answers, which also resets the offset (a sender whose clock drifted
+further than ``drift`` allows). Times ``now_s`` are the receiver's clock (s); nonces
+come from the caller's source, so the state machine is deterministic under test.
+The senders' message times (``time_s`` fields) play no part: they are their wall
+clocks, and may read 1970.
 
 State is kept per roster member only (the caller checks the sender first).
 """
@@ -51,7 +59,9 @@ from manetd.mission.messages import IntRange, NodeId
 
 SESSION_BITS = 32
 COUNT_MAX = 2**SESSION_BITS - 1
-"""Messages counted in one session (the low 32 bits of the counter)."""
+"""Highest count of a session (the low 32 bits of the counter)."""
+COUNT_HZ = 1000.0
+"""Counts per second of the sender's clock (a count is a millisecond)."""
 NONCE_MAX = 2**63 - 1
 Nonce = Annotated[int, IntRange(0, NONCE_MAX)]
 
@@ -93,23 +103,27 @@ CONTROL_TYPES: dict[int, type[ControlMessage]] = {126: Challenge, 127: Challenge
 class FreshnessParams:
     """Limits of :class:`Freshness` (counts, s, Hz)."""
 
-    window: int = 64
-    """Counts behind the highest accepted that may still arrive (reordering)."""
-    max_jump: int = 256
-    """Counts ahead of the highest accepted taken at once ..."""
-    max_rate_hz: float = 200.0
-    """... plus this many per second since it was accepted (a sender counts every
-    message it sends, to anyone: beacons at 10 Hz, path and help messages)."""
+    window: int = 1024
+    """Counts (ms) behind the highest accepted that may still arrive (reordering)."""
+    max_age_s: float = 1.0
+    """Oldest a message may be on arrival (s: its delay beyond the least seen)."""
+    max_ahead_s: float = 1.0
+    """Furthest ahead of the sender's clock as the receiver keeps it a count may be (s;
+    a sender that sends more than :data:`COUNT_HZ` messages a second counts ahead)."""
+    drift: float = 1e-4
+    """How fast (s/s) the clock offset may grow between two least delays (100 ppm)."""
     challenge_interval_s: float = 0.2
     challenge_ttl_s: float = 2.0
     reply_rate_hz: float = 5.0
     reply_burst: float = 5.0
 
     def __post_init__(self) -> None:
-        if not 1 <= self.window <= 1024:
-            raise ValueError(f"window {self.window} outside [1, 1024]")
-        if self.max_jump < 1 or not (math.isfinite(self.max_rate_hz) and self.max_rate_hz >= 0):
-            raise ValueError("max_jump must be >= 1 and max_rate_hz finite and >= 0")
+        if not 1 <= self.window <= 4096:
+            raise ValueError(f"window {self.window} outside [1, 4096]")
+        for name in ("max_age_s", "max_ahead_s", "drift"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0):
+                raise ValueError(f"{name} {v} must be finite and >= 0")
         if not 0 < self.challenge_interval_s <= self.challenge_ttl_s:
             raise ValueError("need 0 < challenge_interval_s <= challenge_ttl_s")
 
@@ -119,7 +133,9 @@ class _Peer:
     session: int | None = None
     high: int = 0
     mask: int = 0  # bit i set: count (high - i) seen
-    last_s: float = -math.inf
+    offset_s: float = 0.0
+    """Least (receive time - send time) seen, at ``offset_at_s`` (receiver clock)."""
+    offset_at_s: float = 0.0
     nonce: int | None = None
     nonce_s: float = -math.inf
     challenged_s: float = -math.inf
@@ -154,22 +170,27 @@ class Freshness:
             return None
         return peer.session, peer.high
 
+    def _offset(self, peer: _Peer, now_s: float) -> float:
+        return peer.offset_s + self.params.drift * max(0.0, now_s - peer.offset_at_s)
+
     def check(self, sender: NodeId, counter: int, now_s: float) -> tuple[str, str] | None:
         """(reason, detail) why ``counter`` is not fresh from ``sender`` at ``now_s``, or None."""
         peer = self._peers.get(sender)
         session, count = split_counter(counter)
         if peer is None or peer.session != session:
             return "unknown_session", f"{sender}: session {session:08x} not proven live"
-        if count > peer.high:
-            allowed = self.params.max_jump + self.params.max_rate_hz * max(0.0, now_s - peer.last_s)
-            if count - peer.high > allowed:
-                return "too_far_ahead", f"{sender}: count {count} > {peer.high} + {allowed:.0f}"
-            return None
-        back = peer.high - count
-        if back >= self.params.window:
-            return "too_old", f"{sender}: count {count} < {peer.high - self.params.window + 1}"
-        if (peer.mask >> back) & 1:
-            return "replayed", f"{sender}: count {count}"
+        p = self.params
+        if count <= peer.high:
+            back = peer.high - count
+            if back >= p.window:
+                return "too_old", f"{sender}: count {count} < {peer.high - p.window + 1}"
+            if (peer.mask >> back) & 1:
+                return "replayed", f"{sender}: count {count}"
+        late_s = now_s - count / COUNT_HZ - self._offset(peer, now_s)
+        if late_s > p.max_age_s:
+            return "stale", f"{sender}: count {count} sent {late_s:.2f} s before it could arrive"
+        if -late_s > p.max_ahead_s:
+            return "too_far_ahead", f"{sender}: count {count} is {-late_s:.1f} s ahead of its clock"
         return None
 
     def commit(self, sender: NodeId, counter: int, now_s: float) -> None:
@@ -180,9 +201,11 @@ class Freshness:
             shift = count - peer.high
             peer.mask = ((peer.mask << shift) | 1) & self._mask if shift < self.params.window else 1
             peer.high = count
-            peer.last_s = max(peer.last_s, now_s)
         else:
             peer.mask |= 1 << (peer.high - count)
+        delay = now_s - count / COUNT_HZ
+        if delay < self._offset(peer, now_s):
+            peer.offset_s, peer.offset_at_s = delay, now_s
 
     def challenge(self, sender: NodeId, now_s: float) -> int | None:
         """The nonce to send ``sender`` in a :class:`Challenge` now, or None (one went out
@@ -212,7 +235,7 @@ class Freshness:
             peer.mask |= self._mask & ~((1 << back) - 1)
         else:
             peer.session, peer.high, peer.mask = session, count, self._mask
-        peer.last_s = now_s
+        peer.offset_s, peer.offset_at_s = now_s - count / COUNT_HZ, now_s
         peer.nonce = None
         peer.challenged_s = -math.inf
         return None

@@ -96,12 +96,12 @@ class Ingest:
             self._reject(TOO_MANY_RUNS, src,
                          f"{len(self.trackers)} runs active in the last {self.idle_s:g} s")
             return None
-        refusal = t.refusal(pkt.seq, now_s)
+        refusal = t.refusal(pkt.seq, now_s, pkt.send_time_ns)
         if refusal is not None:
             self._reject(refusal, src, f"run {pkt.run_id:016x} seq {pkt.seq} (highest {t.max_seq})")
             return None
         lost_before = t.lost
-        arrival = t.add(pkt.seq, now_s)
+        arrival = t.add(pkt.seq, now_s, pkt.send_time_ns)
         self.store.add(pkt, recv_ns, src)
         dlost = t.lost - lost_before
         for c in (self.total, self.interval):

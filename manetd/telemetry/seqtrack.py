@@ -14,7 +14,9 @@ The tracker remembers which of the last :data:`WINDOW` sequence numbers below th
 highest arrived (one byte each, a ring): a packet is O(1) whatever the gaps, and a
 run costs :data:`WINDOW` bytes however it behaves. A sequence number further behind
 is final: a copy of it is refused (:data:`TOO_LATE`, not stored), so the report,
-which counts what was stored, agrees. A sequence number further ahead than the
+which counts what was stored, agrees; so is one sent more than :data:`LATE_S` before
+the newest (the sender's own clock: a recording of a packet the logger never got,
+replayed later, is not a late arrival). A sequence number further ahead than the
 sender can have counted since the last new one (:data:`MAX_JUMP` plus
 :data:`MAX_RATE_HZ` per second of the logger's clock) is refused too
 (:data:`SEQ_JUMP`): no single datagram makes a run lose 2^62 packets.
@@ -30,6 +32,8 @@ from typing import Final
 
 WINDOW: Final = 16384
 """Sequence numbers behind the highest that may still arrive late (16 s at 1000 Hz)."""
+LATE_S: Final = 1.0
+"""A packet sent this long (s, sender clock) before the newest is not taken as late."""
 MAX_JUMP: Final = 1024
 MAX_RATE_HZ: Final = 1000.0
 """The sender's top rate (``manetd.telemetry.sender.MAX_RATE_HZ``)."""
@@ -52,7 +56,8 @@ class RunTracker:
 
     Counters: ``rows`` (packets taken), ``received`` (distinct sequence numbers),
     ``duplicates``, ``reordered``; :attr:`lost` is the size of the missing set.
-    ``last_s`` is when (logger clock, s) the last new sequence number was taken.
+    ``last_s`` is when (logger clock, s) the last new sequence number was taken,
+    ``newest_send_ns`` the latest send time (sender clock, ns) taken.
     """
 
     max_seq: int = -1
@@ -61,20 +66,23 @@ class RunTracker:
     duplicates: int = 0
     reordered: int = 0
     last_s: float = -math.inf
+    newest_send_ns: int = -(2**63)
     _ring: bytearray = field(default_factory=lambda: bytearray(WINDOW), repr=False)
     """``_ring[s % WINDOW]``: 1 when ``s`` (within the window below ``max_seq``) arrived."""
     _lost: int = field(default=0, repr=False)
 
     @classmethod
-    def seeded(cls, max_seq: int, received: int, missing: Iterable[tuple[int, int]]) -> RunTracker:
+    def seeded(cls, max_seq: int, received: int, missing: Iterable[tuple[int, int]],
+               newest_send_ns: int = -(2**63)) -> RunTracker:
         """A tracker that has seen ``received`` distinct sequence numbers up to ``max_seq``,
         missing the half-open ``missing`` intervals (sorted, disjoint) of the window below
-        it (older ones count as lost, final), e.g. from the database after a restart.
-        Counters other than :attr:`lost` start at 0; the first packet is not bounded
-        in its jump (how long the logger was down is not known)."""
+        it (older ones count as lost, final), the newest sent at ``newest_send_ns``, e.g.
+        from the database after a restart. Counters other than :attr:`lost` start at 0;
+        the first packet is not bounded in its jump (how long the logger was down is
+        not known)."""
         if not 0 <= received <= max_seq + 1:
             raise ValueError(f"{received} sequence numbers received, highest {max_seq}")
-        t = cls(max_seq=max_seq)
+        t = cls(max_seq=max_seq, newest_send_ns=newest_send_ns)
         t._lost = max_seq + 1 - received
         if max_seq >= 0:
             t._fill(max(0, max_seq - WINDOW + 1), max_seq + 1, 1)
@@ -104,22 +112,24 @@ class RunTracker:
             out.append((start, self.max_seq + 1))
         return out
 
-    def refusal(self, seq: int, now_s: float) -> str | None:
-        """Why ``seq`` (>= 0) arriving at ``now_s`` (logger clock, s) is not taken
-        (:data:`TOO_LATE`, :data:`SEQ_JUMP`), or None. Changes nothing."""
+    def refusal(self, seq: int, now_s: float, send_ns: int = 0) -> str | None:
+        """Why ``seq`` (>= 0) sent at ``send_ns`` (sender clock, ns) and arriving at
+        ``now_s`` (logger clock, s) is not taken (:data:`TOO_LATE`, :data:`SEQ_JUMP`), or
+        None. Changes nothing."""
         top = self.max_seq
         if seq > top:
             if top >= 0 and seq - top > MAX_JUMP + MAX_RATE_HZ * max(0.0, now_s - self.last_s):
                 return SEQ_JUMP
             return None
-        if seq <= top - WINDOW:
+        if seq <= top - WINDOW or send_ns < self.newest_send_ns - LATE_S * 1e9:
             return TOO_LATE
         return None
 
-    def add(self, seq: int, now_s: float = 0.0) -> Arrival:
-        """Account one arriving packet with sequence number ``seq``, which
-        :meth:`refusal` passed."""
+    def add(self, seq: int, now_s: float = 0.0, send_ns: int = 0) -> Arrival:
+        """Account one arriving packet with sequence number ``seq`` sent at ``send_ns``,
+        which :meth:`refusal` passed."""
         self.rows += 1
+        self.newest_send_ns = max(self.newest_send_ns, send_ns)
         top = self.max_seq
         if seq > top:
             self._fill(top + 1, seq, 0)

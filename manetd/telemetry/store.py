@@ -334,21 +334,23 @@ class PacketStore:
                            "(SELECT DISTINCT session_id FROM packets WHERE run_id=?)", (to_sql_id(run_id),))
         return bool(rows and rows[0][0])
 
-    def gaps(self, run_id: int, window: int) -> tuple[int, int, list[tuple[int, int]]]:
+    def gaps(self, run_id: int, window: int) -> tuple[int, int, list[tuple[int, int]], int]:
         """Highest stored sequence number of a run (-1 if none), how many distinct ones
-        are stored, and the missing ones among the ``window`` below the highest as
-        half-open intervals (for seeding a tracker)."""
+        are stored, the missing ones among the ``window`` below the highest as
+        half-open intervals, and the latest send time (ns; for seeding a tracker)."""
         rid = to_sql_id(run_id)
-        top = self._query("SELECT max(seq), count(DISTINCT seq) FROM packets WHERE run_id=?", (rid,))
+        top = self._query("SELECT max(seq), count(DISTINCT seq), max(send_ns) FROM packets WHERE run_id=?",
+                          (rid,))
         if not top or top[0][0] is None:
-            return -1, 0, []
+            return -1, 0, [], -(2**63)
         high, received = int(top[0][0]), int(top[0][1])  # type: ignore[call-overload]
+        newest = int(top[0][2])  # type: ignore[call-overload]
         since = high - window
         rows = self._query(
             "SELECT prev + 1, seq FROM (SELECT seq, lag(seq, 1, ?) OVER (ORDER BY seq) AS prev "
             "FROM (SELECT DISTINCT seq FROM packets WHERE run_id=? AND seq > ?)) WHERE seq > prev + 1",
             (max(since, -1), rid, since))
-        return high, received, [(int(a), int(b)) for a, b in rows]  # type: ignore[call-overload]
+        return high, received, [(int(a), int(b)) for a, b in rows], newest  # type: ignore[call-overload]
 
     def reject_counts(self) -> dict[str, int]:
         """Rejected datagrams by reason, over all sessions."""

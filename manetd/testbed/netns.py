@@ -24,6 +24,8 @@ MESH_IF = "mesh0"
 BRIDGE = "br0"
 SUBNET_PREFIX = "10.77.0."
 """IPv4 /24 of the mesh; node i gets ``10.77.0.(i + 1)``."""
+OUTSIDER_ADDRESS = f"{SUBNET_PREFIX}200"
+"""Where :meth:`Mesh.add_outsider` puts a namespace that is no team member."""
 
 
 class TestbedError(RuntimeError):
@@ -196,6 +198,21 @@ class Mesh:
                 sh(ns_cmd(ns, ["sysctl", "-q", "-w", key]))
             sh(ns_cmd(ns, ["ip", "addr", "add", f"{self.address(node)}/24", "dev", MESH_IF]))
             sh(ns_cmd(ns, ["ip", "link", "set", MESH_IF, "up"]))
+
+    def add_outsider(self, name: str = "outsider") -> tuple[str, str]:
+        """A namespace ``<prefix>-<name>`` on the bridge that is no node of the team, at
+        :data:`OUTSIDER_ADDRESS`, hearing every frame as anyone in radio range would: the
+        bridge floods all of them (no address learning) and its ``mesh0`` is
+        promiscuous; no link emulation applies to it. Torn down with the mesh. Returns
+        (namespace, address)."""
+        ns, hub = f"{self.prefix}-{name}", self.hub
+        self._add_ns(ns)
+        sh(ns_cmd(hub, ["ip", "link", "add", "vx", "type", "veth", "peer", "name", MESH_IF, "netns", ns]))
+        sh(ns_cmd(hub, ["ip", "link", "set", "vx", "master", BRIDGE, "up"]))
+        sh(ns_cmd(hub, ["ip", "link", "set", BRIDGE, "type", "bridge", "ageing_time", "0"]))
+        sh(ns_cmd(ns, ["ip", "addr", "add", f"{OUTSIDER_ADDRESS}/24", "dev", MESH_IF]))
+        sh(ns_cmd(ns, ["ip", "link", "set", MESH_IF, "promisc", "on", "up"]))
+        return ns, OUTSIDER_ADDRESS
 
     def add_pid(self, pid: int) -> None:
         """Record a process we started, so teardown stops it."""

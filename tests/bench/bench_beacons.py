@@ -10,6 +10,7 @@ reported with their ratio to the msgpack reference.
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import json
 from collections.abc import Iterator
 
@@ -33,7 +34,7 @@ def _beacon(sender: str = "r2", names: tuple[str, str, str, str] = ("r1", "r3", 
 
 def run() -> list[Table]:
     msg = _beacon()
-    codec = BeaconCodec(KEY, "r2", session=0xFFFF_FFFF)
+    codec = BeaconCodec(KEY, "r2", session=0xFFFF_FFFF, clock=lambda: 0.0)  # counts 1, 2, 3: 1 ms each
     datagram = codec.encode(msg)
     fields = [getattr(msg, f.name) for f in dataclasses.fields(msg)]
     fields_plain = [1, 1, codec.counter, *[int(v) if isinstance(v, Role) else v for v in fields]]
@@ -64,8 +65,10 @@ def run() -> list[Table]:
     ((_, challenge),) = verifier.take_outbox()
     verifier.decode(codec.encode(ChallengeReply("r2", "base", challenge.nonce)), ("10.0.0.2", 7070), 0.0)
     fresh = [codec.encode(msg) for _ in range(n)]
+    ticks = itertools.count(0.001, 0.001)  # received as they were sent, one a millisecond
     it: Iterator[bytes] = iter(fresh)
-    decode_s = median_time_s(lambda: verifier.decode(next(it), ("10.0.0.2", 7070), 0.0), REPEAT, WARMUP)
+    src = ("10.0.0.2", 7070)
+    decode_s = median_time_s(lambda: verifier.decode(next(it), src, next(ticks)), REPEAT, WARMUP)
     assert verifier.accepted == n, verifier.rejected
     unpack_s = median_time_s(lambda: msgpack.unpackb(plain), REPEAT, WARMUP)
     json_s = median_time_s(lambda: json.loads(as_json), REPEAT, WARMUP)

@@ -50,6 +50,21 @@ KEY = bytes(range(32))
 TEAM = ["base", "r1", "r2", "r3", "agent"]
 SRC = ("10.0.0.2", 7070)
 S0 = 0x5EED1234  # a sender's session
+
+
+def STILL() -> float:  # noqa: N802 - a clock, named as a constant
+    """A sender's clock that stands still: its counts go 1, 2, 3 (one per message)."""
+    return 0.0
+
+
+class Clock:
+    """A sender's clock the test moves (s), to send at the times the receiver receives."""
+
+    def __init__(self, t: float = 0.0) -> None:
+        self.t = t
+
+    def __call__(self) -> float:
+        return self.t
 ME = "base"  # the receiving node
 
 
@@ -129,7 +144,7 @@ def _message(cls: type[Message]) -> st.SearchStrategy[Message]:
 @settings(max_examples=400, deadline=None)
 @given(st.one_of([_message(cls) for cls in MESSAGE_TYPES.values()]))
 def test_every_message_type_round_trips(msg: Message) -> None:
-    codec = BeaconCodec(KEY, "r1", session=S0)
+    codec = BeaconCodec(KEY, "r1", session=S0, clock=STILL)
     v = verifier()
     prove(v, codec)
     data = codec.encode(msg)
@@ -140,7 +155,7 @@ def test_every_message_type_round_trips(msg: Message) -> None:
 
 
 def test_beacon_is_compact_and_keeps_time_in_float64() -> None:
-    codec = BeaconCodec(KEY, "r1", session=S0)
+    codec = BeaconCodec(KEY, "r1", session=S0, clock=STILL)
     msg = beacon()
     v = verifier()
     prove(v, codec)
@@ -164,7 +179,7 @@ def test_a_beacon_reporting_on_five_neighbours_stays_under_100_bytes(
         sender: str, names: tuple[str | None, ...], report: tuple[str, ...]) -> None:
     """MAC and counter (a 32-bit session, a count of 5 digits) included, at full speed
     both ways, every figure two digits or more."""
-    codec = BeaconCodec(KEY, sender, session=2**32 - 1)
+    codec = BeaconCodec(KEY, sender, session=2**32 - 1, clock=STILL)
     codec.count = 99_999
     msg = Beacon(sender, 1765000123.456789, -123.456, 78.9, -3.1, -0.2, -0.2, Role.ON_PATH, True,
                  *names, BEACON_SEQ_MODULUS - 1, report, (100, 99, 10, 55, 73))
@@ -176,7 +191,7 @@ def test_a_beacon_reporting_on_five_neighbours_stays_under_100_bytes(
 
 
 def test_repeated_names_go_as_references_and_a_reference_must_point_back() -> None:
-    codec = BeaconCodec(KEY, "r1", session=S0)
+    codec = BeaconCodec(KEY, "r1", session=S0, clock=STILL)
     v = verifier()
     prove(v, codec)
     path = PathMsg("r1", "agent", 5, 0.0, ("agent", "r3", "r1"))
@@ -192,7 +207,7 @@ def test_repeated_names_go_as_references_and_a_reference_must_point_back() -> No
 
 
 def test_encode_rejects_values_without_a_wire_form() -> None:
-    codec = BeaconCodec(KEY, "r1", session=S0)
+    codec = BeaconCodec(KEY, "r1", session=S0, clock=STILL)
     for bad in [dataclasses.replace(beacon(), x_m=math.nan), dataclasses.replace(beacon(), time_s=math.inf),
                 dataclasses.replace(beacon(), x_m=1e39),
                 dataclasses.replace(beacon(), role=typing.cast(Role, 4)),
@@ -222,7 +237,7 @@ def test_schema_is_generic_over_the_message_dataclasses() -> None:
         names: tuple[str, ...]
 
     types: dict[int, type[Any]] = {**MESSAGE_TYPES, 99: Extra}
-    codec = BeaconCodec(KEY, "r1", session=S0, message_types=types)
+    codec = BeaconCodec(KEY, "r1", session=S0, message_types=types, clock=STILL)
     v = verifier(message_types=types)
     prove(v, codec)
     msg: Any = Extra("r1", 0.1, 12345678.000001, -7, True, Role.HELPER, None, ("a", "b"))
@@ -244,7 +259,7 @@ def test_schema_is_generic_over_the_message_dataclasses() -> None:
 
 
 def test_replays_rejected_reordered_fresh_accepted_once() -> None:
-    codec = BeaconCodec(KEY, "r1", session=S0)
+    codec = BeaconCodec(KEY, "r1", session=S0, clock=STILL)
     v = verifier(window=64)
     prove(v, codec)
     data = [codec.encode(beacon(x=float(i))) for i in range(100)]
@@ -260,14 +275,34 @@ def test_replays_rejected_reordered_fresh_accepted_once() -> None:
     assert v.accepted == len(order) + 1 and v.last_counter("r1") == codec.counter
 
 
+def test_a_message_held_back_more_than_max_age_is_stale() -> None:
+    """The count tells when a message was sent: one that arrives more than ``max_age_s``
+    later than the quickest do (held back, or recorded by someone else when the receiver
+    never got it, and sent later) is refused, even one ahead of everything accepted."""
+    clock = Clock(10.0)
+    codec = BeaconCodec(KEY, "r1", session=S0, clock=clock)
+    v = verifier()
+    prove(v, codec, now=10.0)
+    held = [codec.encode(beacon(x=float(i))) for i in range(3)]  # sent at 10.0, not delivered
+    clock.t = 10.5
+    assert v.decode(codec.encode(beacon(x=9.0)), SRC, 10.5) is not None
+    assert v.decode(held[0], SRC, 10.9) is not None  # 0.9 s late: reordered, taken
+    assert v.decode(held[1], SRC, 11.2) is None and v.rejected == {"stale": 1}
+    clock.t = 12.0
+    recorded = codec.encode(beacon())  # the newest count, heard by someone else only
+    assert v.decode(recorded, SRC, 13.5) is None and v.rejected == {"stale": 2}
+    clock.t = 13.6
+    assert v.decode(codec.encode(beacon()), SRC, 13.6) is not None  # the sender itself: fine
+
+
 def test_bad_mac_never_changes_sender_state() -> None:
-    codec = BeaconCodec(KEY, "r1", session=S0)
+    codec = BeaconCodec(KEY, "r1", session=S0, clock=STILL)
     v = verifier()
     prove(v, codec)
     assert v.decode(codec.encode(beacon()), SRC, 0.0) is not None
     held = v.last_counter("r1")
     # a forger without the key: far-future counter, valid structure, wrong key
-    forger = BeaconCodec(b"x" * 32, "r1", session=S0)
+    forger = BeaconCodec(b"x" * 32, "r1", session=S0, clock=STILL)
     forger.count = COUNT_MAX - 5
     forged = forger.encode(beacon(x=99.0))
     flipped = bytearray(codec.encode(beacon(x=5.0)))
@@ -281,12 +316,12 @@ def test_bad_mac_never_changes_sender_state() -> None:
 
 
 def test_a_restarted_sender_is_challenged_once_and_accepted_and_its_old_messages_never() -> None:
-    first = BeaconCodec(KEY, "r1", session=S0)
+    first = BeaconCodec(KEY, "r1", session=S0, clock=STILL)
     v = verifier()
     prove(v, first)
     old = [first.encode(beacon(x=float(i))) for i in range(3)]
     assert all(v.decode(d, SRC, 0.0) is not None for d in old)
-    restarted = BeaconCodec(KEY, "r1", session=S0 + 1)
+    restarted = BeaconCodec(KEY, "r1", session=S0 + 1, clock=STILL)
     assert v.decode(restarted.encode(beacon(x=7.0)), SRC, 1.0) is None
     assert v.rejected == {"unknown_session": 1}
     (dest, ch), = v.take_outbox()
@@ -312,7 +347,7 @@ def test_a_restarted_sender_is_challenged_once_and_accepted_and_its_old_messages
 
 
 def test_a_restarted_receiver_accepts_no_recording_even_one_made_just_now() -> None:
-    codec = BeaconCodec(KEY, "r1", session=S0)
+    codec = BeaconCodec(KEY, "r1", session=S0, clock=STILL)
     recorded = [codec.encode(beacon(x=float(i))) for i in range(50)]
     v = verifier()  # it knows nothing of r1: every session is one to prove
     assert all(v.decode(d, SRC, 0.01 * i) is None for i, d in enumerate(recorded))
@@ -328,61 +363,65 @@ def test_a_restarted_receiver_accepts_no_recording_even_one_made_just_now() -> N
 
 
 def test_a_counter_far_ahead_is_refused_not_adopted() -> None:
-    codec = BeaconCodec(KEY, "r1", session=S0)
+    clock = Clock(10.0)
+    codec = BeaconCodec(KEY, "r1", session=S0, clock=clock)
     p = FreshnessParams()
     v = verifier()
     prove(v, codec, now=10.0)
     held = v.last_counter("r1")
-    high = codec.count
     body = list(msgpack.unpackb(codec.encode(beacon())[:-MAC_BYTES]))
 
-    def signed(count: int) -> bytes:
+    def at(sender_s: float) -> bytes:
+        """A signed beacon whose count says it was sent at ``sender_s`` (sender clock)."""
+        count = int(sender_s * 1000) if sender_s < COUNT_MAX / 1000 else COUNT_MAX
         return sign_body(KEY, msgpack.packb([*body[:2], join_counter(S0, count), *body[3:]]))
 
-    for count, now in [(COUNT_MAX, 10.0), (high + p.max_jump + 1, 10.0),
-                       (high + p.max_jump + int(p.max_rate_hz) + 10, 11.0)]:
-        assert v.decode(signed(count), SRC, now) is None
+    for sender_s, now in [(COUNT_MAX, 10.0), (10.0 + p.max_ahead_s + 0.1, 10.0), (12.5, 11.0)]:
+        assert v.decode(at(sender_s - 10.0), SRC, now) is None
     assert v.rejected == {"too_far_ahead": 3} and v.last_counter("r1") == held
     assert len(v.take_outbox()) == 2  # the sender is asked again (paced: 0.2 s apart)
-    # a sender silent for a while may have counted that much: after 10 s, 2000 more are fine
-    assert v.decode(signed(high + 2000), SRC, 20.0) is not None
+    # a sender silent for a while has counted that much more: after 10 s, 10 000 counts on
+    clock.t = 20.0
+    assert v.decode(codec.encode(beacon()), SRC, 20.0) is not None
 
 
-def test_a_bad_counter_that_was_adopted_is_undone_by_the_next_challenge() -> None:
-    """A member's counter ahead of its own but within the skew still cannot lock it out."""
-    codec = BeaconCodec(KEY, "r1", session=S0)
+def test_a_bad_counter_within_the_skew_cannot_lock_the_sender_out() -> None:
+    """A member's counter 0.9 s ahead of the sender's own is taken, and the sender's own
+    messages still are: they are within the window (1024 counts, 1 s) behind it."""
+    codec = BeaconCodec(KEY, "r1", session=S0, clock=STILL)
     v = verifier()
     prove(v, codec)
     body = list(msgpack.unpackb(codec.encode(beacon())[:-MAC_BYTES]))
-    ahead = sign_body(KEY, msgpack.packb([*body[:2], join_counter(S0, codec.count + 200), *body[3:]]))
+    ahead = sign_body(KEY, msgpack.packb([*body[:2], join_counter(S0, codec.count + 900), *body[3:]]))
     assert v.decode(ahead, SRC, 0.05) is not None
-    assert v.decode(codec.encode(beacon(x=3.0)), SRC, 0.1) is None and v.rejected == {"too_old": 1}
-    (_, ch), = v.take_outbox()
-    assert v.decode(codec.encode(ChallengeReply("r1", ME, ch.nonce)), SRC, 0.11) is None
-    assert v.decode(codec.encode(beacon(x=4.0)), SRC, 0.2) == on_wire(beacon(x=4.0))
+    for x in (3.0, 4.0, 5.0):
+        assert v.decode(codec.encode(beacon(x=x)), SRC, 0.1) == on_wire(beacon(x=x)), v.rejected
+    assert not v.rejected
 
 
 def test_a_reply_overtaken_by_later_messages_keeps_them() -> None:
-    codec = BeaconCodec(KEY, "r1", session=S0)
-    v = verifier(rate_hz=1e6, burst=1e6)
+    clock = Clock()
+    codec = BeaconCodec(KEY, "r1", session=S0, clock=clock)
+    v = verifier()
     prove(v, codec)
     recorded = codec.encode(beacon())
-    assert all(v.decode(codec.encode(beacon()), SRC, 0.0) is not None for _ in range(70))
-    assert v.decode(recorded, SRC, 0.5) is None and v.rejected == {"too_old": 1}
+    clock.t = 2.0
+    assert v.decode(codec.encode(beacon()), SRC, 2.0) is not None
+    assert v.decode(recorded, SRC, 2.0) is None and v.rejected == {"too_old": 1}  # 2000 counts back
     (_, ch), = v.take_outbox()  # the sender may be out of step: it is asked
     reply = codec.encode(ChallengeReply("r1", ME, ch.nonce))
     later = [codec.encode(beacon(x=float(i))) for i in range(2)]
-    assert all(v.decode(d, SRC, 0.51) is not None for d in later)  # they overtake the reply
-    assert v.decode(reply, SRC, 0.52) is None and v.freshness["synced"] == 2
-    assert all(v.decode(d, SRC, 0.53) is None for d in later) and v.rejected["replayed"] == 2
-    assert v.decode(codec.encode(beacon()), SRC, 0.54) is not None
+    assert all(v.decode(d, SRC, 2.01) is not None for d in later)  # they overtake the reply
+    assert v.decode(reply, SRC, 2.02) is None and v.freshness["synced"] == 2
+    assert all(v.decode(d, SRC, 2.03) is None for d in later) and v.rejected["replayed"] == 2
+    assert v.decode(codec.encode(beacon()), SRC, 2.04) is not None
 
 
 def test_challenges_are_answered_fresh_or_within_their_own_budget() -> None:
     """r1 answers base's challenges: at once when it is in step with base, else at most
     ``reply_burst`` then ``reply_rate_hz``; replays of an old challenge never use up the
     answers to a genuine one."""
-    base = BeaconCodec(KEY, ME, session=S0)
+    base = BeaconCodec(KEY, ME, session=S0, clock=STILL)
     r1 = verifier(self_id="r1")
     p = FreshnessParams()
     src = ("10.0.0.1", 7070)
@@ -423,9 +462,9 @@ def test_the_codec_reads_no_clock_and_draws_a_session_per_start(monkeypatch: pyt
 
 
 def test_per_sender_rate_limit_token_bucket() -> None:
-    codec = BeaconCodec(KEY, "r1", session=S0)
+    codec = BeaconCodec(KEY, "r1", session=S0, clock=STILL)
     v = verifier(rate_hz=10.0, burst=5.0)
-    r2 = BeaconCodec(KEY, "r2", session=S0 + 1)
+    r2 = BeaconCodec(KEY, "r2", session=S0 + 1, clock=STILL)
     prove(v, codec, now=100.0)
     prove(v, r2, now=100.0, src=("10.0.0.3", 7070))
     results = [v.decode(codec.encode(beacon()), SRC, 100.0) is not None for _ in range(8)]
@@ -441,12 +480,12 @@ def test_per_sender_rate_limit_token_bucket() -> None:
 
 def test_spoofed_floods_do_not_use_up_a_neighbours_budget() -> None:
     """Garbage, forgeries and replays claiming r1's address change nothing for r1."""
-    codec = BeaconCodec(KEY, "r1", session=S0)
+    codec = BeaconCodec(KEY, "r1", session=S0, clock=STILL)
     v = verifier(rate_hz=1.0, burst=2.0)
     prove(v, codec)
     first = codec.encode(beacon())
     assert v.decode(first, SRC, 0.0) is not None
-    forger = BeaconCodec(b"f" * 32, "r1", session=S0)
+    forger = BeaconCodec(b"f" * 32, "r1", session=S0, clock=STILL)
     forger.count = 10**9
     for _ in range(1000):
         assert v.decode(b"\xff" * 60, SRC, 0.0) is None
@@ -460,18 +499,18 @@ def test_spoofed_floods_do_not_use_up_a_neighbours_budget() -> None:
 
 
 def test_sender_checks() -> None:
-    codec = BeaconCodec(KEY, "r1", session=S0)
+    codec = BeaconCodec(KEY, "r1", session=S0, clock=STILL)
     v = verifier(["base", "r2"], self_id="r2")
     assert v.decode(codec.encode(beacon()), SRC, 0.0) is None
     assert v.rejected == {"unknown_sender": 1}
-    own = BeaconCodec(KEY, "r2", session=S0)
+    own = BeaconCodec(KEY, "r2", session=S0, clock=STILL)
     assert v.decode(own.encode(beacon(sender="r2")), SRC, 0.0) is None and v.rejected["own_message"] == 1
     pinned = verifier(source_addresses={"10.0.0.2": "r1", "fd00::3": "r2"})
     assert pinned.decode(codec.encode(beacon()), ("10.0.0.3", 7070), 0.0) is None
     assert pinned.rejected == {"address_mismatch": 1} and not pinned.outbox
     prove(pinned, codec, src=("::ffff:10.0.0.2", 7070, 0, 0))
     assert pinned.decode(codec.encode(beacon()), ("::ffff:10.0.0.2", 7070, 0, 0), 0.0) is not None
-    r2 = BeaconCodec(KEY, "r2", session=S0)
+    r2 = BeaconCodec(KEY, "r2", session=S0, clock=STILL)
     prove(pinned, r2, src=("fd00::3%wlan0", 7070, 0, 3))
     assert pinned.decode(r2.encode(beacon(sender="r2")), ("fd00::3%wlan0", 7070, 0, 3), 0.0) is not None
 
@@ -487,7 +526,8 @@ def test_rejections_are_logged_at_debug_with_their_reason(caplog: pytest.LogCapt
 
 def test_signed_but_malformed_bodies_are_rejected_by_reason() -> None:
     v = verifier()
-    good = list(msgpack.unpackb(BeaconCodec(KEY, "r1", session=S0).encode(beacon())[:-MAC_BYTES]))
+    codec = BeaconCodec(KEY, "r1", session=S0, clock=STILL)
+    good = list(msgpack.unpackb(codec.encode(beacon())[:-MAC_BYTES]))
     W = WIRE_VERSION
     cases = {
         "malformed": [b"\x91" * 300 + b"\xc0", b"\xc1", b"\x93\x01\x01", msgpack.packb({"a": 1}),

@@ -227,7 +227,7 @@ def _with_counter(datagram: bytes, counter: Callable[[int], int], key: bytes) ->
 
 HOSTILE_COUNTERS = {
     "2^64-1": lambda c: 2**64 - 1,
-    "+1000": lambda c: c + 1000,
+    "5 s ahead": lambda c: c + 5000,  # counts are ms of the sender's clock
     "+2^31": lambda c: c + 2**31,
     "+2^40": lambda c: c + 2**40,
 }

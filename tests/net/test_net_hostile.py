@@ -22,7 +22,7 @@ from manetd.net.beacons import (
     BeaconVerifier,
     sign_body,
 )
-from manetd.net.beacons_fresh import FreshnessParams, join_counter
+from manetd.net.beacons_fresh import join_counter
 
 from .proving import prove
 
@@ -30,7 +30,7 @@ KEY = bytes(range(100, 132))
 SENDERS = {"base": "10.0.0.1", "r1": "10.0.0.2", "r2": "10.0.0.3", "r3": "10.0.0.4", "agent": "10.0.0.9"}
 HOSTILE_SOURCES = [f"10.0.7.{i}" for i in range(1, 21)] + list(SENDERS.values())
 N_HOSTILE = 100_000
-WINDOW = 64
+WINDOW = 1024  # counts: ms of the senders' clock
 BURST = 200.0
 
 
@@ -117,7 +117,12 @@ def test_hostile_datagrams_interleaved_with_genuine_beacons() -> None:
     rnd = random.Random(20261213)
     verifier = BeaconVerifier(KEY, [*SENDERS, "r9"], self_id="r8", window=WINDOW, rate_hz=5000.0,
                               burst=BURST)
-    codecs = {s: BeaconCodec(KEY, s, session=rnd.randrange(2**32)) for s in SENDERS}
+    clock = [1000.0]  # the senders send at the times the receiver receives
+
+    def sender_clock() -> float:
+        return clock[0]
+
+    codecs = {s: BeaconCodec(KEY, s, session=rnd.randrange(2**32), clock=sender_clock) for s in SENDERS}
     forger = BeaconCodec(bytes(32), "r1", session=2**32 - 1)
     forger.count = 2**32 - 2**20
     now = 1000.0
@@ -129,7 +134,7 @@ def test_hostile_datagrams_interleaved_with_genuine_beacons() -> None:
     accepted: dict[str, list[tuple[int, bytes]]] = {s: [] for s in SENDERS}
     high: dict[str, int] = {}
     genuine_sent = genuine_ok = hostile = 0
-    flooder = BeaconCodec(KEY, "r9", session=1)
+    flooder = BeaconCodec(KEY, "r9", session=1, clock=sender_clock)
     flood_ok = 0
     for s, codec in [*codecs.items(), ("r9", flooder)]:
         prove(verifier, codec, now, (SENDERS.get(s, "10.0.0.99"), 7070))
@@ -164,16 +169,13 @@ def test_hostile_datagrams_interleaved_with_genuine_beacons() -> None:
 
     for step in range(N_HOSTILE):
         now += 0.0005
+        clock[0] = now
         if step % 25_000 == 12_345:  # a flood of fresh, signed messages from a buggy member at one instant
             for _ in range(500):
                 verifier.decode(flooder.encode(genuine_beacon("r9", rnd, now)), ("10.0.0.99", 7070), now)
                 hostile += 1
             flood_ok += int(BURST)
-            # beyond the bucket: rate limited, until its count is further ahead of the last
-            # accepted than a sender counts at once (FreshnessParams.max_jump)
-            ahead = max(0, 500 - int(BURST) - FreshnessParams().max_jump)
-            expected["rate_limited"] += 500 - int(BURST) - ahead
-            expected["too_far_ahead"] += ahead
+            expected["rate_limited"] += 500 - int(BURST)  # 500 counts at once: 0.5 s ahead, fine
         data, reason = hostile_datagram()
         assert verifier.decode(data, (rnd.choice(HOSTILE_SOURCES), rnd.randrange(1, 65536)), now) is None, \
             reason

@@ -74,6 +74,20 @@ def test_a_signed_sequence_number_far_ahead_is_refused_and_the_run_goes_on(tmp_p
     assert ing.lost_total() == 2 + 59_999
 
 
+def test_a_lost_packet_recorded_on_the_way_and_replayed_later_does_not_fill_the_loss(
+        tmp_path: Path) -> None:
+    """Someone who heard packet 5 on an earlier hop (it never reached the base) sends it
+    3 s later: signed, but sent 3 s before the newest, so it is stale, not late."""
+    ing = _ingest(tmp_path)
+    sent = [CODEC.encode(TelemetryPacket(RUN, s, 10**9 + s * 100_000_000)) for s in range(40)]
+    for s in range(40):
+        if s not in (5, 36):
+            ing.datagram(sent[s], s, "base-side", 0.1 * s)
+    assert ing.datagram(sent[36], 0, "late but recent", 3.95) is not None  # 0.3 s behind: reordered
+    assert ing.datagram(sent[5], 0, "replayed", 4.0) is None
+    assert ing.rejects["too_late"] == 1 and ing.lost_total() == 1
+
+
 def test_state_is_bounded_per_run_and_in_total(tmp_path: Path) -> None:
     ing = _ingest(tmp_path)
     template = CODEC.encode(TelemetryPacket(RUN, 0, 0))

@@ -52,7 +52,7 @@ def test_wal_mode_and_rows_survive_reopen(tmp_path: Path) -> None:
         assert ro.sessions() == [(1, 5, 99, 0, 0)]
     with PacketStore.open(db) as st2:  # a restart appends a session, keeps the rows
         assert st2.begin_session(100, "x", clock_synced=True) == 2
-        assert st2.gaps(HIGH_RUN, 100) == (3, 4, [])
+        assert st2.gaps(HIGH_RUN, 100) == (3, 4, [], 1_003)
 
 
 def test_gaps_for_seeding_a_restarted_logger(tmp_path: Path) -> None:
@@ -62,11 +62,11 @@ def test_gaps_for_seeding_a_restarted_logger(tmp_path: Path) -> None:
             st.add(_pkt(q), q, "s")
         st.add(_pkt(3, run=7), 0, "s")
         st.commit()
-        assert st.gaps(HIGH_RUN, 100) == (20, 6, [(2, 5), (8, 20)])
-        assert st.gaps(HIGH_RUN, 14) == (20, 6, [(8, 20)])  # only the window below the highest
-        assert st.gaps(HIGH_RUN, 17) == (20, 6, [(4, 5), (8, 20)])
-        assert st.gaps(7, 100) == (3, 1, [(0, 3)])
-        assert st.gaps(12345, 100) == (-1, 0, [])
+        assert st.gaps(HIGH_RUN, 100) == (20, 6, [(2, 5), (8, 20)], 1_020)
+        assert st.gaps(HIGH_RUN, 14) == (20, 6, [(8, 20)], 1_020)  # only the window below the highest
+        assert st.gaps(HIGH_RUN, 17) == (20, 6, [(4, 5), (8, 20)], 1_020)
+        assert st.gaps(7, 100) == (3, 1, [(0, 3)], 1_003)
+        assert st.gaps(12345, 100) == (-1, 0, [], -(2**63))
 
 
 def test_restarted_ingest_counts_only_the_new_loss(tmp_path: Path) -> None:
