@@ -59,8 +59,8 @@ with limits (``malformed``), 4. version/tag/counter/field checks (``bad_version`
 freshness message for another node: ``not_for_us``), 6. a challenge reply: the
 outstanding nonce (``stale_reply``), 7. freshness (``unknown_session``,
 ``too_old``, ``replayed``, ``stale``, ``too_far_ahead``: every one but ``replayed`` queues a
-challenge in :attr:`BeaconVerifier.outbox`; a challenge that is not fresh is still
-answered within its own budget, ``reply_limited`` beyond), 8. per-source token
+challenge in :attr:`BeaconVerifier.outbox`; a challenge in a session not proven
+live is still answered within its own budget, ``reply_limited`` beyond), 8. per-source token
 bucket on ``now_s`` (``rate_limited``), the source being the authenticated sender.
 
 The rate limit comes after the MAC on purpose: a limit keyed by the claimed
@@ -631,12 +631,12 @@ class BeaconVerifier:
             if not self._take_token(sender, now_s):
                 raise _RejectError("rate_limited", f"challenge from {sender}")
             self.fresh.commit(sender, counter, now_s)
-        elif stale[0] == "replayed":
-            raise _RejectError(*stale)
-        else:  # out of step with us: answer within budget, and ask it in turn
+        elif stale[0] == "unknown_session":  # it restarted, or we did: answer within budget, ask it
             self._challenge(sender, now_s)
             if not self.fresh.may_answer(sender, now_s):
                 raise _RejectError("reply_limited", f"{stale[0]} challenge from {sender}")
+        else:  # a recording (or its clock ran off: then our challenge sets us in step again)
+            self._refused(sender, stale, now_s)
         self.outbox.append((sender, ChallengeReply(self._self_id, sender, msg.nonce)))
         self.freshness["answers"] += 1
 

@@ -29,9 +29,10 @@ restarts:
   current counter. A reply with the outstanding nonce puts the receiver into the
   sender's current session at that count (everything counted before it is old) and
   sets the clock offset from it; any other reply is ``stale_reply``. A challenge is
-  answered when it is fresh itself, or else at most ``reply_rate_hz`` a second per
-  requester (two nodes that both restarted prove themselves to each other at once;
-  replayed challenges cannot use up the answers to a genuine one from a node in step).
+  answered when it is fresh itself, or, in a session not proven live, at most
+  ``reply_rate_hz`` a second per requester (two nodes that both restarted prove
+  themselves to each other at once); a recorded one from a node in step is refused
+  as any recording is, so it never uses up the answers to a genuine one.
 
 What that gives: a restarted node, whatever its clock reads (1970 after a boot
 without RTC), is accepted by every neighbour one round trip after its first

@@ -441,9 +441,12 @@ def test_challenges_are_answered_fresh_or_within_their_own_budget() -> None:
     for i in range(100):
         r1.decode(old, src, 0.001 * i)
     assert not r1.take_outbox() and r1.rejected["replayed"] == 100
+    held = base.encode(Challenge(ME, "r1", 44))  # heard by someone, sent on 5 s later
     assert r1.decode(base.encode(Challenge(ME, "r1", 43)), src, 0.1) is None
     assert r1.take_outbox() == [(ME, ChallengeReply("r1", ME, 43))]
-    assert r1.freshness == {"answers": p.reply_burst + 1, "challenges": 1, "synced": 1}
+    assert r1.decode(held, src, 5.1) is None and r1.rejected["stale"] == 1
+    assert r1.take_outbox() == [(ME, Challenge("r1", ME, r1.fresh._peers[ME].nonce or 0))]  # not answered
+    assert r1.freshness == {"answers": p.reply_burst + 1, "challenges": 2, "synced": 1}
     assert r1.accepted == 0  # freshness messages never reach the Brain
 
 

@@ -23,7 +23,7 @@ pytestmark = pytest.mark.netns
 
 BAD_MAC_FAMILY = ("bad_mac", "undersized", "oversized")
 """What a datagram made without the team key is refused as."""
-STALE = ("replayed", "too_old", "unknown_session", "stale_reply", "reply_limited")
+STALE = ("replayed", "too_old", "stale", "too_far_ahead", "unknown_session", "stale_reply", "reply_limited")
 """What a recorded datagram of the team's is refused as."""
 
 
