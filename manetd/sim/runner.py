@@ -193,8 +193,10 @@ class Simulation:
         self._mesh_keep = 1.0
         """Fraction of frames the mesh delivers on top of the radio (``mesh_loss``)."""
         self.mobile_idx = [self.world.index[m] for m in mobile]
-        self._mobile = self.world.mobile.copy()
+        self._mobile: list[bool] = self.world.mobile.tolist()
         self._sensing = [k != "base" for k in self.kinds]
+        self._scanners = [i for i in range(len(self.ids)) if self._sensing[i] and self._mobile[i]]
+        """The nodes whose laser the Brain reads (mobile, not the base)."""
         self.odometry = None
         d = scn.body.drive
         if scn.odometry.pose_source == "odometry":
@@ -284,8 +286,7 @@ class Simulation:
         laser_period = scn.laser.period_s
         routes = self.routing
         bus = self.bus
-        due = [i for i in range(len(self.ids)) if self._sensing[i] and self._mobile[i]
-               and now + 1e-9 >= self._next_scan[i]]
+        due = [i for i in self._scanners if now + 1e-9 >= self._next_scan[i]]
         if due:
             ta = clock()
             scans = world.scan_indices(due, self._cast_reach_m)
