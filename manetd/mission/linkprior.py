@@ -132,9 +132,10 @@ class LinkPrior:
 
     def relay_point(self, a: Point, b: Point) -> Point:
         """Where one relay between ``a`` and ``b`` should stand (m): their midpoint
-        when it sees both; else, of the corner points that see both ends, the one
-        whose longer link is shortest in effective distance; the midpoint when none
-        does. Cached on a ``RELAY_CELL_M`` grid of the ends."""
+        when it sees both; else the point that sees both ends and whose longer link is
+        shortest in effective distance, of the candidates :meth:`_slides` gives for
+        each corner point that sees both ends; the midpoint when none does. Cached on a
+        ``RELAY_CELL_M`` grid of the ends."""
         mid = (0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1]))
         if not self.walls or (self.sees(mid, a) and self.sees(mid, b)):
             return mid
@@ -149,11 +150,49 @@ class LinkPrior:
         for c in self.corner_points:
             if not (self.sees(a, c) and self.sees(c, b)):
                 continue
-            d = max(self.effective_distance(c, a), self.effective_distance(c, b))
-            if d < best_d:
-                best, best_d = c, d
+            for x in self._slides(a, b, c):
+                d = max(self.effective_distance(x, a), self.effective_distance(x, b))
+                if d < best_d:
+                    best, best_d = x, d
         self._relay_cache[key] = best
         return best
+
+    def _slides(self, a: Point, b: Point, c: Point) -> tuple[Point, ...]:
+        """Candidate relay points (m) at the corner point ``c`` that sees both ``a`` and
+        ``b``: ``c`` itself, and for each end ``e`` the point on the line from ``e``
+        through ``c``, beyond ``c``, at equal distance from both ends. That line is the
+        edge of the region in sight of ``e`` round the corner, so the relay slides
+        along it towards the farther end and both links stay in line of sight and of
+        equal length: a relay held at the corner point would leave the links past it
+        all the remaining length. Where the equal point is out of sight of either end,
+        the farthest point towards it that sees both (bisection, ``CACHE_CELL_M``)."""
+        out = [c]
+        for e, f in ((a, b), (b, a)):
+            ux, uy = c[0] - e[0], c[1] - e[1]
+            da = _hypot(ux, uy)
+            if da <= 1e-9:
+                continue
+            ux, uy = ux / da, uy / da
+            fx, fy = c[0] - f[0], c[1] - f[1]
+            db2 = fx * fx + fy * fy
+            w = ux * fx + uy * fy
+            # |x - e| = da + t and |x - f|^2 = db2 + 2 t w + t^2 are equal at t
+            if db2 <= da * da or da - w <= 1e-9:
+                continue  # c is already nearer f than e: sliding only lengthens
+            t = (db2 - da * da) / (2.0 * (da - w))
+            lo, hi = 0.0, t
+            x = (c[0] + t * ux, c[1] + t * uy)
+            if not (self.sees(x, e) and self.sees(x, f)):
+                while hi - lo > CACHE_CELL_M:
+                    m = 0.5 * (lo + hi)
+                    xm = (c[0] + m * ux, c[1] + m * uy)
+                    if self.sees(xm, e) and self.sees(xm, f):
+                        lo = m
+                    else:
+                        hi = m
+                x = (c[0] + lo * ux, c[1] + lo * uy)
+            out.append(x)
+        return tuple(out)
 
     def via(self, p: Point, target: Point) -> Point:
         """Where a node at ``p`` should head for ``target`` (m): the target itself when
