@@ -939,9 +939,11 @@ class Brain:
         weak = ((self._successor == self.agent_id and sp is not None
                  and now_s - self._agent_cut_s <= p.weak_link_memory_s)
                 or (qs is not None and qs < p.lq_help) or self._agent_waits_on_me(now_s))
-        # the predecessor's link asks only beyond the hold distance (or quality), which
-        # relays keep (_hold_task): a helper waiting there would never be routed through
-        pred_weak = dp > p.hold_fraction * p.r_max_m or (qp is not None and qp < p.lq_hold)
+        # the predecessor's link asks only beyond the hold distance, which relays keep
+        # (_hold_task), or, once measured, only below the quality hold: a helper waiting
+        # at a link that is still good would never be routed through, and it is then
+        # not free for the agent's link, the one that grows
+        pred_weak = dp > p.hold_fraction * p.r_max_m if qp is None else qp < p.lq_hold
         if on_path and req.state == "idle" and (ds > limit or weak or pred_weak):
             # the successor's link first: it is nearer the agent
             rank = len(self.path.last_hops)
