@@ -195,7 +195,8 @@ class Brain:
         self.table = NeighbourTable(params.neighbour_timeout_s, params.max_known_nodes)
         self._aware = params.link_awareness == "quality"
         self.prior = LinkPrior(walls if self._aware else (), params.prior_wall_loss_db,
-                               params.prior_path_loss_exponent, params.relay_corner_offset_m)
+                               params.prior_path_loss_exponent, params.relay_corner_offset_m,
+                               params.relay_los_margin_m, params.relay_wall_clearance_m)
         """The known map's walls as a link prior (none with ``link_awareness: distance``)."""
         self.links = LinkQualityTable(node_id, params.beacon_period_s, params.lq_window,
                                       params.lq_min_beacons, params.max_known_nodes,
@@ -350,6 +351,9 @@ class Brain:
                     px, py, tasks, inputs.obstacles, self._wall_avoid, robots, self._robot_avoid)
                 vx, vy = saturate(vx, vy, self.params.v_max_mps)
                 self._watch_stuck(now_s, px, py, vx, vy, len(tasks), inputs.obstacles, robots)
+                if self.kind == "robot" and self.prior.walls and (vx or vy) and self._leaves_sight(
+                        now_s, px, py, vx, vy):
+                    vx = vy = 0.0
             except (ValueError, ArithmeticError):
                 self._drop("control_error")
                 vx = vy = 0.0
@@ -422,6 +426,28 @@ class Brain:
             self.bypasses += 1
             self._bypass_dir = away
             self._bypass_until_s = now_s + p.bypass_time_s
+
+    def _leaves_sight(self, now_s: float, px: float, py: float, vx: float, vy: float) -> bool:
+        """True if moving at (vx, vy) (m/s) for ``sight_guard_lookahead_s`` would take
+        this relay's line of sight to its predecessor or successor (last known
+        positions) closer than ``relay_sight_guard_m`` to a corner than it is now
+        (:meth:`LinkPrior.sight_margin`). Two relays each placing themselves against
+        the other's position can together step out of each other's sight round a
+        corner; the relay holds still instead, and the link does not break."""
+        p = self.params
+        t = p.sight_guard_lookahead_s
+        nxt = (px + vx * t, py + vy * t)
+        here = (px, py)
+        guard = p.relay_sight_guard_m
+        margin = self.prior.sight_margin
+        for nid in (self._predecessor, self._successor):
+            q = self.table.last_position(nid)
+            if q is None:
+                continue
+            m = margin(nxt, q)
+            if m < guard and m < margin(here, q):
+                return True
+        return False
 
     @staticmethod
     def _next_deadline(prev_s: float, now_s: float, period_s: float) -> float:
@@ -912,9 +938,14 @@ class Brain:
         if hop_base is None:  # cut off from the base too: back within reach of the last first hop
             anchor = table.last_position(self._last_pred)
             reach = p.help_fraction * p.r_max_m
-            if anchor is not None and _hypot(anchor[0] - px, anchor[1] - py) > reach:
+            if anchor is not None and self._length((px, py), anchor) > reach:
+                # effective distance: within reach behind a wall is out of radio range
                 self._target = anchor
-                tasks.append(distance_task(px, py, anchor[0], anchor[1], reach, p.goal_gain_per_s))
+                if self.prior.sees((px, py), anchor):
+                    tasks.append(distance_task(px, py, anchor[0], anchor[1], reach, p.goal_gain_per_s))
+                else:
+                    way = self.prior.via((px, py), anchor)
+                    tasks.append(goal_task(px, py, way[0], way[1], p.goal_gain_per_s))
 
     def _poll_help(self, now_s: float, px: float, py: float, pp: tuple[float, float] | None,
                    sp: tuple[float, float] | None, out: list[Outgoing], on_path: bool) -> None:

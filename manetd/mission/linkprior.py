@@ -40,6 +40,13 @@ CACHE_SIZE = 4096
 _CELLS_PER_M = 1.0 / CACHE_CELL_M
 RELAY_CELL_M = 0.25
 """Grid (m) of the ends for the cache of :meth:`LinkPrior.relay_point`."""
+BISECTOR_STEP_M = 0.2
+"""Step (m) of the search along a link's perpendicular bisector for its relay point."""
+BISECTOR_SEARCH_M = 20.0
+"""How far (m) from the midpoint that search goes, at most."""
+BISECTOR_SOFT = 0.3
+"""Fraction of a link's length a relay point may stand off its midpoint for a wider
+line of sight (both links then ``sqrt(1 + 0.3**2)``, 4 %, longer)."""
 
 
 class LinkPrior:
@@ -55,13 +62,19 @@ class LinkPrior:
         Log-distance exponent ``n`` assumed (2 free space, 3 typical indoors).
     corner_offset_m:
         How far a relay point stands from the corner it turns round (m).
+    los_margin_m:
+        How far a relay's planned lines of sight should pass from a corner's wall end (m).
+    clearance_m:
+        How far a relay point off the midpoint stands at least from every wall (m).
     """
 
     def __init__(self, walls: Sequence[Segment] = (), wall_loss_db: float = 6.0,
-                 path_loss_exponent: float = 3.0, corner_offset_m: float = 1.0) -> None:
-        if not (wall_loss_db >= 0.0 and path_loss_exponent > 0.0 and corner_offset_m >= 0.0):
-            raise ValueError("LinkPrior: wall_loss_db >= 0 dB, path_loss_exponent > 0 and "
-                             "corner_offset_m >= 0 m needed")
+                 path_loss_exponent: float = 3.0, corner_offset_m: float = 1.0,
+                 los_margin_m: float = 1.0, clearance_m: float = 0.6) -> None:
+        if not (wall_loss_db >= 0.0 and path_loss_exponent > 0.0 and corner_offset_m >= 0.0
+                and los_margin_m >= 0.0 and clearance_m >= 0.0):
+            raise ValueError("LinkPrior: wall_loss_db >= 0 dB, path_loss_exponent > 0, "
+                             "corner_offset_m, los_margin_m and clearance_m >= 0 m needed")
         # walls that cost nothing do not change a link: none to consider
         self.walls: tuple[Segment, ...] = () if wall_loss_db == 0.0 else tuple(
             (float(a), float(b), float(c), float(d)) for a, b, c, d in walls)
@@ -69,6 +82,8 @@ class LinkPrior:
         self.wall_factor = 10.0 ** (wall_loss_db / (10.0 * path_loss_exponent))
         """``d_eff / d`` per wall crossed."""
         self.corner_offset_m = corner_offset_m
+        self.los_margin_m = los_margin_m
+        self.clearance_m = clearance_m
         self._cache: dict[tuple[int, int, int, int], int] = {}
         self._relay_cache: dict[tuple[int, int, int, int], Point] = {}
         self.corners = self._corners()
@@ -131,13 +146,14 @@ class LinkPrior:
         return d if k == 0 else d * self.wall_factor ** k
 
     def relay_point(self, a: Point, b: Point) -> Point:
-        """Where one relay between ``a`` and ``b`` should stand (m): their midpoint
-        when it sees both; else the point that sees both ends and whose longer link is
-        shortest in effective distance, of the candidates :meth:`_slides` gives for
-        each corner point that sees both ends; the midpoint when none does. Cached on a
-        ``RELAY_CELL_M`` grid of the ends."""
+        """Where one relay between ``a`` and ``b`` should stand (m): on their
+        perpendicular bisector, where both links are equally long, at the point
+        :meth:`_bisector_point` picks (the midpoint itself when it sees both ends with
+        ``los_margin_m`` to spare); else, of the corner points that see both ends, the
+        one whose longer link is shortest in effective distance; the midpoint when
+        none does. Cached on a ``RELAY_CELL_M`` grid of the ends."""
         mid = (0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1]))
-        if not self.walls or (self.sees(mid, a) and self.sees(mid, b)):
+        if not self.walls:
             return mid
         key = (round(a[0] / RELAY_CELL_M), round(a[1] / RELAY_CELL_M),
                round(b[0] / RELAY_CELL_M), round(b[1] / RELAY_CELL_M))
@@ -146,53 +162,115 @@ class LinkPrior:
             return hit
         if len(self._relay_cache) >= CACHE_SIZE:
             self._relay_cache.clear()
-        best, best_d = mid, math.inf
-        for c in self.corner_points:
-            if not (self.sees(a, c) and self.sees(c, b)):
-                continue
-            for x in self._slides(a, b, c):
-                d = max(self.effective_distance(x, a), self.effective_distance(x, b))
+        best = self._bisector_point(a, b, mid)
+        if best is None:
+            best, best_d = mid, math.inf
+            for c in self.corner_points:
+                if not (self.sees(a, c) and self.sees(c, b)):
+                    continue
+                d = max(self.effective_distance(c, a), self.effective_distance(c, b))
                 if d < best_d:
-                    best, best_d = x, d
+                    best, best_d = c, d
         self._relay_cache[key] = best
         return best
 
-    def _slides(self, a: Point, b: Point, c: Point) -> tuple[Point, ...]:
-        """Candidate relay points (m) at the corner point ``c`` that sees both ``a`` and
-        ``b``: ``c`` itself, and for each end ``e`` the point on the line from ``e``
-        through ``c``, beyond ``c``, at equal distance from both ends. That line is the
-        edge of the region in sight of ``e`` round the corner, so the relay slides
-        along it towards the farther end and both links stay in line of sight and of
-        equal length: a relay held at the corner point would leave the links past it
-        all the remaining length. Where the equal point is out of sight of either end,
-        the farthest point towards it that sees both (bisection, ``CACHE_CELL_M``)."""
-        out = [c]
-        for e, f in ((a, b), (b, a)):
-            ux, uy = c[0] - e[0], c[1] - e[1]
-            da = _hypot(ux, uy)
-            if da <= 1e-9:
+    def _bisector_point(self, a: Point, b: Point, mid: Point) -> Point | None:
+        """The relay point (m) on the perpendicular bisector of a-b, searched outwards
+        from ``mid`` in steps of ``BISECTOR_STEP_M`` up to ``min(|ab|,
+        BISECTOR_SEARCH_M)``; None if no point there sees both ends.
+
+        Every point of the bisector is equally far from both ends, and one
+        ``BISECTOR_SOFT`` of the link's length off the midpoint makes both links only
+        4 % longer. Within that band the relay takes the point nearest the midpoint
+        whose lines of sight pass ``los_margin_m`` from every corner (else the one with
+        the widest such margin): a relay standing a little to the side of a corner's
+        line of sight opens the view of the node beyond it, which can then go farther
+        round the corner, and the chain straightens round the turn instead of piling up
+        at its corner. Past the band, the nearest point that sees both ends at all.
+        Points closer than ``clearance_m`` to a wall are never taken (but the midpoint,
+        where the chain's plain bisector rule puts the relay anyway)."""
+        dx, dy = b[0] - a[0], b[1] - a[1]
+        length = _hypot(dx, dy)
+        if length <= 1e-9:
+            return mid
+        nx, ny = -dy / length, dx / length
+        want = self.los_margin_m
+        soft = BISECTOR_SOFT * length
+        best: Point | None = None
+        best_m = -1.0
+        steps = int(min(length, BISECTOR_SEARCH_M) / BISECTOR_STEP_M)
+        for k in range(steps + 1):
+            off = k * BISECTOR_STEP_M
+            if off > soft and best is not None:
+                break
+            for sgn in (1.0, -1.0) if k else (1.0,):
+                x = (mid[0] + sgn * off * nx, mid[1] + sgn * off * ny)
+                if k and not self.clear_of_walls(x):
+                    continue
+                m = min(self.sight_margin(x, a), self.sight_margin(x, b))
+                if m < 0.0:
+                    continue
+                if m >= want:
+                    return x
+                if off > soft:
+                    return x  # past the band: the nearest in sight of both
+                if m > best_m:
+                    best, best_m = x, m
+        return best
+
+    def sight_margin(self, a: Point, b: Point) -> float:
+        """How far (m) the line a-b passes from the nearest wall end it passes on that
+        end's free side (the corner it grazes), at most ``los_margin_m``; ignoring
+        wall ends within that margin of ``a`` or ``b`` (a node standing at a corner
+        still sees along it); -1 when a wall is in the way."""
+        if not self.sees(a, b):
+            return -1.0
+        ax, ay = a
+        dx, dy = b[0] - ax, b[1] - ay
+        d2 = dx * dx + dy * dy
+        m = self.los_margin_m
+        if d2 <= 0.0:
+            return m
+        length = math.sqrt(d2)
+        best2 = m * m
+        for vx, vy, ux, uy in self.corners:
+            t = ((vx - ax) * dx + (vy - ay) * dy) / d2
+            if t * length <= m or (1.0 - t) * length <= m:
                 continue
-            ux, uy = ux / da, uy / da
-            fx, fy = c[0] - f[0], c[1] - f[1]
-            db2 = fx * fx + fy * fy
-            w = ux * fx + uy * fy
-            # |x - e| = da + t and |x - f|^2 = db2 + 2 t w + t^2 are equal at t
-            if db2 <= da * da or da - w <= 1e-9:
-                continue  # c is already nearer f than e: sliding only lengthens
-            t = (db2 - da * da) / (2.0 * (da - w))
-            lo, hi = 0.0, t
-            x = (c[0] + t * ux, c[1] + t * uy)
-            if not (self.sees(x, e) and self.sees(x, f)):
-                while hi - lo > CACHE_CELL_M:
-                    m = 0.5 * (lo + hi)
-                    xm = (c[0] + m * ux, c[1] + m * uy)
-                    if self.sees(xm, e) and self.sees(xm, f):
-                        lo = m
-                    else:
-                        hi = m
-                x = (c[0] + lo * ux, c[1] + lo * uy)
-            out.append(x)
-        return tuple(out)
+            qx, qy = ax + t * dx - vx, ay + t * dy - vy
+            # only a line on the corner's free side grazes it (one past a concave
+            # corner's back, outside the walls, never comes here in sight)
+            if qx * ux + qy * uy > 0.0:
+                q2 = qx * qx + qy * qy
+                if q2 < best2:
+                    best2 = q2
+        return math.sqrt(best2)
+
+    def clear_of_walls(self, p: Point) -> bool:
+        """True if ``p`` (m) is at least ``clearance_m`` from every wall."""
+        px, py = p
+        m2 = self.clearance_m * self.clearance_m
+        for x1, y1, x2, y2 in self.walls:
+            ex, ey = x2 - x1, y2 - y1
+            e2 = ex * ex + ey * ey
+            t = 0.0 if e2 <= 0.0 else min(1.0, max(0.0, ((px - x1) * ex + (py - y1) * ey) / e2))
+            qx, qy = x1 + t * ex - px, y1 + t * ey - py
+            if qx * qx + qy * qy < m2:
+                return False
+        return True
+
+        m = self.los_margin_m
+        length = math.sqrt(d2)
+        for vx, vy, ux, uy in self.corners:
+            t = ((vx - ax) * dx + (vy - ay) * dy) / d2
+            if t * length <= m or (1.0 - t) * length <= m:
+                continue
+            qx, qy = ax + t * dx - vx, ay + t * dy - vy
+            # only a line on the corner's free side grazes it (one past a concave
+            # corner's back, outside the walls, never comes here in sight)
+            if qx * ux + qy * uy > 0.0 and qx * qx + qy * qy < m * m:
+                return False
+        return True
 
     def via(self, p: Point, target: Point) -> Point:
         """Where a node at ``p`` should head for ``target`` (m): the target itself when

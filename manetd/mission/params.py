@@ -138,6 +138,18 @@ class BrainParams:
         default=3.0, metadata={"gt": 0.0, "le": 8.0, "doc": "log-distance exponent assumed for it"})
     relay_corner_offset_m: float = field(
         default=1.0, metadata=_pos("a relay turning a corner stands this far from its wall end", "m"))
+    relay_wall_clearance_m: float = field(
+        default=0.6, metadata=_pos("a relay point off the midpoint of its link stands at least this "
+                                   "far from every wall", "m"))
+    relay_los_margin_m: float = field(
+        default=1.0, metadata=_pos("a relay stands a little off its link's midpoint (up to 30 % of "
+                                   "the link's length) so that its lines of sight to both ends pass "
+                                   "this far from any corner's wall end", "m"))
+    relay_sight_guard_m: float = field(
+        default=0.3, metadata=_pos("a relay holds still rather than move its line of sight to its "
+                                   "predecessor or successor closer than this to a corner", "m"))
+    sight_guard_lookahead_s: float = field(
+        default=1.0, metadata=_pos("how far ahead (at its current velocity) that guard looks", "s"))
     wait_lookahead_m: float = field(
         default=1.0, metadata=_pos("the agent judges its link also this far ahead on its way: it stops "
                                    "before a corner hides its predecessor, not after", "m"))
