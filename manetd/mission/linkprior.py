@@ -259,19 +259,6 @@ class LinkPrior:
                 return False
         return True
 
-        m = self.los_margin_m
-        length = math.sqrt(d2)
-        for vx, vy, ux, uy in self.corners:
-            t = ((vx - ax) * dx + (vy - ay) * dy) / d2
-            if t * length <= m or (1.0 - t) * length <= m:
-                continue
-            qx, qy = ax + t * dx - vx, ay + t * dy - vy
-            # only a line on the corner's free side grazes it (one past a concave
-            # corner's back, outside the walls, never comes here in sight)
-            if qx * ux + qy * uy > 0.0 and qx * qx + qy * qy < m * m:
-                return False
-        return True
-
     def via(self, p: Point, target: Point) -> Point:
         """Where a node at ``p`` should head for ``target`` (m): the target itself when
         no wall is in the way, else the corner point that sees both and makes the
