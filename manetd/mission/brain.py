@@ -224,6 +224,7 @@ class Brain:
         self._halt_since_s: float | None = None
         self._ready_since_s: float | None = None
         self._going_on: NodeId | None = None
+        self._handover_since_s: float | None = None
         """The predecessor whose stretched link the agent lets break (a relay is ready)."""
         self._team = False
         self._wait_since_s: float | None = None
@@ -411,16 +412,14 @@ class Brain:
             return
         best = math.inf
         away = (0.0, 0.0)
-        for ob in walls:
-            qx, qy = ob.closest_point(px, py)
+        # the closest obstacle, wall or robot: a robot pinned by another robot in the
+        # middle of a corridor steps away from that robot, not from a far wall
+        points = [ob.closest_point(px, py) for ob in walls]
+        points.extend(robots)
+        for qx, qy in points:
             d = _hypot(px - qx, py - qy)
             if 0.0 < d < best:
                 best, away = d, ((px - qx) / d, (py - qy) / d)
-        if best == math.inf:
-            for qx, qy in robots:
-                d = _hypot(px - qx, py - qy)
-                if 0.0 < d < best:
-                    best, away = d, ((px - qx) / d, (py - qy) / d)
         self._stuck_since_s = None
         if best < math.inf:
             self.bypasses += 1
@@ -616,7 +615,16 @@ class Brain:
             if self._going_on == pred or now_s - self._ready_since_s >= p.relay_ready_s:
                 self._going_on = pred
                 self._wait_since_s = None
-                return False
+                if not weak:
+                    self._handover_since_s = None
+                    return False
+                # the link to the predecessor is measured weak while a relay is ready: a
+                # pause lets the routing daemon's link-quality metric (ETX) hand the
+                # route over to the relay before the link breaks; a metric that waits
+                # for the break (hop count) gets it after handover_pause_s
+                if self._handover_since_s is None:
+                    self._handover_since_s = now_s
+                return now_s - self._handover_since_s < p.handover_pause_s
         else:
             self._ready_since_s = None
             self._going_on = None
@@ -938,6 +946,8 @@ class Brain:
         if hop_base is None:  # cut off from the base too: back within reach of the last first hop
             anchor = table.last_position(self._last_pred)
             reach = p.help_fraction * p.r_max_m
+            if self._aware:  # the lost link may lie in a shadow at any length: close up
+                reach *= p.cut_off_reach_fraction
             if anchor is not None and self._length((px, py), anchor) > reach:
                 # effective distance: within reach behind a wall is out of radio range
                 self._target = anchor

@@ -150,6 +150,15 @@ class BrainParams:
                                    "predecessor or successor closer than this to a corner", "m"))
     sight_guard_lookahead_s: float = field(
         default=1.0, metadata=_pos("how far ahead (at its current velocity) that guard looks", "s"))
+    handover_pause_s: float = field(
+        default=10.0, metadata=_pos("an agent going on past a ready relay stops this long at most "
+                                    "where its link is measured below lq_hold, so that the routing "
+                                    "daemon moves the route to the relay before the link breaks", "s"))
+    cut_off_reach_fraction: float = field(
+        default=0.5, metadata={"gt": 0.0, "le": 1.0,
+                               "doc": "with link_awareness quality, a robot cut off from the base closes "
+                                      "up to this * help_fraction * r_max_m of its last first hop (a "
+                                      "link lost in a shadow can be lost at any length)"})
     wait_lookahead_m: float = field(
         default=1.0, metadata=_pos("the agent judges its link also this far ahead on its way: it stops "
                                    "before a corner hides its predecessor, not after", "m"))

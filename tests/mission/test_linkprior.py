@@ -52,8 +52,53 @@ def test_the_relay_of_a_link_round_the_corner_stands_where_it_sees_both_ends() -
     assert not PRIOR.sees(mid, a) or not PRIOR.sees(mid, b)
     p = PRIOR.relay_point(a, b)
     assert PRIOR.sees(p, a) and PRIOR.sees(p, b)
-    assert (-2.0 < p[1] < 2.0 + 4.0 and 18.0 < p[0] < 22.0) or 0 < p[1] < 2.0  # in the bend
-    assert math.hypot(p[0] - 18.0, p[1] - 2.0) == pytest.approx(1.0, abs=1e-6)  # 1 m off the vertex
+    assert PRIOR.clear_of_walls(p)  # at least clearance_m from every wall
+    # on the perpendicular bisector: both links equally long ...
+    assert math.dist(p, a) == pytest.approx(math.dist(p, b), abs=1e-9)
+    # ... and shorter than from the corner point (1 m off the vertex (18, 2)), where
+    # the old rule pinned the relay
+    c = min(PRIOR.corner_points, key=lambda q: math.dist(q, (18.0, 2.0)))
+    assert math.dist(c, (18.0, 2.0)) == pytest.approx(1.0)
+    assert max(math.dist(p, a), math.dist(p, b)) < max(math.dist(c, a), math.dist(c, b)) - 0.5
+
+
+def test_a_relay_slides_with_its_ends_round_the_corner() -> None:
+    # the far end walks 8 m up the second leg: the relay point moves with it, a little at
+    # a time, always in sight of both ends (no jump back to a fixed corner point)
+    a = (8.0, 0.0)
+    last = None
+    for k in range(33):
+        b = (20.0, 8.0 + 0.25 * k)
+        p = PRIOR.relay_point(a, b)
+        assert PRIOR.sees(p, a) and PRIOR.sees(p, b)
+        assert math.dist(p, a) == pytest.approx(math.dist(p, b), abs=1e-9)
+        if last is not None:
+            assert math.dist(p, last) < 1.0
+        last = p
+
+
+def test_a_relay_stands_off_the_midpoint_to_see_past_a_corner_with_a_margin() -> None:
+    # the midpoint sees both ends, but its line to b grazes the vertex (18, 2) by 0.2 m
+    a, b = (6.0, -1.0), (21.0, 2.5)
+    mid = (13.5, 0.75)
+    assert PRIOR.sees(mid, a) and PRIOR.sees(mid, b)
+    assert PRIOR.sight_margin(mid, b) < 0.3
+    p = PRIOR.relay_point(a, b)
+    assert p != mid
+    assert math.dist(p, a) == pytest.approx(math.dist(p, b), abs=1e-9)
+    assert min(PRIOR.sight_margin(p, a), PRIOR.sight_margin(p, b)) == pytest.approx(PRIOR.los_margin_m)
+    # at a cost of at most 30 % of the link sideways: both links at most 4.4 % longer
+    assert math.dist(p, a) <= 1.045 * math.dist(mid, a)
+    # a link far from every corner keeps its midpoint
+    assert PRIOR.relay_point((2.0, 0.0), (12.0, 0.0)) == (7.0, 0.0)
+
+
+def test_sight_margin_counts_only_the_corner_a_line_grazes() -> None:
+    assert PRIOR.sight_margin((8.0, 0.0), (20.0, 14.0)) == -1.0  # through the walls
+    # along the first leg, far from the corner: the full margin
+    assert PRIOR.sight_margin((2.0, 0.0), (12.0, 0.0)) == PRIOR.los_margin_m
+    # past the outer (concave) corner (22, -2) from inside: it does not occlude
+    assert PRIOR.sight_margin((20.0, 10.0), (21.0, -1.0)) == PRIOR.los_margin_m
 
 
 def test_a_node_heads_round_the_corner_not_into_the_wall() -> None:
