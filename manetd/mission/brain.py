@@ -821,6 +821,17 @@ class Brain:
         self.role = Role.OFF_PATH
         self._off_path(now_s, px, py, tasks)
 
+    def _agent_cut_off(self, now_s: float) -> bool:
+        """True if the agent beacons (fresh) that it lost its route to the base. With
+        ``link_awareness: quality`` an off-path robot then stops placing itself on the
+        agent's link (which names a predecessor the agent no longer reaches, so the
+        robots would crowd round the agent in the corridor it must come back by) and
+        closes up on the chain towards the base instead."""
+        if not self._aware:
+            return False
+        b = self.table.fresh(self.agent_id, now_s)
+        return b is not None and b.role in _CUT_ROLES
+
     def _agent_waits_on_me(self, now_s: float) -> bool:
         """The agent is this node's successor and beacons that it waits: it judged
         their link stretched (a little farther on its way, through the map's walls),
@@ -888,9 +899,10 @@ class Brain:
     def _bisector_tasks(self, px: float, py: float, p1: tuple[float, float], p2: tuple[float, float],
                         tasks: list[Task]) -> None:
         """Equal distance from ``p1`` and ``p2`` (priority 1), on their line (priority 2);
-        when the known map puts a wall between their midpoint and either end, to the
-        corner that sees both instead (:meth:`LinkPrior.relay_point`: the ``los_point``
-        goal task, ``J = I``)."""
+        when the known map makes the midpoint a poor relay (a wall between it and an
+        end, or a line of sight grazing a corner), to the point of their bisector or the
+        corner point :meth:`LinkPrior.relay_point` gives instead (the ``los_point`` goal
+        task, ``J = I``)."""
         p = self.params
         mid = (0.5 * (p1[0] + p2[0]), 0.5 * (p1[1] + p2[1]))
         spot = self.prior.relay_point(p1, p2)
@@ -922,7 +934,7 @@ class Brain:
         hop_base = self._hop_base
         if hop_base is not None:
             self._last_pred = hop_base
-        if self._hop_agent is not None:
+        if self._hop_agent is not None and not self._agent_cut_off(now_s):
             ra: NodeId | None = hop_base
             rb: NodeId | None = self._hop_agent
             if p.off_path_policy == "agent_link":
@@ -1010,13 +1022,21 @@ class Brain:
                 cur_mid = self.prior.relay_point(me, far)
                 if not on_path:
                     longest = self._length(me, far)
+        stretched = longest > p.help_release_fraction * p.r_max_m
+        if req.link is not None:
             q = self._quality(req.link[1], now_s)
-            if q is not None and q < p.lq_release:
+            if q is not None and req.link[1] != self.agent_id:
+                # a measured link inside the chain keeps its helper only while it is as
+                # weak as asking takes: at a fair link the routing daemon never moves
+                # the route to the helper, and the agent's link, the one that grows,
+                # needs it free
+                stretched = weak = q < p.lq_help
+            elif q is not None and q < p.lq_release:
                 weak = True  # not released before the link is measured good again
         helper_b = self.table.fresh(req.helper, now_s)
         helper_on_path = helper_b is not None and helper_b.on_path
         res = req.poll(now_s, cur_mid, None if helper_b is None else helper_b.role, helper_on_path,
-                       weak or longest > p.help_release_fraction * p.r_max_m)
+                       weak or stretched)
         if res is not None:
             self._send(out, res[0], res[1])
 

@@ -126,3 +126,26 @@ def test_the_scenario_radio_sets_the_brains_link_prior() -> None:
     walls = load_scenario(root + "corridor_walls.yaml")
     assert walls.brain_params.prior_wall_loss_db == walls.scenario.radio.wall_loss_db == 6.0
     assert walls.brain_params.prior_path_loss_exponent == walls.scenario.radio.path_loss_exponent
+
+
+def cut_off_robot(params: BrainParams, seconds: float = 3.0) -> BrainOutputs:
+    """r3 in the L corridor's second leg at (19, 4.5); its first hop towards the base,
+    r2, was last heard at (14, 1) in the first leg: 6.1 m away, but through the
+    corner's two walls. Then every route is gone (r2 out of range)."""
+    b = Brain("r3", "robot", "base", "agent", params, walls=tuple(L_WALLS))
+    b.step(0.0, BrainInputs(Pose(19.0, 4.5, 0.0), RouteView({"base": "r2", "r2": "r2"}),
+                            (bcn("r2", 0.0, 14.0, 1.0, 0, Role.OFF_PATH, False),)))
+    out = b.step(0.1, BrainInputs(Pose(19.0, 4.5, 0.0), RouteView({"base": "r2", "r2": "r2"})))
+    for k in range(2, round(seconds / 0.1)):
+        out = b.step(round(k * 0.1, 9), BrainInputs(Pose(19.0, 4.5, 0.0), RouteView({})))
+    return out
+
+
+def test_a_cut_off_robot_behind_a_corner_goes_back_round_it() -> None:
+    out = cut_off_robot(P)
+    assert out.role is Role.OFF_PATH and out.target == (14.0, 1.0)
+    # round the corner point, not into the wall between: down the second leg first
+    assert out.vy_mps < 0.0 and abs(out.vy_mps) > abs(out.vx_mps)
+    # the paper's rules: 6.1 m is within reach, it stays where it is
+    still = cut_off_robot(dataclasses.replace(P, link_awareness="distance"))
+    assert (still.vx_mps, still.vy_mps) == (0.0, 0.0)
