@@ -1022,21 +1022,13 @@ class Brain:
                 cur_mid = self.prior.relay_point(me, far)
                 if not on_path:
                     longest = self._length(me, far)
-        stretched = longest > p.help_release_fraction * p.r_max_m
-        if req.link is not None:
             q = self._quality(req.link[1], now_s)
-            if q is not None and req.link[1] != self.agent_id:
-                # a measured link inside the chain keeps its helper only while it is as
-                # weak as asking takes: at a fair link the routing daemon never moves
-                # the route to the helper, and the agent's link, the one that grows,
-                # needs it free
-                stretched = weak = q < p.lq_help
-            elif q is not None and q < p.lq_release:
+            if q is not None and q < p.lq_release:
                 weak = True  # not released before the link is measured good again
         helper_b = self.table.fresh(req.helper, now_s)
         helper_on_path = helper_b is not None and helper_b.on_path
         res = req.poll(now_s, cur_mid, None if helper_b is None else helper_b.role, helper_on_path,
-                       weak or stretched)
+                       weak or longest > p.help_release_fraction * p.r_max_m)
         if res is not None:
             self._send(out, res[0], res[1])
 
