@@ -146,10 +146,18 @@ def test_kill_9_while_turning_then_restart_knows_where_the_robot_is() -> None:
         with r.peers(["base", "agent"]):
             first = r.khepera.wait_for_command(lambda c: not c.is_stop, 0.0, 15.0)
             assert first is not None, r.log()
-            turning = r.khepera.wait_for_command(
-                lambda c: c.left_units * c.right_units < 0 or abs(c.left_units - c.right_units) > 4000,
-                first.time_s + 0.6, 10.0)
-            assert turning is not None, r.khepera.speed_commands()[-5:]
+            # killed while its latest command still turns it (on a busy machine a
+            # turning command found in the history may be long past: the turn done)
+            deadline = time.monotonic() + 10.0
+            while True:
+                cmds = r.khepera.speed_commands()
+                last = cmds[-1] if cmds else None
+                if (last is not None and last.time_s > first.time_s + 0.6 and (
+                        last.left_units * last.right_units < 0
+                        or abs(last.left_units - last.right_units) > 4000)):
+                    break
+                assert time.monotonic() < deadline, cmds[-5:]
+                time.sleep(0.01)
             assert r.kill() == -signal.SIGKILL
             t_kill = time.monotonic()
         time.sleep(0.8)
