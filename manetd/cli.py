@@ -27,7 +27,9 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
 
 
 def build_parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParser]]:
-    parser = argparse.ArgumentParser(prog="manetd", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        prog="manetd", description="manetd: keep a moving agent connected to a base station "
+                                   "through a mesh of robot relays (daemon, simulator and tools).")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     subs = {name: sub.add_parser(name, help=helptext, description=helptext)
             for name, (_, helptext) in SUBCOMMANDS.items()}
