@@ -169,8 +169,13 @@ def test_kill_9_while_turning_then_restart_knows_where_the_robot_is() -> None:
         after_kill = [c for c in r.khepera.speed_commands() if c.time_s > t_kill]
         assert [(c.left_units, c.right_units) for c in after_kill] == [(0, 0)]
         truth = r.khepera.pose
-        start_heading = 2.8
-        assert abs(math.degrees(wrap_angle(truth.theta_rad - start_heading))) > 15.0
+        # the robot is now where a daemon starting from initial_pose would be wrong by
+        # more than twice the tolerances asserted below (3 cm, 2 degrees): the test
+        # tells resuming from the state file from starting afresh (how far it turned
+        # before the stop depends on the machine's load)
+        moved_m = math.hypot(truth.x_m - 2.0, truth.y_m - 0.5)
+        turned_deg = abs(math.degrees(wrap_angle(truth.theta_rad - 2.8)))
+        assert moved_m > 0.06 or turned_deg > 4.0, truth
 
         r.start()  # the same configuration: initial_pose still says (2.0, 0.5, 2.8)
         st = r.status()
