@@ -224,8 +224,9 @@ class Brain:
         self._halt_since_s: float | None = None
         self._ready_since_s: float | None = None
         self._going_on: NodeId | None = None
-        self._handover_since_s: float | None = None
         """The predecessor whose stretched link the agent lets break (a relay is ready)."""
+        self._handover_since_s: float | None = None
+        """Since when (s) the agent, going on, has paused on a link measured weak."""
         self._team = False
         self._wait_since_s: float | None = None
         self.waits_timed_out = 0
@@ -353,7 +354,7 @@ class Brain:
                 vx, vy = saturate(vx, vy, self.params.v_max_mps)
                 self._watch_stuck(now_s, px, py, vx, vy, len(tasks), inputs.obstacles, robots)
                 if self.kind == "robot" and self.prior.walls and (vx or vy) and self._leaves_sight(
-                        now_s, px, py, vx, vy):
+                        px, py, vx, vy):
                     vx = vy = 0.0
             except (ValueError, ArithmeticError):
                 self._drop("control_error")
@@ -426,7 +427,7 @@ class Brain:
             self._bypass_dir = away
             self._bypass_until_s = now_s + p.bypass_time_s
 
-    def _leaves_sight(self, now_s: float, px: float, py: float, vx: float, vy: float) -> bool:
+    def _leaves_sight(self, px: float, py: float, vx: float, vy: float) -> bool:
         """True if moving at (vx, vy) (m/s) for ``sight_guard_lookahead_s`` would take
         this relay's line of sight to its predecessor or successor (last known
         positions) closer than ``relay_sight_guard_m`` to a corner than it is now

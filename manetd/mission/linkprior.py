@@ -29,6 +29,8 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
+from manetd.geometry import closest_point_on_segment
+
 Segment = tuple[float, float, float, float]
 Point = tuple[float, float]
 
@@ -251,11 +253,8 @@ class LinkPrior:
         px, py = p
         m2 = self.clearance_m * self.clearance_m
         for x1, y1, x2, y2 in self.walls:
-            ex, ey = x2 - x1, y2 - y1
-            e2 = ex * ex + ey * ey
-            t = 0.0 if e2 <= 0.0 else min(1.0, max(0.0, ((px - x1) * ex + (py - y1) * ey) / e2))
-            qx, qy = x1 + t * ex - px, y1 + t * ey - py
-            if qx * qx + qy * qy < m2:
+            cx, cy = closest_point_on_segment(px, py, x1, y1, x2, y2)
+            if (cx - px) ** 2 + (cy - py) ** 2 < m2:
                 return False
         return True
 
