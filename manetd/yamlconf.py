@@ -5,6 +5,10 @@ scenario, map). A dataclass field may carry range limits in its metadata::
 
     gain: float = field(default=1.0, metadata={"gt": 0.0, "doc": "1/s"})
 
+A key that was removed stays named in the dataclass's ``REMOVED_KEYS`` (a
+``ClassVar`` mapping the old key to what to write instead): a file that still sets it
+is refused with that advice rather than "unknown key".
+
 Supported field types: ``int``, ``float``, ``bool``, ``str``, ``Enum`` subclasses
 (by name, case-insensitive, or by value), ``Literal[...]``, ``X | None``,
 ``tuple[X, ...]``, fixed ``tuple[X, Y]``, ``dict[str, X]`` and nested dataclasses.
@@ -249,6 +253,9 @@ def _convert_dataclass(cls: type, value: Any, source: str, key: str) -> Any:
     unknown = [k for k in value if k not in fields]
     if unknown:
         k = unknown[0]
+        removed: Mapping[str, str] = getattr(cls, "REMOVED_KEYS", {})
+        if isinstance(k, str) and k in removed:
+            raise ConfigError(source, _join(key, k), "this key was removed", removed[k])
         close = [n for n in fields if n.startswith(_key_name(k)[:3])]
         hint = f"did you mean {close[0]!r}?" if close else f"known keys: {', '.join(fields)}"
         raise ConfigError(source, _join(key, _key_name(k)), "unknown key", hint)

@@ -21,7 +21,7 @@ agent:
   waypoints:
     - [30.0, -1.5]
     - [57.5, -1.5]       # 56.2 m from the base
-  return_to_start: false
+  finish_at: goal       # a testbed run ends at the last waypoint
 radio:
   model: disk
   r_max_m: 28.0

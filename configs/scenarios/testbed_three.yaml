@@ -18,7 +18,7 @@ agent:
   start: [19.0, -1.5, 0.0]
   waypoints:
     - [19.5, -1.5]
-  return_to_start: false
+  finish_at: goal       # a testbed run ends at the last waypoint
 radio:
   model: disk
   r_max_m: 25.0

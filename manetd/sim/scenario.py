@@ -15,11 +15,12 @@ import dataclasses
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, ClassVar, Literal
 
 from manetd.geometry import Pose
 from manetd.hw.obstacles import OBSTACLE_RANGE_M, URG_MAX_RANGE_M, obstacle_range_problem
 from manetd.loc.params import LocParams
+from manetd.mission.waypoints import WaypointRoute
 from manetd.sim.faults import Fault, check_fault_nodes
 from manetd.sim.olsrconf import with_daemon_config
 from manetd.sim.routing import RoutingTimers
@@ -47,16 +48,22 @@ class RobotSpec:
 
 @dataclass(frozen=True)
 class AgentSpec:
-    """The agent: start pose and waypoints ``[x_m, y_m]``. The Brain visits them in
-    order, then comes back to its start by the same waypoints in reverse
-    (:class:`manetd.mission.waypoints.WaypointRoute`): it is given ``waypoints``."""
+    """The agent: start pose and waypoints ``[x_m, y_m]``. Its Brain is given the
+    waypoints (the way out, in every driver); it visits them in order, then comes
+    back to its start by the same waypoints in reverse
+    (:class:`manetd.mission.waypoints.WaypointRoute`)."""
+
+    REMOVED_KEYS: ClassVar[dict[str, str]] = {
+        "return_to_start": "remove it: the agent always comes back by its waypoints; to end a "
+                           "testbed run at the last waypoint write finish_at: goal"}
 
     start: tuple[float, float, float]
     waypoints: tuple[tuple[float, float], ...]
     id: str = "agent"
-    return_to_start: bool = True
-    """Whether :meth:`route` lists the way back. It does not change the Brain, which
-    always comes back; kept for the scenario files that set it."""
+    finish_at: Literal["start", "goal"] = "start"
+    """Where a testbed run counts the mission finished (:meth:`finish_points`): back at
+    the start (``start``) or at the last waypoint (``goal``, a shorter run). The
+    agent is driven the same either way; the simulator runs ``duration_s``."""
 
     def validate(self) -> None:
         if not self.waypoints:
@@ -66,13 +73,14 @@ class AgentSpec:
             raise ConfigError("", "waypoints", f"{len(self.waypoints)} waypoints, more than "
                               f"{MAX_WAYPOINTS}", "give fewer waypoints")
 
-    def route(self) -> tuple[tuple[float, float], ...]:
-        """The points the agent goes to (m): out, then (``return_to_start``) back by
-        the same waypoints and its start."""
-        out = tuple(self.waypoints)
-        if self.return_to_start:
-            out += (*reversed(self.waypoints[:-1]), (self.start[0], self.start[1]))
-        return out
+    def finish_points(self) -> tuple[tuple[float, float], ...]:
+        """The points (m) a testbed run checks the agent off at, in order: the
+        waypoints and, with ``finish_at: start``, the Brain's way back
+        (:class:`~manetd.mission.waypoints.WaypointRoute`) and the start."""
+        route = WaypointRoute(self.waypoints, 0.0)
+        if self.finish_at == "goal":
+            return route.legs[:route.n_out]
+        return (*route.legs, (self.start[0], self.start[1]))
 
 
 @dataclass(frozen=True)

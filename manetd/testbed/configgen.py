@@ -97,7 +97,7 @@ def daemon_config(loaded: LoadedScenario, node: str, roster: dict[str, str], key
                                  "max_wheel_speed_mps": scn.body.drive.wheel_max_radps * r}},
         }
     if kind == "agent":
-        cfg["waypoints"] = [[float(x), float(y)] for x, y in scn.agent.route()]
+        cfg["waypoints"] = [[float(x), float(y)] for x, y in scn.agent.waypoints]
     return cfg
 
 

@@ -474,10 +474,10 @@ class TestbedRun:
     # -- the real-time loop -------------------------------------------------------------
     def agent_finished(self) -> bool:
         """The agent has passed every point of its route in order (true position
-        within ``finish_tolerance_m`` of each; the last one is its start again when
-        the scenario brings it back)."""
+        within ``finish_tolerance_m`` of each; the scenario's ``agent.finish_at``
+        says whether the route ends at the last waypoint or back at the start)."""
         assert self.world is not None
-        route = self.scn.agent.route()
+        route = self.scn.agent.finish_points()
         with self.world.lock:
             p = self.world.world.pose(self.agent)
         while self._route_index < len(route):
@@ -653,7 +653,7 @@ class TestbedRun:
         """Stop every process and return the metrics (the simulator's keys first)."""
         mission_s = max(0.0, self.mission_s)
         finished = self.agent_finished() if self.world is not None else False
-        route_len = len(self.scn.agent.route())
+        route_len = len(self.scn.agent.finish_points())
         exits = self.stop_processes()
         self.summary = self.logger_summary(self.work / "loss")
         s = self.summary or {}

@@ -44,7 +44,7 @@ def test_corridor_is_the_papers_setup() -> None:
     bent = (((inner[0] - 1.3) ** 2 + (inner[1] + 1.5) ** 2) ** 0.5
             + ((last[0] - inner[0]) ** 2 + (last[1] - inner[1]) ** 2) ** 0.5)
     assert 4 * scn.radio.r_max_m < bent < 5 * scn.radio.r_max_m
-    route = scn.agent.route()
+    route = scn.agent.finish_points()  # a testbed run of it ends back at the start
     assert route[-1] == scn.agent.start[:2] and route[len(scn.agent.waypoints) - 1] == last
     base = load_scenario(SCENARIOS / "corridor_baseline.yaml").scenario
     assert not base.support_robots_move and scn.support_robots_move
@@ -63,6 +63,21 @@ def test_unknown_key(write_scenario: Any, corridor_data: dict[str, Any]) -> None
     e = bad(write_scenario, corridor_data)
     assert e.key == "radio.r_maxx_m" and "unknown key" in e.problem
     assert "r_max_m" in e.fix
+
+
+def test_a_removed_key_is_refused_with_what_to_write_instead(
+        write_scenario: Any, corridor_data: dict[str, Any]) -> None:
+    corridor_data["agent"]["return_to_start"] = False
+    e = bad(write_scenario, corridor_data)
+    assert e.key == "agent.return_to_start" and "removed" in e.problem
+    assert "finish_at: goal" in e.fix and "always comes back" in e.fix
+
+
+def test_finish_at_goal_ends_a_testbed_route_at_the_last_waypoint(
+        write_scenario: Any, corridor_data: dict[str, Any]) -> None:
+    corridor_data["agent"]["finish_at"] = "goal"
+    scn = load_scenario(write_scenario(corridor_data)).scenario
+    assert scn.agent.finish_points() == scn.agent.waypoints
 
 
 def test_missing_field(write_scenario: Any, corridor_data: dict[str, Any]) -> None:

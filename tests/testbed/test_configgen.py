@@ -78,7 +78,9 @@ def test_every_node_config_validates(name: str, tmp_path: Path) -> None:
                 scn.body.drive.wheel_max_radps * r)
         if n == scn.agent.id:
             assert dc.node.kind == "agent"
-            assert dc.waypoints == tuple(scn.agent.route())
+            # the way out, as the simulator gives it: the Brain adds the way back
+            # itself (a route with the way back made it go out and back twice)
+            assert dc.waypoints == scn.agent.waypoints
         else:
             assert dc.waypoints == ()
 
