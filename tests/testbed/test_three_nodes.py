@@ -7,12 +7,14 @@ agent shows the routing daemon's own figures of its link to the robot (olsrd LQ,
 ETX; babeld rxcost, txcost, cost) beside the beacon quality and the distance. Each
 takes about 10-20 s.
 
-A routing daemon that exits at start fails the run with its binary and log named, and
-leaves nothing behind (the ``make_run`` fixture checks namespaces, pids and links)."""
+A routing daemon that exits at start fails the run with its binary and log named, an
+olsrd missing from PATH fails it naming olsrd and how to build it; either leaves
+nothing behind (the ``make_run`` fixture checks namespaces, pids and links)."""
 
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 import time
@@ -123,3 +125,20 @@ def test_olsrd_that_exits_at_start_fails_the_run_naming_it(make_run: Callable[..
     assert "install-sysdeps" in str(err.value) and time.monotonic() - t0 < 15.0
     assert run.close() == []  # as tools/testbed does on a failure; the fixture checks the rest
     assert run.routing and all(not p.alive for p in run.routing.values())
+
+
+def test_missing_olsrd_fails_the_run_naming_it_and_how_to_build_it(make_run: Callable[..., Any],
+                                                                  monkeypatch: pytest.MonkeyPatch) -> None:
+    from manetd.testbed import olsr
+
+    def without_olsrd(dirs: list[str]) -> list[str]:
+        return [d for d in dirs if d and not Path(d, "olsrd").exists()]
+
+    monkeypatch.setenv("PATH", ":".join(without_olsrd(os.environ["PATH"].split(":"))))
+    monkeypatch.setattr(olsr, "SEARCH_PATH", tuple(without_olsrd(list(olsr.SEARCH_PATH))))
+    run = make_run("testbed_three", daemon="olsrd")
+    with pytest.raises(netns.TestbedError, match=r"olsrd is not installed \(no olsrd on PATH") as err:
+        run.start()
+    assert "tools/install-sysdeps" in str(err.value) and "../shared/third_party/olsrd" in str(err.value)
+    assert not run.routing  # nothing started; the fixture checks namespaces, pids and links
+    assert run.close() == []
