@@ -8,7 +8,7 @@ STAMP  := $(VENV)/.installed
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
-	$(BIN)/pip install -q --disable-pip-version-check -e '.[dev,plot,sim]'
+	$(BIN)/pip install -q --disable-pip-version-check -e '.[dev,plot,sim,dask]'
 	touch $(STAMP)
 
 # System packages the namespace tests need (babeld, nftables, iproute2) and olsrd

@@ -9,6 +9,10 @@ scenario, an out-of-range ``--duration`` or ``--seed`` (named as the flag) or a 
 whose memory estimate (:mod:`manetd.sim.budget`) is above the machine's available
 memory prints an error naming the file, the key and what is wrong, and exits
 with status 2 without touching ``DIR``.
+
+``--seeds LIST [--jobs N | --scheduler ADDRESS]`` runs a sweep instead
+(:mod:`manetd.sim.sweep`): every seed its own run, ``DIR/seed-N/`` each, and the
+aggregate table (``DIR/sweep.md``, printed).
 """
 
 from __future__ import annotations
@@ -26,12 +30,40 @@ from manetd.yamlconf import ConfigError
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("scenario", help="scenario file (YAML), e.g. configs/scenarios/corridor.yaml")
-    parser.add_argument("--out", required=True, help="report directory (replaced if it exists)")
-    parser.add_argument("--seed", type=int, default=None, help="random seed (default: the scenario's)")
+    parser.add_argument("--out", required=True, help="report directory (replaced if it exists; "
+                        "with --seeds: holds seed-N/, sweep.json and sweep.md)")
+    seed = parser.add_mutually_exclusive_group()
+    seed.add_argument("--seed", type=int, default=None, help="random seed (default: the scenario's)")
+    seed.add_argument("--seeds", default=None, metavar="LIST",
+                      help="a sweep: every seed of LIST (1-20, 1,3,5 or 1-3,7), each its own run, "
+                           "then a table of every figure's median, min, max and targets met")
+    parser.add_argument("--jobs", type=int, default=None,
+                        help="with --seeds: parallel processes on this machine (default 1: here, "
+                             "one after the other)")
+    parser.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                        help="with --seeds: run each seed as one task of the Dask distributed "
+                             "scheduler at ADDRESS (tcp://HOST:8786; extra 'dask')")
+    parser.add_argument("--brain", action="append", default=[], metavar="KEY=VALUE",
+                        help="a manetd.mission.params.BrainParams field on top of the scenario's "
+                             "brain: (repeatable; VALUE as YAML), e.g. link_awareness=distance")
     parser.add_argument("--duration", type=float, default=None,
                         help="simulated time (s) instead of the scenario's duration_s")
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def parse_brain(items: list[str]) -> dict[str, Any]:
+    """``--brain KEY=VALUE`` items as a mapping (VALUE parsed as YAML: 3, 0.5, true,
+    distance). Raises ConfigError naming the item without ``=`` or with a bad value."""
+    from manetd.yamlconf import parse_yaml
+
+    out: dict[str, Any] = {}
+    for item in items:
+        key, eq, value = item.partition("=")
+        if not eq or not key.strip():
+            raise ConfigError("--brain", item, "is not KEY=VALUE", "e.g. --brain link_awareness=distance")
+        out[key.strip()] = parse_yaml(value, f"--brain {key.strip()}")
+    return out
 
 
 class ProgressBar:
@@ -124,8 +156,12 @@ def run(args: argparse.Namespace) -> int:
     from manetd.sim.runner import Simulation
     from manetd.sim.scenario import load_scenario, with_overrides
 
+    if args.seeds is None and (args.jobs is not None or args.scheduler is not None):
+        print("manetd sim: --jobs and --scheduler go with --seeds (a sweep)", file=sys.stderr)
+        return 2
     try:
-        loaded = with_overrides(load_scenario(args.scenario), args.duration, args.seed)
+        loaded = with_overrides(load_scenario(args.scenario), args.duration, args.seed,
+                                parse_brain(args.brain))
         scn = loaded.scenario
         problem = memory_problem(scn, loaded.world_map.walls.shape[0], available_memory_bytes())
         if problem is not None:
@@ -134,6 +170,8 @@ def run(args: argparse.Namespace) -> int:
     except ConfigError as exc:
         print(f"manetd sim: bad scenario: {exc}", file=sys.stderr)
         return 2
+    if args.seeds is not None:
+        return run_sweep(args, loaded)
     bar = None if args.quiet else ProgressBar(sys.stderr)
     if bar is not None:
         print(f"sim: {scn.name}, {len(scn.node_ids)} nodes, {scn.duration_s:g} s after "
@@ -151,3 +189,36 @@ def run(args: argparse.Namespace) -> int:
     print(f"report: {out}/ (metrics.json, trace.npz, telemetry.npz{loc}"
           f"{', plots' if not args.no_plots else ''})")
     return 0
+
+
+def run_sweep(args: argparse.Namespace, loaded: Any) -> int:
+    """``--seeds``: every seed its own run (:mod:`manetd.sim.sweep`), the table printed."""
+    from manetd.sim import sweep
+
+    try:
+        seeds = sweep.parse_seeds(args.seeds)
+        jobs = sweep.check_jobs(1 if args.jobs is None else args.jobs)
+        if args.scheduler is not None and args.jobs is not None:
+            raise ValueError("--jobs: with --scheduler the cluster's workers run the seeds")
+        runner = (sweep.dask_cluster(args.scheduler) if args.scheduler is not None
+                  else sweep.in_process if jobs == 1 else sweep.local_processes(jobs))
+        sweep.check_seeds(loaded, seeds)
+    except (ValueError, ConfigError) as exc:
+        print(f"manetd sim: {exc}", file=sys.stderr)
+        return 2
+    where = f"scheduler {args.scheduler}" if args.scheduler else f"{jobs} process{'es' * (jobs > 1)}"
+    if not args.quiet:
+        print(f"sweep: {loaded.scenario.name}, {len(seeds)} seeds on {where}", file=sys.stderr,
+              flush=True)
+    label = " ".join([loaded.scenario.name, *args.brain])
+    try:
+        outcome = sweep.sweep(loaded, seeds, Path(args.out), runner, plots=not args.no_plots,
+                              progress=None if args.quiet else sys.stderr, label=label)
+    except OSError as exc:
+        print(f"manetd sim: cannot write the sweep to {args.out}: {exc}", file=sys.stderr)
+        return 1
+    print(outcome.text)
+    print(f"sweep: {len(seeds)} seeds in {outcome.wall_time_s:.0f} s; reports in {args.out}/seed-N/, "
+          f"table in {args.out}/sweep.md")
+    return 1 if outcome.failed else 0
+

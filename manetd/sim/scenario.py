@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, ClassVar, Literal
@@ -358,18 +359,31 @@ def parse_scenario(data: Any, source: str, base_dir: Path) -> LoadedScenario:
                               "give a map file relative to the scenario file") from exc
         raise
     check_geometry(scn, wmap, source)
+    return LoadedScenario(scn, wmap, checked_brain_params(scn, source), source, loc_params(scn, source))
+
+
+def checked_brain_params(scn: Scenario, source: str) -> Any:
+    """:func:`brain_params`, and the laser's obstacle range checked against them."""
     params = brain_params(scn, source)
     problem = obstacle_range_problem(scn.laser.obstacle_range_m, params.wall_threshold_m)
     if problem is not None:
         raise ConfigError(source, "laser.obstacle_range_m", problem,
                           "set it to at least brain.wall_threshold_m")
-    return LoadedScenario(scn, wmap, params, source, loc_params(scn, source))
+    return params
 
 
 def with_overrides(loaded: LoadedScenario, duration_s: float | None = None,
-                   seed: int | None = None) -> LoadedScenario:
-    """``loaded`` with ``manetd sim``'s ``--duration`` and ``--seed``: the same bounds
-    and checks as the file's ``duration_s`` and ``seed``; errors name the flag."""
+                   seed: int | None = None, brain: Mapping[str, Any] | None = None) -> LoadedScenario:
+    """``loaded`` with ``manetd sim``'s ``--duration``, ``--seed`` and ``--brain``
+    (``BrainParams`` fields on top of the file's ``brain:``): the same bounds and checks
+    as the file's keys; errors name the flag."""
+    if brain:
+        scn = dataclasses.replace(loaded.scenario, brain={**loaded.scenario.brain, **brain})
+        try:
+            params = checked_brain_params(scn, loaded.source)
+        except ConfigError as exc:
+            raise ConfigError(loaded.source, f"--brain {exc.key}", exc.problem, exc.fix) from exc
+        loaded = dataclasses.replace(loaded, scenario=scn, brain_params=params)
     scn = loaded.scenario
     src = loaded.source
     if seed is not None:
