@@ -51,6 +51,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Literal
 
+from manetd.control.guard import BlindGuard
 from manetd.control.unicycle import DriveGeometry
 from manetd.hw.khepera import KheperaConfig
 from manetd.hw.obstacles import OBSTACLE_RANGE_M, obstacle_range_problem
@@ -211,12 +212,13 @@ class BeaconSection:
 
 
 @dataclass(frozen=True)
-class ControlSection:
+class ControlSection(BlindGuard):
     """The fixed-rate control loop.
 
     ``rate_hz``: control rate (Hz). Without a laser scan newer than
     ``laser_stale_s`` (s) the robot does not drive blind: ``blind: stop`` halts it,
-    ``blind: creep`` caps its point speed at ``creep_speed_mps`` (m/s).
+    ``blind: creep`` caps its point speed at ``creep_speed_mps`` (m/s)
+    (:class:`manetd.control.guard.BlindGuard`, as the simulator's).
     ``finish_wait_s``: see :class:`manetd.ticker.Ticker` (``finish_s``).
     ``max_obstacles`` and ``obstacle_range_m`` (m): the Brain gets at most that many
     obstacles, from laser returns closer than that
@@ -225,9 +227,6 @@ class ControlSection:
     """
 
     rate_hz: float = field(default=20.0, metadata={"gt": 0.0, "le": 200.0, "unit": "Hz"})
-    laser_stale_s: float = field(default=0.5, metadata={"gt": 0.0, "unit": "s"})
-    blind: Literal["stop", "creep"] = "stop"
-    creep_speed_mps: float = field(default=0.02, metadata={"ge": 0.0, "le": 0.1, "unit": "m/s"})
     max_obstacles: int = field(default=16, metadata={"gt": 0})
     obstacle_range_m: float = field(default=OBSTACLE_RANGE_M, metadata={"gt": 0.0, "le": 30.0, "unit": "m"})
     finish_wait_s: float = field(

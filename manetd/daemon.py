@@ -12,7 +12,9 @@ Each control tick (default 20 Hz, on deadlines from ``loop.time()``, see
 view and the drained inbox go into ``Brain.step(loop.time())``; its point
 velocity becomes wheel speeds (m/s) for the wheels, its outbox goes to the link;
 a healthy tick sends ``WATCHDOG=1``. Without a fresh laser scan the robot does
-not drive blind (``control.blind``: stop, or creep at ``creep_speed_mps``).
+not drive blind (``control.blind``: stop, or creep at ``creep_speed_mps``), and a
+velocity that is not finite becomes zero (:func:`manetd.control.guard.guard_velocity`,
+which the simulator applies too).
 
 The pose the Brain is given is handed back to the wheels (``Wheels.remember``),
 which keep it across a restart of the daemon (:mod:`manetd.hw.posestate`); a
@@ -39,6 +41,7 @@ from dataclasses import dataclass
 from typing import Any, Protocol
 
 from manetd.config import DaemonConfig
+from manetd.control.guard import guard_velocity, laser_state
 from manetd.control.unicycle import point_velocity_to_wheels
 from manetd.geometry import FloatArray, Obstacle, Pose
 from manetd.linktable import neighbour_links
@@ -418,18 +421,12 @@ class Daemon:
         p = self.parts
         cfg = self.cfg
         scan: LaserScan | None = None
-        fresh = False
         if p.laser is not None:
-            scan = p.laser.latest()
-            if scan is None or "laser" in self.task_failures:
-                self.laser_state = "missing"
+            scan = None if "laser" in self.task_failures else p.laser.latest()
+            self.laser_state = laser_state(now_s, None if scan is None else scan.stamp_s,
+                                           cfg.control.laser_stale_s)
+            if self.laser_state != "fresh":
                 scan = None
-            elif now_s - scan.stamp_s > cfg.control.laser_stale_s:
-                self.laser_state = "stale"
-                scan = None
-            else:
-                fresh = True
-                self.laser_state = "fresh"
         if p.wheels is not None:
             self.pose = p.wheels.pose()
             if p.localizer is not None:
@@ -456,19 +453,10 @@ class Daemon:
                 log.warning("send to %s failed: %s", item.dest, exc)
         if p.wheels is None:
             return
-        vx, vy = out.vx_mps, out.vy_mps
-        if not (math.isfinite(vx) and math.isfinite(vy)):
+        vx, vy, non_finite, _ = guard_velocity(out.vx_mps, out.vy_mps,
+                                               p.laser is None or scan is not None, cfg.control)
+        if non_finite:
             self.errors["non_finite_velocity"] += 1
-            vx = vy = 0.0
-        if p.laser is not None and not fresh:
-            if cfg.control.blind == "stop":
-                vx = vy = 0.0
-            else:
-                speed = math.hypot(vx, vy)
-                cap = cfg.control.creep_speed_mps
-                if speed > cap:
-                    k = cap / speed
-                    vx, vy = vx * k, vy * k
         left_radps, right_radps = point_velocity_to_wheels(vx, vy, pose.theta_rad, cfg.drive)
         r = cfg.drive.wheel_radius_m
         left, right = left_radps * r, right_radps * r

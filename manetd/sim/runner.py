@@ -15,9 +15,12 @@ A thin loop; every tick of ``tick_s`` (s):
    figures (``link_obs``: LQ, NLQ, ETX of its link entries with the ``etx`` metric,
    read every ``LINK_POLL_S`` as the daemon polls olsrd's jsoninfo; none with
    ``hop_count``), exactly as the daemon feeds it; its outbox goes on the air;
-5. the point velocity becomes wheel speeds through
-   :func:`manetd.control.unicycle.point_velocity_to_wheels` (as on a robot) and
-   the world moves; nodes that are not mobile ignore the command.
+5. the point velocity passes the daemon's guard
+   (:func:`manetd.control.guard.guard_velocity`: zero if not finite; a node whose
+   latest scan is older than the scenario's ``control.laser_stale_s`` is blind, gets
+   no obstacles and stops or creeps as ``control.blind`` says), becomes wheel speeds
+   through :func:`manetd.control.unicycle.point_velocity_to_wheels` (as on a robot)
+   and the world moves; nodes that are not mobile ignore the command.
 
 Before t = 0 the routing model runs alone for ``warmup_s`` (daemons already up).
 
@@ -48,6 +51,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from manetd.control.guard import guard_velocity, laser_state
 from manetd.control.unicycle import point_velocity_to_wheels
 from manetd.geometry import Obstacle, Pose
 from manetd.loc.params import LocParams
@@ -228,6 +232,8 @@ class Simulation:
         self._cast_reach_m = (None if self.localizers
                               else self._obstacle_range_m + 10.0 * scn.laser.noise_m + 1e-3)
         self._next_scan = [0.0 for _ in self.ids]
+        self._scan_s: list[float | None] = [None for _ in self.ids]
+        """When each node's latest scan was taken (s; None: none yet)."""
         self.trace = Trace(self.ids, self.kinds)
         self._next_trace_s = 0.0
         self._next_loc_track_s = 0.0
@@ -286,6 +292,8 @@ class Simulation:
         laser_period = scn.laser.period_s
         routes = self.routing
         bus = self.bus
+        guard = scn.control
+        sensing = self._sensing
         due = [i for i in self._scanners if now + 1e-9 >= self._next_scan[i]]
         if due:
             ta = clock()
@@ -308,6 +316,7 @@ class Simulation:
                                            [poses[i] for i in due], now)
             for k, i in enumerate(due):
                 self._next_scan[i] = now + laser_period
+                self._scan_s[i] = now
                 self._obstacles[i] = found[k]
             st["obstacles"] += clock() - ta
         if now + 1e-9 >= self._next_link_poll_s:
@@ -322,9 +331,11 @@ class Simulation:
                 if self._mobile[i] and now - self._last_command_s[i] >= STOP_AFTER_KILL_S - 1e-9:
                     world.set_wheels(nid, 0.0, 0.0)
                 continue
+            # as the daemon: a blind node gets no obstacles and does not drive blind
+            sees = not sensing[i] or laser_state(now, self._scan_s[i], guard.laser_stale_s) == "fresh"
             ta = clock()
             out = ctl.step(now, BrainInputs(pose, routes.route_view(nid), bus.take(i),
-                                            self._obstacles[i], self._link_obs[i]))
+                                            self._obstacles[i] if sees else (), self._link_obs[i]))
             tb = clock()
             st["brain"] += tb - ta
             bus.send(i, out.outbox)
@@ -332,7 +343,8 @@ class Simulation:
             self.on_path[i] = out.on_path
             self.acc.help_requests[nid] = out.help_requests_sent
             if self._mobile[i]:
-                left, right = point_velocity_to_wheels(out.vx_mps, out.vy_mps, pose.theta_rad, drive)
+                vx, vy, _, _ = guard_velocity(out.vx_mps, out.vy_mps, sees, guard)
+                left, right = point_velocity_to_wheels(vx, vy, pose.theta_rad, drive)
                 world.set_wheels(nid, left, right)
                 self._last_command_s[i] = now
             st["traffic"] += clock() - tb

@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, ClassVar, Literal
 
+from manetd.control.guard import BlindGuard
 from manetd.geometry import Pose
 from manetd.hw.obstacles import OBSTACLE_RANGE_M, URG_MAX_RANGE_M, obstacle_range_problem
 from manetd.loc.params import LocParams
@@ -196,6 +197,10 @@ class Scenario:
     routing: RoutingTimers = field(default_factory=RoutingTimers)
     traffic: TrafficSpec = field(default_factory=TrafficSpec)
     laser: LaserSpec = field(default_factory=LaserSpec)
+    control: BlindGuard = field(default_factory=BlindGuard)
+    """Without a scan newer than ``laser_stale_s`` a node does not drive blind, as the
+    daemon's ``control:`` (:mod:`manetd.control.guard`; with the default 0.5 s and a
+    scan every 0.1 s it never is)."""
     odometry: OdometrySpec = field(default_factory=OdometrySpec)
     body: BodyGeometry = field(default_factory=BodyGeometry)
     brain: dict[str, Any] = field(default_factory=dict)

@@ -6,8 +6,8 @@ and the agent with the fake URG and fake Khepera III the world serves on ptys.
 Routes come from the kernel table the run's routing daemon writes on ``mesh0``
 (:meth:`manetd.testbed.routingd.RoutingDaemons.mesh_section`: olsrd's ``RtProto``
 and ``RtTable`` and jsoninfo, or babeld's protocol 42 and local socket); drive
-geometry, speeds and the Brain's parameters are the scenario's, so the daemons
-decide as the simulator's Brains do.
+geometry, speeds, the blind guard (``control``) and the Brain's parameters are the
+scenario's, so the daemons decide as the simulator's Brains do.
 """
 
 from __future__ import annotations
@@ -78,7 +78,7 @@ def daemon_config(loaded: LoadedScenario, node: str, roster: dict[str, str], key
                     {"routing": {"source": "netlink", "daemon": "babeld", "protocol": BABEL_PROTO},
                      "link_quality": {"source": "none"}})},
         "beacons": {"port": BEACON_PORT, "key_file": str(key_file)},
-        "control": {"rate_hz": control_rate_hz},
+        "control": {"rate_hz": control_rate_hz, **asdict(scn.control)},  # the blind guard
         "drive": drive,
         "status": {"socket": str(status_socket)},
         "brain": brain_section(loaded),

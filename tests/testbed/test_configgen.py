@@ -63,6 +63,8 @@ def test_every_node_config_validates(name: str, tmp_path: Path) -> None:
         assert dc.brain.r_max_m == scn.radio.r_max_m
         assert dc.brain.v_max_mps == scn.speed_mps
         assert dc.drive == scn.body.drive
+        assert (dc.control.laser_stale_s, dc.control.blind, dc.control.creep_speed_mps) == (
+            scn.control.laser_stale_s, scn.control.blind, scn.control.creep_speed_mps)
         assert (dc.initial_pose.x_m, dc.initial_pose.y_m) == (p.x_m, p.y_m)
         if n == scn.base.id:
             assert dc.node.kind == "base" and not dc.mobile
