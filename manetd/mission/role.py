@@ -28,3 +28,11 @@ class Role(enum.IntEnum):
     """Agent with a route to the base whose link to its predecessor is stretched to
     ``hold_fraction * r_max_m``: stopped until the chain closes up or a relay is ready
     in between (then it goes on and the link hands over to the relay)."""
+
+
+ROLES_BY_KIND: dict[str, tuple[Role, ...]] = {
+    "base": (Role.BASE,),
+    "robot": (Role.ON_PATH, Role.LOST_PREDECESSOR, Role.HELPER, Role.OFF_PATH),
+    "agent": (Role.AGENT, Role.AGENT_WAITING, Role.AGENT_HALTED, Role.AGENT_RETURNING),
+}
+"""The roles a node of each kind (``base``, ``robot``, ``agent``) can take."""

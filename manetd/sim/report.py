@@ -22,7 +22,7 @@ import numpy.typing as npt
 
 from manetd.geometry import FloatArray
 from manetd.sim.localization import TRACK_COLUMNS
-from manetd.sim.plots import write_localization_plot, write_plots
+from manetd.sim.plots import LinkRanges, write_localization_plot, write_plots
 from manetd.sim.runner import Simulation
 from manetd.sim.trace import Trace
 
@@ -63,17 +63,19 @@ def write_report(sim: Simulation, metrics: dict[str, Any], out: Path, plots: boo
 
     return write_report_dir(out, metrics, sim.trace, telemetry, sim.world.walls,
                             tel.lost_per_second(sim.tick * sim.scenario.tick_s), sim.scenario.name,
-                            plots=plots, extra=extra)
+                            plots=plots, extra=extra, ranges=LinkRanges.of(sim.loaded.brain_params))
 
 
 def write_report_dir(out: Path, metrics: dict[str, Any], trace: Trace,
                      telemetry: Mapping[str, npt.NDArray[Any]], walls: FloatArray,
                      lost_per_s: npt.NDArray[np.int64], title: str, plots: bool = True,
-                     extra: Callable[[Path], None] | None = None) -> Path:
+                     extra: Callable[[Path], None] | None = None,
+                     ranges: LinkRanges | None = None) -> Path:
     """Write a report into ``out`` from its parts (a simulated run or a testbed run):
     ``metrics.json``, ``trace.npz``, ``telemetry.npz`` (the arrays of ``telemetry``),
-    the plots from the trace, ``walls`` and the packets lost per second; ``extra(dir)``
-    adds files before the directory is renamed into place."""
+    the plots from the trace, ``walls`` and the packets lost per second (``ranges``:
+    the ``r_max`` and hold lengths the plots draw); ``extra(dir)`` adds files before
+    the directory is renamed into place."""
     out = Path(out)
     parent = out.resolve().parent
     parent.mkdir(parents=True, exist_ok=True)
@@ -87,7 +89,7 @@ def write_report_dir(out: Path, metrics: dict[str, Any], trace: Trace,
         trace.save(tmp / "trace.npz")
         np.savez_compressed(tmp / "telemetry.npz", **telemetry)  # type: ignore[arg-type]
         if plots:
-            write_plots(tmp, trace.arrays(), walls, lost_per_s, title)
+            write_plots(tmp, trace.arrays(), walls, lost_per_s, title, ranges=ranges)
         if extra is not None:
             extra(tmp)
         old = None

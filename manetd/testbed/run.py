@@ -713,6 +713,7 @@ class TestbedRun:
     def write_report(self, metrics: dict[str, Any], out: Path, plots: bool = True) -> Path:
         """The simulator's report (metrics, trace, telemetry, plots) plus ``loss/`` (the
         logger's report) and ``logs/`` (every process's log and the configurations)."""
+        from manetd.sim.plots import LinkRanges
         from manetd.sim.report import write_report_dir
 
         lost, tel = self.lost_per_second()
@@ -724,7 +725,8 @@ class TestbedRun:
             self.copy_logs(d / "logs")
 
         return write_report_dir(out, metrics, self.trace, tel, self.world.world.walls, lost,
-                                f"{self.scn.name} (testbed)", plots=plots, extra=extra)
+                                f"{self.scn.name} (testbed)", plots=plots, extra=extra,
+                                ranges=LinkRanges.of(self.loaded.brain_params))
 
     def copy_logs(self, dest: Path) -> Path:
         """Logs and generated configurations into ``dest``."""
