@@ -22,10 +22,11 @@ pyplot state, so a test can inspect its artists); :func:`write_plots` saves them
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 import numpy.typing as npt
@@ -119,10 +120,22 @@ def route_link_lengths(tr: Mapping[str, npt.NDArray[Any]]) -> FloatArray:
     return out
 
 
-def _figure(width_in: float, height_in: float) -> Any:
+def scale_bar_m(r_max_m: float, view_m: float) -> float:
+    """Length (m) of the trajectories' scale bar: ``r_max_m`` when it takes at most 60 %
+    of the view's width ``view_m``, else the longest 1, 2 or 5 times a power of ten
+    that takes at most a quarter of it."""
+    if r_max_m <= 0.6 * view_m:
+        return r_max_m
+    limit = 0.25 * view_m
+    p = 10.0 ** math.floor(math.log10(limit))
+    return max(m * p for m in (1.0, 2.0, 5.0) if m * p <= limit)
+
+
+def _figure(width_in: float, height_in: float,
+            layout: Literal["constrained"] | None = None) -> Any:
     from matplotlib.figure import Figure
 
-    return Figure(figsize=(width_in, height_in), dpi=DPI)
+    return Figure(figsize=(width_in, height_in), dpi=DPI, layout=layout)
 
 
 def trajectories_figure(tr: Mapping[str, npt.NDArray[Any]], walls: FloatArray, title: str,
@@ -154,7 +167,7 @@ def trajectories_figure(tr: Mapping[str, npt.NDArray[Any]], walls: FloatArray, t
         lo[1], hi[1] = lo[1] - grow / 2, hi[1] + grow / 2
     else:
         lo[0], hi[0] = lo[0] + grow * plot_w_in / plot_h_in / 2, hi[0] - grow * plot_w_in / plot_h_in / 2
-    fig = _figure(plot_w_in + 3.0, plot_h_in + 1.3)
+    fig = _figure(plot_w_in + 3.0, plot_h_in + 1.3, layout="constrained")
     ax = fig.subplots()
     for w in walls:
         ax.plot([w[0], w[2]], [w[1], w[3]], color="black", lw=1.5)
@@ -188,9 +201,12 @@ def trajectories_figure(tr: Mapping[str, npt.NDArray[Any]], walls: FloatArray, t
                             fill=False, ls="--", lw=0.8, color=BASE_COLOUR, alpha=0.6,
                             label=f"r_max = {ranges.r_max_m:g} m round the base"))
         handles.append(ax.patches[-1])
-        ax.add_artist(AnchoredSizeBar(ax.transData, ranges.r_max_m, f"r_max {ranges.r_max_m:g} m",
-                                      "lower right", frameon=False, size_vertical=0.0,
-                                      pad=0.6, borderpad=0.8, fontproperties={"size": 8}))
+        bar_m = scale_bar_m(ranges.r_max_m, float(hi[0] - lo[0]))
+        text = (f"r_max {bar_m:g} m" if bar_m == ranges.r_max_m
+                else f"{bar_m:g} m (r_max {ranges.r_max_m:g} m)")
+        ax.add_artist(AnchoredSizeBar(ax.transData, bar_m, text, "lower right", frameon=False,
+                                      size_vertical=0.0, pad=0.6, borderpad=0.8,
+                                      fontproperties={"size": 8}))
     ax.set_xlim(lo[0], hi[0])
     ax.set_ylim(lo[1], hi[1])
     ax.set_aspect("equal", adjustable="box")
@@ -367,7 +383,13 @@ def write_localization_plot(out_dir: Path, tracks: Mapping[str, FloatArray], wal
     return _save(fig, out_dir / LOCALIZATION_PLOT)
 
 
+def lay_out(fig: Any) -> None:
+    """Place the axes of a figure the ``*_figure`` functions built (as saved)."""
+    if fig.get_layout_engine() is None:
+        fig.tight_layout()
+
+
 def _save(fig: Any, path: Path) -> Path:
-    fig.tight_layout()
-    fig.savefig(path, dpi=DPI)
+    lay_out(fig)
+    fig.savefig(path, dpi=DPI, bbox_inches="tight")  # legends beside an axes stay whole
     return path

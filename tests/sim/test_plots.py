@@ -18,8 +18,10 @@ from manetd.sim.plots import (
     AGENT_COLOUR,
     LinkRanges,
     distance_hops_figure,
+    lay_out,
     roles_figure,
     route_link_lengths,
+    scale_bar_m,
     spans,
     trajectories_figure,
 )
@@ -46,7 +48,7 @@ def _draw(fig: Any) -> Any:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
     canvas = FigureCanvasAgg(fig)
-    fig.tight_layout()
+    lay_out(fig)
     canvas.draw()
     return canvas.get_renderer()
 
@@ -170,3 +172,9 @@ def test_spans_end_at_the_next_sample() -> None:
     t = np.arange(6, dtype=float)
     assert spans(np.array([0, 1, 1, 0, 0, 1], dtype=bool), t) == [(1.0, 3.0), (5.0, 5.0)]
     assert spans(np.zeros(0, dtype=bool), t[:0]) == []
+
+
+def test_the_scale_bar_is_r_max_when_it_fits_else_a_round_length_that_does() -> None:
+    assert scale_bar_m(25.0, 85.0) == 25.0
+    assert scale_bar_m(25.0, 8.0) == 2.0  # an 8 s run: 25 m would leave the view
+    assert scale_bar_m(28.0, 30.0) == 5.0
