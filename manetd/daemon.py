@@ -196,6 +196,12 @@ class Localizer(Protocol):
     def snapshot(self) -> Mapping[str, Any]: ...
 
 
+class TickRecorder(Part, Protocol):
+    """Records the daemon's state after every tick; never raises, never blocks."""
+
+    def sample(self, daemon: Any, now_s: float) -> None: ...
+
+
 ObstacleFn = Callable[[LaserScan, Pose], Sequence[Obstacle]]
 
 
@@ -204,7 +210,8 @@ class Parts:
     """The parts one daemon joins. ``wheels``/``laser`` are None on a node without
     them (the base). ``obstacles`` turns a scan into world-frame obstacles;
     ``localizer`` (optional) corrects the odometry pose with the scans; ``links``
-    (optional) polls the routing daemon's and the radio's link figures."""
+    (optional) polls the routing daemon's and the radio's link figures; ``recorder``
+    (optional, :class:`manetd.recording.recorder.Recorder`) records every tick."""
 
     decider: Decider
     routes: Routes
@@ -214,6 +221,7 @@ class Parts:
     obstacles: ObstacleFn | None = None
     localizer: Localizer | None = None
     links: LinkFigures | None = None
+    recorder: TickRecorder | None = None
 
 
 # ----------------------------------------------------------------------------- daemon
@@ -282,7 +290,7 @@ class Daemon:
         p = self.parts
         order: list[tuple[str, Part | None]] = [
             ("wheels", p.wheels), ("laser", p.laser), ("routes", p.routes), ("link", p.link),
-            ("links", p.links)]
+            ("links", p.links), ("recording", p.recorder)]
         try:
             for name, part in order:
                 if part is None:
@@ -405,10 +413,17 @@ class Daemon:
                 with contextlib.suppress(Exception):
                     async with asyncio.timeout(ticker.period_s):
                         await self._stop_wheels()
+            if self.parts.recorder is not None:
+                self.parts.recorder.sample(self, now)
             if self.healthy:
                 self._watchdog(now)
             self._status_notify(now)
             self.ticks_done += 1
+
+    @property
+    def route_view(self) -> RouteView:
+        """The routing view the latest tick used."""
+        return self._route_view
 
     def _parts_alive(self) -> bool:
         essential = ["wheels", "routes", "link"]
@@ -511,7 +526,8 @@ class Daemon:
             driving = "creeping" if self.laser_state != "fresh" and p.laser is not None else "driving"
         parts_state: dict[str, Any] = {}
         for name, part in (("wheels", p.wheels), ("laser", p.laser), ("routes", p.routes),
-                           ("link", p.link), ("localizer", p.localizer), ("links", p.links)):
+                           ("link", p.link), ("localizer", p.localizer), ("links", p.links),
+                           ("recording", p.recorder)):
             if part is not None:
                 try:
                     parts_state[name] = dict(part.snapshot())

@@ -257,6 +257,7 @@ class DaemonRehearsal:
             self.key_path.chmod(0o600)
             self.status_path = self.dir / "status.sock"
             self.state_path = self.dir / "pose-state.json"
+            self.recording_dir = self.dir / "recordings"
             self.port = free_udp_port(DAEMON_ADDRESS)
             self.config = self._config(overrides or {}, with_laser)
             ip = self.config["initial_pose"]
@@ -293,6 +294,7 @@ class DaemonRehearsal:
             "hardware": {"laser": laser, "base": {"backend": "khepera3",
                                                   "state_file": str(self.state_path)}},
             "status": {"socket": str(self.status_path)},
+            "recording": {"dir": str(self.recording_dir)},
             "initial_pose": {"x_m": 2.0, "y_m": 0.5, "theta_rad": 0.0},
         }
         for k, v in overrides.items():

@@ -37,7 +37,7 @@ import numpy as np
 
 from manetd.config import DaemonConfig
 from manetd.daemon import Decision, LaserScan, Parts
-from manetd.geometry import Obstacle, Pose, wrap_angle
+from manetd.geometry import FloatArray, Obstacle, Pose, wrap_angle
 from manetd.hw.khepera import MOTOR_MAX_SPEED_MPS, KheperaConfig, KheperaDriver
 from manetd.hw.posestate import (
     BOOT_ID_PATH,
@@ -431,6 +431,10 @@ class EkfLocalizer:
                 self.refused += 1
         return self.ekf.pose
 
+    def covariance(self) -> FloatArray:
+        """The EKF's covariance of (x_m, y_m, theta_rad) (m^2, m rad, rad^2)."""
+        return self.ekf.covariance
+
     def snapshot(self) -> Mapping[str, Any]:
         return {"mode": "ekf", "updates": self.updates, "refused_scans": self.refused,
                 "health": self.ekf.health().as_dict()}
@@ -497,8 +501,14 @@ def build_parts(cfg: DaemonConfig) -> Parts:
     if cfg.localization.mode == "ekf":
         localizer = EkfLocalizer(cfg.localization.map, Pose(ip.x_m, ip.y_m, ip.theta_rad),
                                  cfg.localization.ekf)
+    recorder = None
+    if cfg.recording.enabled:
+        from manetd.recording.recorder import Recorder
+
+        recorder = Recorder(cfg)
     return Parts(decider=BrainDecider(cfg), routes=routes, link=link, wheels=wheels, laser=laser,
-                 obstacles=obstacles, localizer=localizer, links=link_figures(cfg, by_address))
+                 obstacles=obstacles, localizer=localizer, links=link_figures(cfg, by_address),
+                 recorder=recorder)
 
 
 def link_figures(cfg: DaemonConfig, by_address: Mapping[str, NodeId]) -> LinkReader | None:

@@ -56,7 +56,8 @@ def daemon_config(loaded: LoadedScenario, node: str, roster: dict[str, str], key
                   status_socket: Path, urg_port: str | None, khepera_port: str | None,
                   start: tuple[float, float, float], control_rate_hz: float = 20.0,
                   state_file: Path | None = None,
-                  mesh_routing: Mapping[str, Any] | None = None) -> dict[str, Any]:
+                  mesh_routing: Mapping[str, Any] | None = None,
+                  recording_dir: Path | None = None) -> dict[str, Any]:
     """The ``manetd run`` configuration of ``node`` (a dict ready for YAML).
 
     ``roster``: node id -> mesh address; ``urg_port`` / ``khepera_port``: the fakes'
@@ -64,7 +65,8 @@ def daemon_config(loaded: LoadedScenario, node: str, roster: dict[str, str], key
     ``state_file``: where the daemon keeps its pose across restarts (None: not kept);
     ``mesh_routing``: the ``routing`` and ``link_quality`` sections of ``mesh`` for the
     run's routing daemon (None: babeld's routes, no link figures; the emulated links
-    are not wireless, so never signal levels).
+    are not wireless, so never signal levels); ``recording_dir``: where the daemon
+    records its state (None: it does not record).
     """
     scn = loaded.scenario
     kind = node_kind(loaded, node)
@@ -84,6 +86,7 @@ def daemon_config(loaded: LoadedScenario, node: str, roster: dict[str, str], key
         "brain": brain_section(loaded),
         "initial_pose": {"x_m": start[0], "y_m": start[1], "theta_rad": start[2]},
         "localization": {"mode": "odometry"},
+        "recording": {"dir": str(recording_dir)} if recording_dir is not None else {"enabled": False},
     }
     if kind == "base" or urg_port is None or khepera_port is None:
         cfg["hardware"] = {"laser": {"backend": "none"}, "base": {"backend": "none"}}

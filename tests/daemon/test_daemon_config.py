@@ -138,6 +138,14 @@ BROKEN = [
     ("robot.yaml", "control.obstacle_range_m", 0.4, "control.obstacle_range_m",
      "shorter than brain.wall_threshold_m"),
     ("robot.yaml", "control.obstacle_range_m", 0.0, "control.obstacle_range_m", "must be > 0"),
+    ("robot.yaml", "recording.flush_interval_s", 2.0, "recording.flush_interval_s", "must be <= 1"),
+    ("robot.yaml", "recording.max_file_bytes", 1000, "recording.max_file_bytes", "must be >= 65536"),
+    ("robot.yaml", "recording.max_file_bytes", 1 << 32, "recording.max_file_bytes",
+     "more than max_total_bytes"),
+    ("robot.yaml", "recording.dir", "", "recording.dir", "is empty with enabled: true"),
+    ("robot.yaml", "recording.enabled", "yes please", "recording.enabled", "expected"),
+    ("robot.yaml", "recording.min_free_bytes", -1, "recording.min_free_bytes", "must be >= 0"),
+    ("robot.yaml", "recording.directory", "/tmp", "recording.directory", "unknown key"),
 ]
 
 

@@ -53,7 +53,13 @@ def test_unit_is_notify_watchdog_restart_and_hardened() -> None:
     assert one["CapabilityBoundingSet"] == "" and one["AmbientCapabilities"] == ""
     assert one["NoNewPrivileges"] == "yes" and one["ProtectSystem"] == "strict"
     assert one["RuntimeDirectory"] == "manetd"
-    assert "StateDirectory" not in svc  # beacons keep nothing across restarts
+    # the recordings live in the StateDirectory (kept across restarts and reboots)
+    from manetd.config import DEFAULT_RECORDING_DIR, load_config
+
+    assert Path(DEFAULT_RECORDING_DIR).parent == Path("/var/lib") / one["StateDirectory"]
+    for name in ("robot", "agent", "base"):
+        cfg = load_config(Path(__file__).resolve().parents[2] / "configs" / f"{name}.yaml")
+        assert cfg.recording.enabled and cfg.recording.dir == DEFAULT_RECORDING_DIR, name
     assert one["SupplementaryGroups"] == "dialout"
     assert set(one["RestrictAddressFamilies"].split()) == {"AF_UNIX", "AF_INET", "AF_INET6", "AF_NETLINK"}
     assert one["DevicePolicy"] == "closed"
