@@ -11,7 +11,9 @@ Each control tick (default 20 Hz, on deadlines from ``loop.time()``, see
 :mod:`manetd.ticker`): latest pose, obstacles of the latest fresh scan, the route
 view and the drained inbox go into ``Brain.step(loop.time())``; its point
 velocity becomes wheel speeds (m/s) for the wheels, its outbox goes to the link;
-a healthy tick sends ``WATCHDOG=1``. Without a fresh laser scan the robot does
+a healthy tick sends ``WATCHDOG=1``; what changed (role, path, neighbours, routes,
+help, laser, drive) is logged by :class:`manetd.daemon_story.Story`, once per change
+and rate-limited. Without a fresh laser scan the robot does
 not drive blind (``control.blind``: stop, or creep at ``creep_speed_mps``), and a
 velocity that is not finite becomes zero (:func:`manetd.control.guard.guard_velocity`,
 which the simulator applies too).
@@ -43,6 +45,7 @@ from typing import Any, Protocol
 from manetd.config import DaemonConfig
 from manetd.control.guard import guard_velocity, laser_state
 from manetd.control.unicycle import point_velocity_to_wheels
+from manetd.daemon_story import Story
 from manetd.geometry import FloatArray, Obstacle, Pose
 from manetd.linktable import neighbour_links
 from manetd.mission.linkquality import NO_LINK_OBS, LinkObservation
@@ -277,6 +280,7 @@ class Daemon:
         self._last_status_s = -math.inf
         self._route_view = RouteView()
         self._closer: asyncio.Future[None] | None = None
+        self.story = Story(config.node.id, config.team.base, config.team.agent, log)
 
     # -- life cycle ------------------------------------------------------------------
 
@@ -417,6 +421,9 @@ class Daemon:
                 self.parts.recorder.sample(self, now)
             if self.healthy:
                 self._watchdog(now)
+            self.story.observe(now, self.last, self._route_view,
+                               None if self.parts.laser is None else self.laser_state,
+                               None if self.parts.wheels is None else self.parts.wheels.healthy())
             self._status_notify(now)
             self.ticks_done += 1
 

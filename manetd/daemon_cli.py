@@ -24,14 +24,23 @@ log = logging.getLogger("manetd")
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--config", "-c", required=True, metavar="FILE", help="robot configuration (YAML)")
     parser.add_argument("--log-level", default="info", choices=["debug", "info", "warning", "error"],
-                        help="log level (default: info)")
+                        help="log level of manetd's own messages (default: info: role, path, "
+                             "neighbour, route and help changes, the laser and drive connecting)")
+    parser.add_argument("--log-libs", action="store_true",
+                        help="give the libraries' loggers (pyroute2, asyncio, ...) --log-level "
+                             "too; without it they log warnings and errors only")
 
 
-def _setup_logging(level: str) -> None:
+def setup_logging(level: str, libs: bool = False) -> None:
+    """Log to stderr: the ``manetd`` loggers at ``level``, every other logger (the
+    libraries') at WARNING or above unless ``libs``."""
     # under systemd (JOURNAL_STREAM set) the journal adds the time stamps
     fmt = "%(levelname)s %(name)s: %(message)s" if os.environ.get("JOURNAL_STREAM") else \
         "%(asctime)s %(levelname)s %(name)s: %(message)s"
-    logging.basicConfig(level=getattr(logging, level.upper()), format=fmt, stream=sys.stderr)
+    own = getattr(logging, level.upper())
+    logging.basicConfig(format=fmt, stream=sys.stderr)
+    logging.getLogger().setLevel(own if libs else max(own, logging.WARNING))
+    logging.getLogger("manetd").setLevel(own)
 
 
 async def serve(cfg: DaemonConfig) -> int:
@@ -77,7 +86,7 @@ async def serve(cfg: DaemonConfig) -> int:
 
 
 def run(args: argparse.Namespace) -> int:
-    _setup_logging(args.log_level)
+    setup_logging(args.log_level, args.log_libs)
     try:
         cfg = load_config(args.config)
     except ConfigError as exc:

@@ -37,6 +37,7 @@ import serial
 
 from manetd.geometry import Pose
 from manetd.hw.odometry import EncoderOdometry
+from manetd.hw.porterror import open_error
 from manetd.hw.wheelstop import DEFAULT_BAUDRATE
 from manetd.yamlconf import ConfigError
 
@@ -395,7 +396,7 @@ class KheperaDriver:
                                                    timeout=self.config.command_timeout_s,
                                                    write_timeout=self.config.command_timeout_s)
             except (serial.SerialException, OSError, ValueError) as exc:
-                raise KheperaError(f"cannot open {self.url}: {exc}") from exc
+                raise KheperaError(open_error(self.url, exc)) from exc
             self._closed = False
             atexit.register(self.close)
             self.firmware = parse_version(self.transact(b"B\n", "B"))

@@ -19,6 +19,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
+import math
 import termios
 import threading
 import time
@@ -30,6 +31,7 @@ import numpy.typing as npt
 import serial
 
 from manetd.hw import scip
+from manetd.hw.porterror import open_error
 from manetd.hw.scip import FloatArray, IntArray, SensorParams
 
 _log = logging.getLogger(__name__)
@@ -147,7 +149,7 @@ class UrgDriver:
                                                timeout=self.config.read_timeout_s,
                                                write_timeout=self.config.command_timeout_s)
         except (serial.SerialException, OSError, ValueError) as exc:
-            raise UrgError(f"cannot open {self.url}: {exc}") from exc
+            raise UrgError(open_error(self.url, exc)) from exc
         self._framer.clear()
         self._pending.clear()
 
@@ -388,13 +390,18 @@ class UrgDriver:
             if on_state is not None:
                 on_state(s)
 
+        failures = 0
+        failing_since_s = 0.0
         while not self._stop.is_set():
             try:
                 self.connect()
                 self.start_streaming()
             except UrgError as exc:
                 self.stats.last_error = str(exc)
-                _log.warning("%s: connect failed: %s (retry in %.2f s)", self.url, exc, backoff)
+                if failures == 0:
+                    failing_since_s = self.clock()
+                failures += 1
+                self._log_connect_failure(failures, self.clock() - failing_since_s, exc)
                 self._close_port()
                 state("connect_failed")
                 if self._stop.wait(backoff):
@@ -403,6 +410,10 @@ class UrgDriver:
                 continue
             backoff = self.config.backoff_initial_s
             self.connected.set()
+            _log.info("%s: connected, streaming%s", self.url,
+                      f" (after {failures} failed tries in "
+                      f"{self.clock() - failing_since_s:.1f} s)" if failures else "")
+            failures = 0
             state("connected")
             last_scan = self.clock()
             try:
@@ -419,12 +430,25 @@ class UrgDriver:
             except UrgError as exc:
                 self.stats.disconnects += 1
                 self.stats.last_error = str(exc)
-                _log.warning("%s: %s", self.url, exc)
+                _log.warning("%s (reconnecting)", exc)
                 state("disconnected")
             if self._stop.is_set():
                 self._send_qt()  # leave the sensor quiet, as on close()
             self._close_port()
         self._close_port()
+
+    def _log_connect_failure(self, failures: int, failing_s: float, exc: UrgError) -> None:
+        """The first failure to connect at WARNING; then at WARNING only the 10th,
+        100th, 1000th... (how long it has been failing), the others at DEBUG: a laser
+        that is not there does not fill the log with one line per retry."""
+        retry = f"retrying every {self.config.backoff_max_s:g} s at most"
+        if failures == 1:
+            _log.warning("%s (%s)", exc, retry)
+        elif 10 ** round(math.log10(failures)) == failures:
+            _log.warning("%s: still not connected after %d tries in %.0f s (%s; next note after "
+                         "%d tries)", exc, failures, failing_s, retry, failures * 10)
+        else:
+            _log.debug("%s (try %d)", exc, failures)
 
     def _send_qt(self) -> None:
         port = self._port

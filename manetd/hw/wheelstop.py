@@ -28,6 +28,7 @@ from typing import Any
 
 import serial
 
+from manetd.hw.porterror import open_error
 from manetd.yamlconf import ConfigError, read_yaml
 
 STOP_LINE = b"D,l0,l0\n"
@@ -78,7 +79,7 @@ def stop_wheels(url: str, baudrate: int = DEFAULT_BAUDRATE, timeout_s: float = 0
         port = serial.serial_for_url(url, baudrate=baudrate, timeout=timeout_s,
                                      write_timeout=timeout_s)
     except (serial.SerialException, OSError, ValueError) as exc:
-        raise WheelStopError(f"cannot open {url}: {exc}") from exc
+        raise WheelStopError(open_error(url, exc)) from exc
     why = "no answer"
     try:
         for attempt in range(1, tries + 1):
