@@ -3,9 +3,10 @@
 :class:`Daemon` joins the parts a robot has (:class:`Parts`): the wheels (odometry
 and wheel commands), the laser, the routing view, the message link to one-hop
 neighbours, and the decision core (the Brain). Each part is reached through a
-small protocol defined here, so the same daemon drives real devices, fake devices
-on pseudo-terminals and in-test fakes (``manetd.daemon_wiring`` builds the real
-ones from a configuration).
+small protocol defined here (the decision core: the Brain's own contract,
+:mod:`manetd.mission.contract`, as the simulator drives it), so the same daemon
+drives real devices, fake devices on pseudo-terminals and in-test fakes
+(``manetd.daemon_wiring`` builds the real ones from a configuration).
 
 Each control tick (default 20 Hz, on deadlines from ``loop.time()``, see
 :mod:`manetd.ticker`): latest pose, obstacles of the latest fresh scan, the route
@@ -48,6 +49,7 @@ from manetd.control.unicycle import point_velocity_to_wheels
 from manetd.daemon_story import Story
 from manetd.geometry import FloatArray, Obstacle, Pose
 from manetd.linktable import neighbour_links
+from manetd.mission.contract import BrainInputs, Decider, Decision
 from manetd.mission.linkquality import NO_LINK_OBS, LinkObservation
 from manetd.mission.messages import Message, NodeId
 from manetd.net.routeview import RouteView
@@ -138,50 +140,6 @@ class Link(Part, Protocol):
     def rejected(self) -> Mapping[str, int]:
         """Rejected datagrams by reason."""
         ...
-
-
-class Outgoing(Protocol):
-    @property
-    def dest(self) -> NodeId | None: ...
-
-    @property
-    def msg(self) -> Message: ...
-
-
-class Decision(Protocol):
-    """What the daemon reads from a Brain step (``BrainOutputs``)."""
-
-    @property
-    def vx_mps(self) -> float: ...
-
-    @property
-    def vy_mps(self) -> float: ...
-
-    @property
-    def outbox(self) -> Sequence[Outgoing]: ...
-
-    @property
-    def role(self) -> Any: ...
-
-    @property
-    def on_path(self) -> bool: ...
-
-    @property
-    def predecessor(self) -> NodeId | None: ...
-
-    @property
-    def successor(self) -> NodeId | None: ...
-
-
-class Decider(Protocol):
-    """The decision core seen from the daemon (``manetd.daemon_wiring.BrainDecider``
-    wraps ``manetd.mission.brain.Brain``)."""
-
-    def step(self, now_s: float, pose: Pose, routes: RouteView, inbox: Sequence[Message],
-             obstacles: Sequence[Obstacle],
-             link_obs: Mapping[NodeId, LinkObservation] = NO_LINK_OBS) -> Decision: ...
-
-    def snapshot(self) -> Mapping[str, Any]: ...
 
 
 class Localizer(Protocol):
@@ -465,7 +423,7 @@ class Daemon:
         self._route_view = routes = p.routes.view()
         inbox = p.link.drain()
         link_obs = p.links.view() if p.links is not None else NO_LINK_OBS
-        out = p.decider.step(now_s, pose, routes, inbox, obstacles, link_obs)
+        out = p.decider.step(now_s, BrainInputs(pose, routes, inbox, obstacles, link_obs))
         self.last = out
         for item in out.outbox:
             try:

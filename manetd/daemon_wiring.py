@@ -1,7 +1,7 @@
 """The real parts of a :class:`manetd.daemon.Daemon`, built from a :class:`DaemonConfig`.
 
-- :class:`BrainDecider`: :class:`manetd.mission.brain.Brain` behind the daemon's
-  ``Decider`` protocol;
+- the decision core: :class:`manetd.mission.brain.Brain` itself (the daemon's
+  ``Decider`` is the Brain's contract, :mod:`manetd.mission.contract`);
 - :class:`KheperaWheels`: a :class:`manetd.hw.khepera.KheperaDriver` (blocking,
   thread-safe) driven off the event loop: each command sets the wheel speeds and
   reads the encoders in one worker-thread call, so the next tick has a fresh pose;
@@ -36,7 +36,7 @@ from typing import Any
 import numpy as np
 
 from manetd.config import DaemonConfig
-from manetd.daemon import Decision, LaserScan, Parts
+from manetd.daemon import LaserScan, Parts
 from manetd.geometry import FloatArray, Obstacle, Pose, wrap_angle
 from manetd.hw.khepera import MOTOR_MAX_SPEED_MPS, KheperaConfig, KheperaDriver
 from manetd.hw.posestate import (
@@ -52,8 +52,8 @@ from manetd.hw.posestate import (
 )
 from manetd.hw.urg import Scan, UrgConfig, UrgDriver
 from manetd.loc.params import LocParams
-from manetd.mission.linkquality import NO_LINK_OBS, LinkObservation
-from manetd.mission.messages import Message, NodeId
+from manetd.mission.brain import Brain
+from manetd.mission.messages import NodeId
 from manetd.net.linkreader import LinkReader
 from manetd.net.routeview import RouteView
 
@@ -65,25 +65,6 @@ def _lower_thread_priority(by: int) -> None:
     tid = threading.get_native_id()
     with contextlib.suppress(OSError):
         os.setpriority(os.PRIO_PROCESS, tid, min(19, os.getpriority(os.PRIO_PROCESS, tid) + by))
-
-
-class BrainDecider:
-    """:class:`manetd.mission.brain.Brain` as the daemon's ``Decider``."""
-
-    def __init__(self, cfg: DaemonConfig) -> None:
-        from manetd.mission.brain import Brain, BrainInputs
-
-        self._inputs = BrainInputs
-        self.brain = Brain(cfg.node.id, cfg.node.kind, cfg.team.base, cfg.team.agent, cfg.brain,
-                           waypoints=cfg.waypoints)
-
-    def step(self, now_s: float, pose: Pose, routes: RouteView, inbox: Sequence[Message],
-             obstacles: Sequence[Obstacle],
-             link_obs: Mapping[NodeId, LinkObservation] = NO_LINK_OBS) -> Decision:
-        return self.brain.step(now_s, self._inputs(pose, routes, inbox, obstacles, link_obs))
-
-    def snapshot(self) -> Mapping[str, Any]:
-        return self.brain.snapshot()
 
 
 class StaticRoutes:
@@ -440,6 +421,13 @@ class EkfLocalizer:
                 "health": self.ekf.health().as_dict()}
 
 
+def brain(cfg: DaemonConfig) -> Brain:
+    """This node's :class:`manetd.mission.brain.Brain` from ``cfg`` (id, kind, team,
+    ``brain:`` parameters, waypoints)."""
+    return Brain(cfg.node.id, cfg.node.kind, cfg.team.base, cfg.team.agent, cfg.brain,
+                 waypoints=cfg.waypoints)
+
+
 def build_parts(cfg: DaemonConfig) -> Parts:
     """The parts ``cfg`` names. Reads the team key (:class:`TeamKeyError` if unusable);
     opens nothing (the daemon opens the parts in order)."""
@@ -506,7 +494,7 @@ def build_parts(cfg: DaemonConfig) -> Parts:
         from manetd.recording.recorder import Recorder
 
         recorder = Recorder(cfg)
-    return Parts(decider=BrainDecider(cfg), routes=routes, link=link, wheels=wheels, laser=laser,
+    return Parts(decider=brain(cfg), routes=routes, link=link, wheels=wheels, laser=laser,
                  obstacles=obstacles, localizer=localizer, links=link_figures(cfg, by_address),
                  recorder=recorder)
 

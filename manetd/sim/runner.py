@@ -47,7 +47,7 @@ import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from itertools import starmap
-from typing import Any, Protocol
+from typing import Any
 
 import numpy as np
 
@@ -55,10 +55,10 @@ from manetd.control.guard import guard_velocity, laser_state
 from manetd.control.unicycle import point_velocity_to_wheels
 from manetd.geometry import Obstacle, Pose
 from manetd.loc.params import LocParams
-from manetd.mission.brain import Brain, BrainInputs
+from manetd.mission.brain import Brain
+from manetd.mission.contract import BrainInputs, Decider
 from manetd.mission.linkquality import NO_LINK_OBS, LinkObservation
 from manetd.mission.messages import NodeId
-from manetd.mission.role import Role
 from manetd.net.linkviews import olsr_observation
 from manetd.sim.faults import Fault, FaultSchedule, Wait, fault_target
 from manetd.sim.laser import LaserModel
@@ -69,7 +69,7 @@ from manetd.sim.radio import DiskRadio, LogDistanceRadio, RadioModel, ShadowingR
 from manetd.sim.routing import LinkStateRouting
 from manetd.sim.scenario import LoadedScenario, RadioSpec
 from manetd.sim.trace import Trace, heading_reversals_per_min
-from manetd.sim.traffic import MessageBus, OutgoingLike, Telemetry
+from manetd.sim.traffic import MessageBus, Telemetry
 from manetd.sim.world import World
 
 STAGES = ("radio", "routing", "traffic", "laser", "obstacles", "brain", "metrics", "physics",
@@ -89,30 +89,7 @@ LINK_POLL_S = 1.0
 ``LinkReader`` polls olsrd's jsoninfo."""
 
 
-class OutputsLike(Protocol):
-    """What the loop reads of a Brain's outputs."""
-
-    @property
-    def vx_mps(self) -> float: ...
-    @property
-    def vy_mps(self) -> float: ...
-    @property
-    def outbox(self) -> Sequence[OutgoingLike]: ...
-    @property
-    def role(self) -> Role: ...
-    @property
-    def on_path(self) -> bool: ...
-    @property
-    def help_requests_sent(self) -> int: ...
-
-
-class Controller(Protocol):
-    """A node's decision core: :class:`~manetd.mission.brain.Brain` or a test double."""
-
-    def step(self, now_s: float, inputs: BrainInputs) -> OutputsLike: ...
-
-
-ControllerFactory = Callable[[str, str, str, str, Any, Sequence[tuple[float, float]]], Controller]
+ControllerFactory = Callable[[str, str, str, str, Any, Sequence[tuple[float, float]]], Decider]
 """``(node_id, kind, base_id, agent_id, params, waypoints) -> controller``."""
 
 
@@ -152,7 +129,8 @@ class Simulation:
     seed:
         Overrides the scenario's seed.
     controller_factory:
-        Builds each node's decision core; default :class:`~manetd.mission.brain.Brain`.
+        Builds each node's decision core (a :class:`~manetd.mission.contract.Decider`);
+        default :class:`~manetd.mission.brain.Brain`.
     """
 
     def __init__(self, loaded: LoadedScenario, seed: int | None = None,
@@ -183,7 +161,7 @@ class Simulation:
         known_walls = tuple(tuple(w) for w in walls.tolist())  # the map every node knows
 
         def brain(node_id: str, kind: str, base_id: str, agent_id: str, params: Any,
-                  waypoints: Sequence[tuple[float, float]]) -> Controller:
+                  waypoints: Sequence[tuple[float, float]]) -> Decider:
             return _brain(node_id, kind, base_id, agent_id, params, waypoints, known_walls)
 
         self._factory = controller_factory if controller_factory is not None else brain
@@ -373,7 +351,7 @@ class Simulation:
         st["physics"] += t_loc - t5
         st["localization"] += t6 - t_loc
 
-    def _new_controller(self, i: int) -> Controller:
+    def _new_controller(self, i: int) -> Decider:
         """A fresh decision core for node ``i`` (at the start, and when its daemon
         restarts after ``kill_manetd``: nothing of the old one survives)."""
         scn = self.scenario
@@ -527,7 +505,7 @@ def dataclass_dict(obj: object) -> dict[str, Any]:
 
 
 def _brain(node_id: str, kind: str, base_id: str, agent_id: str, params: Any,
-           waypoints: Sequence[tuple[float, float]], walls: Sequence[Any] = ()) -> Controller:
+           waypoints: Sequence[tuple[float, float]], walls: Sequence[Any] = ()) -> Decider:
     if kind not in ("base", "agent", "robot"):
         raise ValueError(f"unknown node kind {kind!r}")
     return Brain(node_id, kind, base_id, agent_id, params, waypoints, walls)  # type: ignore[arg-type]

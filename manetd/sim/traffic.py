@@ -22,19 +22,11 @@ import numpy as np
 import numpy.typing as npt
 
 from manetd.geometry import FloatArray
+from manetd.mission.contract import Outgoing
 from manetd.mission.messages import Message, NodeId
 from manetd.sim.radio import unicast_delivery
 
 LOSS_REASONS = ("no_route", "no_link", "radio", "hop_limit")
-
-
-class OutgoingLike(Protocol):
-    """What the bus needs of a Brain's outgoing message."""
-
-    @property
-    def dest(self) -> NodeId | None: ...
-    @property
-    def msg(self) -> Message: ...
 
 
 @dataclass
@@ -86,7 +78,7 @@ class MessageBus:
         else:
             self._lossless = [all(x >= 1.0 for x in row) for row in self._q_rows]
 
-    def send(self, sender: int, outbox: Sequence[OutgoingLike], q: FloatArray | None = None) -> None:
+    def send(self, sender: int, outbox: Sequence[Outgoing], q: FloatArray | None = None) -> None:
         """Put ``sender``'s outbox on the air; receptions become visible to
         :meth:`take` after the next :meth:`deliver` (the end of the tick), so the
         order in which nodes step within a tick does not matter. ``q`` (N, N) is the

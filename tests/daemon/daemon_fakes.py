@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import asyncio
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -14,7 +14,7 @@ import numpy as np
 from manetd.config import DaemonConfig
 from manetd.daemon import LaserScan, Parts
 from manetd.geometry import Obstacle, Pose
-from manetd.mission.linkquality import NO_LINK_OBS
+from manetd.mission.contract import BrainInputs
 from manetd.mission.messages import Message, NodeId
 from manetd.mission.role import Role
 from manetd.net.routeview import RouteView
@@ -141,6 +141,7 @@ class FakeDecision:
     on_path: bool = True
     predecessor: NodeId | None = "base"
     successor: NodeId | None = "agent"
+    help_requests_sent: int = 0
 
 
 @dataclass
@@ -158,11 +159,10 @@ class FakeDecider:
     want: int = 0
     reached: asyncio.Event = field(default_factory=asyncio.Event)
 
-    def step(self, now_s: float, pose: Pose, routes: RouteView, inbox: Sequence[Message],
-             obstacles: Sequence[Obstacle], link_obs: Mapping[str, Any] = NO_LINK_OBS) -> FakeDecision:
+    def step(self, now_s: float, inputs: BrainInputs) -> FakeDecision:
         self.times.append(now_s)
-        self.link_obs.append(dict(link_obs))
-        self.inboxes.append(len(inbox))
+        self.link_obs.append(dict(inputs.link_obs))
+        self.inboxes.append(len(inputs.inbox))
         n = len(self.times)
         if self.want and n >= self.want:
             self.reached.set()

@@ -198,14 +198,15 @@ def test_laser_rate_becomes_the_scan_interval() -> None:
 def test_every_example_builds_its_brain_and_steps(name: str) -> None:
     import math
 
-    from manetd.daemon_wiring import BrainDecider
+    from manetd.daemon_wiring import brain as make_brain
     from manetd.geometry import Pose
+    from manetd.mission.brain import BrainInputs
     from manetd.net.routeview import RouteView
 
     cfg = load_config(CONFIGS / name)
-    brain = BrainDecider(cfg)
+    brain = make_brain(cfg)
     ip = cfg.initial_pose
-    out = brain.step(0.0, Pose(ip.x_m, ip.y_m, ip.theta_rad), RouteView(), (), ())
+    out = brain.step(0.0, BrainInputs(Pose(ip.x_m, ip.y_m, ip.theta_rad), RouteView()))
     assert math.isfinite(out.vx_mps) and math.isfinite(out.vy_mps)
     assert math.hypot(out.vx_mps, out.vy_mps) <= cfg.brain.v_max_mps + 1e-9
     # the first step beacons to every neighbour (dest None)

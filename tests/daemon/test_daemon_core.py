@@ -224,7 +224,7 @@ async def test_outbox_goes_to_the_link_and_inbox_is_drained(short_tmp: Path) -> 
 
     def step(*args: object) -> FakeDecision:
         f.decider.times.append(0.0)
-        f.decider.inboxes.append(len(args[3]))  # type: ignore[arg-type]
+        f.decider.inboxes.append(len(args[1].inbox))  # type: ignore[attr-defined]
         if len(f.decider.times) >= f.decider.want:
             f.decider.reached.set()
         return FakeDecision(0.0, 0.0, (FakeOutgoing("r2", msg), FakeOutgoing(None, msg)))

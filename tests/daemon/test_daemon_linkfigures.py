@@ -14,7 +14,8 @@ from pathlib import Path
 import pytest
 
 from manetd.daemon import Daemon
-from manetd.daemon_wiring import BrainDecider, link_figures
+from manetd.daemon_wiring import brain as make_brain
+from manetd.daemon_wiring import link_figures
 from manetd.mission.linkquality import LinkObservation
 from manetd.net.linkreader import LinkReader, split_endpoint
 from manetd.net.routes import roster_by_address
@@ -193,13 +194,14 @@ async def test_the_tick_hands_the_view_to_the_brain(short_tmp: Path, babeld: Fak
         assert "links" in d.tasks and d.snapshot()["parts"]["links"]["links"] == 1
     finally:
         await d.close()
-    brain = BrainDecider(cfg)
+    brain = make_brain(cfg)
     from manetd.geometry import Pose
+    from manetd.mission.brain import BrainInputs
     from manetd.net.routeview import RouteView
 
-    brain.step(0.0, Pose(0.0, 0.0, 0.0), RouteView({"base": "base"}), (), (), {"base": B_LOSSY})
-    assert brain.brain.link_obs == {"base": B_LOSSY}
-    assert brain.snapshot()["link_obs"] == {"base": B_LOSSY.as_dict()}  # type: ignore[index]
+    brain.step(0.0, BrainInputs(Pose(0.0, 0.0, 0.0), RouteView({"base": "base"}), (), (), {"base": B_LOSSY}))
+    assert brain.link_obs == {"base": B_LOSSY}
+    assert brain.snapshot()["link_obs"] == {"base": B_LOSSY.as_dict()}
 
 
 async def until(cond: Callable[[], bool], timeout_s: float = 5.0) -> None:

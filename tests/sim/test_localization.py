@@ -8,7 +8,7 @@ from __future__ import annotations
 import copy
 import json
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -19,9 +19,10 @@ from manetd.cli import main
 from manetd.geometry import Pose
 from manetd.loc.params import LocParams
 from manetd.mission.brain import Brain, BrainInputs
+from manetd.mission.contract import Decider, Decision
 from manetd.sim.localization import TRACK_COLUMNS
 from manetd.sim.report import LOCALIZATION_KEYS, write_report
-from manetd.sim.runner import Controller, OutputsLike, Simulation
+from manetd.sim.runner import Simulation
 from manetd.sim.scenario import load_scenario
 from manetd.yamlconf import ConfigError
 
@@ -47,9 +48,12 @@ class Recorder:
         self.brain = brain
         self.poses: list[Pose] = []
 
-    def step(self, now_s: float, inputs: BrainInputs) -> OutputsLike:
+    def step(self, now_s: float, inputs: BrainInputs) -> Decision:
         self.poses.append(inputs.pose)
         return self.brain.step(now_s, inputs)
+
+    def snapshot(self) -> Mapping[str, Any]:
+        return self.brain.snapshot()
 
 
 def test_ekf_keeps_the_error_small_while_dead_reckoning_drifts(
@@ -63,7 +67,7 @@ def test_ekf_keeps_the_error_small_while_dead_reckoning_drifts(
     recorders: dict[str, Recorder] = {}
 
     def factory(nid: str, kind: str, base: str, agent: str, params: Any,
-                wps: Sequence[tuple[float, float]]) -> Controller:
+                wps: Sequence[tuple[float, float]]) -> Decider:
         rec = Recorder(Brain(nid, kind, base, agent, params, wps))  # type: ignore[arg-type]
         recorders[nid] = rec
         return rec
