@@ -15,6 +15,8 @@ from collections.abc import Sequence
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "sim": ("manetd.sim.cli", "run a mission scenario in the in-process simulator"),
     "run": ("manetd.daemon_cli", "run the robot daemon (--config FILE)"),
+    "report": ("manetd.recording.report_cli",
+               "metrics and plots of a real mission from the nodes' recordings"),
     "status": ("manetd.status_cli", "show a running daemon's state"),
     "check-config": ("manetd.config_cli", "validate a robot configuration file"),
     "keygen": ("manetd.keys_cli", "make a team or telemetry key file (root:manetd, mode 640)"),

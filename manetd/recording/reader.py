@@ -129,15 +129,15 @@ def _take(rec: Recording, channels: dict[int, str], r: Any) -> None:
 
 
 def read_recordings(paths: Iterable[str | Path]) -> Iterator[Recording]:
-    """Every file of ``paths``; a folder stands for the ``*.mcap`` files in it."""
+    """Every file of ``paths``; a folder stands for the ``*.mcap`` files under it."""
     for p in expand(paths):
         yield read_recording(p)
 
 
 def expand(paths: Iterable[str | Path]) -> Sequence[Path]:
-    """Files of ``paths``, a folder giving its ``*.mcap`` files in name order."""
+    """Files of ``paths``, a folder giving the ``*.mcap`` files under it in path order."""
     out: list[Path] = []
     for raw in paths:
         p = Path(raw)
-        out.extend(sorted(p.glob("*.mcap")) if p.is_dir() else [p])
+        out.extend(sorted(p.rglob("*.mcap")) if p.is_dir() else [p])
     return out
