@@ -13,7 +13,11 @@ epoch), and the packets' flags. Definitions match :mod:`manetd.telemetry.seqtrac
   delivered packet: send time of the first packet received after a run of lost
   ones minus that of the last one received before it (0 without loss);
 - one-way latency = receive time - send time of first copies (s); quoted only when
-  both clocks were synchronised (or the caller says they are).
+  both clocks were synchronised (or the caller says they are);
+- loss by the agent's distance from the base (:func:`loss_by_distance`): every
+  datagram carries the agent's pose, a lost one is placed between its neighbours.
+  Nothing carries the route's hop count (the datagram has no field for it and the
+  logger stores no IP TTL), so there is no loss against hop count here.
 
 Send times of lost packets are interpolated from their received neighbours (linear
 in the sequence number) to place them on the time axis. Send times are first made
@@ -24,6 +28,7 @@ would otherwise give negative intervals). A row whose sequence number is outside
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -239,3 +244,75 @@ def loss_series(seq: IntArray, send_ns: IntArray) -> LossSeries:
     received = np.bincount(rx_bins // 1_000_000_000, minlength=n).astype(np.int64)
     return LossSeries(t_s=np.arange(n, dtype=np.int64), sent=sent, received=received,
                       lost=sent - received)
+
+
+MAX_PLACED_LOST = 2_000_000
+"""Lost packets placed on the distance axis at most (one float each); a run that lost
+more (a forged sequence number) gets no loss-by-distance figures."""
+MAX_DISTANCE_BINS = 10_000
+
+
+@dataclass(frozen=True, slots=True)
+class DistanceBins:
+    """Packets by the agent's distance from the base (m) when each was sent: bin ``i``
+    covers ``[edges_m[i], edges_m[i + 1])``. ``with_pose``: received packets whose own
+    pose placed them; every other packet (lost, or sent without a pose) is placed
+    where the agent was by interpolation, linear in the sequence number, between the
+    nearest packets with a pose (before the first one and after the last one: at
+    theirs)."""
+
+    edges_m: npt.NDArray[np.float64]
+    sent: IntArray
+    received: IntArray
+    lost: IntArray
+    with_pose: int
+
+    @property
+    def loss_ratio(self) -> npt.NDArray[np.float64]:
+        """Lost / sent per bin (NaN where nothing was sent)."""
+        out = np.full(self.sent.shape, np.nan)
+        some = self.sent > 0
+        out[some] = self.lost[some] / self.sent[some]
+        return out
+
+
+def loss_by_distance(seq: IntArray, send_ns: IntArray, flags: IntArray,
+                     x_m: npt.NDArray[np.float64], y_m: npt.NDArray[np.float64],
+                     base_xy_m: tuple[float, float], bin_m: float) -> DistanceBins:
+    """The :class:`DistanceBins` of one run's rows (arrival order, as for
+    :func:`summarise`; ``x_m``/``y_m`` the stored pose, NaN where a row has none).
+
+    Raises :class:`AnalysisError` when no received packet carries a finite pose, when
+    more than :data:`MAX_PLACED_LOST` packets were lost, or when the poses lie further
+    than :data:`MAX_DISTANCE_BINS` bins from the base."""
+    if not (math.isfinite(bin_m) and bin_m > 0):
+        raise AnalysisError(f"distance bin {bin_m} m: must be a finite value above 0 m")
+    d = _distinct(seq, send_ns)
+    x, y = x_m[d.first_idx], y_m[d.first_idx]
+    posed = ((flags[d.first_idx] & FLAG_POSE) != 0) & np.isfinite(x) & np.isfinite(y)
+    if not posed.any():
+        raise AnalysisError("no received packet carries the agent's pose")
+    lost_total = int(d.seqs[-1]) + 1 - len(d.seqs)
+    if lost_total > MAX_PLACED_LOST:
+        raise AnalysisError(f"{lost_total} packets lost, more than {MAX_PLACED_LOST} to place "
+                            "on the distance axis: implausible sequence numbers")
+    ps = d.seqs[posed].astype(np.float64)
+    px, py = x[posed], y[posed]
+
+    def distance(at: IntArray) -> npt.NDArray[np.float64]:
+        q = at.astype(np.float64)
+        out: npt.NDArray[np.float64] = np.hypot(np.interp(q, ps, px) - base_xy_m[0],
+                                                np.interp(q, ps, py) - base_xy_m[1])
+        return out
+
+    rx_d = distance(d.seqs)
+    lost_d = distance(missing_seqs(seq))
+    top = float(max(rx_d.max(), lost_d.max() if lost_d.size else 0.0))
+    bins = math.floor(top / bin_m) + 1
+    if bins > MAX_DISTANCE_BINS:
+        raise AnalysisError(f"a pose is {top:.3g} m from the base, more than {MAX_DISTANCE_BINS} "
+                            f"bins of {bin_m:g} m: implausible poses, or the wrong --base")
+    received = np.bincount((rx_d // bin_m).astype(np.int64), minlength=bins)
+    lost = np.bincount((lost_d // bin_m).astype(np.int64), minlength=bins)
+    return DistanceBins(edges_m=np.arange(bins + 1, dtype=np.float64) * bin_m, sent=received + lost,
+                        received=received, lost=lost, with_pose=int(np.count_nonzero(posed)))

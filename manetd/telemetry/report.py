@@ -1,11 +1,14 @@
 """``manet-loss``: reports from a logger database.
 
-``manet-loss report DB --out DIR [--run ID] [--clocks auto|synced|unsynced]`` writes,
-for each run (or the one chosen): ``<run>-summary.json``, ``<run>-loss.png``
-(packets lost per second against time, as in the seed paper's figure),
-``<run>-loss_per_second.csv`` and ``<run>-packets.csv`` (every stored row), plus
-``summary.csv`` (one line per run), ``rejects.json`` (rejected datagrams by reason),
-and prints the summaries.
+``manet-loss report DB --out DIR [--run ID] [--clocks auto|synced|unsynced] [--base X,Y]
+[--distance-bin M]`` writes, for each run (or the one chosen): ``<run>-summary.json``,
+``<run>-loss.png`` (packets lost per second against time, as in the seed paper's
+figure), ``<run>-loss_per_second.csv``, ``<run>-loss_by_distance.png`` and ``.csv``
+(loss against the agent's distance from the base at ``--base``, in bins of
+``--distance-bin`` m: the pose every datagram carries; the datagrams carry no hop
+count, so there is no loss against hops) and ``<run>-packets.csv`` (every stored
+row), plus ``summary.csv`` (one line per run), ``rejects.json`` (rejected datagrams
+by reason), and prints the summaries.
 
 What a database holds never stops the report: a run whose rows cannot be analysed
 (a sequence number outside ``[0, 2**62)``, a value that is not an integer) is
@@ -26,13 +29,22 @@ import argparse
 import csv
 import dataclasses
 import json
+import math
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
 
-from manetd.telemetry.analysis import AnalysisError, LossSeries, RunSummary, loss_series, summarise
+from manetd.telemetry.analysis import (
+    AnalysisError,
+    DistanceBins,
+    LossSeries,
+    RunSummary,
+    loss_by_distance,
+    loss_series,
+    summarise,
+)
 from manetd.telemetry.store import PacketStore, RunRows, StoreError
 from manetd.telemetry.wire import parse_run_id, run_id_hex
 
@@ -96,6 +108,44 @@ def plot_loss(series: LossSeries, summary: RunSummary, path: Path) -> None:
         plt.close(fig)
 
 
+def plot_loss_by_distance(bins: DistanceBins, summary: RunSummary, base_xy_m: tuple[float, float],
+                          path: Path) -> None:
+    """PNG of the loss ratio (%) in each distance bin, with the packets sent in it."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(8, 3.6), dpi=100)
+    ax = fig.subplots()
+    ratio = bins.loss_ratio * 100.0
+    width = float(bins.edges_m[1] - bins.edges_m[0])
+    ax.bar(bins.edges_m[:-1], np.nan_to_num(ratio), width=width, align="edge", color="tab:red",
+           edgecolor="white", lw=0.5, label="lost (%)")
+    ax.set_xlabel(f"agent's distance from the base at ({base_xy_m[0]:g}, {base_xy_m[1]:g}) (m)")
+    ax.set_ylabel("packets lost (%)", color="tab:red")
+    ax.set_xlim(0.0, float(bins.edges_m[-1]))
+    ax.set_ylim(0.0, max(1.0, float(np.nanmax(ratio)) * 1.15) if np.isfinite(ratio).any() else 1.0)
+    ax.grid(True, alpha=0.3)
+    ax2 = ax.twinx()
+    ax2.step(bins.edges_m, np.append(bins.sent, bins.sent[-1]), where="post", color="tab:gray",
+             lw=1.0, label="sent")
+    ax2.set_ylabel("packets sent in the bin", color="tab:gray")
+    ax2.set_ylim(0.0, max(1.0, float(bins.sent.max()) * 1.15))
+    ax.set_title(f"run {run_id_hex(summary.run_id)}: loss against distance from the base "
+                 f"({width:g} m bins; {bins.with_pose} of {summary.received} received with a pose)",
+                 fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path)
+
+
+def write_distance_csv(bins: DistanceBins, path: Path) -> None:
+    with path.open("w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["from_m", "to_m", "sent", "received", "lost", "loss_ratio"])
+        for k in range(len(bins.sent)):
+            r = bins.loss_ratio[k]
+            w.writerow([f"{bins.edges_m[k]:g}", f"{bins.edges_m[k + 1]:g}", int(bins.sent[k]),
+                        int(bins.received[k]), int(bins.lost[k]), "" if r != r else f"{r:.6f}"])
+
+
 def write_series_csv(series: LossSeries, path: Path) -> None:
     table = np.column_stack((series.t_s, series.sent, series.received, series.lost))
     with path.open("w", newline="") as f:
@@ -118,10 +168,13 @@ def _stderr(message: str) -> None:
 
 
 def report(db: str, out: Path, run: int | None = None, clocks: bool | None = None,
-           plot: bool = True, warn: Callable[[str], None] = _stderr) -> list[RunSummary]:
+           plot: bool = True, warn: Callable[[str], None] = _stderr,
+           base_xy_m: tuple[float, float] = (0.0, 0.0), distance_bin_m: float = 2.0) -> list[RunSummary]:
     """Write the report files for ``db`` into ``out``; returns the summaries of the
     runs that have one. A bad run, or one whose time axis cannot be drawn, gets a
-    ``warn`` message and its reason in the files (see the module docstring)."""
+    ``warn`` message and its reason in the files (see the module docstring); so does
+    one whose loss cannot be put against the distance from the base at ``base_xy_m``
+    (m; in bins of ``distance_bin_m``), in the summary's ``distance_problem``."""
     out.mkdir(parents=True, exist_ok=True)
     summaries: list[RunSummary] = []
     table: list[dict[str, object]] = []
@@ -149,9 +202,14 @@ def report(db: str, out: Path, run: int | None = None, clocks: bool | None = Non
             problem = _write_series(rows, s, out / stem, plot)
             if problem:
                 warn(f"run {stem}: {problem}")
+            far = _write_distance(store, rows, s, out / stem, plot, base_xy_m, distance_bin_m)
+            if far:
+                warn(f"run {stem}: {far}")
             d = dataclasses.asdict(s)
             (out / f"{stem}-summary.json").write_text(
-                json.dumps({**d, "run_id": stem, "problem": problem or None}, indent=2) + "\n")
+                json.dumps({**d, "run_id": stem, "problem": problem or None,
+                            "base_xy_m": list(base_xy_m), "distance_problem": far or None},
+                           indent=2) + "\n")
             table.append({**d, "run_id": stem, "problem": problem})
             summaries.append(s)
         rejects = store.reject_counts()
@@ -177,6 +235,42 @@ def _write_series(rows: RunRows, s: RunSummary, stem: Path, plot: bool) -> str:
     return ""
 
 
+def _write_distance(store: PacketStore, rows: RunRows, s: RunSummary, stem: Path, plot: bool,
+                    base_xy_m: tuple[float, float], bin_m: float) -> str:
+    """The run's loss-by-distance CSV and PNG; what kept them from being written, or ``""``."""
+    try:
+        x, y = store.run_positions(rows.run_id)
+        bins = loss_by_distance(rows.seq, rows.send_ns, rows.flags, x, y, base_xy_m, bin_m)
+    except (AnalysisError, StoreError) as exc:
+        return f"no loss by distance: {exc}"
+    write_distance_csv(bins, stem.with_name(f"{stem.name}-loss_by_distance.csv"))
+    if plot:
+        plot_loss_by_distance(bins, s, base_xy_m, stem.with_name(f"{stem.name}-loss_by_distance.png"))
+    return ""
+
+
+def _point(text: str) -> tuple[float, float]:
+    """``X,Y`` (m) for ``--base``."""
+    try:
+        x, y = (float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: give X,Y in metres, e.g. 1.3,-1.5") from None
+    if not (math.isfinite(x) and math.isfinite(y)):
+        raise argparse.ArgumentTypeError(f"{text!r}: X and Y must be finite")
+    return x, y
+
+
+def _bin(text: str) -> float:
+    """A bin width (m) for ``--distance-bin``: finite, in (0, 1000]."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: not a number of metres") from None
+    if not (math.isfinite(v) and 0.0 < v <= 1000.0):
+        raise argparse.ArgumentTypeError(f"{text!r}: must be above 0 and at most 1000 m")
+    return v
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="manet-loss", description="Reports from a manet-lossd database.")
     sub = p.add_subparsers(dest="command", metavar="COMMAND", required=True)
@@ -186,6 +280,11 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--run", default=None, help="only this run id (hex, as printed)")
     r.add_argument("--clocks", default="auto", choices=("auto", "synced", "unsynced"),
                    help="quote latency: auto = when sender and logger both report synced clocks")
+    r.add_argument("--base", type=_point, default=(0.0, 0.0), metavar="X,Y",
+                   help="the base's position (m, the map frame of the agent's pose) for loss "
+                        "against distance (default 0,0: configs/base.yaml's initial_pose)")
+    r.add_argument("--distance-bin", type=_bin, default=2.0, metavar="M",
+                   help="width of the distance bins (m, default 2)")
     r.add_argument("--no-plot", action="store_true", help="skip the PNG")
     ls = sub.add_parser("runs", help="list the runs in a database")
     ls.add_argument("db")
@@ -203,7 +302,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 0
         run = parse_run_id(args.run) if args.run is not None else None
         clocks = {"auto": None, "synced": True, "unsynced": False}[args.clocks]
-        summaries = report(args.db, args.out, run=run, clocks=clocks, plot=not args.no_plot)
+        summaries = report(args.db, args.out, run=run, clocks=clocks, plot=not args.no_plot,
+                           base_xy_m=args.base, distance_bin_m=args.distance_bin)
     except (StoreError, ValueError, OSError) as exc:
         print(f"manet-loss: error: {exc}", file=sys.stderr)
         return 1

@@ -30,6 +30,7 @@ from pathlib import Path
 from typing import Final
 
 import numpy as np
+import numpy.typing as npt
 
 from manetd.telemetry.analysis import IntArray
 from manetd.telemetry.wire import FLAG_CLOCK_SYNCED, FLAG_POSE, TelemetryPacket
@@ -318,6 +319,15 @@ class PacketStore:
             raise StoreError(f"{self.path}: run {run_id:016x}: a row's seq, send_ns, recv_ns or "
                              f"flags is not a 64-bit integer ({exc})") from exc
         return RunRows(run_id, a[:, 0].copy(), a[:, 1].copy(), a[:, 2].copy(), a[:, 3].copy())
+
+    def run_positions(self, run_id: int) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+        """The stored pose ``x_m``, ``y_m`` (m) of one run's rows, in the order of
+        :meth:`run_rows`; NaN where a row has none or holds something not a number."""
+        rows = self._query("SELECT CASE WHEN typeof(x_m) IN ('real', 'integer') THEN x_m END, "
+                           "CASE WHEN typeof(y_m) IN ('real', 'integer') THEN y_m END "
+                           "FROM packets WHERE run_id=? ORDER BY id", (to_sql_id(run_id),))
+        a = np.array(rows, dtype=np.float64).reshape(-1, 2)
+        return a[:, 0].copy(), a[:, 1].copy()
 
     def iter_packets(self, run_id: int) -> Iterator[tuple[object, ...]]:
         """Every stored column of one run's rows, arrival order (for CSV export)."""

@@ -618,7 +618,7 @@ class TestbedRun:
 
         if not self.db.exists():
             return None
-        sums = report(str(self.db), loss_dir, plot=True)
+        sums = report(str(self.db), loss_dir, plot=True, base_xy_m=self.scn.base.position)
         if not sums:
             return None
         s = max(sums, key=lambda x: x.sent)

@@ -152,13 +152,18 @@ class LossyProxy(asyncio.DatagramProtocol):
     (reordering) chosen sequence numbers.
 
     ``drop``: never forwarded; ``dup``: forwarded twice; ``delay[s] = k``: packet
-    ``s`` is held until packet ``k`` (> s) has been forwarded, then forwarded.
-    ``forwarded`` lists the sequence numbers in the order they were sent on.
+    ``s`` is held until packet ``k`` (> s) has been forwarded, then forwarded;
+    ``drop_if(datagram)``: true for a datagram not to forward (``dropped`` lists their
+    sequence numbers). ``forwarded`` lists the sequence numbers in the order they
+    were sent on.
     """
 
     def __init__(self, target: tuple[str, int], drop: set[int] = frozenset(),  # type: ignore[assignment]
-                 dup: set[int] = frozenset(), delay: dict[int, int] | None = None) -> None:  # type: ignore[assignment]
+                 dup: set[int] = frozenset(), delay: dict[int, int] | None = None,  # type: ignore[assignment]
+                 drop_if: Callable[[bytes], bool] | None = None) -> None:
         self.target = target
+        self.drop_if = drop_if
+        self.dropped: list[int] = []
         self.drop = set(drop)
         self.dup = set(dup)
         self.delay = dict(delay or {})
@@ -190,6 +195,8 @@ class LossyProxy(asyncio.DatagramProtocol):
             seq = -1
         if seq in self.drop:
             pass
+        elif self.drop_if is not None and self.drop_if(data):
+            self.dropped.append(seq)
         elif seq in self.delay:
             self.held.setdefault(self.delay[seq], []).append((seq, data))
         else:
