@@ -106,13 +106,16 @@ def encode(data: Mapping[str, Any]) -> bytes:
 
 
 def file_metadata(cfg: DaemonConfig) -> dict[str, str]:
-    """The ``manetd`` metadata record: who recorded, with which team and rate."""
+    """The ``manetd`` metadata record: who recorded, with which team and rate, and the
+    Brain's link lengths (``r_max_m``, ``hold_m``: what the report's plots draw)."""
     from manetd import __version__
 
     return {"node": cfg.node.id, "kind": cfg.node.kind, "base": cfg.team.base,
             "agent": cfg.team.agent, "roster": json.dumps(list(cfg.team.roster)),
             "control_rate_hz": repr(cfg.control.rate_hz), "manetd_version": __version__,
-            "routing_daemon": cfg.mesh.routing.daemon, "pid": str(os.getpid())}
+            "routing_daemon": cfg.mesh.routing.daemon, "pid": str(os.getpid()),
+            "r_max_m": repr(cfg.brain.r_max_m),
+            "hold_m": repr(cfg.brain.hold_fraction * cfg.brain.r_max_m)}
 
 
 class Recorder:

@@ -29,6 +29,7 @@ import numpy as np
 from manetd.geometry import FloatArray
 from manetd.recording.reader import Recording
 from manetd.recording.schemas import LINKS, STATE
+from manetd.sim.plots import LinkRanges
 from manetd.sim.trace import Trace
 from manetd.sim.tracemetrics import status_row, trace_metrics
 
@@ -177,6 +178,20 @@ def mission_metrics(m: Mission, trace: Trace, name: str) -> dict[str, Any]:
     }
 
 
+def link_ranges(recordings: Sequence[Recording]) -> LinkRanges | None:
+    """The ``r_max`` and hold lengths (m) the plots draw: the agent's recording's (a
+    recording from before they were kept, or with values not finite and positive:
+    none, and the plots go without)."""
+    for r in sorted(recordings, key=lambda x: x.meta.get("kind") != "agent"):
+        try:
+            r_max, hold = float(r.meta["r_max_m"]), float(r.meta.get("hold_m", "nan"))
+        except (KeyError, ValueError):
+            continue
+        if math.isfinite(r_max) and r_max > 0:
+            return LinkRanges(r_max, hold if math.isfinite(hold) and hold > 0 else None)
+    return None
+
+
 def write_mission_report(recordings: Sequence[Recording], out: Path, loss_db: Path | None = None,
                          walls: FloatArray | None = None, name: str = "recorded mission",
                          period_s: float = 0.1, plots: bool = True) -> dict[str, Any]:
@@ -212,7 +227,7 @@ def write_mission_report(recordings: Sequence[Recording], out: Path, loss_db: Pa
 
         write_report_dir(out, metrics, trace, loss.telemetry,
                          walls if walls is not None else np.zeros((0, 4)), lost, name,
-                         plots=plots, extra=extra)
+                         plots=plots, extra=extra, ranges=link_ranges(recordings))
     finally:
         if loss_dir.is_dir():
             shutil.rmtree(loss_dir, ignore_errors=True)
