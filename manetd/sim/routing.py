@@ -154,6 +154,8 @@ class LinkStateRouting:
         self._next_event = -math.inf
         self.hellos_sent = 0
         self.tcs_sent = 0
+        self.tc_receptions = 0
+        """TC messages taken in (a node's first copy of each), summed over nodes."""
         self.table_changes = 0
         """Routing tables recomputed with a different result, summed over nodes."""
         self.etx: EtxFF | None = None
@@ -322,6 +324,7 @@ class LinkStateRouting:
             frontier = new.nonzero()[0]
         got[o] = False
         rx = got.nonzero()[0]
+        self.tc_receptions += rx.size
         if rx.size == 0:
             return
         differs = np.logical_or.reduce(self._topo[rx, o, :] != adv, axis=1)
