@@ -213,7 +213,9 @@ def write_mission_report(recordings: Sequence[Recording], out: Path, loss_db: Pa
         if loss_db is not None:
             if not loss_db.is_file():
                 raise ReportError(f"{loss_db}: no such loss database")
-            loss = mission_loss(loss_db, loss_dir, metrics["sim_time_s"])
+            base = trace.arrays()["pose"][:1, 0, :2]  # the base is the trace's first node
+            loss = mission_loss(loss_db, loss_dir, metrics["sim_time_s"],
+                                (float(base[0, 0]), float(base[0, 1])) if base.size else (0.0, 0.0))
             metrics.update(loss.metrics())
             metrics["logger"] = loss.summary
         lost = loss.lost_per_s

@@ -43,10 +43,12 @@ class MissionLoss:
                 "longest_outage_s": float(s.get("longest_outage_s", 0.0))}
 
 
-def mission_loss(db: Path, loss_dir: Path | None, duration_s: float) -> MissionLoss:
+def mission_loss(db: Path, loss_dir: Path | None, duration_s: float,
+                 base_xy_m: tuple[float, float] = (0.0, 0.0)) -> MissionLoss:
     """The loss of the mission logged in ``db``; ``loss_dir``: also write the
-    logger's own report there (``manet-loss report``); ``duration_s``: the mission's
-    length (s), the length of an all-zero series when nothing was logged."""
+    logger's own report there (``manet-loss report``, its loss by distance from the
+    base at ``base_xy_m``, m); ``duration_s``: the mission's length (s), the length
+    of an all-zero series when nothing was logged."""
     from manetd.telemetry.analysis import loss_series
     from manetd.telemetry.report import report
     from manetd.telemetry.store import PacketStore
@@ -56,7 +58,7 @@ def mission_loss(db: Path, loss_dir: Path | None, duration_s: float) -> MissionL
         return empty
     summary = None
     if loss_dir is not None:
-        sums = report(str(db), loss_dir, plot=True)
+        sums = report(str(db), loss_dir, plot=True, base_xy_m=base_xy_m)
         if sums:
             summary = dataclasses.asdict(max(sums, key=lambda x: x.sent))
     with PacketStore.open_readonly(str(db)) as store:

@@ -219,5 +219,8 @@ def test_the_loss_database_gives_the_telemetry_figures(
     assert got["loss_ratio"] == pytest.approx(got["packets_lost"] / got["packets_sent"])
     assert got["longest_outage_s"] == pytest.approx(metrics["longest_outage_s"], abs=0.11)
     assert (out / "loss").is_dir() and (out / "packet_loss.png").stat().st_size > 10_000
+    # the logger's loss by distance is measured from where the base's recording puts it
+    summary = json.loads((out / "loss" / "0000000000005eed-summary.json").read_text())
+    assert summary["base_xy_m"] == pytest.approx(list(sim.scenario.base.position), abs=1e-6)
     with np.load(out / "telemetry.npz") as z:
         assert int(z["delivered"].sum()) == len(delivered)
