@@ -66,10 +66,10 @@ from manetd.yamlconf import ConfigError, load_file
 from manetd.yamlstrict import quote
 
 NodeKind = Literal["base", "agent", "robot"]
-LaserBackend = Literal["urg", "sim", "none"]
-BaseBackend = Literal["khepera3", "sim", "none"]
-"""``sim``: the device is simulated by whoever drives the core (simulator, testbed);
-``manetd run`` refuses it (fake devices on ptys use ``urg``/``khepera3``)."""
+LaserBackend = Literal["urg", "none"]
+BaseBackend = Literal["khepera3", "none"]
+"""A fake device on a pty (:mod:`manetd.hw.fakes`, the testbed's) is named as a real
+one, ``urg``/``khepera3``; the simulator drives the core without devices."""
 
 DEFAULT_STATUS_SOCKET = "/run/manetd/status.sock"
 DEFAULT_STATE_FILE = "/run/manetd/pose-state.json"
@@ -255,7 +255,7 @@ class PoseSection:
 
 @dataclass(frozen=True)
 class LaserSection:
-    """The laser: ``backend`` (``urg``, ``sim`` or ``none``), pyserial ``url`` (device path,
+    """The laser: ``backend`` (``urg`` or ``none``), pyserial ``url`` (device path,
     pty, ``socket://``), scan ``rate_hz`` (the URG-04LX scans at 10 Hz; a lower rate
     skips scans), sensor ``mount`` on the robot (m, rad) and driver settings ``urg``."""
 
@@ -278,7 +278,7 @@ class LaserSection:
 
 @dataclass(frozen=True)
 class BaseSection:
-    """The wheels: ``backend`` (``khepera3``, ``sim`` or ``none``), pyserial ``url``, driver
+    """The wheels: ``backend`` (``khepera3`` or ``none``), pyserial ``url``, driver
     settings ``khepera`` (units, geometry for odometry, motor watchdog) and
     ``state_file``: where the daemon keeps its pose across restarts
     (:mod:`manetd.hw.posestate`; empty: not kept, every start is at ``initial_pose``)."""

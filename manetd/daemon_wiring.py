@@ -436,10 +436,6 @@ def build_parts(cfg: DaemonConfig) -> Parts:
     from manetd.net.link import UdpLink
     from manetd.net.routes import RouteFilter, roster_by_address
 
-    for kind, backend in (("laser", cfg.hardware.laser.backend), ("base", cfg.hardware.base.backend)):
-        if backend == "sim":
-            raise ValueError(f"hardware.{kind}.backend: sim is for the simulator, not for manetd run "
-                             "(fix: name the device, or a fake device's pty, with urg/khepera3)")
     key = load_team_key(cfg.beacons.key_file)
     roster = cfg.team.roster
     by_address = roster_by_address(roster)

@@ -46,9 +46,6 @@ _log = logging.getLogger(__name__)
 #: Order of the 11 IR values of the ``N`` reply.
 IR_NAMES = ("back_left", "left_90", "left_45", "front_left", "front_right", "right_45",
             "right_90", "back_right", "back", "ground_right", "ground_left")
-#: ``V,k`` selectors.
-BATTERY_FIELDS = ("voltage", "current", "average_current", "remaining_mah", "temperature",
-                  "percent")
 
 _INT_RE = re.compile(rb"-?[0-9]{1,11}")
 INT32_MIN, INT32_MAX = -(1 << 31), (1 << 31) - 1
@@ -633,9 +630,6 @@ class AsyncKhepera:
 
     async def async_update_odometry(self) -> Pose:
         return await asyncio.to_thread(self.driver.update_odometry)
-
-    async def async_read_ir(self) -> IrReading:
-        return await asyncio.to_thread(self.driver.read_ir)
 
     async def async_close(self) -> None:
         await asyncio.to_thread(self.driver.close)

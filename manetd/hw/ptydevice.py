@@ -72,11 +72,6 @@ class PtyDevice:
         return self._link
 
     @property
-    def slave_path(self) -> str:
-        """The current ``/dev/pts/N`` behind :attr:`port` ("" while gone)."""
-        return self._slave_path
-
-    @property
     def present(self) -> bool:
         return self._master >= 0
 

@@ -451,10 +451,6 @@ class SensorParams:
         last = np.minimum(first + c - 1, end)
         return (0.5 * (first + last) - self.afrt) * 2.0 * math.pi / self.ares
 
-    def step_of(self, angle_rad: float) -> int:
-        """The step nearest to ``angle_rad`` (rad)."""
-        return round(angle_rad * self.ares / (2.0 * math.pi) + self.afrt)
-
 
 def parse_params(info: dict[str, str]) -> SensorParams:
     """:class:`SensorParams` from the fields of a PP reply (:func:`parse_info`)."""

@@ -251,13 +251,6 @@ class UrgDriver:
         if reply.status != "00":
             raise UrgError(f"{self.url}: MD: {scip.status_meaning('MD', reply.status)}")
 
-    def stop_streaming(self) -> None:
-        """QT (stops MD and the laser); replies are drained."""
-        with self._io_lock:
-            self._stream_echo = None
-            if self._port is not None:
-                self._qt_and_drain()
-
     def poll(self) -> list[Scan]:
         """Read what arrived (waits at most ``read_timeout_s``) and decode it."""
         with self._io_lock:

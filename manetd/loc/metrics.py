@@ -55,11 +55,6 @@ class PoseErrorStats:
         """Position error (m) of every sample, in order (error against time)."""
         return np.asarray(self._pos, dtype=np.float64)
 
-    @property
-    def nees(self) -> FloatArray:
-        """NEES of every sample recorded with a covariance."""
-        return np.asarray(self._nees, dtype=np.float64)
-
     def summary(self) -> PoseErrorSummary:
         """Figures over all samples (nan without samples)."""
         n = len(self._pos)

@@ -84,10 +84,6 @@ class Trace:
     def save(self, path: str | Path) -> None:
         np.savez_compressed(path, **self.arrays())  # type: ignore[arg-type]
 
-    def link_matrix(self, k: int) -> npt.NDArray[np.bool_]:
-        """Link matrix (N, N) of recorded tick ``k``."""
-        return unpack_links(self._links[k], len(self.ids))
-
 
 def unpack_links(packed: npt.NDArray[np.uint8], n: int) -> npt.NDArray[np.bool_]:
     """Symmetric link matrix (N, N) from one tick's packed upper triangle."""

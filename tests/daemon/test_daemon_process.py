@@ -256,4 +256,5 @@ def test_run_refuses_simulated_devices(tmp_path: Path) -> None:
     p = subprocess.run([sys.executable, "-m", "manetd.cli", "run", "--config", str(cfg)],
                        capture_output=True, text=True, timeout=60)
     assert p.returncode == 2
-    assert "hardware.laser.backend: sim is for the simulator" in p.stderr
+    # refused as any unknown backend, naming the key and what it may be
+    assert "hardware.laser.backend: 'sim' is not one of ['urg', 'none']" in p.stderr, p.stderr
