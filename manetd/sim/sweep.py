@@ -146,7 +146,14 @@ def unpack_report(result: SeedResult, out_dir: Path) -> Path:
     tmp = Path(tempfile.mkdtemp(prefix=f".{dest.name}.", dir=out_dir))
     try:
         with tarfile.open(fileobj=io.BytesIO(result.report_tar), mode="r") as tar:
-            tar.extractall(tmp, filter="data")
+            for member in tar:  # flat regular files only, whoever packed it
+                name = member.name
+                if not member.isfile() or "/" in name or name in ("", ".", ".."):
+                    raise ValueError(f"seed {result.seed}: report archive holds {name!r}, "
+                                     "not a report file")
+                f = tar.extractfile(member)
+                assert f is not None
+                (tmp / name).write_bytes(f.read())
         os.chmod(tmp, 0o755)
         if dest.exists():
             shutil.rmtree(dest)
@@ -388,7 +395,10 @@ def sweep(loaded: LoadedScenario, seeds: Sequence[int], out_dir: Path, runner: R
     results: list[SeedResult] = []
     for result in runner([SeedJob(loaded, s, plots) for s in seeds]):
         if result.report_tar is not None:
-            unpack_report(result, out_dir)
+            try:
+                unpack_report(result, out_dir)
+            except (ValueError, tarfile.TarError) as exc:  # that seed fails, the rest stands
+                result = dataclasses.replace(result, error=f"unusable report: {exc}")
         results.append(dataclasses.replace(result, report_tar=None))
         if bar is not None:
             bar.seed_done(result)

@@ -193,3 +193,32 @@ def test_progress_estimates_the_time_left_from_the_rate_so_far() -> None:
     p.seed_done(result(2, 99.0, 0.0, True))
     assert p.left_s() == pytest.approx(20.0)  # 2 seeds in 10 s, 4 left
     assert out.getvalue().splitlines()[-1].endswith("10s so far, about 20s left")
+
+
+def test_a_report_archive_with_paths_fails_its_seed_and_writes_nothing_outside(
+        short: LoadedScenario, tmp_path: Path) -> None:
+    import tarfile
+
+    def archive(name: str) -> bytes:
+        buf = io.BytesIO()
+        with tarfile.open(fileobj=buf, mode="w") as tar:
+            info = tarfile.TarInfo(name)
+            info.size = 2
+            tar.addfile(info, io.BytesIO(b"{}"))
+        return buf.getvalue()
+
+    good = result(1, 99.0, 0.0, True)
+    bad = result(2, 99.0, 0.0, True)
+
+    def runner(jobs: Any) -> Any:
+        yield sweep.SeedResult(1, good.metrics, archive("metrics.json"), "h", 1)
+        yield sweep.SeedResult(2, bad.metrics, archive("../escaped.json"), "h", 1)
+        yield sweep.SeedResult(3, good.metrics, b"not a tar archive", "h", 1)
+
+    out = tmp_path / "out"
+    outcome = sweep.sweep(short, [1, 2, 3], out, runner, plots=False, progress=None)
+    assert [r.seed for r in outcome.failed] == [2, 3]
+    assert "'../escaped.json'" in outcome.failed[0].error
+    assert not (tmp_path / "escaped.json").exists() and not (out / "seed-2").exists()
+    assert (out / "seed-1" / "metrics.json").read_bytes() == b"{}"
+    assert [r["seed"] for r in outcome.table] == [1]
