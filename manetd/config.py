@@ -62,6 +62,7 @@ from manetd.hw.urg import UrgConfig
 from manetd.hw.wheelstop import DEFAULT_BASE_URL
 from manetd.loc.params import LocParams
 from manetd.mission.params import BrainParams
+from manetd.status import DEFAULT_STATUS_SOCKET
 from manetd.yamlconf import ConfigError, load_file
 from manetd.yamlstrict import quote
 
@@ -71,7 +72,6 @@ BaseBackend = Literal["khepera3", "none"]
 """A fake device on a pty (:mod:`manetd.hw.fakes`, the testbed's) is named as a real
 one, ``urg``/``khepera3``; the simulator drives the core without devices."""
 
-DEFAULT_STATUS_SOCKET = "/run/manetd/status.sock"
 DEFAULT_STATE_FILE = "/run/manetd/pose-state.json"
 """The pose kept across daemon restarts (the unit's RuntimeDirectory, kept on restart)."""
 DEFAULT_BEACON_PORT = 7070

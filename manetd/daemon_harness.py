@@ -39,6 +39,7 @@ from typing import Any
 import yaml
 
 from manetd.geometry import Pose
+from manetd.keys import KEY_BYTES
 from manetd.mission.messages import Beacon
 from manetd.mission.role import Role
 from manetd.net.beacons import BeaconCodec, BeaconVerifier
@@ -251,7 +252,7 @@ class DaemonRehearsal:
         self.notify: NotifyListener | None = None
         self.log_path = self.dir / "daemon.log"
         try:
-            self.key = os.urandom(32)
+            self.key = os.urandom(KEY_BYTES)
             self.key_path = self.dir / "team.key"
             self.key_path.write_bytes(self.key)
             self.key_path.chmod(0o600)

@@ -34,6 +34,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+DEFAULT_STATUS_SOCKET = "/run/manetd/status.sock"
+"""Where the daemon serves its status (``status.socket``) and its clients ask."""
 MAX_REQUEST_BYTES = 64
 """Longest accepted request line (bytes, newline included)."""
 MAX_ANSWER_BYTES = 1 << 20

@@ -14,8 +14,7 @@ import sys
 from collections.abc import Mapping
 from typing import Any
 
-from manetd.config import DEFAULT_STATUS_SOCKET
-from manetd.status import StatusError, query_status
+from manetd.status import DEFAULT_STATUS_SOCKET, StatusError, query_status
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

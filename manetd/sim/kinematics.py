@@ -2,24 +2,16 @@
 
 The simulator receives wheel speeds (rad/s) exactly as a real robot's motor driver
 would, and integrates them here. :func:`integrate_wheels` is exact for constant wheel
-speeds over the step (motion along an arc).
+speeds over the step (motion along an arc); the twist of the wheel speeds is the
+controller's own forward kinematics (:func:`manetd.control.unicycle.wheels_to_unicycle`).
 """
 
 from __future__ import annotations
 
 import math
 
+from manetd.control.unicycle import wheels_to_unicycle
 from manetd.geometry import Pose, wrap_angle
-
-
-def body_twist(left_radps: float, right_radps: float, wheel_radius_m: float,
-               axle_m: float) -> tuple[float, float]:
-    """Forward speed v (m/s) and yaw rate w (rad/s) of wheels turning at
-    ``left_radps``/``right_radps`` (rad/s), wheel radius ``wheel_radius_m`` and axle
-    length ``axle_m`` (m): ``v = r (wR + wL) / 2``, ``w = r (wR - wL) / L``."""
-    v = wheel_radius_m * (right_radps + left_radps) * 0.5
-    w = wheel_radius_m * (right_radps - left_radps) / axle_m
-    return v, w
 
 
 def integrate_twist(pose: Pose, v_mps: float, w_radps: float, dt_s: float) -> Pose:
@@ -40,5 +32,5 @@ def integrate_twist(pose: Pose, v_mps: float, w_radps: float, dt_s: float) -> Po
 def integrate_wheels(pose: Pose, left_radps: float, right_radps: float,
                      wheel_radius_m: float, axle_m: float, dt_s: float) -> Pose:
     """Pose after ``dt_s`` (s) with constant wheel speeds (rad/s)."""
-    v, w = body_twist(left_radps, right_radps, wheel_radius_m, axle_m)
+    v, w = wheels_to_unicycle(left_radps, right_radps, wheel_radius_m, axle_m)
     return integrate_twist(pose, v, w, dt_s)

@@ -272,25 +272,30 @@ class LoadedScenario:
     """The EKF's configuration when ``odometry.pose_source`` is ``ekf``, else None."""
 
 
-def brain_params(scn: Scenario, source: str) -> Any:
-    """Build the Brain's parameters: ``brain:`` overrides on top of the defaults, with
-    ``r_max_m`` from the radio, ``v_max_mps`` from ``speed_mps`` and the link prior
-    (``prior_wall_loss_db``: 0 for a disk, else the radio's; its path-loss exponent)
-    unless overridden."""
-    from manetd.mission.params import BrainParams
-
-    names = {f.name for f in dataclasses.fields(BrainParams)}
+def brain_section(scn: Scenario) -> dict[str, Any]:
+    """The Brain's parameters a scenario sets, as a ``brain:`` section (plain data):
+    its ``brain:`` overrides, with ``r_max_m`` from the radio, ``v_max_mps`` from
+    ``speed_mps`` and the link prior (``prior_wall_loss_db``: 0 for a disk, else the
+    radio's; its path-loss exponent) unless overridden. The simulator builds its
+    Brains from it (:func:`brain_params`), the testbed writes it into each daemon's
+    configuration."""
     data = dict(scn.brain)
-    if "r_max_m" in names:
-        data.setdefault("r_max_m", scn.radio.r_max_m)
-    if "v_max_mps" in names:
-        data.setdefault("v_max_mps", scn.speed_mps)
+    data.setdefault("r_max_m", scn.radio.r_max_m)
+    data.setdefault("v_max_mps", scn.speed_mps)
     # the Brain's link prior is the radio the scenario says: walls do not matter to a
     # disk; the others cost their wall loss under their path-loss exponent
     r = scn.radio
     data.setdefault("prior_wall_loss_db", 0.0 if r.model == "disk" else r.wall_loss_db)
     data.setdefault("prior_path_loss_exponent", r.path_loss_exponent)
-    return build(BrainParams, data, source, "brain")
+    return data
+
+
+def brain_params(scn: Scenario, source: str) -> Any:
+    """The Brain's parameters (:class:`manetd.mission.params.BrainParams`) of
+    :func:`brain_section` on top of the defaults."""
+    from manetd.mission.params import BrainParams
+
+    return build(BrainParams, brain_section(scn), source, "brain")
 
 
 def loc_params(scn: Scenario, source: str) -> LocParams | None:

@@ -31,10 +31,11 @@ from types import FrameType
 from typing import Final
 
 from manetd.keys import KeyFileError, load_key
+from manetd.status import DEFAULT_STATUS_SOCKET
 from manetd.telemetry.clocksync import clock_synced, parse_sync_choice
 from manetd.telemetry.schedule import RateSchedule
 from manetd.telemetry.seqtrack import MAX_RATE_HZ
-from manetd.telemetry.status_client import DEFAULT_STATUS_SOCKET, PosePoller
+from manetd.telemetry.status_client import PosePoller
 from manetd.telemetry.wire import MAX_SIZE, MIN_SIZE, TelemetryCodec, TelemetryPacket, run_id_hex
 
 DEFAULT_PORT: Final = 47600

@@ -17,13 +17,11 @@ import math
 import threading
 import time
 from dataclasses import dataclass
-from typing import Any, Final
+from typing import Any
 
 from manetd.geometry import Pose
 from manetd.status import StatusAnswerError, StatusError, parse_answer
 from manetd.status import query_status as query_daemon_status
-
-DEFAULT_STATUS_SOCKET: Final = "/run/manetd/status.sock"
 
 
 def pose_from_status(obj: dict[str, Any]) -> Pose | None:

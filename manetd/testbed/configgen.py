@@ -19,17 +19,16 @@ from typing import Any
 
 import yaml
 
+from manetd.config import DEFAULT_BEACON_PORT
 from manetd.keys import write_key
-from manetd.sim.scenario import LoadedScenario
+from manetd.sim.scenario import LoadedScenario, brain_section
 from manetd.testbed.babel import BABEL_PROTO
 from manetd.testbed.netns import MESH_IF
 
-BEACON_PORT = 7070
-
 
 def write_team_key(path: Path) -> Path:
-    """A fresh 32-byte key as hex, mode 0600 (:func:`manetd.keys.write_key`: the daemons run
-    as root here, no manetd group)."""
+    """A fresh key (:data:`manetd.keys.KEY_BYTES` bytes) as hex, mode 0600
+    (:func:`manetd.keys.write_key`: the daemons run as root here, no manetd group)."""
     write_key(path, group=None, force=True)
     return path
 
@@ -40,16 +39,6 @@ def node_kind(loaded: LoadedScenario, node: str) -> str:
     if node == scn.base.id:
         return "base"
     return "agent" if node == scn.agent.id else "robot"
-
-
-def brain_section(loaded: LoadedScenario) -> dict[str, Any]:
-    """The scenario's Brain overrides with ``r_max_m`` and ``v_max_mps`` as the
-    simulator sets them (see :func:`manetd.sim.scenario.brain_params`)."""
-    scn = loaded.scenario
-    data = dict(scn.brain)
-    data.setdefault("r_max_m", scn.radio.r_max_m)
-    data.setdefault("v_max_mps", scn.speed_mps)
-    return data
 
 
 def daemon_config(loaded: LoadedScenario, node: str, roster: dict[str, str], key_file: Path,
@@ -79,11 +68,11 @@ def daemon_config(loaded: LoadedScenario, node: str, roster: dict[str, str], key
                  **(dict(mesh_routing) if mesh_routing is not None else
                     {"routing": {"source": "netlink", "daemon": "babeld", "protocol": BABEL_PROTO},
                      "link_quality": {"source": "none"}})},
-        "beacons": {"port": BEACON_PORT, "key_file": str(key_file)},
+        "beacons": {"port": DEFAULT_BEACON_PORT, "key_file": str(key_file)},
         "control": {"rate_hz": control_rate_hz, **asdict(scn.control)},  # the blind guard
         "drive": drive,
         "status": {"socket": str(status_socket)},
-        "brain": brain_section(loaded),
+        "brain": brain_section(scn),
         "initial_pose": {"x_m": start[0], "y_m": start[1], "theta_rad": start[2]},
         "localization": {"mode": "odometry"},
         "recording": {"dir": str(recording_dir)} if recording_dir is not None else {"enabled": False},

@@ -60,6 +60,8 @@ def test_every_node_config_validates(name: str, tmp_path: Path) -> None:
         assert dc.team.roster == roster
         assert dc.own_address == roster[n]
         assert dc.mesh.interface == "mesh0"
+        # the Brain's parameters are the simulator's, every one (the link prior's too)
+        assert dc.brain == loaded.brain_params
         assert dc.brain.r_max_m == scn.radio.r_max_m
         assert dc.brain.v_max_mps == scn.speed_mps
         assert dc.drive == scn.body.drive
