@@ -42,11 +42,12 @@ from typing import Any
 import numpy as np
 
 from manetd.geometry import Pose, wrap_angle
-from manetd.mission.role import Role
 from manetd.sim.faults import Fault, FaultSchedule, Wait, fault_target
 from manetd.sim.scenario import LoadedScenario
 from manetd.sim.trace import Trace
+from manetd.sim.tracemetrics import status_row, trace_metrics
 from manetd.status import StatusError, query_status
+from manetd.telemetry.missionloss import MissionLoss, mission_loss
 from manetd.testbed.configgen import daemon_config, node_kind, write_config, write_team_key
 from manetd.testbed.linkemu import LinkEmulator
 from manetd.testbed.netns import Mesh, TestbedError
@@ -153,30 +154,11 @@ class StatusPoller:
 class Accum:
     """Running figures of the mission (true world, link graph, daemons' status)."""
 
-    ticks: int = 0
-    connected_ticks: int = 0
-    route_ticks: int = 0
-    max_agent_distance_m: float = 0.0
     min_clearance_m: float = math.inf
     physics_steps: int = 0
     link_checks: int = 0
     max_step_s: float = 0.0
     faults_done: list[dict[str, Any]] = field(default_factory=list)
-
-
-def connected(link: np.ndarray[Any, np.dtype[np.bool_]], a: int, b: int) -> bool:
-    """Whether nodes ``a`` and ``b`` are joined by links (breadth-first)."""
-    seen = {a}
-    frontier = [a]
-    while frontier:
-        nxt = []
-        for i in frontier:
-            for j in np.flatnonzero(link[i]).tolist():
-                if j not in seen:
-                    seen.add(j)
-                    nxt.append(j)
-        frontier = nxt
-    return b in seen
 
 
 class TestbedRun:
@@ -231,6 +213,7 @@ class TestbedRun:
         self._route_index = 0
         self.delivery: dict[Pair, float] = {}
         self.summary: dict[str, Any] | None = None
+        self.loss: MissionLoss | None = None
         self._closed = False
 
     # -- context manager ----------------------------------------------------------------
@@ -331,6 +314,7 @@ class TestbedRun:
                             self.world.khepera_port(node) if mobile else None,
                             (pose.x_m, pose.y_m, pose.theta_rad),
                             state_file=state / f"{node}.json",
+                            recording_dir=self.work / "recordings" / node,
                             mesh_routing=None if self.routingd is None else self.routingd.mesh_section(node))
         return write_config(self.work / f"manetd-{node}.yaml", cfg)
 
@@ -538,41 +522,17 @@ class TestbedRun:
         with self.world.lock:
             w = self.world.world
             state = w.state.copy()
-            d = w.distance(self.agent, self.base)
             gaps = w.clearances()
             mobile = w.mobile.copy()
-        acc = self.acc
-        acc.ticks += 1
-        acc.max_agent_distance_m = max(acc.max_agent_distance_m, d)
         if mobile.any():
-            acc.min_clearance_m = min(acc.min_clearance_m, float(gaps[mobile].min()))
+            self.acc.min_clearance_m = min(self.acc.min_clearance_m, float(gaps[mobile].min()))
         link = np.zeros((n, n), dtype=bool)
         for (a, b), v in self.delivery.items():
             if v > 0.0:
                 link[self.index[a], self.index[b]] = True
         link &= link.T
-        if connected(link, self.index[self.agent], self.index[self.base]):
-            acc.connected_ticks += 1
-        roles, on_path = [], []
-        hb = np.full(n, -1, dtype=np.int64)
-        ha = np.full(n, -1, dtype=np.int64)
-        for i, node in enumerate(self.ids):
-            st = self.poller.latest(node, max_age_s=3.0) or {}
-            name = str(st.get("role") or "").upper()
-            roles.append(int(Role[name]) if name in Role.__members__ else -1)  # -1: unknown
-            on_path.append(bool(st.get("on_path", False)))
-            path = st.get("path") or {}
-            hb[i] = self.index.get(str(path.get("hop_to_base")), -1)
-            ha[i] = self.index.get(str(path.get("hop_to_agent")), -1)
-        hops = np.full(n, -1, dtype=np.int64)
-        for i in range(n):
-            j, k = i, 0
-            while j != self.index[self.base] and hb[j] >= 0 and k < n:
-                j, k = int(hb[j]), k + 1
-            if j == self.index[self.base] and i != j:
-                hops[i] = k
-        if hb[self.index[self.agent]] >= 0:
-            acc.route_ticks += 1
+        states = [self.poller.latest(node, max_age_s=3.0) for node in self.ids]
+        roles, on_path, hb, ha, hops = status_row(states, self.index, self.index[self.base])
         self.trace.record(ms, state, roles, on_path, link, hb, ha, hops)
 
     def run_mission(self) -> bool:
@@ -612,59 +572,25 @@ class TestbedRun:
                     self.unexpected_exits.append((p.name, e))
         return exits
 
-    def logger_summary(self, loss_dir: Path) -> dict[str, Any] | None:
-        """The logger's report into ``loss_dir``; the run's summary (None: no packet)."""
-        from manetd.telemetry.report import report
-
-        if not self.db.exists():
-            return None
-        sums = report(str(self.db), loss_dir, plot=True, base_xy_m=self.scn.base.position)
-        if not sums:
-            return None
-        s = max(sums, key=lambda x: x.sent)
-        import dataclasses
-
-        return dataclasses.asdict(s)
-
-    def lost_per_second(self) -> tuple[np.ndarray[Any, np.dtype[np.int64]], dict[str, Any]]:
-        """Lost packets per second of mission time, and per-packet arrays for the report."""
-        from manetd.telemetry.analysis import loss_series
-        from manetd.telemetry.store import PacketStore
-
-        empty = np.zeros(max(1, math.ceil(self.mission_s)), dtype=np.int64)
-        if not self.db.exists():
-            return empty, {"send_s": np.zeros(0), "delivered": np.zeros(0, dtype=bool)}
-        with PacketStore.open_readonly(str(self.db)) as store:
-            runs = [r.run_id for r in store.runs()]
-            if not runs:
-                return empty, {"send_s": np.zeros(0), "delivered": np.zeros(0, dtype=bool)}
-            rows = max((store.run_rows(r) for r in runs), key=lambda r: len(r.seq))
-        series = loss_series(rows.seq, rows.send_ns)
-        seqs, first = np.unique(rows.seq, return_index=True)
-        all_seq = np.arange(int(seqs[-1]) + 1)
-        send_ns = np.interp(all_seq, seqs, rows.send_ns[first].astype(np.float64))
-        t0_ns = float(send_ns[0])
-        delivered = np.zeros(all_seq.size, dtype=bool)
-        delivered[seqs] = True
-        return (np.asarray(series.lost, dtype=np.int64),
-                {"send_s": (send_ns - t0_ns) / 1e9, "delivered": delivered})
-
     def finish(self) -> dict[str, Any]:
         """Stop every process and return the metrics (the simulator's keys first)."""
         mission_s = max(0.0, self.mission_s)
         finished = self.agent_finished() if self.world is not None else False
         route_len = len(self.scn.agent.finish_points())
         exits = self.stop_processes()
-        self.summary = self.logger_summary(self.work / "loss")
+        self.loss = mission_loss(self.db, self.work / "loss", mission_s, self.scn.base.position)
+        self.summary = self.loss.summary
         s = self.summary or {}
         acc = self.acc
+        index = {n: i for i, n in enumerate(self.ids)}
+        sx, sy = self.scn.agent.start[:2]
+        tm = trace_metrics(self.trace.arrays(), index[self.base], index[self.agent], (sx, sy))
         wall = time.monotonic() - self.wall_start
         assert self.world is not None
         with self.world.lock:
             w = self.world.world
             agent = w.pose(self.agent)
             collisions = w.collisions
-        sx, sy = self.scn.agent.start[:2]
         back = math.hypot(agent.x_m - sx, agent.y_m - sy)
         help_requests = 0
         if self.poller is not None:
@@ -672,12 +598,9 @@ class TestbedRun:
         return {
             "scenario": self.scn.name,
             "seed": self.seed,
-            "max_agent_distance_m": acc.max_agent_distance_m,
-            "packets_sent": int(s.get("sent", 0)),
-            "packets_lost": int(s.get("lost", 0)),
-            "loss_ratio": float(s.get("loss_ratio", 0.0)) if s else 1.0,
-            "longest_outage_s": float(s.get("longest_outage_s", 0.0)),
-            "connected_fraction": acc.connected_ticks / acc.ticks if acc.ticks else 0.0,
+            "max_agent_distance_m": tm["max_agent_distance_m"] or 0.0,
+            **self.loss.metrics(),
+            "connected_fraction": tm["connected_fraction"],
             "collisions": collisions,
             "min_clearance_m": acc.min_clearance_m,
             "help_requests": help_requests,
@@ -693,9 +616,10 @@ class TestbedRun:
             "route_points_reached": f"{self._route_index}/{route_len}",
             "agent_final_distance_to_start_m": back,
             "agent_back_at_start": back <= 1.0,
-            "outbound_end": ((self.poller.latest(self.agent) or {}).get("outbound_end")
+            # the Brain's, in the status under "brain" (the top level has none)
+            "outbound_end": (((self.poller.latest(self.agent) or {}).get("brain") or {}).get("outbound_end")
                              if self.poller is not None else None),
-            "route_fraction": acc.route_ticks / acc.ticks if acc.ticks else 0.0,
+            "route_fraction": tm["route_fraction"],
             "packets_lost_by_reason": {},
             "logger": s,
             "physics_rate_hz": acc.physics_steps / wall if wall > 0 else 0.0,
@@ -712,21 +636,45 @@ class TestbedRun:
 
     def write_report(self, metrics: dict[str, Any], out: Path, plots: bool = True) -> Path:
         """The simulator's report (metrics, trace, telemetry, plots) plus ``loss/`` (the
-        logger's report) and ``logs/`` (every process's log and the configurations)."""
+        logger's report), ``logs/`` (every process's log and the configurations),
+        ``recordings/`` (every daemon's) and ``recorded/``: ``manetd report`` of them
+        and the logger's database, whose metrics are also ``metrics.json``'s
+        ``from_recordings``."""
         from manetd.sim.plots import LinkRanges
         from manetd.sim.report import write_report_dir
 
-        lost, tel = self.lost_per_second()
+        loss = self.loss if self.loss is not None else mission_loss(self.db, None, self.mission_s)
         assert self.world is not None
+        recorded = self.work / "recorded"
+        metrics = {**metrics, "from_recordings": self._report_recordings(recorded, plots)}
 
         def extra(d: Path) -> None:
             if (self.work / "loss").is_dir():
                 shutil.copytree(self.work / "loss", d / "loss")
             self.copy_logs(d / "logs")
+            for name, src in (("recordings", self.work / "recordings"), ("recorded", recorded)):
+                if src.is_dir():
+                    shutil.copytree(src, d / name)
 
-        return write_report_dir(out, metrics, self.trace, tel, self.world.world.walls, lost,
+        return write_report_dir(out, metrics, self.trace, loss.telemetry, self.world.world.walls,
+                                loss.lost_per_s,
                                 f"{self.scn.name} (testbed)", plots=plots, extra=extra,
                                 ranges=LinkRanges.of(self.loaded.brain_params))
+
+    def _report_recordings(self, out: Path, plots: bool) -> dict[str, Any]:
+        """``manetd report`` of the daemons' recordings and the logger's database into
+        ``out``; its metrics, or ``{"error": why}`` (the testbed's report goes on)."""
+        from manetd.recording.reader import RecordingError, read_recordings
+        from manetd.recording.report import ReportError, write_mission_report
+
+        assert self.world is not None
+        try:
+            recs = list(read_recordings([self.work / "recordings"]))
+            return write_mission_report(recs, out, self.db if self.db.exists() else None,
+                                        self.world.world.walls, f"{self.scn.name} (recorded)",
+                                        plots=plots)
+        except (RecordingError, ReportError) as exc:
+            return {"error": str(exc)}
 
     def copy_logs(self, dest: Path) -> Path:
         """Logs and generated configurations into ``dest``."""

@@ -38,6 +38,22 @@ def test_short_mission_reaches_55_m_with_low_loss(make_run: Callable[..., Any],
     assert (report / "trace.npz").exists() and (report / "telemetry.npz").exists()
     assert list((report / "loss").glob("*-summary.json"))
     assert (report / "logs" / "manetd-agent.log").exists()
+    # every daemon recorded itself, and manetd report of the recordings and the
+    # logger's database gives the testbed's figures: the same database and code for
+    # the telemetry; poses are the daemons' odometry (the world's truth here), the
+    # route fraction counts the agent's own first hop (here the status's, polled)
+    files = list((report / "recordings").rglob("*.mcap"))
+    assert {f.parent.name for f in files} == set(run.ids), files
+    rec = saved["from_recordings"]
+    assert "error" not in rec, rec
+    print(json.dumps({k: (rec[k], m[k]) for k in ("max_agent_distance_m", "route_fraction",
+                                                  "connected_fraction", "help_requests")}))
+    for key in ("packets_sent", "packets_lost", "loss_ratio", "longest_outage_s", "help_requests",
+                "outbound_end"):
+        assert rec[key] == m[key], key
+    assert rec["max_agent_distance_m"] == pytest.approx(m["max_agent_distance_m"], abs=0.2)
+    assert rec["route_fraction"] == pytest.approx(m["route_fraction"], abs=0.02)
+    assert (report / "recorded" / "metrics.json").exists()
 
 
 def test_faults_on_a_relay_no_crash_mission_finishes(make_run: Callable[..., Any],
