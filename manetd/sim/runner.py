@@ -69,6 +69,7 @@ from manetd.sim.radio import DiskRadio, LogDistanceRadio, RadioModel, ShadowingR
 from manetd.sim.routing import LinkStateRouting
 from manetd.sim.scenario import LoadedScenario, RadioSpec
 from manetd.sim.trace import Trace, heading_reversals_per_min
+from manetd.sim.tracemetrics import Tally
 from manetd.sim.traffic import MessageBus, Telemetry
 from manetd.sim.world import World
 
@@ -107,14 +108,10 @@ def make_radio(spec: RadioSpec, walls: np.ndarray[Any, np.dtype[np.float64]],
 
 
 @dataclass
-class Accumulators:
-    """Running figures the metrics are made of."""
+class Accumulators(Tally):
+    """Running figures the metrics are made of: the testbed's (:class:`Tally`), each
+    node's help requests and the agent's distance (m) every tick."""
 
-    ticks: int = 0
-    connected_ticks: int = 0
-    route_ticks: int = 0
-    max_agent_distance_m: float = 0.0
-    min_clearance_m: float = math.inf
     help_requests: dict[str, int] = field(default_factory=dict)
     agent_distance_m: list[float] = field(default_factory=list)
 
@@ -415,17 +412,11 @@ class Simulation:
     def _measure(self, now: float, q: np.ndarray[Any, np.dtype[np.float64]]) -> None:
         acc = self.acc
         w = self.world
-        acc.ticks += 1
         d = w.distance(self.ids[self.agent_i], self.ids[self.base_i])
         acc.agent_distance_m.append(d)
-        acc.max_agent_distance_m = max(acc.max_agent_distance_m, d)
-        if self.bus.connected(self.agent_i, self.base_i):
-            acc.connected_ticks += 1
-        if self.routing.next_hop[self.agent_i, self.base_i] >= 0:
-            acc.route_ticks += 1
-        if self.mobile_idx:
-            gaps = w.clearances()[self.mobile_idx]
-            acc.min_clearance_m = min(acc.min_clearance_m, float(np.minimum.reduce(gaps)))
+        gap = float(np.minimum.reduce(w.clearances()[self.mobile_idx])) if self.mobile_idx else None
+        acc.add(d, self.bus.connected(self.agent_i, self.base_i),
+                bool(self.routing.next_hop[self.agent_i, self.base_i] >= 0), gap)
         if now + 1e-9 >= self._next_trace_s:
             self._next_trace_s = now + self.scenario.trace_period_s
             rt = self.routing
@@ -465,7 +456,7 @@ class Simulation:
             "packets_lost": tel.lost,
             "loss_ratio": tel.lost / tel.sent if tel.sent else 0.0,
             "longest_outage_s": tel.longest_outage_s(),
-            "connected_fraction": acc.connected_ticks / acc.ticks if acc.ticks else 0.0,
+            "connected_fraction": acc.connected_fraction,
             "collisions": self.world.collisions,
             "min_clearance_m": acc.min_clearance_m,
             "help_requests": sum(acc.help_requests.values()),
@@ -477,7 +468,7 @@ class Simulation:
             "agent_back_at_start": back <= 1.0,
             "outbound_end": getattr(self.controllers[self.agent_i], "outbound_end", None),
             "heading_reversals_max_per_min": self.heading_reversals_max_per_min(),
-            "route_fraction": acc.route_ticks / acc.ticks if acc.ticks else 0.0,
+            "route_fraction": acc.route_fraction,
             "packets_lost_by_reason": tel.lost_by_reason(),
             "telemetry_radio_hops": tel.radio_hops,
             "routing_table_changes": self.routing.table_changes,

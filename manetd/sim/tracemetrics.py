@@ -10,12 +10,16 @@ recordings, which use the status's keys) sampled on a time grid, i.e. a
   node's latest status-like dict, and :func:`hops_to` the hop counts along them;
 - :func:`trace_metrics`: the ``metrics.json`` keys a trace determines (the agent's
   distance from the base, connected and route fractions, heading chatter, back at
-  start).
+  start);
+- :class:`Tally` and :func:`joined`: the running figures and the one
+  breadth-first "connected" that the simulator and the testbed measure live.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -27,19 +31,67 @@ from manetd.sim.trace import heading_reversals_per_min, unpack_links
 IntArray = npt.NDArray[np.int64]
 
 
-def connected(link: npt.NDArray[np.bool_], a: int, b: int) -> bool:
-    """Whether nodes ``a`` and ``b`` are joined by links (breadth-first)."""
+def joined(neighbours: Sequence[Sequence[int]], a: int, b: int) -> bool:
+    """Whether nodes ``a`` and ``b`` are joined by links over any number of hops
+    (breadth-first; ``neighbours[i]``: the nodes ``i`` has a link to). The one
+    "connected" of every driver: the simulator's per tick, a trace's, the testbed's."""
+    if a == b:
+        return True
     seen = {a}
     frontier = [a]
     while frontier:
         nxt = []
         for i in frontier:
-            for j in np.flatnonzero(link[i]).tolist():
+            for j in neighbours[i]:
                 if j not in seen:
+                    if j == b:
+                        return True
                     seen.add(j)
                     nxt.append(j)
         frontier = nxt
-    return b in seen
+    return False
+
+
+def connected(link: npt.NDArray[np.bool_], a: int, b: int) -> bool:
+    """Whether nodes ``a`` and ``b`` are joined by the links of matrix ``link``
+    (N, N; :func:`joined`)."""
+    return joined([np.flatnonzero(row).tolist() for row in link], a, b)
+
+
+@dataclass
+class Tally:
+    """Running figures of a mission, one :meth:`add` per sample (the simulator's every
+    tick, the testbed's every trace period)."""
+
+    ticks: int = 0
+    connected_ticks: int = 0
+    route_ticks: int = 0
+    max_agent_distance_m: float = 0.0
+    min_clearance_m: float = math.inf
+
+    def add(self, agent_distance_m: float, connected: bool, route: bool,
+            min_clearance_m: float | None) -> None:
+        """One sample: the agent's distance from the base (m), whether links join
+        them, whether the agent has a route to the base, the smallest clearance of
+        the moving bodies (m; None: none moves)."""
+        self.ticks += 1
+        self.max_agent_distance_m = max(self.max_agent_distance_m, agent_distance_m)
+        if connected:
+            self.connected_ticks += 1
+        if route:
+            self.route_ticks += 1
+        if min_clearance_m is not None:
+            self.min_clearance_m = min(self.min_clearance_m, min_clearance_m)
+
+    @property
+    def connected_fraction(self) -> float:
+        """Share of the samples whose links joined agent and base (0 without any)."""
+        return self.connected_ticks / self.ticks if self.ticks else 0.0
+
+    @property
+    def route_fraction(self) -> float:
+        """Share of the samples the agent had a route to the base (0 without any)."""
+        return self.route_ticks / self.ticks if self.ticks else 0.0
 
 
 def hops_to(hop: IntArray, dest: int) -> IntArray:

@@ -25,6 +25,7 @@ from manetd.geometry import FloatArray
 from manetd.mission.contract import Outgoing
 from manetd.mission.messages import Message, NodeId
 from manetd.sim.radio import unicast_delivery
+from manetd.sim.tracemetrics import joined
 
 LOSS_REASONS = ("no_route", "no_link", "radio", "hop_limit")
 
@@ -124,23 +125,8 @@ class MessageBus:
     def connected(self, a: int, b: int) -> bool:
         """Whether ``a`` and ``b`` are joined by links in range in the tick's delivery
         matrix (:meth:`begin_tick`; quality >= ``min_quality``), over any number of
-        hops (breadth-first)."""
-        if a == b:
-            return True
-        seen = {a}
-        frontier = [a]
-        in_range = self._in_range
-        while frontier:
-            nxt = []
-            for i in frontier:
-                for j in in_range[i]:
-                    if j not in seen:
-                        if j == b:
-                            return True
-                        seen.add(j)
-                        nxt.append(j)
-            frontier = nxt
-        return False
+        hops (:func:`manetd.sim.tracemetrics.joined`)."""
+        return joined(self._in_range, a, b)
 
     def deliver(self) -> None:
         """End of a tick: what was sent becomes receivable."""

@@ -117,3 +117,26 @@ def test_connected_over_several_hops_and_not_across_a_gap() -> None:
     xy[3, 0] = 60.0  # now within range of c: a reaches d over three hops
     bus.begin_tick(DiskRadio(25.0).quality(xy))
     assert bus.connected(0, 3) and not bus.connected(0, 4)
+
+
+def test_the_bus_and_a_trace_count_the_same_graph_as_connected() -> None:
+    """One breadth-first search (:func:`manetd.sim.tracemetrics.joined`) for the
+    simulator's live figure, a trace's and the testbed's."""
+    from manetd.sim.tracemetrics import Tally, connected
+
+    rng = np.random.default_rng(5)
+    for _ in range(50):
+        n = int(rng.integers(2, 9))
+        xy = rng.uniform(0.0, 80.0, (n, 2))
+        q = DiskRadio(25.0).quality(xy)
+        bus = MessageBus([str(i) for i in range(n)], rng, 0.05, 3)
+        bus.begin_tick(q)
+        link = q >= 0.05
+        for a in range(n):
+            for b in range(n):
+                assert bus.connected(a, b) == connected(link, a, b)
+    t = Tally()
+    t.add(10.0, True, False, 0.3)
+    t.add(25.0, False, True, None)  # nothing moves: the clearance stays
+    assert (t.connected_fraction, t.route_fraction, t.max_agent_distance_m, t.min_clearance_m) == (
+        0.5, 0.5, 25.0, 0.3)
