@@ -6,7 +6,8 @@ and the agent with the fake URG and fake Khepera III the world serves on ptys.
 Routes come from the kernel table the run's routing daemon writes on ``mesh0``
 (:meth:`manetd.testbed.routingd.RoutingDaemons.mesh_section`: olsrd's ``RtProto``
 and ``RtTable`` and jsoninfo, or babeld's protocol 42 and local socket); drive
-geometry, speeds, the blind guard (``control``) and the Brain's parameters are the
+geometry, speeds, the blind guard (``control``), the localization (the EKF when the
+scenario's ``odometry.pose_source`` is ``ekf``) and the Brain's parameters are the
 scenario's, so the daemons decide as the simulator's Brains do.
 """
 
@@ -88,9 +89,21 @@ def daemon_config(loaded: LoadedScenario, node: str, roster: dict[str, str], key
                      "khepera": {"wheel_diameter_m": 2.0 * r, "axle_m": scn.body.drive.axle_m,
                                  "max_wheel_speed_mps": scn.body.drive.wheel_max_radps * r}},
         }
+        cfg["localization"] = localization_section(loaded)
     if kind == "agent":
         cfg["waypoints"] = [[float(x), float(y)] for x, y in scn.agent.waypoints]
     return cfg
+
+
+def localization_section(loaded: LoadedScenario) -> dict[str, Any]:
+    """The ``localization`` section of a node with wheels and laser: the scenario's
+    EKF on its map (the daemon's own EKF path, from the fake Khepera's encoders and
+    the fake URG's scans) when ``odometry.pose_source`` is ``ekf``, else the
+    encoders' odometry (the fake Khepera's is exact, as the simulator's ``true``)."""
+    if loaded.loc_params is None:
+        return {"mode": "odometry"}
+    map_path = (Path(loaded.source).parent / loaded.scenario.map).resolve()
+    return {"mode": "ekf", "map": str(map_path), "ekf": asdict(loaded.loc_params)}
 
 
 def write_config(path: Path, cfg: dict[str, Any]) -> Path:

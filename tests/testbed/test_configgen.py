@@ -24,7 +24,7 @@ from manetd.testbed.routingd import RoutingDaemons
 SCENARIOS = Path(__file__).resolve().parents[2] / "configs" / "scenarios"
 
 
-@pytest.mark.parametrize("name", ["testbed_short", "testbed_three", "corridor"])
+@pytest.mark.parametrize("name", ["testbed_short", "testbed_three", "corridor", "corridor_ekf"])
 def test_every_node_config_validates(name: str, tmp_path: Path) -> None:
     loaded = load_scenario(SCENARIOS / f"{name}.yaml")
     scn = loaded.scenario
@@ -68,6 +68,13 @@ def test_every_node_config_validates(name: str, tmp_path: Path) -> None:
         assert (dc.control.laser_stale_s, dc.control.blind, dc.control.creep_speed_mps) == (
             scn.control.laser_stale_s, scn.control.blind, scn.control.creep_speed_mps)
         assert (dc.initial_pose.x_m, dc.initial_pose.y_m) == (p.x_m, p.y_m)
+        if n != scn.base.id and loaded.loc_params is not None:
+            # the daemon's own EKF path, with the simulator's filter settings and map
+            assert dc.localization.mode == "ekf" and dc.localization.ekf == loaded.loc_params
+            assert Path(dc.localization.map).read_text() == (
+                SCENARIOS / loaded.scenario.map).read_text()
+        else:
+            assert dc.localization.mode == "odometry"
         if n == scn.base.id:
             assert dc.node.kind == "base" and not dc.mobile
             assert dc.hardware.laser.backend == "none"
