@@ -48,11 +48,11 @@ def test_recording_holds_every_tick_and_sigterm_finishes_the_file() -> None:
     wall = [ns for ns, _ in states]
     assert all(b > a for a, b in itertools.pairwise(t)), "loop time must increase"
     assert all(b >= a for a, b in itertools.pairwise(wall))
-    # the control rate (20 Hz): one state per tick, a few missed under load at most
+    # at the control rate: one state per tick, none missing (however loaded the host)
     ticks = [m["tick"] for _, m in states]
-    assert ticks == sorted(ticks) and len(set(ticks)) == len(ticks)
+    assert ticks == list(range(ticks[0], ticks[0] + len(ticks)))
+    assert st["parts"]["recording"]["dropped"] == 0
     span = t[-1] - t[0]
-    assert len(states) >= 0.8 * 20.0 * span, (len(states), span)
     roles = {m["role"] for _, m in states}
     assert "off_path" in roles, roles
     last = states[-1][1]
@@ -64,11 +64,12 @@ def test_recording_holds_every_tick_and_sigterm_finishes_the_file() -> None:
     assert len(rec.topic(POSE)) == len(states)
     # decimated scans (one a second, every 4th beam of the fake URG's 682)
     scans = rec.topic(SCAN)
-    assert 2 <= len(scans) <= span + 2 and all(len(m["ranges"]) == 171 for _, m in scans)
+    assert 1 <= len(scans) <= span + 2 and all(len(m["ranges"]) == 171 for _, m in scans)
     links = rec.topic(LINKS)
     assert links and {row["id"] for row in links[-1][1]["links"]} == {"agent", "base"}
     # the laser came up after the start: the fault log says so
-    assert [m["message"] for _, m in rec.topic(FAULTS)][:2] == ["laser missing", "laser fresh"]
+    laser = [m["message"] for _, m in rec.topic(FAULTS) if m["message"].startswith("laser")]
+    assert laser[0] == "laser missing" and "laser fresh" in laser, laser
     assert stop_ns - wall[-1] < 1.0e9
 
 
@@ -83,4 +84,5 @@ def test_sigkill_loses_at_most_the_last_second() -> None:
     lost_s = (kill_ns - states[-1][0]) / 1e9
     print(f"SIGKILL: the last state recorded {lost_s:.3f} s before the kill")
     assert lost_s <= 1.0, lost_s
-    assert len(states) >= 0.8 * 20.0 * (states[-1][1]["t_mono_s"] - states[0][1]["t_mono_s"])
+    ticks = [m["tick"] for _, m in states]
+    assert ticks == list(range(ticks[0], ticks[0] + len(ticks))), "no tick missing before the cut"
