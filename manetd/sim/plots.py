@@ -226,7 +226,7 @@ def loss_figure(lost_per_s: npt.NDArray[np.int64], title: str) -> Any:
     ax.bar(secs, lost_per_s, width=1.0, color="tab:red")
     ax.set_xlabel("time (s)")
     ax.set_ylabel("packets lost / s")
-    ax.set_title(f"{title}: agent telemetry lost per second (of 10/s sent)")
+    ax.set_title(f"{title}: agent telemetry packets lost per second")
     ax.set_xlim(0, max(1, lost_per_s.size))
     return fig
 
