@@ -57,6 +57,7 @@ from manetd.mission.messages import NodeId
 from manetd.net.routeview import RouteView
 from manetd.sim.etx import LQ_BUCKET_S, QUICKSTART_BUCKETS, EtxFF
 from manetd.sim.etx_kernel import shortest_paths
+from manetd.sim.hop_kernel import hop_paths
 from manetd.yamlconf import ConfigError
 
 IntArray = npt.NDArray[np.int64]
@@ -343,31 +344,12 @@ class LinkStateRouting:
         self.hops[m] = hops
 
     def _recompute(self, m: int) -> None:
-        """Breadth-first hop-count shortest paths from m over m's own view."""
+        """Breadth-first hop-count shortest paths from m over m's own view
+        (:func:`manetd.sim.hop_kernel.hop_paths`)."""
         n = self.n
-        adj = self._topo[m].copy()
-        adj[m] = self.neighbours[m]
-        adj[:, m] = False
-        nh = np.full(n, -1, dtype=np.int64)
-        hops = np.full(n, -1, dtype=np.int64)
-        visited = np.zeros(n, dtype=bool)
-        visited[m] = True
-        frontier = adj[m].nonzero()[0]
-        nh[frontier] = frontier
-        hops[frontier] = 1
-        visited[frontier] = True
-        level = 1
-        while frontier.size:
-            level += 1
-            sub = adj[frontier] & ~visited
-            cols = np.logical_or.reduce(sub, axis=0).nonzero()[0]
-            if cols.size == 0:
-                break
-            parent = frontier[np.argmax(sub[:, cols], axis=0)]
-            nh[cols] = nh[parent]
-            hops[cols] = level
-            visited[cols] = True
-            frontier = cols
+        nh = np.empty(n, dtype=np.int64)
+        hops = np.empty(n, dtype=np.int64)
+        hop_paths(m, self.neighbours[m], self._topo[m], nh, hops)
         self._store(m, nh, hops)
 
     def _recompute_etx(self, m: int) -> None:

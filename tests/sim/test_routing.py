@@ -118,3 +118,59 @@ def test_route_view_is_cached_until_the_table_changes() -> None:
     v1 = rt.route_view("a")
     run_until(rt, np.array([[0.0, 0.0], [5.0, 0.0]]), 10.1, 12.0)
     assert rt.route_view("a") is v1
+
+
+def bfs_by_levels(m: int, own: np.ndarray, topo: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The hop-count search as numpy levels (the model's code before the kernel): the
+    oracle of :func:`manetd.sim.hop_kernel.hop_paths`."""
+    n = own.shape[0]
+    adj = topo.copy()
+    adj[m] = own
+    adj[:, m] = False
+    nh = np.full(n, -1, dtype=np.int64)
+    hops = np.full(n, -1, dtype=np.int64)
+    visited = np.zeros(n, dtype=bool)
+    visited[m] = True
+    frontier = adj[m].nonzero()[0]
+    nh[frontier] = frontier
+    hops[frontier] = 1
+    visited[frontier] = True
+    level = 1
+    while frontier.size:
+        level += 1
+        sub = adj[frontier] & ~visited
+        cols = np.logical_or.reduce(sub, axis=0).nonzero()[0]
+        if cols.size == 0:
+            break
+        parent = frontier[np.argmax(sub[:, cols], axis=0)]
+        nh[cols] = nh[parent]
+        hops[cols] = level
+        visited[cols] = True
+        frontier = cols
+    return nh, hops
+
+
+def test_hop_paths_kernel_equals_the_level_search_compiled_and_plain() -> None:
+    """Random views (asymmetric, dense and sparse, self-loops, m listed by others):
+    first hops and hop counts as the numpy level search gives them, ties included,
+    compiled and as plain Python."""
+    from manetd.jit import plain
+    from manetd.sim.hop_kernel import hop_paths
+
+    rng = np.random.default_rng(18)
+    reached = 0
+    for trial in range(300):
+        n = int(rng.integers(1, 40))
+        density = float(rng.choice([0.02, 0.08, 0.2, 0.6]))
+        topo = rng.random((n, n)) < density
+        own = rng.random(n) < density
+        m = int(rng.integers(0, n))
+        want = bfs_by_levels(m, own, topo)
+        for fn in (hop_paths, plain(hop_paths)):
+            nh = np.empty(n, dtype=np.int64)
+            hops = np.empty(n, dtype=np.int64)
+            fn(m, own, topo, nh, hops)
+            assert np.array_equal(nh, want[0]), trial
+            assert np.array_equal(hops, want[1]), trial
+        reached += int((want[1] > 1).sum())
+    assert reached > 500  # many multi-hop routes were compared, not only direct ones
