@@ -90,6 +90,11 @@ class Wheels(Part, Protocol):
 
     def pose(self) -> Pose: ...
 
+    def travel_m(self) -> tuple[float, float]:
+        """Signed travel (m) of the left and right wheel since ``open``, of the same
+        reading as the last :meth:`pose` (what the EKF predicts from)."""
+        ...
+
     async def command(self, left_mps: float, right_mps: float) -> None: ...
 
     async def stop(self) -> None:
@@ -105,9 +110,10 @@ class Wheels(Part, Protocol):
         kept (with the encoder reading it came from) for a daemon that restarts."""
         ...
 
-    def resumed(self) -> tuple[Pose, Pose] | None:
-        """After ``open``: (belief, odometry pose it came from) that a previous daemon
-        left and the wheels took up (:meth:`pose` continues from it), or None."""
+    def resumed(self) -> tuple[Pose, tuple[float, float]] | None:
+        """After ``open``: the belief a previous daemon left and the wheels took up
+        (:meth:`pose` continues from its odometry), with the :meth:`travel_m` it
+        belongs to; None without one."""
         ...
 
 
@@ -143,15 +149,16 @@ class Link(Part, Protocol):
 
 
 class Localizer(Protocol):
-    """Pose estimate from odometry and laser scans (``manetd.loc``)."""
+    """Pose estimate from wheel travel and laser scans (``manetd.loc.wheelekf``)."""
 
-    def update(self, odometry: Pose, scan: LaserScan | None) -> Pose:
-        """The pose (m, rad) given the latest odometry pose and a fresh scan (or None)."""
+    def update(self, travel_m: tuple[float, float], scan: LaserScan | None) -> Pose:
+        """The pose (m, rad) given the wheels' travel so far (m, left and right,
+        :meth:`Wheels.travel_m`) and a fresh scan (or None)."""
         ...
 
-    def resume(self, belief: Pose, odometry: Pose) -> None:
-        """Start again from ``belief``, the estimate of a previous daemon when its
-        odometry read ``odometry`` (the travel from there on is predicted)."""
+    def resume(self, belief: Pose, travel_m: tuple[float, float]) -> None:
+        """Start again from ``belief``, the estimate of a previous daemon when the
+        wheels had travelled ``travel_m`` (the travel from there on is predicted)."""
         ...
 
     def snapshot(self) -> Mapping[str, Any]: ...
@@ -276,14 +283,14 @@ class Daemon:
         self.notifier.ready(self._status_line())
         log.info("%s ready: %s", self.cfg.node.id, self._status_line())
 
-    def _take_up(self, resumed: tuple[Pose, Pose] | None) -> None:
+    def _take_up(self, resumed: tuple[Pose, tuple[float, float]] | None) -> None:
         """Believe what a previous daemon believed (the wheels resumed its odometry)."""
         if resumed is None:
             return
-        belief, odometry = resumed
+        belief, travel = resumed
         self.pose = belief
         if self.parts.localizer is not None:
-            self.parts.localizer.resume(belief, odometry)
+            self.parts.localizer.resume(belief, travel)
 
     def _spawn(self, name: str, coro: Awaitable[None]) -> None:
         task = asyncio.ensure_future(coro)
@@ -411,7 +418,7 @@ class Daemon:
             self.pose = p.wheels.pose()
             if p.localizer is not None:
                 try:
-                    self.pose = p.localizer.update(self.pose, scan)
+                    self.pose = p.localizer.update(p.wheels.travel_m(), scan)
                 except Exception as exc:  # a localization bug: keep the odometry pose
                     self.errors["localizer"] += 1
                     log.warning("localization failed: %s", exc)

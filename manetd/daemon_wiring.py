@@ -37,7 +37,7 @@ import numpy as np
 
 from manetd.config import DaemonConfig
 from manetd.daemon import LaserScan, Parts
-from manetd.geometry import FloatArray, Obstacle, Pose, wrap_angle
+from manetd.geometry import FloatArray, Obstacle, Pose
 from manetd.hw.khepera import MOTOR_MAX_SPEED_MPS, KheperaConfig, KheperaDriver
 from manetd.hw.posestate import (
     BOOT_ID_PATH,
@@ -52,6 +52,7 @@ from manetd.hw.posestate import (
 )
 from manetd.hw.urg import Scan, UrgConfig, UrgDriver
 from manetd.loc.params import LocParams
+from manetd.loc.wheelekf import WheelEkf
 from manetd.mission.brain import Brain
 from manetd.mission.messages import NodeId
 from manetd.net.linkreader import LinkReader
@@ -121,7 +122,7 @@ class KheperaWheels:
                  boot_id_path: Path = BOOT_ID_PATH) -> None:
         self.driver = KheperaDriver(url, config)
         self._initial = initial_pose
-        self._reading = _Reading(initial_pose, (0, 0), -math.inf)
+        self._reading = _Reading(initial_pose, (0, 0), -math.inf, (0.0, 0.0))
         self._handed = self._reading
         self.stale_s = stale_s
         self.worker_nice = worker_nice
@@ -200,15 +201,18 @@ class KheperaWheels:
                  _pose_text(state.belief), now_s - state.monotonic_s, left, right)
         return state
 
-    def resumed(self) -> tuple[Pose, Pose] | None:
-        """(belief, odometry pose it was computed from) of the state taken up at
-        :meth:`open`, or None (started at ``initial_pose``)."""
+    def resumed(self) -> tuple[Pose, tuple[float, float]] | None:
+        """The belief of the state taken up at :meth:`open` and the wheel travel it
+        belongs to: none yet (the odometry took up the state's encoder reading, and
+        its travel counts from there), or None (started at ``initial_pose``)."""
         s = self._resumed
-        return None if s is None else (s.belief, s.odometry)
+        return None if s is None else (s.belief, (0.0, 0.0))
 
     def _publish(self, pose: Pose) -> None:
-        counts = self.driver.odometry.counts if self.driver.odometry is not None else None
-        self._reading = _Reading(pose, counts or (0, 0), self._clock())
+        odometry = self.driver.odometry
+        counts = odometry.counts if odometry is not None else None
+        travel = odometry.travel_m if odometry is not None else (0.0, 0.0)
+        self._reading = _Reading(pose, counts or (0, 0), self._clock(), travel)
 
     def _work(self) -> None:
         if self.worker_nice:
@@ -262,6 +266,10 @@ class KheperaWheels:
         self._handed = self._reading
         return self._handed.pose
 
+    def travel_m(self) -> tuple[float, float]:
+        """The wheel travel (m) of the reading the last :meth:`pose` handed."""
+        return self._handed.travel_m
+
     def remember(self, belief: Pose) -> None:
         """The pose the Brain was given this tick, computed from the last :meth:`pose`
         (the worker keeps it in the state file with that reading's counts)."""
@@ -305,11 +313,13 @@ class KheperaWheels:
 @dataclasses.dataclass(frozen=True, slots=True)
 class _Reading:
     """One odometry reading of the wheel worker: pose (m, rad), the encoder counts it
-    belongs to and when it was taken (``time.monotonic()``, s)."""
+    belongs to, when it was taken (``time.monotonic()``, s) and the wheels' travel
+    since ``open`` (m, left and right)."""
 
     pose: Pose
     counts: tuple[int, int]
     time_s: float
+    travel_m: tuple[float, float]
 
 
 def _pose_dict(p: Pose) -> dict[str, float]:
@@ -370,47 +380,42 @@ class UrgLaser:
 
 
 class EkfLocalizer:
-    """Odometry corrected by laser lines on a known map (:class:`manetd.loc.ekf.LineEkf`).
+    """Odometry corrected by laser lines on a known map: the wheels' travel and the
+    fresh scans into :class:`manetd.loc.wheelekf.WheelEkf`, as the simulator feeds it.
 
-    Each tick the odometry increment since the last tick (in the robot frame of
-    the previous odometry pose) is the prediction; each new scan an update. A scan
-    the filter refuses is counted and leaves the estimate to odometry.
+    Each tick the wheel travel since the last tick is the prediction (on the robot's
+    axle ``axle_m``, m); each new scan an update. A scan the filter refuses is
+    counted and leaves the estimate to odometry.
     """
 
-    def __init__(self, map_path: str, initial: Pose, params: LocParams) -> None:
-        from manetd.loc.ekf import LineEkf
+    def __init__(self, map_path: str, initial: Pose, params: LocParams, axle_m: float) -> None:
         from manetd.worldmap import load_map
 
-        self.ekf = LineEkf(load_map(map_path), initial, params)
-        self._last_odometry: Pose | None = None
+        self.filter = WheelEkf(load_map(map_path), initial, params, axle_m)
+        self.ekf = self.filter.ekf
         self._last_stamp_s: float | None = None
-        self.updates = 0
-        self.refused = 0
 
-    def resume(self, belief: Pose, odometry: Pose) -> None:
-        """Start again from ``belief``, the estimate when the odometry read ``odometry``
-        (a previous daemon's, :mod:`manetd.hw.posestate`): the next update predicts
-        the travel from ``odometry`` on. The covariance restarts from the params'
-        initial one."""
-        self.ekf.reset(belief)
-        self._last_odometry = odometry
+    @property
+    def updates(self) -> int:
+        return self.filter.updates
 
-    def update(self, odometry: Pose, scan: LaserScan | None) -> Pose:
-        last = self._last_odometry
-        self._last_odometry = odometry
-        if last is not None:
-            dxw, dyw = odometry.x_m - last.x_m, odometry.y_m - last.y_m
-            c, s = math.cos(last.theta_rad), math.sin(last.theta_rad)
-            self.ekf.predict_delta(c * dxw + s * dyw, -s * dxw + c * dyw,
-                                   wrap_angle(odometry.theta_rad - last.theta_rad))
+    @property
+    def refused(self) -> int:
+        return self.filter.refused
+
+    def resume(self, belief: Pose, travel_m: tuple[float, float]) -> None:
+        """Start again from ``belief``, the estimate when the wheels had travelled
+        ``travel_m`` (a previous daemon's, :mod:`manetd.hw.posestate`): the next
+        update predicts the travel from there on. The covariance restarts from the
+        params' initial one."""
+        self.filter.resume(belief, travel_m)
+
+    def update(self, travel_m: tuple[float, float], scan: LaserScan | None) -> Pose:
+        self.filter.travel(travel_m)
         if scan is not None and scan.stamp_s != self._last_stamp_s:
             self._last_stamp_s = scan.stamp_s
-            try:
-                self.ekf.update(scan.ranges_m, scan.angles_rad)
-                self.updates += 1
-            except ValueError:
-                self.refused += 1
-        return self.ekf.pose
+            self.filter.scan(scan.ranges_m, scan.angles_rad)
+        return self.filter.pose
 
     def covariance(self) -> FloatArray:
         """The EKF's covariance of (x_m, y_m, theta_rad) (m^2, m rad, rad^2)."""
@@ -484,7 +489,7 @@ def build_parts(cfg: DaemonConfig) -> Parts:
     localizer = None
     if cfg.localization.mode == "ekf":
         localizer = EkfLocalizer(cfg.localization.map, Pose(ip.x_m, ip.y_m, ip.theta_rad),
-                                 cfg.localization.ekf)
+                                 cfg.localization.ekf, cfg.drive.axle_m)
     recorder = None
     if cfg.recording.enabled:
         from manetd.recording.recorder import Recorder

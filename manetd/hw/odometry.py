@@ -41,7 +41,7 @@ class EncoderOdometry:
         Starting pose.
     """
 
-    __slots__ = ("_last", "axle_m", "counter_bits", "distance_m", "m_per_count", "pose")
+    __slots__ = ("_last", "axle_m", "counter_bits", "distance_m", "m_per_count", "pose", "travel_m")
 
     def __init__(self, m_per_count: float, axle_m: float, counter_bits: int = 32,
                  pose: Pose | None = None) -> None:
@@ -52,6 +52,9 @@ class EncoderOdometry:
         self.counter_bits = counter_bits
         self.pose = pose or Pose(0.0, 0.0, 0.0)
         self.distance_m = 0.0
+        self.travel_m = (0.0, 0.0)
+        """Signed travel (m) of the left and right wheel integrated so far (what the
+        EKF predicts from, :class:`manetd.loc.wheelekf.WheelEkf`)."""
         self._last: tuple[int, int] | None = None
 
     @property
@@ -81,4 +84,5 @@ class EncoderOdometry:
         self._last = (left_counts, right_counts)
         self.pose = compose(self.pose, delta_from_wheels(dl, dr, self.axle_m))
         self.distance_m += abs(0.5 * (dl + dr))
+        self.travel_m = (self.travel_m[0] + dl, self.travel_m[1] + dr)
         return self.pose

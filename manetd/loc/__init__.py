@@ -2,7 +2,8 @@
 line-feature EKF (SI units: m, rad).
 
 Public API: :class:`LineEkf` (``predict``, ``predict_delta``, ``update``, ``pose``,
-``covariance``, ``health``), :class:`LocParams`, :class:`UpdateReport`,
+``covariance``, ``health``), :class:`~manetd.loc.wheelekf.WheelEkf` (the filter as
+the daemon and the simulator feed it: wheel travel and scans), :class:`LocParams`, :class:`UpdateReport`,
 :class:`LocHealth`, :class:`LocInputError`, :func:`extract_lines`,
 :func:`sample_noisy_delta` / :func:`sample_noisy_wheels` (odometry as the filter
 models it, for simulators) and :class:`PoseErrorStats` (estimate against truth).

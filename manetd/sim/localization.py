@@ -8,8 +8,8 @@ senses (support robots and agent) gets a :class:`NodeLocalizer`:
   ``sigma_scale`` or ``sigma_wheel_mismatch`` is set; the EKF is not told it) and
   random noise by :func:`manetd.sim.odometry.read_wheels` (``wheel_noise`` times
   their value, and ``sigma_dist_1m_m`` of distance after 1 m), and the same noisy,
-  biased reading feeds both the EKF's prediction
-  (:meth:`manetd.loc.ekf.LineEkf.predict`, wheel travels ``w r dt`` in m) and a
+  biased reading feeds both the EKF's prediction (wheel travels ``w r dt`` in m,
+  :class:`manetd.loc.wheelekf.WheelEkf`, as the daemon feeds it) and a
   dead-reckoning estimate integrated by the world's kinematics;
 - every laser scan corrects the EKF (:meth:`~manetd.loc.ekf.LineEkf.update`);
 - the Brain gets the EKF pose (:attr:`NodeLocalizer.pose`);
@@ -27,9 +27,9 @@ from typing import Any
 import numpy as np
 
 from manetd.geometry import FloatArray, Pose
-from manetd.loc.ekf import LineEkf
 from manetd.loc.metrics import PoseErrorStats
 from manetd.loc.params import LocParams
+from manetd.loc.wheelekf import WheelEkf
 from manetd.sim.odometry import Odometry, WheelCalibration
 from manetd.worldmap import WorldMap
 
@@ -66,7 +66,9 @@ class NodeLocalizer:
                  wheel_radius_m: float, axle_m: float, wheel_noise: float,
                  rng: np.random.Generator, sigma_dist_1m_m: float = 0.0,
                  sigma_scale: float = 0.0, sigma_wheel_mismatch: float = 0.0) -> None:
-        self.ekf = LineEkf(world_map, start, params)
+        self.filter = WheelEkf(world_map, start, params, axle_m)
+        """The filter, fed as the daemon feeds it (:mod:`manetd.loc.wheelekf`)."""
+        self.ekf = self.filter.ekf
         self.odometer = Odometry(start, wheel_radius_m, axle_m, wheel_noise, rng, sigma_dist_1m_m,
                                  sigma_scale, sigma_wheel_mismatch)
         """The robot's wheel odometry; its pose is dead reckoning alone."""
@@ -106,15 +108,15 @@ class NodeLocalizer:
         odo = self.odometer
         left_radps, right_radps = odo.read(left_radps, right_radps, dt_s)
         r = odo.wheel_radius_m
-        self.ekf.predict(left_radps * r * dt_s, right_radps * r * dt_s, odo.axle_m)
+        self.filter.wheels(left_radps * r * dt_s, right_radps * r * dt_s)
         odo.integrate(left_radps, right_radps, dt_s)
         self._pose = self.ekf.pose
 
     def scan(self, ranges_m: FloatArray, angles_rad: FloatArray) -> None:
         """Correct the EKF with one scan (``inf``: no return)."""
-        rep = self.ekf.update(ranges_m, angles_rad)
+        rep = self.filter.scan(ranges_m, angles_rad)
         self.scans += 1
-        if rep.matched:
+        if rep is not None and rep.matched:
             self.matched_scans += 1
         self._pose = self.ekf.pose
 

@@ -58,10 +58,15 @@ class FakeWheels(FakePart):
         self.hang = False
         self.ok = True
         self.beliefs: list[Pose] = []
-        self.resumed_from: tuple[Pose, Pose] | None = None
+        self.resumed_from: tuple[Pose, tuple[float, float]] | None = None
+        self.travel = (0.3, 0.4)
+        """What :meth:`travel_m` reads (m, left and right)."""
 
     def pose(self) -> Pose:
         return Pose(1.0, 2.0, 0.5)
+
+    def travel_m(self) -> tuple[float, float]:
+        return self.travel
 
     async def command(self, left_mps: float, right_mps: float) -> None:
         if self.hang:
@@ -78,7 +83,7 @@ class FakeWheels(FakePart):
     def remember(self, belief: Pose) -> None:
         self.beliefs.append(belief)
 
-    def resumed(self) -> tuple[Pose, Pose] | None:
+    def resumed(self) -> tuple[Pose, tuple[float, float]] | None:
         return self.resumed_from
 
 

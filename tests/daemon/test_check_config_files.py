@@ -135,7 +135,8 @@ def test_sim_backend_is_refused_as_run_refuses_it(tmp_path: Path, key: Path,
                                                   capsys: pytest.CaptureFixture[str]) -> None:
     path = _robot(tmp_path, key, ("backend: khepera3", "backend: sim"))
     rc, line = _check(path, capsys)
-    assert rc == 2 and "hardware.base.backend: sim is for the simulator" in line
+    # no such backend any more: refused by the configuration itself, naming the choices
+    assert rc == 2 and "hardware.base.backend: 'sim' is not one of ['khepera3', 'none']" in line, line
 
 
 def test_no_files_checks_the_configuration_only(tmp_path: Path, key: Path,

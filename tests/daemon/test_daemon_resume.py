@@ -19,6 +19,7 @@ from manetd.hw.fake_khepera import FakeKhepera
 from manetd.hw.khepera import KheperaConfig
 from manetd.hw.posestate import load_state
 from manetd.hw.wheelstop import stop_wheels
+from manetd.loc.odometry import compose, delta_from_wheels
 from manetd.loc.params import LocParams
 
 from .daemon_fakes import make_config, make_fakes
@@ -70,8 +71,15 @@ async def test_wheels_resume_the_pose_with_the_turn_made_while_no_daemon_ran(tmp
         second = _wheels(fake, tmp_path)
         await second.open()
         try:
-            assert second.resumed() == (saved.belief, saved.odometry)
+            assert second.resumed() == (saved.belief, (0.0, 0.0))
             dist, heading = _off(second.pose(), truth)
+            # the EKF of the new daemon predicts the turn from the wheel travel since
+            # the saved reading: the same turn as the odometry's
+            left, right = second.travel_m()
+            turn = wrap_angle(second.pose().theta_rad - saved.odometry.theta_rad)
+            assert left < 0.0 < right
+            assert wrap_angle((right - left) / second.driver.config.axle_m - turn) == pytest.approx(
+                0.0, abs=1e-9)
             snap = second.snapshot()["resume"]
         finally:
             await second.close()
@@ -140,10 +148,11 @@ async def test_the_daemon_and_its_ekf_start_from_the_resumed_belief(tmp_path: Pa
     room = tmp_path / "room.yaml"
     room.write_text("name: room\nwalls:\n  - [0, 0, 6, 0]\n  - [6, 0, 6, 4]\n  - [6, 4, 0, 4]\n"
                     "  - [0, 4, 0, 0]\n")
-    belief, odometry = Pose(3.0, 2.0, 1.0), Pose(2.9, 2.1, 0.9)
-    loc = EkfLocalizer(str(room), START, LocParams())
+    belief, axle = Pose(3.0, 2.0, 1.0), 0.0885
+    loc = EkfLocalizer(str(room), START, LocParams(), axle)
     f = make_fakes()
-    f.wheels.resumed_from = (belief, odometry)
+    f.wheels.resumed_from = (belief, (0.1, 0.1))
+    f.wheels.travel = (0.3, 0.3 + axle * 0.25)  # from there: an arc, 0.2 m and 0.25 rad
     parts = f.parts(with_laser=False)
     parts.localizer = loc
     d = Daemon(make_config(tmp_path), parts)
@@ -153,14 +162,8 @@ async def test_the_daemon_and_its_ekf_start_from_the_resumed_belief(tmp_path: Pa
         await f.decider.wait_steps(2)
     finally:
         await d.close()
-    # the fake wheels read (1, 2, 0.5): the EKF moved from the belief by the odometry
-    # increment from the saved odometry pose, in its frame
-    c, s = math.cos(odometry.theta_rad), math.sin(odometry.theta_rad)
-    dx, dy = 1.0 - odometry.x_m, 2.0 - odometry.y_m
-    fwd, side = c * dx + s * dy, -s * dx + c * dy
-    bc, bs = math.cos(belief.theta_rad), math.sin(belief.theta_rad)
-    want = Pose(belief.x_m + bc * fwd - bs * side, belief.y_m + bs * fwd + bc * side,
-                wrap_angle(belief.theta_rad + 0.5 - odometry.theta_rad))
+    # the EKF moved from the belief by the wheel travel since the belief's, as an arc
+    want = compose(belief, delta_from_wheels(0.2, 0.2 + axle * 0.25, axle))
     got = f.wheels.beliefs[-1]  # what the Brain was given, handed back to the wheels
     assert (got.x_m, got.y_m, got.theta_rad) == pytest.approx((want.x_m, want.y_m, want.theta_rad),
                                                               abs=1e-9)

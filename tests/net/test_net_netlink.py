@@ -149,8 +149,6 @@ team:
 mesh:
   interface: v0
   routing: {daemon: olsrd, protocol: 100}
-hardware:
-  base: {backend: sim}
 """
 
 
