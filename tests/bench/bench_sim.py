@@ -1,6 +1,6 @@
 """The simulator's speed: realtime factor (simulated time / wall time) of the shipped
 corridor mission, disk and realistic radio (shadowing, ETX routing; target >= 100 each)
-and of the 50-robot scenario (target >= 10), and
+and of the 50-robot scenario (target >= 20, issue 18), and
 where a tick's time goes (the loop's own per-stage clock, no profiler).
 
 Both scenarios run whole, as shipped (the corridor's 1500 s mission, the swarm's
@@ -60,7 +60,7 @@ def run() -> list[Table]:
     t = Table("sim: realtime factor (simulated time / wall time, same machine, same run)")
     runs = {}
     for name, target, fmt in (("corridor", 100.0, ".0f"), ("corridor_realistic", 100.0, ".0f"),
-                              ("swarm50", 10.0, ".1f")):
+                              ("swarm50", 20.0, ".1f")):
         sim = Simulation(scenario(name))
         m = sim.run()
         runs[name] = sim
