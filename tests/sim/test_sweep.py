@@ -83,8 +83,10 @@ def test_dask_local_cluster_runs_each_seed_as_a_task(short: LoadedScenario,
         if os.environ.get("CI") == "true":
             pytest.fail("under CI=true the dask extra must be installed (make installs .[dask])")
         pytest.skip("Dask's distributed is not installed (the optional extra: pip install -e '.[dask]')")
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                      dashboard_address=None) as cluster, \
             Client(cluster) as client:
+        assert cluster.scheduler_address.startswith("tcp://127.0.0.1:")  # loopback only
         workers = set(client.run(os.getpid).values())
         outcome = sweep.sweep(short, [1, 2], tmp_path, sweep.dask_cluster(cluster.scheduler_address),
                               plots=False, progress=None)
