@@ -19,9 +19,11 @@ Each row is measured over ``SIM_S`` simulated seconds after the routing warm-up
 
 from __future__ import annotations
 
+import cProfile
 import dataclasses
 import math
 import os
+import pstats
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -207,6 +209,30 @@ def by_scan_rate(n: int = 20) -> Table:
     return t
 
 
+def profile(n: int = COUNTS[-1], layout: str = "packed", duration_s: float = 2.0, top: int = 6) -> Table:
+    """Where the time goes at ``n`` robots by function (cProfile, own time): the
+    dominant term named by the code that spends it."""
+    sim = Simulation(team(n, layout))
+    sim.warm_up()
+    settle = round(1.0 / sim.scenario.tick_s)  # the first second: every link is new
+    while sim.tick < settle:
+        sim.step()
+    prof = cProfile.Profile()
+    ticks = settle + round(duration_s / sim.scenario.tick_s)
+    prof.enable()
+    while sim.tick < ticks:
+        sim.step()
+    prof.disable()
+    stats = pstats.Stats(prof).stats  # type: ignore[attr-defined]
+    total = sum(v[2] for v in stats.values())
+    t = Table(f"sim scaling: profile at {n} robots ({layout}, {duration_s:g} s simulated after the "
+              f"first), functions by own time (share of the profiled loop)")
+    for (path, line, name), v in sorted(stats.items(), key=lambda kv: -kv[1][2])[:top]:
+        where = f"{Path(path).parent.name}/{Path(path).name}:{line}" if line else path
+        t.add(f"{name} ({where}), {v[1]} calls", 100.0 * v[2] / total, "%", fmt=".0f")
+    return t
+
+
 def run() -> list[Table]:
     measure(team(COUNTS[0], "packed"), 1.0)  # the compiled kernels load before any clock
-    return [*by_robots("spread"), *by_robots("packed"), by_scan_rate()]
+    return [*by_robots("spread"), *by_robots("packed"), by_scan_rate(), profile()]
