@@ -181,12 +181,22 @@ def local_processes(processes: int) -> Runner:
 
         pool = ProcessPoolExecutor(max_workers=min(processes, len(jobs)))
         try:
-            futures = [pool.submit(run_seed, job) for job in jobs]
+            futures = {pool.submit(run_seed, job): job.seed for job in jobs}
             for f in as_completed(futures):
-                yield f.result()
+                yield _result(f, futures[f])
         finally:
             pool.shutdown(wait=True, cancel_futures=True)
     return run
+
+
+def _result(future: Any, seed: int) -> SeedResult:
+    """A task's result, or a failed seed when its worker died (killed, out of memory:
+    run_seed itself never raises)."""
+    try:
+        result: SeedResult = future.result()
+    except Exception as exc:
+        return SeedResult(seed, {}, None, "", -1, f"its worker died: {type(exc).__name__}: {exc}")
+    return result
 
 
 def dask_cluster(address: str) -> Runner:
@@ -203,9 +213,9 @@ def dask_cluster(address: str) -> Runner:
                                      key=f"manetd-sim-{job.loaded.scenario.name}-seed-{job.seed}-"
                                          f"{os.getpid()}-{time.time_ns()}")
                        for job in jobs]
+            seeds = {f.key: job.seed for f, job in zip(futures, jobs, strict=True)}
             for f in distributed.as_completed(futures):
-                result: SeedResult = f.result()
-                yield result
+                yield _result(f, seeds[f.key])
     return run
 
 

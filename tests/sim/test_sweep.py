@@ -224,3 +224,22 @@ def test_a_report_archive_with_paths_fails_its_seed_and_writes_nothing_outside(
     assert not (tmp_path / "escaped.json").exists() and not (out / "seed-2").exists()
     assert (out / "seed-1" / "metrics.json").read_bytes() == b"{}"
     assert [r["seed"] for r in outcome.table] == [1]
+
+
+def test_a_worker_that_dies_fails_its_seed_and_the_sweep_goes_on(short: LoadedScenario, tmp_path: Path,
+                                                                  monkeypatch: pytest.MonkeyPatch) -> None:
+    real_run = Simulation.run
+
+    def run(self: Simulation, progress: Any = None) -> dict[str, Any]:
+        if self.seed == 2:
+            os._exit(3)  # the worker process is gone (as when killed), no exception to catch
+        return real_run(self, progress)
+
+    monkeypatch.setattr(Simulation, "run", run)  # the forked workers inherit it
+    outcome = sweep.sweep(with_overrides(short, duration_s=2.0), [1, 2], tmp_path, sweep.local_processes(1),
+                          plots=False, progress=None)
+    assert sorted(r.seed for r in outcome.results) == [1, 2]
+    assert [r.seed for r in outcome.failed] == [2]
+    assert "worker died" in outcome.failed[0].error
+    assert [r["seed"] for r in outcome.table] == [1]
+    assert (tmp_path / "sweep.md").exists()
