@@ -4,7 +4,10 @@
 ``close``/``snapshot``, ``drain``, ``send``, ``rejected``) on top of one
 :class:`~manetd.net.transport.MessageEndpoint`:
 
-- ``send(None, msg, routes)``: to every one-hop neighbour of ``routes`` (beacons);
+- ``send(None, msg, routes)``: to every one-hop neighbour of ``routes`` (beacons;
+  by unicast: the simulator's "every one-hop neighbour" is every node in radio range,
+  one try per frame, which a link-layer broadcast on the mesh interface would match,
+  see README "Running on a robot");
 - ``send(dest, msg, routes)``: to ``dest`` only (path and help messages: the Brain
   names the node, which is a one-hop neighbour or its first hop);
 - addresses from the roster (node id -> address) at one UDP ``port``;
