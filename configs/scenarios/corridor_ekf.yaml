@@ -1,4 +1,4 @@
-# The corridor mission with noisy odometry and line-feature EKF localization (issue 8):
+# The corridor mission with noisy odometry and line-feature EKF localization:
 # every robot and the agent localize themselves on the map from their wheel odometry
 # and laser; the Brain gets the EKF's pose. Otherwise as corridor.yaml, on the same
 # corridor with door recesses (the bare corridor's parallel walls say nothing about the

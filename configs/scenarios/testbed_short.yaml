@@ -1,4 +1,4 @@
-# The namespace testbed's short mission (issue 7): base, 2 support robots and the
+# The namespace testbed's short mission: base, 2 support robots and the
 # agent in a straight 60 m corridor; the agent walks out to 56 m from the base.
 # Faster than the paper (0.3 m/s instead of 0.2 m/s, as fast as a Khepera III's
 # motors go: 0.333 m/s open loop) so that the real-time run takes about three minutes; radio range 28 m, so the full chain (base, r1, r2,

@@ -1,4 +1,4 @@
-# The namespace testbed's three-node line (issue 7): base, one robot, the agent, all
+# The namespace testbed's three-node line: base, one robot, the agent, all
 # within radio range of each other; the test cuts the direct base-agent link and
 # waits for the route to go via the robot. The agent has one waypoint next to its
 # start, so it stays put. Units: m, s, rad, m/s.

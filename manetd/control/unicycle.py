@@ -2,7 +2,7 @@
 
 The NSB stack commands the velocity (vx, vy) (m/s, world frame) of a point at
 look-ahead distance b (m) ahead of the wheel axle of a robot with heading
-theta (rad). Feedback linearisation (PROTOCOLS.md section 3):
+theta (rad). Feedback linearisation:
 
     v = cos(theta) vx + sin(theta) vy                 (m/s, forward speed)
     w = (-sin(theta) vx + cos(theta) vy) / b          (rad/s, turn rate)
@@ -12,7 +12,7 @@ contact points):
 
     w_R = (2 v + w L) / (2 r),   w_L = (2 v - w L) / (2 r)   (rad/s)
 
-(PROTOCOLS.md writes ``wL`` for ``w * L``.) Saturation scales BOTH wheels by
+Saturation scales BOTH wheels by
 s = max(1, max(|w_R|, |w_L|) / w_max), which keeps the curvature w / v;
 clipping each wheel alone would bend the path.
 """

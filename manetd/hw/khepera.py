@@ -1,6 +1,6 @@
 """Khepera III (K-Team): ASCII serial codec and driver (m, m/s, s).
 
-Codec (sans-IO, PROTOCOLS.md section 2): a command is an upper-case letter,
+Codec (sans-IO, K-Team's Khepera III serial protocol): a command is an upper-case letter,
 comma-separated arguments (``l`` prefix = 32 bit) and LF; the reply is the same
 letter in lower case with comma-separated values and ``\\r\\n``; ``$`` = unknown
 command. ``parse_*`` functions raise only :class:`KheperaProtocolError`.

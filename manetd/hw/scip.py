@@ -1,6 +1,6 @@
 """SCIP 2.0 (Hokuyo URG) as a sans-IO codec: bytes in, values out; no port, no clock.
 
-Framing (PROTOCOLS.md section 1): a request is a 2-letter command, parameters, an
+Framing (Hokuyo's SCIP 2.0 specification): a request is a 2-letter command, parameters, an
 optional ``;tag`` and LF. A reply is the echo of the request line, a status line
 (2 chars + checksum), zero or more data lines (<= 64 chars + checksum) and an empty
 line, so every reply ends in LF LF. :class:`ReplyFramer` cuts a byte stream into

@@ -20,8 +20,8 @@ distance as the prior of links not measured yet. ``distance``: Euclidean distanc
 only, as in the seed paper (kept for comparisons)."""
 
 OffPathPolicy = Literal["agent_link", "base_first_node", "between_first_hops"]
-"""How an off-path robot stays ready (DESIGN.md: the seed paper's two policies, and a
-third for hop-count routing).
+"""How an off-path robot stays ready (the seed paper's two policies, and a third for
+hop-count routing; README "Mission protocol").
 
 ``base_first_node``: equal distance from the base and the first node of the path
 (the on-path robot next to the base). ``between_first_hops``: equal distance from

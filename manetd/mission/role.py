@@ -1,4 +1,4 @@
-"""Roles of the finite state system (DESIGN.md), carried in beacons."""
+"""Roles of the finite state system (README "Mission protocol"), carried in beacons."""
 
 from __future__ import annotations
 

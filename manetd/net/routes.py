@@ -1,7 +1,7 @@
 """Kernel route entries -> :class:`~manetd.net.routeview.RouteView` (sans-IO).
 
-Facts about the routes mesh routing daemons write: ``/work/shared/PROTOCOLS.md``
-section 4. In short:
+What the mesh routing daemons write into the kernel (as their sources and a
+netlink dump show):
 
 - babeld: table 254, protocol 42, kernel metric 0, ``type unreachable`` for
   infinite-metric routes, one-hop neighbour = host route with gateway == dst;

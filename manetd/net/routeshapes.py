@@ -1,4 +1,4 @@
-"""Route entries shaped as babeld and olsrd write them (PROTOCOLS.md section 4).
+"""Route entries shaped as babeld and olsrd write them (see :mod:`manetd.net.routes`).
 
 For tests, the simulator and :class:`~manetd.net.netlink.FakeRouteSource`: each
 function returns what a netlink dump shows for one route of that daemon.

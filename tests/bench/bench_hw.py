@@ -5,7 +5,7 @@ decoded (a) by our vectorised codec as the driver runs it (``ScanDecoder``), (b)
 our generic path (``parse_reply`` + ``decode_scan``) and (c) in the same run by the
 decoder of ``hokuyolx`` (pure Python, PyPI), installed for the benchmark only into
 ``.venv/bench-deps`` and run in a child process with that folder on PYTHONPATH, so
-the project never imports it. Issue 4 target: ours >= 20x faster, <= 40 us median.
+the project never imports it. Target: ours >= 20x faster, <= 40 us median.
 """
 
 from __future__ import annotations

@@ -1,5 +1,5 @@
 """Localization: one scan's line extraction + EKF update against the 2 ms target
-(issue 8), with the scan's own ray casting (what the simulator spends to make it)
+with the scan's own ray casting (what the simulator spends to make it)
 as the reference measured in the same run.
 
 Scans: the URG's 682 steps in the door-recessed L corridor of the localization

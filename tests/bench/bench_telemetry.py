@@ -1,4 +1,4 @@
-"""Telemetry benchmark (issue 6, acceptance points 3 and 4), over loopback.
+"""Telemetry benchmark, over loopback.
 
 Two loggers and three senders (signing with one telemetry key) run at the same time
 for ``MANET_BENCH_TELEMETRY_S`` seconds (default 60): logger A receives 1000 packets/s

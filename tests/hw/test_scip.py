@@ -1,4 +1,4 @@
-"""SCIP 2.0 codec: the byte examples of PROTOCOLS.md, round trips, and fuzzing of
+"""SCIP 2.0 codec: the byte examples of the SCIP 2.0 specification, round trips, and fuzzing of
 every parser (only ScipError, never hangs)."""
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 
 from manetd.hw import scip
 
-# -- the examples of PROTOCOLS.md ----------------------------------------------------
+# -- the examples of the SCIP 2.0 specification ------------------------------------
 
 
 def test_checksum_examples() -> None:

@@ -1,4 +1,4 @@
-"""Crash test (acceptance point 2 of issue 6): kill -9 of the logger mid-run, restart.
+"""Crash test: kill -9 of the logger mid-run, restart.
 
 Every packet committed before the kill is still there, nothing is counted twice,
 and the packets missed while the logger was down are counted as lost, by the report

@@ -1,7 +1,7 @@
 """End to end over loopback: sender -> lossy proxy -> logger -> database -> report.
 
 The proxy drops, duplicates and reorders known sequence numbers; the report must
-count exactly those (acceptance point 1 of issue 6)."""
+count exactly those."""
 
 from __future__ import annotations
 
