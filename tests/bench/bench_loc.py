@@ -1,4 +1,4 @@
-"""Localization: one scan's line extraction + EKF update against the 2 ms target
+"""Localization: one scan's line extraction + EKF update against the 2 ms target,
 with the scan's own ray casting (what the simulator spends to make it)
 as the reference measured in the same run.
 
