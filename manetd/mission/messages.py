@@ -33,7 +33,7 @@ Protocol (see README "Mission protocol"):
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, fields
+from dataclasses import MISSING, dataclass, fields
 from typing import Annotated, Any
 
 from manetd.mission.role import Role
@@ -146,55 +146,44 @@ class PathMsg:
     """Nodes the message went through so far, agent first."""
 
 
-def _fast_inits() -> None:
-    """Give :class:`Beacon` and :class:`PathMsg` (built on every control tick) an
+def _fast_init(cls: type) -> None:
+    """Give frozen slotted dataclass ``cls`` (built on every control tick) an
     ``__init__`` that fills the slots through their descriptors: the same fields,
-    order, keywords and (absent) checks as the dataclass one, at about half its cost
-    (a frozen dataclass's ``__init__`` goes through ``object.__setattr__`` by name)."""
-    for cls in (Beacon, PathMsg):  # the setters below are taken in field order
-        if cls.__slots__ != tuple(f.name for f in fields(cls)):
-            raise TypeError(f"{cls.__name__}: slots {cls.__slots__} are not its fields in order")
-    new = Beacon.__dict__
-    (s_sender, s_time, s_x, s_y, s_heading, s_vx, s_vy, s_role, s_on_path, s_pred, s_succ,
-     s_hop_base, s_hop_agent, s_seq, s_lq_ids, s_lq_rx) = (new[n].__set__ for n in Beacon.__slots__)
+    order, keywords, defaults and (absent) checks as the dataclass one, at about half
+    its cost (a frozen dataclass's ``__init__`` goes through ``object.__setattr__``
+    by name). Generated from the fields, as :mod:`dataclasses` generates its own, so
+    a new field needs nothing here."""
+    names = tuple(f.name for f in fields(cls))
+    slots = cls.__dict__.get("__slots__")
+    if slots != names:
+        raise TypeError(f"{cls.__name__}: slots {slots} are not its fields in order")
+    params, defaults = [], {}
+    for f in fields(cls):
+        if f.default_factory is not MISSING:
+            raise TypeError(f"{cls.__name__}.{f.name}: a default factory is not supported")
+        if f.default is MISSING:
+            params.append(f.name)
+        else:
+            params.append(f"{f.name}=_d_{f.name}")
+            defaults[f"_d_{f.name}"] = f.default
+    outer = [f"_s_{n}" for n in names] + list(defaults)
+    body = "".join(f"        _s_{n}(self, {n})\n" for n in names)
+    src = (f"def _factory({', '.join(outer)}):\n"
+           f"    def __init__(self, {', '.join(params)}):\n{body}"
+           f"    return __init__\n")
+    scope: dict[str, Any] = {}
+    exec(src, {}, scope)  # source made above from the field names only
+    setters = [cls.__dict__[n].__set__ for n in names]
+    init = scope["_factory"](*setters, *defaults.values())
+    init.__qualname__ = f"{cls.__name__}.__init__"
+    init.__doc__ = cls.__dict__["__init__"].__doc__
+    type.__setattr__(cls, "__init__", init)
 
-    def beacon_init(self: Beacon, sender: NodeId, time_s: float, x_m: float, y_m: float,
-                    heading_rad: float, vx_mps: float, vy_mps: float, role: Role, on_path: bool,
-                    predecessor: NodeId | None, successor: NodeId | None, hop_to_base: NodeId | None,
-                    hop_to_agent: NodeId | None, seq: int = 0, lq_ids: tuple[NodeId, ...] = (),
-                    lq_rx: tuple[int, ...] = ()) -> None:
-        s_sender(self, sender)
-        s_time(self, time_s)
-        s_x(self, x_m)
-        s_y(self, y_m)
-        s_heading(self, heading_rad)
-        s_vx(self, vx_mps)
-        s_vy(self, vy_mps)
-        s_role(self, role)
-        s_on_path(self, on_path)
-        s_pred(self, predecessor)
-        s_succ(self, successor)
-        s_hop_base(self, hop_to_base)
-        s_hop_agent(self, hop_to_agent)
-        s_seq(self, seq)
-        s_lq_ids(self, lq_ids)
-        s_lq_rx(self, lq_rx)
 
-    new = PathMsg.__dict__
-    p_sender, p_origin, p_seq, p_time, p_hops = (new[n].__set__ for n in PathMsg.__slots__)
-
-    def path_init(self: PathMsg, sender: NodeId, origin: NodeId, seq: int, time_s: float,
-                  hops: tuple[NodeId, ...]) -> None:
-        p_sender(self, sender)
-        p_origin(self, origin)
-        p_seq(self, seq)
-        p_time(self, time_s)
-        p_hops(self, hops)
-
-    for cls, init in ((Beacon, beacon_init), (PathMsg, path_init)):
-        init.__qualname__ = f"{cls.__name__}.__init__"
-        init.__doc__ = cls.__init__.__doc__
-        type.__setattr__(cls, "__init__", init)
+def _fast_inits() -> None:
+    """The message types built on every control tick get :func:`_fast_init`."""
+    for cls in (Beacon, PathMsg):
+        _fast_init(cls)
 
 
 _fast_inits()
