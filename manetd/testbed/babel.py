@@ -3,10 +3,9 @@
 from __future__ import annotations
 
 import shutil
-import subprocess
 from pathlib import Path
 
-from manetd.testbed.netns import MESH_IF, Mesh, TestbedError, ns_cmd
+from manetd.testbed.netns import MESH_IF, Mesh, TestbedError
 
 BABEL_PROTO = 42
 """Kernel route protocol number babeld writes (``proto babel``)."""
@@ -48,44 +47,3 @@ def babeld_command(mesh: Mesh, node: str, run_dir: Path, hello_s: float) -> list
         "-C", "redistribute deny",
         MESH_IF,
     ]
-
-
-class Babeld:
-    """One babeld process in a node's namespace (our child; stopped by its pid)."""
-
-    def __init__(self, mesh: Mesh, node: str, run_dir: Path, hello_s: float = 1.0) -> None:
-        self.mesh = mesh
-        self.node = node
-        self.run_dir = run_dir
-        self.hello_s = hello_s
-        self.proc: subprocess.Popen[bytes] | None = None
-
-    def start(self) -> None:
-        cmd = ns_cmd(self.mesh.ns(self.node), babeld_command(self.mesh, self.node,
-                                                            self.run_dir, self.hello_s))
-        self.proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                                     stderr=subprocess.DEVNULL)
-        self.mesh.add_pid(self.proc.pid)
-
-    def stop(self) -> None:
-        """SIGTERM (babeld withdraws its routes), wait, SIGKILL if needed. Idempotent."""
-        if self.proc is None:
-            return
-        self.proc.terminate()
-        try:
-            self.proc.wait(timeout=5)
-        except subprocess.TimeoutExpired:
-            self.proc.kill()
-            self.proc.wait()
-        if self.proc.pid in self.mesh.record.pids:
-            self.mesh.record.pids.remove(self.proc.pid)
-            self.mesh.record.save()
-        self.proc = None
-
-    def restart(self) -> None:
-        self.stop()
-        self.start()
-
-    @property
-    def alive(self) -> bool:
-        return self.proc is not None and self.proc.poll() is None
