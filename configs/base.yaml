@@ -45,13 +45,14 @@ hardware:
 status:
   socket: /run/manetd/status.sock
 
-recording:                     # manetd's own state, every tick (MCAP; `manetd report` reads it)
+recording:                     # own state every tick, MCAP (manetd report); README "Recording"
   enabled: true
   dir: /var/lib/manetd/recordings  # the unit's StateDirectory
-  max_file_bytes: 67108864     # 64 MiB per file, then the next one
-  max_file_s: 3600.0
-  max_total_bytes: 2147483648  # this node's files together: the oldest go first
-  min_free_bytes: 268435456    # below 256 MiB free: recording stops (logged), control goes on
-  flush_interval_s: 0.5        # a SIGKILL loses at most this much
+  max_total_bytes: 2147483648  # the oldest files go first; 64 MiB or 1 h per file
+  min_free_bytes: 268435456    # below: recording stops (logged), control goes on
+
+view:                          # the live team view (manetd view on this base)
+  port: 7072                   # the nodes' state datagrams arrive here
+  http: 0.0.0.0:8080           # the page: http://BASE:8080/ from the base's network
 
 initial_pose: {x_m: 0.0, y_m: 0.0, theta_rad: 0.0}

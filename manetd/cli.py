@@ -17,6 +17,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "run": ("manetd.daemon_cli", "run the robot daemon (--config FILE)"),
     "report": ("manetd.recording.report_cli",
                "metrics and plots of a real mission from the nodes' recordings"),
+    "view": ("manetd.view.server", "the base's live team view: a page drawing every node's state"),
     "status": ("manetd.status_cli", "show a running daemon's state"),
     "check-config": ("manetd.config_cli", "validate a robot configuration file"),
     "keygen": ("manetd.keys_cli", "make a team or telemetry key file (root:manetd, mode 640)"),

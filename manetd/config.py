@@ -34,6 +34,8 @@ names the file, the key and the fix. Sections (see ``configs/robot.yaml``):
 ``recording``
     what ``manetd run`` records of its own state (:mod:`manetd.recording`): on by
     default, MCAP files in ``dir`` (the unit's StateDirectory), rotated and bounded.
+``view``
+    the live team view: the state datagrams to the base, ``manetd view``'s page.
 ``telemetry``
     ``key_file``: the telemetry key this host's ``manet-telemetry`` (the agent) or
     ``manet-lossd`` (the base) signs or verifies with; empty on the robots, which
@@ -75,6 +77,7 @@ one, ``urg``/``khepera3``; the simulator drives the core without devices."""
 DEFAULT_STATE_FILE = "/run/manetd/pose-state.json"
 """The pose kept across daemon restarts (the unit's RuntimeDirectory, kept on restart)."""
 DEFAULT_BEACON_PORT = 7070
+DEFAULT_VIEW_PORT = 7072
 DEFAULT_RECORDING_DIR = "/var/lib/manetd/recordings"
 """Recordings (the unit's StateDirectory, /var/lib/manetd, kept across restarts and reboots)."""
 
@@ -372,6 +375,32 @@ class RecordingSection:
 
 
 @dataclass(frozen=True)
+class ViewSection:
+    """The live team view (:mod:`manetd.view`).
+
+    Every node but the base sends, when ``enabled``, its state every ``period_s``
+    (s) to the base's roster address at UDP ``port``; ``manetd view`` on the base
+    listens there and serves the page on ``http`` (``HOST:PORT``)."""
+
+    enabled: bool = True
+    port: int = field(default=DEFAULT_VIEW_PORT, metadata={"ge": 1, "le": 65535})
+    period_s: float = field(default=0.5, metadata={"ge": 0.05, "le": 60.0, "unit": "s",
+                                                   "doc": "period of the state datagrams"})
+    http: str = "127.0.0.1:8080"
+
+    def validate(self) -> None:
+        from manetd.net.linkreader import split_endpoint
+
+        try:
+            endpoint = split_endpoint(self.http)
+        except ValueError:
+            endpoint = ""
+        if isinstance(endpoint, str):
+            raise ConfigError("", "http", f"{quote(self.http)} is not HOST:PORT",
+                              "write HOST:PORT, e.g. 0.0.0.0:8080")
+
+
+@dataclass(frozen=True)
 class TelemetrySection:
     """The telemetry key file of this host (empty: none here)."""
 
@@ -393,6 +422,7 @@ class DaemonConfig:
     status: StatusSection = field(default_factory=StatusSection)
     telemetry: TelemetrySection = field(default_factory=TelemetrySection)
     recording: RecordingSection = field(default_factory=RecordingSection)
+    view: ViewSection = field(default_factory=ViewSection)
     brain: BrainParams = field(default_factory=BrainParams)
     initial_pose: PoseSection = field(default_factory=PoseSection)
     waypoints: tuple[tuple[float, float], ...] = ()

@@ -179,7 +179,8 @@ class Parts:
     them (the base). ``obstacles`` turns a scan into world-frame obstacles;
     ``localizer`` (optional) corrects the odometry pose with the scans; ``links``
     (optional) polls the routing daemon's and the radio's link figures; ``recorder``
-    (optional, :class:`manetd.recording.recorder.Recorder`) records every tick."""
+    (optional, :class:`manetd.recording.recorder.Recorder`) records every tick; ``view``
+    (optional, :class:`manetd.view.sender.TeamStateSender`) tells the base."""
 
     decider: Decider
     routes: Routes
@@ -190,6 +191,7 @@ class Parts:
     localizer: Localizer | None = None
     links: LinkFigures | None = None
     recorder: TickRecorder | None = None
+    view: TickRecorder | None = None
 
 
 # ----------------------------------------------------------------------------- daemon
@@ -259,7 +261,7 @@ class Daemon:
         p = self.parts
         order: list[tuple[str, Part | None]] = [
             ("wheels", p.wheels), ("laser", p.laser), ("routes", p.routes), ("link", p.link),
-            ("links", p.links), ("recording", p.recorder)]
+            ("links", p.links), ("recording", p.recorder), ("view", p.view)]
         try:
             for name, part in order:
                 if part is None:
@@ -382,8 +384,9 @@ class Daemon:
                 with contextlib.suppress(Exception):
                     async with asyncio.timeout(ticker.period_s):
                         await self._stop_wheels()
-            if self.parts.recorder is not None:
-                self.parts.recorder.sample(self, now)
+            for sampler in (self.parts.recorder, self.parts.view):
+                if sampler is not None:
+                    sampler.sample(self, now)
             if self.healthy:
                 self._watchdog(now)
             self.story.observe(now, self.last, self._route_view,
@@ -499,7 +502,7 @@ class Daemon:
         parts_state: dict[str, Any] = {}
         for name, part in (("wheels", p.wheels), ("laser", p.laser), ("routes", p.routes),
                            ("link", p.link), ("localizer", p.localizer), ("links", p.links),
-                           ("recording", p.recorder)):
+                           ("recording", p.recorder), ("view", p.view)):
             if part is not None:
                 try:
                     parts_state[name] = dict(part.snapshot())

@@ -495,9 +495,14 @@ def build_parts(cfg: DaemonConfig) -> Parts:
         from manetd.recording.recorder import Recorder
 
         recorder = Recorder(cfg)
+    view = None
+    if cfg.view.enabled and cfg.node.kind != "base":
+        from manetd.view.sender import TeamStateSender
+
+        view = TeamStateSender(cfg, key)
     return Parts(decider=brain(cfg), routes=routes, link=link, wheels=wheels, laser=laser,
                  obstacles=obstacles, localizer=localizer, links=link_figures(cfg, by_address),
-                 recorder=recorder)
+                 recorder=recorder, view=view)
 
 
 def link_figures(cfg: DaemonConfig, by_address: Mapping[str, NodeId]) -> LinkReader | None:

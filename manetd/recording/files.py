@@ -61,7 +61,8 @@ def node_files(folder: Path, node: str) -> list[Path]:
 class _File:
     """One open MCAP file with the channels of :data:`CHANNELS` registered."""
 
-    def __init__(self, path: Path, metadata: Mapping[str, str], opened_mono_s: float) -> None:
+    def __init__(self, path: Path, metadata: Mapping[str, str], opened_mono_s: float,
+                 channels: Mapping[str, Mapping[str, Any]]) -> None:
         self.path = path
         self.stream: IO[bytes] = open(path, "xb")  # noqa: SIM115 (closed by finish)
         try:
@@ -70,7 +71,7 @@ class _File:
             self.writer.start(profile=PROFILE, library=LIBRARY)
             self.writer.add_metadata(METADATA, dict(metadata))
             self.channels: dict[str, int] = {}
-            for topic, schema in CHANNELS.items():
+            for topic, schema in channels.items():
                 sid = self.writer.register_schema(schema["title"], SchemaEncoding.JSONSchema,
                                                   json.dumps(schema).encode())
                 self.channels[topic] = self.writer.register_channel(topic, MessageEncoding.JSON, sid)
@@ -106,19 +107,22 @@ class RecordingFiles:
 
     ``metadata``: the ``manetd`` metadata record each file begins with (the
     session id is added). ``clock`` (monotonic, s), ``free`` (free bytes of a
-    folder) and ``wall`` (UTC now) are replaceable for tests.
+    folder) and ``wall`` (UTC now) are replaceable for tests. ``channels``: topic ->
+    JSON schema of the messages (default: a daemon's, :data:`CHANNELS`).
     """
 
     def __init__(self, cfg: RecordingSection, node: str, metadata: Mapping[str, str], session: str,
                  clock: Callable[[], float] = time.monotonic,
                  free: Callable[[str], int] = free_bytes,
-                 wall: Callable[[], datetime] = lambda: datetime.now(UTC)) -> None:
+                 wall: Callable[[], datetime] = lambda: datetime.now(UTC),
+                 channels: Mapping[str, Mapping[str, Any]] = CHANNELS) -> None:
         self.cfg = cfg
         self.node = node
         self.session = session
         self.metadata = {**metadata, "session": session}
         self.folder = Path(cfg.dir)
         self._clock, self._free, self._wall = clock, free, wall
+        self.channels = channels
         self._file: _File | None = None
         self._index = 0
         self._retry_at = -1.0
@@ -158,7 +162,8 @@ class RecordingFiles:
         stamp = self._wall().strftime("%Y%m%dT%H%M%SZ")
         path = self.folder / f"{self.node}-{stamp}-{self.session}-{self._index:04d}.mcap"
         try:
-            self._file = _File(path, {**self.metadata, "file_index": str(self._index)}, now)
+            self._file = _File(path, {**self.metadata, "file_index": str(self._index)}, now,
+                               self.channels)
         except OSError as exc:
             self._stop(f"cannot create {path}: {exc.strerror or exc}")
             return

@@ -107,6 +107,24 @@ LINK_TABLE_SCHEMA: dict[str, Any] = {
     },
 }
 
+TEAM = "/team"
+TEAM_STATE_SCHEMA: dict[str, Any] = {
+    "title": "manetd.TeamState",
+    "description": "A node's state as the base received it for the live team view (manetd.view)",
+    "type": "object",
+    "properties": {
+        "node": {"type": "string"}, "kind": {"type": "string"},
+        "session": {"type": "integer"}, "seq": {"type": "integer"},
+        "send_ns": {"type": "integer", "description": "sender's wall clock (ns since the epoch)"},
+        "x_m": {"type": "number"}, "y_m": {"type": "number"}, "theta_rad": {"type": "number"},
+        "role": {"type": ["string", "null"]}, "on_path": {"type": "boolean"},
+        "predecessor": _NULLABLE_ID, "successor": _NULLABLE_ID, "hop_to_base": _NULLABLE_ID,
+        "links": {"type": "array", "description": "neighbour and beacon-measured quality (0..1 or null)"},
+    },
+}
+VIEW_CHANNELS: dict[str, dict[str, Any]] = {TEAM: TEAM_STATE_SCHEMA}
+"""The channels of the base's view recording (``manetd view``)."""
+
 CHANNELS: dict[str, dict[str, Any]] = {
     STATE: NODE_STATE_SCHEMA, POSE: POSE_IN_FRAME_SCHEMA, SCAN: LASER_SCAN_SCHEMA,
     FAULTS: LOG_SCHEMA, LINKS: LINK_TABLE_SCHEMA,

@@ -26,6 +26,7 @@ see :data:`manetd.sim.report.METRIC_KEYS`, plus the testbed's own).
 
 from __future__ import annotations
 
+import json
 import math
 import shutil
 import signal
@@ -192,6 +193,8 @@ class TestbedRun:
         self.manetd: dict[str, ManagedProcess] = {}
         self.lossd: ManagedProcess | None = None
         self.telemetry: ManagedProcess | None = None
+        self.view: ManagedProcess | None = None
+        """``manetd view`` in the base's namespace (the live team view, on its loopback)."""
         self.blocked: set[frozenset[str]] = set()
         self.extra_loss = 0.0
         self.trace = Trace(tuple(self.ids), self.kinds)
@@ -283,6 +286,10 @@ class TestbedRun:
                 self.manetd[n].stop_post = [sys.executable, "-m", "manetd.cli", "stop-wheels",
                                             "--config", str(path)]
             self._start(self.manetd[n])
+            if n == self.base:
+                self.view = self._proc("view", n, [sys.executable, "-m", "manetd.cli", "view",
+                                                   "--config", str(path)])
+                self._start(self.view)
         self.poller = StatusPoller(sockets, 1.0 / self.opt.status_hz)
         self.poller.start()
         ok = self.run_until(lambda: all(self.poller is not None and self.poller.latest(n) is not None
@@ -446,7 +453,7 @@ class TestbedRun:
         rec["resume_reason"] = resume.get("reason")
 
     def _procs(self) -> list[ManagedProcess]:
-        procs = [*self.routing.values(), *self.manetd.values(), self.lossd, self.telemetry]
+        procs = [*self.routing.values(), *self.manetd.values(), self.lossd, self.telemetry, self.view]
         return [p for p in procs if p is not None]
 
     def _check_health(self) -> None:
@@ -556,8 +563,9 @@ class TestbedRun:
         if self.telemetry is not None:
             self.telemetry.stop()
             time.sleep(0.3)  # datagrams in flight over the mesh reach the logger
-        if self.lossd is not None:
-            self.lossd.stop()
+        for p in (self.lossd, self.view):
+            if p is not None:
+                p.stop()
         for n in reversed(self.ids):
             if n in self.manetd:
                 self.manetd[n].stop()
@@ -661,6 +669,17 @@ class TestbedRun:
                                 f"{self.scn.name} (testbed)", plots=plots, extra=extra,
                                 ranges=LinkRanges.of(self.loaded.brain_params))
 
+    def team_view(self) -> dict[str, Any]:
+        """What the base's live view serves now (``/team.json``), fetched as a browser
+        would, by HTTP from inside the base's namespace."""
+        assert self.mesh is not None
+        from manetd.config import ViewSection
+
+        url = f"http://{ViewSection().http}/team.json"
+        code = ("import sys, urllib.request; "
+                f"sys.stdout.write(urllib.request.urlopen({url!r}, timeout=5).read().decode())")
+        return dict(json.loads(self.mesh.exec(self.base, [sys.executable, "-c", code])))
+
     def _report_recordings(self, out: Path, plots: bool) -> dict[str, Any]:
         """``manetd report`` of the daemons' recordings and the logger's database into
         ``out``; its metrics, or ``{"error": why}`` (the testbed's report goes on)."""
@@ -693,7 +712,7 @@ class TestbedRun:
         problems: list[str] = []
         if self.poller is not None:
             self.poller.close()
-        for q in [self.telemetry, self.lossd, *self.manetd.values(), *self.routing.values()]:
+        for q in [self.telemetry, self.lossd, self.view, *self.manetd.values(), *self.routing.values()]:
             if q is not None:
                 try:
                     q.stop()

@@ -146,6 +146,10 @@ BROKEN = [
     ("robot.yaml", "recording.enabled", "yes please", "recording.enabled", "expected"),
     ("robot.yaml", "recording.min_free_bytes", -1, "recording.min_free_bytes", "must be >= 0"),
     ("robot.yaml", "recording.directory", "/tmp", "recording.directory", "unknown key"),
+    ("base.yaml", "view.http", "8080", "view.http", "is not HOST:PORT"),
+    ("base.yaml", "view.http", "/run/view.sock", "view.http", "is not HOST:PORT"),
+    ("robot.yaml", "view.port", 70000, "view.port", "must be <= 65535"),
+    ("robot.yaml", "view.period_s", 0.0, "view.period_s", "must be >= 0.05"),
 ]
 
 

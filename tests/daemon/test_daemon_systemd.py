@@ -32,15 +32,16 @@ def _unit() -> dict[str, dict[str, list[str]]]:
 
 @pytest.mark.skipif(shutil.which("systemd-analyze") is None, reason="systemd-analyze not installed "
                     "(tools/install-sysdeps installs it)")
-def test_systemd_analyze_verify_accepts_the_unit(tmp_path: Path) -> None:
+@pytest.mark.parametrize("name", ["manetd.service", "manetd-view.service"])
+def test_systemd_analyze_verify_accepts_the_unit(tmp_path: Path, name: str) -> None:
     # verify wants ExecStart's binary to exist: point it at this venv's manetd
     exe = Path(sys.executable).parent / "manetd"
     assert exe.exists()
-    unit = tmp_path / "manetd.service"
-    unit.write_text(UNIT.read_text().replace("/usr/local/bin/manetd", str(exe)))
+    unit = tmp_path / name
+    unit.write_text((SYSTEMD / name).read_text().replace("/usr/local/bin/manetd", str(exe)))
     p = subprocess.run(["systemd-analyze", "verify", str(unit)], capture_output=True, text=True, timeout=60)
     assert p.returncode == 0, p.stderr
-    assert "manetd.service" not in p.stderr, p.stderr  # no warning about our unit
+    assert name not in p.stderr, p.stderr  # no warning about our unit
 
 
 def test_unit_is_notify_watchdog_restart_and_hardened() -> None:

@@ -6,12 +6,15 @@ real time."""
 from __future__ import annotations
 
 import json
+import math
 import signal
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import pytest
+
+from manetd.recording.reader import read_recording
 
 pytestmark = pytest.mark.netns
 
@@ -21,6 +24,18 @@ def test_short_mission_reaches_55_m_with_low_loss(make_run: Callable[..., Any],
     run = make_run("testbed_short")
     run.start()
     assert run.run_mission(), "the agent never reached its last waypoint"
+    # the live team view at the base, asked as a browser asks it, while the daemons run:
+    # every robot and the agent where the world has it, heard within the last second
+    view = run.team_view()
+    with run.world.lock:
+        truth = {n: run.world.world.pose(n) for n in run.ids}
+    movers = [n for n in run.ids if n != run.base]
+    assert sorted(view["nodes"]) == sorted(movers), view
+    for n in movers:
+        e = view["nodes"][n]
+        assert math.hypot(e["x_m"] - truth[n].x_m, e["y_m"] - truth[n].y_m) < 0.5, (n, e, truth[n])
+        assert e["age_s"] < 1.0 and e["hop_to_base"] is not None, e
+    assert view["refused"] == {} and view["accepted"] > 2 * len(movers) * 100
     m = run.finish()
     report = run.write_report(m, tmp_path / "report", plots=False)
     print(json.dumps({k: m[k] for k in ("max_agent_distance_m", "packets_sent", "packets_lost",
@@ -54,6 +69,9 @@ def test_short_mission_reaches_55_m_with_low_loss(make_run: Callable[..., Any],
     assert rec["max_agent_distance_m"] == pytest.approx(m["max_agent_distance_m"], abs=0.2)
     assert rec["route_fraction"] == pytest.approx(m["route_fraction"], abs=0.02)
     assert (report / "recorded" / "metrics.json").exists()
+    # the base recorded its view
+    [teamview] = (report / "recordings" / run.base).glob("teamview-*.mcap")
+    assert len(read_recording(teamview).topic("/team")) >= view["accepted"]
 
 
 def test_faults_on_a_relay_no_crash_mission_finishes(make_run: Callable[..., Any],
