@@ -1,5 +1,6 @@
 """NSB control core: tasks and Jacobians (:mod:`.tasks`), the priority stack
-(:mod:`.nsb`) and point velocity -> unicycle -> wheel speeds (:mod:`.unicycle`).
+(:mod:`.nsb`), point velocity -> unicycle -> wheel speeds (:mod:`.unicycle`) and the
+guard every driver puts between the Brain and the wheels (:mod:`.guard`).
 
 Pure functions on plain floats (SI units); no I/O, no clock.
 """
