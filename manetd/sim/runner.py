@@ -109,8 +109,8 @@ def make_radio(spec: RadioSpec, walls: np.ndarray[Any, np.dtype[np.float64]],
 
 @dataclass
 class Accumulators(Tally):
-    """Running figures the metrics are made of: the testbed's (:class:`Tally`), each
-    node's help requests and the agent's distance (m) every tick."""
+    """Running figures the metrics are made of (:class:`Tally`), each node's help
+    requests and the agent's distance (m) every tick."""
 
     help_requests: dict[str, int] = field(default_factory=dict)
     agent_distance_m: list[float] = field(default_factory=list)

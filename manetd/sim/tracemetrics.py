@@ -11,8 +11,8 @@ recordings, which use the status's keys) sampled on a time grid, i.e. a
 - :func:`trace_metrics`: the ``metrics.json`` keys a trace determines (the agent's
   distance from the base, connected and route fractions, heading chatter, back at
   start);
-- :class:`Tally` and :func:`joined`: the running figures and the one
-  breadth-first "connected" that the simulator and the testbed measure live.
+- :class:`Tally` and :func:`joined`: the simulator's running figures, and the one
+  breadth-first "connected" of every figure (live and from a trace).
 """
 
 from __future__ import annotations
@@ -60,8 +60,8 @@ def connected(link: npt.NDArray[np.bool_], a: int, b: int) -> bool:
 
 @dataclass
 class Tally:
-    """Running figures of a mission, one :meth:`add` per sample (the simulator's every
-    tick, the testbed's every trace period)."""
+    """Running figures of a mission measured live, one :meth:`add` per sample (the
+    simulator's every tick; a trace's come from :func:`trace_metrics`)."""
 
     ticks: int = 0
     connected_ticks: int = 0
