@@ -395,14 +395,6 @@ class EkfLocalizer:
         self.ekf = self.filter.ekf
         self._last_stamp_s: float | None = None
 
-    @property
-    def updates(self) -> int:
-        return self.filter.updates
-
-    @property
-    def refused(self) -> int:
-        return self.filter.refused
-
     def resume(self, belief: Pose, travel_m: tuple[float, float]) -> None:
         """Start again from ``belief``, the estimate when the wheels had travelled
         ``travel_m`` (a previous daemon's, :mod:`manetd.hw.posestate`): the next
@@ -422,7 +414,7 @@ class EkfLocalizer:
         return self.ekf.covariance
 
     def snapshot(self) -> Mapping[str, Any]:
-        return {"mode": "ekf", "updates": self.updates, "refused_scans": self.refused,
+        return {"mode": "ekf", "updates": self.filter.updates, "refused_scans": self.filter.refused,
                 "health": self.ekf.health().as_dict()}
 
 

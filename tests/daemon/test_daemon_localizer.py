@@ -78,7 +78,7 @@ def test_scans_pull_a_wrong_start_towards_the_truth(tmp_path: Path) -> None:
     err = math.hypot(est.x_m - truth.x_m, est.y_m - truth.y_m)
     assert err < 0.5 * err0
     assert abs(wrap_angle(est.theta_rad - truth.theta_rad)) < 0.5 * 0.03
-    assert loc.updates == 10 and loc.snapshot()["mode"] == "ekf"
+    assert loc.filter.updates == 10 and loc.snapshot()["mode"] == "ekf"
     # the same scan again (same stamp) is not applied twice
     loc.update((0.0, 0.0), LaserScan(ranges, angles, 9.0))
-    assert loc.updates == 10
+    assert loc.filter.updates == 10
