@@ -8,6 +8,8 @@ from __future__ import annotations
 import json
 import math
 import signal
+import threading
+import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -23,19 +25,35 @@ def test_short_mission_reaches_55_m_with_low_loss(make_run: Callable[..., Any],
                                                    tmp_path: Path) -> None:
     run = make_run("testbed_short")
     run.start()
+    # the live team view at the base, asked as a browser asks it (HTTP from the base's
+    # namespace) on a thread while the mission runs: 60 s in, with the agent on its way
+    seen: list[tuple[dict[str, Any], dict[str, Any]]] = []
+
+    def ask() -> None:
+        while run.mission_s < 60.0:
+            time.sleep(0.2)
+        view = run.team_view()
+        with run.world.lock:
+            truth = {n: run.world.world.pose(n) for n in run.ids}
+        seen.append((view, truth))
+
+    asker = threading.Thread(target=ask, daemon=True)
+    asker.start()
     assert run.run_mission(), "the agent never reached its last waypoint"
-    # the live team view at the base, asked as a browser asks it, while the daemons run:
+    asker.join(10.0)
+    assert seen, "the view was not asked"
+    view, truth = seen[0]
     # every robot and the agent where the world has it, heard within the last second
-    view = run.team_view()
-    with run.world.lock:
-        truth = {n: run.world.world.pose(n) for n in run.ids}
     movers = [n for n in run.ids if n != run.base]
     assert sorted(view["nodes"]) == sorted(movers), view
+    errors = {}
     for n in movers:
         e = view["nodes"][n]
-        assert math.hypot(e["x_m"] - truth[n].x_m, e["y_m"] - truth[n].y_m) < 0.5, (n, e, truth[n])
+        errors[n] = math.hypot(e["x_m"] - truth[n].x_m, e["y_m"] - truth[n].y_m)
+        assert errors[n] < 0.5, (n, e, truth[n])
         assert e["age_s"] < 1.0 and e["hop_to_base"] is not None, e
-    assert view["refused"] == {} and view["accepted"] > 2 * len(movers) * 100
+    print("view at 60 s: position error (m)", errors)
+    assert view["refused"] == {} and view["accepted"] > 2 * len(movers) * 50
     m = run.finish()
     report = run.write_report(m, tmp_path / "report", plots=False)
     print(json.dumps({k: m[k] for k in ("max_agent_distance_m", "packets_sent", "packets_lost",
