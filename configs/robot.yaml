@@ -81,7 +81,7 @@ status:
 recording:                     # own state every tick, MCAP (manetd report); README "Recording"
   enabled: true
   dir: /var/lib/manetd/recordings  # the unit's StateDirectory
-  max_total_bytes: 2147483648  # the oldest files go first; 64 MiB or 1 h per file
+  max_total_bytes: 2147483648  # the oldest files go first; 64 MiB or 10 min per file
   min_free_bytes: 268435456    # below: recording stops (logged), control goes on
 
 view: {enabled: true, port: 7072, period_s: 0.5}   # this node's state to the base's team view

@@ -347,7 +347,9 @@ class RecordingSection:
     dir: str = DEFAULT_RECORDING_DIR
     max_file_bytes: int = field(default=64 << 20, metadata={"ge": 1 << 16, "le": 1 << 40,
                                                             "doc": "bytes per file before rotation"})
-    max_file_s: float = field(default=3600.0, metadata={"gt": 0.0, "le": 86400.0, "unit": "s",
+    # the MCAP writer keeps an index entry per chunk (~650 B, two a second) until the
+    # file ends: 10 min bound that memory to ~0.8 MB
+    max_file_s: float = field(default=600.0, metadata={"gt": 0.0, "le": 86400.0, "unit": "s",
                                                         "doc": "a file's span before rotation"})
     max_total_bytes: int = field(default=2 << 30, metadata={"ge": 1 << 16, "le": 1 << 50,
                                                             "doc": "this node's files together"})
