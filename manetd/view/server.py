@@ -22,6 +22,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import contextlib
+import ipaddress
 import json
 import logging
 import secrets
@@ -164,9 +165,12 @@ class _Datagrams(asyncio.DatagramProtocol):
         self.view = view
 
     def datagram_received(self, data: bytes, addr: tuple[str | Any, int]) -> None:
-        import ipaddress
-
-        self.view.datagram(data, str(ipaddress.ip_address(addr[0])))
+        try:
+            src = str(ipaddress.ip_address(str(addr[0]).split("%", 1)[0]))
+        except ValueError:
+            self.view.refused["bad_source"] += 1
+            return
+        self.view.datagram(data, src)
 
 
 # ----------------------------------------------------------------------------- cli
