@@ -29,8 +29,9 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Mapping, Sequence
-from typing import Literal, NamedTuple
+from collections.abc import Iterable, Iterator, Mapping, Sequence
+from itertools import groupby as _groupby
+from typing import Literal, NamedTuple, cast
 
 from manetd.control.nsb import AvoidanceParams, nsb_with_avoidance_stack
 from manetd.control.tasks import Task, distance_task, equal_distance_task, goal_task, line_task
@@ -123,11 +124,25 @@ _STOPPED_ROLES = (Role.AGENT_HALTED, Role.AGENT_WAITING)
 """Agent roles that stand still (no velocity, no avoidance)."""
 _ASKABLE = (Role.OFF_PATH, Role.HELPER)
 """Roles a help request goes to (a helper may switch to a link that reaches the agent)."""
+_OBS_TYPE = {LinkObservation}
+_STR_TYPE = {str}
 _HANDLED = (Beacon, PathMsg, HelpRequest, HelpOffer, HelpAssign, HelpRelease)
 _FLOAT_FIELDS: dict[type, tuple[str, ...]] = {
     cls: tuple(f.name for f in dataclasses.fields(cls) if f.type in ("float", float)) for cls in _HANDLED
 }
 """Float fields of each message type (checked for finiteness on receipt)."""
+
+
+def _beacon_fault(b: Beacon, me: NodeId, limit_m: float) -> str:
+    """Why the beacon receive path drops ``b`` (a drop counter's name)."""
+    try:
+        if b.sender == me:
+            return "own_message"
+        if not _finite_message(b, limit_m):
+            return "non_finite"
+        return "bad_link_report" if beacon_problem(b) is not None else "malformed"
+    except (AttributeError, TypeError, ValueError, ArithmeticError):
+        return "malformed"
 
 
 def _finite_message(msg: Message, limit_m: float) -> bool:
@@ -294,40 +309,16 @@ class Brain:
             self._take_link_obs(obs)
         elif self.link_obs:
             self.link_obs = NO_LINK_OBS
-        table_update = self.table.update
-        known = self.table.entries.get
-        links_on = self.links.on_beacon
-        base_id = self.base_id
-        for msg in inputs.inbox:
-            if type(msg) is Beacon:  # the common cases, kept short (see _on_beacon)
-                # one isfinite for four fields: NaN and inf survive the sum
-                sender = msg.sender
-                x = msg.x_m
-                y = msg.y_m
-                if (sender != me and -lim <= x <= lim and -lim <= y <= lim
-                        and _isfinite(msg.time_s + msg.heading_rad + msg.vx_mps + msg.vy_mps)
-                        and beacon_problem(msg) is None):
-                    links_on(msg, now_s)
-                    e = known(sender)
-                    if e is not None:  # NeighbourTable.update of a known node, inline
-                        e.beacon = msg
-                        e.rx_s = now_s
-                        e.xy = (x, y)
-                    else:
-                        table_update(msg, now_s)
-                    if msg.on_path and msg.predecessor == base_id and sender != base_id:
-                        self._first_node = sender
-                    elif sender == self._first_node:
-                        self._first_node = None
-                    if sender == self.agent_id and msg.role in _CUT_ROLES:
-                        self._agent_cut_s = now_s
+        hear = self._hear
+        for cls, run in _groupby(inputs.inbox, type):  # in arrival order, beacons a run at a time
+            if cls is Beacon:
+                hear(cast("Iterator[Beacon]", run), now_s)
+                continue
+            for msg in run:
+                if type(msg) is PathMsg and msg.sender != me and _isfinite(msg.time_s):
+                    self._on_path_msg(msg, now_s, out)
                 else:
-                    self._drop("own_message" if msg.sender == me else "non_finite"
-                               if not _finite_message(msg, lim) else "bad_link_report")
-            elif type(msg) is PathMsg and msg.sender != me and _isfinite(msg.time_s):
-                self._on_path_msg(msg, now_s, out)
-            else:
-                self._receive(msg, now_s, px, py, out)
+                    self._receive(msg, now_s, px, py, out)
 
         tasks: list[Task] = []
         if not pose_ok:
@@ -378,8 +369,14 @@ class Brain:
 
     def _take_link_obs(self, obs: Mapping[NodeId, LinkObservation]) -> None:
         """Keep the entries of ``obs`` that are a :class:`LinkObservation` of another
-        node (each is checked on construction); drop and count the rest."""
+        node (each is checked on construction); drop and count the rest. A mapping
+        that is all good is kept as it is (checked again every tick, not copied: the
+        simulator hands the same one to every tick between two polls)."""
         try:
+            if (len(obs) <= self.params.max_known_nodes and self.node_id not in obs
+                    and {*map(type, obs.values())} == _OBS_TYPE and {*map(type, obs)} == _STR_TYPE):
+                self.link_obs = obs
+                return
             good = {n: o for n, o in obs.items() if type(o) is LinkObservation and type(n) is str}
             if len(good) > self.params.max_known_nodes:
                 good = dict(sorted(good.items())[:self.params.max_known_nodes])
@@ -468,18 +465,16 @@ class Brain:
             if not isinstance(msg, _HANDLED):
                 self._drop("unknown_message")
                 return
+            if isinstance(msg, Beacon):
+                self._hear((msg,), now_s)
+                return
             if msg.sender == self.node_id:
                 self._drop("own_message")
                 return
             if not _finite_message(msg, self.params.max_coordinate_m):
                 self._drop("non_finite")
                 return
-            if isinstance(msg, Beacon) and beacon_problem(msg) is not None:
-                self._drop("bad_link_report")
-                return
-            if isinstance(msg, Beacon):
-                self._on_beacon(msg, now_s)
-            elif isinstance(msg, PathMsg):
+            if isinstance(msg, PathMsg):
                 self._on_path_msg(msg, now_s, out)
             elif self.kind != "robot":
                 self._drop("help_not_a_robot")
@@ -511,18 +506,43 @@ class Brain:
         if reason is not None:
             self._drop(reason)
 
-    def _on_beacon(self, b: Beacon, now_s: float) -> None:
-        """Remember a beacon (the same as the fast path in :meth:`step`): the table, the
+    def _hear(self, beacons: Iterable[Beacon], now_s: float) -> None:
+        """The beacon receive path: check each of ``beacons`` (another sender's, finite,
+        within ``max_coordinate_m``, :func:`beacon_problem` None; else dropped and
+        counted), then remember the good ones in order: link counters, the table, the
         path node next to the base, and whether the agent says it was cut off (its link
-        is then weak whatever its length)."""
-        self.links.on_beacon(b, now_s)
-        self.table.update(b, now_s)
-        if b.on_path and b.predecessor == self.base_id and b.sender != self.base_id:
-            self._first_node = b.sender
-        elif b.sender == self._first_node:
-            self._first_node = None
-        if b.sender == self.agent_id and b.role in _CUT_ROLES:
-            self._agent_cut_s = now_s
+        is then weak whatever its length). One call per run of beacons in the inbox."""
+        me = self.node_id
+        lim = self.params.max_coordinate_m
+        base_id = self.base_id
+        agent_id = self.agent_id
+        first = self._first_node
+        good: list[Beacon] = []
+        keep = good.append
+        for b in beacons:
+            try:  # one isfinite for four fields: NaN and inf survive the sum
+                sender = b.sender
+                x = b.x_m
+                y = b.y_m
+                ok = (sender != me and -lim <= x <= lim and -lim <= y <= lim
+                      and _isfinite(b.time_s + b.heading_rad + b.vx_mps + b.vy_mps)
+                      and beacon_problem(b) is None)
+            except (AttributeError, TypeError, ValueError, ArithmeticError):
+                ok = False
+            if not ok:
+                self._drop(_beacon_fault(b, me, lim))
+                continue
+            keep(b)
+            if b.on_path and b.predecessor == base_id and sender != base_id:
+                first = sender
+            elif sender == first:
+                first = None
+            if sender == agent_id and b.role in _CUT_ROLES:
+                self._agent_cut_s = now_s
+        self._first_node = first
+        if good:
+            self.links.on_beacons(good, now_s)
+            self.table.hear(good, now_s)
 
     def _on_path_msg(self, msg: PathMsg, now_s: float, out: list[Outgoing]) -> None:
         if self.kind == "agent":

@@ -46,7 +46,7 @@ Units: s (receiver's clock), ratios in [0, 1], beacon counts, dBm.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass
 from types import MappingProxyType
 from typing import TypeVar
@@ -221,29 +221,44 @@ class LinkQualityTable:
     def on_beacon(self, b: Beacon, now_s: float) -> None:
         """Count ``b`` (checked: :func:`manetd.mission.messages.beacon_problem` is None),
         heard at ``now_s`` (s), and keep its sender's figure for this node if it has one."""
-        e = self._links.get(b.sender)
-        if e is None:
-            e = self._add(b.sender, b.seq, now_s)
-        else:
+        self.on_beacons((b,), now_s)
+
+    def on_beacons(self, beacons: Iterable[Beacon], now_s: float) -> None:
+        """:meth:`on_beacon` for each of ``beacons`` in order, all heard at ``now_s`` (s):
+        one call for a tick's inbox (the Brain's receive path; a node in a packed team
+        hears dozens of beacons a tick)."""
+        get = self._links.get
+        inv_period = self._inv_period
+        full = self._full
+        steady = self._steady
+        window = self.window
+        need = self.min_beacons
+        me = self.self_id
+        for b in beacons:
             seq = b.seq
-            late = (now_s - e.rx_s) * self._inv_period
-            d = (seq - e.seq) % BEACON_SEQ_MODULUS
-            if 0 < d <= late + SEQ_SLACK and late < _WRAP_LATE:  # the common case
-                e.mask = ((e.mask << d) | 1) & self._full
-                if e.heard < self._steady:  # until the window is full and the link measured
-                    e.span = min(e.span + d, self.window)
-                    e.heard = self._steady if e.span == self.window and e.heard >= self.min_beacons \
-                        else e.heard + 1
-            elif d == 0 and late < _WRAP_LATE:
-                self.duplicates += 1
-                return
+            e = get(b.sender)
+            if e is None:
+                e = self._add(b.sender, seq, now_s)
             else:
-                self._resync(e, late)
-            e.seq = seq
-            e.rx_s = now_s
-        ids = b.lq_ids
-        if ids:
-            me = self.self_id
+                late = (now_s - e.rx_s) * inv_period
+                d = (seq - e.seq) % BEACON_SEQ_MODULUS
+                if 0 < d <= late + SEQ_SLACK and late < _WRAP_LATE:  # the common case
+                    e.mask = ((e.mask << d) | 1) & full
+                    heard = e.heard
+                    if heard < steady:  # until the window is full and the link measured
+                        span = e.span + d
+                        if span > window:
+                            span = window
+                        e.span = span
+                        e.heard = steady if span == window and heard >= need else heard + 1
+                elif d == 0 and late < _WRAP_LATE:
+                    self.duplicates += 1
+                    continue
+                else:
+                    self._resync(e, late)
+                e.seq = seq
+                e.rx_s = now_s
+            ids = b.lq_ids
             if me in ids:
                 e.tx = b.lq_rx[ids.index(me)]
                 e.tx_s = now_s
@@ -336,21 +351,17 @@ class LinkQualityTable:
         due = now_s - 2.0 * self.beacon_period_s  # heard since: no beacon overdue yet
         need = self.min_beacons
         pct = self._pct
-        ids: list[NodeId] = []
-        live: list[_Link] = []
-        for node, e in self._links.items():
-            if e.rx_s >= limit and e.heard >= need:
-                ids.append(node)
-                live.append(e)
+        links = self._links
+        ids = [node for node, e in links.items() if e.rx_s >= limit and e.heard >= need]
         k = self.reports_per_beacon
         n = len(ids)
         if n > k:  # in turns: the k after those of the last report (figures only for them)
             start = self._turn % n
             end = self._turn = start + k
             ids = ids[start:end] + ids[:end - n] if end > n else ids[start:end]
-            live = live[start:end] + live[:end - n] if end > n else live[start:end]
         rx: list[int] = []
-        for e in live:  # heard lately: the table's figure; else the decayed ratio
+        for node in ids:  # heard lately: the table's figure; else the decayed ratio
+            e = links[node]
             rx.append(pct[e.span][e.mask.bit_count()] if e.rx_s > due
                       else round(self._rx(e, now_s) * LQ_SCALE))
         return tuple(ids), tuple(rx)

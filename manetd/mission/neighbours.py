@@ -9,7 +9,7 @@ updated in place: a beacon costs no allocation beyond its position tuple.
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 
 from manetd.mission.messages import Beacon, NodeId
 
@@ -37,27 +37,32 @@ class NeighbourTable:
 
     @property
     def entries(self) -> dict[NodeId, NeighbourEntry]:
-        """The entries by node, for reading (and for updating an existing entry in
-        place on the Brain's beacon fast path); add nodes only with :meth:`update`."""
+        """The entries by node, for reading; add or update them only with :meth:`hear`."""
         return self._entries
 
     def __len__(self) -> int:
         return len(self._entries)
 
     def update(self, beacon: Beacon, now_s: float) -> None:
-        """Remember ``beacon`` heard at ``now_s`` (s); forget the longest-silent node
-        when the table is full."""
+        """Remember ``beacon`` heard at ``now_s`` (s) (:meth:`hear` of one beacon)."""
+        self.hear((beacon,), now_s)
+
+    def hear(self, beacons: Iterable[Beacon], now_s: float) -> None:
+        """Remember each of ``beacons`` in order, all heard at ``now_s`` (s); forget the
+        longest-silent node when the table is full and a new one is heard."""
         entries = self._entries
-        e = entries.get(beacon.sender)
-        if e is not None:
-            e.beacon = beacon
-            e.rx_s = now_s
-            e.xy = (beacon.x_m, beacon.y_m)
-            return
-        if len(entries) >= self.max_nodes:
-            oldest = min(entries, key=lambda n: entries[n].rx_s)
-            del entries[oldest]
-        entries[beacon.sender] = NeighbourEntry(beacon, now_s)
+        get = entries.get
+        for b in beacons:
+            e = get(b.sender)
+            if e is not None:
+                e.beacon = b
+                e.rx_s = now_s
+                e.xy = (b.x_m, b.y_m)
+                continue
+            if len(entries) >= self.max_nodes:
+                oldest = min(entries, key=lambda n: entries[n].rx_s)
+                del entries[oldest]
+            entries[b.sender] = NeighbourEntry(b, now_s)
 
     def fresh(self, node: NodeId | None, now_s: float) -> Beacon | None:
         """Beacon of ``node`` if it is younger than the timeout, else None."""
