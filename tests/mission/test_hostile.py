@@ -86,6 +86,22 @@ def test_bad_beacon_changes_nothing_and_is_counted() -> None:
     assert brain.dropped["non_finite"] == 4
 
 
+def test_ill_typed_beacon_is_dropped_as_malformed_and_the_rest_of_its_run_kept() -> None:
+    """A beacon whose fields are of the wrong type (built in-process, past the codec)
+    is dropped and counted, and the beacons beside it in the inbox still count."""
+    brain = Brain("r1", "robot", "base", "agent", BrainParams())
+    routes = RouteView({"base": "base"})
+
+    def beacon(sender: str, x: Any, seq: Any = 0) -> Beacon:
+        return Beacon(sender, 0.0, x, 4.0, 0.0, 0.0, 0.0, Role.OFF_PATH, False, None, None, None, None, seq)
+
+    inbox = (beacon("r2", 3.0), beacon("r3", "3.0"), beacon("r4", None), beacon("r5", 1.0, seq="7"),
+             beacon("base", 5.0))
+    brain.step(0.0, BrainInputs(Pose(0.0, 0.0, 0.0), routes, inbox))
+    assert brain.dropped == {"malformed": 2, "bad_link_report": 1}
+    assert sorted(brain.table.entries) == ["base", "r2"] and sorted(brain.links.nodes()) == ["base", "r2"]
+
+
 def test_foreign_help_messages_are_ignored() -> None:
     brain = Brain("r1", "robot", "base", "agent", BrainParams())
     routes = RouteView({"base": "base", "agent": "base"})
