@@ -2,7 +2,10 @@
 
 ``manetd run`` as a child process pinned to CPU 0 with a fake Khepera III and a
 fake URG (real ptys, 10 Hz scans), 20 Hz control, 10 Hz beacons to and from 5
-one-hop neighbours (fake peers over loopback UDP), while a busy loop keeps the
+one-hop neighbours (fake peers over loopback UDP), localization by the line-feature
+EKF (``localization.mode: ekf`` on a map of the fake URG's square room round the
+initial pose: every scan extracted, matched and fused) and recording on (the
+harness's default), while a busy loop keeps the
 other core (CPU 1; the fakes and peers run there too) fully loaded. Measured over
 ``BENCH_DAEMON_S`` seconds (default 60) after a short warm-up: resident memory
 (peak and final), CPU time of the daemon per wall second, and the lateness of
@@ -16,9 +19,13 @@ import subprocess
 import sys
 import time
 
+import yaml
 from tables import Table
 
 from manetd.daemon_harness import DaemonRehearsal
+
+ROOM_HALF_M = 2.0
+"""Half-width (m) of the fake URG's room (:func:`manetd.hw.fake_urg.room_scene`)."""
 
 NEIGHBOURS = ["base", "agent", "p0", "p1", "p2"]
 
@@ -38,6 +45,19 @@ def _proc_mem_mb(pid: int) -> tuple[float, float]:
             if key in ("VmRSS", "VmHWM"):
                 vals[key] = int(rest.split()[0]) / 1024.0
     return vals["VmRSS"], vals["VmHWM"]
+
+
+def _room_ekf(r: DaemonRehearsal) -> None:
+    """Localize ``r``'s daemon with the EKF on a map of the fake URG's room, the
+    walls ``ROOM_HALF_M`` from the initial pose (the room has no post on the map)."""
+    ip = r.config["initial_pose"]
+    x, y, h = ip["x_m"], ip["y_m"], ROOM_HALF_M
+    corners = [(x - h, y - h), (x + h, y - h), (x + h, y + h), (x - h, y + h)]
+    walls = [[*corners[i], *corners[(i + 1) % 4]] for i in range(4)]
+    map_path = r.dir / "room.yaml"
+    map_path.write_text(yaml.safe_dump({"name": "room", "walls": walls}))
+    r.config["localization"] = {"mode": "ekf", "map": str(map_path)}
+    r.config_path.write_text(yaml.safe_dump(r.config, sort_keys=False))
 
 
 def run() -> list[Table]:
@@ -60,6 +80,7 @@ def run() -> list[Table]:
         # loop's thread, reset on fork); both need root, else the table says so
         with DaemonRehearsal(overrides=overrides, watchdog_usec=2_000_000, cpu=daemon_cpu,
                              nice=-10, rt_priority=10) as r:
+            _room_ekf(r)
             r.start()
             assert r.proc is not None
             pid = r.proc.pid
@@ -84,7 +105,7 @@ def run() -> list[Table]:
     loop = st1["loop"]
     ticks = loop["ticks"] - st0["loop"]["ticks"]
     link = st1["parts"]["link"]
-    t.add("RSS peak (VmHWM)", hwm, "MB", "<= 60 MB", hwm <= 60.0, ".1f")
+    t.add("RSS peak (VmHWM)", hwm, "MB", "<= 45 MB", hwm <= 45.0, ".1f")
     t.add("RSS at the end", rss, "MB", "", None, ".1f")
     t.add("CPU", cpu_pct, "% of a core", "<= 5 %", cpu_pct <= 5.0, ".2f")
     t.add("control rate", ticks / (w1 - w0), "Hz", "20 Hz", None, ".2f")
@@ -102,6 +123,10 @@ def run() -> list[Table]:
     t.add("first beacons refused (a session to prove)", unproven, "", f"<= {len(NEIGHBOURS)}",
           unproven <= len(NEIGHBOURS), "d")
     t.add("other rejected datagrams", sum(other.values()), "", "0", not other, "d")
+    ekf0, ekf1 = st0["parts"]["localizer"], st1["parts"]["localizer"]
+    t.add("EKF scans taken / refused", f"{ekf1['updates'] - ekf0['updates']} / "
+          f"{ekf1['refused_scans'] - ekf0['refused_scans']}", "", f"~{10 * duration_s:g} / 0",
+          ekf1["refused_scans"] == ekf0["refused_scans"])
     t.add("laser / healthy / exit status", f"{st1['laser']} / {st1['healthy']} / {rc}", "",
           "fresh / True / 0", st1["laser"] == "fresh" and st1["healthy"] and rc == 0)
     return [t]

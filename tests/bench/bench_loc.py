@@ -1,5 +1,5 @@
-"""Localization: one scan's line extraction + EKF update against the 2 ms target,
-with the scan's own ray casting (what the simulator spends to make it)
+"""Localization: one scan's line extraction + EKF update (the EKF step) against its
+0.3 ms target, with the scan's own ray casting (what the simulator spends to make it)
 as the reference measured in the same run.
 
 Scans: the URG's 682 steps in the door-recessed L corridor of the localization
@@ -27,7 +27,7 @@ from manetd.yamlconf import build
 
 REPEAT = 2000
 WARMUP = 200
-TARGET_MS = 2.0
+TARGET_MS = 0.3
 
 
 def _simrun() -> ModuleType:

@@ -1,7 +1,11 @@
 """The simulator's speed: realtime factor (simulated time / wall time) of the shipped
-corridor mission, disk and realistic radio (shadowing, ETX routing; target >= 100 each)
-and of the 50-robot scenario (target >= 20, issue 18), and
-where a tick's time goes (the loop's own per-stage clock, no profiler).
+corridor mission, disk and realistic radio (shadowing, ETX routing; target >= 100 each),
+of the corridor with every robot localized by the line-feature EKF (``corridor_ekf``:
+the laser cast to its full range, each scan extracted, matched and fused; target
+>= 100, the demo's bar for running the whole pipeline) and of the 50-robot scenario
+(target >= 20), and where a tick's time goes (the loop's own per-stage clock, no
+profiler). Besides wall time, each run's CPU time of this process: on a shared
+machine wall time also counts the other processes' turns.
 
 Both scenarios run whole, as shipped (the corridor's 1500 s mission, the swarm's
 300 s): a scenario's realtime factor is that of its run, and the first seconds alone
@@ -15,6 +19,7 @@ laser pipeline (ray casting and ``scan_to_obstacles``) in the figure.
 from __future__ import annotations
 
 import dataclasses
+import time
 from pathlib import Path
 from typing import Any
 
@@ -53,6 +58,11 @@ def stages(title: str, sim: Simulation) -> Table:
           1e6 * sim.stage_s["obstacles"] / max(1, sim.scans), "us", fmt=".0f")
     t.add("per Brain.step (manetd.mission)", 1e6 * sim.stage_s["brain"] / max(1, steps), "us",
           fmt=".0f")
+    if sim.localizers:
+        scans = sum(loc.scans for loc in sim.localizers.values())
+        t.add("per EKF scan (localization stage / scans: extraction, matching, update, "
+              "and every tick's prediction and error figures)",
+              1e6 * sim.stage_s["localization"] / max(1, scans), "us", fmt=".0f")
     return t
 
 
@@ -60,13 +70,16 @@ def run() -> list[Table]:
     t = Table("sim: realtime factor (simulated time / wall time, same machine, same run)")
     runs = {}
     for name, target, fmt in (("corridor", 100.0, ".0f"), ("corridor_realistic", 100.0, ".0f"),
-                              ("swarm50", 20.0, ".1f")):
+                              ("corridor_ekf", 100.0, ".0f"), ("swarm50", 20.0, ".1f")):
         sim = Simulation(scenario(name))
+        cpu0 = time.process_time()
         m = sim.run()
+        cpu_s = time.process_time() - cpu0
         runs[name] = sim
         t.add(f"{name} ({len(sim.ids)} nodes, {m['sim_time_s']:.0f} s simulated in "
               f"{m['wall_time_s']:.1f} s)", m["realtime_factor"], "x", f">= {target:g}",
               m["realtime_factor"] >= target, fmt=fmt)
+        t.add(f"  {name} in CPU time ({cpu_s:.1f} s)", m["sim_time_s"] / cpu_s, "x", fmt=fmt)
     for name, fmt in (("corridor", ".0f"), ("swarm50", ".1f")):
         m = Simulation(slow_laser(scenario(name, WHAT_IF_S[name]))).run()
         t.add(f"what-if: {name}, first {WHAT_IF_S[name]:.0f} s, laser every 0.5 s",
