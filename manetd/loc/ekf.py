@@ -31,6 +31,7 @@ Typical use from a simulator or daemon loop::
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -86,11 +87,16 @@ class LineEkf:
 
     ``initial`` is the starting pose; ``initial_cov`` (3x3) its covariance, by default
     diagonal from ``params.initial_sigma_xy_m`` and ``params.initial_sigma_theta_rad``.
+    ``extractor(ranges_m, angles_rad)`` turns a scan into lines: by default
+    :func:`manetd.loc.lines.extract_lines` with the params (the simulator may pass
+    a compiled equivalent, :class:`manetd.sim.lines_kernel.LineKernel`).
     """
 
     def __init__(self, world_map: WorldMap, initial: Pose, params: LocParams | None = None,
-                 initial_cov: FloatArray | None = None) -> None:
+                 initial_cov: FloatArray | None = None,
+                 extractor: Callable[[object, object], LineSet] | None = None) -> None:
         self.params = params if params is not None else LocParams()
+        self._extract = extractor if extractor is not None else self._numpy_lines
         self.map_lines: MapLines = map_lines(world_map)
         self._health = HealthMonitor(self.params.health)
         self._x = np.zeros(3)
@@ -179,13 +185,15 @@ class LineEkf:
         (n,) in rad, laser frame, increasing. Invalid returns (not finite, error codes
         below ``laser.min_range_m``, beyond ``laser.max_range_m``) are skipped; a
         malformed scan raises :class:`LocInputError` and changes nothing."""
-        p = self.params
         try:
-            lines = extract_lines(ranges_m, angles_rad, p.laser, p.lines)
+            lines = self._extract(ranges_m, angles_rad)
         except LocInputError:
             self._health.record_bad_input()
             raise
         return self.update_lines(lines)
+
+    def _numpy_lines(self, ranges_m: object, angles_rad: object) -> LineSet:
+        return extract_lines(ranges_m, angles_rad, self.params.laser, self.params.lines)
 
     def update_lines(self, lines: LineSet) -> UpdateReport:
         """Correct the estimate with lines already extracted from a scan."""

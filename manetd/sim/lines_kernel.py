@@ -1,0 +1,294 @@
+"""The line extraction of one scan as a loop kernel (compiled by :mod:`manetd.jit`)
+for the simulator's EKF.
+
+The robot path is the numpy code of :mod:`manetd.loc.lines` (the daemon needs no
+compiler); this is the same split-and-merge with the same thresholds and formulas,
+one loop per step instead of a dozen numpy calls for every piece of the scan (the
+calls, not the few hundred returns, made about half of an EKF step: bench ``loc``,
+"of which line extraction"). :func:`extract_lines` takes and returns what
+:func:`manetd.loc.lines.extract_lines` does, and the simulator hands its
+:class:`~manetd.loc.lines.LineSet` to :meth:`manetd.loc.ekf.LineEkf.update_lines`.
+``tests/sim/test_lines_kernel.py`` checks that both give the same lines (and the EKF
+the same matches and state) over the localization tests' corridor.
+
+Not bit for bit: numpy's fits sum products in another order (a matrix product, its
+``arctan2``), so values agree to about 1e-12; a piece then differs only if a return
+lies exactly on a tolerance, which those tests never saw.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from manetd.geometry import FloatArray
+from manetd.jit import compiled, is_compiled
+from manetd.loc.lines import LineSet, check_scan, empty_lines
+from manetd.loc.params import LaserModel, LineExtraction
+
+_MIN_COS = 0.3
+"""As ``manetd.loc.lines._Points``: the floor of a return's noise across a line."""
+_END_SIGMAS = 2.0
+_OUTLIERS = 1
+_MAX_END_DROP = 4
+_COLUMNS = 10
+"""Per line: alpha, r, cov (aa, ar, rr), end points x1, y1, x2, y2, points."""
+
+
+@compiled
+def _line(c: FloatArray, lo: int, hi: int) -> tuple[float, float, float]:
+    """``cos alpha, sin alpha, r`` of the total-least-squares line of points ``lo..hi``
+    (``_Points.line``)."""
+    n = hi - lo + 1
+    sx = c[hi + 1, 0] - c[lo, 0]
+    sy = c[hi + 1, 1] - c[lo, 1]
+    sxx = c[hi + 1, 2] - c[lo, 2]
+    syy = c[hi + 1, 3] - c[lo, 3]
+    sxy = c[hi + 1, 4] - c[lo, 4]
+    mx, my = sx / n, sy / n
+    cxx, cyy, cxy = sxx - n * mx * mx, syy - n * my * my, sxy - n * mx * my
+    alpha = 0.5 * math.atan2(-2.0 * cxy, cyy - cxx)
+    ca, sa = math.cos(alpha), math.sin(alpha)
+    return ca, sa, mx * ca + my * sa
+
+
+@compiled
+def _fits(x: FloatArray, y: FloatArray, ux: FloatArray, uy: FloatArray, kvar: FloatArray,
+          floor2: float, c: FloatArray, lo: int, hi: int) -> bool:
+    """``_Points.fits_line``: all but ``_OUTLIERS`` points within tolerance."""
+    ca, sa, rr = _line(c, lo, hi)
+    off = 0
+    for i in range(lo, hi + 1):
+        d = x[i] * ca + y[i] * sa - rr
+        cosb = ux[i] * ca + uy[i] * sa
+        tol2 = max(floor2, kvar[i] * (cosb * cosb + _MIN_COS ** 2))
+        if d * d > tol2:
+            off += 1
+            if off > _OUTLIERS:
+                return False
+    return True
+
+
+@compiled
+def _end_is_off(x: FloatArray, y: FloatArray, ux: FloatArray, uy: FloatArray,
+                var: FloatArray, i: int, ca: float, sa: float, rr: float) -> bool:
+    d = x[i] * ca + y[i] * sa - rr
+    cosb = ux[i] * ca + uy[i] * sa
+    return bool(d * d > _END_SIGMAS ** 2 * var[i] * (cosb * cosb + _MIN_COS ** 2))
+
+
+@compiled
+def _kernel(r_all: FloatArray, ux_all: FloatArray, uy_all: FloatArray, min_range_m: float,
+            max_range_m: float, sigma_range_m: float,
+            sigma_range_frac: float, break_gap_m: float, break_gap_frac: float,
+            split_dist_m: float, split_sigmas: float, min_points: int, min_length_m: float,
+            end_sigma_m: float, end_sigma_frac: float) -> tuple[FloatArray, int]:
+    """Lines (k, ``_COLUMNS``) of the returns ``r_all`` (m) along beams ``(ux, uy)``
+    and the number of valid returns (``manetd.loc.lines.valid_mask``)."""
+    n_all = r_all.shape[0]
+    r = np.empty(n_all)
+    ux = np.empty(n_all)
+    uy = np.empty(n_all)
+    n = 0
+    for i in range(n_all):
+        ri = r_all[i]
+        if math.isfinite(ri) and ri >= min_range_m and ri <= max_range_m:
+            r[n], ux[n], uy[n] = ri, ux_all[i], uy_all[i]
+            n += 1
+    if n < min_points:
+        return np.empty((0, _COLUMNS)), n
+    r, ux, uy = r[:n], ux[:n], uy[:n]
+    x = r * ux
+    y = r * uy
+    var = np.empty(n)
+    lim = np.empty(n)
+    kvar = np.empty(n)
+    c = np.zeros((n + 1, 9))
+    for i in range(n):
+        s = max(sigma_range_m, sigma_range_frac * r[i])
+        v = s * s
+        var[i] = v
+        lim[i] = max(split_dist_m, split_sigmas * s)
+        kvar[i] = split_sigmas ** 2 * v
+        xi, yi = x[i], y[i]
+        m = (xi, yi, xi * xi, yi * yi, xi * yi, v, v * ux[i] * ux[i], v * ux[i] * uy[i],
+             v * uy[i] * uy[i])
+        for j in range(9):
+            c[i + 1, j] = c[i, j] + m[j]
+    floor2 = split_dist_m ** 2
+    # pieces after split and merge, in scan order
+    plo = np.empty(n, dtype=np.int64)
+    phi = np.empty(n, dtype=np.int64)
+    npieces = 0
+    stack_lo = np.empty(2 * n + 2, dtype=np.int64)
+    stack_hi = np.empty(2 * n + 2, dtype=np.int64)
+    start = 0
+    for e in range(n):
+        last = e == n - 1
+        if not last:
+            gap = math.hypot(x[e + 1] - x[e], y[e + 1] - y[e])
+            if not gap > break_gap_m + break_gap_frac * min(r[e], r[e + 1]):
+                continue
+        c0, c1 = start, e
+        start = e + 1
+        if c1 - c0 + 1 < min_points:
+            continue
+        first = npieces
+        top = 0
+        stack_lo[0], stack_hi[0] = c0, c1
+        top = 1
+        while top:
+            top -= 1
+            i0, i1 = stack_lo[top], stack_hi[top]
+            if i1 - i0 + 1 < min_points:
+                continue
+            if _fits(x, y, ux, uy, kvar, floor2, c, i0, i1):
+                plo[npieces], phi[npieces] = i0, i1
+                npieces += 1
+                continue
+            x0, y0 = x[i0], y[i0]
+            ex, ey = x[i1] - x0, y[i1] - y0
+            k, best = 0, -1.0
+            for i in range(i0, i1 + 1):
+                cross = abs((x[i] - x0) * ey - (y[i] - y0) * ex) / lim[i]
+                if cross > best:
+                    k, best = i - i0, cross
+            if 0 < k < i1 - i0:
+                stack_lo[top], stack_hi[top] = i0 + k, i1
+                stack_lo[top + 1], stack_hi[top + 1] = i0, i0 + k
+                top += 2
+        # sort this cluster's pieces (insertion sort: a handful), then merge
+        for a in range(first + 1, npieces):
+            lo_a, hi_a = plo[a], phi[a]
+            b = a - 1
+            while b >= first and (plo[b] > lo_a or (plo[b] == lo_a and phi[b] > hi_a)):
+                plo[b + 1], phi[b + 1] = plo[b], phi[b]
+                b -= 1
+            plo[b + 1], phi[b + 1] = lo_a, hi_a
+        if npieces - first >= 2:
+            w = first
+            for a in range(first + 1, npieces):
+                q0, q1 = plo[w], phi[w]
+                p0, p1 = plo[a], phi[a]
+                if p0 <= q1 + 1 and _fits(x, y, ux, uy, kvar, floor2, c, q0, p1):
+                    phi[w] = p1
+                else:
+                    w += 1
+                    plo[w], phi[w] = p0, p1
+            npieces = w + 1
+    out = np.empty((npieces, _COLUMNS))
+    k_out = 0
+    for p in range(npieces):
+        lo, hi = plo[p], phi[p]
+        # _Points.refine_ends
+        if hi - lo + 1 >= min_points + 2:
+            lo, hi = lo + 1, hi - 1
+        for _ in range(2 * _MAX_END_DROP):
+            if hi - lo + 1 <= min_points:
+                break
+            ca, sa, rr = _line(c, lo, hi)
+            if _end_is_off(x, y, ux, uy, var, lo, ca, sa, rr):
+                lo += 1
+            elif _end_is_off(x, y, ux, uy, var, hi, ca, sa, rr):
+                hi -= 1
+            else:
+                break
+        if hi - lo + 1 < min_points:
+            continue
+        # _Points.fit
+        nf = float(hi - lo + 1)
+        s = c[hi + 1] - c[lo]
+        mx, my = s[0] / nf, s[1] / nf
+        sxx = s[2] - nf * mx * mx
+        syy = s[3] - nf * my * my
+        sxy = s[4] - nf * mx * my
+        alpha = 0.5 * math.atan2(-2.0 * sxy, syy - sxx)
+        rr = mx * math.cos(alpha) + my * math.sin(alpha)
+        if rr < 0.0:
+            rr = -rr
+            alpha += math.pi
+        if alpha > math.pi:
+            alpha -= 2.0 * math.pi
+        ca, sa = math.cos(alpha), math.sin(alpha)
+        sig2 = (ca * ca * s[6] + 2.0 * ca * sa * s[7] + sa * sa * s[8] + _MIN_COS ** 2 * s[5]) / nf
+        half = 0.5 * (sxx + syy)
+        root = math.sqrt(0.25 * (sxx - syy) ** 2 + sxy * sxy)
+        spread = max(half + root, 1e-12)
+        t_c = -mx * sa + my * ca
+        var_a = sig2 / spread
+        caa, car, crr = var_a, t_c * var_a, sig2 / nf + t_c * t_c * var_a
+        off1 = x[lo] * ca + y[lo] * sa - rr
+        x1, y1 = x[lo] - off1 * ca, y[lo] - off1 * sa
+        off2 = x[hi] * ca + y[hi] * sa - rr
+        x2, y2 = x[hi] - off2 * ca, y[hi] - off2 * sa
+        for xe, ye, ie in ((x1, y1, lo), (x2, y2, hi)):
+            sig_e = max(end_sigma_m, end_sigma_frac * r[ie])
+            t_e = -xe * sa + ye * ca - t_c
+            ja = sig_e * t_e / spread
+            jr = sig_e / nf + t_c * ja
+            caa += ja * ja
+            car += ja * jr
+            crr += jr * jr
+        if math.hypot(x2 - x1, y2 - y1) < min_length_m:
+            continue
+        row = (alpha, rr, caa, car, crr, x1, y1, x2, y2, nf)
+        for j in range(_COLUMNS):
+            out[k_out, j] = row[j]
+        k_out += 1
+    return out[:k_out], n
+
+
+class LineKernel:
+    """:func:`manetd.loc.lines.extract_lines` with ``laser`` and ``cfg``, compiled;
+    a drop-in for :class:`manetd.loc.ekf.LineEkf`'s ``extractor``. The beam
+    directions of the last angle array are kept (a laser's are the same every scan)."""
+
+    def __init__(self, laser: LaserModel, cfg: LineExtraction) -> None:
+        self.laser = laser
+        self.cfg = cfg
+        self._angles = np.zeros(0)
+        self._ux = self._uy = np.zeros(0)
+
+    def __call__(self, ranges_m: object, angles_rad: object) -> LineSet:
+        lz, cfg = self.laser, self.cfg
+        r_all = self._checked(ranges_m, angles_rad)
+        out, n_valid = _kernel(r_all, self._ux, self._uy, lz.min_range_m, lz.max_range_m,
+                               lz.sigma_range_m, lz.sigma_range_frac, cfg.break_gap_m,
+                               cfg.break_gap_frac, cfg.split_dist_m, cfg.split_sigmas,
+                               cfg.min_points, cfg.min_length_m, cfg.end_sigma_m,
+                               cfg.end_sigma_frac)
+        n_invalid = int(r_all.shape[0] - n_valid)
+        k = out.shape[0]
+        if k == 0:
+            return empty_lines(n_valid, n_invalid)
+        cov = np.empty((k, 2, 2))
+        cov[:, 0, 0] = out[:, 2]
+        cov[:, 0, 1] = cov[:, 1, 0] = out[:, 3]
+        cov[:, 1, 1] = out[:, 4]
+        return LineSet(out[:, 0].copy(), out[:, 1].copy(), cov, out[:, 5:9].copy(),
+                       out[:, 9].astype(np.int64), n_valid, n_invalid)
+
+
+    def _checked(self, ranges_m: object, angles_rad: object) -> FloatArray:
+        """The ranges as float64 after :func:`manetd.loc.lines.check_scan`, whose angle
+        checks run only when the angles differ from the last scan's."""
+        a0 = self._angles
+        if a0.shape[0]:
+            try:
+                r = np.asarray(ranges_m, dtype=np.float64)
+                a = np.asarray(angles_rad, dtype=np.float64)
+            except (TypeError, ValueError):
+                r = a = np.zeros(0)  # check_scan names the problem
+            if r.ndim == 1 and r.shape == a0.shape == a.shape and np.array_equal(a, a0):
+                return r
+        r, a = check_scan(ranges_m, angles_rad)
+        self._angles = a.copy()
+        self._ux, self._uy = np.cos(a), np.sin(a)
+        return r
+
+
+def line_extractor(laser: LaserModel, cfg: LineExtraction) -> LineKernel | None:
+    """A :class:`LineKernel` when numba compiles it, else None (the EKF's numpy
+    extraction: the kernel as plain Python would be slower than numpy)."""
+    return LineKernel(laser, cfg) if is_compiled(_kernel) else None

@@ -1,0 +1,120 @@
+"""The simulator's compiled line extraction (manetd/sim/lines_kernel.py) gives the
+robot path's lines (manetd/loc/lines.py), and the EKF fed by it the same matches and
+state, on simulated scans along the door-recessed corridor: with the localization
+tests' laser model and with the simulator's (5 mm at any range, as corridor_ekf.yaml)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from manetd.geometry import Pose
+from manetd.jit import is_compiled, plain
+from manetd.loc.ekf import LineEkf
+from manetd.loc.errors import LocInputError
+from manetd.loc.lines import LineSet, extract_lines
+from manetd.loc.odometry import relative_delta, sample_noisy_delta
+from manetd.loc.params import LocParams
+from manetd.sim import lines_kernel
+from manetd.sim.lines_kernel import LineKernel, line_extractor
+from manetd.yamlconf import build
+
+from . import simrun
+from .simrun import URG_ANGLES
+
+WORLD = simrun.corridor_map()
+PATH = simrun.true_path(Pose(1.0, 1.0, 0.0), simrun.corridor_waypoints(), 0.1)
+PARAMS = {
+    "urg": LocParams(),
+    "sim_laser": build(LocParams, {"laser": {"sigma_range_m": 0.005, "sigma_range_frac": 0.0}},
+                       "test", "loc"),
+}
+
+
+def same_lines(got: LineSet, want: LineSet) -> None:
+    assert len(got) == len(want)
+    for name in ("alpha_rad", "r_m", "cov", "ends"):
+        np.testing.assert_allclose(getattr(got, name), getattr(want, name), rtol=1e-9,
+                                   atol=1e-12, err_msg=name)
+    assert np.array_equal(got.n_points, want.n_points)
+    assert (got.valid_returns, got.invalid_returns) == (want.valid_returns, want.invalid_returns)
+
+
+@pytest.fixture
+def compiled_only() -> None:
+    if not is_compiled(lines_kernel._kernel):
+        pytest.fail("numba (the sim extra) is not installed: the simulator's EKF extracts with numpy")
+
+
+@pytest.mark.usefixtures("compiled_only")
+@pytest.mark.parametrize("laser", sorted(PARAMS))
+def test_the_kernel_gives_the_robots_lines_on_every_scan_of_the_path(laser: str) -> None:
+    params = PARAMS[laser]
+    rng = np.random.default_rng(3)
+    kernel = line_extractor(params.laser, params.lines)
+    assert kernel is not None
+    total = 0
+    for pose in PATH[::9]:
+        ranges = simrun.scan(WORLD, pose, rng, params)
+        want = extract_lines(ranges, URG_ANGLES, params.laser, params.lines)
+        same_lines(kernel(ranges, URG_ANGLES), want)
+        total += len(want)
+    assert total > 3 * len(PATH[::9])  # the scans do hold lines
+
+
+@pytest.mark.usefixtures("compiled_only")
+@pytest.mark.parametrize("laser", sorted(PARAMS))
+def test_the_ekf_on_the_kernel_makes_the_same_matches_and_state(laser: str) -> None:
+    params = PARAMS[laser]
+    rng = np.random.default_rng(5)
+    ref = LineEkf(WORLD, PATH[0], params)
+    fast = LineEkf(WORLD, PATH[0], params, extractor=LineKernel(params.laser, params.lines))
+    fused = 0
+    for i in range(1, len(PATH) // 2):
+        d = sample_noisy_delta(relative_delta(PATH[i - 1], PATH[i]), params.odometry, rng)
+        for f in (fast, ref):
+            f.predict_delta(d.dx_m, d.dy_m, d.dtheta_rad)
+        if i % 2:
+            continue
+        ranges = simrun.scan(WORLD, PATH[i], rng, params)
+        a, b = fast.update(ranges, URG_ANGLES), ref.update(ranges, URG_ANGLES)
+        assert (a.lines, a.matched, a.walls, a.fused) == (b.lines, b.matched, b.walls, b.fused)
+        np.testing.assert_allclose(fast.covariance, ref.covariance, rtol=1e-7, atol=1e-15)
+        np.testing.assert_allclose([fast.pose.x_m, fast.pose.y_m, fast.pose.theta_rad],
+                                   [ref.pose.x_m, ref.pose.y_m, ref.pose.theta_rad], atol=1e-9)
+        assert fast.health() == ref.health()
+        fused += a.fused
+    assert fused > 100
+
+
+def test_a_malformed_scan_is_refused_as_by_the_robot_path() -> None:
+    params = PARAMS["urg"]
+    kernel = LineKernel(params.laser, params.lines)
+    ranges = simrun.scan(WORLD, PATH[0], np.random.default_rng(0), params)
+    assert len(kernel(ranges, URG_ANGLES))  # the angles are known from here on
+    bent = URG_ANGLES.copy()
+    bent[5] = math.nan
+    for r, a, problem in ((ranges, URG_ANGLES[::-1].copy(), "increase strictly"),
+                          (ranges, URG_ANGLES[:-1], "682 ranges but 681 angles"),
+                          (ranges, bent, "finite"), ([["x"]] * 682, URG_ANGLES, "numeric")):
+        with pytest.raises(LocInputError, match=problem):
+            kernel(r, a)
+        with pytest.raises(LocInputError, match=problem):
+            extract_lines(r, a, params.laser, params.lines)
+    same_lines(kernel(ranges, URG_ANGLES), extract_lines(ranges, URG_ANGLES, params.laser,
+                                                           params.lines))
+
+
+def test_the_plain_kernel_is_the_same_algorithm(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Without compilation (``NUMBA_DISABLE_JIT``, debugging) the same lines."""
+    for name in ("_kernel", "_line", "_fits", "_end_is_off"):
+        monkeypatch.setattr(lines_kernel, name, plain(getattr(lines_kernel, name)))
+    params = PARAMS["sim_laser"]
+    rng = np.random.default_rng(7)
+    kernel = LineKernel(params.laser, params.lines)
+    for pose in PATH[::200]:
+        ranges = simrun.scan(WORLD, pose, rng, params)
+        same_lines(kernel(ranges, URG_ANGLES),
+                   extract_lines(ranges, URG_ANGLES, params.laser, params.lines))
