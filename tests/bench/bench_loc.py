@@ -23,6 +23,7 @@ from manetd.geometry import Pose, raycast
 from manetd.loc.ekf import LineEkf
 from manetd.loc.lines import extract_lines
 from manetd.loc.params import LocParams
+from manetd.sim.lines_kernel import line_extractor
 from manetd.yamlconf import build
 
 REPEAT = 2000
@@ -65,6 +66,13 @@ def run() -> list[Table]:
         _, ranges = next(cycle)
         return extract_lines(ranges, angles, params.laser, params.lines)
 
+    kernel = line_extractor(params.laser, params.lines)
+
+    def extract_compiled() -> object:
+        _, ranges = next(cycle)
+        assert kernel is not None
+        return kernel(ranges, angles)
+
     pose_cycle = itertools.cycle(poses)
 
     def cast() -> object:
@@ -78,6 +86,7 @@ def run() -> list[Table]:
 
     t_update = median_time_s(update, REPEAT, WARMUP)
     t_extract = median_time_s(extract, REPEAT, WARMUP)
+    t_kernel = median_time_s(extract_compiled, REPEAT, WARMUP) if kernel else math.nan
     t_cast = median_time_s(cast, REPEAT, WARMUP)
     t_predict = median_time_s(predict, REPEAT, WARMUP)
     assert all(f.last_report.fused for f in filters.values() if f.last_report)
@@ -88,6 +97,8 @@ def run() -> list[Table]:
     t.add("extraction + update, median", t_update * 1e3, "ms", f"<= {TARGET_MS:g} ms",
           t_update * 1e3 <= TARGET_MS)
     t.add("  of which line extraction", t_extract * 1e3, "ms")
+    t.add("  the simulator's compiled extraction (sim/lines_kernel.py)", t_kernel * 1e3, "ms")
+    t.add("  numpy extraction / compiled", t_extract / t_kernel, "x")
     t.add("reference: ray casting the scan", t_cast * 1e3, "ms")
     t.add("extraction + update / ray casting", t_update / t_cast, "x")
     t.add("odometry prediction, median", t_predict * 1e6, "us")
