@@ -60,6 +60,13 @@ async def _open(endpoint: tuple[str, int] | str) -> tuple[asyncio.StreamReader, 
     return await asyncio.open_connection(endpoint[0], endpoint[1], limit=MAX_ANSWER_BYTES)
 
 
+def _retrieved(job: asyncio.Future[Any]) -> None:
+    """Done callback: mark ``job``'s exception as retrieved (the next poll reads the
+    outcome of a job it still awaits; one whose poll timed out is only replaced)."""
+    if not job.cancelled():
+        job.exception()
+
+
 def _close(writer: asyncio.StreamWriter | None) -> None:
     if writer is not None:
         with contextlib.suppress(Exception):
@@ -226,6 +233,9 @@ class LinkReader:
         # a read the timeout gave up on still owns the sockets: the next poll awaits it
         if self._radio_job is None or self._radio_job.done():
             self._radio_job = asyncio.ensure_future(asyncio.to_thread(self._read_radio))
+            # a read that outlives its poll's timeout ends with no one awaiting it: its
+            # outcome is taken here (or asyncio reports "exception never retrieved")
+            self._radio_job.add_done_callback(_retrieved)
         try:
             stations, neighbours = await asyncio.shield(self._radio_job)
         except LookupError as exc:  # no such interface, or not a wireless one

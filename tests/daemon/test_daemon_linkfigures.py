@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import gc
 import time
 from collections.abc import AsyncIterator, Callable
 from pathlib import Path
@@ -162,6 +163,31 @@ async def test_an_interface_that_is_not_wireless_turns_the_radio_off() -> None:
     await r2.poll(0.0)
     assert r2.signal.startswith("not wireless")
     await r2.close()
+
+
+async def test_a_radio_read_that_outlives_its_timeout_reports_no_lost_exception() -> None:
+    # the nl80211 read runs in a thread; a poll that timed out leaves it behind and the
+    # next one replaces it: its LookupError must not end as "exception never retrieved"
+    loop = asyncio.get_running_loop()
+    reported: list[dict[str, object]] = []
+    loop.set_exception_handler(lambda _loop, ctx: reported.append(ctx))
+    try:
+        r = LinkReader("none", BABEL_TEAM, interface="no-such-if0", timeout_s=1e-9)
+        await r.poll(0.0)
+        job = r._radio_job
+        assert job is not None
+        while not job.done():
+            await asyncio.sleep(0.01)
+        r.timeout_s = 10.0
+        await r.poll(1.0)  # a new read: the old job is dropped
+        assert r.signal.startswith("not wireless")
+        del job
+        gc.collect()
+        await asyncio.sleep(0)
+        assert not [c for c in reported if "never retrieved" in str(c.get("message"))]
+        await r.close()
+    finally:
+        loop.set_exception_handler(None)
 
 
 def test_endpoints_and_wiring_from_the_configuration(short_tmp: Path) -> None:
