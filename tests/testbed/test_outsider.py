@@ -14,8 +14,8 @@ from typing import Any
 
 import pytest
 
+from manetd.config import DEFAULT_BEACON_PORT
 from manetd.telemetry.store import PacketStore
-from manetd.testbed.configgen import BEACON_PORT
 from manetd.testbed.procs import ManagedProcess
 from manetd.testbed.run import TELEMETRY_PORT
 
@@ -39,7 +39,7 @@ def test_an_outsider_replaying_forging_and_flooding_changes_nothing(make_run: Ca
     outsider = ManagedProcess(
         name="outsider", ns=ns, record=run.mesh.record, log_path=tmp_path / "outsider.log",
         cmd=[sys.executable, "-m", "manetd.testbed.outsider", "--victims", ",".join(victims),
-             "--beacon-port", str(BEACON_PORT), "--telemetry", f"{base_addr}:{TELEMETRY_PORT}",
+             "--beacon-port", str(DEFAULT_BEACON_PORT), "--telemetry", f"{base_addr}:{TELEMETRY_PORT}",
              "--rate-hz", "20", "--replay-age-s", "2", "--counts", str(counts)])
     outsider.start()
     try:
