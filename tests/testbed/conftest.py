@@ -1,8 +1,9 @@
 """Testbed fixtures: root, babeld and olsrd required; under CI=true these tests must run.
 
-``make_run`` builds :class:`~manetd.testbed.run.TestbedRun` objects from the shipped
-scenarios and, after the test (also when it fails), tears them down and asserts
-that nothing of theirs is left: no namespace, no process (olsrd, babeld, manetd,
+``make_run`` (``make_module_run`` for a module-scoped fixture whose one run several
+tests assert on) builds :class:`~manetd.testbed.run.TestbedRun` objects from the
+shipped scenarios and, after the test (the module), also when it fails, tears them
+down and asserts that nothing of theirs is left: no namespace, no process (olsrd, babeld, manetd,
 telemetry, logger) by pid, no run record, no mesh link in the host namespace.
 """
 
@@ -12,6 +13,7 @@ import json
 import os
 import shutil
 from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -58,22 +60,29 @@ def recorded_prefixes(root: Path) -> set[str]:
     return {p.stem for p in root.rglob("*.json") if p.parent.name == "state" or p.parent == root}
 
 
-@pytest.fixture
-def testbed_env(tmp_path: Path) -> Iterator[Path]:
-    """A run directory; fails the test if it leaves a namespace of its runs behind.
+@contextmanager
+def leak_checked(root: Path) -> Iterator[Path]:
+    """``root`` as a run directory; fails if a namespace of its runs is left behind.
 
-    Only this test's runs are looked at (their record files under ``tmp_path``, and
-    every run ``make_run`` made): other areas' tests, or another testbed run on the
+    Only these runs are looked at (their record files under ``root``, and every run
+    :func:`run_maker` made there): other areas' tests, or another testbed run on the
     same machine, may make namespaces of their own at the same time.
     """
     require_root_and_babeld()
     links_before = host_mesh_links()
-    tmp_path.joinpath(".prefixes").mkdir()
-    yield tmp_path
-    seen = recorded_prefixes(tmp_path) | {p.name for p in tmp_path.joinpath(".prefixes").iterdir()}
+    root.joinpath(".prefixes").mkdir()
+    yield root
+    seen = recorded_prefixes(root) | {p.name for p in root.joinpath(".prefixes").iterdir()}
     leaked = {ns for ns in existing_namespaces() if ns.split("-")[0] in seen}
     assert not leaked, f"namespaces left behind: {sorted(leaked)}"
     assert host_mesh_links() <= links_before, "mesh links left in the host namespace"
+
+
+@pytest.fixture
+def testbed_env(tmp_path: Path) -> Iterator[Path]:
+    """A run directory for one test (:func:`leak_checked`)."""
+    with leak_checked(tmp_path) as root:
+        yield root
 
 
 def assert_nothing_left(run: Any) -> None:
@@ -89,9 +98,11 @@ def assert_nothing_left(run: Any) -> None:
     assert not run.work.exists(), f"work directory left: {run.work}"
 
 
-@pytest.fixture
-def make_run(testbed_env: Path) -> Iterator[Callable[..., Any]]:
-    """``make_run(scenario_name, **RunOptions fields)`` -> an unstarted TestbedRun."""
+@contextmanager
+def run_maker(env: Path) -> Iterator[Callable[..., Any]]:
+    """``make(scenario_name, **RunOptions fields)`` -> an unstarted TestbedRun with its
+    records under ``env``; on leaving (also after a failure) every run made is torn
+    down and checked: no namespace, process or record of it is left."""
     from manetd.sim.scenario import load_scenario
     from manetd.testbed.run import RunOptions, TestbedRun
 
@@ -99,7 +110,7 @@ def make_run(testbed_env: Path) -> Iterator[Callable[..., Any]]:
 
     def make(name: str, **options: Any) -> TestbedRun:
         loaded = load_scenario(SCENARIOS / f"{name}.yaml")
-        run = TestbedRun(loaded, options=RunOptions(state_dir=testbed_env / "state", **options))
+        run = TestbedRun(loaded, options=RunOptions(state_dir=env / "state", **options))
         runs.append(run)
         original_start = run.start
 
@@ -108,15 +119,32 @@ def make_run(testbed_env: Path) -> Iterator[Callable[..., Any]]:
                 original_start()
             finally:
                 if run.mesh is not None:
-                    testbed_env.joinpath(".prefixes", run.mesh.prefix).touch()
+                    env.joinpath(".prefixes", run.mesh.prefix).touch()
 
         run.start = start  # type: ignore[method-assign]
         return run
 
-    yield make
-    problems = []
-    for run in runs:
-        problems += run.close()
+    problems: list[str] = []
+    try:
+        yield make
+    finally:
+        for run in runs:
+            problems += run.close()
     for run in runs:
         assert_nothing_left(run)
     assert not problems, problems
+
+
+@pytest.fixture
+def make_run(testbed_env: Path) -> Iterator[Callable[..., Any]]:
+    """``make_run(scenario_name, **RunOptions fields)`` -> an unstarted TestbedRun (:func:`run_maker`)."""
+    with run_maker(testbed_env) as make:
+        yield make
+
+
+@pytest.fixture(scope="module")
+def make_module_run(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Callable[..., Any]]:
+    """:func:`make_run` for a module-scoped fixture: one run whose figures several tests
+    assert; torn down and checked after the module's last test."""
+    with leak_checked(tmp_path_factory.mktemp("testbed")) as env, run_maker(env) as make:
+        yield make
