@@ -13,6 +13,7 @@ from pathlib import Path
 
 import pytest
 
+from manetd.cli import main as cli_main
 from manetd.config import BeaconSection, ControlSection, load_config
 from manetd.yamlconf import MAX_FILE_BYTES, ConfigError, build
 
@@ -67,25 +68,40 @@ HOSTILE = {
 }
 
 
-def _check_config(path: Path) -> tuple[subprocess.CompletedProcess[str], float]:
-    t0 = time.monotonic()
-    p = subprocess.run([sys.executable, "-m", "manetd.cli", "check-config", "--no-files", str(path)],
-                       capture_output=True, text=True, timeout=60)
-    return p, time.monotonic() - t0
+def _write(name: str, tmp_path: Path) -> Path:
+    path = tmp_path / f"{name}.yaml"
+    path.write_text(HOSTILE[name][0]())
+    return path
 
 
 @pytest.mark.parametrize("name", sorted(HOSTILE))
-def test_check_config_refuses_hostile_file_fast_with_exit_2(name: str, tmp_path: Path) -> None:
-    make, key, problem = HOSTILE[name]
-    path = tmp_path / "robot.yaml"
-    path.write_text(make())
-    p, took_s = _check_config(path)
-    assert p.returncode == 2, p.stderr[-2000:]
-    assert "Traceback" not in p.stderr
-    line = p.stderr.strip()
+def test_check_config_refuses_hostile_file_fast_with_exit_2(name: str, tmp_path: Path,
+                                                           capsys: pytest.CaptureFixture[str]) -> None:
+    _, key, problem = HOSTILE[name]
+    path = _write(name, tmp_path)
+    t0 = time.monotonic()
+    code = cli_main(["check-config", "--no-files", str(path)])  # in-process: the process one is below
+    took_s = time.monotonic() - t0
+    err = capsys.readouterr().err
+    assert code == 2, err[-2000:]
+    line = err.strip()
     assert line.startswith(f"REJECTED {path}: {key}") and problem in line, line[:500]
     assert len(line) < 600  # the value is quoted in bounded length
-    assert took_s < 30.0  # a process start and a bounded parse (the bomb hung for minutes)
+    assert took_s < 20.0  # a bounded parse (the bomb hung for minutes)
+
+
+def test_check_config_process_refuses_every_hostile_file_with_one_line_each(tmp_path: Path) -> None:
+    paths = [_write(name, tmp_path) for name in sorted(HOSTILE)]
+    t0 = time.monotonic()
+    p = subprocess.run([sys.executable, "-m", "manetd.cli", "check-config", "--no-files", *map(str, paths)],
+                       capture_output=True, text=True, timeout=120)
+    took_s = time.monotonic() - t0
+    assert p.returncode == 2, p.stderr[-2000:]
+    assert "Traceback" not in p.stderr and not p.stdout
+    lines = p.stderr.strip().split("\n")
+    assert [ln.split(": ", 1)[0] for ln in lines] == [f"REJECTED {path}" for path in paths], p.stderr[:2000]
+    assert all(len(ln) < 600 for ln in lines)
+    assert took_s < 60.0  # a process start and a bounded parse each (the bomb alone hung for minutes)
 
 
 def test_alias_bomb_is_refused_in_milliseconds(tmp_path: Path) -> None:
