@@ -30,8 +30,12 @@ lint: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python tools/bench.py
 
+# The full corridor under each routing daemon, one after the other (each about as long
+# as the mission): babeld with 0.2 s hellos, olsrd with the scenario's timers (those the
+# simulator's routing model runs with); reports in report-testbed/babeld and /olsrd.
 testbed: $(STAMP) sysdeps
-	$(BIN)/python tools/testbed configs/scenarios/corridor.yaml --out report-testbed --hello-interval 0.2 --daemon babeld
+	$(BIN)/python tools/testbed configs/scenarios/corridor.yaml --out report-testbed/babeld --daemon babeld --hello-interval 0.2
+	$(BIN)/python tools/testbed configs/scenarios/corridor.yaml --out report-testbed/olsrd --daemon olsrd
 
 clean:
 	rm -rf $(VENV) report report-testbed .pytest_cache .mypy_cache .ruff_cache
