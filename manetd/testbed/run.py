@@ -60,6 +60,9 @@ Pair = tuple[str, str]
 DEFAULT_STATE_DIR = Path("/run/manetd-testbed")
 """Where run records are kept for ``tools/testbed --cleanup``."""
 TELEMETRY_PORT = 5005
+RESTART_TRUTH_WINDOW_S = 0.2
+"""How far back (s) a restarted daemon's first pose is compared with the truth: four
+control ticks at 20 Hz (its pose is its last tick's, the answer a little later)."""
 
 
 @dataclass(frozen=True)
@@ -205,6 +208,8 @@ class TestbedRun:
         self._pending: list[tuple[float, Callable[[], None]]] = []
         self._restarted: dict[str, tuple[dict[str, Any], int | None]] = {}
         """Killed daemons whose successor's first status is awaited: (fault record, old pid)."""
+        self._restart_truths: dict[str, list[tuple[float, Pose]]] = {}
+        """Their robots' true poses (monotonic s, pose) over the last RESTART_TRUTH_WINDOW_S."""
         self.faults = FaultSchedule(self.opt.faults or self.scn.faults)
         """The run options' faults, else the scenario's (:mod:`manetd.sim.faults`)."""
         self._next_trace = 0.0
@@ -430,24 +435,34 @@ class TestbedRun:
     def _check_restarted(self, node: str) -> None:
         """Once a restarted daemon answers: how far its pose is from the truth then
         (``restart_pose_error_m``, ``restart_heading_error_deg`` and whether it
-        ``resumed`` its state, in the fault's record)."""
+        ``resumed`` its state, in the fault's record). Its pose is its last tick's:
+        the errors are the least against the truth over the :data:`RESTART_TRUTH_WINDOW_S`
+        before the answer (a robot turning at full rate turns ~10 degrees in a tick's lag)."""
         assert self.poller is not None and self.world is not None
         rec, old_pid = self._restarted[node]
+        truths = self._restart_truths.setdefault(node, [])
+        with self.world.lock:
+            truths.append((time.monotonic(), self.world.world.pose(node)))
+        while truths[0][0] < truths[-1][0] - RESTART_TRUTH_WINDOW_S:
+            truths.pop(0)
         st = self.poller.latest(node, max_age_s=0.3)
         if st is None or st.get("pid") == old_pid:
             return
         # the new daemon answers: ask it once more, now, so that its pose (at most a
-        # tick or two old) is compared with the truth of the same moment
+        # tick or two old) is compared with the truth of the same moments
         st = self.poller.poll_one(node, self._sockets[node])
         with self.world.lock:
-            truth = self.world.world.pose(node)
+            truths.append((time.monotonic(), self.world.world.pose(node)))
         if st is None or not st.get("pose"):
             return
         del self._restarted[node]
+        del self._restart_truths[node]
         p = st["pose"]
-        rec["restart_pose_error_m"] = round(math.hypot(p["x_m"] - truth.x_m, p["y_m"] - truth.y_m), 4)
+        recent = [t for at, t in truths if at >= truths[-1][0] - RESTART_TRUTH_WINDOW_S]
+        rec["restart_pose_error_m"] = round(min(math.hypot(p["x_m"] - t.x_m, p["y_m"] - t.y_m)
+                                                for t in recent), 4)
         rec["restart_heading_error_deg"] = round(
-            abs(math.degrees(wrap_angle(p["theta_rad"] - truth.theta_rad))), 2)
+            min(abs(math.degrees(wrap_angle(p["theta_rad"] - t.theta_rad))) for t in recent), 2)
         resume = ((st.get("parts") or {}).get("wheels") or {}).get("resume") or {}
         rec["resumed"] = bool(resume.get("resumed"))
         rec["resume_reason"] = resume.get("reason")
