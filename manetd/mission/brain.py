@@ -29,9 +29,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Iterable, Iterator, Mapping, Sequence
-from itertools import groupby as _groupby
-from typing import Literal, NamedTuple, cast
+from collections.abc import Mapping, Sequence
+from typing import Literal, NamedTuple
 
 from manetd.control.nsb import AvoidanceParams, nsb_with_avoidance_stack
 from manetd.control.tasks import Task, distance_task, equal_distance_task, goal_task, line_task
@@ -127,6 +126,9 @@ _ASKABLE = (Role.OFF_PATH, Role.HELPER)
 _OBS_TYPE = {LinkObservation}
 _STR_TYPE = {str}
 _HANDLED = (Beacon, PathMsg, HelpRequest, HelpOffer, HelpAssign, HelpRelease)
+_NOT_BEACONS = (PathMsg, HelpRequest, HelpOffer, HelpAssign, HelpRelease)
+"""The messages :meth:`Brain._receive` handles (beacons take the receive path of
+:meth:`Brain._take_inbox`)."""
 _FLOAT_FIELDS: dict[type, tuple[str, ...]] = {
     cls: tuple(f.name for f in dataclasses.fields(cls) if f.type in ("float", float)) for cls in _HANDLED
 }
@@ -309,16 +311,7 @@ class Brain:
             self._take_link_obs(obs)
         elif self.link_obs:
             self.link_obs = NO_LINK_OBS
-        hear = self._hear
-        for cls, run in _groupby(inputs.inbox, type):  # in arrival order, beacons a run at a time
-            if cls is Beacon:
-                hear(cast("Iterator[Beacon]", run), now_s)
-                continue
-            for msg in run:
-                if type(msg) is PathMsg and msg.sender != me and _isfinite(msg.time_s):
-                    self._on_path_msg(msg, now_s, out)
-                else:
-                    self._receive(msg, now_s, px, py, out)
+        self._take_inbox(inputs.inbox, now_s, px, py, out)
 
         tasks: list[Task] = []
         if not pose_ok:
@@ -462,11 +455,8 @@ class Brain:
 
     def _receive(self, msg: Message, now_s: float, px: float, py: float, out: list[Outgoing]) -> None:
         try:
-            if not isinstance(msg, _HANDLED):
+            if not isinstance(msg, _NOT_BEACONS):
                 self._drop("unknown_message")
-                return
-            if isinstance(msg, Beacon):
-                self._hear((msg,), now_s)
                 return
             if msg.sender == self.node_id:
                 self._drop("own_message")
@@ -506,43 +496,56 @@ class Brain:
         if reason is not None:
             self._drop(reason)
 
-    def _hear(self, beacons: Iterable[Beacon], now_s: float) -> None:
-        """The beacon receive path: check each of ``beacons`` (another sender's, finite,
-        within ``max_coordinate_m``, :func:`beacon_problem` None; else dropped and
-        counted), then remember the good ones in order: link counters, the table, the
-        path node next to the base, and whether the agent says it was cut off (its link
-        is then weak whatever its length). One call per run of beacons in the inbox."""
+    def _take_inbox(self, inbox: Sequence[Message], now_s: float, px: float, py: float,
+                    out: list[Outgoing]) -> None:
+        """Handle the tick's messages in arrival order. Beacons (the bulk: a node in a
+        packed team hears dozens a tick) take this one receive path: each is checked
+        (another sender's, finite, within ``max_coordinate_m``, :func:`beacon_problem`
+        None; else dropped and counted), then remembered: the table, the path node next
+        to the base, whether the agent says it was cut off (its link is then weak
+        whatever its length), and the link counters, in one call after the inbox (no
+        message handler reads them)."""
         me = self.node_id
         lim = self.params.max_coordinate_m
         base_id = self.base_id
         agent_id = self.agent_id
-        first = self._first_node
+        known = self.table.entries.get
         good: list[Beacon] = []
-        keep = good.append
-        for b in beacons:
+        for msg in inbox:
+            if type(msg) is not Beacon and not isinstance(msg, Beacon):
+                if type(msg) is PathMsg and msg.sender != me and _isfinite(msg.time_s):
+                    self._on_path_msg(msg, now_s, out)
+                else:
+                    self._receive(msg, now_s, px, py, out)
+                continue
             try:  # one isfinite for four fields: NaN and inf survive the sum
-                sender = b.sender
-                x = b.x_m
-                y = b.y_m
+                sender = msg.sender
+                x = msg.x_m
+                y = msg.y_m
                 ok = (sender != me and -lim <= x <= lim and -lim <= y <= lim
-                      and _isfinite(b.time_s + b.heading_rad + b.vx_mps + b.vy_mps)
-                      and beacon_problem(b) is None)
+                      and _isfinite(msg.time_s + msg.heading_rad + msg.vx_mps + msg.vy_mps)
+                      and beacon_problem(msg) is None)
             except (AttributeError, TypeError, ValueError, ArithmeticError):
                 ok = False
             if not ok:
-                self._drop(_beacon_fault(b, me, lim))
+                self._drop(_beacon_fault(msg, me, lim))
                 continue
-            keep(b)
-            if b.on_path and b.predecessor == base_id and sender != base_id:
-                first = sender
-            elif sender == first:
-                first = None
-            if sender == agent_id and b.role in _CUT_ROLES:
+            good.append(msg)
+            e = known(sender)
+            if e is not None:  # a known node's entry in place (a new one: the table adds it)
+                e.beacon = msg
+                e.rx_s = now_s
+                e.xy = (x, y)
+            else:
+                self.table.add(msg, now_s)
+            if msg.on_path and msg.predecessor == base_id and sender != base_id:
+                self._first_node = sender
+            elif sender == self._first_node:
+                self._first_node = None
+            if sender == agent_id and msg.role in _CUT_ROLES:
                 self._agent_cut_s = now_s
-        self._first_node = first
         if good:
             self.links.on_beacons(good, now_s)
-            self.table.hear(good, now_s)
 
     def _on_path_msg(self, msg: PathMsg, now_s: float, out: list[Outgoing]) -> None:
         if self.kind == "agent":

@@ -9,7 +9,7 @@ updated in place: a beacon costs no allocation beyond its position tuple.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterator
 
 from manetd.mission.messages import Beacon, NodeId
 
@@ -37,32 +37,22 @@ class NeighbourTable:
 
     @property
     def entries(self) -> dict[NodeId, NeighbourEntry]:
-        """The entries by node, for reading; add or update them only with :meth:`hear`."""
+        """The entries by node, for reading, and for the Brain's beacon receive path
+        to update a known node's entry in place (``beacon``, ``rx_s``, ``xy``); new nodes
+        come in only by :meth:`add`."""
         return self._entries
 
     def __len__(self) -> int:
         return len(self._entries)
 
-    def update(self, beacon: Beacon, now_s: float) -> None:
-        """Remember ``beacon`` heard at ``now_s`` (s) (:meth:`hear` of one beacon)."""
-        self.hear((beacon,), now_s)
-
-    def hear(self, beacons: Iterable[Beacon], now_s: float) -> None:
-        """Remember each of ``beacons`` in order, all heard at ``now_s`` (s); forget the
-        longest-silent node when the table is full and a new one is heard."""
+    def add(self, beacon: Beacon, now_s: float) -> None:
+        """Remember the beacon of a node not in the table, heard at ``now_s`` (s);
+        forget the longest-silent node first when the table is full."""
         entries = self._entries
-        get = entries.get
-        for b in beacons:
-            e = get(b.sender)
-            if e is not None:
-                e.beacon = b
-                e.rx_s = now_s
-                e.xy = (b.x_m, b.y_m)
-                continue
-            if len(entries) >= self.max_nodes:
-                oldest = min(entries, key=lambda n: entries[n].rx_s)
-                del entries[oldest]
-            entries[b.sender] = NeighbourEntry(b, now_s)
+        if len(entries) >= self.max_nodes:
+            oldest = min(entries, key=lambda n: entries[n].rx_s)
+            del entries[oldest]
+        entries[beacon.sender] = NeighbourEntry(beacon, now_s)
 
     def fresh(self, node: NodeId | None, now_s: float) -> Beacon | None:
         """Beacon of ``node`` if it is younger than the timeout, else None."""
