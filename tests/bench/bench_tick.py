@@ -3,7 +3,7 @@ table, a few laser obstacles, its path message and the neighbours' beacons in th
 inbox, each with its counter and a link report on 5 nodes, this one among them) then
 ``point_velocity_to_wheels``; reference in the same run: the same NSB
 stack (the tick's tasks and active avoidance tasks) solved with ``nsb_reference``
-(numpy pinv). Targets: tick <= reference / 5 and <= 50 us median."""
+(numpy pinv). Targets: tick <= reference / 5 and <= 40 us median."""
 
 from __future__ import annotations
 
@@ -92,8 +92,8 @@ def run() -> list[Table]:
 
     t_ref = median_time_s(reference, REPEAT, WARMUP)
     table.add("active avoidance tasks", snap["avoidance_active"], "", "", None, "d")  # type: ignore[arg-type]
-    table.add("tick, inbox of 5 beacons + path message", t_tick * 1e6, "us", "<= 50 us", t_tick <= 50e-6)
-    table.add("tick, table filled, empty inbox", t_quiet * 1e6, "us", "<= 50 us", t_quiet <= 50e-6)
+    table.add("tick, inbox of 5 beacons + path message", t_tick * 1e6, "us", "<= 40 us", t_tick <= 40e-6)
+    table.add("tick, table filled, empty inbox", t_quiet * 1e6, "us", "<= 40 us", t_quiet <= 40e-6)
     table.add(f"reference: nsb_reference on the same {len(stack)} tasks + wheels", t_ref * 1e6, "us")
     table.add("tick / reference", t_tick / t_ref, "", "<= 0.2", t_tick / t_ref <= 0.2)
     table.add("tick, empty inbox / reference", t_quiet / t_ref, "", "<= 0.2", t_quiet / t_ref <= 0.2)
