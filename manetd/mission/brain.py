@@ -311,7 +311,8 @@ class Brain:
             self._take_link_obs(obs)
         elif self.link_obs:
             self.link_obs = NO_LINK_OBS
-        self._take_inbox(inputs.inbox, now_s, px, py, out)
+        if inputs.inbox:
+            self._take_inbox(inputs.inbox, now_s, px, py, out)
 
         tasks: list[Task] = []
         if not pose_ok:
