@@ -351,17 +351,21 @@ class LinkQualityTable:
         due = now_s - 2.0 * self.beacon_period_s  # heard since: no beacon overdue yet
         need = self.min_beacons
         pct = self._pct
-        links = self._links
-        ids = [node for node, e in links.items() if e.rx_s >= limit and e.heard >= need]
+        ids: list[NodeId] = []
+        live: list[_Link] = []
+        for node, e in self._links.items():
+            if e.rx_s >= limit and e.heard >= need:
+                ids.append(node)
+                live.append(e)
         k = self.reports_per_beacon
         n = len(ids)
         if n > k:  # in turns: the k after those of the last report (figures only for them)
             start = self._turn % n
             end = self._turn = start + k
             ids = ids[start:end] + ids[:end - n] if end > n else ids[start:end]
+            live = live[start:end] + live[:end - n] if end > n else live[start:end]
         rx: list[int] = []
-        for node in ids:  # heard lately: the table's figure; else the decayed ratio
-            e = links[node]
+        for e in live:  # heard lately: the table's figure; else the decayed ratio
             rx.append(pct[e.span][e.mask.bit_count()] if e.rx_s > due
                       else round(self._rx(e, now_s) * LQ_SCALE))
         return tuple(ids), tuple(rx)
