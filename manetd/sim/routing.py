@@ -31,10 +31,10 @@ What it reproduces, because the Brain reacts to it:
 
 The defaults of :class:`RoutingTimers` are ``configs/olsrd.conf``'s (the daemon
 the robots run): ``HelloInterval`` 1.0 s, ``HelloValidityTime`` 6.0 s
-(``neighbour_hold_s``), ``TcInterval`` 2.0 s, ``TcValidityTime`` 15.0 s
+(``neighbour_hold_s``), ``TcInterval`` 2.0 s, ``TcValidityTime`` 60.0 s
 (``topology_hold_s``), no hysteresis (one hello detects a link), etx_ff's fixed
 32-bucket window (``LinkQualityAging`` applies to the other LQ algorithms only)
-and fisheye on; the metric defaults to ``hop_count``, which every shipped scenario
+and fisheye off; the metric defaults to ``hop_count``, which every shipped scenario
 that predates ``etx`` uses (a test checks the defaults against the file).
 
 Sans-IO: :meth:`LinkStateRouting.step` takes the time and the radio's delivery
@@ -82,14 +82,15 @@ class RoutingTimers:
     """olsrd ``HelloValidityTime``."""
     tc_interval_s: float = field(default=2.0, metadata={"gt": 0.0, "le": 60.0, "unit": "s"})
     """olsrd ``TcInterval``."""
-    topology_hold_s: float = field(default=15.0, metadata={"gt": 0.0, "le": 600.0, "unit": "s"})
+    topology_hold_s: float = field(default=60.0, metadata={"gt": 0.0, "le": 600.0, "unit": "s"})
     """olsrd ``TcValidityTime``."""
     metric: Literal["hop_count", "etx"] = "hop_count"
     """Path cost: hop count, or etx_ff's ETX (olsrd ``LinkQualityLevel 2``)."""
     lq_window: int = field(default=32, metadata={"ge": QUICKSTART_BUCKETS, "le": 256})
     """etx: one-second buckets in the LQ window (etx_ff's ``LQ_FF_WINDOW``)."""
-    lq_fisheye: bool = True
-    """etx: TC TTLs cycle as with olsrd's ``LinkQualityFishEye 1``."""
+    lq_fisheye: bool = False
+    """etx: TC TTLs cycle as with olsrd's ``LinkQualityFishEye 1`` (the shipped file
+    has it off: 0)."""
     daemon: Literal["olsrd", "babeld"] = "olsrd"
     """The routing daemon the scenario stands for: the one the testbed runs in each
     namespace (olsrd from ``configs/olsrd.conf`` with these timers, or babeld with

@@ -23,7 +23,7 @@ SHIPPED = (ROOT / "configs" / "olsrd.conf").read_text()
 
 def test_model_fields_are_the_files() -> None:
     assert model_fields(SHIPPED) == {"hello_interval_s": 1.0, "neighbour_hold_s": 6.0, "tc_interval_s": 2.0,
-                                     "topology_hold_s": 15.0, "metric": "etx", "lq_fisheye": True,
+                                     "topology_hold_s": 60.0, "metric": "etx", "lq_fisheye": False,
                                      "hellos_to_detect": 1}
     fast = SHIPPED.replace("HelloValidityTime   6.0", "HelloValidityTime   3.0").replace(
         "LinkQualityLevel    2", "LinkQualityLevel    0")

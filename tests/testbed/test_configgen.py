@@ -106,7 +106,7 @@ def test_olsrd_conf_is_the_shipped_one_with_interface_and_timers_only() -> None:
                        ("HelloInterval       1.0", "HelloInterval       0.2"),
                        ("HelloValidityTime   6.0", "HelloValidityTime   0.6"),
                        ("TcInterval          2.0", "TcInterval          0.4"),
-                       ("TcValidityTime      15.0", "TcValidityTime      1.2")]
+                       ("TcValidityTime      60.0", "TcValidityTime      1.2")]
     assert "HelloInterval       0.5" in templated(text, "mesh0", timers, hello_interval_s=0.5)
     # the file's own timers are written back as they are: olsrd takes "1.0", not "1"
     same = templated(text, "wlan0", RoutingTimers(**model_fields(text)))
