@@ -42,6 +42,8 @@ routing:                 # olsrd-like link-state daemon
   neighbour_hold_s: 3.0
   tc_interval_s: 2.0
   topology_hold_s: 6.0
+brain:
+  agent_outbound_limit_s: 850.0  # the way back (~100 m at 0.2 m/s, with halts) fits the 1500 s
 warmup_s: 10.0
 traffic:
   telemetry_rate_hz: 10.0

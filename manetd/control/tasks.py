@@ -129,19 +129,22 @@ def distance_task(
 
 def equal_distance_task(
     px: float, py: float, x1: float, y1: float, x2: float, y2: float, gain_per_s: float,
-    name: str = "equal_distance",
+    name: str = "equal_distance", share: float = 0.5,
 ) -> Task:
-    """Stay as far from point 1 as from point 2 (on their perpendicular bisector).
+    """Stay as far from point 1 as from point 2 (on their perpendicular bisector), or,
+    with ``share`` s (0..1), on the line perpendicular to p1-p2 through
+    ``p1 + s (p2 - p1)``: a share of the way from point 1 to point 2.
 
-    sigma = |p - p1|^2 - |p - p2|^2 (m^2), sigma_d = 0,
-    J = 2 [(x2 - x1)  (y2 - y1)] (m), e = -Lambda sigma (m^2/s).
+    sigma = |p - p1|^2 - |p - p2|^2 (m^2), sigma_d = (2 s - 1) |p2 - p1|^2 (0 at s = 1/2),
+    J = 2 [(x2 - x1)  (y2 - y1)] (m), e = Lambda (sigma_d - sigma) (m^2/s).
     """
     ax, ay = px - x1, py - y1
     bx, by = px - x2, py - y2
     sigma = (ax * ax + ay * ay) - (bx * bx + by * by)
     jx = 2.0 * (x2 - x1)
     jy = 2.0 * (y2 - y1)
-    e = -gain_per_s * sigma
+    want = 0.0 if share == 0.5 else (2.0 * share - 1.0) * 0.25 * (jx * jx + jy * jy)
+    e = gain_per_s * (want - sigma)
     if jx - jx == 0.0 and jy - jy == 0.0 and e - e == 0.0:  # all finite
         return _task_unchecked(((jx, jy),), (e,), name)
     return Task(((jx, jy),), (e,), name)  # raises TaskError

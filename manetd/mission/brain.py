@@ -37,7 +37,7 @@ from manetd.control.tasks import Task, distance_task, equal_distance_task, goal_
 from manetd.control.unicycle import saturate
 from manetd.geometry import Obstacle, Pose
 from manetd.mission.help import HelpRequester, HelpResponder
-from manetd.mission.linkprior import LinkPrior, Segment
+from manetd.mission.linkprior import LinkPrior, Segment, share_point
 from manetd.mission.linkquality import NO_LINK_OBS, LinkObservation, LinkQualityTable
 from manetd.mission.messages import (
     BEACON_SEQ_MODULUS,
@@ -60,11 +60,12 @@ from manetd.mission.waypoints import WaypointRoute
 from manetd.net.routeview import RouteView
 
 NodeKind = Literal["base", "agent", "robot"]
-OutboundEnd = Literal["goal_reached", "no_relay", "link_lost"]
+OutboundEnd = Literal["goal_reached", "no_relay", "link_lost", "time_limit"]
 """Why the agent turned back: it reached its last waypoint; it waited
-``agent_wait_timeout_s`` at the hold and no relay came; or it lost its route to the
+``agent_wait_timeout_s`` at the hold and no relay came; it lost its route to the
 base on the way out and no chain could bring it back (alone, or
-``agent_max_link_losses`` times)."""
+``agent_max_link_losses`` times); or its outbound leg had lasted
+``agent_outbound_limit_s``."""
 
 _isfinite = math.isfinite
 _new_tuple = tuple.__new__
@@ -120,7 +121,8 @@ class BrainOutputs(NamedTuple):
 _CUT_ROLES = (Role.AGENT_HALTED, Role.AGENT_RETURNING)
 """Agent roles that say its route to the base broke."""
 _STOPPED_ROLES = (Role.AGENT_HALTED, Role.AGENT_WAITING)
-"""Agent roles that stand still (no velocity, no avoidance)."""
+"""Agent roles that stand still (no velocity, no avoidance), but for a waiting agent
+backing off on a link measured below ``agent_backoff_lq``."""
 _ASKABLE = (Role.OFF_PATH, Role.HELPER)
 """Roles a help request goes to (a helper may switch to a link that reaches the agent)."""
 _OBS_TYPE = {LinkObservation}
@@ -249,6 +251,7 @@ class Brain:
         self.waits_timed_out = 0
         """Times the agent waited ``agent_wait_timeout_s`` for a relay in vain."""
         self.outbound_end: OutboundEnd | None = None
+        self._first_step_s: float | None = None  # the agent's first step (s): its outbound time limit
         """Why the agent's outbound leg ended (None while it is still going out)."""
         self.link_losses = 0
         """Times the agent lost its route to the base for ``agent_reconnect_timeout_s``
@@ -328,7 +331,7 @@ class Brain:
 
         vx = vy = 0.0
         self.last_stack = tasks
-        if pose_ok and self.kind != "base" and self.role not in _STOPPED_ROLES:
+        if pose_ok and self.kind != "base" and (self.role not in _STOPPED_ROLES or tasks):
             try:
                 if now_s < self._bypass_until_s:  # stepping aside, see _watch_stuck
                     bx, by = self._bypass_dir
@@ -693,6 +696,10 @@ class Brain:
     def _agent(self, now_s: float, px: float, py: float, tasks: list[Task], out: list[Outgoing],
                routes: RouteView) -> None:
         p = self.params
+        if self._first_step_s is None:
+            self._first_step_s = now_s
+        if p.agent_outbound_limit_s > 0.0 and now_s - self._first_step_s >= p.agent_outbound_limit_s:
+            self._end_outbound("time_limit")
         hop = self._hop_base
         self._successor = None
         if hop is not None:
@@ -710,6 +717,16 @@ class Brain:
             if goal is not None and self._must_wait(now_s, px, py, hop, goal, routes, was_waiting):
                 self.role = Role.AGENT_WAITING
                 self._target = None
+                q = self._quality(hop, now_s)
+                pp = self.table.last_position(hop)
+                if q is not None and q < p.agent_backoff_lq and pp is not None and self._going_on is None:
+                    # waiting does not mend a link that measures this weak: back off
+                    # towards the predecessor before the routing daemon drops it (but
+                    # not in a handover pause: a relay is ready, the route moves to it)
+                    self._target = pp
+                    d = _hypot(px - pp[0], py - pp[1])
+                    tasks.append(distance_task(px, py, pp[0], pp[1], max(d - 1.0, 0.0),
+                                               p.goal_gain_per_s, name="backoff"))
                 return
             if self.outbound_end is not None:  # a wait that timed out turned it back
                 goal = self._route_target(px, py)
@@ -807,8 +824,8 @@ class Brain:
             pp = table.last_position(pred)
             sp = table.last_position(succ)
             if pp is not None and sp is not None:
-                self._hold_task(px, py, pp, tasks, pred, now_s)
-                self._bisector_tasks(px, py, pp, sp, tasks)
+                self._hold_task(px, py, pp, tasks, pred, now_s, self._quality(succ, now_s))
+                self._bisector_tasks(px, py, pp, sp, tasks, self._balance(pred, succ, now_s))
             else:
                 self._target = None
             self._poll_help(now_s, px, py, pp, sp, out, on_path=True)
@@ -896,7 +913,8 @@ class Brain:
         return None if pp is None else (pp, (ab.x_m, ab.y_m))
 
     def _hold_task(self, px: float, py: float, pred: tuple[float, float], tasks: list[Task],
-                   pred_id: NodeId | None = None, now_s: float = 0.0) -> None:
+                   pred_id: NodeId | None = None, now_s: float = 0.0,
+                   succ_q: float | None = None) -> None:
         """Farther than ``hold_fraction * r_max_m`` from the predecessor at ``pred`` (m)
         (effective distance: through the map's walls), or on a link to it
         (``pred_id``) measured below ``lq_hold``: back towards it, above everything
@@ -906,7 +924,9 @@ class Brain:
         The task is the distance task ``sigma = |p - p_pred|``, ``J = r_hat^T``, with the
         desired distance the Euclidean length whose effective distance is the hold
         (``hold * d / d_eff``), or, on a weak measured link, 1 m closer than now
-        (``quality hold``: it pulls the relay in until the link is measured good)."""
+        (``quality hold``: it pulls the relay in until the link is measured good). Not
+        when the successor's link (``succ_q``) measures no better: closing up would
+        weaken the weaker link, and :meth:`_balance` places the relay between them."""
         p = self.params
         hold = p.hold_fraction * p.r_max_m
         d = _hypot(px - pred[0], py - pred[1])
@@ -914,23 +934,41 @@ class Brain:
         at_hold = hold * d / max(de, 1e-9)  # the Euclidean length whose d_eff is the hold
         want, name = (at_hold, "hold") if de > hold else (math.inf, "")
         q = self._quality(pred_id, now_s)
-        if q is not None and q < p.lq_hold:
+        if q is not None and q < p.lq_hold and (succ_q is None or succ_q > q):
             closer = max(d - 1.0, 0.5 * at_hold)
             if closer < want:
                 want, name = closer, "quality_hold"
         if want < d:
             tasks.append(distance_task(px, py, pred[0], pred[1], want, p.goal_gain_per_s, name=name))
 
+    def _balance(self, pred: NodeId | None, succ: NodeId | None, now_s: float) -> float:
+        """Where between its predecessor (0) and successor (1) an on-path relay stands:
+        1/2, or, with both links measured, off the middle towards the weaker link's end
+        by ``relay_balance_gain`` per unit of quality difference (at most
+        ``relay_balance_max``). Shadowing makes two links of the same length measure
+        differently; the shorter one gets the better of the two."""
+        p = self.params
+        qp = self._quality(pred, now_s)
+        qs = self._quality(succ, now_s)
+        if qp is None or qs is None or p.relay_balance_gain == 0.0:
+            return 0.5
+        shift = max(-p.relay_balance_max, min(p.relay_balance_max, p.relay_balance_gain * (qp - qs)))
+        return 0.5 + round(shift * 20.0) / 20.0  # in steps of 0.05: noise does not make it wander
+
     def _bisector_tasks(self, px: float, py: float, p1: tuple[float, float], p2: tuple[float, float],
-                        tasks: list[Task]) -> None:
+                        tasks: list[Task], share: float = 0.5) -> None:
         """Equal distance from ``p1`` and ``p2`` (priority 1), on their line (priority 2);
         when the known map makes the midpoint a poor relay (a wall between it and an
         end, or a line of sight grazing a corner), to the point of their bisector or the
         corner point :meth:`LinkPrior.relay_point` gives instead (the ``los_point`` goal
-        task, ``J = I``)."""
+        task, ``J = I``). With ``share`` other than 1/2 (:meth:`_balance`), the line
+        perpendicular to p1-p2 at that share of the way from ``p1`` replaces the
+        bisector, in both cases."""
         p = self.params
-        mid = (0.5 * (p1[0] + p2[0]), 0.5 * (p1[1] + p2[1]))
-        spot = self.prior.relay_point(p1, p2)
+        if _hypot(p1[0] - p2[0], p1[1] - p2[1]) < _MIN_SEPARATION_M:
+            share = 0.5
+        mid = share_point(p1, p2, share)
+        spot = self.prior.relay_point(p1, p2, share)
         self._target = spot
         if spot != mid:
             way = self.prior.via((px, py), spot)
@@ -939,7 +977,8 @@ class Brain:
         if _hypot(p1[0] - p2[0], p1[1] - p2[1]) < _MIN_SEPARATION_M:
             tasks.append(goal_task(px, py, mid[0], mid[1], p.goal_gain_per_s))
             return
-        tasks.append(equal_distance_task(px, py, p1[0], p1[1], p2[0], p2[1], p.equal_distance_gain_per_s))
+        tasks.append(equal_distance_task(px, py, p1[0], p1[1], p2[0], p2[1], p.equal_distance_gain_per_s,
+                                         share=share))
         tasks.append(line_task(px, py, p1[0], p1[1], p2[0], p2[1], p.line_gain_per_s))
 
     def _off_path(self, now_s: float, px: float, py: float, tasks: list[Task]) -> None:

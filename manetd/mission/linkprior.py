@@ -51,6 +51,14 @@ BISECTOR_SOFT = 0.3
 line of sight (both links then ``sqrt(1 + 0.3**2)``, 4 %, longer)."""
 
 
+def share_point(a: Point, b: Point, share: float) -> Point:
+    """The point ``share`` of the way from ``a`` to ``b`` (m); the midpoint computed as
+    ``(a + b) / 2`` at 1/2."""
+    if share == 0.5:
+        return (0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1]))
+    return (a[0] + share * (b[0] - a[0]), a[1] + share * (b[1] - a[1]))
+
+
 class LinkPrior:
     """The map's walls as a link prior.
 
@@ -87,7 +95,7 @@ class LinkPrior:
         self.los_margin_m = los_margin_m
         self.clearance_m = clearance_m
         self._cache: dict[tuple[int, int, int, int], int] = {}
-        self._relay_cache: dict[tuple[int, int, int, int], Point] = {}
+        self._relay_cache: dict[tuple[int, int, int, int, int], Point] = {}
         self.corners = self._corners()
         """Wall ends with the unit vector into their free side: ``(x, y, ux, uy)``."""
         self.corner_points: tuple[Point, ...] = tuple(
@@ -147,18 +155,21 @@ class LinkPrior:
         k = self.walls_crossed(a[0], a[1], b[0], b[1])
         return d if k == 0 else d * self.wall_factor ** k
 
-    def relay_point(self, a: Point, b: Point) -> Point:
+    def relay_point(self, a: Point, b: Point, share: float = 0.5) -> Point:
         """Where one relay between ``a`` and ``b`` should stand (m): on their
         perpendicular bisector, where both links are equally long, at the point
         :meth:`_bisector_point` picks (the midpoint itself when it sees both ends with
         ``los_margin_m`` to spare); else, of the corner points that see both ends, the
         one whose longer link is shortest in effective distance; the midpoint when
-        none does. Cached on a ``RELAY_CELL_M`` grid of the ends."""
-        mid = (0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1]))
+        none does. With ``share`` other than 1/2, the line perpendicular to a-b at
+        ``a + share (b - a)`` and that point replace the bisector and the midpoint
+        (a link measured weaker than the other gets the shorter length). Cached on a
+        ``RELAY_CELL_M`` grid of the ends and the share."""
+        mid = share_point(a, b, share)
         if not self.walls:
             return mid
         key = (round(a[0] / RELAY_CELL_M), round(a[1] / RELAY_CELL_M),
-               round(b[0] / RELAY_CELL_M), round(b[1] / RELAY_CELL_M))
+               round(b[0] / RELAY_CELL_M), round(b[1] / RELAY_CELL_M), round(share * 100.0))
         hit = self._relay_cache.get(key)
         if hit is not None:
             return hit

@@ -68,6 +68,11 @@ class BrainParams:
     agent_wait_timeout_s: float = field(
         default=180.0, metadata=_pos("the agent waits at most this long at the hold for a relay, then "
                                      "ends its outbound leg and comes back (no_relay)", "s"))
+    agent_outbound_limit_s: float = field(
+        default=0.0, metadata={"ge": 0.0, "le": 1.0e6, "unit": "s",
+                               "doc": "the agent ends its outbound leg (time_limit) this long after its "
+                                      "first step, so that the way back fits the mission's time (a "
+                                      "battery's, a run's); 0: no limit"})
     agent_max_link_losses: int = field(
         default=3, metadata={"gt": 0, "doc": "the agent's outbound leg ends (link_lost) when it has "
                                              "lost its route to the base this many times"})
@@ -154,6 +159,19 @@ class BrainParams:
         default=10.0, metadata=_pos("an agent going on past a ready relay stops this long at most "
                                     "where its link is measured below lq_hold, so that the routing "
                                     "daemon moves the route to the relay before the link breaks", "s"))
+    agent_backoff_lq: float = field(
+        default=0.35, metadata=_quality(
+            "a waiting agent whose link to its predecessor measures below this backs "
+            "towards it (1 m closer than now) until it measures this or better"))
+    relay_balance_gain: float = field(
+        default=0.5, metadata={"ge": 0.0, "le": 5.0,
+                               "doc": "with link_awareness quality, an on-path relay whose two links are "
+                                      "both measured stands off the bisector, towards the weaker link's "
+                                      "end, by this share of the link per unit of quality difference "
+                                      "(0: equal distances whatever the links measure)"})
+    relay_balance_max: float = field(
+        default=0.2, metadata={"ge": 0.0, "le": 0.45,
+                               "doc": "bound on that shift, as a share of the distance between the ends"})
     cut_off_reach_fraction: float = field(
         default=0.5, metadata={"gt": 0.0, "le": 1.0,
                                "doc": "with link_awareness quality, a robot cut off from the base closes "
@@ -197,6 +215,10 @@ class BrainParams:
             raise ConfigError("BrainParams", "lq_min_beacons",
                               f"must be at most lq_window ({self.lq_window}), got {self.lq_min_beacons}",
                               "lower lq_min_beacons or raise lq_window")
+        if self.agent_backoff_lq > self.lq_hold:
+            raise ConfigError("BrainParams", "agent_backoff_lq",
+                              f"must be at most lq_hold ({self.lq_hold}), got {self.agent_backoff_lq}",
+                              "the agent waits below lq_hold and backs off below agent_backoff_lq")
         if not self.lq_hold < self.lq_help <= self.lq_release:
             raise ConfigError("BrainParams", "lq_help",
                               f"need lq_hold ({self.lq_hold}) < lq_help ({self.lq_help}) <= "

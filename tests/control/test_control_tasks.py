@@ -84,6 +84,24 @@ def test_equal_distance_task(px: float, py: float, x1: float, y1: float, x2: flo
 
 
 @settings(max_examples=200, deadline=None)
+@given(st.floats(0.05, 0.95), st.floats(0.0, 1.0), coord, coord, coord, coord)
+def test_equal_distance_task_with_a_share(share: float, along: float, x1: float, y1: float,
+                                          x2: float, y2: float) -> None:
+    # the error is zero on the line perpendicular to p1-p2 at the share, and has the
+    # sign that moves a point of the segment towards it
+    assume(math.hypot(x2 - x1, y2 - y1) > 1e-2)
+    on = (x1 + share * (x2 - x1), y1 + share * (y2 - y1))
+    t = equal_distance_task(on[0], on[1], x1, y1, x2, y2, 1.0, share=share)
+    scale = (x2 - x1) ** 2 + (y2 - y1) ** 2
+    assert abs(t.e[0]) <= 1e-9 * max(1.0, scale)
+    p = (x1 + along * (x2 - x1), y1 + along * (y2 - y1))
+    t = equal_distance_task(p[0], p[1], x1, y1, x2, y2, 1.0, share=share)
+    (jx, jy), = t.J
+    step = t.e[0] / (jx * jx + jy * jy)  # J^+ e along J: the share of p1-p2 it moves
+    assert step * 2.0 == pytest.approx(share - along, abs=1e-6)
+
+
+@settings(max_examples=200, deadline=None)
 @given(coord, coord, coord, coord, coord, coord)
 def test_line_task(px: float, py: float, x1: float, y1: float, x2: float, y2: float) -> None:
     assume(math.hypot(x2 - x1, y2 - y1) > 1e-3)

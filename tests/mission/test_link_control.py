@@ -149,3 +149,61 @@ def test_a_cut_off_robot_behind_a_corner_goes_back_round_it() -> None:
     # the paper's rules: 6.1 m is within reach, it stays where it is
     still = cut_off_robot(dataclasses.replace(P, link_awareness="distance"))
     assert (still.vx_mps, still.vy_mps) == (0.0, 0.0)
+
+
+def relay_between(params: BrainParams, agent_every: int, seconds: float = 4.0,
+                  base_every: int = 1) -> BrainOutputs:
+    """r1 on the path at (9, 0), between the base at (0, 0) and the agent at (18, 0).
+    One in ``base_every`` of the base's beacons reaches r1, one in ``agent_every`` of
+    the agent's; both ends report hearing all of r1's."""
+    from manetd.mission.messages import PathMsg
+
+    r1 = Brain("r1", "robot", "base", "agent", params)
+    routes = RouteView({"base": "base", "agent": "agent"})
+    out = None
+    for k in range(round(seconds / 0.1)):
+        t = round(k * 0.1, 9)
+        inbox: tuple[object, ...] = (PathMsg("agent", "agent", k + 1, t, ("agent",)),)
+        if k % base_every == 0:
+            inbox += (bcn("base", t, 0.0, 0.0, k, Role.BASE, False, reports={"r1": 100}),)
+        if k % agent_every == 0:
+            inbox += (bcn("agent", t, 18.0, 0.0, k, Role.AGENT, True, reports={"r1": 100}),)
+        out = r1.step(t, BrainInputs(Pose(9.0, 0.0, 0.0), routes, inbox))  # type: ignore[arg-type]
+    assert out is not None
+    return out
+
+
+def test_a_relay_stands_nearer_the_end_of_its_weaker_link() -> None:
+    # both links 9 m; the agent's measures 0.5, the base's 1.0: the relay moves towards
+    # the agent, by relay_balance_gain x 0.5 = 0.25 of the link, bounded to 0.2
+    out = relay_between(P, agent_every=2)
+    assert out.role is Role.ON_PATH and out.target is not None
+    assert abs(out.target[0] - (0.5 + P.relay_balance_max) * 18.0) < 1e-6 and abs(out.target[1]) < 1e-6
+    assert out.vx_mps > 0.0
+    # both links measured alike: the midpoint, and no pull either way
+    even = relay_between(P, agent_every=1)
+    assert even.target == (9.0, 0.0) and abs(even.vx_mps) < 1e-6
+    # the paper's rule (distance only) and a zero gain keep the midpoint
+    for params in (dataclasses.replace(P, link_awareness="distance"),
+                   dataclasses.replace(P, relay_balance_gain=0.0)):
+        assert relay_between(params, agent_every=2).target == (9.0, 0.0)
+
+
+def test_a_relay_closes_up_on_a_weak_predecessor_link_only_if_the_other_is_better() -> None:
+    # the base's link measures 0.33 (< lq_hold): with the agent's at 1.0 the relay
+    # closes up on the base (quality hold) ...
+    out = relay_between(P, agent_every=1, base_every=3)
+    assert out.vx_mps < -0.05
+    # ... but with the agent's weaker still (0.25) closing up would weaken the weaker
+    # link: it stands off the middle towards the agent instead
+    out = relay_between(P, agent_every=4, base_every=3)
+    assert out.vx_mps > 0.0 and out.target is not None and out.target[0] > 9.0
+
+
+def test_a_waiting_agent_backs_off_on_a_link_measured_very_weak() -> None:
+    # a third of r1's beacons: 0.33, below lq_hold (wait) and agent_backoff_lq (0.35)
+    out = run_agent(P, 10.0, every=3)[-1]
+    assert out.role is Role.AGENT_WAITING and out.target == (0.0, 0.0) and out.vx_mps < -0.05
+    # below lq_hold but above the back-off threshold: it waits where it stands
+    out = run_agent(dataclasses.replace(P, agent_backoff_lq=0.3), 10.0, every=3)[-1]
+    assert out.role is Role.AGENT_WAITING and (out.vx_mps, out.vy_mps) == (0.0, 0.0)

@@ -117,3 +117,22 @@ def test_a_returning_agent_that_reaches_its_predecessors_last_position_goes_home
     w.run(200.0, NO_ROUTES)
     assert w.b.outbound_end == "link_lost" and w.b.link_losses == 1
     assert abs(w.x - START[0]) <= P.waypoint_tolerance_m
+
+
+def test_the_outbound_time_limit_turns_the_agent_back_in_time() -> None:
+    # 0.2 m/s for 50 s takes it 10 m out, far from its last waypoint: the limit ends the
+    # outbound leg there and it comes back to its start
+    w = Walker(dataclasses.replace(P, agent_outbound_limit_s=50.0))
+    routes = RouteView({"base": "base"})
+    base = bcn("base", 0.0, 0.0, Role.BASE, False)
+    w.run(49.9, routes, (base,))
+    assert w.b.outbound_end is None and w.x > START[0] + 8.0
+    far = w.x
+    w.run(0.2, routes, (base,))
+    assert w.b.outbound_end == "time_limit" and w.x <= far + 0.05
+    w.run(80.0, routes, (base,))
+    assert abs(w.x - START[0]) <= P.waypoint_tolerance_m and w.b.route.done
+    # without a limit (0) it keeps going out
+    w = Walker()
+    w.run(60.0, routes, (base,))
+    assert w.b.outbound_end is None and w.x > START[0] + 10.0
