@@ -12,6 +12,8 @@ import importlib
 import sys
 from collections.abc import Sequence
 
+from manetd.cli_common import add_version
+
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "sim": ("manetd.sim.cli", "run a mission scenario in the in-process simulator"),
     "run": ("manetd.daemon_cli", "run the robot daemon (--config FILE)"),
@@ -33,6 +35,7 @@ def build_parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.Argument
     parser = argparse.ArgumentParser(
         prog="manetd", description="manetd: keep a moving agent connected to a base station "
                                    "through a mesh of robot relays (daemon, simulator and tools).")
+    add_version(parser)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     subs = {name: sub.add_parser(name, help=helptext, description=helptext)
             for name, (_, helptext) in SUBCOMMANDS.items()}

@@ -3,7 +3,8 @@
 With ``--config FILE`` the roster, table and protocol come from the robot
 configuration; otherwise from ``--table``, ``--protocol`` and ``--node NAME=ADDR``
 options, and without any roster every host route's address names its node.
-Exit status: 0, or 1 if the table cannot be read or the configuration is wrong.
+Exit status: 0; 1 if the table cannot be read, the configuration is wrong or ``--netns``
+names no existing namespace (it is never created); 2 bad arguments.
 """
 
 from __future__ import annotations
@@ -11,6 +12,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import json
+import os
 import sys
 from collections.abc import Mapping
 
@@ -19,17 +21,43 @@ from manetd.net.netlink import dump_routes
 from manetd.net.routes import RouteFilter, RouteTable
 from manetd.net.routeview import RouteView
 
+NETNS_RUN_DIR = "/run/netns"  # where `ip netns add` puts a named namespace
+ANY_PROTOCOL = -1  # --protocol any: keep routes of every protocol
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print JSON instead of a table")
     parser.add_argument("--config", metavar="FILE", help="robot configuration (roster, table, protocol)")
     parser.add_argument("--table", type=int, default=None, help="kernel routing table (default 254)")
-    parser.add_argument("--protocol", default=None,
+    parser.add_argument("--protocol", type=_protocol, default=None,
                         help="route protocol number to keep (babeld 42, olsrd its RtProto) or 'any' "
                              "(default 42)")
     parser.add_argument("--node", action="append", default=[], metavar="NAME=ADDR",
                         help="a roster entry (repeatable)")
-    parser.add_argument("--netns", default=None, help="read the table of this network namespace")
+    parser.add_argument("--netns", default=None,
+                        help="read the table of this network namespace (one `ip netns list` shows)")
+
+
+def _protocol(text: str) -> int:
+    """``--protocol``: a route protocol number 0-255, or ``any`` (:data:`ANY_PROTOCOL`)."""
+    if text == "any":
+        return ANY_PROTOCOL
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: not a protocol number (0-255) or 'any'") from None
+    if not 0 <= value <= 255:
+        raise argparse.ArgumentTypeError(f"{text!r}: a route protocol number is 0-255")
+    return value
+
+
+def check_netns(name: str) -> None:
+    """Raise ValueError unless ``name`` is an existing named namespace (``ip netns``: a file in
+    /run/netns); pyroute2 would create a missing one."""
+    if not name or "/" in name or name in (".", ".."):
+        raise ValueError(f"--netns {name!r}: not a namespace name")
+    if not os.path.exists(os.path.join(NETNS_RUN_DIR, name)):
+        raise ValueError(f"--netns {name!r}: no such network namespace (see `ip netns list`)")
 
 
 def _settings(args: argparse.Namespace) -> tuple[dict[str, NodeId] | None, RouteFilter, NodeId | None]:
@@ -51,7 +79,7 @@ def _settings(args: argparse.Namespace) -> tuple[dict[str, NodeId] | None, Route
         table = args.table
     proto: int | None = protocol
     if args.protocol is not None:
-        proto = None if args.protocol == "any" else int(args.protocol)
+        proto = None if args.protocol == ANY_PROTOCOL else args.protocol
     return roster, RouteFilter(table=table, protocol=proto), self_id
 
 
@@ -87,6 +115,8 @@ def view_json(view: RouteView) -> str:
 def run(args: argparse.Namespace) -> int:
     try:
         roster, flt, self_id = _settings(args)
+        if args.netns is not None:
+            check_netns(args.netns)
     except ValueError as exc:  # ConfigError is a ValueError and names file, key and fix
         print(f"manetd routes: {exc}", file=sys.stderr)
         return 1

@@ -16,6 +16,8 @@ import math
 import sys
 from pathlib import Path
 
+from manetd.cli_common import plots_available
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("recordings", nargs="+", metavar="RECORDING",
@@ -70,9 +72,10 @@ def run(args: argparse.Namespace) -> int:
     from manetd.telemetry.analysis import AnalysisError
     from manetd.telemetry.store import StoreError
 
+    plots = not args.no_plots and plots_available("manetd report")
     try:
         metrics = write_mission_report(recordings, Path(args.out), args.loss_db, walls, args.name,
-                                       args.period, plots=not args.no_plots)
+                                       args.period, plots=plots)
     except (ReportError, StoreError, AnalysisError) as exc:
         _say(f"--loss-db {exc}" if not isinstance(exc, ReportError) else str(exc))
         return 1

@@ -25,6 +25,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any, TextIO
 
+from manetd.cli_common import plots_available
 from manetd.yamlconf import ConfigError
 
 
@@ -170,8 +171,9 @@ def run(args: argparse.Namespace) -> int:
     except ConfigError as exc:
         print(f"manetd sim: bad scenario: {exc}", file=sys.stderr)
         return 2
+    plots = not args.no_plots and plots_available("manetd sim")
     if args.seeds is not None:
-        return run_sweep(args, loaded)
+        return run_sweep(args, loaded, plots)
     bar = None if args.quiet else ProgressBar(sys.stderr)
     if bar is not None:
         print(f"sim: {scn.name}, {len(scn.node_ids)} nodes, {scn.duration_s:g} s after "
@@ -180,18 +182,18 @@ def run(args: argparse.Namespace) -> int:
     sim = Simulation(loaded)
     metrics = sim.run(progress=bar)
     try:
-        out = write_report(sim, metrics, Path(args.out), plots=not args.no_plots)
+        out = write_report(sim, metrics, Path(args.out), plots=plots)
     except OSError as exc:
         print(f"manetd sim: cannot write the report to {args.out}: {exc}", file=sys.stderr)
         return 1
     print(summary_table(metrics))
     loc = ", localization.npz" if sim.localizers else ""
     print(f"report: {out}/ (metrics.json, trace.npz, telemetry.npz{loc}"
-          f"{', plots' if not args.no_plots else ''})")
+          f"{', plots' if plots else ''})")
     return 0
 
 
-def run_sweep(args: argparse.Namespace, loaded: Any) -> int:
+def run_sweep(args: argparse.Namespace, loaded: Any, plots: bool) -> int:
     """``--seeds``: every seed its own run (:mod:`manetd.sim.sweep`), the table printed."""
     from manetd.sim import sweep
 
@@ -212,7 +214,7 @@ def run_sweep(args: argparse.Namespace, loaded: Any) -> int:
               flush=True)
     label = " ".join([loaded.scenario.name, *args.brain])
     try:
-        outcome = sweep.sweep(loaded, seeds, Path(args.out), runner, plots=not args.no_plots,
+        outcome = sweep.sweep(loaded, seeds, Path(args.out), runner, plots=plots,
                               progress=None if args.quiet else sys.stderr, label=label)
     except OSError as exc:
         print(f"manetd sim: cannot write the sweep to {args.out}: {exc}", file=sys.stderr)

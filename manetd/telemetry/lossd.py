@@ -27,6 +27,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Final, TextIO
 
+from manetd.cli_common import add_version
 from manetd.keys import KeyFileError, load_key
 from manetd.sdnotify import Notifier
 from manetd.telemetry.clocksync import clock_synced, parse_sync_choice
@@ -272,6 +273,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--key-file", default=DEFAULT_KEY_FILE, metavar="PATH",
                    help=f"the telemetry key the agent signs with (default {DEFAULT_KEY_FILE}; "
                         "make it with manetd keygen)")
+    add_version(p)
     return p
 
 

@@ -36,6 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
+from manetd.cli_common import add_version, plots_available
 from manetd.telemetry.analysis import (
     AnalysisError,
     DistanceBins,
@@ -285,9 +286,10 @@ def build_parser() -> argparse.ArgumentParser:
                         "against distance (default 0,0: configs/base.yaml's initial_pose)")
     r.add_argument("--distance-bin", type=_bin, default=2.0, metavar="M",
                    help="width of the distance bins (m, default 2)")
-    r.add_argument("--no-plot", action="store_true", help="skip the PNG")
+    r.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     ls = sub.add_parser("runs", help="list the runs in a database")
     ls.add_argument("db")
+    add_version(p)
     return p
 
 
@@ -302,7 +304,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 0
         run = parse_run_id(args.run) if args.run is not None else None
         clocks = {"auto": None, "synced": True, "unsynced": False}[args.clocks]
-        summaries = report(args.db, args.out, run=run, clocks=clocks, plot=not args.no_plot,
+        plot = not args.no_plots and plots_available("manet-loss")
+        summaries = report(args.db, args.out, run=run, clocks=clocks, plot=plot,
                            base_xy_m=args.base, distance_bin_m=args.distance_bin)
     except (StoreError, ValueError, OSError) as exc:
         print(f"manet-loss: error: {exc}", file=sys.stderr)

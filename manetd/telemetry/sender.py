@@ -30,6 +30,7 @@ from dataclasses import dataclass
 from types import FrameType
 from typing import Final
 
+from manetd.cli_common import add_version
 from manetd.keys import KeyFileError, load_key
 from manetd.status import DEFAULT_STATUS_SOCKET
 from manetd.telemetry.clocksync import clock_synced, parse_sync_choice
@@ -208,6 +209,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--key-file", default=DEFAULT_KEY_FILE, metavar="PATH",
                    help=f"the telemetry key to sign with, the base logger's (default {DEFAULT_KEY_FILE}; "
                         "make it with manetd keygen)")
+    add_version(p)
     return p
 
 

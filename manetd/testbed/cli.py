@@ -19,6 +19,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from manetd.cli_common import plots_available
 from manetd.testbed.netns import TestbedError, cleanup_leftovers
 from manetd.yamlconf import ConfigError
 
@@ -83,7 +84,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         run.start()
         run.run_mission()
         metrics = run.finish()
-        run.write_report(metrics, out, plots=not args.no_plots)
+        run.write_report(metrics, out, plots=not args.no_plots and plots_available("testbed"))
     except KeyboardInterrupt:
         print("testbed: interrupted, tearing down", file=sys.stderr)
         _keep_logs(run, out)

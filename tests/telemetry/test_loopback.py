@@ -121,7 +121,7 @@ async def test_latency_needs_both_clocks_synced(procs: Procs, tmp_path: Path) ->
     assert await sender2.wait() == 0
     assert await lossd.stop() == 0
     out = tmp_path / "r"
-    assert report_main(["report", str(db), "--out", str(out), "--no-plot"]) == 0
+    assert report_main(["report", str(db), "--out", str(out), "--no-plots"]) == 0
     with (out / "summary.csv").open() as f:
         runs = list(csv.DictReader(f))
     assert [r["clocks_synced"] for r in runs] == ["True", "False"]

@@ -26,7 +26,7 @@ def db(tmp_path: Path) -> Path:
 
 def test_one_run_by_id(db: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "r"
-    assert main(["report", str(db), "--out", str(out), "--run", run_id_hex(0xBB), "--no-plot"]) == 0
+    assert main(["report", str(db), "--out", str(out), "--run", run_id_hex(0xBB), "--no-plots"]) == 0
     s = json.loads((out / f"{run_id_hex(0xBB)}-summary.json").read_text())
     assert (s["sent"], s["lost"], s["duplicates"], s["reordered"]) == (3, 0, 1, 1)
     assert not (out / f"{run_id_hex(0xAA)}-summary.json").exists()

@@ -94,7 +94,7 @@ def test_an_implausible_time_axis_is_named_in_the_files(tmp_path: Path) -> None:
         st.add(TelemetryPacket(run_id=GOOD, seq=1, send_time_ns=INT64_MAX), 0, "s")
         st.commit()
     out = tmp_path / "r"
-    assert main(["report", str(path), "--out", str(out), "--no-plot"]) == 0
+    assert main(["report", str(path), "--out", str(out), "--no-plots"]) == 0
     s = json.loads((out / f"{run_id_hex(GOOD)}-summary.json").read_text())
     assert s["sent"] == 2 and "implausible send times" in s["problem"]
     assert "implausible" in (out / "summary.csv").read_text()
