@@ -34,7 +34,10 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
 def build_parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParser]]:
     parser = argparse.ArgumentParser(
         prog="manetd", description="manetd: keep a moving agent connected to a base station "
-                                   "through a mesh of robot relays (daemon, simulator and tools).")
+                                   "through a mesh of robot relays (daemon, simulator and tools).",
+        epilog="Run 'manetd COMMAND --help' for a command's options. A robot runs "
+               "'manetd run --config FILE'; 'manetd sim "
+               "configs/scenarios/corridor.yaml --out report' simulates a whole mission.")
     add_version(parser)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     subs = {name: sub.add_parser(name, help=helptext, description=helptext)

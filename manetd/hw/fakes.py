@@ -20,7 +20,10 @@ from manetd.hw.ptydevice import PtyDevice
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m manetd.hw.fakes", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        prog="python -m manetd.hw.fakes",
+        description="Serve a fake URG laser or Khepera III on a pseudo-terminal until Ctrl-C "
+                    "(prints the device path to open).")
     parser.add_argument("device", choices=["urg", "khepera"])
     parser.add_argument("--link-dir", help="folder of the port symlink (default: a new temp folder)")
     parser.add_argument("--old-firmware", action="store_true",

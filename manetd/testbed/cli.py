@@ -24,8 +24,26 @@ from manetd.testbed.netns import TestbedError, cleanup_leftovers
 from manetd.yamlconf import ConfigError
 
 
+HELP_DESCRIPTION = """\
+Run a scenario in network namespaces on this machine (needs root): every node is a
+namespace running the real routing daemon (olsrd or babeld) and the real manetd
+daemon, links are emulated from the scenario's radio model, in real time. The
+report directory is the same as manetd sim's, plus the packet-loss report (loss/)
+and every process's log (logs/)."""
+
+HELP_EPILOG = """\
+examples:
+  sudo tools/testbed configs/scenarios/testbed_short.yaml --out tb-report
+  sudo tools/testbed --cleanup      # remove what an interrupted run left
+
+exit status: 0 report written, 1 the run failed (logs kept in DIR.failed-logs),
+2 bad arguments or scenario, 130 interrupted."""
+
+
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="testbed", description=__doc__.splitlines()[0])
+    p = argparse.ArgumentParser(
+        prog="testbed", description=HELP_DESCRIPTION, epilog=HELP_EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("scenario", nargs="?", help="scenario file (YAML), e.g. configs/scenarios/corridor.yaml")
     p.add_argument("--out", help="report directory (replaced if it exists)")
     p.add_argument("--seed", type=int, default=None, help="random seed (default: the scenario's)")
