@@ -23,7 +23,6 @@ from manetd.cli_common import plots_available
 from manetd.testbed.netns import TestbedError, cleanup_leftovers
 from manetd.yamlconf import ConfigError
 
-
 HELP_DESCRIPTION = """\
 Run a scenario in network namespaces on this machine (needs root): every node is a
 namespace running the real routing daemon (olsrd or babeld) and the real manetd

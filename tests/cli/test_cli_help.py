@@ -15,7 +15,7 @@ RST = re.compile(r"``|:(mod|data|class|func|meth|attr):`")
 
 
 def _sub_help(name: str) -> str:
-    parser, subs = cli.build_parser()
+    _, subs = cli.build_parser()
     importlib.import_module(cli.SUBCOMMANDS[name][0]).add_arguments(subs[name])
     return subs[name].format_help()
 
