@@ -5,7 +5,7 @@ The motor watchdog that stops the wheels 0.5 s after the last command is a threa
 of the daemon (:class:`manetd.hw.khepera.KheperaDriver`): it dies with the process
 (SIGKILL, a crash, the systemd watchdog's SIGABRT), and the robot goes on with its
 last command. systemd runs this command after the daemon ends, however it ended
-(``ExecStopPost=`` in ``systemd/manetd.service``), and so does the testbed after a
+(``ExecStopPost=`` in ``systemd/manetd@.service``), and so does the testbed after a
 kill: it opens the base's port and sends :data:`STOP_LINE` until the robot answers
 ``d`` (``--tries`` times, ``--timeout`` s each).
 

@@ -76,7 +76,7 @@ def run() -> list[Table]:
             "control": {"rate_hz": 20.0, "stats_window": int(duration_s * 20)},
             "brain": {"beacon_period_s": 0.1},
         }
-        # scheduling as systemd/manetd.service sets it (Nice=-10, SCHED_FIFO 10 on the
+        # scheduling as systemd/manetd@.service sets it (Nice=-10, SCHED_FIFO 10 on the
         # loop's thread, reset on fork); both need root, else the table says so
         with DaemonRehearsal(overrides=overrides, watchdog_usec=2_000_000, cpu=daemon_cpu,
                              nice=-10, rt_priority=10) as r:

@@ -1,47 +1,21 @@
-"""The systemd unit: accepted by ``systemd-analyze verify`` and hardened as the issue asks."""
+"""The systemd unit (the template manetd@.service): hardened as the issue asks."""
 
 from __future__ import annotations
 
-import shutil
-import subprocess
-import sys
 from pathlib import Path
 
-import pytest
+from .unitfile import parse_unit
 
 SYSTEMD = Path(__file__).resolve().parents[2] / "systemd"
-UNIT = SYSTEMD / "manetd.service"
+UNIT = SYSTEMD / "manetd@.service"
 
 
 def _unit() -> dict[str, dict[str, list[str]]]:
     """Sections -> key -> values (a key may repeat)."""
-    out: dict[str, dict[str, list[str]]] = {}
-    section = ""
-    for raw in UNIT.read_text().splitlines():
-        line = raw.strip()
-        if not line or line.startswith("#"):
-            continue
-        if line.startswith("["):
-            section = line.strip("[]")
-            out[section] = {}
-            continue
-        key, _, value = line.partition("=")
-        out[section].setdefault(key, []).append(value)
-    return out
+    return parse_unit(UNIT)
 
 
-@pytest.mark.skipif(shutil.which("systemd-analyze") is None, reason="systemd-analyze not installed "
-                    "(tools/install-sysdeps installs it)")
-@pytest.mark.parametrize("name", ["manetd.service", "manetd-view.service"])
-def test_systemd_analyze_verify_accepts_the_unit(tmp_path: Path, name: str) -> None:
-    # verify wants ExecStart's binary to exist: point it at this venv's manetd
-    exe = Path(sys.executable).parent / "manetd"
-    assert exe.exists()
-    unit = tmp_path / name
-    unit.write_text((SYSTEMD / name).read_text().replace("/usr/local/bin/manetd", str(exe)))
-    p = subprocess.run(["systemd-analyze", "verify", str(unit)], capture_output=True, text=True, timeout=60)
-    assert p.returncode == 0, p.stderr
-    assert name not in p.stderr, p.stderr  # no warning about our unit
+# systemd-analyze verify of every unit: tests/daemon/test_deploy_files.py
 
 
 def test_unit_is_notify_watchdog_restart_and_hardened() -> None:
@@ -65,9 +39,9 @@ def test_unit_is_notify_watchdog_restart_and_hardened() -> None:
     assert set(one["RestrictAddressFamilies"].split()) == {"AF_UNIX", "AF_INET", "AF_INET6", "AF_NETLINK"}
     assert one["DevicePolicy"] == "closed"
     allowed = [v.split()[0] for v in svc["DeviceAllow"]]
-    assert "/dev/urg" in allowed and "/dev/ttyS1" in allowed
+    assert "char-ttyACM" in allowed and "char-ttyS" in allowed  # the URG, the Khepera III
     assert "PrivateNetwork" not in svc and "PrivateDevices" not in svc
-    assert "run --config /etc/manetd/robot.yaml" in one["ExecStart"]
+    assert one["ExecStart"].endswith("run --config /etc/manetd/%i.yaml")  # manetd@robot: robot.yaml
     after = u["Unit"]["After"][-1].split()
     assert "olsrd.service" in after and "babeld.service" in after
     # the status socket lives in the RuntimeDirectory the unit creates
@@ -83,7 +57,7 @@ def test_unit_stops_the_wheels_after_any_end_and_keeps_the_pose_across_restarts(
     # ExecStopPost= runs after every end of the daemon (SIGKILL and crashes too): the
     # wheels get zero speed on the port of the configuration ExecStart runs with
     config = one["ExecStart"].split("--config", 1)[1].strip()
-    assert one["ExecStopPost"] == f"-/usr/local/bin/manetd stop-wheels --config {config}"
+    assert one["ExecStopPost"] == f"-/opt/manetd/venv/bin/manetd stop-wheels --config {config}"
     # the state file lives in the RuntimeDirectory, kept when the service restarts
     assert one["RuntimeDirectoryPreserve"] == "restart"
     assert Path(DEFAULT_STATE_FILE).parent == Path("/run") / one["RuntimeDirectory"]
