@@ -1,7 +1,7 @@
 """What ships for deployment agrees with itself: the units in systemd/ parse, run the
 commands where the README's install puts them, point at documentation it installs,
 allow the serial devices a configuration may name, and send telemetry to the base the
-configurations name; one laser device name."""
+configurations name; one laser device name; tools/testbed runs from a clone."""
 
 from __future__ import annotations
 
@@ -135,3 +135,24 @@ def test_one_laser_device_name_in_udev_rule_configs_and_readme() -> None:
     rule = (SYSTEMD / "99-manetd-urg.rules").read_text()
     others = set(re.findall(r"(?<![\w/.-])/dev/urg\w*", README + rule))
     assert others == {laser}
+
+
+SYSTEM_PYTHON = "/usr/bin/python3"
+
+
+@pytest.mark.skipif(not Path(SYSTEM_PYTHON).exists(), reason="no system python3")
+def test_tools_testbed_runs_from_a_clone_with_the_system_python(tmp_path: Path) -> None:
+    # sudo tools/testbed runs /usr/bin/python3: no manetd, no dependencies installed
+    if not (REPO / ".venv" / "bin" / "python").exists():
+        pytest.skip("this checkout has no .venv (make builds it)")
+    p = subprocess.run([SYSTEM_PYTHON, "-I", str(REPO / "tools" / "testbed"), "--help"],
+                       capture_output=True, text=True, timeout=60)
+    assert p.returncode == 0, p.stderr
+    assert "--cleanup" in p.stdout
+    # a clone that has not run make: a message saying so, not a ModuleNotFoundError
+    (tmp_path / "tools").mkdir()
+    shutil.copy2(REPO / "tools" / "testbed", tmp_path / "tools" / "testbed")
+    p = subprocess.run([SYSTEM_PYTHON, "-I", str(tmp_path / "tools" / "testbed"), "--help"],
+                       capture_output=True, text=True, timeout=60)
+    assert p.returncode != 0 and "run make first" in p.stderr, p.stderr
+    assert "Traceback" not in p.stderr
