@@ -10,6 +10,7 @@ import shutil
 import subprocess
 import sys
 import tomllib
+import warnings
 from pathlib import Path
 
 import pytest
@@ -55,8 +56,9 @@ def test_unit_file_parses(tmp_path: Path, path: Path) -> None:
     unit = _parse(path)  # the structural check, with or without systemd-analyze
     assert {"Unit", "Service", "Install"} <= unit.keys()
     assert unit["Service"]["ExecStart"] and all(c.startswith("/") for c in _commands(unit))
-    if shutil.which("systemd-analyze") is None:
-        return  # tools/install-sysdeps installs it; the structural check above stands
+    if shutil.which("systemd-analyze") is None:  # tools/install-sysdeps installs it
+        warnings.warn(f"{path.name}: no systemd-analyze, the structural check only", stacklevel=1)
+        return
     # verify wants the binaries to exist: this venv's, in place of the install's
     bindir = Path(sys.executable).parent
     text = path.read_text().replace(_venv() + "/bin", str(bindir))
