@@ -288,7 +288,8 @@ class DaemonRehearsal:
         cfg: dict[str, Any] = {
             "node": {"id": "r1", "kind": "robot"},
             "team": {"base": "base", "agent": "agent", "roster": roster},
-            "mesh": {"routing": {"source": "static",
+            "mesh": {"interface": "lo",  # the beacon socket binds to it (loopback rehearsal)
+                     "routing": {"source": "static",
                                  "static_routes": {"base": "base", "agent": "agent"}}},
             "beacons": {"port": self.port, "key_file": str(self.key_path)},
             "control": {"rate_hz": 20.0},

@@ -442,7 +442,8 @@ def build_parts(cfg: DaemonConfig) -> Parts:
                               burst=cfg.beacons.max_rate_per_source_hz,
                               max_datagram_bytes=cfg.beacons.max_datagram_bytes)
     bind = (cfg.beacons.bind_address or cfg.own_address, cfg.beacons.port)
-    link = UdpLink(codec, verifier, roster, cfg.beacons.port, bind, inbox_max=cfg.beacons.inbox_max)
+    link = UdpLink(codec, verifier, roster, cfg.beacons.port, bind, inbox_max=cfg.beacons.inbox_max,
+                   interface=cfg.mesh.interface)
 
     routing = cfg.mesh.routing
     routes: Any

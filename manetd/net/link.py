@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import asyncio
 import collections
+import errno
 import logging
 from collections.abc import Mapping
 from typing import Any
@@ -30,6 +31,23 @@ from manetd.net.routeview import RouteView
 from manetd.net.transport import Address, MessageEndpoint, open_endpoint
 
 log = logging.getLogger(__name__)
+
+
+_BIND_HINTS = {
+    errno.ENODEV: "no such interface (mesh.interface)",
+    errno.EADDRNOTAVAIL: "the address is not on this machine (beacons.bind_address or the node's "
+                         "roster address)",
+}
+
+
+def bind_failure(bind: tuple[str, int], interface: str | None, exc: OSError) -> str:
+    """What a failed bind of the beacon socket says: address, port, interface and the cause."""
+    host, port = bind
+    where = f"[{host}]:{port}" if ":" in host else f"{host}:{port}"
+    on = f" on interface {interface}" if interface is not None else ""
+    cause = exc.strerror or str(exc)
+    hint = _BIND_HINTS.get(exc.errno or 0)
+    return f"cannot bind the beacon socket to UDP {where}{on}: {cause}" + (f" ({hint})" if hint else "")
 
 
 class UdpLink:
@@ -65,11 +83,16 @@ class UdpLink:
         """Messages not sent or not kept, by reason (``no_address``, ``inbox_overflow``, ``send_failed``)."""
 
     async def open(self) -> None:
-        """Bind the UDP socket. Idempotent."""
+        """Bind the UDP socket (to :attr:`interface` too when set). Idempotent. A failure is an
+        OSError naming the address, port and interface."""
         if self._endpoint is None:
+            try:
+                self._endpoint = await open_endpoint(self.codec, self.verifier, self._received,
+                                                     self.bind, interface=self.interface,
+                                                     peer_address=self._address)
+            except OSError as exc:
+                raise OSError(exc.errno, bind_failure(self.bind, self.interface, exc)) from exc
             self.arrived = asyncio.Event()
-            self._endpoint = await open_endpoint(self.codec, self.verifier, self._received, self.bind,
-                                                 interface=self.interface, peer_address=self._address)
 
     async def run(self) -> None:
         """Nothing to run: datagrams arrive through the endpoint's callbacks."""

@@ -72,7 +72,8 @@ def run() -> list[Table]:
     try:
         os.sched_setaffinity(0, {other_cpu})  # fakes and peers (threads made from here on)
         overrides = {
-            "mesh": {"routing": {"source": "static", "static_routes": {n: n for n in NEIGHBOURS}}},
+            "mesh": {"interface": "lo",
+                     "routing": {"source": "static", "static_routes": {n: n for n in NEIGHBOURS}}},
             "control": {"rate_hz": 20.0, "stats_window": int(duration_s * 20)},
             "brain": {"beacon_period_s": 0.1},
         }

@@ -214,7 +214,8 @@ def config_data(tmp: Path, **over: Any) -> dict[str, Any]:
         "node": {"id": "r1", "kind": "robot"},
         "team": {"base": "base", "agent": "agent",
                  "roster": {"base": "127.0.0.1", "agent": "127.0.0.2", "r1": "127.0.0.3"}},
-        "mesh": {"routing": {"source": "static", "static_routes": {"base": "base", "agent": "base"}}},
+        "mesh": {"interface": "lo",
+                 "routing": {"source": "static", "static_routes": {"base": "base", "agent": "base"}}},
         "control": {"rate_hz": 50.0},
         "status": {"socket": str(tmp / "status.sock"), "request_timeout_s": 0.2},
     }

@@ -84,7 +84,7 @@ def test_status_socket_that_is_a_folder_is_refused_as_run_refuses_it(
     base = (CONFIGS / "base.yaml").read_text().replace("/etc/manetd/team.key", str(key))
     base = base.replace("/etc/manetd/telemetry.key", str(key))  # a key by the same rule
     base = base.replace("/run/manetd/status.sock", str(sock)).replace("port: 7070", f"port: {port}")
-    base = base.replace("10.42.0.", "127.0.0.").replace(
+    base = base.replace("10.42.0.", "127.0.0.").replace("interface: wlan0", "interface: lo").replace(
         "source: netlink", "source: static\n    static_routes: {agent: agent}")
     path = tmp_path / "base.yaml"
     path.write_text(base)

@@ -48,7 +48,7 @@ class Node:
         cfg = {
             "node": {"id": node, "kind": "robot"},
             "team": {"base": "base", "agent": "agent", "roster": ADDRS},
-            "mesh": {"routing": {"source": "static", "static_routes": {peer: peer}},
+            "mesh": {"interface": "lo", "routing": {"source": "static", "static_routes": {peer: peer}},
                      "link_quality": {"source": "none", "signal": False}},
             "beacons": {"port": port, "key_file": str(key)},
             "hardware": {"laser": {"backend": "none"},
