@@ -22,10 +22,12 @@ and copy the same file to every node. Never commit a real key.
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import stat
 import sys
 from pathlib import Path
+from typing import Any
 
 from manetd.config import DaemonConfig, load_config
 from manetd.yamlconf import ConfigError
@@ -35,6 +37,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("files", nargs="+", metavar="FILE", help="robot configuration (YAML)")
     parser.add_argument("--no-files", action="store_true",
                         help="check the configuration only, not the key files and devices it names")
+    parser.add_argument("--json", action="store_true",
+                        help="print one JSON document instead: per file its path, ok, the problem "
+                             "(null when accepted), node, kind and the devices not present now")
 
 
 def summary(cfg: DaemonConfig) -> str:
@@ -104,22 +109,34 @@ def check_files(cfg: DaemonConfig) -> tuple[str | None, list[str]]:
     return None, missing
 
 
+def check(path: str, with_files: bool) -> dict[str, Any]:
+    """One file's verdict: ``path``, ``ok``, ``problem`` (the REJECTED text, None when
+    accepted), ``node``, ``kind``, ``summary`` and ``missing`` (devices not present now)."""
+    out: dict[str, Any] = {"path": path, "ok": False, "problem": None, "node": None, "kind": None,
+                           "summary": None, "missing": []}
+    try:
+        cfg = load_config(path)
+    except ConfigError as exc:
+        out["problem"] = str(exc)
+        return out
+    out.update(node=cfg.node.id, kind=cfg.node.kind, summary=summary(cfg))
+    if with_files:
+        problem, out["missing"] = check_files(cfg)
+        if problem is not None:
+            out["problem"] = f"{path}: {problem}"
+            return out
+    out["ok"] = True
+    return out
+
+
 def run(args: argparse.Namespace) -> int:
-    bad = 0
-    for path in args.files:
-        try:
-            cfg = load_config(path)
-        except ConfigError as exc:
-            print(f"REJECTED {exc}", file=sys.stderr)
-            bad += 1
+    results = [check(path, not args.no_files) for path in args.files]
+    if args.json:
+        print(json.dumps({"files": results}, indent=2))
+    for r in results if not args.json else []:
+        if not r["ok"]:
+            print(f"REJECTED {r['problem']}", file=sys.stderr)
             continue
-        missing: list[str] = []
-        if not args.no_files:
-            problem, missing = check_files(cfg)
-            if problem is not None:
-                print(f"REJECTED {path}: {problem}", file=sys.stderr)
-                bad += 1
-                continue
-        note = f" (not present now: {', '.join(missing)})" if missing else ""
-        print(f"ok {path}: {summary(cfg)}{note}")
-    return 2 if bad else 0
+        note = f" (not present now: {', '.join(r['missing'])})" if r["missing"] else ""
+        print(f"ok {r['path']}: {r['summary']}{note}")
+    return 0 if all(r["ok"] for r in results) else 2

@@ -289,6 +289,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     ls = sub.add_parser("runs", help="list the runs in a database")
     ls.add_argument("db")
+    ls.add_argument("--json", action="store_true",
+                    help="print a JSON list instead: per run its id (hex), rows and span_s")
     add_version(p)
     return p
 
@@ -298,9 +300,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         if args.command == "runs":
             with PacketStore.open_readonly(args.db) as store:
-                for info in store.runs():
-                    print(f"{run_id_hex(info.run_id)}  rows {info.rows}  "
-                          f"{(info.last_recv_ns - info.first_recv_ns) / 1e9:.1f} s")
+                runs = [{"run": run_id_hex(i.run_id), "rows": i.rows,
+                         "span_s": (i.last_recv_ns - i.first_recv_ns) / 1e9} for i in store.runs()]
+            if args.json:
+                print(json.dumps(runs, indent=2))
+            for r in runs if not args.json else []:
+                print(f"{r['run']}  rows {r['rows']}  {r['span_s']:.1f} s")
             return 0
         run = parse_run_id(args.run) if args.run is not None else None
         clocks = {"auto": None, "synced": True, "unsynced": False}[args.clocks]

@@ -18,7 +18,7 @@ CONFIGS = Path(__file__).resolve().parents[2] / "configs"
 
 
 def _check(path: Path, capsys: pytest.CaptureFixture[str], no_files: bool = False) -> tuple[int, str]:
-    rc = config_cli.run(argparse.Namespace(files=[str(path)], no_files=no_files))
+    rc = config_cli.run(argparse.Namespace(files=[str(path)], no_files=no_files, json=False))
     out = capsys.readouterr()
     return rc, (out.err + out.out).strip()
 

@@ -19,7 +19,7 @@ EXAMPLES = ["robot.yaml", "agent.yaml", "base.yaml"]
 
 
 def _check(files: list[str], no_files: bool = False) -> int:
-    return config_cli.run(argparse.Namespace(files=files, no_files=no_files))
+    return config_cli.run(argparse.Namespace(files=files, no_files=no_files, json=False))
 
 
 @pytest.mark.parametrize("name", EXAMPLES)

@@ -50,7 +50,7 @@ def test_check_config_rejects_a_reversing_or_over_driving_factor(
     msg = str(err.value)
     assert msg.startswith(f"{path}: hardware.base.khepera.{key}: must be in "
                           f"[{lo:.6g}, {hi:.6g}] {unit}, got {value!r}"), msg
-    assert config_cli.run(argparse.Namespace(files=[str(path)], no_files=True)) == 2
+    assert config_cli.run(argparse.Namespace(files=[str(path)], no_files=True, json=False)) == 2
     assert f"REJECTED {path}: hardware.base.khepera.{key}:" in capsys.readouterr().err
 
 
