@@ -3,8 +3,10 @@ Khepera III.
 
 Drives the wheels at LEFT and RIGHT m/s for S seconds (commands refreshed at
 ``--rate`` Hz, so the motor watchdog does not stop them), printing odometry, IR,
-ultrasound and battery at each step; stops the wheels at the end, on Ctrl-C and on
-error. ``--json``: one JSON object per line. ``--fake`` runs a fake robot in-process.
+ultrasound and battery at each step; stops the wheels at the end, on Ctrl-C (and says
+so; exit 130) and on error. Speeds above the robot's ``max_wheel_speed_mps`` are scaled
+down together, and stderr says to what. ``--json``: one JSON object per line.
+``--fake`` runs a fake robot in-process.
 """
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ import sys
 import time
 
 from manetd.hw.cli_port import port_or_fake
-from manetd.hw.khepera import KheperaDriver, KheperaError
+from manetd.hw.khepera import KheperaDriver, KheperaError, saturate
 
 
 def _speeds(text: str) -> tuple[float, float]:
@@ -77,12 +79,14 @@ def run(args: argparse.Namespace) -> int:
         return 2
     port, fake = chosen
     d = KheperaDriver(port)
+    interrupted = False
     try:
         fw = d.connect()
         if not args.json:
             print(f"Khepera III firmware {fw[0]}.{fw[1]}: {d.speed_units_per_mps:.0f} speed units "
                   f"per m/s, {d.m_per_count * 1000:.5f} mm per count", flush=True)
         left, right = args.speed
+        _say_clamp(left, right, d.config.max_wheel_speed_mps)
         t0 = time.monotonic()
         period = 1.0 / args.rate
         nxt = t0
@@ -103,7 +107,22 @@ def run(args: argparse.Namespace) -> int:
     except KheperaError as exc:
         print(f"manetd drive: {exc}", file=sys.stderr)
         return 1
+    except KeyboardInterrupt:
+        interrupted = True
+        return 130
     finally:
         d.close()  # zero speed first, also on Ctrl-C
         if fake is not None:
             fake.close()
+        if interrupted:
+            print("manetd drive: interrupted: wheels stopped (speed 0 sent), port closed",
+                  file=sys.stderr, flush=True)
+
+
+def _say_clamp(left_mps: float, right_mps: float, max_mps: float) -> None:
+    """On stderr, when the driver will scale ``--speed`` down to ``max_mps`` (m/s)."""
+    sent = saturate(left_mps, right_mps, max_mps)
+    if sent != (left_mps, right_mps):
+        print(f"manetd drive: --speed {left_mps:g},{right_mps:g} m/s is above the robot's "
+              f"max_wheel_speed_mps {max_mps:g}: driving at {sent[0]:.4g},{sent[1]:.4g} m/s "
+              "(both scaled together)", file=sys.stderr, flush=True)
