@@ -7,7 +7,8 @@ give: the team key, the parts ``run`` builds before opening anything
 (:func:`manetd.daemon_wiring.build_parts`: the EKF's map, the device backends), the
 status socket's path (:func:`manetd.status.socket_path_problem`) and the serial
 devices (a path that is there must be a character device; one that is not there
-now is noted on the ``ok`` line, since a device may be plugged in later). Prints
+now is noted on the ``ok`` line, since a device may be plugged in later), and
+``mesh.interface``, which ``run`` binds the beacon socket to (noted when absent now). Prints
 one line per file; exit status 0 when every file is accepted, 2 otherwise.
 
 A team key is a shared secret of at least 16 random bytes under the key-file rule
@@ -24,6 +25,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import socket
 import stat
 import sys
 from pathlib import Path
@@ -106,6 +108,10 @@ def check_files(cfg: DaemonConfig) -> tuple[str | None, list[str]]:
         if not stat.S_ISCHR(mode):
             what = "a folder" if stat.S_ISDIR(mode) else "not a character device"
             return f"{key}: {url}: {what}, not a serial port (fix: name the device or a pty)", []
+    try:
+        socket.if_nametoindex(cfg.mesh.interface)  # run binds the beacon socket to it
+    except OSError:
+        missing.append(f"interface {cfg.mesh.interface}")
     return None, missing
 
 

@@ -126,9 +126,14 @@ def test_serial_devices_must_be_character_devices(tmp_path: Path, key: Path,
     rc, line = _check(path, capsys)
     assert rc == 2 and "hardware.base.url: " in line and "not a character device" in line
     path = _robot(tmp_path, key, ("url: /dev/ttyS1", "url: /dev/null"),
-                  ("url: /dev/urg", f"url: {tmp_path / 'absent'}"))
+                  ("url: /dev/urg", f"url: {tmp_path / 'absent'}"),
+                  ("interface: wlan0", "interface: nosuch0"))
     rc, line = _check(path, capsys)
-    assert rc == 0 and line.endswith(f"(not present now: {tmp_path / 'absent'})")
+    assert rc == 0 and line.endswith(f"(not present now: {tmp_path / 'absent'}, interface nosuch0)")
+    path = _robot(tmp_path, key, ("url: /dev/ttyS1", "url: /dev/null"), ("url: /dev/urg", "url: /dev/null"),
+                  ("interface: wlan0", "interface: lo"))
+    rc, line = _check(path, capsys)
+    assert rc == 0 and "not present now" not in line
 
 
 def test_sim_backend_is_refused_as_run_refuses_it(tmp_path: Path, key: Path,
