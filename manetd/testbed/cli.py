@@ -19,7 +19,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from manetd.cli_common import plots_available
+from manetd.cli_common import add_version, plots_available
 from manetd.testbed.netns import TestbedError, cleanup_leftovers
 from manetd.yamlconf import ConfigError
 
@@ -58,6 +58,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--cleanup", action="store_true",
                    help="tear down what interrupted runs left (from their records) and exit")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
+    add_version(p)
     return p
 
 

@@ -9,11 +9,12 @@ import pytest
 
 from manetd import cli
 from manetd.telemetry import lossd, report, sender
+from manetd.testbed import cli as testbed_cli
 
 
 @pytest.mark.parametrize(("prog", "main"), [
     ("manetd", cli.main), ("manet-loss", report.main), ("manet-lossd", lossd.main),
-    ("manet-telemetry", sender.main)])
+    ("manet-telemetry", sender.main), ("testbed", testbed_cli.main)])
 def test_version_prints_the_package_metadata_version(
         prog: str, main: Callable[[Sequence[str]], int], capsys: pytest.CaptureFixture[str]) -> None:
     with pytest.raises(SystemExit) as exit_info:
