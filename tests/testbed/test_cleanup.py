@@ -61,11 +61,20 @@ def test_cleanup_removes_what_an_interrupted_run_left(testbed_env: Path) -> None
         mesh.close()
 
 
+INTERACTIVE = [sys.executable, "-c", "import os, signal, sys; signal.signal(signal.SIGINT, signal.SIG_DFL); "
+               "os.execv(sys.executable, [sys.executable, *sys.argv[1:]])"]
+"""Runs the rest of the command with SIGINT at its default, as an interactive shell
+starts it. Where this test runs with SIGINT ignored (the suite started as a background
+job, ``make test &``, ignores it), the tool would inherit that, and Python then leaves
+SIGINT ignored: Ctrl-C could not reach it."""
+
+
 def test_ctrl_c_tears_the_run_down(testbed_env: Path) -> None:
     state = testbed_env / "state"
     out = testbed_env / "report"
     # the short mission lasts ~110 s: the run is still going when Ctrl-C comes
-    tool = subprocess.Popen([*TOOL, str(ROOT / "configs" / "scenarios" / "testbed_short.yaml"),
+    scenario = ROOT / "configs" / "scenarios" / "testbed_short.yaml"
+    tool = subprocess.Popen([*INTERACTIVE, *TOOL[1:], str(scenario),
                              "--out", str(out), "--state-dir", str(state), "--quiet"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
@@ -82,6 +91,9 @@ def test_ctrl_c_tears_the_run_down(testbed_env: Path) -> None:
         if tool.poll() is None:
             tool.kill()
             tool.wait()
+            # what the killed tool left running would load the machine for the tests
+            # after this one: tear it down from its record, as a user would
+            subprocess.run([*TOOL, "--cleanup", "--state-dir", str(state)], capture_output=True, timeout=120)
     assert tool.returncode == 130, err
     assert "interrupted, tearing down" in err
     present = existing_namespaces()
