@@ -30,10 +30,11 @@ from pathlib import Path
 
 from manetd.sim.scenario import Scenario
 
-BASE_BYTES = 420 << 20
+BASE_BYTES = 560 << 20
 """The process before the first tick: interpreter, numpy, numba, kernels (bytes). The
-first run after an install also compiles the kernels (LLVM), which peaked at 380 MB
-for a short swarm50 run against 263 MB with the kernels cached."""
+first run after an install also compiles the kernels (LLVM): a short swarm50 run
+peaked at 380 MB against 263 MB with the kernels cached, and at 479 MiB in a CI run
+from a fresh clone once the hop-count and line-extraction kernels had joined them."""
 ROUTING_PAIR_BYTES = 120
 """Routing model tables and step temporaries per node pair (bytes)."""
 RADIO_PAIR_BYTES = 60
