@@ -1,7 +1,9 @@
-"""Fixtures for the daemon tests: a captured NOTIFY_SOCKET and small configurations."""
+"""Fixtures for the daemon tests: a captured NOTIFY_SOCKET and small configurations;
+:func:`require` for what a test needs of the machine."""
 
 from __future__ import annotations
 
+import os
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
@@ -9,6 +11,17 @@ from pathlib import Path
 import pytest
 
 from manetd.daemon_harness import NotifyListener
+
+
+def require(present: bool, missing: str, fix: str) -> None:
+    """Skip the test when ``present`` is false, saying that ``missing`` is missing and
+    ``fix``; under ``CI=true`` fail instead (nothing is skipped in CI)."""
+    if present:
+        return
+    reason = f"{missing} is missing ({fix})"
+    if os.environ.get("CI") == "true":
+        pytest.fail(f"{reason}; CI=true forbids skipping")
+    pytest.skip(reason)
 
 
 @pytest.fixture

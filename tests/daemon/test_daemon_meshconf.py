@@ -14,6 +14,8 @@ from pathlib import Path
 
 import pytest
 
+from .conftest import require
+
 CONFIGS = Path(__file__).resolve().parents[2] / "configs"
 
 
@@ -23,12 +25,8 @@ def _ip(*args: str) -> subprocess.CompletedProcess[str]:
 
 @pytest.fixture
 def wlan_netns() -> Iterator[str]:
-    if os.geteuid() != 0:
-        if os.environ.get("CI") == "true":
-            pytest.fail("network namespace tests need root; CI=true forbids skipping")
-        pytest.skip("network namespace tests need root (ip netns add)")
-    if shutil.which("babeld") is None:
-        pytest.skip("babeld not installed (tools/install-sysdeps installs it)")
+    require(os.geteuid() == 0, "root", "network namespace tests run as root: ip netns add")
+    require(shutil.which("babeld") is not None, "babeld", "tools/install-sysdeps installs it, as root")
     name = f"mndconf-{uuid.uuid4().hex[:8]}"
     assert _ip("netns", "add", name).returncode == 0
     try:

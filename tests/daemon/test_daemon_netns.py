@@ -12,6 +12,8 @@ import pytest
 
 from manetd.daemon_harness import DaemonRehearsal
 
+from .conftest import require
+
 
 def _ip(*args: str) -> None:
     res = subprocess.run(["ip", *args], capture_output=True, text=True, timeout=30)
@@ -20,10 +22,7 @@ def _ip(*args: str) -> None:
 
 @pytest.fixture
 def mesh_netns() -> Iterator[str]:
-    if os.geteuid() != 0:
-        if os.environ.get("CI") == "true":
-            pytest.fail("network namespace tests need root; CI=true forbids skipping")
-        pytest.skip("network namespace tests need root (ip netns add)")
+    require(os.geteuid() == 0, "root", "network namespace tests run as root: ip netns add")
     name = f"mndd-{uuid.uuid4().hex[:8]}"
     _ip("netns", "add", name)
     try:

@@ -10,13 +10,13 @@ import shutil
 import subprocess
 import sys
 import tomllib
-import warnings
 from pathlib import Path
 
 import pytest
 
 from manetd.config import LaserSection, load_config
 
+from .conftest import require
 from .unitfile import parse_unit as _parse
 
 REPO = Path(__file__).resolve().parents[2]
@@ -56,9 +56,9 @@ def test_unit_file_parses(tmp_path: Path, path: Path) -> None:
     unit = _parse(path)  # the structural check, with or without systemd-analyze
     assert {"Unit", "Service", "Install"} <= unit.keys()
     assert unit["Service"]["ExecStart"] and all(c.startswith("/") for c in _commands(unit))
-    if shutil.which("systemd-analyze") is None:  # tools/install-sysdeps installs it
-        warnings.warn(f"{path.name}: no systemd-analyze, the structural check only", stacklevel=1)
-        return
+    require(shutil.which("systemd-analyze") is not None, "systemd-analyze",
+            f"Debian's systemd package, which tools/install-sysdeps installs as root; {path.name} "
+            "passed the structural check only")
     # verify wants the binaries to exist: this venv's, in place of the install's
     bindir = Path(sys.executable).parent
     text = path.read_text().replace(_venv() + "/bin", str(bindir))
