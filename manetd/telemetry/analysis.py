@@ -15,9 +15,11 @@ epoch), and the packets' flags. Definitions match :mod:`manetd.telemetry.seqtrac
 - one-way latency = receive time - send time of first copies (s); quoted only when
   both clocks were synchronised (or the caller says they are);
 - loss by the agent's distance from the base (:func:`loss_by_distance`): every
-  datagram carries the agent's pose, a lost one is placed between its neighbours.
-  Nothing carries the route's hop count (the datagram has no field for it and the
-  logger stores no IP TTL), so there is no loss against hop count here.
+  datagram carries the agent's pose, a lost one is placed between its neighbours;
+- loss by the route's hop count (:func:`loss_by_hops`): the logger stores each
+  datagram's hop count from its IP TTL (:mod:`manetd.telemetry.hops`); a lost one is
+  counted at the hop count of the last one received before it (the route it was
+  sent along, as far as the base knows).
 
 Send times of lost packets are interpolated from their received neighbours (linear
 in the sequence number) to place them on the time axis. Send times are first made
@@ -270,10 +272,25 @@ class DistanceBins:
     @property
     def loss_ratio(self) -> npt.NDArray[np.float64]:
         """Lost / sent per bin (NaN where nothing was sent)."""
-        out = np.full(self.sent.shape, np.nan)
-        some = self.sent > 0
-        out[some] = self.lost[some] / self.sent[some]
-        return out
+        return _ratio(self.lost, self.sent)
+
+
+def _ratio(lost: IntArray, sent: IntArray) -> npt.NDArray[np.float64]:
+    """Lost / sent per bin (NaN where nothing was sent)."""
+    out = np.full(sent.shape, np.nan)
+    some = sent > 0
+    out[some] = lost[some] / sent[some]
+    return out
+
+
+def _check_placeable(d: _Distinct, axis: str) -> IntArray:
+    """The missing sequence numbers of ``d``'s run, or :class:`AnalysisError` when
+    more than :data:`MAX_PLACED_LOST` would have to be placed on ``axis``."""
+    lost_total = int(d.seqs[-1]) + 1 - len(d.seqs)
+    if lost_total > MAX_PLACED_LOST:
+        raise AnalysisError(f"{lost_total} packets lost, more than {MAX_PLACED_LOST} to place "
+                            f"on the {axis} axis: implausible sequence numbers")
+    return missing_seqs(d.seqs)
 
 
 def loss_by_distance(seq: IntArray, send_ns: IntArray, flags: IntArray,
@@ -292,10 +309,7 @@ def loss_by_distance(seq: IntArray, send_ns: IntArray, flags: IntArray,
     posed = ((flags[d.first_idx] & FLAG_POSE) != 0) & np.isfinite(x) & np.isfinite(y)
     if not posed.any():
         raise AnalysisError("no received packet carries the agent's pose")
-    lost_total = int(d.seqs[-1]) + 1 - len(d.seqs)
-    if lost_total > MAX_PLACED_LOST:
-        raise AnalysisError(f"{lost_total} packets lost, more than {MAX_PLACED_LOST} to place "
-                            "on the distance axis: implausible sequence numbers")
+    missing = _check_placeable(d, "distance")
     ps = d.seqs[posed].astype(np.float64)
     px, py = x[posed], y[posed]
 
@@ -306,7 +320,7 @@ def loss_by_distance(seq: IntArray, send_ns: IntArray, flags: IntArray,
         return out
 
     rx_d = distance(d.seqs)
-    lost_d = distance(missing_seqs(seq))
+    lost_d = distance(missing)
     top = float(max(rx_d.max(), lost_d.max() if lost_d.size else 0.0))
     bins = math.floor(top / bin_m) + 1
     if bins > MAX_DISTANCE_BINS:
@@ -316,3 +330,50 @@ def loss_by_distance(seq: IntArray, send_ns: IntArray, flags: IntArray,
     lost = np.bincount((lost_d // bin_m).astype(np.int64), minlength=bins)
     return DistanceBins(edges_m=np.arange(bins + 1, dtype=np.float64) * bin_m, sent=received + lost,
                         received=received, lost=lost, with_pose=int(np.count_nonzero(posed)))
+
+
+@dataclass(frozen=True, slots=True)
+class HopBins:
+    """Packets by the hop count of the route they were sent along: entry ``i`` is
+    ``hops[i]`` hops (1 = the agent's own link to the base). ``with_hops``: received
+    packets whose own TTL gave the hop count; every other packet (lost, or received
+    without a hop count) is counted at the hop count of the nearest received packet
+    before it that has one (before the first one: at its)."""
+
+    hops: IntArray
+    sent: IntArray
+    received: IntArray
+    lost: IntArray
+    with_hops: int
+
+    @property
+    def loss_ratio(self) -> npt.NDArray[np.float64]:
+        """Lost / sent per hop count (NaN where nothing was sent)."""
+        return _ratio(self.lost, self.sent)
+
+
+def loss_by_hops(seq: IntArray, send_ns: IntArray, hops: IntArray) -> HopBins:
+    """The :class:`HopBins` of one run's rows (arrival order, as for :func:`summarise`;
+    ``hops`` the stored hop count, -1 where a row has none).
+
+    Raises :class:`AnalysisError` when no received packet has a hop count, or when
+    more than :data:`MAX_PLACED_LOST` packets were lost."""
+    d = _distinct(seq, send_ns)
+    h = hops[d.first_idx]
+    known = h >= 1
+    if not known.any():
+        raise AnalysisError("no received packet has a hop count")
+    missing = _check_placeable(d, "hop count")
+    ks = d.seqs[known]
+    kh = h[known]
+
+    def hop_at(at: IntArray) -> IntArray:
+        k = np.searchsorted(ks, at, side="right") - 1
+        out: IntArray = kh[np.maximum(k, 0)]
+        return out
+
+    top = int(kh.max())
+    received = np.bincount(hop_at(d.seqs), minlength=top + 1)[1:].astype(np.int64)
+    lost = np.bincount(hop_at(missing), minlength=top + 1)[1:].astype(np.int64)
+    return HopBins(hops=np.arange(1, top + 1, dtype=np.int64), sent=received + lost,
+                   received=received, lost=lost, with_hops=int(np.count_nonzero(known)))

@@ -13,12 +13,19 @@ Bounds: a tracker is :data:`~manetd.telemetry.seqtrack.WINDOW` bytes, and at mos
 one was silent for ``idle_s`` or more (its rows are committed by then; it is seeded
 again should it come back), else the new run's datagram is refused
 (:data:`TOO_MANY_RUNS`). Only a holder of the telemetry key can start a run at all.
+
+A stored packet's hop count comes from the TTL it arrived with
+(:func:`manetd.telemetry.hops.hop_count`); one that cannot be a hop count is counted
+(:attr:`Ingest.hops_refused`, and as :data:`HOPS_REFUSED` in the database's
+``rejects``), named in :attr:`Ingest.last_hops_refusal`, and the packet is stored
+without one: its sequence number, times and pose count as any other's.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
+from manetd.telemetry.hops import TtlError, hop_count
 from manetd.telemetry.seqtrack import SEQ_JUMP, TOO_LATE, WINDOW, Arrival, RunTracker
 from manetd.telemetry.store import PacketStore
 from manetd.telemetry.wire import REASONS, TelemetryCodec, WireError
@@ -26,6 +33,8 @@ from manetd.telemetry.wire import REASONS, TelemetryCodec, WireError
 TOO_MANY_RUNS = "too_many_runs"
 REJECT_REASONS = (*REASONS, TOO_LATE, SEQ_JUMP, TOO_MANY_RUNS)
 """Every reason a datagram is rejected for (``rejects``)."""
+HOPS_REFUSED = "hops_refused"
+"""The database's ``rejects`` key of stored packets whose TTL gave no hop count."""
 MAX_RUNS = 64
 IDLE_S = 10.0
 
@@ -58,6 +67,8 @@ class Ingest:
         self.rejects: dict[str, int] = dict.fromkeys(REJECT_REASONS, 0)
         self.last_reject = ""
         self.evicted = 0
+        self.hops_refused = 0
+        self.last_hops_refusal = ""
 
     def tracker(self, run_id: int, now_s: float) -> RunTracker | None:
         """The run's tracker, seeded from the database the first time it is needed; None
@@ -82,10 +93,25 @@ class Ingest:
         self.total.rejected += 1
         self.interval.rejected += 1
 
-    def datagram(self, data: bytes, recv_ns: int, src: str, now_s: float) -> Arrival | None:
+    def hops(self, ttl: int | None, src: str) -> int | None:
+        """The hop count of a packet that arrived with IP TTL ``ttl`` (None: unknown);
+        None, counted and named, when the TTL cannot give one."""
+        if ttl is None:
+            return None
+        try:
+            return hop_count(ttl)
+        except TtlError as exc:
+            self.hops_refused += 1
+            self.last_hops_refusal = f"{src}: {exc}; packet kept without a hop count"
+            self.store.add_reject(HOPS_REFUSED, src)
+            return None
+
+    def datagram(self, data: bytes, recv_ns: int, src: str, now_s: float,
+                 ttl: int | None = None) -> Arrival | None:
         """Handle one datagram received at ``recv_ns`` (ns since the Unix epoch) from
-        ``src``, ``now_s`` being the logger's monotonic clock (s); returns how the
-        packet arrived, or None when it was rejected."""
+        ``src`` with IP TTL ``ttl`` (None: not known), ``now_s`` being the logger's
+        monotonic clock (s); returns how the packet arrived, or None when it was
+        rejected."""
         try:
             pkt = self.codec.decode(data)
         except WireError as exc:
@@ -102,7 +128,7 @@ class Ingest:
             return None
         lost_before = t.lost
         arrival = t.add(pkt.seq, now_s, pkt.send_time_ns)
-        self.store.add(pkt, recv_ns, src)
+        self.store.add(pkt, recv_ns, src, self.hops(ttl, src))
         dlost = t.lost - lost_before
         for c in (self.total, self.interval):
             c.received += 1

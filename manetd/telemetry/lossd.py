@@ -7,6 +7,10 @@ every ``--commit-interval`` (0.1 s), and prints one line of counts per second
 (``--quiet`` for systemd). Receive times are the kernel's (``SO_TIMESTAMPNS``), so a
 commit that blocks for a few ms does not distort them; the kernel's count of
 datagrams dropped on a full socket buffer (``SO_RXQ_OVFL``) is shown and stored.
+Each datagram's IP TTL (``IP_RECVTTL``; the hop limit over IPv6) gives the hop count
+of the route it came by, stored with the packet (:mod:`manetd.telemetry.hops`: the
+sender sets the TTL to 64); a TTL that cannot be one (0, above 64) is counted
+(``hops_refused``) and named in the stop line, and its packet is kept without one.
 
 Exit codes: 0 stopped by SIGTERM/SIGINT after a final commit; 2 bad arguments or key;
 3 the database cannot be opened or written (the message says why, and how many
@@ -40,9 +44,12 @@ from manetd.telemetry.wire import TelemetryCodec
 SO_TIMESTAMPNS: Final = getattr(socket, "SO_TIMESTAMPNS", 35)
 SO_RXQ_OVFL: Final = getattr(socket, "SO_RXQ_OVFL", 40)
 SO_RCVBUFFORCE: Final = getattr(socket, "SO_RCVBUFFORCE", 33)
+IP_RECVTTL: Final = getattr(socket, "IP_RECVTTL", 12)
 _TIMESPEC = struct.Struct("=qq")
 _U32 = struct.Struct("=I")
-_ANC_B: Final = socket.CMSG_SPACE(_TIMESPEC.size) + socket.CMSG_SPACE(_U32.size)
+_INT = struct.Struct("=i")
+_ANC_B: Final = (socket.CMSG_SPACE(_TIMESPEC.size) + socket.CMSG_SPACE(_U32.size)
+                 + 2 * socket.CMSG_SPACE(_INT.size))
 _RECV_B: Final = 65536
 _DRAIN_MAX: Final = 512  # datagrams per readiness callback before yielding to the loop
 
@@ -81,13 +88,20 @@ class LossdConfig:
 
 def open_socket(host: str, port: int, rcvbuf_b: int) -> socket.socket:
     """A non-blocking UDP socket bound to ``host:port`` with kernel receive timestamps,
-    the drop counter, and a receive buffer of ``rcvbuf_b`` bytes (forced when allowed)."""
+    the drop counter, each datagram's TTL (hop limit), and a receive buffer of
+    ``rcvbuf_b`` bytes (forced when allowed)."""
     family, _, _, _, addr = socket.getaddrinfo(host, port, type=socket.SOCK_DGRAM,
                                                flags=socket.AI_PASSIVE)[0]
     sock = socket.socket(family, socket.SOCK_DGRAM)
     try:
         sock.setsockopt(socket.SOL_SOCKET, SO_TIMESTAMPNS, 1)
         sock.setsockopt(socket.SOL_SOCKET, SO_RXQ_OVFL, 1)
+        if family == socket.AF_INET6:
+            sock.setsockopt(socket.IPPROTO_IPV6, socket.IPV6_RECVHOPLIMIT, 1)
+            with contextlib.suppress(OSError):  # IPv4 datagrams on a dual-stack socket
+                sock.setsockopt(socket.IPPROTO_IP, IP_RECVTTL, 1)
+        else:
+            sock.setsockopt(socket.IPPROTO_IP, IP_RECVTTL, 1)
         try:
             sock.setsockopt(socket.SOL_SOCKET, SO_RCVBUFFORCE, rcvbuf_b)
         except OSError:
@@ -139,16 +153,21 @@ class LossLogger:
                 print(f"manet-lossd: receive error: {exc}", file=self.err)
                 return
             recv_ns = 0
+            ttl: int | None = None
             for level, kind, payload in anc:
                 if level == socket.SOL_SOCKET and kind == SO_TIMESTAMPNS and len(payload) >= _TIMESPEC.size:
                     sec, nsec = _TIMESPEC.unpack_from(payload)
                     recv_ns = sec * 1_000_000_000 + nsec
                 elif level == socket.SOL_SOCKET and kind == SO_RXQ_OVFL and len(payload) >= _U32.size:
                     self.store.socket_drops = _U32.unpack_from(payload)[0]
+                elif ((level, kind) in ((socket.IPPROTO_IP, socket.IP_TTL),
+                                        (socket.IPPROTO_IPV6, socket.IPV6_HOPLIMIT))
+                      and len(payload) >= _INT.size):
+                    ttl = _INT.unpack_from(payload)[0]
             if recv_ns == 0:
                 recv_ns = time.time_ns()
             try:
-                ingest.datagram(data, recv_ns, _format_addr(addr), time.monotonic())
+                ingest.datagram(data, recv_ns, _format_addr(addr), time.monotonic(), ttl)
             except StoreError as exc:  # seeding a run read the database and failed
                 self.fail(exc)
                 return
@@ -176,7 +195,8 @@ class LossLogger:
         stamp = time.strftime("%H:%M:%S", time.localtime(now_ns / 1e9))
         per = max(span_s, 1e-9)
         return (f"{stamp} rx {c.received / per:.0f}/s lost {c.lost} dup {c.duplicates} "
-                f"reord {c.reordered} bad {c.rejected} drops {self.store.socket_drops} | "
+                f"reord {c.reordered} bad {c.rejected} badttl {self.ingest.hops_refused} "
+                f"drops {self.store.socket_drops} | "
                 f"total rx {t.received} lost {self.ingest.lost_total()} committed {self.store.committed} "
                 f"runs {len(self.ingest.trackers)}")
 
@@ -243,9 +263,13 @@ class LossLogger:
                   f"NOT written (of {t.received} this session)", file=self.err, flush=True)
             return EXIT_DB
         bad = ", ".join(f"{k} {v}" for k, v in self.ingest.rejects.items() if v) or "none"
+        hops = ""
+        if self.ingest.hops_refused:
+            hops = (f", hop count refused for {self.ingest.hops_refused} stored packets "
+                    f"(last: {self.ingest.last_hops_refusal})")
         print(f"manet-lossd: stopped; stored {self.store.committed} packets this session "
               f"({len(self.ingest.trackers)} runs), rejected {t.rejected} datagrams ({bad}), "
-              f"socket drops {self.store.socket_drops}", file=self.out, flush=True)
+              f"socket drops {self.store.socket_drops}{hops}", file=self.out, flush=True)
         return EXIT_OK
 
 

@@ -5,10 +5,13 @@
 ``<run>-loss.png`` (packets lost per second against time, as in the seed paper's
 figure), ``<run>-loss_per_second.csv``, ``<run>-loss_by_distance.png`` and ``.csv``
 (loss against the agent's distance from the base at ``--base``, in bins of
-``--distance-bin`` m: the pose every datagram carries; the datagrams carry no hop
-count, so there is no loss against hops) and ``<run>-packets.csv`` (every stored
-row), plus ``summary.csv`` (one line per run), ``rejects.json`` (rejected datagrams
-by reason), and prints the summaries.
+``--distance-bin`` m: the pose every datagram carries), ``<run>-loss_by_hops.png``
+and ``.csv`` (loss against the hop count of the route, from each datagram's IP TTL;
+a database written before the logger stored hop counts says "hop count unknown")
+and ``<run>-packets.csv`` (every stored row), plus ``summary.csv`` (one line per
+run), ``rejects.json`` (rejected datagrams by reason, and ``hops_refused``: stored
+packets whose TTL gave no hop count), and prints the summaries with a table of loss
+per hop count.
 
 What a database holds never stops the report: a run whose rows cannot be analysed
 (a sequence number outside ``[0, 2**62)``, a value that is not an integer) is
@@ -40,9 +43,11 @@ from manetd.cli_common import add_version, plots_available
 from manetd.telemetry.analysis import (
     AnalysisError,
     DistanceBins,
+    HopBins,
     LossSeries,
     RunSummary,
     loss_by_distance,
+    loss_by_hops,
     loss_series,
     summarise,
 )
@@ -137,6 +142,50 @@ def plot_loss_by_distance(bins: DistanceBins, summary: RunSummary, base_xy_m: tu
     fig.savefig(path)
 
 
+def plot_loss_by_hops(bins: HopBins, summary: RunSummary, path: Path) -> None:
+    """PNG of the loss ratio (%) at each hop count, with the packets sent at it."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(6, 3.6), dpi=100)
+    ax = fig.subplots()
+    ratio = bins.loss_ratio * 100.0
+    ax.bar(bins.hops, np.nan_to_num(ratio), width=0.6, color="tab:red", label="lost (%)")
+    ax.set_xlabel("hops of the agent's route to the base (from the IP TTL)")
+    ax.set_ylabel("packets lost (%)", color="tab:red")
+    ax.set_xticks(bins.hops)
+    ax.set_xlim(0.4, float(bins.hops[-1]) + 0.6)
+    ax.set_ylim(0.0, max(1.0, float(np.nanmax(ratio)) * 1.15) if np.isfinite(ratio).any() else 1.0)
+    ax.grid(True, axis="y", alpha=0.3)
+    ax2 = ax.twinx()
+    ax2.plot(bins.hops, bins.sent, "o", color="tab:gray", label="sent")
+    ax2.set_ylabel("packets sent at that hop count", color="tab:gray")
+    ax2.set_ylim(0.0, max(1.0, float(bins.sent.max()) * 1.15))
+    ax.set_title(f"run {run_id_hex(summary.run_id)}: loss against hop count "
+                 f"({bins.with_hops} of {summary.received} received with a hop count)", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path)
+
+
+def format_hops(bins: HopBins) -> str:
+    """The loss per hop count as a few lines of a table."""
+    lines = ["  hops      sent  received      lost    loss"]
+    for k in range(len(bins.hops)):
+        if bins.sent[k]:
+            lines.append(f"  {int(bins.hops[k]):4d} {int(bins.sent[k]):9d} {int(bins.received[k]):9d} "
+                         f"{int(bins.lost[k]):9d} {bins.loss_ratio[k]:7.2%}")
+    return "\n".join(lines)
+
+
+def write_hops_csv(bins: HopBins, path: Path) -> None:
+    with path.open("w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["hops", "sent", "received", "lost", "loss_ratio"])
+        for k in range(len(bins.hops)):
+            r = bins.loss_ratio[k]
+            w.writerow([int(bins.hops[k]), int(bins.sent[k]), int(bins.received[k]), int(bins.lost[k]),
+                        "" if r != r else f"{r:.6f}"])
+
+
 def write_distance_csv(bins: DistanceBins, path: Path) -> None:
     with path.open("w", newline="") as f:
         w = csv.writer(f)
@@ -159,7 +208,7 @@ def write_packets_csv(store: PacketStore, run_id: int, path: Path) -> None:
     with path.open("w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["row_id", "session_id", "seq", "send_ns", "recv_ns", "flags", "x_m", "y_m",
-                    "theta_rad", "size_b", "src"])
+                    "theta_rad", "size_b", "src", "hops"])
         for row in store.iter_packets(run_id):
             w.writerow(["" if v is None else v for v in row])
 
@@ -170,12 +219,16 @@ def _stderr(message: str) -> None:
 
 def report(db: str, out: Path, run: int | None = None, clocks: bool | None = None,
            plot: bool = True, warn: Callable[[str], None] = _stderr,
-           base_xy_m: tuple[float, float] = (0.0, 0.0), distance_bin_m: float = 2.0) -> list[RunSummary]:
+           base_xy_m: tuple[float, float] = (0.0, 0.0), distance_bin_m: float = 2.0,
+           hop_tables: dict[int, str] | None = None) -> list[RunSummary]:
     """Write the report files for ``db`` into ``out``; returns the summaries of the
     runs that have one. A bad run, or one whose time axis cannot be drawn, gets a
     ``warn`` message and its reason in the files (see the module docstring); so does
     one whose loss cannot be put against the distance from the base at ``base_xy_m``
-    (m; in bins of ``distance_bin_m``), in the summary's ``distance_problem``."""
+    (m; in bins of ``distance_bin_m``), in the summary's ``distance_problem``, or
+    against hop count, in ``hops_problem`` (hop counts unknown is said there, not
+    warned). ``hop_tables`` (optional) receives per run the loss per hop count as
+    text (:func:`format_hops`), or why there is none."""
     out.mkdir(parents=True, exist_ok=True)
     summaries: list[RunSummary] = []
     table: list[dict[str, object]] = []
@@ -206,11 +259,16 @@ def report(db: str, out: Path, run: int | None = None, clocks: bool | None = Non
             far = _write_distance(store, rows, s, out / stem, plot, base_xy_m, distance_bin_m)
             if far:
                 warn(f"run {stem}: {far}")
+            hops, hop_text = _write_hops(store, rows, s, out / stem, plot)
+            if hops and store.has_hops:
+                warn(f"run {stem}: {hops}")
+            if hop_tables is not None:
+                hop_tables[rid] = hop_text
             d = dataclasses.asdict(s)
             (out / f"{stem}-summary.json").write_text(
                 json.dumps({**d, "run_id": stem, "problem": problem or None,
-                            "base_xy_m": list(base_xy_m), "distance_problem": far or None},
-                           indent=2) + "\n")
+                            "base_xy_m": list(base_xy_m), "distance_problem": far or None,
+                            "hops_problem": hops or None}, indent=2) + "\n")
             table.append({**d, "run_id": stem, "problem": problem})
             summaries.append(s)
         rejects = store.reject_counts()
@@ -248,6 +306,26 @@ def _write_distance(store: PacketStore, rows: RunRows, s: RunSummary, stem: Path
     if plot:
         plot_loss_by_distance(bins, s, base_xy_m, stem.with_name(f"{stem.name}-loss_by_distance.png"))
     return ""
+
+
+def _write_hops(store: PacketStore, rows: RunRows, s: RunSummary, stem: Path,
+                plot: bool) -> tuple[str, str]:
+    """The run's loss-by-hops CSV and PNG; what kept them from being written (or
+    ``""``), and the table's text (or that reason)."""
+    hops = store.run_hops(rows.run_id)
+    if hops is None:
+        why = ("hop count unknown: the database was written before the logger stored hop "
+               "counts (schema 1)")
+        return why, f"  loss by hop count: {why}"
+    try:
+        bins = loss_by_hops(rows.seq, rows.send_ns, hops)
+    except AnalysisError as exc:
+        why = f"no loss by hop count: {exc}"
+        return why, f"  loss by hop count: {why}"
+    write_hops_csv(bins, stem.with_name(f"{stem.name}-loss_by_hops.csv"))
+    if plot:
+        plot_loss_by_hops(bins, s, stem.with_name(f"{stem.name}-loss_by_hops.png"))
+    return "", "  loss by hop count:\n" + format_hops(bins)
 
 
 def _point(text: str) -> tuple[float, float]:
@@ -310,13 +388,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         run = parse_run_id(args.run) if args.run is not None else None
         clocks = {"auto": None, "synced": True, "unsynced": False}[args.clocks]
         plot = not args.no_plots and plots_available("manet-loss")
+        tables: dict[int, str] = {}
         summaries = report(args.db, args.out, run=run, clocks=clocks, plot=plot,
-                           base_xy_m=args.base, distance_bin_m=args.distance_bin)
+                           base_xy_m=args.base, distance_bin_m=args.distance_bin, hop_tables=tables)
     except (StoreError, ValueError, OSError) as exc:
         print(f"manet-loss: error: {exc}", file=sys.stderr)
         return 1
     for s in summaries:
         print(format_summary(s))
+        if s.run_id in tables:
+            print(tables[s.run_id])
     if not summaries:
         print(f"manet-loss: {args.db} holds no runs")
     return 0

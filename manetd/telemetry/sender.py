@@ -11,6 +11,11 @@ many packets it sent.
 
 A failed ``sendto`` (no route to the base: the mesh is broken) still consumes its
 sequence number, so the base counts that packet as lost, which it is.
+
+Every datagram leaves with the IP TTL :data:`~manetd.telemetry.hops.SENT_TTL` (64),
+set explicitly rather than left to the system default, so that the base logger can
+tell the route's hop count from the TTL it arrives with
+(:mod:`manetd.telemetry.hops`).
 """
 
 from __future__ import annotations
@@ -34,6 +39,7 @@ from manetd.cli_common import add_version
 from manetd.keys import KeyFileError, load_key
 from manetd.status import DEFAULT_STATUS_SOCKET
 from manetd.telemetry.clocksync import clock_synced, parse_sync_choice
+from manetd.telemetry.hops import SENT_TTL
 from manetd.telemetry.schedule import RateSchedule
 from manetd.telemetry.seqtrack import MAX_RATE_HZ
 from manetd.telemetry.status_client import PosePoller
@@ -139,6 +145,14 @@ def resolve(host: str, port: int) -> tuple[int, tuple[str, int] | tuple[str, int
     return int(family), addr  # type: ignore[return-value]
 
 
+def set_sent_ttl(sock: socket.socket, family: int, ttl: int = SENT_TTL) -> None:
+    """Put ``ttl`` on every datagram ``sock`` sends (IPv4 TTL or IPv6 hop limit)."""
+    if family == socket.AF_INET6:
+        sock.setsockopt(socket.IPPROTO_IPV6, socket.IPV6_UNICAST_HOPS, ttl)
+    else:
+        sock.setsockopt(socket.IPPROTO_IP, socket.IP_TTL, ttl)
+
+
 def run_sender(cfg: SenderConfig, stop: StopFlag, codec: TelemetryCodec, *, run_id: int | None = None,
                poller: PosePoller | None = None,
                hook: Callable[[TelemetryPacket], None] | None = None) -> SendResult:
@@ -153,6 +167,7 @@ def run_sender(cfg: SenderConfig, stop: StopFlag, codec: TelemetryCodec, *, run_
     last_error = ""
     clock = time.monotonic_ns
     with socket.socket(family, socket.SOCK_DGRAM) as sock:
+        set_sent_ttl(sock, family)
         start = clock()
         sched = RateSchedule.for_rate(cfg.rate_hz, start)
         end_ns = None if cfg.duration_s is None else start + round(cfg.duration_s * 1e9)

@@ -14,9 +14,16 @@ a message naming the database and the likely fix; the rows not written stay
 buffered (:attr:`PacketStore.pending`) so the caller can say how many were not
 written.
 
-Schema (version 1): ``packets`` (rows, in arrival order by ``id``), ``sessions``
-(one per logger start), ``rejects`` (bad datagrams counted by reason per session),
-``meta``. ``run_id`` is stored as a signed 64-bit integer (:func:`to_sql_id`).
+Schema (version 2): ``packets`` (rows, in arrival order by ``id``), ``sessions``
+(one per logger start), ``rejects`` (bad datagrams counted by reason per session;
+also ``hops_refused``, stored packets whose TTL gave no hop count), ``meta``.
+``run_id`` is stored as a signed 64-bit integer (:func:`to_sql_id`). ``hops`` is the
+route's hop count from the datagram's TTL (:mod:`manetd.telemetry.hops`; NULL when
+unknown or refused).
+
+Version 1 had no ``hops`` column. The logger adds it to a version-1 database it
+opens (its old rows: NULL, unknown); a reader takes either (:attr:`PacketStore.has_hops`
+says whether hop counts can be there at all).
 """
 
 from __future__ import annotations
@@ -35,7 +42,9 @@ import numpy.typing as npt
 from manetd.telemetry.analysis import IntArray
 from manetd.telemetry.wire import FLAG_CLOCK_SYNCED, FLAG_POSE, TelemetryPacket
 
-SCHEMA_VERSION: Final = 1
+SCHEMA_VERSION: Final = 2
+_MIGRATE_FROM_1 = ("BEGIN IMMEDIATE; ALTER TABLE packets ADD COLUMN hops INTEGER; "
+                   "UPDATE meta SET value='2' WHERE key='schema_version'; COMMIT;")
 
 _SCHEMA = """
 CREATE TABLE IF NOT EXISTS meta(key TEXT PRIMARY KEY, value TEXT NOT NULL);
@@ -57,7 +66,8 @@ CREATE TABLE IF NOT EXISTS packets(
     flags INTEGER NOT NULL,
     x_m REAL, y_m REAL, theta_rad REAL,
     size_b INTEGER NOT NULL,
-    src TEXT NOT NULL);
+    src TEXT NOT NULL,
+    hops INTEGER);
 CREATE INDEX IF NOT EXISTS packets_run_seq ON packets(run_id, seq);
 CREATE TABLE IF NOT EXISTS rejects(
     session_id INTEGER NOT NULL REFERENCES sessions(id),
@@ -68,12 +78,12 @@ CREATE TABLE IF NOT EXISTS rejects(
 """
 
 _INSERT = ("INSERT INTO packets(session_id, run_id, seq, send_ns, recv_ns, flags, x_m, y_m, theta_rad,"
-           " size_b, src) VALUES (?,?,?,?,?,?,?,?,?,?,?)")
+           " size_b, src, hops) VALUES (?,?,?,?,?,?,?,?,?,?,?,?)")
 _UPSERT_REJECT = ("INSERT INTO rejects(session_id, reason, count, last_src) VALUES (?,?,?,?) "
                   "ON CONFLICT(session_id, reason) DO UPDATE SET count = count + excluded.count, "
                   "last_src = excluded.last_src")
 
-Row = tuple[int, int, int, int, int, int, float | None, float | None, float | None, int, str]
+Row = tuple[int, int, int, int, int, int, float | None, float | None, float | None, int, str, int | None]
 
 
 class StoreError(Exception):
@@ -154,6 +164,8 @@ class PacketStore:
 
     def __init__(self, conn: sqlite3.Connection, path: str, readonly: bool) -> None:
         self._conn = conn
+        self.has_hops = any(r[1] == "hops" for r in conn.execute("PRAGMA table_info(packets)"))
+        """Whether the ``packets`` table has the ``hops`` column (schema 2)."""
         self.path = path
         self.readonly = readonly
         self.session_id: int | None = None
@@ -190,6 +202,8 @@ class PacketStore:
             if row is None:
                 conn.execute("INSERT INTO meta(key, value) VALUES ('schema_version', ?)",
                              (str(SCHEMA_VERSION),))
+            elif row[0] == "1":
+                conn.executescript(_MIGRATE_FROM_1)
             elif row[0] != str(SCHEMA_VERSION):
                 raise StoreError(f"{p}: schema version {row[0]}, this logger writes {SCHEMA_VERSION} "
                                  "(fix: use another --db)")
@@ -247,13 +261,14 @@ class PacketStore:
         except sqlite3.Error as exc:
             raise explain(self.path, "record the logger stop", exc) from exc
 
-    def add(self, pkt: TelemetryPacket, recv_ns: int, src: str) -> None:
-        """Buffer one received packet (written by the next :meth:`commit`)."""
+    def add(self, pkt: TelemetryPacket, recv_ns: int, src: str, hops: int | None = None) -> None:
+        """Buffer one received packet that came by ``hops`` hops (None: unknown;
+        written by the next :meth:`commit`)."""
         flags = (FLAG_POSE if pkt.pose else 0) | (FLAG_CLOCK_SYNCED if pkt.clock_synced else 0)
         pose = pkt.pose
         self._rows.append((self.session_id or 0, to_sql_id(pkt.run_id), pkt.seq, pkt.send_time_ns,
                            recv_ns, flags, pose.x_m if pose else None, pose.y_m if pose else None,
-                           pose.theta_rad if pose else None, pkt.size_b, src))
+                           pose.theta_rad if pose else None, pkt.size_b, src, hops))
 
     def add_reject(self, reason: str, src: str) -> None:
         """Count one rejected datagram under ``reason``."""
@@ -329,12 +344,25 @@ class PacketStore:
         a = np.array(rows, dtype=np.float64).reshape(-1, 2)
         return a[:, 0].copy(), a[:, 1].copy()
 
+    def run_hops(self, run_id: int) -> IntArray | None:
+        """The stored hop count of one run's rows, in the order of :meth:`run_rows`; -1
+        where a row has none or holds something not an integer in [1, 255]. None
+        when the database has no ``hops`` column (schema 1: hop counts unknown)."""
+        if not self.has_hops:
+            return None
+        rows = self._query("SELECT CASE WHEN typeof(hops) = 'integer' AND hops BETWEEN 1 AND 255 "
+                           "THEN hops ELSE -1 END FROM packets WHERE run_id=? ORDER BY id",
+                           (to_sql_id(run_id),))
+        return np.array([r[0] for r in rows], dtype=np.int64)
+
     def iter_packets(self, run_id: int) -> Iterator[tuple[object, ...]]:
-        """Every stored column of one run's rows, arrival order (for CSV export)."""
+        """Every stored column of one run's rows, arrival order (for CSV export; the
+        last, ``hops``, NULL in a database of schema 1)."""
+        hops = "hops" if self.has_hops else "NULL"
         try:
             yield from self._conn.execute(
-                "SELECT id, session_id, seq, send_ns, recv_ns, flags, x_m, y_m, theta_rad, size_b, src "
-                "FROM packets WHERE run_id=? ORDER BY id", (to_sql_id(run_id),))
+                "SELECT id, session_id, seq, send_ns, recv_ns, flags, x_m, y_m, theta_rad, size_b, src, "
+                f"{hops} FROM packets WHERE run_id=? ORDER BY id", (to_sql_id(run_id),))
         except sqlite3.Error as exc:
             raise explain(self.path, "read the database", exc) from exc
 
