@@ -1,8 +1,9 @@
 """PNG plots of a mission from its trace and telemetry (matplotlib, Agg).
 
 - ``trajectories.png``: walls, every node's path, snapshots of positions and radio
-  links at a few instants, a circle of radius ``r_max`` round the base and a scale
-  bar ``r_max`` long; zoomed to where the nodes went;
+  links at a few instants, a circle of radius ``r_max`` round the base (the legend
+  says when it lies beyond the view) and a scale bar ``r_max`` long where that fits,
+  else a round length labelled with its own; zoomed to where the nodes went;
 - ``packet_loss.png``: telemetry packets lost per second against time;
 - ``distance_hops.png``: top, the agent's Euclidean distance from the base (with
   ``r_max``) and its route's hop count; bottom, the length of every link of the
@@ -197,13 +198,16 @@ def trajectories_figure(tr: Mapping[str, npt.NDArray[Any]], walls: FloatArray, t
     handles, _ = ax.get_legend_handles_labels()
     handles.append(Line2D([], [], color=LINK_COLOUR, lw=0.8, label="radio link (at the instants)"))
     if ranges is not None and t.size:
-        ax.add_patch(Circle((float(pose[0, bi, 0]), float(pose[0, bi, 1])), ranges.r_max_m,
+        base_xy = pose[0, bi, :2].astype(np.float64)
+        corners = np.array([[lo[0], lo[1]], [lo[0], hi[1]], [hi[0], lo[1]], [hi[0], hi[1]]])
+        seen = float(np.hypot(*(corners - base_xy).T).max()) > ranges.r_max_m  # the view holds the base
+        ax.add_patch(Circle((float(base_xy[0]), float(base_xy[1])), ranges.r_max_m,
                             fill=False, ls="--", lw=0.8, color=BASE_COLOUR, alpha=0.6,
-                            label=f"r_max = {ranges.r_max_m:g} m round the base"))
+                            label=f"r_max = {ranges.r_max_m:g} m round the base"
+                                  + ("" if seen else " (beyond this view)")))
         handles.append(ax.patches[-1])
         bar_m = scale_bar_m(ranges.r_max_m, float(hi[0] - lo[0]))
-        text = (f"r_max {bar_m:g} m" if bar_m == ranges.r_max_m
-                else f"{bar_m:g} m (r_max {ranges.r_max_m:g} m)")
+        text = f"r_max {bar_m:g} m" if bar_m == ranges.r_max_m else f"{bar_m:g} m"
         ax.add_artist(AnchoredSizeBar(ax.transData, bar_m, text, "lower right", frameon=False,
                                       size_vertical=0.0, pad=0.6, borderpad=0.8,
                                       fontproperties={"size": 8}))

@@ -174,6 +174,23 @@ def test_spans_end_at_the_next_sample() -> None:
     assert spans(np.zeros(0, dtype=bool), t[:0]) == []
 
 
+def test_a_short_run_labels_its_scale_bar_with_its_own_length(run: tuple[Arrays, Any]) -> None:
+    from mpl_toolkits.axes_grid1.anchored_artists import AnchoredSizeBar
+
+    tr, loaded = run
+    ranges = LinkRanges.of(loaded.brain_params)
+    for ticks, bar, circle in ((20, "1 m", "r_max = 28 m round the base (beyond this view)"),
+                               (tr["t_s"].size, "5 m", "r_max = 28 m round the base")):
+        fig = trajectories_figure({k: v[:ticks] if v.ndim and k not in ("ids", "kinds") else v
+                                   for k, v in tr.items()}, loaded.world_map.walls, "t", ranges)
+        _draw(fig)
+        ax = fig.axes[0]
+        (sb,) = [a for a in ax.artists if isinstance(a, AnchoredSizeBar)]
+        # the bar's label is its length: not r_max's beside it, as if the bar were r_max
+        assert sb.txt_label.get_text() == bar
+        assert circle in [t.get_text() for t in ax.get_legend().get_texts()]
+
+
 def test_the_scale_bar_is_r_max_when_it_fits_else_a_round_length_that_does() -> None:
     assert scale_bar_m(25.0, 85.0) == 25.0
     assert scale_bar_m(25.0, 8.0) == 2.0  # an 8 s run: 25 m would leave the view

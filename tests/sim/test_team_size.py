@@ -16,7 +16,7 @@ from manetd.sim.scenario import load_scenario
 SCENARIOS = Path(__file__).resolve().parents[2] / "configs" / "scenarios"
 # team size -> (how the outbound leg must end, least reach in m). The reach grows by
 # about the hold distance (0.85 r_max = 21 m) per relay; the figures measured with
-# seed 1 were 25.6, 42.1, 62.6, 82.6 and 99.0 m.
+# seed 1 were 25.6, 42.1, 62.6, 82.8 and 99.0 m.
 EXPECTED = {0: ("link_lost", 24.0), 1: ("no_relay", 40.0), 2: ("no_relay", 58.0),
             3: ("no_relay", 78.0), 4: ("goal_reached", 95.0)}
 
