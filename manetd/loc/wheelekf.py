@@ -7,7 +7,7 @@ model's per-wheel ``wheel_frac`` term on the robot's own axle) and not from pose
 differences computed from them. :class:`WheelEkf` takes the cumulative travel of
 both wheels (m) as the odometry reports it, predicts the increment since the last
 reading, and corrects with each new scan. The daemon
-(``manetd.daemon_wiring.EkfLocalizer``) and the simulator
+(``manetd.daemon.wiring.EkfLocalizer``) and the simulator
 (:class:`manetd.sim.localization.NodeLocalizer`) both drive it.
 """
 

@@ -56,8 +56,8 @@ from manetd.mission.neighbours import NeighbourTable
 from manetd.mission.params import BrainParams
 from manetd.mission.path import PathMembership
 from manetd.mission.role import Role
+from manetd.mission.routeview import RouteView
 from manetd.mission.waypoints import WaypointRoute
-from manetd.net.routeview import RouteView
 
 NodeKind = Literal["base", "agent", "robot"]
 OutboundEnd = Literal["goal_reached", "no_relay", "link_lost", "time_limit"]

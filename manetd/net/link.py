@@ -26,8 +26,8 @@ from collections.abc import Mapping
 from typing import Any
 
 from manetd.mission.messages import Message, NodeId
+from manetd.mission.routeview import RouteView
 from manetd.net.beacons import BeaconCodec, BeaconVerifier
-from manetd.net.routeview import RouteView
 from manetd.net.transport import Address, MessageEndpoint, open_endpoint
 
 log = logging.getLogger(__name__)

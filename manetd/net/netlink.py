@@ -36,6 +36,7 @@ from dataclasses import dataclass
 from typing import Any, Protocol
 
 from manetd.mission.messages import NodeId
+from manetd.mission.routeview import RouteView
 from manetd.net.routes import (
     RTM_DELROUTE,
     RTM_NEWROUTE,
@@ -46,7 +47,6 @@ from manetd.net.routes import (
     entry_from_netlink,
     event_from_netlink,
 )
-from manetd.net.routeview import RouteView
 
 log = logging.getLogger(__name__)
 
@@ -319,7 +319,7 @@ async def dump_routes(*, netns: str | None = None) -> list[RouteEntry]:
 class FakeRouteSource:
     """A :class:`RouteSource` fed by hand with :class:`RouteEntry` lists (daemon tests, simulator).
 
-    Use :mod:`manetd.net.routeshapes` to build the entries babeld and olsrd really write.
+    Use :mod:`manetd.testing.routeshapes` to build the entries babeld and olsrd really write.
     """
 
     def __init__(self, roster: Mapping[str, NodeId], flt: RouteFilter, entries: Iterable[RouteEntry] = (),

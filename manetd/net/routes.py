@@ -1,4 +1,4 @@
-"""Kernel route entries -> :class:`~manetd.net.routeview.RouteView` (sans-IO).
+"""Kernel route entries -> :class:`~manetd.mission.routeview.RouteView` (sans-IO).
 
 What the mesh routing daemons write into the kernel (as their sources and a
 netlink dump show):
@@ -39,7 +39,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from manetd.mission.messages import NodeId
-from manetd.net.routeview import RouteView
+from manetd.mission.routeview import RouteView
 
 log = logging.getLogger(__name__)
 

@@ -37,7 +37,7 @@ from typing import IO, Any
 from mcap.well_known import MessageEncoding, SchemaEncoding
 from mcap.writer import CompressionType, Writer
 
-from manetd.config import RecordingSection
+from manetd.daemon.config import RecordingSection
 from manetd.recording.schemas import CHANNELS, METADATA, PROFILE
 
 log = logging.getLogger("manetd.recording")

@@ -7,7 +7,7 @@ queue; a thread of its own encodes them as JSON and writes them
 (:class:`manetd.recording.files.RecordingFiles`), flushing every
 ``flush_interval_s``. When the queue is full (the disk stalls) a record is dropped
 and counted, never waited for. Also sampled: one decimated laser scan every
-``scan_period_s``, the link table (:func:`manetd.linktable.neighbour_links`) and
+``scan_period_s``, the link table (:func:`manetd.daemon.linktable.neighbour_links`) and
 the Brain's counters every ``links_period_s``, and a ``/faults`` log entry whenever
 the laser state, the health, a task failure or an error counter changes.
 
@@ -29,10 +29,10 @@ import time
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any, Protocol
 
-from manetd.config import DaemonConfig
+from manetd.daemon.config import DaemonConfig
+from manetd.daemon.linktable import neighbour_links
 from manetd.geometry import Pose
-from manetd.linktable import neighbour_links
-from manetd.net.routeview import RouteView
+from manetd.mission.routeview import RouteView
 from manetd.recording import schemas as sch
 from manetd.recording.files import RecordingFiles
 
@@ -64,7 +64,7 @@ class _Parts(Protocol):
 
 
 class RecordedDaemon(Protocol):
-    """What the recorder reads of a daemon after a tick (:class:`manetd.daemon.Daemon`)."""
+    """What the recorder reads of a daemon after a tick (:class:`manetd.daemon.core.Daemon`)."""
 
     pose: Pose
     last: Any

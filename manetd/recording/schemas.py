@@ -12,7 +12,7 @@ What has none is ``manetd``'s own:
 
 - ``/state`` ``manetd.NodeState``: every control tick, see :data:`NODE_STATE_SCHEMA`;
 - ``/links`` ``manetd.LinkTable``: per neighbour, every source's link figures (the
-  rows of ``manetd links``, :func:`manetd.linktable.neighbour_links`) and the Brain's
+  rows of ``manetd links``, :func:`manetd.daemon.linktable.neighbour_links`) and the Brain's
   counters the report sums.
 
 Times: a message's MCAP ``log_time`` is the wall clock (ns since the Unix epoch,
@@ -100,7 +100,7 @@ LINK_TABLE_SCHEMA: dict[str, Any] = {
     "type": "object",
     "properties": {
         "t_mono_s": {"type": "number"},
-        "links": {"type": "array", "description": "rows of manetd links (manetd.linktable)"},
+        "links": {"type": "array", "description": "rows of manetd links (manetd.daemon.linktable)"},
         "help_requests_sent": {"type": "integer"},
         "outbound_end": {"type": ["string", "null"]},
         "waypoint_index": {"type": ["integer", "null"]},

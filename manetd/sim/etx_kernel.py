@@ -1,4 +1,4 @@
-"""The etx_ff timer and ETX shortest paths as loop kernels (compiled by :mod:`manetd.jit`).
+"""The etx_ff timer and ETX shortest paths as loop kernels (compiled by :mod:`manetd.sim.jit`).
 
 A node has a handful of links; numpy costs a few microseconds a call however small
 the arrays, and the routing model runs a node's one-second LQ timer or its Dijkstra
@@ -14,7 +14,7 @@ import numpy as np
 import numpy.typing as npt
 
 from manetd.geometry import FloatArray
-from manetd.jit import compiled
+from manetd.sim.jit import compiled
 
 IntArray = npt.NDArray[np.int64]
 BoolArray = npt.NDArray[np.bool_]

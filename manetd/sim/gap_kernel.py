@@ -1,4 +1,4 @@
-"""Gaps between round bodies and walls as one loop kernel (compiled by :mod:`manetd.jit`).
+"""Gaps between round bodies and walls as one loop kernel (compiled by :mod:`manetd.sim.jit`).
 
 :func:`body_gaps` gives, for each body centre, the gap (m) from its edge to the
 nearest wall and to the nearest other body: what the world's clearance figure and its
@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 
 from manetd.geometry import FloatArray
-from manetd.jit import compiled
+from manetd.sim.jit import compiled
 from manetd.sim.laser_kernel import IntArray, segment_distance
 
 

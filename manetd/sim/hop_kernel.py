@@ -1,4 +1,4 @@
-"""Hop-count shortest paths as one loop kernel (compiled by :mod:`manetd.jit`).
+"""Hop-count shortest paths as one loop kernel (compiled by :mod:`manetd.sim.jit`).
 
 The routing model (:mod:`manetd.sim.routing`, metric ``hop_count``) recomputes a
 node's table from its own view whenever that view changes: with many robots, a few
@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-from manetd.jit import compiled
+from manetd.sim.jit import compiled
 
 IntArray = npt.NDArray[np.int64]
 BoolArray = npt.NDArray[np.bool_]

@@ -1,4 +1,4 @@
-"""The simulated laser's ray casting as one loop kernel (compiled by :mod:`manetd.jit`).
+"""The simulated laser's ray casting as one loop kernel (compiled by :mod:`manetd.sim.jit`).
 
 :func:`cast_beams` lowers ``out[s, b]`` (m) to the range at which beam ``b`` of
 sensor ``s`` first meets a wall segment or a round body. Beam ``b`` points at
@@ -21,7 +21,7 @@ import numpy as np
 import numpy.typing as npt
 
 from manetd.geometry import FloatArray
-from manetd.jit import compiled
+from manetd.sim.jit import compiled
 
 IntArray = npt.NDArray[np.intp]
 

@@ -1,4 +1,4 @@
-"""The line extraction of one scan as a loop kernel (compiled by :mod:`manetd.jit`)
+"""The line extraction of one scan as a loop kernel (compiled by :mod:`manetd.sim.jit`)
 for the simulator's EKF.
 
 The robot path is the numpy code of :mod:`manetd.loc.lines` (the daemon needs no
@@ -23,9 +23,9 @@ import math
 import numpy as np
 
 from manetd.geometry import FloatArray
-from manetd.jit import compiled, is_compiled
 from manetd.loc.lines import LineSet, check_scan, empty_lines
 from manetd.loc.params import LaserModel, LineExtraction
+from manetd.sim.jit import compiled, is_compiled
 
 _MIN_COS = 0.3
 """As ``manetd.loc.lines._Points``: the floor of a return's noise across a line."""

@@ -1,5 +1,5 @@
 """The laser's obstacle pipeline of all robots of a tick as loop kernels (compiled by
-:mod:`manetd.jit`): blind-sector memory, turning a scan to start at an opening, and
+:mod:`manetd.sim.jit`): blind-sector memory, turning a scan to start at an opening, and
 obstacle extraction.
 
 The robot path is the numpy code of :mod:`manetd.hw.obstacle_memory` and
@@ -27,7 +27,7 @@ import numpy as np
 import numpy.typing as npt
 
 from manetd.geometry import FloatArray
-from manetd.jit import compiled
+from manetd.sim.jit import compiled
 
 IntArray = npt.NDArray[np.intp]
 BoolArray = npt.NDArray[np.bool_]

@@ -16,7 +16,7 @@ import numpy as np
 from manetd.geometry import FloatArray, Obstacle, Pose
 from manetd.hw.obstacle_memory import IntArray, MemoryParams, ObstacleMemory
 from manetd.hw.obstacles import GAP_M, TOL_M, URG_MIN_RANGE_M, obstacles_by_scan
-from manetd.jit import is_compiled
+from manetd.sim.jit import is_compiled
 from manetd.sim.obstacle_kernel import extract_obstacles, fill_memory, opening_starts
 
 

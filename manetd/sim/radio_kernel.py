@@ -1,4 +1,4 @@
-"""Every pair's mean link margin as one loop kernel (compiled by :mod:`manetd.jit`).
+"""Every pair's mean link margin as one loop kernel (compiled by :mod:`manetd.sim.jit`).
 
 :func:`pair_margins` fills ``out[i, j]`` (dB) with ``10 n log10(r_max / d_ij) -
 wall_loss_db x (walls the segment i-j crosses)``, symmetric, ``+inf`` on the diagonal
@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 
 from manetd.geometry import FloatArray
-from manetd.jit import compiled
+from manetd.sim.jit import compiled
 
 
 @compiled

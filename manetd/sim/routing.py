@@ -54,7 +54,7 @@ import numpy.typing as npt
 
 from manetd.geometry import FloatArray
 from manetd.mission.messages import NodeId
-from manetd.net.routeview import RouteView
+from manetd.mission.routeview import RouteView
 from manetd.sim.etx import LQ_BUCKET_S, QUICKSTART_BUCKETS, EtxFF
 from manetd.sim.etx_kernel import shortest_paths
 from manetd.sim.hop_kernel import hop_paths

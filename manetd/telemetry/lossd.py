@@ -32,8 +32,8 @@ from dataclasses import dataclass
 from typing import Final, TextIO
 
 from manetd.cli_common import add_version
+from manetd.daemon.sdnotify import Notifier
 from manetd.keys import KeyFileError, load_key
-from manetd.sdnotify import Notifier
 from manetd.telemetry.clocksync import clock_synced, parse_sync_choice
 from manetd.telemetry.ingest import Ingest
 from manetd.telemetry.sender import DEFAULT_KEY_FILE, DEFAULT_PORT

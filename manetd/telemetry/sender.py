@@ -36,8 +36,8 @@ from types import FrameType
 from typing import Final
 
 from manetd.cli_common import add_version
+from manetd.daemon.status import DEFAULT_STATUS_SOCKET
 from manetd.keys import KeyFileError, load_key
-from manetd.status import DEFAULT_STATUS_SOCKET
 from manetd.telemetry.clocksync import clock_synced, parse_sync_choice
 from manetd.telemetry.hops import SENT_TTL
 from manetd.telemetry.schedule import RateSchedule

@@ -1,5 +1,5 @@
 """Generated files of a testbed run: the team key and one ``manetd run`` configuration
-per node (:class:`manetd.config.DaemonConfig` as YAML), from a scenario.
+per node (:class:`manetd.daemon.config.DaemonConfig` as YAML), from a scenario.
 
 Every node runs ``manetd``: the base without laser and wheels, the support robots
 and the agent with the fake URG and fake Khepera III the world serves on ptys.
@@ -20,7 +20,7 @@ from typing import Any
 
 import yaml
 
-from manetd.config import DEFAULT_BEACON_PORT
+from manetd.daemon.config import DEFAULT_BEACON_PORT
 from manetd.keys import write_key
 from manetd.sim.scenario import LoadedScenario, brain_section
 from manetd.testbed.babel import BABEL_PROTO

@@ -42,12 +42,12 @@ from typing import Any
 
 import numpy as np
 
+from manetd.daemon.status import StatusError, query_status
 from manetd.geometry import Pose, wrap_angle
 from manetd.sim.faults import Fault, FaultSchedule, Wait, fault_target
 from manetd.sim.scenario import LoadedScenario
 from manetd.sim.trace import Trace
 from manetd.sim.tracemetrics import status_row, trace_metrics
-from manetd.status import StatusError, query_status
 from manetd.telemetry.missionloss import MissionLoss, mission_loss
 from manetd.testbed.configgen import daemon_config, node_kind, write_config, write_team_key
 from manetd.testbed.linkemu import LinkEmulator
@@ -688,7 +688,7 @@ class TestbedRun:
         """What the base's live view serves now (``/team.json``), fetched as a browser
         would, by HTTP from inside the base's namespace."""
         assert self.mesh is not None
-        from manetd.config import ViewSection
+        from manetd.daemon.config import ViewSection
 
         url = f"http://{ViewSection().http}/team.json"
         code = ("import sys, urllib.request; "

@@ -18,7 +18,7 @@ from collections import Counter
 from collections.abc import Callable, Mapping
 from typing import Any
 
-from manetd.config import DaemonConfig
+from manetd.daemon.config import DaemonConfig
 from manetd.view.wire import MAX_NEIGHBOURS, TeamState, TeamStateCodec
 
 log = logging.getLogger("manetd.view")

@@ -32,7 +32,7 @@ import time
 from collections import Counter
 from typing import Any
 
-from manetd.config import DaemonConfig, load_config
+from manetd.daemon.config import DaemonConfig, load_config
 from manetd.net.routes import roster_by_address
 from manetd.recording.files import RecordingFiles
 from manetd.recording.recorder import encode, file_metadata

@@ -22,7 +22,7 @@ import time
 import yaml
 from tables import Table
 
-from manetd.daemon_harness import DaemonRehearsal
+from manetd.testing.daemon_harness import DaemonRehearsal
 
 ROOM_HALF_M = 2.0
 """Half-width (m) of the fake URG's room (:func:`manetd.hw.fake_urg.room_scene`)."""

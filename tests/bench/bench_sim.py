@@ -10,7 +10,7 @@ machine wall time also counts the other processes' turns.
 Both scenarios run whole, as shipped (the corridor's 1500 s mission, the swarm's
 300 s): a scenario's realtime factor is that of its run, and the first seconds alone
 are not typical (the swarm starts packed, every robot seeing dozens of bodies). The
-simulator's compiled kernels (numba, :mod:`manetd.jit`) are loaded before the clock
+simulator's compiled kernels (numba, :mod:`manetd.sim.jit`) are loaded before the clock
 starts, as at any start-up. What-if rows show shorter runs with the laser processed
 every 0.5 s instead of at the URG's 10 Hz (not the shipped setting): the share of the
 laser pipeline (ray casting and ``scan_to_obstacles``) in the figure.

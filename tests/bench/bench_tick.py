@@ -20,7 +20,7 @@ from manetd.mission.brain import Brain, BrainInputs
 from manetd.mission.messages import BEACON_SEQ_MODULUS, Beacon, Message, PathMsg
 from manetd.mission.params import BrainParams
 from manetd.mission.role import Role
-from manetd.net.routeview import RouteView
+from manetd.mission.routeview import RouteView
 
 REPEAT = 3000
 WARMUP = 300

@@ -51,7 +51,7 @@ def test_routes_bad_protocol_is_a_usage_error(bad: str, capsys: pytest.CaptureFi
 def test_routes_protocol_values_reach_the_filter(given: str, kept: int | None) -> None:
     import argparse
 
-    from manetd.net.cli import _settings, add_arguments
+    from manetd.daemon.routes_cli import _settings, add_arguments
 
     parser = argparse.ArgumentParser()
     add_arguments(parser)

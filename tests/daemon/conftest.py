@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from manetd.daemon_harness import NotifyListener
+from manetd.testing.daemon_harness import NotifyListener
 
 
 def require(present: bool, missing: str, fix: str) -> None:

@@ -1,4 +1,4 @@
-"""In-test fakes of the daemon's parts (manetd.daemon protocols), sharing one event log."""
+"""In-test fakes of the daemon's parts (manetd.daemon.core protocols), sharing one event log."""
 
 from __future__ import annotations
 
@@ -11,13 +11,13 @@ from typing import Any
 
 import numpy as np
 
-from manetd.config import DaemonConfig
-from manetd.daemon import LaserScan, Parts
+from manetd.daemon.config import DaemonConfig
+from manetd.daemon.core import LaserScan, Parts
 from manetd.geometry import Obstacle, Pose
 from manetd.mission.contract import BrainInputs
 from manetd.mission.messages import Message, NodeId
 from manetd.mission.role import Role
-from manetd.net.routeview import RouteView
+from manetd.mission.routeview import RouteView
 from manetd.yamlconf import build
 
 

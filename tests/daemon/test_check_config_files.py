@@ -11,8 +11,8 @@ from pathlib import Path
 
 import pytest
 
-from manetd import config_cli
-from manetd.daemon_harness import free_udp_port
+from manetd.daemon import config_cli
+from manetd.testing.daemon_harness import free_udp_port
 
 CONFIGS = Path(__file__).resolve().parents[2] / "configs"
 

@@ -8,11 +8,11 @@ from pathlib import Path
 
 import pytest
 
-from manetd.config import DaemonConfig
-from manetd.daemon_harness import free_udp_port
-from manetd.daemon_wiring import build_parts
+from manetd.daemon.config import DaemonConfig
+from manetd.daemon.wiring import build_parts
 from manetd.net.beacons import BeaconCodec, BeaconVerifier
 from manetd.net.link import UdpLink
+from manetd.testing.daemon_harness import free_udp_port
 from manetd.yamlconf import build
 
 from .daemon_fakes import config_data

@@ -9,9 +9,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from manetd.config import load_config
-from manetd.daemon import LaserScan
-from manetd.daemon_wiring import build_parts
+from manetd.daemon.config import load_config
+from manetd.daemon.core import LaserScan
+from manetd.daemon.wiring import build_parts
 from manetd.geometry import Pose, raycast
 from manetd.sim.laser import urg_angles_rad
 

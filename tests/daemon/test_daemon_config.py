@@ -10,8 +10,8 @@ from typing import Any
 import pytest
 import yaml
 
-from manetd import config_cli
-from manetd.config import DaemonConfig, load_config
+from manetd.daemon import config_cli
+from manetd.daemon.config import DaemonConfig, load_config
 from manetd.yamlconf import ConfigError
 
 CONFIGS = Path(__file__).resolve().parents[2] / "configs"
@@ -202,10 +202,10 @@ def test_laser_rate_becomes_the_scan_interval() -> None:
 def test_every_example_builds_its_brain_and_steps(name: str) -> None:
     import math
 
-    from manetd.daemon_wiring import brain as make_brain
+    from manetd.daemon.wiring import brain as make_brain
     from manetd.geometry import Pose
     from manetd.mission.brain import BrainInputs
-    from manetd.net.routeview import RouteView
+    from manetd.mission.routeview import RouteView
 
     cfg = load_config(CONFIGS / name)
     brain = make_brain(cfg)

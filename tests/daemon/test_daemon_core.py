@@ -10,10 +10,10 @@ from pathlib import Path
 
 import pytest
 
-from manetd.daemon import Daemon, DaemonError
-from manetd.daemon_harness import NotifyListener
-from manetd.sdnotify import Notifier
-from manetd.status import async_query_status
+from manetd.daemon.core import Daemon, DaemonError
+from manetd.daemon.sdnotify import Notifier
+from manetd.daemon.status import async_query_status
+from manetd.testing.daemon_harness import NotifyListener
 
 from .daemon_fakes import make_config, make_fakes
 

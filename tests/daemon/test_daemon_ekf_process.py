@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from manetd.daemon_harness import DaemonRehearsal
+from manetd.testing.daemon_harness import DaemonRehearsal
 
 
 def test_the_daemons_ekf_corrects_its_pose_from_the_scans(tmp_path: Path) -> None:

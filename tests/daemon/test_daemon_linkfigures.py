@@ -14,9 +14,9 @@ from pathlib import Path
 
 import pytest
 
-from manetd.daemon import Daemon
-from manetd.daemon_wiring import brain as make_brain
-from manetd.daemon_wiring import link_figures
+from manetd.daemon.core import Daemon
+from manetd.daemon.wiring import brain as make_brain
+from manetd.daemon.wiring import link_figures
 from manetd.mission.linkquality import LinkObservation
 from manetd.net.linkreader import LinkReader, split_endpoint
 from manetd.net.routes import roster_by_address
@@ -223,7 +223,7 @@ async def test_the_tick_hands_the_view_to_the_brain(short_tmp: Path, babeld: Fak
     brain = make_brain(cfg)
     from manetd.geometry import Pose
     from manetd.mission.brain import BrainInputs
-    from manetd.net.routeview import RouteView
+    from manetd.mission.routeview import RouteView
 
     brain.step(0.0, BrainInputs(Pose(0.0, 0.0, 0.0), RouteView({"base": "base"}), (), (), {"base": B_LOSSY}))
     assert brain.link_obs == {"base": B_LOSSY}

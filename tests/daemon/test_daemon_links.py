@@ -14,11 +14,11 @@ from typing import Any
 
 import pytest
 
-from manetd.links_cli import render
-from manetd.linktable import neighbour_links, routing_state
+from manetd.daemon.links_cli import render
+from manetd.daemon.linktable import neighbour_links, routing_state
+from manetd.daemon.status import StatusServer
 from manetd.net.linkreader import LinkReader
 from manetd.net.routes import roster_by_address
-from manetd.status import StatusServer
 
 BRAIN = {
     "neighbours": [

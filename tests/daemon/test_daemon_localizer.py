@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from manetd.daemon import LaserScan
-from manetd.daemon_wiring import EkfLocalizer
+from manetd.daemon.core import LaserScan
+from manetd.daemon.wiring import EkfLocalizer
 from manetd.geometry import Pose, raycast, wrap_angle
 from manetd.loc.odometry import compose, delta_from_wheels
 from manetd.loc.params import LocParams

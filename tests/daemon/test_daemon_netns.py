@@ -10,7 +10,7 @@ from collections.abc import Iterator
 
 import pytest
 
-from manetd.daemon_harness import DaemonRehearsal
+from manetd.testing.daemon_harness import DaemonRehearsal
 
 from .conftest import require
 

@@ -17,9 +17,9 @@ from typing import Any
 
 import pytest
 
-from manetd.daemon_harness import DAEMON_ADDRESS, DaemonRehearsal
+from manetd.daemon.status import StatusError, query_status
 from manetd.geometry import Pose, wrap_angle
-from manetd.status import StatusError, query_status
+from manetd.testing.daemon_harness import DAEMON_ADDRESS, DaemonRehearsal
 
 CONFIGS = Path(__file__).resolve().parents[2] / "configs"
 
@@ -209,7 +209,7 @@ def test_run_refuses_a_missing_team_key(tmp_path: Path) -> None:
 
 
 def test_base_runs_without_devices_and_beacons_to_its_neighbours(tmp_path: Path) -> None:
-    from manetd.daemon_harness import FakePeers, NotifyListener, free_udp_port
+    from manetd.testing.daemon_harness import FakePeers, NotifyListener, free_udp_port
 
     key = tmp_path / "team.key"
     key.write_bytes(bytes(range(32)))

@@ -10,9 +10,9 @@ import signal
 import time
 from typing import Any
 
-from manetd.daemon_harness import DaemonRehearsal
 from manetd.recording.reader import Recording, expand, read_recording
 from manetd.recording.schemas import FAULTS, LINKS, POSE, SCAN, STATE
+from manetd.testing.daemon_harness import DaemonRehearsal
 
 
 def _run_then(stop: str, seconds: float = 4.0) -> tuple[list[Recording], int, dict[str, Any], str]:

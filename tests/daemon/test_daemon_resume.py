@@ -12,8 +12,8 @@ from pathlib import Path
 import pytest
 import serial
 
-from manetd.daemon import Daemon
-from manetd.daemon_wiring import EkfLocalizer, KheperaWheels
+from manetd.daemon.core import Daemon
+from manetd.daemon.wiring import EkfLocalizer, KheperaWheels
 from manetd.geometry import Pose, wrap_angle
 from manetd.hw.fake_khepera import FakeKhepera
 from manetd.hw.khepera import KheperaConfig

@@ -7,7 +7,7 @@ import socket
 import uuid
 from pathlib import Path
 
-from manetd.sdnotify import Notifier, watchdog_interval_s
+from manetd.daemon.sdnotify import Notifier, watchdog_interval_s
 
 
 def test_watchdog_interval_from_the_environment() -> None:

@@ -13,7 +13,7 @@ from typing import Any
 
 import pytest
 
-from manetd.status import (
+from manetd.daemon.status import (
     MAX_REQUEST_BYTES,
     StatusError,
     StatusServer,

@@ -17,8 +17,8 @@ from contextlib import asynccontextmanager
 from pathlib import Path
 from typing import Any
 
-from manetd.daemon import Daemon
-from manetd.ticker import LoopStats
+from manetd.daemon.core import Daemon
+from manetd.daemon.ticker import LoopStats
 
 from .daemon_fakes import make_config, make_fakes
 

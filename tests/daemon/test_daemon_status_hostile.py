@@ -18,14 +18,14 @@ import pytest
 from hypothesis import given, seed, settings
 from hypothesis import strategies as st
 
-from manetd.geometry import Pose
-from manetd.status import (
+from manetd.daemon.status import (
     MAX_ANSWER_DEPTH,
     MAX_NUMBER_DIGITS,
     StatusAnswerError,
     parse_answer,
     query_status,
 )
+from manetd.geometry import Pose
 from manetd.telemetry.status_client import PosePoller, pose_from_status
 
 HOSTILE = {

@@ -10,13 +10,13 @@ from pathlib import Path
 
 import pytest
 
-from manetd.daemon import Daemon
-from manetd.daemon_cli import setup_logging
-from manetd.daemon_story import Story, StoryLimits
+from manetd.daemon.core import Daemon
+from manetd.daemon.run_cli import setup_logging
+from manetd.daemon.story import Story, StoryLimits
 from manetd.hw.urg import UrgConfig, UrgDriver
 from manetd.mission.messages import HelpAssign, HelpRelease, HelpRequest
 from manetd.mission.role import Role
-from manetd.net.routeview import RouteView
+from manetd.mission.routeview import RouteView
 
 from .daemon_fakes import FakeDecision, FakeOutgoing, make_config, make_fakes
 

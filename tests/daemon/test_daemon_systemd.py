@@ -29,7 +29,7 @@ def test_unit_is_notify_watchdog_restart_and_hardened() -> None:
     assert one["NoNewPrivileges"] == "yes" and one["ProtectSystem"] == "strict"
     assert one["RuntimeDirectory"] == "manetd"
     # the recordings live in the StateDirectory (kept across restarts and reboots)
-    from manetd.config import DEFAULT_RECORDING_DIR, load_config
+    from manetd.daemon.config import DEFAULT_RECORDING_DIR, load_config
 
     assert Path(DEFAULT_RECORDING_DIR).parent == Path("/var/lib") / one["StateDirectory"]
     for name in ("robot", "agent", "base"):
@@ -50,7 +50,7 @@ def test_unit_is_notify_watchdog_restart_and_hardened() -> None:
 
 
 def test_unit_stops_the_wheels_after_any_end_and_keeps_the_pose_across_restarts() -> None:
-    from manetd.config import DEFAULT_STATE_FILE, load_config
+    from manetd.daemon.config import DEFAULT_STATE_FILE, load_config
 
     svc = _unit()["Service"]
     one = {k: v[-1] for k, v in svc.items()}

@@ -7,7 +7,7 @@ import asyncio
 import numpy as np
 import pytest
 
-from manetd.ticker import PeriodStats, Ticker
+from manetd.daemon.ticker import PeriodStats, Ticker
 
 
 class Clock:

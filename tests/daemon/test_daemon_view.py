@@ -14,9 +14,9 @@ from typing import Any
 
 import yaml
 
-from manetd.daemon_harness import DaemonRehearsal, free_udp_port
 from manetd.recording.reader import expand, read_recording
 from manetd.recording.schemas import TEAM
+from manetd.testing.daemon_harness import DaemonRehearsal, free_udp_port
 
 
 def _free_tcp_port() -> int:

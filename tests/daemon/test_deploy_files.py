@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from manetd.config import LaserSection, load_config
+from manetd.daemon.config import LaserSection, load_config
 
 from .conftest import require
 from .unitfile import parse_unit as _parse

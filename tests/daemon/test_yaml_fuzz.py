@@ -13,7 +13,7 @@ import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from manetd.config import DaemonConfig
+from manetd.daemon.config import DaemonConfig
 from manetd.yamlconf import ConfigError, build, parse_yaml
 
 ROBOT = (Path(__file__).resolve().parents[2] / "configs" / "robot.yaml").read_text()

@@ -17,8 +17,8 @@ import yaml
 from hypothesis import given, seed, settings
 from hypothesis import strategies as st
 
-from manetd import config_cli
-from manetd.config import load_config
+from manetd.daemon import config_cli
+from manetd.daemon.config import load_config
 from manetd.hw import khepera as kh
 from manetd.hw.fake_khepera import FakeKhepera
 from manetd.hw.khepera import KHEPERA_RANGES, KheperaCommandRefusedError, KheperaConfig, KheperaDriver

@@ -11,13 +11,13 @@ import numpy as np
 import pytest
 
 from manetd.geometry import Pose
-from manetd.jit import is_compiled, plain
 from manetd.loc.ekf import LineEkf
 from manetd.loc.errors import LocInputError
 from manetd.loc.lines import LineSet, extract_lines
 from manetd.loc.odometry import relative_delta, sample_noisy_delta
 from manetd.loc.params import LocParams
 from manetd.sim import lines_kernel
+from manetd.sim.jit import is_compiled, plain
 from manetd.sim.lines_kernel import LineKernel, line_extractor
 from manetd.yamlconf import build
 

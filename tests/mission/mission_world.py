@@ -18,7 +18,7 @@ from typing import TypeVar
 from manetd.geometry import Obstacle, Pose
 from manetd.mission.brain import Brain, BrainInputs, BrainOutputs, Outgoing
 from manetd.mission.messages import Message, NodeId
-from manetd.net.routeview import RouteView
+from manetd.mission.routeview import RouteView
 
 M = TypeVar("M")
 

@@ -12,7 +12,7 @@ from manetd.mission.brain import Brain, BrainInputs, BrainOutputs
 from manetd.mission.messages import Beacon, PathMsg
 from manetd.mission.params import BrainParams
 from manetd.mission.role import Role
-from manetd.net.routeview import RouteView
+from manetd.mission.routeview import RouteView
 
 CONNECTED = RouteView({"r1": "r1", "base": "r1"})
 CUT = RouteView({})

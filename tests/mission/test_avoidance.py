@@ -19,7 +19,7 @@ from manetd.mission.brain import Brain, BrainInputs
 from manetd.mission.messages import Beacon
 from manetd.mission.params import BrainParams
 from manetd.mission.role import Role
-from manetd.net.routeview import RouteView
+from manetd.mission.routeview import RouteView
 
 C = st.floats(-2.0, 2.0)
 

@@ -147,7 +147,7 @@ def _short_link_requests(agent_was_cut: bool) -> list[HelpRequest]:
     from manetd.geometry import Pose
     from manetd.mission.brain import BrainInputs
     from manetd.mission.messages import Beacon, PathMsg
-    from manetd.net.routeview import RouteView
+    from manetd.mission.routeview import RouteView
 
     r1 = Brain("r1", "robot", "base", "agent", BrainParams())
     routes = RouteView({"base": "base", "agent": "agent", "r2": "r2"})

@@ -22,7 +22,7 @@ from manetd.mission.messages import (
 )
 from manetd.mission.params import BrainParams
 from manetd.mission.role import Role
-from manetd.net.routeview import RouteView
+from manetd.mission.routeview import RouteView
 
 NAMES = st.sampled_from(["base", "agent", "r1", "r2", "r3", "", "ghost", "r1\x00"])
 ANY_FLOAT = st.floats(allow_nan=True, allow_infinity=True) | st.sampled_from([1e308, -1e308, 0.0, 1e-300])

@@ -12,7 +12,7 @@ from manetd.mission.brain import Brain, BrainInputs, BrainOutputs
 from manetd.mission.messages import Beacon, HelpRequest, NodeId
 from manetd.mission.params import BrainParams
 from manetd.mission.role import Role
-from manetd.net.routeview import RouteView
+from manetd.mission.routeview import RouteView
 from manetd.sim.scenario import load_scenario
 
 from .test_linkprior import L_WALLS

@@ -17,7 +17,7 @@ from manetd.mission.linkquality import MAX_WINDOW, LinkQualityTable
 from manetd.mission.messages import BEACON_SEQ_MODULUS, LQ_SCALE, Beacon, Message
 from manetd.mission.params import BrainParams
 from manetd.mission.role import Role
-from manetd.net.routeview import RouteView
+from manetd.mission.routeview import RouteView
 from manetd.yamlconf import ConfigError
 
 P = 0.1  # beacon period (s)

@@ -11,7 +11,7 @@ from manetd.mission.brain import Brain, BrainInputs, BrainOutputs
 from manetd.mission.messages import Beacon, Message, PathMsg
 from manetd.mission.params import BrainParams
 from manetd.mission.role import Role
-from manetd.net.routeview import RouteView
+from manetd.mission.routeview import RouteView
 
 P = BrainParams(neighbour_timeout_s=1.0, path_timeout_s=1.0)
 

@@ -13,8 +13,8 @@ from manetd.mission.brain import Brain, BrainInputs, BrainOutputs
 from manetd.mission.messages import Beacon, NodeId
 from manetd.mission.params import BrainParams
 from manetd.mission.role import Role
+from manetd.mission.routeview import RouteView
 from manetd.mission.waypoints import WaypointRoute
-from manetd.net.routeview import RouteView
 
 P = BrainParams(r_max_m=20.0, agent_reconnect_timeout_s=1.0, agent_max_link_losses=2)
 START = (2.0, 0.0)

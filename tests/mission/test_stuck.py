@@ -11,7 +11,7 @@ from manetd.mission.brain import Brain, BrainInputs
 from manetd.mission.messages import Beacon
 from manetd.mission.params import BrainParams
 from manetd.mission.role import Role
-from manetd.net.routeview import RouteView
+from manetd.mission.routeview import RouteView
 
 # the inside of a corridor's turn: a wall along y = 0.5, then one going up at 30 degrees
 WALLS = (Obstacle(-10.0, 0.5, 0.3, 0.5), Obstacle(0.3, 0.5, 20.0, 11.87))

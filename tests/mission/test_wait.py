@@ -14,7 +14,7 @@ from manetd.mission.brain import Brain, BrainInputs, BrainOutputs
 from manetd.mission.messages import Beacon, HelpAssign, HelpOffer, HelpRequest, NodeId, PathMsg
 from manetd.mission.params import BrainParams
 from manetd.mission.role import Role
-from manetd.net.routeview import RouteView
+from manetd.mission.routeview import RouteView
 
 P = BrainParams(r_max_m=20.0, hold_fraction=0.85, help_release_fraction=0.6, relay_ready_s=2.0)
 HOLD = 0.85 * 20.0  # 17 m

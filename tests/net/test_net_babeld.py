@@ -18,9 +18,9 @@ from pathlib import Path
 
 import pytest
 
+from manetd.mission.routeview import RouteView
 from manetd.net.netlink import NetlinkRouteSource
 from manetd.net.routes import RouteFilter
-from manetd.net.routeview import RouteView
 
 from .conftest import ip, require_root
 

@@ -1,5 +1,5 @@
 """Beacon freshness across restarts, clocks and hostile counters, through the daemon's own
-wiring (:func:`manetd.daemon_wiring.build_parts`) and real UDP on loopback.
+wiring (:func:`manetd.daemon.wiring.build_parts`) and real UDP on loopback.
 
 - a node restarted with any clock (1 s behind, 1970, back from years ahead) is accepted
   by its neighbour within 2 s, and accepts it;
@@ -22,14 +22,14 @@ import msgpack
 import pytest
 import yaml
 
-from manetd.config import load_config
-from manetd.daemon import Parts
-from manetd.daemon_harness import free_udp_port
-from manetd.daemon_wiring import build_parts
+from manetd.daemon.config import load_config
+from manetd.daemon.core import Parts
+from manetd.daemon.wiring import build_parts
 from manetd.mission.messages import Beacon, Message
 from manetd.mission.role import Role
+from manetd.mission.routeview import RouteView
 from manetd.net.beacons import MAC_BYTES, sign_body
-from manetd.net.routeview import RouteView
+from manetd.testing.daemon_harness import free_udp_port
 
 ADDRS = {"base": "127.0.0.30", "r1": "127.0.0.31", "r2": "127.0.0.32", "agent": "127.0.0.33"}
 PERIOD_S = 0.1

@@ -6,9 +6,9 @@ import asyncio
 
 from manetd.mission.messages import Beacon, Message, PathMsg
 from manetd.mission.role import Role
+from manetd.mission.routeview import RouteView
 from manetd.net.beacons import BeaconCodec, BeaconVerifier
 from manetd.net.link import UdpLink
-from manetd.net.routeview import RouteView
 
 KEY = b"t" * 32
 ADDRS = {"r1": "127.0.0.1", "r2": "127.0.0.2", "r3": "127.0.0.3"}

@@ -11,10 +11,10 @@ from pathlib import Path
 
 import pytest
 
+from manetd.mission.routeview import RouteView
 from manetd.net.netlink import FakeRouteSource, NetlinkRouteSource
 from manetd.net.routes import RouteFilter
-from manetd.net.routeshapes import babeld_route, babeld_unreachable, olsrd_route
-from manetd.net.routeview import RouteView
+from manetd.testing.routeshapes import babeld_route, babeld_unreachable, olsrd_route
 
 from .conftest import Netns
 

@@ -1,5 +1,5 @@
 """The route shapes and jsoninfo answers of a real olsrd (built by tools/install-sysdeps)
-are the fakes' (``manetd.net.routeshapes.olsrd_route``) and the parser's: three
+are the fakes' (``manetd.testing.routeshapes.olsrd_route``) and the parser's: three
 namespaces a, b, c on a bridge, a and c out of each other's range, each olsrd running
 the shipped configs/olsrd.conf (interface and timers templated as the testbed does).
 Seen from a: b one hop away, c through b, both ``proto 100 metric 2 onlink`` in table
@@ -20,17 +20,17 @@ from pathlib import Path
 
 import pytest
 
+from manetd.mission.routeview import RouteView
 from manetd.net.linkviews import parse_olsrd_links
 from manetd.net.netlink import NetlinkRouteSource, dump_routes
 from manetd.net.routes import RouteFilter, roster_by_address
-from manetd.net.routeshapes import olsrd_route
-from manetd.net.routeview import RouteView
 from manetd.sim.olsrconf import routes_and_jsoninfo, templated
 from manetd.sim.routing import RoutingTimers
 from manetd.testbed import netns
 from manetd.testbed.linkemu import LinkEmulator
 from manetd.testbed.netns import MESH_IF, Mesh, existing_namespaces, ns_cmd
 from manetd.testbed.olsr import SHIPPED_CONF, olsrd_command, olsrd_path
+from manetd.testing.routeshapes import olsrd_route
 
 from .conftest import ip, require_root
 

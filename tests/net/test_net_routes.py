@@ -23,7 +23,7 @@ from manetd.net.routes import (
     event_from_netlink,
     route_view,
 )
-from manetd.net.routeshapes import babeld_route, babeld_unreachable, connected_route, olsrd_route
+from manetd.testing.routeshapes import babeld_route, babeld_unreachable, connected_route, olsrd_route
 
 ROSTER4 = {"10.0.0.1": "base", "10.0.0.2": "r1", "10.0.0.3": "r2", "10.0.0.4": "r3", "10.0.0.9": "agent"}
 ROSTER6 = {"fd00::1": "base", "fd00::2": "r1", "fd00::3": "r2", "fd00::4": "r3", "fd00::9": "agent"}

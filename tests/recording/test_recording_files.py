@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from manetd.config import RecordingSection
+from manetd.daemon.config import RecordingSection
 from manetd.recording.files import RETRY_S, RecordingFiles, node_files
 from manetd.recording.reader import RecordingError, read_recording
 from manetd.recording.schemas import STATE

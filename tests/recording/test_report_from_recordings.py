@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from manetd.config import DaemonConfig, NodeSection, RecordingSection, TeamSection
+from manetd.daemon.config import DaemonConfig, NodeSection, RecordingSection, TeamSection
 from manetd.mission.role import Role
 from manetd.recording.reader import read_recording
 from manetd.recording.recorder import Recorder

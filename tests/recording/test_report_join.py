@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from manetd.config import RecordingSection
+from manetd.daemon.config import RecordingSection
 from manetd.mission.role import Role
 from manetd.recording.files import RecordingFiles
 from manetd.recording.reader import expand, read_recording

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from manetd.config import DaemonConfig, NodeSection, TeamSection
+from manetd.daemon.config import DaemonConfig, NodeSection, TeamSection
 from manetd.mission.params import BrainParams
 from manetd.recording.reader import Recording
 from manetd.recording.recorder import file_metadata

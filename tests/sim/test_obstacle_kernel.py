@@ -15,9 +15,9 @@ from hypothesis import strategies as st
 from manetd.geometry import FloatArray, Pose, raycast
 from manetd.hw.obstacle_memory import MemoryParams, ObstacleMemory
 from manetd.hw.obstacles import _by_scan_then
-from manetd.jit import is_compiled, plain
 from manetd.sim import obstacle_kernel
 from manetd.sim import obstacles as sim_obstacles
+from manetd.sim.jit import is_compiled, plain
 from manetd.sim.laser import urg_angles_rad
 from manetd.sim.obstacles import CompiledObstacleMemory, sim_obstacle_memory
 

@@ -89,8 +89,8 @@ def test_margin_kernel_matches_the_numpy_wall_count(monkeypatch: pytest.MonkeyPa
     """The compiled margin kernel (and its plain Python form, what runs without numba)
     counts the walls between every pair as geometry.segments_crossed_many does."""
     from manetd.geometry import segments_crossed_many
-    from manetd.jit import plain
     from manetd.sim import radio_kernel
+    from manetd.sim.jit import plain
     from manetd.sim.radio import path_margin_db
 
     rng = np.random.default_rng(11)

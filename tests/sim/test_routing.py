@@ -154,8 +154,8 @@ def test_hop_paths_kernel_equals_the_level_search_compiled_and_plain() -> None:
     """Random views (asymmetric, dense and sparse, self-loops, m listed by others):
     first hops and hop counts as the numpy level search gives them, ties included,
     compiled and as plain Python."""
-    from manetd.jit import plain
     from manetd.sim.hop_kernel import hop_paths
+    from manetd.sim.jit import plain
 
     rng = np.random.default_rng(18)
     reached = 0

@@ -171,10 +171,10 @@ def test_bad_routing_keys_are_rejected_naming_the_key(write_scenario, corridor_d
 
 
 def test_etx_kernels_compiled_and_plain_agree(monkeypatch: pytest.MonkeyPatch) -> None:
-    """manetd.jit compiles the etx_ff timer and the Dijkstra when numba is installed;
+    """manetd.sim.jit compiles the etx_ff timer and the Dijkstra when numba is installed;
     the plain Python code (what runs without numba) gives the same tables and LQ."""
-    from manetd.jit import plain
     from manetd.sim import etx, etx_kernel, routing
+    from manetd.sim.jit import plain
 
     ids = [f"n{k}" for k in range(7)]
     rng = np.random.default_rng(9)

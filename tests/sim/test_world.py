@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from manetd.geometry import Pose, raycast, raycast_circles
-from manetd.jit import plain
 from manetd.sim import gap_kernel, laser_kernel
+from manetd.sim.jit import plain
 from manetd.sim.kinematics import integrate_wheels
 from manetd.sim.laser import LaserModel, urg_angles_rad
 from manetd.sim.world import World
@@ -182,7 +182,7 @@ def test_beams_not_evenly_spaced_match_the_brute_force_ray_caster(seed: int) -> 
 @pytest.mark.parametrize("uniform", [True, False])
 def test_compiled_kernels_equal_their_plain_python_code(uniform: bool,
                                                         monkeypatch: pytest.MonkeyPatch) -> None:
-    """manetd.jit compiles the kernels when numba is installed; the plain Python code
+    """manetd.sim.jit compiles the kernels when numba is installed; the plain Python code
     (what runs without numba) gives the same ranges and gaps."""
     rng = np.random.default_rng(7)
     angles = urg_angles_rad() if uniform else np.sort(rng.uniform(-2.0, 2.0, 300))

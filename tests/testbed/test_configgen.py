@@ -1,5 +1,5 @@
 """Generated ``manetd run`` configurations load and validate as the daemon's own
-(:func:`manetd.config.load_config`) and carry the scenario's geometry, mission and
+(:func:`manetd.daemon.config.load_config`) and carry the scenario's geometry, mission and
 routing daemon; olsrd's configuration is the shipped one with only the interface and
 the scenario's timers changed."""
 
@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from manetd.config import load_config
+from manetd.daemon.config import load_config
 from manetd.net.beacons import load_team_key
 from manetd.sim.olsrconf import OlsrConfError, model_fields, routes_and_jsoninfo, templated
 from manetd.sim.routing import RoutingTimers

@@ -27,7 +27,7 @@ from typing import Any
 
 import pytest
 
-from manetd.config import DEFAULT_BEACON_PORT
+from manetd.daemon.config import DEFAULT_BEACON_PORT
 from manetd.recording.reader import read_recording
 from manetd.telemetry.store import PacketStore
 from manetd.testbed.procs import ManagedProcess

@@ -4,8 +4,8 @@ Checks each file as ``manetd run`` would read it (every key, range and cross-fie
 rule; errors name the file, the key and the fix) and, unless ``--no-files``, every
 file and folder it names as ``run`` would use them, with the error ``run`` would
 give: the team key, the parts ``run`` builds before opening anything
-(:func:`manetd.daemon_wiring.build_parts`: the EKF's map, the device backends), the
-status socket's path (:func:`manetd.status.socket_path_problem`) and the serial
+(:func:`manetd.daemon.wiring.build_parts`: the EKF's map, the device backends), the
+status socket's path (:func:`manetd.daemon.status.socket_path_problem`) and the serial
 devices (a path that is there must be a character device; one that is not there
 now is noted on the ``ok`` line, since a device may be plugged in later), and
 ``mesh.interface``, which ``run`` binds the beacon socket to (noted when absent now). Prints
@@ -31,7 +31,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from manetd.config import DaemonConfig, load_config
+from manetd.daemon.config import DaemonConfig, load_config
 from manetd.yamlconf import ConfigError
 
 
@@ -78,9 +78,9 @@ def check_key(cfg: DaemonConfig) -> str | None:
 def check_files(cfg: DaemonConfig) -> tuple[str | None, list[str]]:
     """The first problem ``run`` would have with the files and folders ``cfg`` names
     (None: none), and the serial devices not present now."""
-    from manetd.daemon_wiring import build_parts
+    from manetd.daemon.status import socket_path_problem
+    from manetd.daemon.wiring import build_parts
     from manetd.net.beacons import TeamKeyError
-    from manetd.status import socket_path_problem
 
     problem = check_key(cfg)
     if problem is not None:

@@ -17,9 +17,9 @@ import sys
 from collections.abc import Mapping
 
 from manetd.mission.messages import NodeId
+from manetd.mission.routeview import RouteView
 from manetd.net.netlink import dump_routes
 from manetd.net.routes import RouteFilter, RouteTable
-from manetd.net.routeview import RouteView
 
 NETNS_RUN_DIR = "/run/netns"  # where `ip netns add` puts a named namespace
 ANY_PROTOCOL = -1  # --protocol any: keep routes of every protocol
@@ -64,7 +64,7 @@ def _settings(args: argparse.Namespace) -> tuple[dict[str, NodeId] | None, Route
     roster: dict[str, NodeId] | None = None
     table, protocol, self_id = 254, 42, None
     if args.config:
-        from manetd.config import load_config
+        from manetd.daemon.config import load_config
 
         cfg = load_config(args.config)
         roster = {addr: node for node, addr in cfg.team.roster.items()}

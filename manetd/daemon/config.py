@@ -58,13 +58,13 @@ from typing import Literal
 
 from manetd.control.guard import BlindGuard
 from manetd.control.unicycle import DriveGeometry
+from manetd.daemon.status import DEFAULT_STATUS_SOCKET
 from manetd.hw.khepera import KheperaConfig
 from manetd.hw.obstacles import OBSTACLE_RANGE_M, obstacle_range_problem
 from manetd.hw.urg import UrgConfig
 from manetd.hw.wheelstop import DEFAULT_BASE_URL
 from manetd.loc.params import LocParams
 from manetd.mission.params import BrainParams
-from manetd.status import DEFAULT_STATUS_SOCKET
 from manetd.yamlconf import ConfigError, load_file
 from manetd.yamlstrict import quote
 
@@ -227,7 +227,7 @@ class ControlSection(BlindGuard):
     ``laser_stale_s`` (s) the robot does not drive blind: ``blind: stop`` halts it,
     ``blind: creep`` caps its point speed at ``creep_speed_mps`` (m/s)
     (:class:`manetd.control.guard.BlindGuard`, as the simulator's).
-    ``finish_wait_s``: see :class:`manetd.ticker.Ticker` (``finish_s``).
+    ``finish_wait_s``: see :class:`manetd.daemon.ticker.Ticker` (``finish_s``).
     ``max_obstacles`` and ``obstacle_range_m`` (m): the Brain gets at most that many
     obstacles, from laser returns closer than that
     (:func:`manetd.hw.obstacles.scan_to_obstacles`); the range must cover

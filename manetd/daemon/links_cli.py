@@ -2,7 +2,7 @@
 routing daemon's own link figures (olsrd LQ, NLQ, ETX from jsoninfo; babeld rxcost,
 txcost, cost from its local interface) beside the beacon-measured quality and the
 distance, from a running daemon's status (its ``links`` key,
-:mod:`manetd.linktable`).
+:mod:`manetd.daemon.linktable`).
 
 The text form has one line on the routing daemon's figures (whether they come in),
 then one row per neighbour; ``--json`` prints ``{"routing": {...}, "links": [...]}``
@@ -17,8 +17,8 @@ import json
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from manetd.linktable import ROUTING_FIELDS, routing_state
-from manetd.status_cli import add_socket_arguments, ask
+from manetd.daemon.linktable import ROUTING_FIELDS, routing_state
+from manetd.daemon.status_cli import add_socket_arguments, ask
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

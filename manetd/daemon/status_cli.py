@@ -14,7 +14,7 @@ import sys
 from collections.abc import Mapping
 from typing import Any
 
-from manetd.status import DEFAULT_STATUS_SOCKET, StatusError, query_status
+from manetd.daemon.status import DEFAULT_STATUS_SOCKET, StatusError, query_status
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -71,7 +71,7 @@ def ask(args: argparse.Namespace, command: str) -> dict[str, Any] | int:
     printing why there is none (2: bad configuration, 1: no answer)."""
     path = args.socket
     if path is None and args.config:
-        from manetd.config import load_config
+        from manetd.daemon.config import load_config
         from manetd.yamlconf import ConfigError
 
         try:

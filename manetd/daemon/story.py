@@ -39,7 +39,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from manetd.mission.messages import HelpAssign, HelpRelease, HelpRequest, NodeId
-from manetd.net.routeview import RouteView
+from manetd.mission.routeview import RouteView
 
 KINDS = ("role", "path", "neighbours", "routes", "help", "laser", "drive")
 

@@ -38,12 +38,12 @@ from typing import Any
 
 import yaml
 
+from manetd.daemon.status import query_status
 from manetd.geometry import Pose
 from manetd.keys import KEY_BYTES
 from manetd.mission.messages import Beacon
 from manetd.mission.role import Role
 from manetd.net.beacons import BeaconCodec, BeaconVerifier
-from manetd.status import query_status
 
 DAEMON_ADDRESS = "127.0.0.2"
 

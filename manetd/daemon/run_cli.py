@@ -15,7 +15,7 @@ import os
 import signal
 import sys
 
-from manetd.config import DaemonConfig, load_config
+from manetd.daemon.config import DaemonConfig, load_config
 from manetd.yamlconf import ConfigError
 
 log = logging.getLogger("manetd")
@@ -45,10 +45,10 @@ def setup_logging(level: str, libs: bool = False) -> None:
 
 async def serve(cfg: DaemonConfig) -> int:
     """Run the daemon for ``cfg`` until SIGTERM/SIGINT; the process exit status."""
-    from manetd.daemon import Daemon, DaemonError
-    from manetd.daemon_wiring import build_parts
+    from manetd.daemon.core import Daemon, DaemonError
+    from manetd.daemon.sdnotify import Notifier
+    from manetd.daemon.wiring import build_parts
     from manetd.net.beacons import TeamKeyError
-    from manetd.sdnotify import Notifier
 
     try:
         parts = build_parts(cfg)

@@ -6,14 +6,14 @@ neighbours, and the decision core (the Brain). Each part is reached through a
 small protocol defined here (the decision core: the Brain's own contract,
 :mod:`manetd.mission.contract`, as the simulator drives it), so the same daemon
 drives real devices, fake devices on pseudo-terminals and in-test fakes
-(``manetd.daemon_wiring`` builds the real ones from a configuration).
+(``manetd.daemon.wiring`` builds the real ones from a configuration).
 
 Each control tick (default 20 Hz, on deadlines from ``loop.time()``, see
-:mod:`manetd.ticker`): latest pose, obstacles of the latest fresh scan, the route
+:mod:`manetd.daemon.ticker`): latest pose, obstacles of the latest fresh scan, the route
 view and the drained inbox go into ``Brain.step(loop.time())``; its point
 velocity becomes wheel speeds (m/s) for the wheels, its outbox goes to the link;
 a healthy tick sends ``WATCHDOG=1``; what changed (role, path, neighbours, routes,
-help, laser, drive) is logged by :class:`manetd.daemon_story.Story`, once per change
+help, laser, drive) is logged by :class:`manetd.daemon.story.Story`, once per change
 and rate-limited. Without a fresh laser scan the robot does
 not drive blind (``control.blind``: stop, or creep at ``creep_speed_mps``), and a
 velocity that is not finite becomes zero (:func:`manetd.control.guard.guard_velocity`,
@@ -43,19 +43,19 @@ from collections.abc import Awaitable, Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol
 
-from manetd.config import DaemonConfig
 from manetd.control.guard import guard_velocity, laser_state
 from manetd.control.unicycle import point_velocity_to_wheels
-from manetd.daemon_story import Story
+from manetd.daemon.config import DaemonConfig
+from manetd.daemon.linktable import neighbour_links
+from manetd.daemon.sdnotify import Notifier
+from manetd.daemon.status import StatusServer
+from manetd.daemon.story import Story
+from manetd.daemon.ticker import Ticker
 from manetd.geometry import FloatArray, Obstacle, Pose
-from manetd.linktable import neighbour_links
 from manetd.mission.contract import BrainInputs, Decider, Decision
 from manetd.mission.linkquality import NO_LINK_OBS, LinkObservation
 from manetd.mission.messages import Message, NodeId
-from manetd.net.routeview import RouteView
-from manetd.sdnotify import Notifier
-from manetd.status import StatusServer
-from manetd.ticker import Ticker
+from manetd.mission.routeview import RouteView
 
 log = logging.getLogger("manetd.daemon")
 
@@ -489,7 +489,7 @@ class Daemon:
     # -- status -----------------------------------------------------------------------
 
     def snapshot(self) -> dict[str, Any]:
-        """The status socket's answer (JSON-ready; see :mod:`manetd.status`)."""
+        """The status socket's answer (JSON-ready; see :mod:`manetd.daemon.status`)."""
         cfg = self.cfg
         out = self.last
         routes = self._route_view

@@ -1,4 +1,4 @@
-"""The real parts of a :class:`manetd.daemon.Daemon`, built from a :class:`DaemonConfig`.
+"""The real parts of a :class:`manetd.daemon.core.Daemon`, built from a :class:`DaemonConfig`.
 
 - the decision core: :class:`manetd.mission.brain.Brain` itself (the daemon's
   ``Decider`` is the Brain's contract, :mod:`manetd.mission.contract`);
@@ -35,8 +35,8 @@ from typing import Any
 
 import numpy as np
 
-from manetd.config import DaemonConfig
-from manetd.daemon import LaserScan, Parts
+from manetd.daemon.config import DaemonConfig
+from manetd.daemon.core import LaserScan, Parts
 from manetd.geometry import FloatArray, Obstacle, Pose
 from manetd.hw.khepera import MOTOR_MAX_SPEED_MPS, KheperaConfig, KheperaDriver
 from manetd.hw.posestate import (
@@ -55,8 +55,8 @@ from manetd.loc.params import LocParams
 from manetd.loc.wheelekf import WheelEkf
 from manetd.mission.brain import Brain
 from manetd.mission.messages import NodeId
+from manetd.mission.routeview import RouteView
 from manetd.net.linkreader import LinkReader
-from manetd.net.routeview import RouteView
 
 log = logging.getLogger("manetd.wheels")
 
