@@ -17,9 +17,9 @@ from manetd.cli_common import add_version
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "sim": ("manetd.sim.cli", "run a mission scenario in the in-process simulator"),
     "run": ("manetd.daemon.run_cli", "run the robot daemon (--config FILE)"),
-    "report": ("manetd.recording.report_cli",
+    "report": ("manetd.telemetry.mission_report_cli",
                "metrics and plots of a real mission from the nodes' recordings"),
-    "view": ("manetd.view.server", "the base's live team view: a page drawing every node's state"),
+    "view": ("manetd.daemon.view_server", "the base's live team view: a page drawing every node's state"),
     "status": ("manetd.daemon.status_cli", "show a running daemon's state"),
     "check-config": ("manetd.daemon.config_cli", "validate a robot configuration file"),
     "keygen": ("manetd.daemon.keys_cli", "make a team or telemetry key file (root:manetd, mode 640)"),

@@ -179,8 +179,8 @@ class Parts:
     them (the base). ``obstacles`` turns a scan into world-frame obstacles;
     ``localizer`` (optional) corrects the odometry pose with the scans; ``links``
     (optional) polls the routing daemon's and the radio's link figures; ``recorder``
-    (optional, :class:`manetd.recording.recorder.Recorder`) records every tick; ``view``
-    (optional, :class:`manetd.view.sender.TeamStateSender`) tells the base."""
+    (optional, :class:`manetd.daemon.recorder.Recorder`) records every tick; ``view``
+    (optional, :class:`manetd.daemon.view_sender.TeamStateSender`) tells the base."""
 
     decider: Decider
     routes: Routes

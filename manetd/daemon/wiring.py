@@ -485,12 +485,12 @@ def build_parts(cfg: DaemonConfig) -> Parts:
                                  cfg.localization.ekf, cfg.drive.axle_m)
     recorder = None
     if cfg.recording.enabled:
-        from manetd.recording.recorder import Recorder
+        from manetd.daemon.recorder import Recorder
 
         recorder = Recorder(cfg)
     view = None
     if cfg.view.enabled and cfg.node.kind != "base":
-        from manetd.view.sender import TeamStateSender
+        from manetd.daemon.view_sender import TeamStateSender
 
         view = TeamStateSender(cfg, key)
     return Parts(decider=brain(cfg), routes=routes, link=link, wheels=wheels, laser=laser,

@@ -8,10 +8,10 @@ Daemon-side IO only (the sans-IO core knows nothing of it):
   ``manetd.LinkTable`` for what has no well-known schema);
 - :mod:`manetd.recording.files`: one node's MCAP files, rotation, limits and
   free-space checks;
-- :mod:`manetd.recording.recorder`: the daemon's part that samples every tick and
+- :mod:`manetd.daemon.recorder`: the daemon's part that samples every tick and
   writes on a thread of its own;
 - :mod:`manetd.recording.reader`: a recording read back, damage named, nothing
   before it lost;
-- :mod:`manetd.recording.report`: ``manetd report``, the simulator's metrics and
+- :mod:`manetd.telemetry.mission_report`: ``manetd report``, the simulator's metrics and
   plots from the nodes' recordings.
 """

@@ -37,8 +37,8 @@ from typing import IO, Any
 from mcap.well_known import MessageEncoding, SchemaEncoding
 from mcap.writer import CompressionType, Writer
 
-from manetd.daemon.config import RecordingSection
 from manetd.recording.schemas import CHANNELS, METADATA, PROFILE
+from manetd.recording.section import RecordingSection
 
 log = logging.getLogger("manetd.recording")
 

@@ -699,7 +699,7 @@ class TestbedRun:
         """``manetd report`` of the daemons' recordings and the logger's database into
         ``out``; its metrics, or ``{"error": why}`` (the testbed's report goes on)."""
         from manetd.recording.reader import RecordingError, read_recordings
-        from manetd.recording.report import ReportError, write_mission_report
+        from manetd.telemetry.mission_report import ReportError, write_mission_report
 
         assert self.world is not None
         try:

@@ -29,7 +29,8 @@ def test_unit_is_notify_watchdog_restart_and_hardened() -> None:
     assert one["NoNewPrivileges"] == "yes" and one["ProtectSystem"] == "strict"
     assert one["RuntimeDirectory"] == "manetd"
     # the recordings live in the StateDirectory (kept across restarts and reboots)
-    from manetd.daemon.config import DEFAULT_RECORDING_DIR, load_config
+    from manetd.daemon.config import load_config
+    from manetd.recording.section import DEFAULT_RECORDING_DIR
 
     assert Path(DEFAULT_RECORDING_DIR).parent == Path("/var/lib") / one["StateDirectory"]
     for name in ("robot", "agent", "base"):

@@ -11,10 +11,10 @@ from pathlib import Path
 
 import pytest
 
-from manetd.daemon.config import RecordingSection
 from manetd.recording.files import RETRY_S, RecordingFiles, node_files
 from manetd.recording.reader import RecordingError, read_recording
 from manetd.recording.schemas import STATE
+from manetd.recording.section import RecordingSection
 
 META = {"node": "r1", "kind": "robot", "base": "base", "agent": "agent"}
 

@@ -1,6 +1,6 @@
 """``manetd report`` from recordings reproduces the metrics of the same run: a
 simulated mission whose every node is recorded by the daemon's own recorder
-(``manetd.recording.recorder.Recorder``, fed what each Brain was given and said),
+(``manetd.daemon.recorder.Recorder``, fed what each Brain was given and said),
 then reported from the files."""
 
 from __future__ import annotations
@@ -16,10 +16,11 @@ from typing import Any
 import numpy as np
 import pytest
 
-from manetd.daemon.config import DaemonConfig, NodeSection, RecordingSection, TeamSection
+from manetd.daemon.config import DaemonConfig, NodeSection, TeamSection
+from manetd.daemon.recorder import Recorder
 from manetd.mission.role import Role
 from manetd.recording.reader import read_recording
-from manetd.recording.recorder import Recorder
+from manetd.recording.section import RecordingSection
 from manetd.sim.plots import PLOT_FILES
 from manetd.sim.runner import Simulation
 from manetd.sim.scenario import load_scenario

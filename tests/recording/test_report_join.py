@@ -10,12 +10,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from manetd.daemon.config import RecordingSection
 from manetd.mission.role import Role
 from manetd.recording.files import RecordingFiles
 from manetd.recording.reader import expand, read_recording
-from manetd.recording.report import build_trace, join, mission_metrics
 from manetd.recording.schemas import LINKS, STATE
+from manetd.recording.section import RecordingSection
+from manetd.telemetry.mission_report import build_trace, join, mission_metrics
 
 T0 = 1_800_000_000 * 10**9
 ROSTER = json.dumps(["base", "r1", "agent"])

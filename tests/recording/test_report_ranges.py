@@ -6,11 +6,11 @@ from __future__ import annotations
 from pathlib import Path
 
 from manetd.daemon.config import DaemonConfig, NodeSection, TeamSection
+from manetd.daemon.recorder import file_metadata
 from manetd.mission.params import BrainParams
 from manetd.recording.reader import Recording
-from manetd.recording.recorder import file_metadata
-from manetd.recording.report import link_ranges
 from manetd.sim.plots import LinkRanges
+from manetd.telemetry.mission_report import link_ranges
 
 
 def test_the_metadata_carries_the_brains_lengths_and_the_report_takes_the_agents() -> None:

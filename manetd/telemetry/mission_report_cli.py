@@ -1,7 +1,7 @@
 """``manetd report RECORDINGS... [--loss-db DB] --out DIR``: the simulator's report
 (``metrics.json``, ``trace.npz``, ``telemetry.npz``, plots) of a real mission, from
 the nodes' recordings (files, or folders of ``*.mcap``) and the base logger's
-database (:mod:`manetd.recording.report`).
+database (:mod:`manetd.telemetry.mission_report`).
 
 Exit status: 0 report written (a recording cut short or damaged is named on stderr
 and read up to the damage); 1 a file is not a recording, or the recordings make no
@@ -40,7 +40,7 @@ def _say(message: str) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from manetd.recording.reader import RecordingError, expand, read_recording
-    from manetd.recording.report import ReportError, write_mission_report
+    from manetd.telemetry.mission_report import ReportError, write_mission_report
 
     if not (math.isfinite(args.period) and 0.01 <= args.period <= 60.0):
         _say(f"--period {args.period}: give 0.01 to 60 s")

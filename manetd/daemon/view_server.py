@@ -33,9 +33,9 @@ from collections import Counter
 from typing import Any
 
 from manetd.daemon.config import DaemonConfig, load_config
+from manetd.daemon.recorder import encode, file_metadata
 from manetd.net.routes import roster_by_address
 from manetd.recording.files import RecordingFiles
-from manetd.recording.recorder import encode, file_metadata
 from manetd.recording.schemas import TEAM, VIEW_CHANNELS
 from manetd.view.page import PAGE
 from manetd.view.table import TeamTable
