@@ -20,7 +20,6 @@ exit stop the wheels too. Factor and limit ranges: :class:`KheperaConfig`.
 
 from __future__ import annotations
 
-import asyncio
 import atexit
 import contextlib
 import logging
@@ -359,7 +358,7 @@ class KheperaDriver:
     """Driver of one Khepera III on ``url`` (see the module docstring).
 
     Every method is blocking and thread-safe (one lock per port); from asyncio use
-    :class:`AsyncKhepera` or ``asyncio.to_thread``.
+    ``asyncio.to_thread``.
     """
 
     def __init__(self, url: str, config: KheperaConfig | None = None, *,
@@ -617,19 +616,3 @@ class KheperaDriver:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
-
-
-class AsyncKhepera:
-    """:class:`KheperaDriver` calls run off the event loop (``asyncio.to_thread``)."""
-
-    def __init__(self, driver: KheperaDriver) -> None:
-        self.driver = driver
-
-    async def async_set_speeds(self, left_mps: float, right_mps: float) -> tuple[int, int]:
-        return await asyncio.to_thread(self.driver.set_speeds, left_mps, right_mps)
-
-    async def async_update_odometry(self) -> Pose:
-        return await asyncio.to_thread(self.driver.update_odometry)
-
-    async def async_close(self) -> None:
-        await asyncio.to_thread(self.driver.close)

@@ -10,13 +10,12 @@ the stream is back in sync at the next reply.
 
 Threaded use: :meth:`UrgDriver.start` runs a reader thread that connects, streams,
 restarts streaming after a stall and reconnects with backoff when the device goes
-away, handing each :class:`Scan` to a callback. :class:`AsyncUrg` hands them to an
-asyncio loop with ``call_soon_threadsafe`` so the loop never blocks on the port.
+away, handing each :class:`Scan` to a callback (the daemon's
+:class:`manetd.daemon.wiring.UrgLaser` keeps the latest for the control tick).
 """
 
 from __future__ import annotations
 
-import asyncio
 import contextlib
 import logging
 import math
@@ -449,42 +448,3 @@ class UrgDriver:
             with contextlib.suppress(serial.SerialException, OSError, termios.error):
                 port.write(b"QT\n")
                 port.flush()
-
-
-class AsyncUrg:
-    """Scans of a :class:`UrgDriver` delivered into an asyncio loop.
-
-    ``start()`` (in the loop) runs the driver's reader thread; each scan is put into
-    a small queue with ``call_soon_threadsafe`` (the oldest dropped when full: the
-    latest scan matters). ``await next_scan(timeout_s)``; ``await async_close()``.
-    """
-
-    def __init__(self, driver: UrgDriver, maxsize: int = 2) -> None:
-        self.driver = driver
-        self.latest: Scan | None = None
-        self._queue: asyncio.Queue[Scan] = asyncio.Queue(maxsize=maxsize)
-        self._loop: asyncio.AbstractEventLoop | None = None
-
-    def start(self) -> None:
-        self._loop = asyncio.get_running_loop()
-        self.driver.start(self._from_thread)
-
-    def _from_thread(self, scan: Scan) -> None:
-        loop = self._loop
-        if loop is not None and not loop.is_closed():
-            with contextlib.suppress(RuntimeError):
-                loop.call_soon_threadsafe(self._put, scan)
-
-    def _put(self, scan: Scan) -> None:
-        self.latest = scan
-        if self._queue.full():
-            self._queue.get_nowait()
-        self._queue.put_nowait(scan)
-
-    async def next_scan(self, timeout_s: float) -> Scan:
-        """The next scan; raises ``TimeoutError`` after ``timeout_s`` (s)."""
-        return await asyncio.wait_for(self._queue.get(), timeout_s)
-
-    async def async_close(self) -> None:
-        """Stop the thread and close the port, off the loop (idempotent)."""
-        await asyncio.to_thread(self.driver.close)

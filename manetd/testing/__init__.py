@@ -1,2 +1,9 @@
-"""Test support that production code never imports: the daemon harness (a whole
-daemon against fake devices) and the route shapes babeld and olsrd write."""
+"""Test support that production code never imports (``tests/test_layout.py`` checks
+that nothing outside this package does):
+
+- :mod:`~manetd.testing.daemon_harness`: a whole daemon process against fake devices;
+- :mod:`~manetd.testing.routeshapes`: the route entries babeld and olsrd write;
+- :mod:`~manetd.testing.fake_routes`: ``FakeRouteSource``, a route source fed by hand;
+- :mod:`~manetd.testing.async_devices`: ``AsyncUrg``, ``AsyncKhepera``, the drivers
+  from an asyncio loop.
+"""

@@ -17,6 +17,7 @@ from manetd.hw import khepera as kh
 from manetd.hw.fake_khepera import FakeKhepera, KheperaHooks
 from manetd.hw.khepera import KheperaConfig, KheperaDriver, KheperaError
 from manetd.hw.odometry import EncoderOdometry, counter_delta
+from manetd.testing.async_devices import AsyncKhepera
 
 # -- codec --------------------------------------------------------------------------
 
@@ -343,7 +344,7 @@ def test_hooks_attach_a_world() -> None:
 
 async def test_async_wrapper(fake: FakeKhepera) -> None:
     d = KheperaDriver(fake.port)
-    a = kh.AsyncKhepera(d)
+    a = AsyncKhepera(d)
     await __import__("asyncio").to_thread(d.connect)
     try:
         assert await a.async_set_speeds(0.1, 0.1) == (21872, 21872)

@@ -16,7 +16,8 @@ import pytest
 from manetd.hw import scip
 from manetd.hw.fake_urg import FakeUrg, FakeUrgParams
 from manetd.hw.scip import ScipError
-from manetd.hw.urg import AsyncUrg, Scan, UrgConfig, UrgDriver, UrgError
+from manetd.hw.urg import Scan, UrgConfig, UrgDriver, UrgError
+from manetd.testing.async_devices import AsyncUrg
 
 
 @pytest.fixture(params=["fake", "real"])

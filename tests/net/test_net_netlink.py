@@ -12,8 +12,9 @@ from pathlib import Path
 import pytest
 
 from manetd.mission.routeview import RouteView
-from manetd.net.netlink import FakeRouteSource, NetlinkRouteSource
+from manetd.net.netlink import NetlinkRouteSource
 from manetd.net.routes import RouteFilter
+from manetd.testing.fake_routes import FakeRouteSource
 from manetd.testing.routeshapes import babeld_route, babeld_unreachable, olsrd_route
 
 from .conftest import Netns

@@ -1,0 +1,81 @@
+"""A route source fed by hand, for tests: :class:`FakeRouteSource` gives the
+interface of :class:`manetd.net.netlink.NetlinkRouteSource` (``RouteSource``) over a
+:class:`manetd.net.routes.RouteTable` that the test fills."""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import AsyncIterator, Iterable, Mapping
+
+from manetd.mission.messages import NodeId
+from manetd.mission.routeview import RouteView
+from manetd.net.netlink import RouteSourceStats, ViewCallback, _Changes
+from manetd.net.routes import RTM_DELROUTE, RTM_NEWROUTE, RouteEntry, RouteEvent, RouteFilter, RouteTable
+
+
+class FakeRouteSource:
+    """A :class:`RouteSource` fed by hand with :class:`RouteEntry` lists (daemon tests, simulator).
+
+    Use :mod:`manetd.testing.routeshapes` to build the entries babeld and olsrd really write.
+    """
+
+    def __init__(self, roster: Mapping[str, NodeId], flt: RouteFilter, entries: Iterable[RouteEntry] = (),
+                 *, self_id: NodeId | None = None, on_change: ViewCallback | None = None) -> None:
+        self._table = RouteTable(roster, flt, self_id=self_id)
+        self._table.reset(entries)
+        self._last = self._table.view()
+        self._changes = _Changes(on_change)
+        self._started = False
+        self._closed = False
+        self.stats = RouteSourceStats()
+
+    async def open(self) -> None:
+        if not self._started:
+            self._started = True
+            self.stats.dumps += 1
+
+    async def run(self) -> None:
+        """Nothing to follow: changes come from the test's calls."""
+
+    async def start(self) -> None:
+        await self.open()
+
+    def snapshot(self) -> dict[str, int]:
+        return {**dataclasses.asdict(self.stats), "destinations": len(self._last.next_hop)}
+
+    def view(self) -> RouteView:
+        return self._last
+
+    def routes(self) -> AsyncIterator[RouteView]:
+        return self._changes.follow(self.view)
+
+    def set_routes(self, entries: Iterable[RouteEntry]) -> None:
+        """Replace the whole table, as a re-dump does."""
+        self.stats.dumps += 1
+        self._table.reset(entries)
+        self._publish()
+
+    def add(self, entry: RouteEntry) -> None:
+        """An RTM_NEWROUTE event."""
+        self.stats.events += 1
+        if self._table.apply(RouteEvent(RTM_NEWROUTE, entry)):
+            self._publish()
+
+    def delete(self, entry: RouteEntry) -> None:
+        """An RTM_DELROUTE event."""
+        self.stats.events += 1
+        if self._table.apply(RouteEvent(RTM_DELROUTE, entry)):
+            self._publish()
+
+    def _publish(self) -> None:
+        view = self._table.view()
+        if view != self._last:
+            self._last = view
+            if self._started and not self._closed:
+                self._changes.publish(view)
+
+    async def close(self) -> None:
+        if self._closed:
+            return
+        self._closed = True
+        self._changes.close()
