@@ -20,8 +20,9 @@ kind           logged when
 ``drive``      the wheels answer, or stop answering
 =============  ==============================================================
 
-Rate limit: at most :attr:`StoryLimits.burst` lines of a kind per
-:attr:`StoryLimits.window_s`; the changes held back are counted, and once the
+Rate limit (:class:`manetd.loglimit.LogLimiter`, the one of every rate-limited log
+line): at most :attr:`~manetd.loglimit.LogLimits.burst` lines (5) of a kind per
+:attr:`~manetd.loglimit.LogLimits.window_s` (10 s); the changes held back are counted, and once the
 window allows again one line says how many there were and the latest (so the log
 always ends on the state that holds). A role flapping every tick costs a handful
 of lines per window, not one per tick.
@@ -33,30 +34,15 @@ logs nothing.
 from __future__ import annotations
 
 import logging
-from collections import deque
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from typing import Any
 
+from manetd.loglimit import LogLimiter, LogLimits
 from manetd.mission.messages import HelpAssign, HelpRelease, HelpRequest, NodeId
 from manetd.mission.routeview import RouteView
 
 KINDS = ("role", "path", "neighbours", "routes", "help", "laser", "drive")
-
-
-@dataclass(frozen=True, slots=True)
-class StoryLimits:
-    """At most ``burst`` lines of one kind per ``window_s`` (s)."""
-
-    burst: int = 5
-    window_s: float = 10.0
-
-
-@dataclass
-class _Held:
-    count: int = 0
-    level: int = logging.INFO
-    latest: str = ""
 
 
 @dataclass
@@ -78,18 +64,17 @@ class Story:
     """Logs the changes of one node's state (see the module docstring)."""
 
     def __init__(self, node: NodeId, base: NodeId, agent: NodeId, logger: logging.Logger,
-                 limits: StoryLimits = StoryLimits()) -> None:
+                 limits: LogLimits | None = None) -> None:
         self.node = node
         self.base = base
         self.agent = agent
-        self.log = logger
-        self.limits = limits
-        self.lines: dict[str, int] = dict.fromkeys(KINDS, 0)
+        self.limiter = LogLimiter(logger, node, limits or LogLimits(), noun="change")
+        self.limiter.lines.update(dict.fromkeys(KINDS, 0))
+        self.limiter.held_back.update(dict.fromkeys(KINDS, 0))
+        self.lines = self.limiter.lines
         """Lines logged by kind (summaries included)."""
-        self.held_back: dict[str, int] = dict.fromkeys(KINDS, 0)
+        self.held_back = self.limiter.held_back
         """Changes not logged on their own line, by kind (counted in a summary)."""
-        self._sent: dict[str, deque[float]] = {k: deque() for k in KINDS}
-        self._held: dict[str, _Held] = {k: _Held() for k in KINDS}
         self._seen = _Seen()
         self._first = True
 
@@ -113,24 +98,24 @@ class Story:
                 self._route(now_s, dest, routes.first_hop(dest))
         if laser is not None and laser != s.laser:
             if laser == "fresh":
-                self._emit(now_s, "laser", logging.INFO, "laser: scans coming in")
+                self.limiter.emit(now_s, "laser", logging.INFO, "laser: scans coming in")
             elif s.laser is not None or not self._first:
-                self._emit(now_s, "laser", logging.WARNING, f"laser {laser}: no fresh scan")
+                self.limiter.emit(now_s, "laser", logging.WARNING, f"laser {laser}: no fresh scan")
             s.laser = laser
         if drive is not None and drive != s.drive:
             if drive:
-                self._emit(now_s, "drive", logging.INFO,
+                self.limiter.emit(now_s, "drive", logging.INFO,
                            "drive: wheels answering" + (" again" if s.drive is False else ""))
             else:
-                self._emit(now_s, "drive", logging.WARNING, "drive: wheels not answering")
+                self.limiter.emit(now_s, "drive", logging.WARNING, "drive: wheels not answering")
             s.drive = drive
         self._first = False
-        self._release(now_s)
+        self.limiter.release(now_s)
 
     def _role(self, now_s: float, role: str) -> None:
         s = self._seen
         if role != s.role:
-            self._emit(now_s, "role", logging.INFO,
+            self.limiter.emit(now_s, "role", logging.INFO,
                        f"role {role}" if s.role is None else f"role {s.role} -> {role}")
             s.role = role
 
@@ -138,11 +123,11 @@ class Story:
         s = self._seen
         chain = f"{pred or '-'} < {self.node} < {succ or '-'}"
         if on and not s.on_path:
-            self._emit(now_s, "path", logging.INFO, f"joined the path: {chain}")
+            self.limiter.emit(now_s, "path", logging.INFO, f"joined the path: {chain}")
         elif not on and s.on_path:
-            self._emit(now_s, "path", logging.INFO, "left the path")
+            self.limiter.emit(now_s, "path", logging.INFO, "left the path")
         elif on and (pred, succ) != (s.pred, s.succ):
-            self._emit(now_s, "path", logging.INFO, f"path now {chain}")
+            self.limiter.emit(now_s, "path", logging.INFO, f"path now {chain}")
         s.on_path, s.pred, s.succ = on, (pred if on else None), (succ if on else None)
 
     def _help(self, now_s: float, msgs: Iterable[Any]) -> None:
@@ -152,14 +137,14 @@ class Story:
                 key = (m.sender, m.request_id)
                 if key not in s.requests:
                     s.requests = {key}  # one request is open at a time
-                    self._emit(now_s, "help", logging.INFO,
+                    self.limiter.emit(now_s, "help", logging.INFO,
                                f"asking for help with the link {m.a}-{m.b} (request {m.request_id})")
             elif isinstance(m, HelpAssign):
-                self._emit(now_s, "help", logging.INFO,
+                self.limiter.emit(now_s, "help", logging.INFO,
                            f"assigned {m.helper} to the link {m.a}-{m.b} (request {m.request_id})")
             elif isinstance(m, HelpRelease):
                 what = "stopped helping" if m.helper == self.node else f"released helper {m.helper}"
-                self._emit(now_s, "help", logging.INFO, f"{what} (request {m.request_id})")
+                self.limiter.emit(now_s, "help", logging.INFO, f"{what} (request {m.request_id})")
 
     def _neighbours(self, now_s: float, now: frozenset[NodeId]) -> None:
         s = self._seen
@@ -167,7 +152,7 @@ class Story:
             gained = " ".join(f"+{n}" for n in sorted(now - s.neighbours))
             lost = " ".join(f"-{n}" for n in sorted(s.neighbours - now))
             listed = " ".join(sorted(now)) or "none"
-            self._emit(now_s, "neighbours", logging.INFO,
+            self.limiter.emit(now_s, "neighbours", logging.INFO,
                        f"neighbours {' '.join(x for x in (gained, lost) if x)} (now {listed})")
             s.neighbours = now
 
@@ -185,38 +170,5 @@ class Story:
             if s.hops.get(dest) is not None:
                 was = s.hops[dest]
                 text += f" (was {'direct' if was == dest else f'via {was}'})"
-        self._emit(now_s, "routes", logging.INFO, text)
+        self.limiter.emit(now_s, "routes", logging.INFO, text)
         s.hops[dest] = hop
-
-    # -- rate limit -------------------------------------------------------------------
-
-    def _room(self, now_s: float, kind: str) -> bool:
-        sent = self._sent[kind]
-        while sent and now_s - sent[0] >= self.limits.window_s:
-            sent.popleft()
-        return len(sent) < self.limits.burst
-
-    def _emit(self, now_s: float, kind: str, level: int, text: str) -> None:
-        held = self._held[kind]
-        if held.count == 0 and self._room(now_s, kind):
-            self._write(now_s, kind, level, text)
-            return
-        held.count += 1
-        held.level = max(held.level, level)
-        held.latest = text
-        self.held_back[kind] += 1
-
-    def _release(self, now_s: float) -> None:
-        """Summarise the changes held back of every kind whose window has room again."""
-        for kind, held in self._held.items():
-            if held.count and self._room(now_s, kind):
-                many = "change" if held.count == 1 else "changes"
-                self._write(now_s, kind, held.level,
-                            f"{held.latest} ({held.count} {many} of {kind} held back by the "
-                            f"rate limit, this the latest)")
-                self._held[kind] = _Held()
-
-    def _write(self, now_s: float, kind: str, level: int, text: str) -> None:
-        self._sent[kind].append(now_s)
-        self.lines[kind] += 1
-        self.log.log(level, "%s: %s", self.node, text)

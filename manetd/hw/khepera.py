@@ -38,6 +38,7 @@ from manetd.geometry import Pose
 from manetd.hw.odometry import EncoderOdometry
 from manetd.hw.porterror import open_error
 from manetd.hw.wheelstop import DEFAULT_BAUDRATE
+from manetd.loglimit import LogLimiter
 from manetd.yamlconf import ConfigError
 
 _log = logging.getLogger(__name__)
@@ -379,6 +380,7 @@ class KheperaDriver:
         self._stop = threading.Event()
         self._watchdog: threading.Thread | None = None
         self._closed = False
+        self._warnings = LogLimiter(_log, url, noun="warning")
 
     # -- connection -------------------------------------------------------------
 
@@ -524,17 +526,21 @@ class KheperaDriver:
 
     def watchdog_poll(self, now: float) -> bool:
         """Stop the wheels if they move and no fresh command came within the timeout;
-        returns whether it stopped them."""
+        returns whether it stopped them. A robot whose port is gone is tried again at
+        every poll, and its warnings are rate-limited (:mod:`manetd.loglimit`: a few per
+        10 s, then one line with how many were held back)."""
         with self._lock:
+            self._warnings.release(now)
             if not self._moving or now - self._last_command_s <= self.config.watchdog_timeout_s:
                 return False
-            _log.warning("%s: no speed command for %.2f s: stopping the wheels", self.url,
-                         now - self._last_command_s)
+            self._warnings.emit(now, "watchdog", logging.WARNING,
+                                f"no speed command for {now - self._last_command_s:.2f} s: "
+                                "stopping the wheels")
             self.stats.watchdog_stops += 1
             try:
                 self.stop()
             except KheperaError as exc:
-                _log.warning("%s: watchdog stop failed: %s", self.url, exc)
+                self._warnings.emit(now, "watchdog stop", logging.WARNING, f"watchdog stop failed: {exc}")
                 self._emergency_stop()
             return True
 

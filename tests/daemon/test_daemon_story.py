@@ -12,8 +12,9 @@ import pytest
 
 from manetd.daemon.core import Daemon
 from manetd.daemon.run_cli import setup_logging
-from manetd.daemon.story import Story, StoryLimits
+from manetd.daemon.story import Story
 from manetd.hw.urg import UrgConfig, UrgDriver
+from manetd.loglimit import LogLimits
 from manetd.mission.messages import HelpAssign, HelpRelease, HelpRequest
 from manetd.mission.role import Role
 from manetd.mission.routeview import RouteView
@@ -28,8 +29,8 @@ def _lines(caplog: pytest.LogCaptureFixture, level: int = logging.INFO) -> list[
     return [r.getMessage() for r in caplog.records if r.name == LOGGER and r.levelno >= level]
 
 
-def _story(limits: StoryLimits | None = None) -> Story:
-    return Story("r1", "base", "agent", logging.getLogger(LOGGER), limits or StoryLimits())
+def _story(limits: LogLimits | None = None) -> Story:
+    return Story("r1", "base", "agent", logging.getLogger(LOGGER), limits or LogLimits())
 
 
 def _out(role: Role, on_path: bool = False, pred: str | None = None, succ: str | None = None,
@@ -71,7 +72,7 @@ def test_each_change_is_logged_once(caplog: pytest.LogCaptureFixture) -> None:
 def test_a_flapping_role_is_rate_limited_and_the_log_ends_on_the_latest(
         caplog: pytest.LogCaptureFixture) -> None:
     caplog.set_level(logging.INFO, logger=LOGGER)
-    s = _story(StoryLimits(burst=3, window_s=10.0))
+    s = _story(LogLimits(burst=3, window_s=10.0))
     roles = (Role.AGENT, Role.AGENT_WAITING)
     for k in range(200):  # the agent's wait/go flapping every tick for 10 s
         s.observe(k * 0.05, _out(roles[k % 2]), VIA_BASE)

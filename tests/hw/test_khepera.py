@@ -4,6 +4,7 @@ MANETD_TEST_KHEPERA): watchdog measured on the fake's side, faults one by one.""
 from __future__ import annotations
 
 import contextlib
+import logging
 import math
 import time
 from collections.abc import Iterator
@@ -225,6 +226,38 @@ def test_fresh_commands_keep_the_wheels_turning(fake: FakeKhepera) -> None:
         assert not d.watchdog_poll(5.0)  # already stopped: nothing more sent
     finally:
         d.close()
+
+
+def test_a_khepera_that_is_gone_logs_a_few_warnings_per_10_s_not_two_every_poll(
+        fake: FakeKhepera, caplog: pytest.LogCaptureFixture) -> None:
+    # the wheels were turning when the robot went (unplugged, powered off): the
+    # watchdog tries to stop them at every poll (50 ms), and says so rate-limited
+    now = [0.0]
+    d = KheperaDriver(fake.port, clock=lambda: now[0])
+    caplog.set_level(logging.WARNING, logger="manetd.hw.khepera")
+    try:
+        d.connect(watchdog=False)
+        d.set_speeds(0.1, 0.1)
+        fake.disappear()
+        polls = 0
+        for k in range(1, 201):  # a 10 s outage, polled as the watchdog thread does
+            now[0] = 0.5 + 0.05 * k
+            polls += d.watchdog_poll(now[0])
+        assert polls == 200 and d.stats.watchdog_stops == 200  # it kept trying
+        during = [r.getMessage() for r in caplog.records]
+        now[0] = 11.0  # 10 s after the first warning: one line says what was held back
+        d.watchdog_poll(now[0])
+        after = [r.getMessage() for r in caplog.records][len(during):]
+    finally:
+        d.close()
+    burst = 5
+    assert len(during) == 2 * burst, during  # was 400: two every poll
+    assert sum("no speed command" in m for m in during) == burst
+    assert sum("watchdog stop failed" in m for m in during) == burst
+    assert all(m.startswith(f"{fake.port}: ") for m in during)
+    assert len(after) == 4, after  # the two summaries, then this poll's two
+    assert "(195 warnings of watchdog held back by the rate limit, this the latest)" in after[0]
+    assert "watchdog stop failed" in after[1] and "195 warnings of watchdog stop held back" in after[1]
 
 
 def test_odometry_follows_the_fake(fake: FakeKhepera) -> None:
