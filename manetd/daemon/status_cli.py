@@ -23,10 +23,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def add_socket_arguments(parser: argparse.ArgumentParser) -> None:
-    """``--socket``, ``--config`` and ``--timeout``: where and how long to ask (also
-    ``manetd links``)."""
-    parser.add_argument("--socket", metavar="PATH", help=f"status socket (default {DEFAULT_STATUS_SOCKET})")
-    parser.add_argument("--config", "-c", metavar="FILE", help="take the socket path from this configuration")
+    """``--socket`` or ``--config`` (one of them: argparse refuses both, exit 2) and
+    ``--timeout``: where and how long to ask (also ``manetd links``)."""
+    where = parser.add_mutually_exclusive_group()
+    where.add_argument("--socket", metavar="PATH",
+                       help=f"status socket (default {DEFAULT_STATUS_SOCKET}; not with --config)")
+    where.add_argument("--config", "-c", metavar="FILE",
+                       help="take the socket path from this configuration (not with --socket)")
     parser.add_argument("--timeout", type=float, default=2.0, help="seconds to wait for the answer")
 
 
