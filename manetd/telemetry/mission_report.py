@@ -8,6 +8,9 @@ that is at most ``stale_s`` old (else its role is unknown, -1, it has no route a
 no neighbours, and its pose is the last one known). Two nodes are linked when each
 lists the other as a one-hop neighbour of its routing view. From the trace come
 the metrics a trace determines (:func:`manetd.sim.tracemetrics.trace_metrics`),
+but for the agent's reach (:func:`farthest_m`: from every state record of the
+agent, not only those the grid samples, as the testbed takes it from every physics
+step and the simulator from every tick),
 from the base logger's database the telemetry loss
 (:func:`manetd.telemetry.missionloss.mission_loss`), and the report directory is
 the simulator's (:func:`manetd.sim.report.write_report_dir`). What no recording
@@ -147,6 +150,22 @@ def _num(v: Any) -> float:
     return float(v) if type(v) in (int, float) else math.nan
 
 
+def farthest_m(m: Mission) -> float | None:
+    """The agent's farthest distance from the base (m) over every state record of the
+    agent, the base where its latest record then put it (its first before any); None
+    without a finite pose. The grid of :func:`build_trace` would miss the far end of
+    a turn that lies between two of its samples (0.1 s, 3 cm at 0.3 m/s)."""
+    def xy(states: Sequence[Mapping[str, Any]]) -> FloatArray:
+        poses = [s.get("pose") or {} for s in states]
+        return np.array([(_num(p.get("x_m")), _num(p.get("y_m"))) for p in poses]).reshape(-1, 2)
+
+    agent, base = m.nodes[m.agent], m.nodes[m.base]
+    k = np.searchsorted(np.asarray(base.t_ns, dtype=np.int64), np.asarray(agent.t_ns, dtype=np.int64),
+                        side="right") - 1
+    d = np.hypot(*(xy(agent.states) - xy(base.states)[np.maximum(k, 0)]).T)
+    return float(np.nanmax(d)) if np.isfinite(d).any() else None
+
+
 def mission_metrics(m: Mission, trace: Trace, name: str) -> dict[str, Any]:
     """``metrics.json`` of a recorded mission (the simulator's keys first; telemetry
     keys are added by the caller from the loss database)."""
@@ -162,7 +181,7 @@ def mission_metrics(m: Mission, trace: Trace, name: str) -> dict[str, Any]:
     span = float(tr["t_s"][-1]) if len(trace) else 0.0
     return {
         "scenario": name, "seed": None,
-        "max_agent_distance_m": tm["max_agent_distance_m"],
+        "max_agent_distance_m": farthest_m(m),
         "packets_sent": None, "packets_lost": None, "loss_ratio": None, "longest_outage_s": None,
         "connected_fraction": tm["connected_fraction"],
         "collisions": None, "min_clearance_m": None,

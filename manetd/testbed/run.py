@@ -159,6 +159,9 @@ class Accum:
     """Running figures of the mission (true world, link graph, daemons' status)."""
 
     min_clearance_m: float = math.inf
+    max_agent_distance_m: float = 0.0
+    """The agent's farthest true distance from the base (m) over every physics step
+    of the mission (the trace's 0.2 s samples miss the turn at its far end)."""
     physics_steps: int = 0
     link_checks: int = 0
     max_step_s: float = 0.0
@@ -508,6 +511,10 @@ class TestbedRun:
                 self.acc.physics_steps += 1
                 self.acc.max_step_s = max(self.acc.max_step_s, dt)
                 self._last_step = now
+                if self.t0 is not None:
+                    with self.world.lock:
+                        d = self.world.world.distance(self.agent, self.base)
+                    self.acc.max_agent_distance_m = max(self.acc.max_agent_distance_m, d)
             if now >= self._next_links:
                 self._next_links = now + 1.0 / self.opt.links_hz
                 self._apply_links()
@@ -621,7 +628,7 @@ class TestbedRun:
         return {
             "scenario": self.scn.name,
             "seed": self.seed,
-            "max_agent_distance_m": tm["max_agent_distance_m"] or 0.0,
+            "max_agent_distance_m": acc.max_agent_distance_m,
             **self.loss.metrics(),
             "connected_fraction": tm["connected_fraction"],
             "collisions": collisions,

@@ -153,6 +153,24 @@ def test_report_rebuilds_the_runs_trace_and_metrics(
     assert got["packets_sent"] is None
 
 
+@pytest.mark.parametrize("period_s", [0.3, 0.7])
+def test_the_reach_is_the_farthest_record_whatever_the_grid(
+        recorded: tuple[Simulation, dict[str, Any], list[Path], Path], tmp_path: Path,
+        period_s: float) -> None:
+    # the agent turns at its far end between two samples of a coarse grid (as the
+    # testbed's 0.2 s trace did, 2-6 cm short): the reach is taken from every record
+    _, metrics, files, _ = recorded
+    out = tmp_path / "report"
+    p = subprocess.run([sys.executable, "-m", "manetd.cli", "report", *map(str, files), "--out", str(out),
+                        "--no-plots", "--period", str(period_s)], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    got = json.loads((out / "metrics.json").read_text())
+    with np.load(out / "trace.npz") as z:
+        gridded = float(np.max(np.hypot(*(z["pose"][:, -1, :2] - z["pose"][:, 0, :2]).T)))
+    assert gridded < metrics["max_agent_distance_m"] - 0.005  # the grid missed the far end
+    assert got["max_agent_distance_m"] == pytest.approx(metrics["max_agent_distance_m"], abs=1e-4)
+
+
 def test_a_damaged_recording_is_named_and_reported_up_to_the_damage(
         recorded: tuple[Simulation, dict[str, Any], list[Path], Path], tmp_path: Path) -> None:
     sim, _, files, _ = recorded
