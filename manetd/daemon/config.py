@@ -24,8 +24,8 @@ names the file, the key and the fix. Sections (see ``configs/robot.yaml``):
     wheel speed limit).
 ``hardware``
     the ``laser`` and the ``base`` (wheels): backend names (``urg``, ``khepera3``,
-    or ``none``), pyserial URLs (a device, or the pty of a fake device), and the
-    drivers' own settings (:class:`manetd.hw.urg.UrgConfig`,
+    or ``none``: the table of :mod:`manetd.daemon.backends`), pyserial URLs (a
+    device, or the pty of a fake device), and the drivers' own settings (:class:`manetd.hw.urg.UrgConfig`,
     :class:`manetd.hw.khepera.KheperaConfig`).
 ``localization``
     ``odometry`` (default) or ``ekf`` on a known map.
@@ -58,6 +58,7 @@ from typing import Literal
 
 from manetd.control.guard import BlindGuard
 from manetd.control.unicycle import DriveGeometry
+from manetd.daemon.backends import NO_DEVICE, check_backend
 from manetd.daemon.status import DEFAULT_STATUS_SOCKET
 from manetd.hw.khepera import KheperaConfig
 from manetd.hw.obstacles import OBSTACLE_RANGE_M, obstacle_range_problem
@@ -70,10 +71,6 @@ from manetd.yamlconf import ConfigError, load_file
 from manetd.yamlstrict import quote
 
 NodeKind = Literal["base", "agent", "robot"]
-LaserBackend = Literal["urg", "none"]
-BaseBackend = Literal["khepera3", "none"]
-"""A fake device on a pty (:mod:`manetd.hw.fakes`, the testbed's) is named as a real
-one, ``urg``/``khepera3``; the simulator drives the core without devices."""
 
 DEFAULT_STATE_FILE = "/run/manetd/pose-state.json"
 """The pose kept across daemon restarts (the unit's RuntimeDirectory, kept on restart)."""
@@ -261,7 +258,7 @@ class LaserSection:
     pty, ``socket://``), scan ``rate_hz`` (the URG-04LX scans at 10 Hz; a lower rate
     skips scans), sensor ``mount`` on the robot (m, rad) and driver settings ``urg``."""
 
-    backend: LaserBackend = "urg"
+    backend: str = "urg"
     url: str = "/dev/urg"
     rate_hz: float = field(default=10.0, metadata={"gt": 0.0, "le": 10.0, "unit": "Hz"})
     max_range_m: float = field(default=5.6, metadata={"gt": 0.0, "le": 30.0, "unit": "m"})
@@ -269,7 +266,8 @@ class LaserSection:
     urg: UrgConfig = field(default_factory=UrgConfig)
 
     def validate(self) -> None:
-        if self.backend != "none" and not self.url:
+        check_backend("laser", self.backend)
+        if self.backend != NO_DEVICE and not self.url:
             raise ConfigError("", "url", "is empty", "name the laser's port, e.g. /dev/urg")
 
     @property
@@ -285,13 +283,14 @@ class BaseSection:
     ``state_file``: where the daemon keeps its pose across restarts
     (:mod:`manetd.hw.posestate`; empty: not kept, every start is at ``initial_pose``)."""
 
-    backend: BaseBackend = "khepera3"
+    backend: str = "khepera3"
     url: str = DEFAULT_BASE_URL
     khepera: KheperaConfig = field(default_factory=KheperaConfig)
     state_file: str = DEFAULT_STATE_FILE
 
     def validate(self) -> None:
-        if self.backend != "none" and not self.url:
+        check_backend("base", self.backend)
+        if self.backend != NO_DEVICE and not self.url:
             raise ConfigError("", "url", "is empty", "name the robot's serial port")
 
 
@@ -410,10 +409,10 @@ class DaemonConfig:
         if problem is not None:
             raise ConfigError("", "control.obstacle_range_m", problem,
                               f"set it to at least brain.wall_threshold_m (default {OBSTACLE_RANGE_M} m)")
-        if self.localization.mode == "ekf" and (self.hardware.laser.backend == "none" or not self.mobile):
+        if self.localization.mode == "ekf" and (self.hardware.laser.backend == NO_DEVICE or not self.mobile):
             raise ConfigError("", "localization.mode", "ekf needs wheels (odometry) and a laser",
                               "use mode: odometry or configure both devices")
-        if kind != "base" and self.hardware.base.backend == "none":
+        if kind != "base" and self.hardware.base.backend == NO_DEVICE:
             raise ConfigError("", "hardware.base.backend", f"a {kind} needs wheels, got none",
                               "use khepera3")
         k = self.hardware.base.khepera
@@ -436,7 +435,7 @@ class DaemonConfig:
     @property
     def mobile(self) -> bool:
         """True when this node has wheels to drive."""
-        return self.hardware.base.backend != "none"
+        return self.hardware.base.backend != NO_DEVICE
 
 
 def load_config(path: str | Path) -> DaemonConfig:

@@ -31,6 +31,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from manetd.daemon.backends import NO_DEVICE
 from manetd.daemon.config import DaemonConfig, load_config
 from manetd.yamlconf import ConfigError
 
@@ -48,9 +49,9 @@ def summary(cfg: DaemonConfig) -> str:
     """One line: who this node is and what it drives."""
     hw = cfg.hardware
     dev = []
-    if hw.base.backend != "none":
+    if hw.base.backend != NO_DEVICE:
         dev.append(f"wheels {hw.base.backend} at {hw.base.url}")
-    if hw.laser.backend != "none":
+    if hw.laser.backend != NO_DEVICE:
         dev.append(f"laser {hw.laser.backend} at {hw.laser.url}")
     r = cfg.mesh.routing
     routes = (f"routes table {r.table} proto {r.protocol} ({r.daemon})" if r.source == "netlink"
@@ -96,7 +97,7 @@ def check_files(cfg: DaemonConfig) -> tuple[str | None, list[str]]:
     hw = cfg.hardware
     for key, part, url in (("hardware.base.url", hw.base.backend, hw.base.url),
                            ("hardware.laser.url", hw.laser.backend, hw.laser.url)):
-        if part not in ("khepera3", "urg") or "://" in url:
+        if part == NO_DEVICE or "://" in url:
             continue  # no device, or a pyserial URL handler (socket://, spy://)
         try:
             mode = os.stat(url).st_mode

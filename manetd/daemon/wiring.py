@@ -14,9 +14,10 @@
   :class:`manetd.net.link.UdpLink` (beacons unicast to each one-hop neighbour's
   roster address; path and help messages to the node the Brain names).
 
-:func:`build_parts` joins them. Devices are named by pyserial URL, so a fake device
-on a pseudo-terminal (``manetd.hw.fake_khepera``, ``manetd.hw.fake_urg``) is used
-exactly as a real port.
+:func:`build_parts` joins them, the devices through the backend table
+(:mod:`manetd.daemon.backends`: :func:`khepera_wheels`, :func:`urg_laser`). Devices
+are named by pyserial URL, so a fake device on a pseudo-terminal
+(``manetd.hw.fake_khepera``, ``manetd.hw.fake_urg``) is used exactly as a real port.
 """
 
 from __future__ import annotations
@@ -35,6 +36,7 @@ from typing import Any
 
 import numpy as np
 
+from manetd.daemon.backends import NO_DEVICE, load_laser, load_wheels
 from manetd.daemon.config import DaemonConfig
 from manetd.daemon.core import LaserScan, Parts
 from manetd.geometry import FloatArray, Obstacle, Pose
@@ -418,6 +420,20 @@ class EkfLocalizer:
                 "health": self.ekf.health().as_dict()}
 
 
+def khepera_wheels(cfg: DaemonConfig) -> KheperaWheels:
+    """Backend ``khepera3`` (:mod:`manetd.daemon.backends`): ``hardware.base``."""
+    base, ip = cfg.hardware.base, cfg.initial_pose
+    return KheperaWheels(base.url, base.khepera, Pose(ip.x_m, ip.y_m, ip.theta_rad),
+                         stale_s=max(0.25, 5.0 / cfg.control.rate_hz), node=cfg.node.id,
+                         state_file=base.state_file)
+
+
+def urg_laser(cfg: DaemonConfig) -> UrgLaser:
+    """Backend ``urg`` (:mod:`manetd.daemon.backends`): ``hardware.laser``."""
+    laser = cfg.hardware.laser
+    return UrgLaser(laser.url, dataclasses.replace(laser.urg, interval=laser.scan_interval))
+
+
 def brain(cfg: DaemonConfig) -> Brain:
     """This node's :class:`manetd.mission.brain.Brain` from ``cfg`` (id, kind, team,
     ``brain:`` parameters, waypoints)."""
@@ -457,15 +473,10 @@ def build_parts(cfg: DaemonConfig) -> Parts:
 
     ip = cfg.initial_pose
     hw = cfg.hardware
-    wheels = None
-    if hw.base.backend == "khepera3":
-        wheels = KheperaWheels(hw.base.url, hw.base.khepera, Pose(ip.x_m, ip.y_m, ip.theta_rad),
-                               stale_s=max(0.25, 5.0 / cfg.control.rate_hz), node=cfg.node.id,
-                               state_file=hw.base.state_file)
-    laser = None
+    wheels = None if hw.base.backend == NO_DEVICE else load_wheels(hw.base.backend)(cfg)
+    laser = None if hw.laser.backend == NO_DEVICE else load_laser(hw.laser.backend)(cfg)
     obstacles = None
-    if hw.laser.backend == "urg":
-        laser = UrgLaser(hw.laser.url, dataclasses.replace(hw.laser.urg, interval=hw.laser.scan_interval))
+    if laser is not None:
         m = hw.laser.mount
         mount = Pose(m.x_m, m.y_m, m.theta_rad)
         max_range = min(hw.laser.max_range_m, cfg.control.obstacle_range_m)

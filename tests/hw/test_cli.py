@@ -1,5 +1,5 @@
 """``manetd laser`` / ``manetd drive`` against the fakes, as the README shows them,
-the fakes runner and the backend registry."""
+and the fakes runner."""
 
 from __future__ import annotations
 
@@ -12,10 +12,8 @@ from pathlib import Path
 import pytest
 
 from manetd.cli import main
-from manetd.hw.backends import BackendError, load_backend
 from manetd.hw.fake_khepera import FakeKhepera
 from manetd.hw.fake_urg import FakeUrg
-from manetd.hw.khepera import KheperaDriver
 from manetd.hw.urg import UrgDriver
 
 
@@ -80,15 +78,6 @@ def test_fakes_runner_serves_a_port(tmp_path: Path) -> None:
             proc.stdout.close()
     assert proc.returncode == 0
     assert not (tmp_path / "urg0").exists()
-
-
-def test_backend_registry() -> None:
-    assert load_backend("laser", "urg") is UrgDriver
-    assert load_backend("base", "khepera3") is KheperaDriver
-    with pytest.raises(BackendError, match="known: urg, fake-urg"):
-        load_backend("laser", "sick")
-    with pytest.raises(BackendError, match="unknown device kind"):
-        load_backend("arm", "x")
 
 
 def test_configs_load_through_yamlconf() -> None:
