@@ -1,4 +1,19 @@
 """The robot daemon: one asyncio process per node that drives the sans-IO Brain from
 the kernel routing table, authenticated beacons, the wheels and the laser, and the
-commands that configure, start and query it (``manetd run``, ``check-config``,
-``status``, ``links``, ``routes``, ``keygen``)."""
+commands that configure, start and query it.
+
+- :mod:`~manetd.daemon.core`: ``Daemon``, the control tick and the parts' protocols;
+- :mod:`~manetd.daemon.wiring`: the real parts built from a configuration;
+- :mod:`~manetd.daemon.backends`: the device backend table (config and wiring);
+- :mod:`~manetd.daemon.config`: the configuration file; ``config_cli``:
+  ``manetd check-config``;
+- :mod:`~manetd.daemon.status`: the status socket; ``status_cli``, ``links_cli``
+  (with :mod:`~manetd.daemon.linktable`): ``manetd status``, ``manetd links``;
+- :mod:`~manetd.daemon.ticker`, :mod:`~manetd.daemon.sdnotify`,
+  :mod:`~manetd.daemon.story` (the log of the Brain's changes);
+- :mod:`~manetd.daemon.recorder`, :mod:`~manetd.daemon.view_sender`: the parts that
+  record the node's state and send it to the base;
+- :mod:`~manetd.daemon.view_server`: ``manetd view``, the base's team view;
+- ``run_cli``, ``routes_cli``, ``keys_cli``: ``manetd run``, ``manetd routes``,
+  ``manetd keygen``.
+"""

@@ -1,6 +1,6 @@
 """Route entries shaped as babeld and olsrd write them (see :mod:`manetd.net.routes`).
 
-For tests, the simulator and :class:`~manetd.net.netlink.FakeRouteSource`: each
+For tests (with :class:`~manetd.testing.fake_routes.FakeRouteSource`): each
 function returns what a netlink dump shows for one route of that daemon.
 """
 
