@@ -28,6 +28,14 @@ What it reproduces, because the Brain reacts to it:
   only when its reverse is known too (olsrd's SPF ignores edges without an inverse
   edge, its own links to neighbours included). With ``lq_fisheye`` a TC's TTL
   cycles through 2, 8, 2, 16, 2, 8, 2, 255 hops (``LinkQualityFishEye 1``).
+  olsrd's SPF backoff is modelled too (``spf_backoff_s``, 1 s): a node runs its
+  route computation at most once a second, and with link quality every hello from a
+  neighbour that lists another symmetric neighbour counts as a change (olsrd resets
+  and re-adds the 2-hop path costs it carries), so the computation runs about once
+  a second and a change that comes within a second of the last run (a neighbour
+  that expires, a TC) is dropped: the table follows at the first such hello after
+  the second is over (``olsr_spf.c``, ``process_package.c``), or a hello interval
+  after it when none comes.
 
 The defaults of :class:`RoutingTimers` are ``configs/olsrd.conf``'s (the daemon
 the robots run): ``HelloInterval`` 1.0 s, ``HelloValidityTime`` 6.0 s
@@ -66,6 +74,9 @@ BoolArray = npt.NDArray[np.bool_]
 
 FISHEYE_TTL = (2, 8, 2, 16, 2, 8, 2, 255)
 """olsrd's TC TTLs in turn with ``LinkQualityFishEye 1`` (``lq_packet.c``)."""
+SPF_BACKOFF_S = 1.0
+"""olsrd's SPF backoff (s, fixed in ``olsr_spf.c``): after a route computation, the
+changes of the next second are dropped (the default of ``spf_backoff_s``)."""
 
 
 @dataclass(frozen=True)
@@ -88,6 +99,10 @@ class RoutingTimers:
     """Path cost: hop count, or etx_ff's ETX (olsrd ``LinkQualityLevel 2``)."""
     lq_window: int = field(default=32, metadata={"ge": QUICKSTART_BUCKETS, "le": 256})
     """etx: one-second buckets in the LQ window (etx_ff's ``LQ_FF_WINDOW``)."""
+    spf_backoff_s: float = field(default=SPF_BACKOFF_S, metadata={"ge": 0.0, "le": 10.0, "unit": "s"})
+    """etx: olsrd's SPF backoff (fixed at 1 s in olsrd, so no olsrd.conf key): routes
+    are computed at most once in this time, and a change within it waits for the next
+    hello (see the module docstring). 0: every change at once."""
     lq_fisheye: bool = False
     """etx: TC TTLs cycle as with olsrd's ``LinkQualityFishEye 1`` (the shipped file
     has it off: 0)."""
@@ -173,6 +188,8 @@ class LinkStateRouting:
             self._seq = np.zeros(n, dtype=np.int64)  # each node's packet counter
             self._ttl_index = np.zeros(n, dtype=np.int64)
             self._next_lq = self._next_hello.copy()  # the LQ timer starts with the daemon
+            self._spf_ready = np.full(n, -math.inf)  # [m]: m's SPF backoff ends at (s)
+            self._spf_missed = np.zeros(n, dtype=bool)  # [m]: a change was dropped since m's last SPF
 
     # --- queries -----------------------------------------------------------------
     def route_view(self, node: NodeId) -> RouteView:
@@ -218,6 +235,7 @@ class LinkStateRouting:
         n = self.n
         etx = self.etx
         dirty = np.zeros(n, dtype=bool)
+        hello_change = np.zeros(n, dtype=bool)  # etx: heard a hello that olsrd counts as a change
         due = (self._next_hello <= now_s).nonzero()[0]
         for s in due.tolist():
             got = rng.random(n) < q[s]
@@ -236,6 +254,9 @@ class LinkStateRouting:
                 self._sym[rx, s] = listed
                 if etx is not None:
                     etx.heard_hello(rx, s, listed)
+                    # s lists a symmetric neighbour besides the receiver: its 2-hop costs
+                    others = np.count_nonzero(self.neighbours[s]) - self.neighbours[s, rx]
+                    hello_change[rx[self.neighbours[rx, s] & (others > 0)]] = True
             elif etx is not None:
                 self._seq[s] += 1
             self._next_hello[s] += t.hello_interval_s + rng.uniform(-t.hello_jitter_s,
@@ -268,13 +289,38 @@ class LinkStateRouting:
                 self._topo_cost[mm, oo, :] = math.inf
             self._topo_exp[mm, oo] = math.inf
             dirty[mm] = True
-        recompute = self._recompute if etx is None else self._recompute_etx
+        recompute = self._recompute
+        if etx is not None:
+            recompute = self._recompute_etx
+            dirty = self._spf_backoff(now_s, dirty, hello_change)
         for m in dirty.nonzero()[0].tolist():
             recompute(m)
         least = np.minimum.reduce
         self._next_event = min(float(least(self._next_hello)), float(least(self._next_tc)),
                                float(least(self._topo_exp, axis=None)) + 1e-9, self._next_expiry,
-                               float(least(self._next_lq)))
+                               float(least(self._next_lq)), self._spf_due())
+
+    def _spf_backoff(self, now_s: float, dirty: BoolArray, hello_change: BoolArray) -> BoolArray:
+        """The nodes whose tables are recomputed now, of those with a change
+        (``dirty``) or a hello that counts as one (``hello_change``), under olsrd's
+        SPF backoff (``spf_backoff_s``); starts the backoff of every node that ran its
+        computation (olsrd runs it whether or not anything changed)."""
+        ready = self._spf_ready <= now_s
+        overdue = self._spf_missed & (self._spf_ready + self.timers.hello_interval_s <= now_s)
+        runs = ready & (dirty | hello_change | overdue)
+        self._spf_missed |= dirty & ~ready
+        self._spf_ready[runs] = now_s + self.timers.spf_backoff_s
+        out = runs & (dirty | self._spf_missed)
+        self._spf_missed[runs] = False
+        return out
+
+    def _spf_due(self) -> float:
+        """When a dropped change is computed at the latest (s; inf: none dropped): a
+        hello interval after the backoff, when no hello came (a node that lost its
+        neighbours; olsrd's link timers and LQ changes would trigger it about then)."""
+        if self.etx is None or not self._spf_missed.any():
+            return math.inf
+        return float(np.min(self._spf_ready[self._spf_missed])) + self.timers.hello_interval_s
 
     def _lq_timers(self, now_s: float, etx: EtxFF, dirty: BoolArray) -> None:
         """Every node's one-second etx_ff timer that is due: LQ, hysteresis, costs."""
@@ -401,6 +447,8 @@ class LinkStateRouting:
             e.cost[m, :] = math.inf
             self._topo_cost[m] = math.inf
             self._seq[m] = 0  # its packet sequence numbers start again
+            self._spf_ready[m] = -math.inf
+            self._spf_missed[m] = False
             self._next_lq[m] = self._next_hello[m]
         self._next_event = -math.inf
         self._next_expiry = -math.inf

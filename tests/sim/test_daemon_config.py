@@ -12,7 +12,7 @@ from typing import Any
 import pytest
 
 from manetd.sim.olsrconf import OlsrConfError, model_fields
-from manetd.sim.routing import RoutingTimers
+from manetd.sim.routing import SPF_BACKOFF_S, RoutingTimers
 from manetd.sim.scenario import load_scenario
 from manetd.sim.switchtime import model_switch_times
 from manetd.yamlconf import ConfigError
@@ -81,10 +81,11 @@ def test_a_daemon_config_that_cannot_be_used_is_refused_naming_the_key(  # type:
 
 def test_the_models_switch_time_after_a_cut_follows_the_hold_time() -> None:
     """Three nodes, the direct link cut 10 times: the model hands over to the relay
-    once the neighbour hold has run out (it cannot know sooner with hop counts)."""
+    once the neighbour hold has run out (it cannot know sooner with hop counts); with
+    the file's etx, up to olsrd's SPF backoff and a hello later."""
     fast = RoutingTimers(hello_interval_s=0.2, hello_jitter_s=0.02, neighbour_hold_s=0.6, tc_interval_s=0.4,
                          topology_hold_s=1.2)
     times = model_switch_times(fast, 10)
     assert len(times) == 10 and all(0.6 - 0.25 <= t <= 0.6 + 0.05 for t in times), times
     shipped = model_switch_times(RoutingTimers(**model_fields(SHIPPED)), 10)
-    assert 3.0 < statistics.median(shipped) < 6.0 + 0.05, shipped
+    assert 3.0 < statistics.median(shipped) < 6.0 + SPF_BACKOFF_S + 1.0, shipped

@@ -4,13 +4,14 @@ hand-over before a link breaks, and the timers of configs/olsrd.conf."""
 from __future__ import annotations
 
 import re
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from manetd.sim.radio import ShadowingRadio
-from manetd.sim.routing import LinkStateRouting, RoutingTimers
+from manetd.sim.routing import SPF_BACKOFF_S, LinkStateRouting, RoutingTimers
 from manetd.sim.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -97,6 +98,39 @@ def test_lost_hellos_lower_lq_before_the_link_expires() -> None:
     assert rt.route_view("a").first_hop("b") == "b"
     run(rt, np.zeros((2, 2)), 44.1, 48.0)
     assert rt.link_quality("a") == {} and rt.route_view("a").first_hop("b") is None
+
+
+def test_a_route_waits_for_olsrds_spf_backoff() -> None:
+    """olsrd computes its routes at most once a second and, with link quality, at
+    about every hello (each resets the 2-hop costs it carries): a neighbour that
+    expires within that second of the last computation is routed around only at the
+    first hello after it. Three nodes, the direct link cut ten times: the route moves
+    to the relay from 0 to a second and a hello after the neighbour expired."""
+    rt = LinkStateRouting(["a", "b", "c"], ETX, np.random.default_rng(5))
+    q = triangle(1.0)
+    dt = 0.01
+    t = 0.0
+
+    def until(cond: Callable[[], bool], limit_s: float = 60.0) -> float:
+        nonlocal t
+        end = t + limit_s
+        while not cond():
+            t += dt
+            rt.step(t, q)
+            assert t < end, "timed out"
+        return t
+
+    lags = []
+    for _ in range(10):
+        until(lambda: rt.route_view("a").first_hop("c") == "c", 120.0)
+        until(lambda start=t: t >= start + 40.0)  # the direct link's etx_ff window full again
+        q[0, 2] = q[2, 0] = 0.0
+        expired = until(lambda: not rt.neighbours[0, 2])
+        lags.append(until(lambda: rt.route_view("a").first_hop("c") == "b") - expired)
+        q[0, 2] = q[2, 0] = 1.0
+    latest = SPF_BACKOFF_S + ETX.hello_interval_s + ETX.hello_jitter_s + dt
+    assert all(0.0 <= lag <= latest for lag in lags), lags
+    assert sum(lag > 0.1 for lag in lags) >= 3, lags  # the backoff was running at some expiries
 
 
 def test_etx_hands_over_to_a_relay_before_the_direct_link_breaks() -> None:
