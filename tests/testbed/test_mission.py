@@ -4,9 +4,10 @@ manetd, telemetry and logger), and the same with faults on a relay.
 
 The short mission runs once, with an outsider on the mesh (no key, hears every
 frame): it replays recorded beacons from their senders' addresses, forges beacons and
-telemetry, and floods the daemons' UDP ports. Three tests assert on that one run
+telemetry, and floods the daemons' UDP ports. Four tests assert on that one run
 (:func:`short_mission`): the mission is what the short mission asks of itself
-(reach, loss, report, the daemons' recordings), the base's team view shows every
+(reach, loss, report, the daemons' recordings), the logger's hop counts are the
+agent's route's, the base's team view shows every
 robot where it is, and every datagram the outsider sent was counted by reason
 where it landed, none of it in the base's loss count. babeld runs the three-node test
 here and the full corridor in ``make testbed``. Each run takes about three to four
@@ -25,6 +26,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 
 from manetd.daemon.config import DEFAULT_BEACON_PORT
@@ -68,6 +70,8 @@ class ShortMission:
     outsider_seqs: set[int]
     """Sequence numbers the logger stored from the outsider's address."""
     own_seqs: set[int]
+    own_hops: list[tuple[int, int | None]]
+    """Send time (ns) and stored hop count of each row the logger stored from the agent."""
 
 
 @pytest.fixture(scope="module")
@@ -124,7 +128,9 @@ def short_mission(make_module_run: Callable[..., Any],
         rejected={n: dict(st.get("rejected") or {}) for n, st in status.items()},
         victims=victims, base_addr=base_addr, logger_rejects=rejects, logger_runs=len(infos),
         outsider_seqs={r[2] for r in rows if str(r[10]).startswith(f"{outsider_addr}:")},
-        own_seqs={r[2] for r in rows if not str(r[10]).startswith(f"{outsider_addr}:")})
+        own_seqs={r[2] for r in rows if not str(r[10]).startswith(f"{outsider_addr}:")},
+        own_hops=[(int(str(r[3])), None if r[11] is None else int(str(r[11]))) for r in rows
+                  if not str(r[10]).startswith(f"{outsider_addr}:")])
 
 
 def test_short_mission_reaches_55_m_with_low_loss(short_mission: ShortMission) -> None:
@@ -160,9 +166,32 @@ def test_short_mission_reaches_55_m_with_low_loss(short_mission: ShortMission) -
     for key in ("packets_sent", "packets_lost", "loss_ratio", "longest_outage_s", "help_requests",
                 "outbound_end"):
         assert rec[key] == m[key], key
-    assert rec["max_agent_distance_m"] == pytest.approx(m["max_agent_distance_m"], abs=0.2)
+    # the reach: the truth at every physics step (50 Hz) against every record of the
+    # agent's odometry (20 Hz, instants of the same truth): what 20 Hz misses of the turn
+    assert rec["max_agent_distance_m"] == pytest.approx(m["max_agent_distance_m"], abs=0.01)
     assert rec["route_fraction"] == pytest.approx(m["route_fraction"], abs=0.02)
     assert (report / "recorded" / "metrics.json").exists()
+
+
+def test_the_logger_counts_the_hops_of_the_agents_route(short_mission: ShortMission) -> None:
+    # each datagram's hop count from its TTL against the route's hop count the
+    # recordings give when it was sent (the kernels forward along the daemons' routes)
+    from manetd.recording.reader import read_recordings
+    from manetd.telemetry.mission_report import build_trace, join
+
+    m = join(list(read_recordings([short_mission.report / "recordings"])))
+    trace, t0_ns = build_trace(m)
+    tr = trace.arrays()
+    route = tr["hops_to_base"][:, list(tr["ids"]).index(m.agent)]
+    send = np.array([t for t, _ in short_mission.own_hops], dtype=np.int64)
+    stored = np.array([-1 if h is None else h for _, h in short_mission.own_hops])
+    k = np.clip(np.searchsorted(tr["t_s"], (send - t0_ns) / 1e9, side="right") - 1, 0, route.size - 1)
+    agree = float(np.mean(stored == route[k]))
+    by_hops = {int(h): int(np.sum(stored == h)) for h in np.unique(stored)}
+    print(json.dumps({"datagrams_by_hops": by_hops, "agree_with_route": agree}))
+    assert stored.min() >= 1, by_hops  # every datagram's TTL gave a hop count
+    assert set(by_hops) >= {1, 2}, by_hops  # the chain relayed for part of the way
+    assert agree >= 0.9, (agree, by_hops)
 
 
 def test_the_team_view_at_the_base_shows_every_robot_where_it_is(short_mission: ShortMission) -> None:
