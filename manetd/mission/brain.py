@@ -357,7 +357,8 @@ class Brain:
             lq_ids, lq_rx = self.links.estimates(now_s)
             self._send(out, None, Beacon(me, now_s, px, py, pose.theta_rad, vx, vy, self.role, on_path,
                                          self._predecessor, self._successor,
-                                         self._hop_base, self._hop_agent, self._beacon_seq, lq_ids, lq_rx))
+                                         self._hop_base, self._hop_agent, self._beacon_seq, lq_ids, lq_rx,
+                                         round(self._route_quality(now_s) * LQ_SCALE)))
             self._beacon_seq = (self._beacon_seq + 1) % BEACON_SEQ_MODULUS
 
         # BrainOutputs(...) without the named tuple's Python-level __new__ frame
@@ -613,8 +614,12 @@ class Brain:
         if was_waiting:
             hold -= _WAIT_HYSTERESIS * p.r_max_m
         q = self._quality(pred, now_s)
-        weak = q is not None and q < p.lq_hold + (_WAIT_HYSTERESIS if was_waiting else 0.0)
-        if ((d <= hold and not weak) or _hypot(bx - goal[0], by - goal[1]) <= _hypot(bx - px, by - py)
+        weak_at = p.lq_hold + (_WAIT_HYSTERESIS if was_waiting else 0.0)
+        weak = q is not None and q < weak_at
+        # a link measured weak farther up the path: a relay for this link mends nothing
+        up_weak = self._upstream_quality(pred, now_s) < p.lq_path_hold + weak_at - p.lq_hold
+        if ((d <= hold and not weak and not up_weak)
+                or _hypot(bx - goal[0], by - goal[1]) <= _hypot(bx - px, by - py)
                 or not self._team_heard()):
             self._ready_since_s = None
             self._going_on = None
@@ -718,8 +723,9 @@ class Brain:
                 self.role = Role.AGENT_WAITING
                 self._target = None
                 q = self._quality(hop, now_s)
+                q = min(1.0 if q is None else q, self._upstream_quality(hop, now_s))
                 pp = self.table.last_position(hop)
-                if q is not None and q < p.agent_backoff_lq and pp is not None and self._going_on is None:
+                if q < p.agent_backoff_lq and pp is not None and self._going_on is None:
                     # waiting does not mend a link that measures this weak: back off
                     # towards the predecessor before the routing daemon drops it (but
                     # not in a handover pause: a relay is ready, the route moves to it)
@@ -902,6 +908,28 @@ class Brain:
                 q = o.lq * o.nlq
         return q
 
+    def _upstream_quality(self, hop: NodeId | None, now_s: float) -> float:
+        """The weakest measured link quality on ``hop``'s route to the base, as ``hop``
+        beacons it (``Beacon.route_lq``): 1 where nothing is known (not heard, no
+        quality awareness, or its route runs back through this node)."""
+        b = self.table.fresh(hop, now_s) if self._aware else None
+        if b is None or b.hop_to_base == self.node_id:
+            return 1.0
+        return b.route_lq / LQ_SCALE
+
+    def _route_quality(self, now_s: float) -> float:
+        """The weakest measured link quality on this node's route to the base: its own
+        link to its first hop (1 until measured) and that hop's upstream figure; 1 at
+        the base, 0 without a route."""
+        if self.kind == "base":
+            return 1.0
+        hop = self._hop_base
+        if hop is None:
+            return 0.0
+        q = self._quality(hop, now_s)
+        up = self._upstream_quality(hop, now_s)
+        return up if q is None else min(q, up)
+
     def _agent_link(self, now_s: float) -> tuple[tuple[float, float], tuple[float, float]] | None:
         """Positions (m) of the agent's predecessor and of the agent, from the agent's
         fresh beacon (its predecessor field), or None if the agent is not heard, has no
@@ -1053,14 +1081,18 @@ class Brain:
         # link measured weak
         qs = self._quality(self._successor, now_s) if sp is not None else None
         qp = self._quality(self._predecessor, now_s) if pp is not None else None
-        weak = ((self._successor == self.agent_id and sp is not None
-                 and now_s - self._agent_cut_s <= p.weak_link_memory_s)
-                or (qs is not None and qs < p.lq_help) or self._agent_waits_on_me(now_s))
         # the predecessor's link asks only beyond the hold distance, which relays keep
         # (_hold_task), or, once measured, only below the quality hold: a helper waiting
         # at a link that is still good would never be routed through, and it is then
         # not free for the agent's link, the one that grows
         pred_weak = dp > p.hold_fraction * p.r_max_m if qp is None else qp < p.lq_hold
+        # an agent waiting on this node asks for its link, unless that link measures
+        # good and the predecessor's weak: the agent then waits on the weak link up
+        # its path (Beacon.route_lq), and a helper belongs there
+        weak = ((self._successor == self.agent_id and sp is not None
+                 and now_s - self._agent_cut_s <= p.weak_link_memory_s)
+                or (qs is not None and qs < p.lq_help)
+                or (self._agent_waits_on_me(now_s) and (qs is None or not pred_weak)))
         if on_path and req.state == "idle" and (ds > limit or weak or pred_weak):
             # the successor's link first: it is nearer the agent
             rank = len(self.path.last_hops)

@@ -103,6 +103,11 @@ class Beacon:
     lq_rx: tuple[LinkPercent, ...] = ()
     """Per ``lq_ids`` entry, the share of that neighbour's beacons the sender received
     lately, 0..:data:`LQ_SCALE` (percent): for the neighbour, its forward delivery."""
+    route_lq: LinkPercent = LQ_SCALE
+    """The weakest measured link quality (d_f * d_r, percent) on the sender's route to
+    the base: its own link to its first hop and what that hop beacons, so that the
+    agent learns of a stretched link anywhere on its path (``LQ_SCALE`` where nothing
+    is measured, 0 without a route)."""
 
 
 _FIGURES = frozenset(range(LQ_SCALE + 1))
@@ -112,12 +117,13 @@ def beacon_problem(b: Beacon) -> str | None:
     """What makes ``b``'s counter or link report unusable, or None if they are fine:
     ``seq`` not an int in [0, BEACON_SEQ_MODULUS), ``lq_ids``/``lq_rx`` of different
     lengths or longer than :data:`MAX_LQ_REPORTS`, a figure that is not an integer in
-    [0, LQ_SCALE] (NaN, infinite, fractional, out of range). Never raises."""
+    [0, LQ_SCALE] (NaN, infinite, fractional, out of range), in ``lq_rx`` or
+    ``route_lq``. Never raises."""
     seq = b.seq
     ids, rx = b.lq_ids, b.lq_rx
     try:  # the common case in one expression (on the Brain's beacon fast path)
         if (type(seq) is int and 0 <= seq < BEACON_SEQ_MODULUS and len(ids) == len(rx) <= MAX_LQ_REPORTS
-                and _FIGURES.issuperset(rx)):
+                and _FIGURES.issuperset(rx) and type(b.route_lq) is int and b.route_lq in _FIGURES):
             return None
     except TypeError:  # not sequences, unhashable figures
         return "link report: lq_ids and lq_rx must be sequences, lq_rx of integers"
@@ -127,7 +133,9 @@ def beacon_problem(b: Beacon) -> str | None:
         return f"lq_ids has {len(ids)} entries, lq_rx {len(rx)}"
     if len(ids) > MAX_LQ_REPORTS:
         return f"link report of {len(ids)} entries, at most {MAX_LQ_REPORTS}"
-    return f"lq_rx: expected integers in [0, {LQ_SCALE}], got {rx!r:.60}"
+    if not _FIGURES.issuperset(rx):
+        return f"lq_rx: expected integers in [0, {LQ_SCALE}], got {rx!r:.60}"
+    return f"route_lq: expected an integer in [0, {LQ_SCALE}], got {b.route_lq!r:.20}"
 
 
 MESSAGE_CHECKS: dict[type, Callable[[Any], str | None]] = {Beacon: beacon_problem}

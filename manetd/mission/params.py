@@ -159,10 +159,15 @@ class BrainParams:
         default=10.0, metadata=_pos("an agent going on past a ready relay stops this long at most "
                                     "where its link is measured below lq_hold, so that the routing "
                                     "daemon moves the route to the relay before the link breaks", "s"))
+    lq_path_hold: float = field(
+        default=0.5, metadata=_quality(
+            "the agent also waits while a link farther up its path measures below this "
+            "(the predecessor's beacon, Beacon.route_lq): going on would stretch it"))
     agent_backoff_lq: float = field(
         default=0.35, metadata=_quality(
-            "a waiting agent whose link to its predecessor measures below this backs "
-            "towards it (1 m closer than now) until it measures this or better"))
+            "a waiting agent whose link to its predecessor, or a link farther up its "
+            "path, measures below this backs towards the predecessor (1 m closer than "
+            "now) until it measures this or better"))
     relay_balance_gain: float = field(
         default=0.5, metadata={"ge": 0.0, "le": 5.0,
                                "doc": "with link_awareness quality, an on-path relay whose two links are "

@@ -134,6 +134,11 @@ def nakagami_delivery_table(fading_m: float,
     return np.asarray(1.0 - np.interp(ln_x, u, cdf), dtype=np.float64)
 
 
+SHADOW_TERMS = 32
+"""Sinusoids per pair in :class:`ShadowingRadio`'s shadowing field: enough for a
+Gaussian marginal and the exponential correlation within a few percent."""
+
+
 class ShadowingRadio:
     """Log-distance path loss, walls, spatially correlated log-normal shadowing and
     per-frame Nakagami-m fading: every link has a transitional region.
@@ -144,14 +149,20 @@ class ShadowingRadio:
 
     (:func:`path_margin_db` for the first two terms, as :class:`LogDistanceRadio`).
     ``X`` is the pair's shadowing (dB), zero-mean Gaussian of std ``sigma_db``,
-    correlated in space after Gudmundson (1991): ``rho(dx) = exp(-dx / d_corr_m)``.
-    A link's two ends move; at every update its value follows an AR(1) step driven
-    by how far its ends moved since the last one, ``dx = |dp_i| + |dp_j|``:
-    ``X <- rho X + sigma sqrt(1 - rho^2) w``, ``w ~ N(0, 1)``. One value per
-    unordered pair (symmetric); nodes that do not move keep theirs exactly, a robot
-    that moves 0.1 m sees nearly the same value (rho 0.99 for d_corr 10 m), one
-    that moves many d_corr a new one. Chained steps multiply, so the correlation
-    over a total distance D is exp(-D / d_corr) however often it is updated.
+    correlated in space after Gudmundson (1991): ``rho(dx) = exp(-dx / d_corr_m)``
+    for an end moved by ``dx``. It is a function of where the two ends stand, not
+    of the way there: a robot that comes back to a spot finds the value it left
+    there, as a real robot finds the same walls and furniture (an AR(1) step per
+    move would re-draw it as a robot dithers in place). Per unordered pair (i < j)
+    the field is a sum of ``SHADOW_TERMS`` sinusoids of both ends' positions
+    (Rice's sum-of-sinusoids method),
+    ``X = sigma sqrt(2 / K) sum_k cos(a_k . p_i + b_k . p_j + phi_k)``, with
+    ``phi_k`` uniform and the wave vectors ``a_k``, ``b_k`` drawn independently from
+    the 2-D spectrum of ``exp(-r / d_corr)``
+    (radial CDF ``1 - 1 / sqrt(1 + (k d_corr)^2)``, direction uniform): ends moved
+    by ``d_i`` and ``d_j`` then correlate as ``exp(-(|d_i| + |d_j|) / d_corr)``, so a
+    robot that moves 0.1 m sees nearly the same value (0.99 for d_corr 10 m) and one
+    that moves many d_corr a new one; nodes that do not move keep theirs exactly.
 
     Each frame then fades on its own (Nakagami-m, :func:`nakagami_delivery_table`):
     the broadcast delivery ratio ``q`` of the pair is the probability that one
@@ -199,7 +210,10 @@ class ShadowingRadio:
         """Current shadowing (dB) of every pair (N, N), symmetric; zero diagonal."""
         self._xy: FloatArray = np.zeros((0, 2))
         self._pairs: tuple[IntArray, IntArray] = (np.zeros(0, np.intp), np.zeros(0, np.intp))
-        self._pair_db: FloatArray = np.zeros(0)  # shadow_db's upper triangle, row by row
+        # per pair (upper triangle, row by row) and term: wave vectors (rad/m) of the
+        # first and second end, and the phase (rad)
+        self._wave: FloatArray = np.zeros((4, 0, SHADOW_TERMS))
+        self._phase: FloatArray = np.zeros((0, SHADOW_TERMS))
 
     def delivery(self, margin_db: float | FloatArray) -> FloatArray:
         """Broadcast delivery ratio at mean margin(s) over the threshold (dB)."""
@@ -213,23 +227,28 @@ class ShadowingRadio:
                                              / (10.0 * self.path_loss_exponent)))
 
     def _advance(self, xy: FloatArray) -> None:
-        """Move the shadowing of every pair to positions ``xy`` (AR(1) per pair)."""
+        """Evaluate the shadowing field of every pair at positions ``xy`` (m)."""
         n = xy.shape[0]
-        rng = self._rng
-        if self.shadow_db.shape != (n, n):  # first call (or a new roster): fresh draws
+        if self.shadow_db.shape != (n, n):  # first call (or a new roster): fresh fields
             self._pairs = np.triu_indices(n, 1)
-            self._pair_db = self.sigma_db * rng.standard_normal(self._pairs[0].size)
-        else:
-            step = np.hypot(xy[:, 0] - self._xy[:, 0], xy[:, 1] - self._xy[:, 1])
-            if not np.any(step > 0.0):
-                return
-            iu, ju = self._pairs
-            rho = np.exp(-(step[iu] + step[ju]) / self.d_corr_m)
-            w = rng.standard_normal(iu.size)
-            self._pair_db = rho * self._pair_db + self.sigma_db * np.sqrt(1.0 - rho * rho) * w
+            p = self._pairs[0].size
+            rng = self._rng
+            u = rng.random((2, p, SHADOW_TERMS))
+            k = np.sqrt((1.0 - u) ** -2 - 1.0) / self.d_corr_m  # radial wavenumber (rad/m)
+            ang = rng.uniform(0.0, 2.0 * math.pi, (2, p, SHADOW_TERMS))
+            self._wave = np.stack([k[0] * np.cos(ang[0]), k[0] * np.sin(ang[0]),
+                                   k[1] * np.cos(ang[1]), k[1] * np.sin(ang[1])])
+            self._phase = rng.uniform(0.0, 2.0 * math.pi, (p, SHADOW_TERMS))
+        elif np.array_equal(xy, self._xy):
+            return
         self._xy = xy.copy()
+        iu, ju = self._pairs
+        ax, ay, bx, by = self._wave
+        ph = (ax * xy[iu, 0:1] + ay * xy[iu, 1:2] + bx * xy[ju, 0:1] + by * xy[ju, 1:2]
+              + self._phase)
+        pair_db = (self.sigma_db * math.sqrt(2.0 / SHADOW_TERMS)) * np.cos(ph).sum(axis=1)
         s = np.zeros((n, n))
-        s[self._pairs] = self._pair_db
+        s[self._pairs] = pair_db
         self.shadow_db = s + s.T
 
     def quality(self, xy: FloatArray) -> FloatArray:

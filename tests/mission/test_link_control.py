@@ -9,7 +9,7 @@ import dataclasses
 
 from manetd.geometry import Pose
 from manetd.mission.brain import Brain, BrainInputs, BrainOutputs
-from manetd.mission.messages import Beacon, HelpRequest, NodeId
+from manetd.mission.messages import BEACON_SEQ_MODULUS, LQ_SCALE, Beacon, HelpRequest, NodeId
 from manetd.mission.params import BrainParams
 from manetd.mission.role import Role
 from manetd.mission.routeview import RouteView
@@ -23,25 +23,27 @@ ROUTES = RouteView({"base": "r1", "r1": "r1", "h": "h"})
 
 
 def bcn(sender: NodeId, t: float, x: float, y: float, seq: int, role: Role = Role.ON_PATH,
-        on_path: bool = True, reports: dict[str, int] | None = None) -> Beacon:
+        on_path: bool = True, reports: dict[str, int] | None = None,
+        route_lq: int = LQ_SCALE) -> Beacon:
     rep = reports or {}
     return Beacon(sender, t, x, y, 0.0, 0.0, 0.0, role, on_path, "base" if on_path else None,
                   "agent" if on_path else None, "base" if sender != "base" else None, "agent",
-                  seq % 65536, tuple(rep), tuple(rep.values()))
+                  seq % BEACON_SEQ_MODULUS, tuple(rep), tuple(rep.values()), route_lq)
 
 
 def run_agent(params: BrainParams, x: float, every: int, seconds: float = 6.0,
               walls: tuple[tuple[float, float, float, float], ...] = (),
               y: float = 0.0, pred_xy: tuple[float, float] = (0.0, 0.0),
-              goal: tuple[float, float] = (60.0, 0.0)) -> list[BrainOutputs]:
+              goal: tuple[float, float] = (60.0, 0.0), route_lq: int = LQ_SCALE) -> list[BrainOutputs]:
     """The agent standing at (x, y) with its predecessor r1 at ``pred_xy``; r1 beacons
     every tick but only one in ``every`` reaches the agent, and r1 reports hearing all
-    of the agent's."""
+    of the agent's and ``route_lq`` (percent) as the weakest link of its route."""
     b = Brain("agent", "agent", "base", "agent", params, waypoints=[goal], walls=walls)
     outs = []
     for k in range(round(seconds / 0.1)):
         t = round(k * 0.1, 9)
-        inbox = (bcn("r1", t, *pred_xy, k, reports={"agent": 100}),) if k % every == 0 else ()
+        heard = k % every == 0
+        inbox = (bcn("r1", t, *pred_xy, k, reports={"agent": 100}, route_lq=route_lq),) if heard else ()
         outs.append(b.step(t, BrainInputs(Pose(x, y, 0.0), ROUTES, inbox)))
     return outs
 
@@ -96,6 +98,30 @@ def test_the_predecessor_asks_for_help_when_the_agent_waits_on_its_link() -> Non
                  PathMsg("agent", "agent", k + 1, t, ("agent",)))
         sent.extend(og.msg for og in r1d.step(t, BrainInputs(Pose(9.0, 0.0, 0.0), routes, inbox)).outbox)
     assert not [m for m in sent if isinstance(m, HelpRequest)]
+
+
+def test_a_waiting_agent_on_a_good_link_gets_its_helper_up_the_path() -> None:
+    """r1's link to the agent measures perfect and the agent waits, but r1 hears only a
+    third of the base's beacons (0.33 < lq_hold): the agent waits on that link (the
+    route quality r1 beacons), so r1 asks for help there, not on the agent's link."""
+    from manetd.mission.messages import PathMsg
+
+    r1 = Brain("r1", "robot", "base", "agent", P)
+    routes = RouteView({"base": "base", "agent": "agent", "h": "h"})
+    sent: list[object] = []
+    for k in range(50):  # both links measured by 2.5 s, when the agent starts waiting
+        t = round(k * 0.1, 9)
+        inbox: tuple[object, ...] = (
+            bcn("agent", t, 18.0, 0.0, k, Role.AGENT_WAITING if k >= 25 else Role.AGENT, True,
+                reports={"r1": 100}),
+            bcn("h", t, 5.0, 1.0, k, Role.OFF_PATH, False),
+            PathMsg("agent", "agent", k + 1, t, ("agent",)))
+        if k % 3 == 0:
+            inbox += (bcn("base", t, 0.0, 0.0, k, Role.BASE, False, reports={"r1": 100}),)
+        out = r1.step(t, BrainInputs(Pose(9.0, 0.0, 0.0), routes, inbox))  # type: ignore[arg-type]
+        sent.extend(og.msg for og in out.outbox)
+    reqs = [m for m in sent if isinstance(m, HelpRequest)]
+    assert reqs and all(m.b == "base" for m in reqs), reqs
 
 
 def relay_lets_agent_go(params: BrainParams, helper_hears_r1: int) -> bool:
@@ -207,3 +233,42 @@ def test_a_waiting_agent_backs_off_on_a_link_measured_very_weak() -> None:
     # below lq_hold but above the back-off threshold: it waits where it stands
     out = run_agent(dataclasses.replace(P, agent_backoff_lq=0.3), 10.0, every=3)[-1]
     assert out.role is Role.AGENT_WAITING and (out.vx_mps, out.vy_mps) == (0.0, 0.0)
+
+
+def test_the_agent_waits_on_a_weak_link_farther_up_its_path() -> None:
+    # its own link (10 m, every beacon heard both ways) is good; r1 beacons that its
+    # route to the base has a link measured 0.45 (< lq_path_hold): the agent waits
+    # where it stands, and at 0.30 (< agent_backoff_lq) it backs towards r1
+    out = run_agent(P, 10.0, every=1, route_lq=45)[-1]
+    assert out.role is Role.AGENT_WAITING and (out.vx_mps, out.vy_mps) == (0.0, 0.0)
+    out = run_agent(P, 10.0, every=1, route_lq=30)[-1]
+    assert out.role is Role.AGENT_WAITING and out.target == (0.0, 0.0) and out.vx_mps < -0.05
+    # a good path, or the paper's rule (distance only): it walks on
+    assert run_agent(P, 10.0, every=1, route_lq=60)[-1].role is Role.AGENT
+    assert run_agent(dataclasses.replace(P, link_awareness="distance"), 10.0, every=1,
+                     route_lq=30)[-1].role is Role.AGENT
+
+
+def route_lq_of_r1(base_every: int, base_route_lq: int, hop: str = "base") -> int:
+    """r1's own beacon after 4 s: its first hop towards the base is ``hop``, whose
+    beacons reach r1 one in ``base_every`` and report hearing all of r1's."""
+    r1 = Brain("r1", "robot", "base", "agent", P)
+    routes = RouteView({"base": hop, hop: hop} if hop != "none" else {})
+    own = None
+    for k in range(40):
+        t = round(k * 0.1, 9)
+        inbox = (bcn(hop if hop != "none" else "base", t, 0.0, 0.0, k, Role.ON_PATH, True,
+                     reports={"r1": 100}, route_lq=base_route_lq),) if k % base_every == 0 else ()
+        out = r1.step(t, BrainInputs(Pose(9.0, 0.0, 0.0), routes, inbox))
+        own = [o.msg for o in out.outbox if isinstance(o.msg, Beacon)] or own
+    assert own
+    return own[-1].route_lq
+
+
+def test_a_node_beacons_the_weakest_measured_link_of_its_route() -> None:
+    # its own link measured 1.0, its first hop's route 0.8: 80
+    assert route_lq_of_r1(1, 80, hop="r2") == 80
+    # its own link measured 0.5 (half of r2's beacons heard), r2's route 0.8: 50
+    assert route_lq_of_r1(2, 80, hop="r2") == 50
+    # no route to the base: 0
+    assert route_lq_of_r1(1, 80, hop="none") == 0

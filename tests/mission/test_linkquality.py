@@ -286,6 +286,8 @@ HOSTILE_REPORTS = [
     dict(lq_ids=("r1",), lq_rx=([1],)),
     dict(lq_ids=tuple(f"n{i}" for i in range(1000)), lq_rx=(50,) * 1000),
     dict(lq_ids=None, lq_rx=None), dict(lq_ids=3, lq_rx=3),
+    dict(route_lq=math.nan), dict(route_lq=LQ_SCALE + 1), dict(route_lq=-1), dict(route_lq=0.5),
+    dict(route_lq="90"), dict(route_lq=True), dict(route_lq=[1]),
 ]
 
 

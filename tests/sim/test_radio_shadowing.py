@@ -72,6 +72,30 @@ def test_static_links_keep_their_shadowing_and_only_moved_ends_change() -> None:
     assert not np.any(s1[4, :4] == s0[4, :4])
 
 
+def test_a_robot_back_where_it_stood_finds_the_same_shadowing() -> None:
+    """Shadowing is a field of where the ends stand (walls, furniture), not a walk:
+    a robot that dithers round its spot, or goes 30 m away and comes back, meets the
+    value it left there; a robot standing 10 m on meets a new one."""
+    radio = ShadowingRadio(25.0, NO_WALLS, np.random.default_rng(7), sigma_db=6.0)
+    xy = spread(12)
+    radio.quality(xy)
+    s0 = radio.shadow_db.copy()
+    rng = np.random.default_rng(1)
+    for _ in range(200):  # dithering: 200 steps of 5 cm each, every node
+        radio.quality(xy + rng.normal(0.0, 0.05, xy.shape))
+    for k in range(31):  # node 3 walks 30 m out and back
+        moved = xy.copy()
+        moved[3] += [float(min(k, 30 - k)) * 2.0, 0.0]
+        radio.quality(moved)
+    radio.quality(xy)
+    assert np.allclose(radio.shadow_db, s0, rtol=0.0, atol=1e-9)
+    far = xy.copy()
+    far[:, 0] += 10.0
+    radio.quality(far)
+    rho = float(np.corrcoef(upper(s0), upper(radio.shadow_db))[0, 1])
+    assert rho < 0.6  # both ends 10 m on: exp(-2) ~ 0.14 expected
+
+
 def test_shadowing_is_symmetric_and_the_matrix_too() -> None:
     radio = ShadowingRadio(25.0, np.array([[10.0, -50.0, 10.0, 50.0]]),
                            np.random.default_rng(1), sigma_db=8.0)
