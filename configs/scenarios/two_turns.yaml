@@ -46,6 +46,7 @@ routing:                   # olsrd as the robots run it: LinkQualityLevel 2 (etx
   daemon_config: ../olsrd.conf  # its timers, metric and fisheye (HelloInterval 1 s, ...)
 brain:
   r_max_m: 25.0            # the distance prior: the paper's range, 50 % delivery here
+  agent_outbound_limit_s: 900.0  # the way back (~75 m at 0.2 m/s, with halts) fits the 1500 s
 warmup_s: 10.0
 traffic:
   telemetry_rate_hz: 10.0
