@@ -445,7 +445,8 @@ def build_parts(cfg: DaemonConfig) -> Parts:
     """The parts ``cfg`` names. Reads the team key (:class:`TeamKeyError` if unusable);
     opens nothing (the daemon opens the parts in order)."""
     from manetd.hw.obstacle_memory import ObstacleMemory
-    from manetd.net.beacons import BeaconCodec, BeaconVerifier, load_team_key
+    from manetd.net.beacons import BeaconCodec, load_team_key
+    from manetd.net.beacons_verify import BeaconVerifier
     from manetd.net.link import UdpLink
     from manetd.net.routes import RouteFilter, roster_by_address
 

@@ -3,7 +3,7 @@
 Every message names its ``sender`` (the node that put it on the air; a forwarder
 puts its own id). Units: m, rad, m/s, s. Times are the sender's clock (s).
 
-Wire form is generic (see ``manetd.net.beacons``): a message is encoded as its type
+Wire form is generic (see ``manetd.net.beacons_wire``): a message is encoded as its type
 tag followed by its fields in declaration order. Field types are limited to
 ``float``, ``int``, ``bool``, ``str``, ``Role``, ``X | None``, ``tuple[X, ...]``,
 ``Annotated[int, IntRange(lo, hi)]`` (an int with its range) and

@@ -27,7 +27,8 @@ from typing import Any
 
 from manetd.mission.messages import Message, NodeId
 from manetd.mission.routeview import RouteView
-from manetd.net.beacons import BeaconCodec, BeaconVerifier
+from manetd.net.beacons import BeaconCodec
+from manetd.net.beacons_verify import BeaconVerifier
 from manetd.net.transport import Address, MessageEndpoint, open_endpoint
 
 log = logging.getLogger(__name__)

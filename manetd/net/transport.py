@@ -1,7 +1,7 @@
 """UDP endpoint for the mission messages: a thin ``asyncio.DatagramProtocol``.
 
 ``datagram_received`` checks the size, hands the bytes to
-:meth:`BeaconVerifier.decode <manetd.net.beacons.BeaconVerifier.decode>` with the
+:meth:`BeaconVerifier.decode <manetd.net.beacons_verify.BeaconVerifier.decode>` with the
 loop's clock, passes an accepted message to ``on_message``, and sends the freshness
 messages the verifier queued (challenges and answers, to the node's address from
 ``peer_address``, else back to the datagram's source). Sending encodes with
@@ -25,8 +25,10 @@ from dataclasses import dataclass
 from typing import Any
 
 from manetd.mission.messages import Message, NodeId
-from manetd.net.beacons import BeaconCodec, BeaconError, BeaconVerifier
+from manetd.net.beacons import BeaconCodec
 from manetd.net.beacons_fresh import ControlMessage
+from manetd.net.beacons_verify import BeaconVerifier
+from manetd.net.beacons_wire import BeaconError
 
 log = logging.getLogger(__name__)
 

@@ -43,7 +43,8 @@ from manetd.geometry import Pose
 from manetd.keys import KEY_BYTES
 from manetd.mission.messages import Beacon
 from manetd.mission.role import Role
-from manetd.net.beacons import BeaconCodec, BeaconVerifier
+from manetd.net.beacons import BeaconCodec
+from manetd.net.beacons_verify import BeaconVerifier
 
 DAEMON_ADDRESS = "127.0.0.2"
 

@@ -19,8 +19,9 @@ from tables import Table, median_time_s
 
 from manetd.mission.messages import Beacon
 from manetd.mission.role import Role
-from manetd.net.beacons import BeaconCodec, BeaconVerifier
+from manetd.net.beacons import BeaconCodec
 from manetd.net.beacons_fresh import ChallengeReply
+from manetd.net.beacons_verify import BeaconVerifier
 
 KEY = bytes(range(32))
 TEAM = ["base", "r1", "r2", "r3", "r4", "r5", "agent"]

@@ -10,7 +10,8 @@ import pytest
 
 from manetd.daemon.config import DaemonConfig
 from manetd.daemon.wiring import build_parts
-from manetd.net.beacons import BeaconCodec, BeaconVerifier
+from manetd.net.beacons import BeaconCodec
+from manetd.net.beacons_verify import BeaconVerifier
 from manetd.net.link import UdpLink
 from manetd.testing.daemon_harness import free_udp_port
 from manetd.yamlconf import build

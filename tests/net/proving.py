@@ -7,8 +7,9 @@ from typing import Any
 
 from manetd.mission.messages import Beacon
 from manetd.mission.role import Role
-from manetd.net.beacons import BeaconCodec, BeaconVerifier
+from manetd.net.beacons import BeaconCodec
 from manetd.net.beacons_fresh import Challenge, ChallengeReply
+from manetd.net.beacons_verify import BeaconVerifier
 
 
 def prove(v: BeaconVerifier, codec: BeaconCodec, now: float, src: tuple[Any, ...]) -> None:

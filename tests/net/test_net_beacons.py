@@ -18,6 +18,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from manetd.keys import MAC_BYTES
 from manetd.mission.messages import (
     BEACON_SEQ_MODULUS,
     MESSAGE_TYPES,
@@ -28,21 +29,16 @@ from manetd.mission.messages import (
     PathMsg,
 )
 from manetd.mission.role import Role
-from manetd.net.beacons import (
+from manetd.net.beacons import BeaconCodec, TeamKeyError, load_team_key, sign_body
+from manetd.net.beacons_fresh import COUNT_MAX, Challenge, ChallengeReply, FreshnessParams, join_counter
+from manetd.net.beacons_verify import REJECT_REASONS, BeaconVerifier
+from manetd.net.beacons_wire import (
     FLOAT32_SUFFIXES,
-    MAC_BYTES,
     MAX_STR_CHARS,
     MAX_TUPLE_ITEMS,
-    REJECT_REASONS,
     WIRE_VERSION,
-    BeaconCodec,
     BeaconError,
-    BeaconVerifier,
-    TeamKeyError,
-    load_team_key,
-    sign_body,
 )
-from manetd.net.beacons_fresh import COUNT_MAX, Challenge, ChallengeReply, FreshnessParams, join_counter
 
 from . import proving
 
@@ -520,7 +516,7 @@ def test_sender_checks() -> None:
 
 def test_rejections_are_logged_at_debug_with_their_reason(caplog: pytest.LogCaptureFixture) -> None:
     v = verifier()
-    with caplog.at_level(logging.DEBUG, logger="manetd.net.beacons"):
+    with caplog.at_level(logging.DEBUG, logger="manetd.net.beacons_verify"):
         v.decode(b"\x00" * 40, SRC, 0.0)
         v.decode(b"\x00" * 4, SRC, 0.0)
     assert "bad_mac" in caplog.text and "undersized" in caplog.text and "10.0.0.2" in caplog.text

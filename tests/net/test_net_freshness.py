@@ -25,10 +25,11 @@ import yaml
 from manetd.daemon.config import load_config
 from manetd.daemon.core import Parts
 from manetd.daemon.wiring import build_parts
+from manetd.keys import MAC_BYTES
 from manetd.mission.messages import Beacon, Message
 from manetd.mission.role import Role
 from manetd.mission.routeview import RouteView
-from manetd.net.beacons import MAC_BYTES, sign_body
+from manetd.net.beacons import sign_body
 from manetd.testing.daemon_harness import free_udp_port
 
 ADDRS = {"base": "127.0.0.30", "r1": "127.0.0.31", "r2": "127.0.0.32", "agent": "127.0.0.33"}

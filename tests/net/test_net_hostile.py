@@ -12,17 +12,13 @@ from typing import Any
 
 import msgpack
 
+from manetd.keys import MAC_BYTES
 from manetd.mission.messages import BEACON_SEQ_MODULUS, LQ_SCALE, Beacon, PathMsg
 from manetd.mission.role import Role
-from manetd.net.beacons import (
-    MAC_BYTES,
-    MAX_DATAGRAM_BYTES,
-    WIRE_VERSION,
-    BeaconCodec,
-    BeaconVerifier,
-    sign_body,
-)
+from manetd.net.beacons import BeaconCodec, sign_body
 from manetd.net.beacons_fresh import join_counter
+from manetd.net.beacons_verify import BeaconVerifier
+from manetd.net.beacons_wire import MAX_DATAGRAM_BYTES, WIRE_VERSION
 
 from .proving import prove
 

@@ -7,7 +7,8 @@ import asyncio
 from manetd.mission.messages import Beacon, Message, PathMsg
 from manetd.mission.role import Role
 from manetd.mission.routeview import RouteView
-from manetd.net.beacons import BeaconCodec, BeaconVerifier
+from manetd.net.beacons import BeaconCodec
+from manetd.net.beacons_verify import BeaconVerifier
 from manetd.net.link import UdpLink
 
 KEY = b"t" * 32

@@ -10,7 +10,8 @@ import pytest
 
 from manetd.mission.messages import Beacon, HelpOffer, Message
 from manetd.mission.role import Role
-from manetd.net.beacons import BeaconCodec, BeaconVerifier
+from manetd.net.beacons import BeaconCodec
+from manetd.net.beacons_verify import BeaconVerifier
 from manetd.net.transport import Address, MessageEndpoint, open_endpoint
 
 KEY = b"k" * 32
