@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from manetd.hw import scip
+from manetd.hw import scip, scip_commands, scip_scans
 from manetd.hw.ptydevice import PtyDevice
 
 ScanSource = Callable[[], npt.NDArray[np.generic]]
@@ -162,10 +162,10 @@ class FakeUrg(PtyDevice):
         with self._lock:
             rejected = cmd in self._rejected
         if rejected:
-            self.send(scip.encode_status_reply(line, "0E"))
+            self.send(scip_scans.encode_status_reply(line, "0E"))
             return
         if self._tm_mode and cmd != "TM":
-            self.send(scip.encode_status_reply(line, "0E"))
+            self.send(scip_scans.encode_status_reply(line, "0E"))
             return
         handler = {
             "QT": self._qt, "BM": self._bm, "RS": self._rs, "VV": self._vv, "PP": self._pp,
@@ -173,32 +173,32 @@ class FakeUrg(PtyDevice):
             "MS": self._md, "SCIP2.0": self._scip20,
         }.get(cmd)
         if handler is None:
-            self.send(scip.encode_status_reply(line, "0E"))
+            self.send(scip_scans.encode_status_reply(line, "0E"))
             return
         handler(line, head[2:])
 
     def _scip20(self, line: bytes, _: bytes) -> None:
-        self.send(scip.encode_status_reply(line, "0E"))
+        self.send(scip_scans.encode_status_reply(line, "0E"))
 
     def _qt(self, line: bytes, _: bytes) -> None:
         self._streaming = None
         self._laser_on = False
-        self.send(scip.encode_status_reply(line, "00"))
+        self.send(scip_scans.encode_status_reply(line, "00"))
 
     def _bm(self, line: bytes, _: bytes) -> None:
         status = "02" if self._laser_on else "00"
         self._laser_on = True
-        self.send(scip.encode_status_reply(line, status))
+        self.send(scip_scans.encode_status_reply(line, status))
 
     def _rs(self, line: bytes, _: bytes) -> None:
         self._streaming = None
         self._laser_on = False
         self._t0 = self.clock()
-        self.send(scip.encode_status_reply(line, "00"))
+        self.send(scip_scans.encode_status_reply(line, "00"))
 
     def _info(self, line: bytes, fields: list[tuple[str, str]]) -> None:
-        body = b"".join(scip.encode_info_line(k, v) for k, v in fields)
-        self.send(scip.encode_status_reply(line, "00", body))
+        body = b"".join(scip_commands.encode_info_line(k, v) for k, v in fields)
+        self.send(scip_scans.encode_status_reply(line, "00", body))
 
     def _vv(self, line: bytes, _: bytes) -> None:
         p = self.params
@@ -224,19 +224,19 @@ class FakeUrg(PtyDevice):
             status = "02" if self._tm_mode else "00"
             self._tm_mode = True
             self._streaming = None
-            self.send(scip.encode_status_reply(line, status))
+            self.send(scip_scans.encode_status_reply(line, status))
         elif args == b"1":
             if not self._tm_mode:
-                self.send(scip.encode_status_reply(line, "04"))
+                self.send(scip_scans.encode_status_reply(line, "04"))
                 return
             ts = scip.encode_int(self.timestamp_ms(), 4)
-            self.send(scip.encode_status_reply(line, "00", ts + bytes([scip.checksum(ts)]) + b"\n"))
+            self.send(scip_scans.encode_status_reply(line, "00", ts + bytes([scip.checksum(ts)]) + b"\n"))
         elif args == b"2":
             status = "00" if self._tm_mode else "03"
             self._tm_mode = False
-            self.send(scip.encode_status_reply(line, status))
+            self.send(scip_scans.encode_status_reply(line, status))
         else:
-            self.send(scip.encode_status_reply(line, "01"))
+            self.send(scip_scans.encode_status_reply(line, "01"))
 
     def _steps(self, args: bytes, need: int) -> tuple[str, tuple[int, ...]]:
         """(status, numbers) of the step parameters of GD/MD."""
@@ -261,10 +261,10 @@ class FakeUrg(PtyDevice):
     def _gd(self, line: bytes, args: bytes) -> None:
         status, vals = self._steps(args, 10)
         if status != "00":
-            self.send(scip.encode_status_reply(line, status))
+            self.send(scip_scans.encode_status_reply(line, status))
             return
         if not self._laser_on:
-            self.send(scip.encode_status_reply(line, "10"))
+            self.send(scip_scans.encode_status_reply(line, "10"))
             return
         width = 2 if line.startswith(b"GS") else 3
         self._send_scan(line, "00", vals[0], vals[1], vals[2], width)
@@ -272,7 +272,7 @@ class FakeUrg(PtyDevice):
     def _md(self, line: bytes, args: bytes) -> None:
         status, vals = self._steps(args, 13)
         if status != "00":
-            self.send(scip.encode_status_reply(line, status))
+            self.send(scip_scans.encode_status_reply(line, status))
             return
         start, end, cluster, interval, scans = vals
         width = 2 if line.startswith(b"MS") else 3
@@ -280,7 +280,7 @@ class FakeUrg(PtyDevice):
         tag = line.split(b";", 1)[1] if b";" in line else None
         self._streaming = _Stream(start, end, cluster, interval, scans, width, tag,
                                   line[:2], self.clock())
-        self.send(scip.encode_status_reply(line, "00"))
+        self.send(scip_scans.encode_status_reply(line, "00"))
 
     def on_tick(self, now: float) -> float | None:
         st = self._streaming
@@ -307,7 +307,7 @@ class FakeUrg(PtyDevice):
         values = self._step_values(start, end, cluster)
         if width == 2:
             values = np.minimum(values, 4095)
-        reply = scip.encode_scan_reply(echo, status, self.timestamp_ms(), values, width)
+        reply = scip_scans.encode_scan_reply(echo, status, self.timestamp_ms(), values, width)
         with self._lock:
             corrupt = self._corrupt_next > 0
             if corrupt:

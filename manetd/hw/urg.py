@@ -29,9 +29,10 @@ import numpy as np
 import numpy.typing as npt
 import serial
 
-from manetd.hw import scip
+from manetd.hw import scip, scip_commands, scip_scans
 from manetd.hw.porterror import open_error
-from manetd.hw.scip import FloatArray, IntArray, SensorParams
+from manetd.hw.scip import FloatArray, IntArray
+from manetd.hw.scip_commands import SensorParams
 
 _log = logging.getLogger(__name__)
 
@@ -124,15 +125,15 @@ class UrgDriver:
         self.stats = UrgStats()
         self.info: UrgInfo | None = None
         self._port: serial.SerialBase | None = None
-        self._framer = scip.ReplyFramer()
-        self._decoder = scip.ScanDecoder()
+        self._framer = scip_commands.ReplyFramer()
+        self._decoder = scip_scans.ScanDecoder()
         self._pending: list[tuple[bytes, float]] = []
-        self._unwrap = scip.TimestampUnwrapper()
-        self._clockmap = scip.ClockMapper()
+        self._unwrap = scip_scans.TimestampUnwrapper()
+        self._clockmap = scip_scans.ClockMapper()
         self._last_ts: int | None = None
         self._seq = 0
         self._angles: FloatArray | None = None
-        self._stream_echo: scip.ScanEcho | None = None
+        self._stream_echo: scip_scans.ScanEcho | None = None
         self._io_lock = threading.RLock()
         self._thread: threading.Thread | None = None
         self._stop = threading.Event()
@@ -171,9 +172,9 @@ class UrgDriver:
                 self._qt_and_drain()
             elif not statuses:
                 raise UrgError(f"{self.url}: no reply to QT (not a SCIP sensor, or stalled)")
-            version = scip.parse_info(self.command(b"VV"))
-            raw_pp = scip.parse_info(self.command(b"PP"))
-            params = scip.parse_params(raw_pp)
+            version = scip_commands.parse_info(self.command(b"VV"))
+            raw_pp = scip_commands.parse_info(self.command(b"PP"))
+            params = scip_commands.parse_params(raw_pp)
             bm = self.command(b"BM")
             if bm.status not in ("00", "02"):
                 raise UrgError(f"{self.url}: BM: {scip.status_meaning('BM', bm.status)}")
@@ -185,7 +186,7 @@ class UrgDriver:
             self.stats.connects += 1
             return self.info
 
-    def command(self, line: bytes, timeout_s: float | None = None) -> scip.Reply:
+    def command(self, line: bytes, timeout_s: float | None = None) -> scip_commands.Reply:
         """Send request ``line`` (without LF) and return the reply whose echo matches;
         other replies (stale scans, noise) are skipped, at most
         ``max_skipped_replies`` of them. Raises :class:`UrgError` on timeout."""
@@ -196,7 +197,7 @@ class UrgDriver:
             while True:
                 for block, _ in self._take_blocks():
                     try:
-                        reply = scip.parse_reply(block)
+                        reply = scip_commands.parse_reply(block)
                     except scip.ScipError:
                         reply = None
                     if reply is not None and reply.echo == line:
@@ -209,18 +210,18 @@ class UrgDriver:
                     raise UrgError(f"{self.url}: {line!r}: no reply within the timeout")
                 self._read_some()
 
-    def _command_any(self, line: bytes) -> scip.Reply | None:
+    def _command_any(self, line: bytes) -> scip_commands.Reply | None:
         try:
             return self.command(line)
         except UrgError as exc:
             _log.warning("%s", exc)
             return None
 
-    def _qt_and_drain(self) -> list[scip.Reply]:
+    def _qt_and_drain(self) -> list[scip_commands.Reply]:
         """Send QT, then read until quiet; the replies seen (the sensor may have been
         streaming; QT can arrive mid-scan)."""
         self._write(b"QT\n")
-        out: list[scip.Reply] = []
+        out: list[scip_commands.Reply] = []
         start = last = self.clock()
         while True:
             got = self._read_some()
@@ -229,7 +230,7 @@ class UrgDriver:
                 last = now
             for block, _ in self._take_blocks():
                 with contextlib.suppress(scip.ScipError):
-                    out.append(scip.parse_reply(block))
+                    out.append(scip_commands.parse_reply(block))
             if now - last >= self.config.drain_quiet_s or now - start >= self.config.drain_max_s:
                 break
         self._framer.clear()
@@ -243,7 +244,7 @@ class UrgDriver:
         c = self.config
         start = p.amin if c.start_step is None else c.start_step
         end = p.amax if c.end_step is None else c.end_step
-        req = scip.md_command(start, end, c.cluster, c.interval, 0)
+        req = scip_commands.md_command(start, end, c.cluster, c.interval, 0)
         self._stream_echo = self._decoder.expect(req.rstrip(b"\n"))
         self._angles = p.angles_rad(start, end, c.cluster)
         reply = self.command(req.rstrip(b"\n"))
@@ -269,7 +270,7 @@ class UrgDriver:
                 raw = self._decoder.decode_block(block)  # the fast path: a scan of ours
             else:
                 try:
-                    reply = scip.parse_reply(block)
+                    reply = scip_commands.parse_reply(block)
                 except scip.ScipError as exc:
                     return self._bad("garbage_replies", exc)
                 if not reply.echo.startswith(want.command.encode()):

@@ -21,7 +21,7 @@ import numpy as np
 from tables import Table, median_time_s
 
 from manetd.geometry import Pose, raycast
-from manetd.hw import scip
+from manetd.hw import scip_commands, scip_scans
 from manetd.hw.obstacles import scan_to_obstacles
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -87,14 +87,14 @@ def run() -> list[Table]:
     values = rng.integers(20, 5600, 682)
     values[::50] = 0  # a few error codes, as real scans have
     echo = b"MD0044072501000"
-    reply = scip.encode_scan_reply(echo, "99", 12_345_678, values)
-    (block,) = scip.ReplyFramer().feed(reply)
+    reply = scip_scans.encode_scan_reply(echo, "99", 12_345_678, values)
+    (block,) = scip_commands.ReplyFramer().feed(reply)
 
-    dec = scip.ScanDecoder()
+    dec = scip_scans.ScanDecoder()
     dec.expect(echo)
     assert np.array_equal(dec.decode_block(block).values, values)
     ours = median_time_s(lambda: dec.decode_block(block), repeat=5000, warmup=500)
-    generic = median_time_s(lambda: scip.decode_scan(scip.parse_reply(block)), repeat=3000)
+    generic = median_time_s(lambda: scip_scans.decode_scan(scip_commands.parse_reply(block)), repeat=3000)
 
     tables = [_obstacles_table()]
     t = Table("hw: SCIP full-scan decode (682 steps, MD reply -> timestamp + values)")

@@ -11,7 +11,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from manetd.hw import scip
+from manetd.hw import scip, scip_commands, scip_scans
 
 # -- the examples of the SCIP 2.0 specification ------------------------------------
 
@@ -25,12 +25,12 @@ def test_checksum_examples() -> None:
 
 
 def test_info_line_checksum_excludes_semicolon() -> None:
-    assert scip.encode_info_line("DMIN", "20") == b"DMIN:20;4\n"
-    assert scip.encode_info_line("ARES", "1024") == b"ARES:1024;\\\n"
-    reply = scip.parse_reply(b"PP\n00P\nDMIN:20;4\nARES:1024;\\\n")
-    assert scip.parse_info(reply) == {"DMIN": "20", "ARES": "1024"}
+    assert scip_commands.encode_info_line("DMIN", "20") == b"DMIN:20;4\n"
+    assert scip_commands.encode_info_line("ARES", "1024") == b"ARES:1024;\\\n"
+    reply = scip_commands.parse_reply(b"PP\n00P\nDMIN:20;4\nARES:1024;\\\n")
+    assert scip_commands.parse_info(reply) == {"DMIN": "20", "ARES": "1024"}
     with pytest.raises(scip.ScipChecksumError):
-        scip.parse_info(scip.parse_reply(b"PP\n00P\nDMIN:20;5\n"))
+        scip_commands.parse_info(scip_commands.parse_reply(b"PP\n00P\nDMIN:20;5\n"))
 
 
 def test_encoding_examples() -> None:
@@ -43,20 +43,20 @@ def test_encoding_examples() -> None:
 
 
 def test_full_gd_exchange() -> None:
-    assert scip.gd_command(384, 386, 1) == b"GD0384038601\n"
+    assert scip_commands.gd_command(384, 386, 1) == b"GD0384038601\n"
     rx = b"GD0384038601\n00P\nm2@0?\n0?X0CB1DhI\n\n"
-    framer = scip.ReplyFramer()
+    framer = scip_commands.ReplyFramer()
     (block,) = framer.feed(rx)
-    raw = scip.decode_scan(scip.parse_reply(block))
+    raw = scip_scans.decode_scan(scip_commands.parse_reply(block))
     assert raw.timestamp_ms == 16000000
     assert raw.values.tolist() == [1000, 1234, 5432]
-    assert scip.encode_scan_reply(b"GD0384038601", "00", 16000000, [1000, 1234, 5432]) == rx
+    assert scip_scans.encode_scan_reply(b"GD0384038601", "00", 16000000, [1000, 1234, 5432]) == rx
 
 
 def test_pp_angles_urg04lx() -> None:
     fields = {"MODL": "URG-04LX", "DMIN": "20", "DMAX": "5600", "ARES": "1024", "AMIN": "44",
               "AMAX": "725", "AFRT": "384", "SCAN": "600"}
-    p = scip.parse_params(fields)
+    p = scip_commands.parse_params(fields)
     assert p.steps == 682 and p.scan_period_s == pytest.approx(0.1)
     assert p.angle_rad(384) == 0.0
     assert p.angle_rad(385) == pytest.approx(math.radians(0.3515625))
@@ -64,7 +64,7 @@ def test_pp_angles_urg04lx() -> None:
     assert a.shape == (682,) and a[0] == pytest.approx(-340 * 2 * math.pi / 1024)
     assert p.angles_rad(44, 725, 3).shape == (228,)
     with pytest.raises(scip.ScipError, match="no AFRT"):
-        scip.parse_params({k: v for k, v in fields.items() if k != "AFRT"})
+        scip_commands.parse_params({k: v for k, v in fields.items() if k != "AFRT"})
 
 
 def test_value_straddling_two_lines() -> None:
@@ -85,34 +85,34 @@ def test_status_meanings() -> None:
 
 
 def test_md_stream_frames() -> None:
-    req = scip.md_command(44, 725, 1, 0, 0)
+    req = scip_commands.md_command(44, 725, 1, 0, 0)
     assert req == b"MD0044072501000\n"
     ack = b"MD0044072501000\n00P\n\n"
-    scan = scip.encode_scan_reply(b"MD0044072501000", "99", 1234, np.full(682, 1500))
-    framer = scip.ReplyFramer()
+    scan = scip_scans.encode_scan_reply(b"MD0044072501000", "99", 1234, np.full(682, 1500))
+    framer = scip_commands.ReplyFramer()
     blocks = framer.feed(ack + scan[:1000]) + framer.feed(scan[1000:])
     assert len(blocks) == 2
-    assert scip.parse_reply(blocks[0]).status == "00"
-    raw = scip.decode_scan(scip.parse_reply(blocks[1]))
-    assert raw.echo.same_request(scip.parse_scan_echo(req.strip()))
+    assert scip_commands.parse_reply(blocks[0]).status == "00"
+    raw = scip_scans.decode_scan(scip_commands.parse_reply(blocks[1]))
+    assert raw.echo.same_request(scip_scans.parse_scan_echo(req.strip()))
     assert raw.values.shape == (682,) and (raw.values == 1500).all()
 
 
 def test_short_and_long_scans_are_errors() -> None:
-    scan = scip.encode_scan_reply(b"GD0044072501", "00", 5, np.full(600, 1000))
+    scan = scip_scans.encode_scan_reply(b"GD0044072501", "00", 5, np.full(600, 1000))
     with pytest.raises(scip.ScipError, match="expected 2046"):
-        scip.decode_scan(scip.parse_reply(scan[:-1]))
-    long = scip.encode_scan_reply(b"GD0044072501", "00", 5, np.full(700, 1000))
+        scip_scans.decode_scan(scip_commands.parse_reply(scan[:-1]))
+    long = scip_scans.encode_scan_reply(b"GD0044072501", "00", 5, np.full(700, 1000))
     with pytest.raises(scip.ScipError, match="expected 2046"):
-        scip.decode_scan(scip.parse_reply(long[:-1]))
+        scip_scans.decode_scan(scip_commands.parse_reply(long[:-1]))
 
 
 def test_timestamp_unwrap_and_clock_mapping() -> None:
-    u = scip.TimestampUnwrapper()
+    u = scip_scans.TimestampUnwrapper()
     top = (1 << 24) - 50
     assert u.unwrap(top) == pytest.approx(top / 1000)
     assert u.unwrap(50) == pytest.approx(((1 << 24) + 50) / 1000)
-    m = scip.ClockMapper(max_drift=0.0)
+    m = scip_scans.ClockMapper(max_drift=0.0)
     # receive delays vary; the smallest offset wins
     assert m.map(1.0, 101.05) == pytest.approx(101.05)
     assert m.map(1.1, 101.11) == pytest.approx(101.11)
@@ -120,20 +120,20 @@ def test_timestamp_unwrap_and_clock_mapping() -> None:
 
 
 def test_framer_bounds_memory_and_resyncs() -> None:
-    f = scip.ReplyFramer(max_block=1000)
+    f = scip_commands.ReplyFramer(max_block=1000)
     assert f.feed(b"x" * 1500) == []
     assert f.discarded_bytes == 1500 and f.pending == 0
     assert f.feed(b"\n\nQT\n00P\n\n") == [b"QT\n00P\n"]
 
 
 def test_command_encoding_rejects_bad_input() -> None:
-    assert scip.encode_command("VV", tag="a1") == b"VV;a1\n"
+    assert scip_commands.encode_command("VV", tag="a1") == b"VV;a1\n"
     with pytest.raises(scip.ScipError):
-        scip.encode_command("VV", tag="x" * 17)
+        scip_commands.encode_command("VV", tag="x" * 17)
     with pytest.raises(scip.ScipError):
-        scip.encode_command("V\n", "")
+        scip_commands.encode_command("V\n", "")
     with pytest.raises(scip.ScipError):
-        scip.gd_command(500, 400)
+        scip_commands.gd_command(500, 400)
 
 
 # -- round trips --------------------------------------------------------------------
@@ -156,28 +156,28 @@ def test_values_round_trip(case: tuple[int, list[int]]) -> None:
 def test_scan_reply_round_trip(steps: tuple[int, int], cluster: int, ts: int,
                                data: st.DataObject) -> None:
     start, end = steps
-    echo = scip.gd_command(start, end, cluster).strip()
-    n = scip.parse_scan_echo(echo).count
+    echo = scip_commands.gd_command(start, end, cluster).strip()
+    n = scip_scans.parse_scan_echo(echo).count
     values = data.draw(st.lists(st.integers(0, (1 << 18) - 1), min_size=n, max_size=n))
-    reply = scip.encode_scan_reply(echo, "00", ts, values)
-    (block,) = scip.ReplyFramer().feed(reply)
-    raw = scip.decode_scan(scip.parse_reply(block))
+    reply = scip_scans.encode_scan_reply(echo, "00", ts, values)
+    (block,) = scip_commands.ReplyFramer().feed(reply)
+    raw = scip_scans.decode_scan(scip_commands.parse_reply(block))
     assert raw.timestamp_ms == ts and raw.values.tolist() == values
 
 
 # -- fuzzing: only ScipError, never a hang --------------------------------------------
 
-GOOD = scip.encode_scan_reply(b"MD0044072501000", "99", 77, np.full(682, 1234))
+GOOD = scip_scans.encode_scan_reply(b"MD0044072501000", "99", 77, np.full(682, 1234))
 
 
 def _all_parsers(data: bytes) -> None:
     for fn in (
-        scip.parse_reply,
-        lambda b: scip.decode_scan(scip.parse_reply(b)),
-        lambda b: scip.parse_info(scip.parse_reply(b)),
-        lambda b: scip.parse_params(scip.parse_info(scip.parse_reply(b))),
-        lambda b: scip.decode_time_reply(scip.parse_reply(b)),
-        scip.parse_scan_echo,
+        scip_commands.parse_reply,
+        lambda b: scip_scans.decode_scan(scip_commands.parse_reply(b)),
+        lambda b: scip_commands.parse_info(scip_commands.parse_reply(b)),
+        lambda b: scip_commands.parse_params(scip_commands.parse_info(scip_commands.parse_reply(b))),
+        lambda b: scip_scans.decode_time_reply(scip_commands.parse_reply(b)),
+        scip_scans.parse_scan_echo,
         scip.decode_int,
         scip.decode_values,
         scip.join_data_lines,
@@ -185,10 +185,10 @@ def _all_parsers(data: bytes) -> None:
     ):
         with contextlib.suppress(scip.ScipError):
             fn(data)
-    f = scip.ReplyFramer(max_block=4096)
+    f = scip_commands.ReplyFramer(max_block=4096)
     for block in f.feed(data):
         with contextlib.suppress(scip.ScipError):
-            scip.decode_scan(scip.parse_reply(block))
+            scip_scans.decode_scan(scip_commands.parse_reply(block))
 
 
 @settings(max_examples=400, deadline=2000)

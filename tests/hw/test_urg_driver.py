@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pytest
 
-from manetd.hw import scip
+from manetd.hw import scip_scans
 from manetd.hw.fake_urg import FakeUrg, FakeUrgParams
 from manetd.hw.scip import ScipError
 from manetd.hw.urg import Scan, UrgConfig, UrgDriver, UrgError
@@ -192,7 +192,7 @@ GARBAGE = {
     "random bytes": np.random.default_rng(4).integers(0, 256, 3000, dtype=np.uint8).tobytes()
     + b"\n\nMD00\n",
     "no line end": b"\x00\x01noise-without-a-line-end",
-    "truncated scan": scip.encode_scan_reply(b"MD0044072501000", "99", 9, np.full(682, 700))[:900],
+    "truncated scan": scip_scans.encode_scan_reply(b"MD0044072501000", "99", 9, np.full(682, 700))[:900],
 }
 
 
