@@ -65,6 +65,8 @@ recording:                     # own state every tick, MCAP (manetd report); REA
 
 view: {enabled: true, port: 7072, period_s: 0.5}   # this node's state to the base's team view
 
+# map: /etc/manetd/corridor.yaml   # the known map: walls for the Brain's link prior
+
 initial_pose: {x_m: 1.0, y_m: 0.0, theta_rad: 0.0}
 
 waypoints:                     # m, world frame; followed out and back

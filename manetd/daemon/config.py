@@ -43,6 +43,10 @@ names the file, the key and the fix. Sections (see ``configs/robot.yaml``):
     as it checks the team key.
 ``brain``
     :class:`manetd.mission.params.BrainParams` (gains, thresholds, beacon period).
+``map``
+    the known map (a :mod:`manetd.worldmap` file): the Brain's link prior takes its
+    walls (line of sight round corners, a wall's loss), as the simulator gives every
+    Brain its scenario's map; empty (default): no map, the prior is plain distance.
 ``waypoints``, ``initial_pose``
     the agent's waypoints (m) and the pose (m, rad) odometry starts from.
 
@@ -374,6 +378,7 @@ class DaemonConfig:
     recording: RecordingSection = field(default_factory=RecordingSection)
     view: ViewSection = field(default_factory=ViewSection)
     brain: BrainParams = field(default_factory=BrainParams)
+    map: str = ""
     initial_pose: PoseSection = field(default_factory=PoseSection)
     waypoints: tuple[tuple[float, float], ...] = ()
 
@@ -441,8 +446,8 @@ class DaemonConfig:
 def load_config(path: str | Path) -> DaemonConfig:
     """Read and validate a robot configuration; :class:`ConfigError` names file, key, fix.
 
-    A relative ``beacons.key_file``, ``telemetry.key_file``, ``localization.map`` or
-    ``recording.dir`` is taken relative to the configuration file's folder.
+    A relative ``beacons.key_file``, ``telemetry.key_file``, ``localization.map``,
+    ``map`` or ``recording.dir`` is taken relative to the configuration file's folder.
     """
     cfg = load_file(DaemonConfig, path)
     here = Path(path).parent
@@ -456,4 +461,5 @@ def load_config(path: str | Path) -> DaemonConfig:
     rec = cfg.recording
     if rec.dir and not Path(rec.dir).is_absolute():
         rec = replace(rec, dir=str(here / rec.dir))
-    return replace(cfg, beacons=beacons, localization=loc, telemetry=tele, recording=rec)
+    known = cfg.map if not cfg.map or Path(cfg.map).is_absolute() else str(here / cfg.map)
+    return replace(cfg, beacons=beacons, localization=loc, telemetry=tele, recording=rec, map=known)

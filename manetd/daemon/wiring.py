@@ -436,9 +436,12 @@ def urg_laser(cfg: DaemonConfig) -> UrgLaser:
 
 def brain(cfg: DaemonConfig) -> Brain:
     """This node's :class:`manetd.mission.brain.Brain` from ``cfg`` (id, kind, team,
-    ``brain:`` parameters, waypoints)."""
+    ``brain:`` parameters, waypoints, the walls of the known ``map``)."""
+    from manetd.worldmap import load_map
+
+    walls = tuple(tuple(w) for w in load_map(cfg.map).walls.tolist()) if cfg.map else ()
     return Brain(cfg.node.id, cfg.node.kind, cfg.team.base, cfg.team.agent, cfg.brain,
-                 waypoints=cfg.waypoints)
+                 waypoints=cfg.waypoints, walls=walls)
 
 
 def build_parts(cfg: DaemonConfig) -> Parts:

@@ -74,6 +74,7 @@ def daemon_config(loaded: LoadedScenario, node: str, roster: dict[str, str], key
         "drive": drive,
         "status": {"socket": str(status_socket)},
         "brain": brain_section(scn),
+        "map": str(scenario_map(loaded)),  # the known map, as the simulator gives its Brains
         "initial_pose": {"x_m": start[0], "y_m": start[1], "theta_rad": start[2]},
         "localization": {"mode": "odometry"},
         "recording": {"dir": str(recording_dir)} if recording_dir is not None else {"enabled": False},
@@ -102,8 +103,12 @@ def localization_section(loaded: LoadedScenario) -> dict[str, Any]:
     encoders' odometry (the fake Khepera's is exact, as the simulator's ``true``)."""
     if loaded.loc_params is None:
         return {"mode": "odometry"}
-    map_path = (Path(loaded.source).parent / loaded.scenario.map).resolve()
-    return {"mode": "ekf", "map": str(map_path), "ekf": asdict(loaded.loc_params)}
+    return {"mode": "ekf", "map": str(scenario_map(loaded)), "ekf": asdict(loaded.loc_params)}
+
+
+def scenario_map(loaded: LoadedScenario) -> Path:
+    """The scenario's map file (absolute)."""
+    return (Path(loaded.source).parent / loaded.scenario.map).resolve()
 
 
 def write_config(path: Path, cfg: dict[str, Any]) -> Path:

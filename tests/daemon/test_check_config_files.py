@@ -72,6 +72,24 @@ def test_ekf_map_that_is_not_a_map_is_refused(tmp_path: Path, key: Path,
     assert _check(path, capsys)[0] == 0  # the same file, a map now
 
 
+def test_known_map_is_checked_and_its_walls_reach_the_brain(tmp_path: Path, key: Path,
+                                                           capsys: pytest.CaptureFixture[str]) -> None:
+    from manetd.daemon.config import load_config
+    from manetd.daemon.wiring import brain
+    from manetd.worldmap import load_map
+
+    path = _robot(tmp_path, key)
+    path.write_text(path.read_text() + "map: corridor.yaml\n")  # relative to the config
+    rc, line = _check(path, capsys)
+    assert rc == 2 and f"{tmp_path / 'corridor.yaml'}: <top>: cannot read file" in line
+    (tmp_path / "corridor.yaml").write_text((CONFIGS / "maps" / "corridor.yaml").read_text())
+    assert _check(path, capsys)[0] == 0
+    walls = load_map(CONFIGS / "maps" / "corridor.yaml").walls.tolist()
+    assert [list(w) for w in brain(load_config(path)).prior.walls] == walls
+    # without the key the prior is plain distance, as before
+    assert brain(load_config(_robot(tmp_path, key))).prior.walls == ()
+
+
 def test_status_socket_that_is_a_folder_is_refused_as_run_refuses_it(
         tmp_path: Path, key: Path, capsys: pytest.CaptureFixture[str]) -> None:
     sock = tmp_path / "run" / "status.sock"

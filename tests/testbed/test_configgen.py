@@ -11,6 +11,8 @@ from pathlib import Path
 import pytest
 
 from manetd.daemon.config import load_config
+from manetd.daemon.wiring import brain
+from manetd.mission.brain import Brain
 from manetd.net.beacons import load_team_key
 from manetd.sim.olsrconf import OlsrConfError, model_fields, routes_and_jsoninfo, templated
 from manetd.sim.routing import RoutingTimers
@@ -24,7 +26,8 @@ from manetd.testbed.routingd import RoutingDaemons
 SCENARIOS = Path(__file__).resolve().parents[2] / "configs" / "scenarios"
 
 
-@pytest.mark.parametrize("name", ["testbed_short", "testbed_three", "corridor", "corridor_ekf"])
+@pytest.mark.parametrize("name", ["testbed_short", "testbed_three", "corridor", "corridor_ekf",
+                                  "corridor_realistic"])
 def test_every_node_config_validates(name: str, tmp_path: Path) -> None:
     loaded = load_scenario(SCENARIOS / f"{name}.yaml")
     scn = loaded.scenario
@@ -60,9 +63,13 @@ def test_every_node_config_validates(name: str, tmp_path: Path) -> None:
         assert dc.team.roster == roster
         assert dc.own_address == roster[n]
         assert dc.mesh.interface == "mesh0"
-        # the Brain's parameters are the simulator's, every one (the link prior's too)
+        # the Brain's parameters are the simulator's, every one (the link prior's too),
+        # and so is its known map
         assert dc.brain == loaded.brain_params
-        assert dc.brain.r_max_m == scn.radio.r_max_m
+        known = tuple(tuple(w) for w in loaded.world_map.walls.tolist())
+        sims = Brain(n, dc.node.kind, scn.base.id, scn.agent.id, loaded.brain_params, walls=known)
+        assert brain(dc).prior.walls == sims.prior.walls
+        assert dc.brain.r_max_m == scn.brain.get("r_max_m", scn.radio.r_max_m)
         assert dc.brain.v_max_mps == scn.speed_mps
         assert dc.drive == scn.body.drive
         assert (dc.control.laser_stale_s, dc.control.blind, dc.control.creep_speed_mps) == (
