@@ -3,10 +3,13 @@ table, a few laser obstacles, its path message and the neighbours' beacons in th
 inbox, each with its counter and a link report on 5 nodes, this one among them) then
 ``point_velocity_to_wheels``; reference in the same run: the same NSB
 stack (the tick's tasks and active avoidance tasks) solved with ``nsb_reference``
-(numpy pinv). Targets: tick <= reference / 5 and <= 40 us median."""
+(numpy pinv). Targets: tick <= reference / 5 and <= 40 us median; the link-quality
+rules (``link_awareness: quality``, the default) cost at most 10 us a tick more than
+the paper's distance rules on the same inputs."""
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import os
 from collections.abc import Callable
@@ -48,7 +51,7 @@ def beacons(t: float, seq: int = 0) -> tuple[Message, ...]:
     return tuple(out)
 
 
-def make_tick(with_inbox: bool) -> tuple[Brain, Callable[[], object]]:
+def make_tick(with_inbox: bool, params: BrainParams | None = None) -> tuple[Brain, Callable[[], object]]:
     """A robot on the path with 5 neighbours in its table, and its tick function.
 
     ``with_inbox``: ticks 0.1 s apart, each with the 5 neighbours' beacons and the
@@ -56,7 +59,7 @@ def make_tick(with_inbox: bool) -> tuple[Brain, Callable[[], object]]:
     10 Hz control loop). Otherwise: ticks 0.1 ms apart with an empty inbox, so the
     table and the path membership stay fresh through the run (Brain.step alone).
     """
-    brain = Brain("r1", "robot", "base", "agent", BrainParams())
+    brain = Brain("r1", "robot", "base", "agent", params or BrainParams())
     clock = itertools.count(5)
     n = REPEAT + WARMUP + 2 * 5000 + 10
     inboxes = [(*beacons(0.0, k), PathMsg("r2", "agent", k + 1, 0.0, ("agent", "r2"))) for k in range(n)]
@@ -91,10 +94,16 @@ def run() -> list[Table]:
         return point_velocity_to_wheels(float(v[0]), float(v[1]), POSE.theta_rad, GEOM)
 
     t_ref = median_time_s(reference, REPEAT, WARMUP)
+    _, distance_tick = make_tick(True, dataclasses.replace(BrainParams(), link_awareness="distance"))
+    t_distance = median_time_s(distance_tick, REPEAT, WARMUP)
+    t_tick2 = median_time_s(tick, REPEAT, WARMUP)  # again, beside the distance run
+    extra = t_tick2 - t_distance
     table.add("active avoidance tasks", snap["avoidance_active"], "", "", None, "d")  # type: ignore[arg-type]
     table.add("tick, inbox of 5 beacons + path message", t_tick * 1e6, "us", "<= 40 us", t_tick <= 40e-6)
     table.add("tick, table filled, empty inbox", t_quiet * 1e6, "us", "<= 40 us", t_quiet <= 40e-6)
     table.add(f"reference: nsb_reference on the same {len(stack)} tasks + wheels", t_ref * 1e6, "us")
+    table.add("tick, distance rules (link_awareness: distance)", t_distance * 1e6, "us")
+    table.add("link-quality rules' cost: tick - distance tick", extra * 1e6, "us", "<= 10 us", extra <= 10e-6)
     table.add("tick / reference", t_tick / t_ref, "", "<= 0.2", t_tick / t_ref <= 0.2)
     table.add("tick, empty inbox / reference", t_quiet / t_ref, "", "<= 0.2", t_quiet / t_ref <= 0.2)
     table.add("load average (1 min) during the run", os.getloadavg()[0], "", "", None, ".2f")
