@@ -69,6 +69,21 @@ job, ``make test &``, ignores it), the tool would inherit that, and Python then 
 SIGINT ignored: Ctrl-C could not reach it."""
 
 
+def _tear_down_what_the_tool_left(tool: subprocess.Popen[str], state: Path) -> None:
+    """Kill ``tool`` if it still runs and, when it was killed or its run record is still
+    in ``state`` (it did not tear down itself), stop the run's recorded processes and
+    delete its namespaces (``--cleanup``, from the record), so that what it left cannot
+    load the machine for the tests after this one. Raises when something is left."""
+    if tool.poll() is None:
+        tool.kill()
+        tool.wait()
+    elif not list(state.glob("*.json")):
+        return  # it tore its run down itself (what it says is asserted by the caller)
+    res = subprocess.run([*TOOL, "--cleanup", "--state-dir", str(state)], capture_output=True, text=True,
+                         timeout=120, check=False)
+    assert res.returncode == 0 and not list(state.glob("*.json")), f"--cleanup failed: {res.stderr}"
+
+
 def test_ctrl_c_tears_the_run_down(testbed_env: Path) -> None:
     state = testbed_env / "state"
     out = testbed_env / "report"
@@ -77,10 +92,10 @@ def test_ctrl_c_tears_the_run_down(testbed_env: Path) -> None:
     tool = subprocess.Popen([*INTERACTIVE, *TOOL[1:], str(scenario),
                              "--out", str(out), "--state-dir", str(state), "--quiet"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    rec = _read_record(state)
     try:
         # 4 babeld, the logger, 4 daemons and the telemetry recorded: the run is fully up
         deadline = time.monotonic() + 60
-        rec = _read_record(state)
         while len(rec["pids"]) < 10 and time.monotonic() < deadline and tool.poll() is None:
             time.sleep(0.2)  # another process writes the record: nothing to await
             rec = _read_record(state)
@@ -88,12 +103,7 @@ def test_ctrl_c_tears_the_run_down(testbed_env: Path) -> None:
         tool.send_signal(signal.SIGINT)
         _, err = tool.communicate(timeout=60)
     finally:
-        if tool.poll() is None:
-            tool.kill()
-            tool.wait()
-            # what the killed tool left running would load the machine for the tests
-            # after this one: tear it down from its record, as a user would
-            subprocess.run([*TOOL, "--cleanup", "--state-dir", str(state)], capture_output=True, timeout=120)
+        _tear_down_what_the_tool_left(tool, state)
     assert tool.returncode == 130, err
     assert "interrupted, tearing down" in err
     present = existing_namespaces()
