@@ -26,9 +26,10 @@ from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
-from manetd.geometry import Pose, wrap_angle
+from manetd.geometry import Pose
 from manetd.hw.khepera import KheperaConfig
 from manetd.hw.ptydevice import PtyDevice
+from manetd.loc.odometry import compose, delta_from_wheels
 
 
 @dataclass(frozen=True, slots=True)
@@ -135,17 +136,8 @@ class FakeKhepera(PtyDevice):
         vl, vr = self.wheel_speeds_mps
         self._travel[0] += vl * dt
         self._travel[1] += vr * dt
-        v = 0.5 * (vl + vr)
-        w = (vr - vl) / self.config.axle_m
-        p = self._pose
-        if abs(w) < 1e-12:
-            x = p.x_m + v * dt * math.cos(p.theta_rad)
-            y = p.y_m + v * dt * math.sin(p.theta_rad)
-        else:
-            th2 = p.theta_rad + w * dt
-            x = p.x_m + v / w * (math.sin(th2) - math.sin(p.theta_rad))
-            y = p.y_m - v / w * (math.cos(th2) - math.cos(p.theta_rad))
-        self._pose = Pose(x, y, wrap_angle(p.theta_rad + w * dt))
+        # the arc of constant wheel speeds, as the driver's odometry integrates it
+        self._pose = compose(self._pose, delta_from_wheels(vl * dt, vr * dt, self.config.axle_m))
 
     def _encoders(self, now: float) -> tuple[int, int]:
         if self.hooks.wheel_travel is not None:
