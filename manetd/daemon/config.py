@@ -26,7 +26,7 @@ names the file, the key and the fix. Sections (see ``configs/robot.yaml``):
     the ``laser`` and the ``base`` (wheels): backend names (``urg``, ``khepera3``,
     or ``none``: the table of :mod:`manetd.daemon.backends`), pyserial URLs (a
     device, or the pty of a fake device), and the drivers' own settings (:class:`manetd.hw.urg.UrgConfig`,
-    :class:`manetd.hw.khepera.KheperaConfig`).
+    :class:`manetd.hw.khepera_config.KheperaConfig`).
 ``localization``
     ``odometry`` (default) or ``ekf`` on a known map.
 ``status``
@@ -64,7 +64,7 @@ from manetd.control.guard import BlindGuard
 from manetd.control.unicycle import DriveGeometry
 from manetd.daemon.backends import NO_DEVICE, check_backend
 from manetd.daemon.status import DEFAULT_STATUS_SOCKET
-from manetd.hw.khepera import KheperaConfig
+from manetd.hw.khepera_config import KheperaConfig
 from manetd.hw.obstacles import OBSTACLE_RANGE_M, obstacle_range_problem
 from manetd.hw.urg import UrgConfig
 from manetd.hw.wheelstop import DEFAULT_BASE_URL

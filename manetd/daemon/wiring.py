@@ -40,7 +40,9 @@ from manetd.daemon.backends import NO_DEVICE, load_laser, load_wheels
 from manetd.daemon.config import DaemonConfig
 from manetd.daemon.core import LaserScan, Parts
 from manetd.geometry import FloatArray, Obstacle, Pose
-from manetd.hw.khepera import MOTOR_MAX_SPEED_MPS, KheperaConfig, KheperaDriver
+from manetd.hw.khepera import KheperaDriver
+from manetd.hw.khepera_codec import MOTOR_MAX_SPEED_MPS
+from manetd.hw.khepera_config import KheperaConfig
 from manetd.hw.posestate import (
     BOOT_ID_PATH,
     PoseState,

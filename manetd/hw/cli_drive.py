@@ -18,7 +18,8 @@ import sys
 import time
 
 from manetd.hw.cli_port import port_or_fake
-from manetd.hw.khepera import KheperaDriver, KheperaError, saturate
+from manetd.hw.khepera import KheperaDriver, saturate
+from manetd.hw.khepera_codec import KheperaError
 
 
 def _speeds(text: str) -> tuple[float, float]:

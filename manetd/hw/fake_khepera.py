@@ -27,7 +27,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 from manetd.geometry import Pose
-from manetd.hw.khepera import KheperaConfig
+from manetd.hw.khepera_config import KheperaConfig
 from manetd.hw.ptydevice import PtyDevice
 from manetd.loc.odometry import compose, delta_from_wheels
 

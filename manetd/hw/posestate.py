@@ -20,7 +20,7 @@ small file (:class:`PoseState`, JSON, one line):
 A starting daemon takes it up (:func:`resume_problem` says why not) only when it is
 its own (``node``), from this boot (``boot_id``: a reboot resets the Khepera too)
 and when each wheel's travel since (counts now - saved counts, m) is one the motors
-could make in the time elapsed (:data:`manetd.hw.khepera.MOTOR_MAX_SPEED_MPS` x
+could make in the time elapsed (:data:`manetd.hw.khepera_codec.MOTOR_MAX_SPEED_MPS` x
 elapsed + :data:`TRAVEL_MARGIN_M`): otherwise the robot was reset, or the file is
 not about these counters. Then the odometry resumes from ``odometry`` at
 ``counts`` (its next reading integrates the travel made while no daemon ran) and

@@ -32,7 +32,7 @@ from manetd.hw.porterror import open_error
 from manetd.yamlconf import ConfigError, read_yaml
 
 STOP_LINE = b"D,l0,l0\n"
-"""Zero speed on both wheels (``manetd.hw.khepera.set_speed_command(0, 0)``)."""
+"""Zero speed on both wheels (``manetd.hw.khepera_codec.set_speed_command(0, 0)``)."""
 DEFAULT_BASE_URL = "/dev/ttyS1"
 """The Khepera III's port when ``hardware.base.url`` is not given."""
 DEFAULT_BAUDRATE = 115200

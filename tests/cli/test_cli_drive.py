@@ -9,7 +9,7 @@ import pytest
 from manetd.cli import main
 from manetd.hw import cli_drive
 from manetd.hw.fake_khepera import FakeKhepera
-from manetd.hw.khepera import KheperaConfig
+from manetd.hw.khepera_config import KheperaConfig
 
 
 def test_drive_says_when_it_clamps_a_speed(capsys: pytest.CaptureFixture[str]) -> None:

@@ -16,7 +16,7 @@ from manetd.daemon.core import Daemon
 from manetd.daemon.wiring import EkfLocalizer, KheperaWheels
 from manetd.geometry import Pose, wrap_angle
 from manetd.hw.fake_khepera import FakeKhepera
-from manetd.hw.khepera import KheperaConfig
+from manetd.hw.khepera_config import KheperaConfig
 from manetd.hw.posestate import load_state
 from manetd.hw.wheelstop import stop_wheels
 from manetd.loc.odometry import compose, delta_from_wheels

@@ -81,7 +81,7 @@ def test_fakes_runner_serves_a_port(tmp_path: Path) -> None:
 
 
 def test_configs_load_through_yamlconf() -> None:
-    from manetd.hw.khepera import KheperaConfig
+    from manetd.hw.khepera_config import KheperaConfig
     from manetd.hw.urg import UrgConfig
     from manetd.yamlconf import ConfigError, build
 

@@ -15,8 +15,11 @@ from hypothesis import strategies as st
 
 from manetd.geometry import Pose
 from manetd.hw import khepera as kh
+from manetd.hw import khepera_codec as khc
 from manetd.hw.fake_khepera import FakeKhepera, KheperaHooks
-from manetd.hw.khepera import KheperaConfig, KheperaDriver, KheperaError
+from manetd.hw.khepera import KheperaDriver
+from manetd.hw.khepera_codec import KheperaError
+from manetd.hw.khepera_config import KheperaConfig
 from manetd.hw.odometry import EncoderOdometry, counter_delta
 from manetd.testing.async_devices import AsyncKhepera
 
@@ -24,57 +27,57 @@ from manetd.testing.async_devices import AsyncKhepera
 
 
 def test_protocol_examples() -> None:
-    assert kh.set_speed_command(20000, 20000) == b"D,l20000,l20000\n"
-    assert kh.parse_reply(b"d\r\n", "D") == []
-    assert kh.parse_pair(b"e,20000,20000\r\n", "E") == (20000, 20000)
-    assert kh.parse_pair(b"r,-5,2147483647", "R") == (-5, 2147483647)
-    assert kh.parse_version(b"b,3,0\r\n") == (3, 0)
-    assert kh.encode_command("C", 0, "d31") == b"C,0,d31\n"
-    assert kh.encode_command("I", 100000, -3) == b"I,l100000,l-3\n"
-    with pytest.raises(kh.KheperaUnknownCommandError):
-        kh.parse_reply(b"$\r\n", "E")
-    with pytest.raises(kh.KheperaProtocolError, match="not an answer"):
-        kh.parse_reply(b"r,1,2", "E")
-    with pytest.raises(kh.KheperaProtocolError, match="3 values, expected 2"):
-        kh.parse_pair(b"e,1,2,3", "E")
+    assert khc.set_speed_command(20000, 20000) == b"D,l20000,l20000\n"
+    assert khc.parse_reply(b"d\r\n", "D") == []
+    assert khc.parse_pair(b"e,20000,20000\r\n", "E") == (20000, 20000)
+    assert khc.parse_pair(b"r,-5,2147483647", "R") == (-5, 2147483647)
+    assert khc.parse_version(b"b,3,0\r\n") == (3, 0)
+    assert khc.encode_command("C", 0, "d31") == b"C,0,d31\n"
+    assert khc.encode_command("I", 100000, -3) == b"I,l100000,l-3\n"
+    with pytest.raises(khc.KheperaUnknownCommandError):
+        khc.parse_reply(b"$\r\n", "E")
+    with pytest.raises(khc.KheperaProtocolError, match="not an answer"):
+        khc.parse_reply(b"r,1,2", "E")
+    with pytest.raises(khc.KheperaProtocolError, match="3 values, expected 2"):
+        khc.parse_pair(b"e,1,2,3", "E")
 
 
 def test_ir_and_ultrasound_replies() -> None:
-    ir = kh.parse_ir(b"n," + b",".join(str(i).encode() for i in range(11)) + b",1234\r\n")
+    ir = khc.parse_ir(b"n," + b",".join(str(i).encode() for i in range(11)) + b",1234\r\n")
     assert ir.values == tuple(range(11)) and ir.timestamp_ms == 1234
     assert ir.by_name()["front_left"] == 3 and ir.by_name()["ground_left"] == 10
-    us = kh.parse_ultrasound(b"g,2,35,900,2,120,400,7" + b",0" * 9 + b",15")
+    us = khc.parse_ultrasound(b"g,2,35,900,2,120,400,7" + b",0" * 9 + b",15")
     assert us.echoes == 2 and us.distances_m == (0.35, 1.2) and us.noise == 15
     assert us.nearest_m == 0.35
-    none = kh.parse_ultrasound(b"g,0" + b",0" * 15 + b",15")
+    none = khc.parse_ultrasound(b"g,0" + b",0" * 15 + b",15")
     assert none.nearest_m == math.inf
-    with pytest.raises(kh.KheperaProtocolError, match="echo count"):
-        kh.parse_ultrasound(b"g,6" + b",0" * 16)
+    with pytest.raises(khc.KheperaProtocolError, match="echo count"):
+        khc.parse_ultrasound(b"g,6" + b",0" * 16)
 
 
 PARSERS = [
-    lambda b: kh.parse_reply(b, "E"),
-    kh.parse_version,
-    lambda b: kh.parse_pair(b, "R"),
-    kh.parse_ir,
-    kh.parse_ultrasound,
-    kh.parse_battery,
+    lambda b: khc.parse_reply(b, "E"),
+    khc.parse_version,
+    lambda b: khc.parse_pair(b, "R"),
+    khc.parse_ir,
+    khc.parse_ultrasound,
+    khc.parse_battery,
 ]
 
 
 @settings(max_examples=300, deadline=1000)
 @given(st.binary(max_size=600), st.sampled_from(range(len(PARSERS))))
 def test_fuzz_parsers_raise_only_their_error(data: bytes, which: int) -> None:
-    with contextlib.suppress(kh.KheperaProtocolError):
+    with contextlib.suppress(khc.KheperaProtocolError):
         PARSERS[which](data)
 
 
 @settings(max_examples=200, deadline=1000)
-@given(st.integers(kh.INT32_MIN, kh.INT32_MAX), st.integers(kh.INT32_MIN, kh.INT32_MAX))
+@given(st.integers(khc.INT32_MIN, khc.INT32_MAX), st.integers(khc.INT32_MIN, khc.INT32_MAX))
 def test_pair_round_trip(a: int, b: int) -> None:
     line = f"r,{a},{b}\r\n".encode()
-    assert kh.parse_pair(line, "R") == (a, b)
-    req = kh.encode_command("I", a, b)
+    assert khc.parse_pair(line, "R") == (a, b)
+    req = khc.encode_command("I", a, b)
     assert [int(x.lstrip("l")) for x in req.decode().strip().split(",")[1:]] == [a, b]
 
 

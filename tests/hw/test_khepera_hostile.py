@@ -19,9 +19,11 @@ from hypothesis import strategies as st
 
 from manetd.daemon import config_cli
 from manetd.daemon.config import load_config
-from manetd.hw import khepera as kh
+from manetd.hw import khepera_codec as khc
 from manetd.hw.fake_khepera import FakeKhepera
-from manetd.hw.khepera import KHEPERA_RANGES, KheperaCommandRefusedError, KheperaConfig, KheperaDriver
+from manetd.hw.khepera import KheperaDriver
+from manetd.hw.khepera_codec import KheperaCommandRefusedError
+from manetd.hw.khepera_config import KHEPERA_RANGES, KheperaConfig
 from manetd.yamlconf import ConfigError
 
 CONFIGS = Path(__file__).resolve().parents[2] / "configs"
@@ -84,24 +86,24 @@ def test_a_factor_of_zero_is_not_the_default() -> None:
 
 
 def test_encoder_refuses_what_the_motors_cannot_do() -> None:
-    assert kh.set_speed_command(kh.MAX_SPEED_UNITS, -kh.MAX_SPEED_UNITS) == (
-        f"D,l{kh.MAX_SPEED_UNITS},l-{kh.MAX_SPEED_UNITS}\n".encode())
-    for left, right in ((100_000_000_000, 0), (0, -kh.MAX_SPEED_UNITS - 1), (70_000, 0)):
-        with pytest.raises(kh.KheperaProtocolError, match="beyond"):
-            kh.set_speed_command(left, right, limit_units=65_000)
-    with pytest.raises(kh.KheperaProtocolError, match="not an integer"):
-        kh.set_speed_command(1.5, 0)  # type: ignore[arg-type]
+    assert khc.set_speed_command(khc.MAX_SPEED_UNITS, -khc.MAX_SPEED_UNITS) == (
+        f"D,l{khc.MAX_SPEED_UNITS},l-{khc.MAX_SPEED_UNITS}\n".encode())
+    for left, right in ((100_000_000_000, 0), (0, -khc.MAX_SPEED_UNITS - 1), (70_000, 0)):
+        with pytest.raises(khc.KheperaProtocolError, match="beyond"):
+            khc.set_speed_command(left, right, limit_units=65_000)
+    with pytest.raises(khc.KheperaProtocolError, match="not an integer"):
+        khc.set_speed_command(1.5, 0)  # type: ignore[arg-type]
 
 
 @seed(12_4)
 @settings(max_examples=400, deadline=None)
 @given(st.integers(-(1 << 40), 1 << 40), st.integers(-(1 << 40), 1 << 40),
-       st.integers(0, kh.MAX_SPEED_UNITS * 2))
+       st.integers(0, khc.MAX_SPEED_UNITS * 2))
 def test_fuzz_speed_encoder_sends_in_range_or_refuses(left: int, right: int, limit: int) -> None:
-    bound = min(limit, kh.MAX_SPEED_UNITS)
+    bound = min(limit, khc.MAX_SPEED_UNITS)
     try:
-        line = kh.set_speed_command(left, right, limit)
-    except kh.KheperaProtocolError:
+        line = khc.set_speed_command(left, right, limit)
+    except khc.KheperaProtocolError:
         assert max(abs(left), abs(right)) > bound
         return
     assert max(abs(left), abs(right)) <= bound
@@ -114,7 +116,7 @@ speeds = st.floats(allow_nan=True, allow_infinity=True) | st.floats(-1.0, 1.0)
 @seed(12_4)
 @settings(max_examples=400, deadline=None)
 @given(speeds, speeds,
-       st.floats(*kh.SPEED_UNITS_PER_MPS_RANGE), st.floats(kh.MOTOR_MIN_SPEED_MPS, kh.MOTOR_MAX_SPEED_MPS))
+       st.floats(*khc.SPEED_UNITS_PER_MPS_RANGE), st.floats(khc.MOTOR_MIN_SPEED_MPS, khc.MOTOR_MAX_SPEED_MPS))
 def test_fuzz_wheel_speeds_never_reverse_or_over_drive(
         left: float, right: float, factor: float, max_mps: float) -> None:
     d = KheperaDriver("loop://", KheperaConfig(speed_units_per_mps=factor, max_wheel_speed_mps=max_mps))
@@ -125,7 +127,7 @@ def test_fuzz_wheel_speeds_never_reverse_or_over_drive(
         return
     for mps, units in ((left, lu), (right, ru)):
         assert units == 0 or (units > 0) == (mps > 0), (mps, units)
-        assert abs(units) <= round(kh.MOTOR_MAX_SPEED_MPS * factor) <= kh.MAX_SPEED_UNITS
+        assert abs(units) <= round(khc.MOTOR_MAX_SPEED_MPS * factor) <= khc.MAX_SPEED_UNITS
 
 
 @pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf])

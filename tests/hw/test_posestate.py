@@ -17,7 +17,8 @@ from hypothesis import strategies as st
 
 from manetd.geometry import Pose
 from manetd.hw.fake_khepera import FakeKhepera
-from manetd.hw.khepera import MOTOR_MAX_SPEED_MPS, KheperaDriver
+from manetd.hw.khepera import KheperaDriver
+from manetd.hw.khepera_codec import MOTOR_MAX_SPEED_MPS
 from manetd.hw.odometry import EncoderOdometry
 from manetd.hw.posestate import (
     MAX_STATE_BYTES,

@@ -12,7 +12,7 @@ import serial
 import yaml
 
 from manetd.hw.fake_khepera import FakeKhepera
-from manetd.hw.khepera import set_speed_command
+from manetd.hw.khepera_codec import set_speed_command
 from manetd.hw.wheelstop import STOP_LINE
 
 
