@@ -2,7 +2,8 @@
 the kernel routing table, authenticated beacons, the wheels and the laser, and the
 commands that configure, start and query it.
 
-- :mod:`~manetd.daemon.core`: ``Daemon``, the control tick and the parts' protocols;
+- :mod:`~manetd.daemon.core`: ``Daemon``, the control tick; :mod:`~manetd.daemon.parts`:
+  the parts' protocols; :mod:`~manetd.daemon.snapshot`: the status snapshot;
 - :mod:`~manetd.daemon.wiring`: the real parts built from a configuration;
 - :mod:`~manetd.daemon.backends`: the device backend table (config and wiring);
 - :mod:`~manetd.daemon.config`: the configuration file; ``config_cli``:

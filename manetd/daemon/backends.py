@@ -8,7 +8,7 @@ missing dependency fails only on the node that names it).
 a name :data:`BACKENDS` lists for that kind, or ``none`` (no such device). Each
 entry is ``"module:factory"``; the factory takes the node's
 :class:`~manetd.daemon.config.DaemonConfig` and returns the part
-(:class:`~manetd.daemon.core.Wheels`, :class:`~manetd.daemon.core.Laser`). Every
+(:class:`~manetd.daemon.parts.Wheels`, :class:`~manetd.daemon.parts.Laser`). Every
 backend opens the pyserial URL of its section's ``url`` (``manetd check-config``
 checks that the device is there). A fake device on a pty (:mod:`manetd.hw.fakes`,
 the testbed's) is named as the real one, ``urg``/``khepera3``; the simulator drives
@@ -28,7 +28,7 @@ from manetd.yamlstrict import quote
 
 if TYPE_CHECKING:
     from manetd.daemon.config import DaemonConfig
-    from manetd.daemon.core import Laser, Wheels
+    from manetd.daemon.parts import Laser, Wheels
 
 DeviceKind = Literal["base", "laser"]
 

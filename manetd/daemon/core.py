@@ -3,7 +3,7 @@
 :class:`Daemon` joins the parts a robot has (:class:`Parts`): the wheels (odometry
 and wheel commands), the laser, the routing view, the message link to one-hop
 neighbours, and the decision core (the Brain). Each part is reached through a
-small protocol defined here (the decision core: the Brain's own contract,
+small protocol (:mod:`manetd.daemon.parts`; the decision core: the Brain's own contract,
 :mod:`manetd.mission.contract`, as the simulator drives it), so the same daemon
 drives real devices, fake devices on pseudo-terminals and in-test fakes
 (``manetd.daemon.wiring`` builds the real ones from a configuration).
@@ -36,162 +36,26 @@ import asyncio
 import contextlib
 import logging
 import math
-import os
 import time
 from collections import Counter
-from collections.abc import Awaitable, Callable, Mapping, Sequence
-from dataclasses import dataclass
-from typing import Any, Protocol
+from collections.abc import Awaitable, Mapping, Sequence
+from typing import Any
 
 from manetd.control.guard import guard_velocity, laser_state
 from manetd.control.unicycle import point_velocity_to_wheels
 from manetd.daemon.config import DaemonConfig
-from manetd.daemon.linktable import neighbour_links
+from manetd.daemon.parts import LaserScan, Part, Parts
 from manetd.daemon.sdnotify import Notifier
+from manetd.daemon.snapshot import daemon_snapshot
 from manetd.daemon.status import StatusServer
 from manetd.daemon.story import Story
 from manetd.daemon.ticker import Ticker
-from manetd.geometry import FloatArray, Obstacle, Pose
-from manetd.mission.contract import BrainInputs, Decider, Decision
-from manetd.mission.linkquality import NO_LINK_OBS, LinkObservation
-from manetd.mission.messages import Message, NodeId
+from manetd.geometry import Obstacle, Pose
+from manetd.mission.contract import BrainInputs, Decision
+from manetd.mission.linkquality import NO_LINK_OBS
 from manetd.mission.routeview import RouteView
 
 log = logging.getLogger("manetd.daemon")
-
-
-# ----------------------------------------------------------------------------- parts
-
-
-@dataclass(frozen=True, slots=True)
-class LaserScan:
-    """One scan: beam ranges (m) and angles (rad, sensor frame); ``stamp_s`` loop time (s)."""
-
-    ranges_m: FloatArray
-    angles_rad: FloatArray
-    stamp_s: float
-
-
-class Part(Protocol):
-    """What every part provides: ``open`` (ports/sockets ready), ``run`` (background
-    work until cancelled; may return at once) and an idempotent ``close``."""
-
-    async def open(self) -> None: ...
-
-    async def run(self) -> None: ...
-
-    async def close(self) -> None: ...
-
-    def snapshot(self) -> Mapping[str, Any]: ...
-
-
-class Wheels(Part, Protocol):
-    """The robot's base: odometry pose and wheel speed commands (m/s)."""
-
-    def pose(self) -> Pose: ...
-
-    def travel_m(self) -> tuple[float, float]:
-        """Signed travel (m) of the left and right wheel since ``open``, of the same
-        reading as the last :meth:`pose` (what the EKF predicts from)."""
-        ...
-
-    async def command(self, left_mps: float, right_mps: float) -> None: ...
-
-    async def stop(self) -> None:
-        """Zero wheel speed on the wire (also when a command is in flight)."""
-        ...
-
-    def healthy(self) -> bool:
-        """True while commands reach the wheels."""
-        ...
-
-    def remember(self, belief: Pose) -> None:
-        """The pose the Brain was given this tick, computed from the last :meth:`pose`:
-        kept (with the encoder reading it came from) for a daemon that restarts."""
-        ...
-
-    def resumed(self) -> tuple[Pose, tuple[float, float]] | None:
-        """After ``open``: the belief a previous daemon left and the wheels took up
-        (:meth:`pose` continues from its odometry), with the :meth:`travel_m` it
-        belongs to; None without one."""
-        ...
-
-
-class Laser(Part, Protocol):
-    def latest(self) -> LaserScan | None: ...
-
-
-class Routes(Part, Protocol):
-    def view(self) -> RouteView: ...
-
-
-class LinkFigures(Part, Protocol):
-    """What the routing daemon and the radio say of each neighbour's link
-    (``manetd.net.linkreader.LinkReader``)."""
-
-    def view(self) -> Mapping[NodeId, LinkObservation]: ...
-
-
-class Link(Part, Protocol):
-    """Messages to and from nodes (beacons, path, help)."""
-
-    def drain(self) -> list[Message]:
-        """Messages accepted since the last call, oldest first."""
-        ...
-
-    def send(self, dest: NodeId | None, msg: Message, routes: RouteView) -> None:
-        """To ``dest``, or to every one-hop neighbour of ``routes`` when None. Never blocks."""
-        ...
-
-    def rejected(self) -> Mapping[str, int]:
-        """Rejected datagrams by reason."""
-        ...
-
-
-class Localizer(Protocol):
-    """Pose estimate from wheel travel and laser scans (``manetd.loc.wheelekf``)."""
-
-    def update(self, travel_m: tuple[float, float], scan: LaserScan | None) -> Pose:
-        """The pose (m, rad) given the wheels' travel so far (m, left and right,
-        :meth:`Wheels.travel_m`) and a fresh scan (or None)."""
-        ...
-
-    def resume(self, belief: Pose, travel_m: tuple[float, float]) -> None:
-        """Start again from ``belief``, the estimate of a previous daemon when the
-        wheels had travelled ``travel_m`` (the travel from there on is predicted)."""
-        ...
-
-    def snapshot(self) -> Mapping[str, Any]: ...
-
-
-class TickRecorder(Part, Protocol):
-    """Records the daemon's state after every tick; never raises, never blocks."""
-
-    def sample(self, daemon: Any, now_s: float) -> None: ...
-
-
-ObstacleFn = Callable[[LaserScan, Pose], Sequence[Obstacle]]
-
-
-@dataclass
-class Parts:
-    """The parts one daemon joins. ``wheels``/``laser`` are None on a node without
-    them (the base). ``obstacles`` turns a scan into world-frame obstacles;
-    ``localizer`` (optional) corrects the odometry pose with the scans; ``links``
-    (optional) polls the routing daemon's and the radio's link figures; ``recorder``
-    (optional, :class:`manetd.daemon.recorder.Recorder`) records every tick; ``view``
-    (optional, :class:`manetd.daemon.view_sender.TeamStateSender`) tells the base."""
-
-    decider: Decider
-    routes: Routes
-    link: Link
-    wheels: Wheels | None = None
-    laser: Laser | None = None
-    obstacles: ObstacleFn | None = None
-    localizer: Localizer | None = None
-    links: LinkFigures | None = None
-    recorder: TickRecorder | None = None
-    view: TickRecorder | None = None
 
 
 # ----------------------------------------------------------------------------- daemon
@@ -489,64 +353,6 @@ class Daemon:
     # -- status -----------------------------------------------------------------------
 
     def snapshot(self) -> dict[str, Any]:
-        """The status socket's answer (JSON-ready; see :mod:`manetd.daemon.status`)."""
-        cfg = self.cfg
-        out = self.last
-        routes = self._route_view
-        loop_stats = self.ticker.stats.snapshot().as_dict() if self.ticker else {}
-        role = getattr(out.role, "name", None) if out is not None else None
-        p = self.parts
-        driving = "stopped"
-        if p.wheels is not None and self.wheel_cmd_mps != (0.0, 0.0):
-            driving = "creeping" if self.laser_state != "fresh" and p.laser is not None else "driving"
-        parts_state: dict[str, Any] = {}
-        for name, part in (("wheels", p.wheels), ("laser", p.laser), ("routes", p.routes),
-                           ("link", p.link), ("localizer", p.localizer), ("links", p.links),
-                           ("recording", p.recorder), ("view", p.view)):
-            if part is not None:
-                try:
-                    parts_state[name] = dict(part.snapshot())
-                except Exception as exc:
-                    parts_state[name] = {"error": f"{type(exc).__name__}: {exc}"}
-        try:
-            brain = dict(p.decider.snapshot())
-        except Exception as exc:
-            brain = {"error": f"{type(exc).__name__}: {exc}"}
-        pose = {"x_m": self.pose.x_m, "y_m": self.pose.y_m, "theta_rad": self.pose.theta_rad}
-        return {
-            "node": cfg.node.id,
-            "kind": cfg.node.kind,
-            "pid": os.getpid(),
-            "uptime_s": round(time.monotonic() - self.started_mono_s, 3),
-            "healthy": self.healthy,
-            "role": role.lower() if isinstance(role, str) else None,
-            "pose": pose,
-            "on_path": bool(out.on_path) if out is not None else False,
-            "predecessor": out.predecessor if out is not None else None,
-            "successor": out.successor if out is not None else None,
-            "neighbours": sorted(routes.neighbours),
-            "path": {
-                "on_path": bool(out.on_path) if out is not None else False,
-                "predecessor": out.predecessor if out is not None else None,
-                "successor": out.successor if out is not None else None,
-                "hop_to_base": routes.first_hop(cfg.team.base),
-                "hop_to_agent": routes.first_hop(cfg.team.agent),
-            },
-            "routes": dict(routes.next_hop),
-            "laser": self.laser_state,
-            "driving": driving,
-            "blind_policy": cfg.control.blind,
-            "wheels_mps": {"left": self.wheel_cmd_mps[0], "right": self.wheel_cmd_mps[1]},
-            "velocity_mps": ({"vx": out.vx_mps, "vy": out.vy_mps} if out is not None else None),
-            "loop": loop_stats,
-            "rejected": dict(p.link.rejected()),
-            "errors": dict(self.errors),
-            "task_failures": dict(self.task_failures),
-            "tasks": sorted(n for n, t in self._tasks.items() if not t.done()),
-            "watchdog": {"interval_s": self.notifier.watchdog_s, "sent": self.watchdog_sent},
-            "status_socket": {"served": self.status_server.served,
-                              "rejected": dict(self.status_server.rejected)},
-            "parts": parts_state,
-            "brain": brain,
-            "links": neighbour_links(pose, brain, cfg.mesh.routing.daemon),
-        }
+        """The status socket's answer (JSON-ready; see :mod:`manetd.daemon.status`):
+        :func:`manetd.daemon.snapshot.daemon_snapshot`."""
+        return daemon_snapshot(self)

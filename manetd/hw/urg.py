@@ -11,7 +11,7 @@ the stream is back in sync at the next reply.
 Threaded use: :meth:`UrgDriver.start` runs a reader thread that connects, streams,
 restarts streaming after a stall and reconnects with backoff when the device goes
 away, handing each :class:`Scan` to a callback (the daemon's
-:class:`manetd.daemon.wiring.UrgLaser` keeps the latest for the control tick).
+:class:`manetd.daemon.devices.UrgLaser` keeps the latest for the control tick).
 """
 
 from __future__ import annotations

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from manetd.daemon.config import DaemonConfig
-from manetd.daemon.core import LaserScan, Parts
+from manetd.daemon.parts import LaserScan, Parts
 from manetd.geometry import Obstacle, Pose
 from manetd.mission.contract import BrainInputs
 from manetd.mission.messages import Message, NodeId

@@ -13,7 +13,8 @@ import pytest
 from manetd.daemon import backends
 from manetd.daemon.config import DaemonConfig
 from manetd.daemon.config_cli import check_files
-from manetd.daemon.wiring import KheperaWheels, UrgLaser, build_parts
+from manetd.daemon.devices import KheperaWheels, UrgLaser
+from manetd.daemon.wiring import build_parts
 from manetd.yamlconf import ConfigError, build
 
 from .daemon_fakes import config_data

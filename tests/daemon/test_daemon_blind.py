@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from manetd.daemon.config import load_config
-from manetd.daemon.core import LaserScan
+from manetd.daemon.parts import LaserScan
 from manetd.daemon.wiring import build_parts
 from manetd.geometry import Pose, raycast
 from manetd.sim.laser import urg_angles_rad

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from manetd.daemon.core import LaserScan
+from manetd.daemon.parts import LaserScan
 from manetd.daemon.wiring import EkfLocalizer
 from manetd.geometry import Pose, raycast, wrap_angle
 from manetd.loc.odometry import compose, delta_from_wheels

@@ -13,7 +13,8 @@ import pytest
 import serial
 
 from manetd.daemon.core import Daemon
-from manetd.daemon.wiring import EkfLocalizer, KheperaWheels
+from manetd.daemon.devices import KheperaWheels
+from manetd.daemon.wiring import EkfLocalizer
 from manetd.geometry import Pose, wrap_angle
 from manetd.hw.fake_khepera import FakeKhepera
 from manetd.hw.khepera_config import KheperaConfig

@@ -23,7 +23,7 @@ import pytest
 import yaml
 
 from manetd.daemon.config import load_config
-from manetd.daemon.core import Parts
+from manetd.daemon.parts import Parts
 from manetd.daemon.wiring import build_parts
 from manetd.keys import MAC_BYTES
 from manetd.mission.messages import Beacon, Message
