@@ -19,14 +19,15 @@ import math
 import os
 import threading
 import time
-from collections.abc import Mapping
+from collections import deque
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
 from manetd.daemon.parts import LaserScan
 from manetd.geometry import Pose
 from manetd.hw.khepera import KheperaDriver
-from manetd.hw.khepera_codec import MOTOR_MAX_SPEED_MPS
+from manetd.hw.khepera_codec import MOTOR_MAX_SPEED_MPS, Battery
 from manetd.hw.khepera_config import KheperaConfig
 from manetd.hw.posestate import (
     BOOT_ID_PATH,
@@ -42,6 +43,10 @@ from manetd.hw.posestate import (
 from manetd.hw.urg import Scan, UrgConfig, UrgDriver
 
 log = logging.getLogger("manetd.wheels")
+
+#: Scans the laser's status figure ``scan_rate_hz`` is measured over (2 s at 10 Hz).
+SCAN_RATE_SCANS = 21
+
 
 def _lower_thread_priority(by: int) -> None:
     """Raise the calling thread's nice value by ``by`` (Linux: per thread), so the
@@ -66,7 +71,10 @@ class KheperaWheels:
     loop never waits for the port: :meth:`command` hands over the latest wheel
     speeds and returns; the worker sends them (``D``), reads the encoders (``R``)
     and publishes the odometry pose for the next tick. :meth:`healthy` says whether
-    a command went through within ``stale_s`` (s). :meth:`stop` puts zero speed on
+    every command given was sent within ``stale_s`` (s) of being given (a daemon
+    whose other parts took longer than that to open is not unhealthy at its first
+    tick). The worker reads the battery every ``battery_period_s`` (s) between
+    commands, for the status. :meth:`stop` puts zero speed on
     the wire itself, after any exchange in flight (the driver's lock orders them).
     The worker also writes the state file, at most every ``state_period_s`` (s,
     default every reading at 20 Hz; ~0.2 ms on tmpfs), with the latest belief
@@ -80,8 +88,13 @@ class KheperaWheels:
     def __init__(self, url: str, config: KheperaConfig, initial_pose: Pose, *,
                  stale_s: float = 0.3, worker_nice: int = 5, node: str = "",
                  state_file: str = "", state_period_s: float = 0.05,
-                 boot_id_path: Path = BOOT_ID_PATH) -> None:
+                 boot_id_path: Path = BOOT_ID_PATH, battery_period_s: float = 10.0) -> None:
         self.driver = KheperaDriver(url, config)
+        self.battery: Battery | None = None
+        self.battery_failures = 0
+        self.battery_period_s = battery_period_s
+        self._next_battery_s = -math.inf
+        self._waiting_since_s: float | None = None  # the oldest command not yet sent
         self._initial = initial_pose
         self._reading = _Reading(initial_pose, (0, 0), -math.inf, (0.0, 0.0))
         self._handed = self._reading
@@ -194,9 +207,21 @@ class KheperaWheels:
                 continue
             self.commands += 1
             self._last_ok_s = self._clock()
+            with self._cv:  # a command given during the exchange waits from now
+                self._waiting_since_s = None if self._target is None else self._last_ok_s
+            if self._last_ok_s >= self._next_battery_s:
+                self._next_battery_s = self._last_ok_s + self.battery_period_s
+                self._read_battery()
             if self._last_ok_s >= self._next_save_s:
                 self._next_save_s = self._last_ok_s + self.state_period_s
                 self._save()
+
+    def _read_battery(self) -> None:
+        try:
+            self.battery = self.driver.read_battery()
+        except Exception as exc:  # the status shows the last reading and the count
+            self.battery_failures += 1
+            self.last_error = f"battery: {exc}"
 
     def _save(self) -> None:
         """Write the latest belief and its reading to the state file (when it changed)."""
@@ -238,11 +263,14 @@ class KheperaWheels:
 
     async def command(self, left_mps: float, right_mps: float) -> None:
         with self._cv:
+            if self._waiting_since_s is None:
+                self._waiting_since_s = self._clock()
             self._target = (left_mps, right_mps)
             self._cv.notify()
 
     def healthy(self) -> bool:
-        return self._clock() - self._last_ok_s <= self.stale_s
+        since = self._waiting_since_s
+        return since is None or self._clock() - since <= self.stale_s
 
     async def stop(self) -> None:
         with self._cv:
@@ -267,6 +295,8 @@ class KheperaWheels:
                 "watchdog_stops": st.watchdog_stops, "refused_commands": st.refused_commands,
                 "failures": self.failures,
                 "healthy": self.healthy(), "last_error": self.last_error or st.last_error,
+                "battery": None if self.battery is None else dataclasses.asdict(self.battery),
+                "battery_failures": self.battery_failures,
                 "resume": {k: dict(v) if isinstance(v, dict) else v for k, v in self.resume.items()},
                 "state": {"writes": self.state_writes, "write_failures": self.state_write_failures}}
 
@@ -305,15 +335,27 @@ class UrgLaser:
         self._config = config
         self.driver: UrgDriver | None = None
         self._latest: LaserScan | None = None
+        self._stamps: deque[float] = deque(maxlen=SCAN_RATE_SCANS)  # host times (s)
+        self._clock: Callable[[], float] = time.monotonic
         self.state = "starting"
 
     async def open(self) -> None:
         loop = asyncio.get_running_loop()
+        self._clock = loop.time
         self.driver = UrgDriver(self._url, self._config, clock=loop.time)
         self.driver.start(self._on_scan, self._on_state)
 
     def _on_scan(self, scan: Scan) -> None:
         self._latest = LaserScan(scan.ranges_m, scan.angles_rad, scan.host_time_s)
+        self._stamps.append(scan.host_time_s)
+
+    def scan_rate_hz(self) -> float:
+        """Scans a second over the last :data:`SCAN_RATE_SCANS` scans (Hz); 0 when none
+        came for a second."""
+        t = tuple(self._stamps)
+        if len(t) < 2 or t[-1] <= t[0] or self._clock() - t[-1] > 1.0:
+            return 0.0
+        return (len(t) - 1) / (t[-1] - t[0])
 
     def _on_state(self, state: str) -> None:
         if self.state == "starting" and self.reader_nice:
@@ -337,4 +379,5 @@ class UrgLaser:
     def snapshot(self) -> Mapping[str, Any]:
         if self.driver is None:
             return {"state": self.state}
-        return {"url": self._url, "state": self.state, **dataclasses.asdict(self.driver.stats)}
+        return {"url": self._url, "state": self.state, "scan_rate_hz": round(self.scan_rate_hz(), 2),
+                **dataclasses.asdict(self.driver.stats)}

@@ -59,6 +59,7 @@ def render(st: Mapping[str, Any]) -> str:
         f" period error p50 {_ms(loop.get('period_error_p50_s'))} p99 {_ms(loop.get('period_error_p99_s'))},"
         f" overruns {loop.get('overruns', 0)}, skipped {loop.get('skipped', 0)}",
     ]
+    lines += _device_lines(st.get("parts") or {})
     rejected = st.get("rejected") or {}
     lines.append("rejected    " + (", ".join(f"{k} {v}" for k, v in sorted(rejected.items())) or "none"))
     errors = st.get("errors") or {}
@@ -67,6 +68,24 @@ def render(st: Mapping[str, Any]) -> str:
         for name, why in (st.get("task_failures") or {}).items():
             lines.append(f"failed task {name}: {why}")
     return "\n".join(lines)
+
+
+def _device_lines(parts: Mapping[str, Any]) -> list[str]:
+    """The battery and the serial links' figures of the wheels' and laser's parts."""
+    out = []
+    w = parts.get("wheels")
+    if isinstance(w, dict) and "commands" in w:
+        b = w.get("battery")
+        bat = (f"battery {b['voltage_v']:.2f} V {b['percent']:.0f} %" if isinstance(b, dict)
+               else "battery unknown")
+        out.append(f"wheels      {bat}; serial: commands {w['commands']}, timeouts {w.get('timeouts', 0)},"
+                   f" protocol errors {w.get('protocol_errors', 0)}, failures {w.get('failures', 0)}")
+    la = parts.get("laser")
+    if isinstance(la, dict) and "scans" in la:
+        out.append(f"laser link  {la.get('state')}, {la.get('scan_rate_hz', 0.0):.1f} scans/s;"
+                   f" serial: scans {la['scans']}, checksum errors {la.get('checksum_errors', 0)},"
+                   f" stalls {la.get('stalls', 0)}, disconnects {la.get('disconnects', 0)}")
+    return out
 
 
 def ask(args: argparse.Namespace, command: str) -> dict[str, Any] | int:
