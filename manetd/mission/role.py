@@ -36,3 +36,8 @@ ROLES_BY_KIND: dict[str, tuple[Role, ...]] = {
     "agent": (Role.AGENT, Role.AGENT_WAITING, Role.AGENT_HALTED, Role.AGENT_RETURNING),
 }
 """The roles a node of each kind (``base``, ``robot``, ``agent``) can take."""
+
+CUT_ROLES = (Role.AGENT_HALTED, Role.AGENT_RETURNING)
+"""Agent roles that say its route to the base broke."""
+ASKABLE_ROLES = (Role.OFF_PATH, Role.HELPER)
+"""Roles a help request goes to (a helper may switch to a link that reaches the agent)."""
