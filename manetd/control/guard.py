@@ -11,7 +11,7 @@ becomes wheel speeds:
   ``blind: creep`` caps its point speed at ``creep_speed_mps``.
 
 :class:`BlindGuard` holds the three settings; the daemon's ``control:`` section
-(:class:`manetd.daemon.config.ControlSection`) and a scenario's ``control:`` are one.
+(:class:`manetd.daemon.config_sections.ControlSection`) and a scenario's ``control:`` are one.
 """
 
 from __future__ import annotations

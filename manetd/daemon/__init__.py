@@ -4,11 +4,14 @@ commands that configure, start and query it.
 
 - :mod:`~manetd.daemon.core`: ``Daemon``, the control tick; :mod:`~manetd.daemon.parts`:
   the parts' protocols; :mod:`~manetd.daemon.snapshot`: the status snapshot;
-- :mod:`~manetd.daemon.wiring`: the real parts built from a configuration;
+- :mod:`~manetd.daemon.wiring`: the real parts built from a configuration (the wheels and
+  the laser: :mod:`~manetd.daemon.devices`);
 - :mod:`~manetd.daemon.backends`: the device backend table (config and wiring);
-- :mod:`~manetd.daemon.config`: the configuration file; ``config_cli``:
+- :mod:`~manetd.daemon.config`: the configuration file (its sections:
+  :mod:`~manetd.daemon.config_sections`); ``config_cli``:
   ``manetd check-config``;
-- :mod:`~manetd.daemon.status`: the status socket; ``status_cli``, ``links_cli``
+- :mod:`~manetd.daemon.status`: the status socket (its clients:
+  :mod:`~manetd.daemon.status_query`); ``status_cli``, ``links_cli``
   (with :mod:`~manetd.daemon.linktable`): ``manetd status``, ``manetd links``;
 - :mod:`~manetd.daemon.ticker`, :mod:`~manetd.daemon.sdnotify`,
   :mod:`~manetd.daemon.story` (the log of the Brain's changes);

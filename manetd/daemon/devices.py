@@ -40,7 +40,9 @@ from manetd.hw.posestate import (
     save_state,
     wheel_travel_m,
 )
-from manetd.hw.urg import Scan, UrgConfig, UrgDriver
+from manetd.hw.urg import UrgDriver
+from manetd.hw.urg_config import UrgConfig
+from manetd.hw.urg_records import Scan
 
 log = logging.getLogger("manetd.wheels")
 

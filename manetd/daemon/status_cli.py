@@ -14,7 +14,8 @@ import sys
 from collections.abc import Mapping
 from typing import Any
 
-from manetd.daemon.status import DEFAULT_STATUS_SOCKET, StatusError, query_status
+from manetd.daemon.status import DEFAULT_STATUS_SOCKET, StatusError
+from manetd.daemon.status_query import query_status
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -19,7 +19,8 @@ import numpy as np
 
 from manetd.hw.cli_port import port_or_fake
 from manetd.hw.scip import RANGE_ERROR_CODES
-from manetd.hw.urg import Scan, UrgDriver, UrgError
+from manetd.hw.urg import UrgDriver, UrgError
+from manetd.hw.urg_records import Scan
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

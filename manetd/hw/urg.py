@@ -5,12 +5,12 @@ drivers do (QT and drain, SCIP 1.1 -> ``SCIP2.0``, TM mode -> ``TM2``, VV, PP, B
 :meth:`UrgDriver.start_streaming` sends MD over the PP steps (never a hard-coded
 682), :meth:`UrgDriver.poll` reads what arrived and returns the decoded scans.
 Bad replies (checksum, garbage, short or over-long scans, repeated timestamps,
-error statuses) are dropped one by one, counted in :class:`UrgStats` and logged;
+error statuses) are dropped one by one, counted in :class:`~manetd.hw.urg_records.UrgStats` and logged;
 the stream is back in sync at the next reply.
 
 Threaded use: :meth:`UrgDriver.start` runs a reader thread that connects, streams,
 restarts streaming after a stall and reconnects with backoff when the device goes
-away, handing each :class:`Scan` to a callback (the daemon's
+away, handing each :class:`~manetd.hw.urg_records.Scan` to a callback (the daemon's
 :class:`manetd.daemon.devices.UrgLaser` keeps the latest for the control tick).
 """
 
@@ -23,95 +23,21 @@ import termios
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
 
 import numpy as np
-import numpy.typing as npt
 import serial
 
 from manetd.hw import scip, scip_commands, scip_scans
 from manetd.hw.porterror import open_error
-from manetd.hw.scip import FloatArray, IntArray
-from manetd.hw.scip_commands import SensorParams
+from manetd.hw.scip import FloatArray
+from manetd.hw.urg_config import UrgConfig
+from manetd.hw.urg_records import Scan, UrgInfo, UrgStats
 
 _log = logging.getLogger(__name__)
 
 
 class UrgError(Exception):
     """The sensor cannot be used: port error, no reply, error status at connect."""
-
-
-@dataclass(frozen=True)
-class UrgConfig:
-    """Driver settings (s, steps). ``start_step``/``end_step`` ``None`` = PP AMIN/AMAX."""
-
-    baudrate: int = field(default=115200, metadata={"gt": 0})
-    read_timeout_s: float = field(default=0.05, metadata={"gt": 0.0, "unit": "s"})
-    command_timeout_s: float = field(default=1.0, metadata={"gt": 0.0, "unit": "s"})
-    drain_quiet_s: float = field(default=0.15, metadata={"gt": 0.0, "unit": "s"})
-    drain_max_s: float = field(default=1.0, metadata={"gt": 0.0, "unit": "s"})
-    max_skipped_replies: int = field(default=16, metadata={"ge": 0})
-    start_step: int | None = None
-    end_step: int | None = None
-    cluster: int = field(default=1, metadata={"ge": 1, "le": 99})
-    interval: int = field(default=0, metadata={"ge": 0, "le": 9})
-    stall_timeout_s: float = field(default=1.0, metadata={"gt": 0.0, "unit": "s"})
-    backoff_initial_s: float = field(default=0.1, metadata={"gt": 0.0, "unit": "s"})
-    backoff_max_s: float = field(default=1.0, metadata={"gt": 0.0, "unit": "s"})
-
-
-@dataclass(frozen=True, slots=True)
-class Scan:
-    """One laser scan.
-
-    ``ranges_m`` holds the distance (m) of each value, ``nan`` where the sensor sent
-    an error code; ``error_codes`` holds that code (mm value below DMIN, see
-    :data:`manetd.hw.scip.RANGE_ERROR_CODES`) and -1 where the range is valid.
-    ``angles_rad`` are the beam angles from PP (sensor frame, CCW from forward).
-    ``timestamp_ms`` is the sensor's raw 24-bit counter, ``sensor_time_s`` the same
-    unwrapped (s), ``host_time_s`` the instant on the driver's clock (s).
-    """
-
-    seq: int
-    timestamp_ms: int
-    sensor_time_s: float
-    host_time_s: float
-    ranges_m: FloatArray
-    error_codes: IntArray
-    angles_rad: FloatArray
-
-    @property
-    def valid(self) -> npt.NDArray[np.bool_]:
-        """Mask of values that are distances."""
-        return self.error_codes < 0
-
-
-@dataclass
-class UrgStats:
-    """Counters of what the driver saw (each also logged)."""
-
-    scans: int = 0
-    checksum_errors: int = 0
-    garbage_replies: int = 0
-    status_errors: int = 0
-    bad_scans: int = 0
-    repeated_timestamps: int = 0
-    skipped_replies: int = 0
-    stalls: int = 0
-    connects: int = 0
-    disconnects: int = 0
-    last_error: str = ""
-
-
-@dataclass(frozen=True, slots=True)
-class UrgInfo:
-    """What the sensor said about itself at connect: VV and PP fields, parsed PP."""
-
-    version: dict[str, str]
-    params: SensorParams
-    raw_params: dict[str, str]
-    legacy_switched: bool
-    left_time_mode: bool
 
 
 class UrgDriver:

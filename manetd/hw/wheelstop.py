@@ -45,7 +45,7 @@ class WheelStopError(Exception):
 
 def base_port(config_path: str | Path) -> tuple[str, str, int]:
     """(backend, url, baudrate) of ``hardware.base`` in a robot configuration, with
-    the defaults of :class:`manetd.daemon.config.BaseSection`; :class:`ConfigError` names
+    the defaults of :class:`manetd.daemon.config_sections.BaseSection`; :class:`ConfigError` names
     the key when one is of the wrong type."""
     src = str(config_path)
     data = read_yaml(config_path)

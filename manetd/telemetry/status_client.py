@@ -5,7 +5,7 @@ Contract (served by the daemon): a Unix stream socket; the client connects, send
 may carry ``"pose": {"x_m": float, "y_m": float, "theta_rad": float}``.
 
 :func:`pose_from_status` is sans-IO and raises only :class:`StatusAnswerError`; the
-exchange itself is :func:`manetd.daemon.status.query_status`, shared with ``manetd status``.
+exchange itself is :func:`manetd.daemon.status_query.query_status`, shared with ``manetd status``.
 :class:`PosePoller` queries in its own thread at a low rate (timeout 0.2 s by
 default) and keeps the last known pose, so the sender never waits for the socket.
 """
@@ -19,8 +19,9 @@ import time
 from dataclasses import dataclass
 from typing import Any
 
-from manetd.daemon.status import StatusAnswerError, StatusError, parse_answer
-from manetd.daemon.status import query_status as query_daemon_status
+from manetd.daemon.status import StatusError
+from manetd.daemon.status_query import StatusAnswerError, parse_answer
+from manetd.daemon.status_query import query_status as query_daemon_status
 from manetd.geometry import Pose
 
 

@@ -20,7 +20,7 @@ from typing import Any
 
 import yaml
 
-from manetd.daemon.config import DEFAULT_BEACON_PORT
+from manetd.daemon.config_sections import DEFAULT_BEACON_PORT
 from manetd.keys import write_key
 from manetd.sim.scenario import LoadedScenario, brain_section
 from manetd.testbed.babel import BABEL_PROTO

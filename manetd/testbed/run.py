@@ -42,7 +42,8 @@ from typing import Any
 
 import numpy as np
 
-from manetd.daemon.status import StatusError, query_status
+from manetd.daemon.status import StatusError
+from manetd.daemon.status_query import query_status
 from manetd.geometry import Pose, wrap_angle
 from manetd.sim.faults import Fault, FaultSchedule, Wait, fault_target
 from manetd.sim.scenario import LoadedScenario
@@ -695,7 +696,7 @@ class TestbedRun:
         """What the base's live view serves now (``/team.json``), fetched as a browser
         would, by HTTP from inside the base's namespace."""
         assert self.mesh is not None
-        from manetd.daemon.config import ViewSection
+        from manetd.daemon.config_sections import ViewSection
 
         url = f"http://{ViewSection().http}/team.json"
         code = ("import sys, urllib.request; "

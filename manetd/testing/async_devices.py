@@ -9,7 +9,8 @@ import contextlib
 
 from manetd.geometry import Pose
 from manetd.hw.khepera import KheperaDriver
-from manetd.hw.urg import Scan, UrgDriver
+from manetd.hw.urg import UrgDriver
+from manetd.hw.urg_records import Scan
 
 
 class AsyncUrg:

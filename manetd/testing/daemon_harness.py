@@ -38,7 +38,7 @@ from typing import Any
 
 import yaml
 
-from manetd.daemon.status import query_status
+from manetd.daemon.status_query import query_status
 from manetd.geometry import Pose
 from manetd.keys import KEY_BYTES
 from manetd.mission.messages import Beacon

@@ -83,7 +83,8 @@ def flood(path: str, seconds: float) -> int:
 
 
 def poll(path: str, count: int, interval_s: float, timeout_s: float) -> dict[str, object]:
-    from manetd.daemon.status import StatusError, query_status
+    from manetd.daemon.status import StatusError
+    from manetd.daemon.status_query import query_status
 
     print("ready", flush=True)
     times: list[float] = []

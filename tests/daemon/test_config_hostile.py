@@ -14,7 +14,8 @@ from pathlib import Path
 import pytest
 
 from manetd.cli import main as cli_main
-from manetd.daemon.config import BeaconSection, ControlSection, load_config
+from manetd.daemon.config import load_config
+from manetd.daemon.config_sections import BeaconSection, ControlSection
 from manetd.yamlconf import MAX_FILE_BYTES, ConfigError, build
 
 CONFIGS = Path(__file__).resolve().parents[2] / "configs"

@@ -12,7 +12,7 @@ import pytest
 
 from manetd.daemon.core import Daemon, DaemonError
 from manetd.daemon.sdnotify import Notifier
-from manetd.daemon.status import async_query_status
+from manetd.daemon.status_query import async_query_status
 from manetd.testing.daemon_harness import NotifyListener
 
 from .daemon_fakes import make_config, make_fakes

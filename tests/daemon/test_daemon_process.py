@@ -17,7 +17,8 @@ from typing import Any
 
 import pytest
 
-from manetd.daemon.status import StatusError, query_status
+from manetd.daemon.status import StatusError
+from manetd.daemon.status_query import query_status
 from manetd.geometry import Pose, wrap_angle
 from manetd.testing.daemon_harness import DAEMON_ADDRESS, DaemonRehearsal
 

@@ -13,14 +13,8 @@ from typing import Any
 
 import pytest
 
-from manetd.daemon.status import (
-    MAX_REQUEST_BYTES,
-    StatusError,
-    StatusServer,
-    async_query_status,
-    parse_answer,
-    query_status,
-)
+from manetd.daemon.status import MAX_REQUEST_BYTES, StatusError, StatusServer
+from manetd.daemon.status_query import async_query_status, parse_answer, query_status
 
 
 async def _raw(path: Path, data: bytes) -> bytes:

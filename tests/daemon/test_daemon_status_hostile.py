@@ -18,7 +18,7 @@ import pytest
 from hypothesis import given, seed, settings
 from hypothesis import strategies as st
 
-from manetd.daemon.status import (
+from manetd.daemon.status_query import (
     MAX_ANSWER_DEPTH,
     MAX_NUMBER_DIGITS,
     StatusAnswerError,

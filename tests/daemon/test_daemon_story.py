@@ -13,7 +13,8 @@ import pytest
 from manetd.daemon.core import Daemon
 from manetd.daemon.run_cli import setup_logging
 from manetd.daemon.story import Story
-from manetd.hw.urg import UrgConfig, UrgDriver
+from manetd.hw.urg import UrgDriver
+from manetd.hw.urg_config import UrgConfig
 from manetd.loglimit import LogLimits
 from manetd.mission.messages import HelpAssign, HelpRelease, HelpRequest
 from manetd.mission.role import Role

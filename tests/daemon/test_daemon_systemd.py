@@ -51,7 +51,8 @@ def test_unit_is_notify_watchdog_restart_and_hardened() -> None:
 
 
 def test_unit_stops_the_wheels_after_any_end_and_keeps_the_pose_across_restarts() -> None:
-    from manetd.daemon.config import DEFAULT_STATE_FILE, load_config
+    from manetd.daemon.config import load_config
+    from manetd.daemon.config_sections import DEFAULT_STATE_FILE
 
     svc = _unit()["Service"]
     one = {k: v[-1] for k, v in svc.items()}

@@ -14,7 +14,8 @@ from pathlib import Path
 
 import pytest
 
-from manetd.daemon.config import LaserSection, load_config
+from manetd.daemon.config import load_config
+from manetd.daemon.config_sections import LaserSection
 
 from .conftest import require
 from .unitfile import parse_unit as _parse

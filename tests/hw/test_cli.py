@@ -82,7 +82,7 @@ def test_fakes_runner_serves_a_port(tmp_path: Path) -> None:
 
 def test_configs_load_through_yamlconf() -> None:
     from manetd.hw.khepera_config import KheperaConfig
-    from manetd.hw.urg import UrgConfig
+    from manetd.hw.urg_config import UrgConfig
     from manetd.yamlconf import ConfigError, build
 
     k = build(KheperaConfig, {"axle_m": 0.0886, "watchdog_timeout_s": 0.3}, "robot.yaml", "base")

@@ -16,7 +16,9 @@ import pytest
 from manetd.hw import scip_scans
 from manetd.hw.fake_urg import FakeUrg, FakeUrgParams
 from manetd.hw.scip import ScipError
-from manetd.hw.urg import Scan, UrgConfig, UrgDriver, UrgError
+from manetd.hw.urg import UrgDriver, UrgError
+from manetd.hw.urg_config import UrgConfig
+from manetd.hw.urg_records import Scan
 from manetd.testing.async_devices import AsyncUrg
 
 

@@ -16,7 +16,8 @@ from typing import Any
 import numpy as np
 import pytest
 
-from manetd.daemon.config import DaemonConfig, NodeSection, TeamSection
+from manetd.daemon.config import DaemonConfig
+from manetd.daemon.config_sections import NodeSection, TeamSection
 from manetd.daemon.recorder import Recorder
 from manetd.mission.role import Role
 from manetd.recording.reader import read_recording

@@ -5,7 +5,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from manetd.daemon.config import DaemonConfig, NodeSection, TeamSection
+from manetd.daemon.config import DaemonConfig
+from manetd.daemon.config_sections import NodeSection, TeamSection
 from manetd.daemon.recorder import file_metadata
 from manetd.mission.params import BrainParams
 from manetd.recording.reader import Recording

@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from manetd.daemon.config import DEFAULT_BEACON_PORT
+from manetd.daemon.config_sections import DEFAULT_BEACON_PORT
 from manetd.recording.reader import read_recording
 from manetd.telemetry.store import PacketStore
 from manetd.testbed.procs import ManagedProcess

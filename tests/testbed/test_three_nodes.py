@@ -26,7 +26,7 @@ import pytest
 
 from manetd.cli import main as cli_main
 from manetd.daemon.linktable import ROUTING_FIELDS
-from manetd.daemon.status import query_status
+from manetd.daemon.status_query import query_status
 from manetd.testbed import netns
 from manetd.testbed.netns import Mesh, ns_cmd
 from manetd.testbed.olsr import SHIPPED_CONF
