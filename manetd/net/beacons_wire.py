@@ -108,143 +108,183 @@ def _field_for(name: str, tp: Any, pack: Callable[[Any], bytes]) -> _Field:
     meta = getattr(tp, "__metadata__", ())
 
     if tp is float:
-        f32 = name.endswith(FLOAT32_SUFFIXES)
-
-        def enc_float(v: Any, strs: dict[str, int]) -> bytes:
-            if isinstance(v, bool) or not isinstance(v, float | int) or not math.isfinite(v):
-                raise BeaconError(f"{name}: expected a finite float, got {v!r}")
-            if f32:
-                if abs(v) > F32_MAX:
-                    raise BeaconError(f"{name}: {v!r} does not fit float32")
-                return _F32.pack(0xCA, v)
-            return _F64.pack(0xCB, v)
-
-        def chk_float(v: Any, strs: list[str]) -> Any:
-            if type(v) is not float or not math.isfinite(v):
-                raise _bad(name, "a finite float", v)
-            return v
-
-        return _Field(name, enc_float, chk_float)
+        return _float_field(name)
 
     if origin is typing.Annotated and args[0] is float:
-        (fixed,) = (m for m in meta if isinstance(m, FixedPoint))
-        per_unit, limit = fixed.per_unit, round(fixed.limit * fixed.per_unit)
-        what = f"a count of 1/{per_unit} within +-{limit}"
-
-        def enc_fixed(v: Any, strs: dict[str, int]) -> bytes:
-            if isinstance(v, bool) or not isinstance(v, float | int) or not math.isfinite(v) \
-                    or abs(v) > fixed.limit:
-                raise BeaconError(f"{name}: expected a finite float within +-{fixed.limit}, got {v!r}")
-            return pack(round(v * per_unit))
-
-        def chk_fixed(v: Any, strs: list[str]) -> Any:
-            if type(v) is not int or not -limit <= v <= limit:
-                raise _bad(name, what, v)
-            return v / per_unit
-
-        return _Field(name, enc_fixed, chk_fixed)
+        return _fixed_field(name, meta, pack)
 
     if tp is bool:
-        def enc_bool(v: Any, strs: dict[str, int]) -> bytes:
-            if not isinstance(v, bool):
-                raise BeaconError(f"{name}: expected a bool, got {v!r}")
-            return b"\xc3" if v else b"\xc2"
-
-        def chk_bool(v: Any, strs: list[str]) -> Any:
-            if type(v) is not bool:
-                raise _bad(name, "a bool", v)
-            return v
-
-        return _Field(name, enc_bool, chk_bool)
+        return _bool_field(name)
 
     if tp is int or (origin is typing.Annotated and args[0] is int):
-        lo, hi, what = INT_MIN, INT_MAX, "an int64"
-        for r in meta:
-            if isinstance(r, IntRange):
-                lo, hi, what = max(lo, r.lo), min(hi, r.hi), f"an int in [{r.lo}, {r.hi}]"
-
-        def enc_int(v: Any, strs: dict[str, int]) -> bytes:
-            if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
-                raise BeaconError(f"{name}: expected {what}, got {v!r}")
-            return pack(v)
-
-        def chk_int(v: Any, strs: list[str]) -> Any:
-            if type(v) is not int or not lo <= v <= hi:
-                raise _bad(name, what, v)
-            return v
-
-        return _Field(name, enc_int, chk_int)
+        return _int_field(name, meta, pack)
 
     if tp is str:
-        def enc_str(v: Any, strs: dict[str, int]) -> bytes:
-            if not isinstance(v, str) or len(v) > MAX_STR_CHARS:
-                raise BeaconError(f"{name}: expected a string of <= {MAX_STR_CHARS} chars, got {v!r}")
-            ref = strs.get(v)
-            if ref is not None:
-                return bytes((ref,))  # a positive fixint: the string written ref-th
-            if v and len(strs) < MAX_STRING_REFS:
-                strs[v] = len(strs)
-            return pack(v)
-
-        def chk_str(v: Any, strs: list[str]) -> Any:
-            if type(v) is int:
-                if not 0 <= v < len(strs):
-                    raise _bad(name, f"a string or a reference to one of the {len(strs)} before", v)
-                return strs[v]
-            if type(v) is not str or len(v) > MAX_STR_CHARS:
-                raise _bad(name, f"a string of <= {MAX_STR_CHARS} chars", v)
-            if v and len(strs) < MAX_STRING_REFS:
-                strs.append(v)
-            return v
-
-        return _Field(name, enc_str, chk_str)
+        return _str_field(name, pack)
 
     if isinstance(tp, type) and issubclass(tp, enum.IntEnum):
-        enum_tp: type[enum.IntEnum] = tp
-        values = {int(m): m for m in enum_tp}
-
-        def enc_enum(v: Any, strs: dict[str, int]) -> bytes:
-            if not isinstance(v, enum_tp):
-                raise BeaconError(f"{name}: expected a {enum_tp.__name__}, got {v!r}")
-            return pack(int(v))
-
-        def chk_enum(v: Any, strs: list[str]) -> Any:
-            if type(v) is not int or v not in values:
-                raise _bad(name, f"a {enum_tp.__name__} value", v)
-            return values[v]
-
-        return _Field(name, enc_enum, chk_enum)
+        return _enum_field(name, tp, pack)
 
     if origin in (typing.Union, types.UnionType) and len(args) == 2 and type(None) in args:
-        inner = _field_for(name, next(a for a in args if a is not type(None)), pack)
-
-        def enc_opt(v: Any, strs: dict[str, int]) -> bytes:
-            return b"\xc0" if v is None else inner.encode(v, strs)
-
-        def chk_opt(v: Any, strs: list[str]) -> Any:
-            return None if v is None else inner.check(v, strs)
-
-        return _Field(name, enc_opt, chk_opt)
+        return _optional_field(name, args, pack)
 
     if origin is tuple and len(args) == 2 and args[1] is Ellipsis:
-        item = _field_for(f"{name}[]", args[0], pack)
-
-        def enc_tuple(v: Any, strs: dict[str, int]) -> bytes:
-            if not isinstance(v, tuple) or len(v) > MAX_TUPLE_ITEMS:
-                raise BeaconError(f"{name}: expected a tuple of <= {MAX_TUPLE_ITEMS} items, got {v!r}")
-            head = bytes([0x90 | len(v)]) if len(v) < 16 else b"\xdc" + struct.pack(">H", len(v))
-            return head + b"".join([item.encode(x, strs) for x in v])
-
-        def chk_tuple(v: Any, strs: list[str]) -> Any:
-            if type(v) is not tuple or len(v) > MAX_TUPLE_ITEMS:
-                raise _bad(name, f"a list of <= {MAX_TUPLE_ITEMS} items", v)
-            return tuple([item.check(x, strs) for x in v])
-
-        return _Field(name, enc_tuple, chk_tuple)
+        return _tuple_field(name, args, pack)
 
     raise TypeError(f"message field {name!r}: type {tp!r} has no wire form "
                     "(allowed: float, int, Annotated[int, IntRange], Annotated[float, FixedPoint], "
                     "bool, str, IntEnum, X | None, tuple[X, ...])")
+
+
+def _float_field(name: str) -> _Field:
+    """A float: float32 when the name ends in :data:`FLOAT32_SUFFIXES`, else float64; finite."""
+    f32 = name.endswith(FLOAT32_SUFFIXES)
+
+    def enc_float(v: Any, strs: dict[str, int]) -> bytes:
+        if isinstance(v, bool) or not isinstance(v, float | int) or not math.isfinite(v):
+            raise BeaconError(f"{name}: expected a finite float, got {v!r}")
+        if f32:
+            if abs(v) > F32_MAX:
+                raise BeaconError(f"{name}: {v!r} does not fit float32")
+            return _F32.pack(0xCA, v)
+        return _F64.pack(0xCB, v)
+
+    def chk_float(v: Any, strs: list[str]) -> Any:
+        if type(v) is not float or not math.isfinite(v):
+            raise _bad(name, "a finite float", v)
+        return v
+
+    return _Field(name, enc_float, chk_float)
+
+
+def _fixed_field(name: str, meta: tuple[Any, ...], pack: Callable[[Any], bytes]) -> _Field:
+    """An ``Annotated[float, FixedPoint]``: the integer ``round(value * per_unit)`` within its limit."""
+    (fixed,) = (m for m in meta if isinstance(m, FixedPoint))
+    per_unit, limit = fixed.per_unit, round(fixed.limit * fixed.per_unit)
+    what = f"a count of 1/{per_unit} within +-{limit}"
+
+    def enc_fixed(v: Any, strs: dict[str, int]) -> bytes:
+        if isinstance(v, bool) or not isinstance(v, float | int) or not math.isfinite(v) \
+                or abs(v) > fixed.limit:
+            raise BeaconError(f"{name}: expected a finite float within +-{fixed.limit}, got {v!r}")
+        return pack(round(v * per_unit))
+
+    def chk_fixed(v: Any, strs: list[str]) -> Any:
+        if type(v) is not int or not -limit <= v <= limit:
+            raise _bad(name, what, v)
+        return v / per_unit
+
+    return _Field(name, enc_fixed, chk_fixed)
+
+
+def _bool_field(name: str) -> _Field:
+    """A bool."""
+    def enc_bool(v: Any, strs: dict[str, int]) -> bytes:
+        if not isinstance(v, bool):
+            raise BeaconError(f"{name}: expected a bool, got {v!r}")
+        return b"\xc3" if v else b"\xc2"
+
+    def chk_bool(v: Any, strs: list[str]) -> Any:
+        if type(v) is not bool:
+            raise _bad(name, "a bool", v)
+        return v
+
+    return _Field(name, enc_bool, chk_bool)
+
+
+def _int_field(name: str, meta: tuple[Any, ...], pack: Callable[[Any], bytes]) -> _Field:
+    """An int64, within an ``IntRange`` of ``meta`` if there is one."""
+    lo, hi, what = INT_MIN, INT_MAX, "an int64"
+    for r in meta:
+        if isinstance(r, IntRange):
+            lo, hi, what = max(lo, r.lo), min(hi, r.hi), f"an int in [{r.lo}, {r.hi}]"
+
+    def enc_int(v: Any, strs: dict[str, int]) -> bytes:
+        if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
+            raise BeaconError(f"{name}: expected {what}, got {v!r}")
+        return pack(v)
+
+    def chk_int(v: Any, strs: list[str]) -> Any:
+        if type(v) is not int or not lo <= v <= hi:
+            raise _bad(name, what, v)
+        return v
+
+    return _Field(name, enc_int, chk_int)
+
+
+def _str_field(name: str, pack: Callable[[Any], bytes]) -> _Field:
+    """A string of at most :data:`MAX_STR_CHARS` characters, or a reference to one written before."""
+    def enc_str(v: Any, strs: dict[str, int]) -> bytes:
+        if not isinstance(v, str) or len(v) > MAX_STR_CHARS:
+            raise BeaconError(f"{name}: expected a string of <= {MAX_STR_CHARS} chars, got {v!r}")
+        ref = strs.get(v)
+        if ref is not None:
+            return bytes((ref,))  # a positive fixint: the string written ref-th
+        if v and len(strs) < MAX_STRING_REFS:
+            strs[v] = len(strs)
+        return pack(v)
+
+    def chk_str(v: Any, strs: list[str]) -> Any:
+        if type(v) is int:
+            if not 0 <= v < len(strs):
+                raise _bad(name, f"a string or a reference to one of the {len(strs)} before", v)
+            return strs[v]
+        if type(v) is not str or len(v) > MAX_STR_CHARS:
+            raise _bad(name, f"a string of <= {MAX_STR_CHARS} chars", v)
+        if v and len(strs) < MAX_STRING_REFS:
+            strs.append(v)
+        return v
+
+    return _Field(name, enc_str, chk_str)
+
+
+def _enum_field(name: str, tp: type[enum.IntEnum], pack: Callable[[Any], bytes]) -> _Field:
+    """An ``IntEnum`` member, by value."""
+    enum_tp: type[enum.IntEnum] = tp
+    values = {int(m): m for m in enum_tp}
+
+    def enc_enum(v: Any, strs: dict[str, int]) -> bytes:
+        if not isinstance(v, enum_tp):
+            raise BeaconError(f"{name}: expected a {enum_tp.__name__}, got {v!r}")
+        return pack(int(v))
+
+    def chk_enum(v: Any, strs: list[str]) -> Any:
+        if type(v) is not int or v not in values:
+            raise _bad(name, f"a {enum_tp.__name__} value", v)
+        return values[v]
+
+    return _Field(name, enc_enum, chk_enum)
+
+
+def _optional_field(name: str, args: tuple[Any, ...], pack: Callable[[Any], bytes]) -> _Field:
+    """``X | None`` (``args``: X and None)."""
+    inner = _field_for(name, next(a for a in args if a is not type(None)), pack)
+
+    def enc_opt(v: Any, strs: dict[str, int]) -> bytes:
+        return b"\xc0" if v is None else inner.encode(v, strs)
+
+    def chk_opt(v: Any, strs: list[str]) -> Any:
+        return None if v is None else inner.check(v, strs)
+
+    return _Field(name, enc_opt, chk_opt)
+
+
+def _tuple_field(name: str, args: tuple[Any, ...], pack: Callable[[Any], bytes]) -> _Field:
+    """``tuple[X, ...]`` of at most :data:`MAX_TUPLE_ITEMS` items (``args``: X, Ellipsis)."""
+    item = _field_for(f"{name}[]", args[0], pack)
+
+    def enc_tuple(v: Any, strs: dict[str, int]) -> bytes:
+        if not isinstance(v, tuple) or len(v) > MAX_TUPLE_ITEMS:
+            raise BeaconError(f"{name}: expected a tuple of <= {MAX_TUPLE_ITEMS} items, got {v!r}")
+        head = bytes([0x90 | len(v)]) if len(v) < 16 else b"\xdc" + struct.pack(">H", len(v))
+        return head + b"".join([item.encode(x, strs) for x in v])
+
+    def chk_tuple(v: Any, strs: list[str]) -> Any:
+        if type(v) is not tuple or len(v) > MAX_TUPLE_ITEMS:
+            raise _bad(name, f"a list of <= {MAX_TUPLE_ITEMS} items", v)
+        return tuple([item.check(x, strs) for x in v])
+
+    return _Field(name, enc_tuple, chk_tuple)
 
 
 @dataclass(frozen=True, slots=True)
