@@ -25,8 +25,8 @@ names the file, the key and the fix. Sections (see ``configs/robot.yaml``):
 ``hardware``
     the ``laser`` and the ``base`` (wheels): backend names (``urg``, ``khepera3``,
     or ``none``: the table of :mod:`manetd.daemon.backends`), pyserial URLs (a
-    device, or the pty of a fake device), and the drivers' own settings (:class:`manetd.hw.urg_config.UrgConfig`,
-    :class:`manetd.hw.khepera_config.KheperaConfig`).
+    device, or the pty of a fake device), and the drivers' own settings
+    (:class:`manetd.hw.urg_config.UrgConfig`, :class:`manetd.hw.khepera_config.KheperaConfig`).
 ``localization``
     ``odometry`` (default) or ``ekf`` on a known map.
 ``status``

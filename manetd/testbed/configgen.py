@@ -22,7 +22,8 @@ import yaml
 
 from manetd.daemon.config_sections import DEFAULT_BEACON_PORT
 from manetd.keys import write_key
-from manetd.sim.scenario import LoadedScenario, brain_section
+from manetd.sim.scenario import LoadedScenario
+from manetd.sim.scenario_params import brain_section
 from manetd.testbed.babel import BABEL_PROTO
 from manetd.testbed.netns import MESH_IF
 

@@ -13,7 +13,7 @@ from typing import Any
 import pytest
 
 from manetd.cli import main
-from manetd.sim import sweep
+from manetd.sim import sweep, sweep_table
 from manetd.sim.runner import Simulation
 from manetd.sim.scenario import LoadedScenario, load_scenario, with_overrides
 from manetd.yamlconf import ConfigError
@@ -152,16 +152,16 @@ def result(seed: int, reach: float, loss: float, back: bool, collisions: int = 0
 def test_aggregate_counts_each_target_and_all_of_them() -> None:
     results = [result(3, 96.0, 0.02, True), result(1, 99.0, 0.005, True),
                result(2, 94.0, 0.01, False, collisions=1), result(4, 0.0, 0.0, False, error="Boom: x")]
-    table = sweep.rows(results)
+    table = sweep_table.rows(results)
     assert [r["seed"] for r in table] == [1, 2, 3]  # seed order, the failed seed left out
-    agg = sweep.aggregate(table)
+    agg = sweep_table.aggregate(table)
     assert agg["reach_m"] == {"median": 96.0, "min": 94.0, "max": 99.0, "target": ">= 95", "met": 2}
     assert agg["loss_pct"]["met"] == 2  # 2 % misses 1.5 %
     assert agg["back"]["met"] == 2
     assert agg["collisions"]["met"] == 2
     assert agg["all_targets"]["met"] == 1  # only seed 1 meets every one
     assert agg["outbound_end"]["counts"] == {"goal_reached": 1, "no_relay": 2}
-    text = sweep.markdown("t", table, agg, [results[-1]])
+    text = sweep_table.markdown("t", table, agg, [results[-1]])
     assert "seeds meeting every target: 1/3" in text
     assert "seed 4: Boom: x" in text
     assert "| met | 2/3 | 2/3 | 3/3 | 2/3 |" in text

@@ -11,7 +11,8 @@ import pytest
 
 from manetd.mission.brain import Brain
 from manetd.sim.runner import Simulation
-from manetd.sim.scenario import brain_params, load_scenario
+from manetd.sim.scenario import load_scenario
+from manetd.sim.scenario_params import brain_params
 
 SCENARIOS = Path(__file__).resolve().parents[2] / "configs" / "scenarios"
 
