@@ -151,16 +151,7 @@ def _convert(tp: Any, value: Any, source: str, key: str) -> Any:
     if tp is Any:
         return value
     if origin in (typing.Union, types.UnionType):
-        if value is None and type(None) in args:
-            return None
-        rest = [a for a in args if a is not type(None)]
-        errors = []
-        for a in rest:
-            try:
-                return _convert(a, value, source, key)
-            except ConfigError as exc:
-                errors.append(exc.problem)
-        raise ConfigError(source, key, "; ".join(errors))
+        return _convert_union(args, value, source, key)
     if origin is typing.Literal:
         if value not in args:
             raise ConfigError(source, key, f"{quote(value)} is not one of {list(args)}",
@@ -169,33 +160,67 @@ def _convert(tp: Any, value: Any, source: str, key: str) -> Any:
     if dataclasses.is_dataclass(tp) and isinstance(tp, type):
         return _convert_dataclass(tp, value, source, key)
     if isinstance(tp, type) and issubclass(tp, enum.Enum):
-        names = {m.name.lower(): m for m in tp}
-        if isinstance(value, str) and value.lower() in names:
-            return names[value.lower()]
-        for m in tp:
-            if m.value == value:
-                return m
-        raise ConfigError(source, key, f"{quote(value)} is not a valid {tp.__name__}",
-                          f"use one of {', '.join(m.name.lower() for m in tp)}")
+        return _convert_enum(tp, value, source, key)
     if origin is tuple or origin is list:
-        if not isinstance(value, list | tuple):
-            raise ConfigError(source, key, f"expected a list, got {type(value).__name__}",
-                              "write a YAML list: [a, b] or one '- item' per line")
-        if origin is tuple and not (len(args) == 2 and args[1] is Ellipsis):
-            if len(value) != len(args):
-                raise ConfigError(source, key, f"expected {len(args)} items, got {len(value)}",
-                                  f"give exactly {len(args)} items")
-            return tuple(_convert(a, v, source, _join(key, i)) for i, (a, v) in
-                         enumerate(zip(args, value, strict=True)))
-        item = args[0] if args else Any
-        return tuple(_convert(item, v, source, _join(key, i)) for i, v in enumerate(value))
+        return _convert_sequence(origin, args, value, source, key)
     if origin is dict or origin is Mapping:
-        if not isinstance(value, dict):
-            raise ConfigError(source, key, f"expected a mapping, got {type(value).__name__}",
-                              "write 'name: value' pairs")
-        kt, vt = args if args else (Any, Any)
-        return {_convert(kt, k, source, key): _convert(vt, v, source, _join(key, _key_name(k)))
-                for k, v in value.items()}
+        return _convert_mapping(args, value, source, key)
+    return _convert_scalar(tp, value, source, key)
+
+
+def _convert_union(args: tuple[Any, ...], value: Any, source: str, key: str) -> Any:
+    """``X | Y | None``: the first member type ``value`` converts to; None if allowed."""
+    if value is None and type(None) in args:
+        return None
+    rest = [a for a in args if a is not type(None)]
+    errors = []
+    for a in rest:
+        try:
+            return _convert(a, value, source, key)
+        except ConfigError as exc:
+            errors.append(exc.problem)
+    raise ConfigError(source, key, "; ".join(errors))
+
+
+def _convert_enum(tp: type[enum.Enum], value: Any, source: str, key: str) -> Any:
+    """An ``Enum`` member by name (any case) or by value."""
+    names = {m.name.lower(): m for m in tp}
+    if isinstance(value, str) and value.lower() in names:
+        return names[value.lower()]
+    for m in tp:
+        if m.value == value:
+            return m
+    raise ConfigError(source, key, f"{quote(value)} is not a valid {tp.__name__}",
+                      f"use one of {', '.join(m.name.lower() for m in tp)}")
+
+
+def _convert_sequence(origin: Any, args: tuple[Any, ...], value: Any, source: str, key: str) -> Any:
+    """A ``tuple[X, ...]``, ``tuple[X, Y]`` or ``list[X]`` (as a tuple)."""
+    if not isinstance(value, list | tuple):
+        raise ConfigError(source, key, f"expected a list, got {type(value).__name__}",
+                          "write a YAML list: [a, b] or one '- item' per line")
+    if origin is tuple and not (len(args) == 2 and args[1] is Ellipsis):
+        if len(value) != len(args):
+            raise ConfigError(source, key, f"expected {len(args)} items, got {len(value)}",
+                              f"give exactly {len(args)} items")
+        return tuple(_convert(a, v, source, _join(key, i)) for i, (a, v) in
+                     enumerate(zip(args, value, strict=True)))
+    item = args[0] if args else Any
+    return tuple(_convert(item, v, source, _join(key, i)) for i, v in enumerate(value))
+
+
+def _convert_mapping(args: tuple[Any, ...], value: Any, source: str, key: str) -> Any:
+    """A ``dict[K, V]`` or ``Mapping[K, V]``."""
+    if not isinstance(value, dict):
+        raise ConfigError(source, key, f"expected a mapping, got {type(value).__name__}",
+                          "write 'name: value' pairs")
+    kt, vt = args if args else (Any, Any)
+    return {_convert(kt, k, source, key): _convert(vt, v, source, _join(key, _key_name(k)))
+            for k, v in value.items()}
+
+
+def _convert_scalar(tp: Any, value: Any, source: str, key: str) -> Any:
+    """A ``bool``, ``int``, finite ``float`` or ``str``; any other type is unsupported."""
     if tp is bool:
         if not isinstance(value, bool):
             raise ConfigError(source, key, f"expected true or false, got {quote(value)}",
