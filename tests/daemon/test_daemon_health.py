@@ -14,7 +14,7 @@ from manetd.geometry import Pose
 from manetd.hw.fake_khepera import FakeKhepera
 from manetd.hw.fake_urg import FakeUrg
 from manetd.hw.khepera_config import KheperaConfig
-from manetd.hw.urg import UrgConfig
+from manetd.hw.urg_config import UrgConfig
 
 
 async def test_wheels_opened_long_before_the_first_command_are_healthy_until_it_waits() -> None:
