@@ -1,20 +1,18 @@
 """NSB control core: tasks and Jacobians (:mod:`.tasks`), the priority stack
-(:mod:`.nsb`), point velocity -> unicycle -> wheel speeds (:mod:`.unicycle`) and the
-guard every driver puts between the Brain and the wheels (:mod:`.guard`).
+(:mod:`.nsb`), obstacle avoidance on it (:mod:`.avoidance`), point velocity ->
+unicycle -> wheel speeds (:mod:`.unicycle`) and the guard every driver puts between
+the Brain and the wheels (:mod:`.guard`).
 
 Pure functions on plain floats (SI units); no I/O, no clock.
 """
 
-from manetd.control.nsb import (
-    RCOND,
+from manetd.control.avoidance import (
     AvoidanceParams,
     AvoidanceResult,
-    nsb,
-    nsb_reference,
     nsb_with_avoidance,
     nsb_with_avoidance_detail,
-    task_velocity,
 )
+from manetd.control.nsb import RCOND, nsb, nsb_reference, task_velocity
 from manetd.control.tasks import (
     Task,
     TaskError,

@@ -18,7 +18,7 @@ delegates the decisions by role (DESIGN.md "Roles", the finite state system):
   path).
 
 Obstacle avoidance (laser obstacles) and collision avoidance (neighbours' beacon
-positions) are always on top: :func:`manetd.control.nsb.nsb_with_avoidance_stack`
+positions) are always on top: :func:`manetd.control.avoidance.nsb_with_avoidance_stack`
 with the laser obstacles (``wall_*`` settings) and the neighbours' positions as point
 obstacles (``robot_*`` settings); a node that avoidance holds still steps aside
 (:mod:`manetd.mission.stuck`).
@@ -30,7 +30,7 @@ import math
 from collections.abc import Mapping, Sequence
 from typing import Literal, NamedTuple
 
-from manetd.control.nsb import AvoidanceParams, nsb_with_avoidance_stack
+from manetd.control.avoidance import AvoidanceParams, nsb_with_avoidance_stack
 from manetd.control.tasks import Task
 from manetd.control.unicycle import saturate
 from manetd.geometry import Obstacle, Pose

@@ -12,7 +12,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from manetd.control.nsb import AvoidanceParams, nsb_with_avoidance, nsb_with_avoidance_stack
+from manetd.control.avoidance import AvoidanceParams, nsb_with_avoidance, nsb_with_avoidance_stack
 from manetd.control.tasks import Task, goal_task
 from manetd.geometry import Obstacle, Pose
 from manetd.mission.brain import Brain, BrainInputs
