@@ -63,7 +63,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    from manetd.testbed.run import DEFAULT_STATE_DIR, RunOptions, TestbedRun, install_signal_teardown
+    from manetd.testbed.run import TestbedRun
+    from manetd.testbed.run_options import DEFAULT_STATE_DIR, RunOptions
+    from manetd.testbed.teardown import install_signal_teardown
 
     args = build_parser().parse_args(argv)
     state_dir = args.state_dir or DEFAULT_STATE_DIR

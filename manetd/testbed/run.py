@@ -29,12 +29,10 @@ from __future__ import annotations
 import json
 import math
 import shutil
-import signal
 import sys
 import tempfile
-import threading
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import TracebackType
@@ -42,8 +40,6 @@ from typing import Any
 
 import numpy as np
 
-from manetd.daemon.status import StatusError
-from manetd.daemon.status_query import query_status
 from manetd.geometry import Pose, wrap_angle
 from manetd.sim.faults import Fault, FaultSchedule, Wait, fault_target
 from manetd.sim.scenario import LoadedScenario
@@ -55,104 +51,15 @@ from manetd.testbed.linkemu import LinkEmulator
 from manetd.testbed.netns import Mesh, TestbedError
 from manetd.testbed.procs import Exit, ManagedProcess
 from manetd.testbed.routingd import DaemonName, RoutingDaemons
+from manetd.testbed.run_options import RunOptions
+from manetd.testbed.status_poller import StatusPoller, help_requests_made
 from manetd.testbed.world import TestbedWorld
 
 Pair = tuple[str, str]
-DEFAULT_STATE_DIR = Path("/run/manetd-testbed")
-"""Where run records are kept for ``tools/testbed --cleanup``."""
 TELEMETRY_PORT = 5005
 RESTART_TRUTH_WINDOW_S = 0.2
 """How far back (s) a restarted daemon's first pose is compared with the truth: four
 control ticks at 20 Hz (its pose is its last tick's, the answer a little later)."""
-
-
-@dataclass(frozen=True)
-class RunOptions:
-    """How a run goes; rates in Hz, times in s."""
-
-    duration_s: float | None = None
-    """Mission time limit; None: the scenario's ``duration_s``."""
-    physics_hz: float = 50.0
-    links_hz: float = 10.0
-    status_hz: float = 4.0
-    stop_when_finished: bool = True
-    """End the run once the agent has reached its last waypoint (plus ``finished_grace_s``)."""
-    finished_grace_s: float = 3.0
-    finish_tolerance_m: float = 1.0
-    faults: tuple[Fault, ...] = ()
-    hello_interval_s: float | None = None
-    """The routing daemon's hello interval (s); None: the scenario's ``routing.hello_interval_s``."""
-    daemon: DaemonName | None = None
-    """The routing daemon; None: the scenario's ``routing.daemon``."""
-    olsrd_conf: Path | None = None
-    """The olsrd configuration templated for each node; None: the scenario's
-    ``routing.daemon_config``, else the shipped ``configs/olsrd.conf``."""
-    warmup_timeout_s: float = 30.0
-    startup_timeout_s: float = 60.0
-    prefix: str | None = None
-    state_dir: Path = DEFAULT_STATE_DIR
-    progress: Callable[[float, float], None] | None = None
-    """``progress(mission_s, duration_s)`` about once per second."""
-
-    def __post_init__(self) -> None:
-        if self.physics_hz < 20.0:
-            raise ValueError(f"physics_hz {self.physics_hz} < 20 Hz")
-        if self.links_hz < 10.0:
-            raise ValueError(f"links_hz {self.links_hz} < 10 Hz")
-
-
-def help_requests_made(status: dict[str, Any]) -> int:
-    """Help requests a node has made, from its ``manetd status`` (the Brain's
-    requester counter, which the simulator's ``help_requests`` sums too)."""
-    requester = ((status.get("brain") or {}).get("help") or {}).get("requester") or {}
-    return int(requester.get("requests_sent", 0) or 0)
-
-
-class StatusPoller:
-    """Latest ``manetd status`` answer of every node, polled on a thread."""
-
-    def __init__(self, sockets: Mapping[str, Path], interval_s: float) -> None:
-        self.sockets = dict(sockets)
-        self.interval_s = interval_s
-        self._latest: dict[str, dict[str, Any]] = {}
-        self._when: dict[str, float] = {}
-        self.failures: dict[str, int] = dict.fromkeys(self.sockets, 0)
-        self._lock = threading.Lock()
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, name="status-poller", daemon=True)
-
-    def start(self) -> None:
-        self._thread.start()
-
-    def _run(self) -> None:
-        while not self._stop.is_set():
-            t0 = time.monotonic()
-            for node, path in self.sockets.items():
-                self.poll_one(node, path)
-            self._stop.wait(max(0.0, self.interval_s - (time.monotonic() - t0)))
-
-    def poll_one(self, node: str, path: Path) -> dict[str, Any] | None:
-        try:
-            st = query_status(path, timeout_s=0.5)
-        except (StatusError, OSError, ValueError):
-            with self._lock:
-                self.failures[node] += 1
-            return None
-        with self._lock:
-            self._latest[node] = st
-            self._when[node] = time.monotonic()
-        return st
-
-    def latest(self, node: str, max_age_s: float = math.inf) -> dict[str, Any] | None:
-        with self._lock:
-            if node not in self._latest or time.monotonic() - self._when[node] > max_age_s:
-                return None
-            return self._latest[node]
-
-    def close(self) -> None:
-        self._stop.set()
-        if self._thread.is_alive():
-            self._thread.join(timeout=5)
 
 
 @dataclass
@@ -748,39 +655,3 @@ class TestbedRun:
             self.world.close()
         shutil.rmtree(self.work, ignore_errors=True)
         return problems
-
-
-def leftover_pids(pids: list[int]) -> list[int]:
-    """Those of ``pids`` that still exist (zombies of other parents excepted)."""
-    import os
-
-    alive = []
-    for pid in pids:
-        try:
-            os.kill(pid, 0)
-        except ProcessLookupError:
-            continue
-        except PermissionError:
-            pass
-        try:
-            stat = Path(f"/proc/{pid}/stat").read_text()
-            if stat.rsplit(")", 1)[1].split()[0] == "Z":
-                continue
-        except OSError:
-            continue
-        alive.append(pid)
-    return alive
-
-
-def install_signal_teardown() -> Callable[[], None]:
-    """SIGTERM/SIGHUP raise KeyboardInterrupt in the main thread (so try/finally tears
-    down, as on Ctrl-C); returns a function that restores the old handlers."""
-    def handler(signum: int, _frame: object) -> None:
-        raise KeyboardInterrupt(f"signal {signum}")
-
-    old = {s: signal.signal(s, handler) for s in (signal.SIGTERM, signal.SIGHUP)}
-
-    def restore() -> None:
-        for s, h in old.items():
-            signal.signal(s, h)
-    return restore

@@ -87,7 +87,7 @@ def testbed_env(tmp_path: Path) -> Iterator[Path]:
 
 def assert_nothing_left(run: Any) -> None:
     """No namespace, process or record of ``run`` remains."""
-    from manetd.testbed.run import leftover_pids
+    from manetd.testbed.teardown import leftover_pids
 
     if run.mesh is not None:
         left = [ns for ns in existing_namespaces() if ns.startswith(run.mesh.prefix + "-")]
@@ -104,7 +104,8 @@ def run_maker(env: Path) -> Iterator[Callable[..., Any]]:
     records under ``env``; on leaving (also after a failure) every run made is torn
     down and checked: no namespace, process or record of it is left."""
     from manetd.sim.scenario import load_scenario
-    from manetd.testbed.run import RunOptions, TestbedRun
+    from manetd.testbed.run import TestbedRun
+    from manetd.testbed.run_options import RunOptions
 
     runs: list[TestbedRun] = []
 

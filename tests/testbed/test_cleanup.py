@@ -15,7 +15,7 @@ import pytest
 from manetd.testbed.babel import babeld_command
 from manetd.testbed.netns import Mesh, existing_namespaces
 from manetd.testbed.procs import ManagedProcess
-from manetd.testbed.run import leftover_pids
+from manetd.testbed.teardown import leftover_pids
 
 pytestmark = pytest.mark.netns
 ROOT = Path(__file__).resolve().parents[2]

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from manetd.mission.brain import Brain
 from manetd.mission.params import BrainParams
-from manetd.testbed.run import help_requests_made
+from manetd.testbed.status_poller import help_requests_made
 
 
 def test_help_requests_are_read_from_the_brains_status() -> None:
