@@ -154,20 +154,7 @@ def trajectories_figure(tr: Mapping[str, npt.NDArray[Any]], walls: FloatArray, t
     col = node_colours(kinds)
     bi = kinds.index("base")
     ai = kinds.index("agent")
-    # zoom: what the nodes travelled (the base included), not the whole map
-    xy = pose[:, :, :2].reshape(-1, 2) if t.size else pose[:0, 0, :2]
-    lo = xy.min(axis=0) if xy.size else np.zeros(2)
-    hi = xy.max(axis=0) if xy.size else np.ones(2)
-    margin = max(1.5, 0.04 * float(np.max(hi - lo)))
-    lo, hi = lo - margin, hi + margin
-    span = hi - lo
-    plot_w_in = 10.0  # the axes' width; the legend stands to its right
-    plot_h_in = float(np.clip(plot_w_in * span[1] / span[0], 3.0, 8.0))
-    grow = span[0] * plot_h_in / plot_w_in - span[1]  # > 0: widen y to the axes' shape
-    if grow > 0:
-        lo[1], hi[1] = lo[1] - grow / 2, hi[1] + grow / 2
-    else:
-        lo[0], hi[0] = lo[0] + grow * plot_w_in / plot_h_in / 2, hi[0] - grow * plot_w_in / plot_h_in / 2
+    lo, hi, plot_w_in, plot_h_in = _view(pose, t)
     fig = _figure(plot_w_in + 3.0, plot_h_in + 1.3, layout="constrained")
     ax = fig.subplots()
     for w in walls:
@@ -178,20 +165,7 @@ def trajectories_figure(tr: Mapping[str, npt.NDArray[Any]], walls: FloatArray, t
         ax.plot(pose[:, i, 0], pose[:, i, 1], color=col[i], lw=1.8 if i == ai else 0.9,
                 label=ids[i] if n <= 12 else None, zorder=2)
     if t.size:
-        ks = np.linspace(0, t.size - 1, snapshots).round().astype(int)
-        movers = [i for i in range(n) if i != bi]
-        for s, k in enumerate(ks):
-            shade = 0.25 + 0.75 * s / max(1, snapshots - 1)
-            m = unpack_links(tr["links"][k], n)
-            ii, jj = np.nonzero(np.triu(m, 1))
-            for a, b in zip(ii.tolist(), jj.tolist(), strict=True):
-                ax.plot([pose[k, a, 0], pose[k, b, 0]], [pose[k, a, 1], pose[k, b, 1]],
-                        color=LINK_COLOUR, lw=0.6, alpha=0.6 * shade, zorder=1)
-            ax.scatter(pose[k, movers, 0], pose[k, movers, 1], c=[col[i] for i in movers], s=16,
-                       edgecolors="black", linewidths=0.3, alpha=shade, zorder=3)
-            ax.annotate(f"t={t[k]:.0f} s", (pose[k, ai, 0], pose[k, ai, 1]),
-                        textcoords="offset points", xytext=(4, 6 + 9 * s), fontsize=7,
-                        arrowprops={"arrowstyle": "-", "lw": 0.4, "color": "gray"})
+        _draw_snapshots(ax, tr, col, bi, ai, snapshots)
         # the base stands still: drawn once, on top, hollow so nothing hides under it
         ax.plot(pose[0, bi, 0], pose[0, bi, 1], "s", mfc="white", mec=BASE_COLOUR, mew=2.0,
                 ms=10, label=ids[bi], zorder=5)
@@ -220,6 +194,48 @@ def trajectories_figure(tr: Mapping[str, npt.NDArray[Any]], walls: FloatArray, t
     ax.legend(handles=handles, fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0),
               borderaxespad=0.0)
     return fig
+
+
+def _view(pose: npt.NDArray[Any], t: npt.NDArray[Any]) -> tuple[FloatArray, FloatArray, float, float]:
+    """The trajectories' view: lower and upper corner (m), axes' width and height (in),
+    zoomed to what the nodes travelled (the base included), not the whole map."""
+    xy = pose[:, :, :2].reshape(-1, 2) if t.size else pose[:0, 0, :2]
+    lo = xy.min(axis=0) if xy.size else np.zeros(2)
+    hi = xy.max(axis=0) if xy.size else np.ones(2)
+    margin = max(1.5, 0.04 * float(np.max(hi - lo)))
+    lo, hi = lo - margin, hi + margin
+    span = hi - lo
+    plot_w_in = 10.0  # the axes' width; the legend stands to its right
+    plot_h_in = float(np.clip(plot_w_in * span[1] / span[0], 3.0, 8.0))
+    grow = span[0] * plot_h_in / plot_w_in - span[1]  # > 0: widen y to the axes' shape
+    if grow > 0:
+        lo[1], hi[1] = lo[1] - grow / 2, hi[1] + grow / 2
+    else:
+        lo[0], hi[0] = lo[0] + grow * plot_w_in / plot_h_in / 2, hi[0] - grow * plot_w_in / plot_h_in / 2
+    return lo, hi, plot_w_in, plot_h_in
+
+
+def _draw_snapshots(ax: Any, tr: Mapping[str, npt.NDArray[Any]], col: Sequence[Any], bi: int, ai: int,
+                    snapshots: int) -> None:
+    """Positions and radio links at ``snapshots`` instants, later ones darker; the agent's
+    instants annotated (``bi``, ``ai``: the base's and the agent's index)."""
+    t = tr["t_s"]
+    pose = tr["pose"]
+    n = len(tr["ids"])
+    ks = np.linspace(0, t.size - 1, snapshots).round().astype(int)
+    movers = [i for i in range(n) if i != bi]
+    for s, k in enumerate(ks):
+        shade = 0.25 + 0.75 * s / max(1, snapshots - 1)
+        m = unpack_links(tr["links"][k], n)
+        ii, jj = np.nonzero(np.triu(m, 1))
+        for a, b in zip(ii.tolist(), jj.tolist(), strict=True):
+            ax.plot([pose[k, a, 0], pose[k, b, 0]], [pose[k, a, 1], pose[k, b, 1]],
+                    color=LINK_COLOUR, lw=0.6, alpha=0.6 * shade, zorder=1)
+        ax.scatter(pose[k, movers, 0], pose[k, movers, 1], c=[col[i] for i in movers], s=16,
+                   edgecolors="black", linewidths=0.3, alpha=shade, zorder=3)
+        ax.annotate(f"t={t[k]:.0f} s", (pose[k, ai, 0], pose[k, ai, 1]),
+                    textcoords="offset points", xytext=(4, 6 + 9 * s), fontsize=7,
+                    arrowprops={"arrowstyle": "-", "lw": 0.4, "color": "gray"})
 
 
 def loss_figure(lost_per_s: npt.NDArray[np.int64], title: str) -> Any:
