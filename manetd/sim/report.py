@@ -22,7 +22,8 @@ import numpy.typing as npt
 
 from manetd.geometry import FloatArray
 from manetd.sim.localization import TRACK_COLUMNS
-from manetd.sim.plots import LinkRanges, write_localization_plot, write_plots
+from manetd.sim.plot_files import write_localization_plot, write_plots
+from manetd.sim.plots import LinkRanges
 from manetd.sim.runner import Simulation
 from manetd.sim.trace import Trace
 

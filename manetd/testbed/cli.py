@@ -21,6 +21,7 @@ from pathlib import Path
 
 from manetd.cli_common import add_version, plots_available
 from manetd.testbed.netns import TestbedError, cleanup_leftovers
+from manetd.testbed.teardown import install_signal_teardown
 from manetd.yamlconf import ConfigError
 
 HELP_DESCRIPTION = """\
@@ -65,7 +66,6 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     from manetd.testbed.run import TestbedRun
     from manetd.testbed.run_options import DEFAULT_STATE_DIR, RunOptions
-    from manetd.testbed.teardown import install_signal_teardown
 
     args = build_parser().parse_args(argv)
     state_dir = args.state_dir or DEFAULT_STATE_DIR

@@ -22,7 +22,7 @@ from manetd.daemon.recorder import Recorder
 from manetd.mission.role import Role
 from manetd.recording.reader import read_recording
 from manetd.recording.section import RecordingSection
-from manetd.sim.plots import PLOT_FILES
+from manetd.sim.plot_files import PLOT_FILES
 from manetd.sim.runner import Simulation
 from manetd.sim.scenario import load_scenario
 
