@@ -94,6 +94,20 @@ ControllerFactory = Callable[[str, str, str, str, Any, Sequence[tuple[float, flo
 """``(node_id, kind, base_id, agent_id, params, waypoints) -> controller``."""
 
 
+LASER_STREAM = 3
+"""Index of the laser's noise stream in :func:`seed_streams`."""
+RADIO_STREAM = 5
+"""Index of the radio's shadowing stream in :func:`seed_streams`."""
+
+
+def seed_streams(seed: int) -> list[np.random.Generator]:
+    """A run's random streams for ``seed``: bus, routing, telemetry, laser
+    (:data:`LASER_STREAM`), odometry, radio (:data:`RADIO_STREAM`); the testbed draws
+    its laser and radio from the same ones, so a seed gives both the same shadowing.
+    Spawn keys are positional: adding a stream leaves the others' draws unchanged."""
+    return [np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(6)]
+
+
 def make_radio(spec: RadioSpec, walls: np.ndarray[Any, np.dtype[np.float64]],
                rng: np.random.Generator) -> RadioModel:
     """The radio model a scenario asks for; ``rng`` draws its shadowing (if any)."""
@@ -136,9 +150,7 @@ class Simulation:
         self.loaded = loaded
         self.scenario = scn
         self.seed = scn.seed if seed is None else seed
-        # streams: bus, routing, telemetry, laser, odometry, radio (spawn keys are
-        # positional: adding one leaves the others' draws unchanged)
-        rngs = [np.random.default_rng(s) for s in np.random.SeedSequence(self.seed).spawn(6)]
+        rngs = seed_streams(self.seed)
         self.ids = scn.node_ids
         self.base_i = 0
         self.agent_i = len(self.ids) - 1
@@ -146,9 +158,9 @@ class Simulation:
         poses = scn.start_poses()
         mobile = scn.mobile_ids
         walls = loaded.world_map.walls
-        laser = LaserModel(noise_m=scn.laser.noise_m, rng=rngs[3])
+        laser = LaserModel(noise_m=scn.laser.noise_m, rng=rngs[LASER_STREAM])
         self.world = World(walls, poses, mobile, scn.body, laser)
-        self.radio = make_radio(scn.radio, walls, rngs[5])
+        self.radio = make_radio(scn.radio, walls, rngs[RADIO_STREAM])
         self.min_quality = scn.radio.min_quality
         self.routing = LinkStateRouting(self.ids, scn.routing, rngs[1], start_s=-scn.warmup_s)
         self.bus = MessageBus(self.ids, rngs[0], scn.radio.min_quality, scn.radio.mac_retries)

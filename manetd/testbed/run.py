@@ -174,7 +174,7 @@ class TestbedRun:
         scn = self.scn
         self.mesh = Mesh.create(self.ids, state_dir=self.opt.state_dir, prefix=self.opt.prefix)
         self.world = TestbedWorld(self.loaded, self.work / "dev", seed=self.seed)
-        self.emu = LinkEmulator(self.mesh)
+        self.emu = LinkEmulator(self.mesh, mac_retries=scn.radio.mac_retries)
         self._apply_links()
         self.routingd = RoutingDaemons(self.daemon, self.mesh, self.work, self.logs, scn.routing,
                                        self.opt.hello_interval_s, self.opt.olsrd_conf)

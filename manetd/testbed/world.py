@@ -20,13 +20,9 @@ from manetd.hw.fake_urg import FakeUrg, ScanSource
 from manetd.mission.messages import NodeId
 from manetd.sim.laser import LaserModel
 from manetd.sim.radio import RadioModel, pair_delivery
-from manetd.sim.runner import make_radio
+from manetd.sim.runner import LASER_STREAM, RADIO_STREAM, make_radio, seed_streams
 from manetd.sim.scenario import LoadedScenario
 from manetd.sim.world import World
-
-RADIO_STREAM = 6
-"""Second word of the radio's seed (``[seed, RADIO_STREAM]``): its shadowing draws are
-its own, apart from the laser's generator."""
 
 
 class TestbedWorld:
@@ -35,12 +31,11 @@ class TestbedWorld:
     def __init__(self, loaded: LoadedScenario, dev_dir: Path, seed: int = 1) -> None:
         scn = loaded.scenario
         self.loaded = loaded
-        rng = np.random.default_rng(seed)
+        rngs = seed_streams(seed)  # the simulator's streams: the same shadowing for a seed
         walls = loaded.world_map.walls
         self.world = World(walls, scn.start_poses(), scn.mobile_ids, scn.body,
-                           LaserModel(noise_m=scn.laser.noise_m, rng=rng))
-        self.radio: RadioModel = make_radio(scn.radio, walls,
-                                            np.random.default_rng([seed, RADIO_STREAM]))
+                           LaserModel(noise_m=scn.laser.noise_m, rng=rngs[LASER_STREAM]))
+        self.radio: RadioModel = make_radio(scn.radio, walls, rngs[RADIO_STREAM])
         self.lock = threading.Lock()
         self.robots = [n for n in self.world.ids if n != scn.base.id]
         """Nodes that carry a laser and wheels (support robots and agent)."""
