@@ -35,20 +35,24 @@ class RoutingDaemons:
 
     ``hello_interval_s`` overrides the scenario's ``timers.hello_interval_s``;
     ``olsrd_conf``: the olsrd configuration to template (default: the scenario's
-    ``routing.daemon_config``, else the shipped one).
+    ``routing.daemon_config``, else the shipped one); ``babeld_smoothing_s``: babeld's
+    ``smoothing-half-life`` (s; :func:`manetd.testbed.babel.babeld_smoothing_s` of the
+    scenario's radio).
     Raises :class:`TestbedError` saying what is wrong with an olsrd configuration
     that cannot be templated, and (:attr:`binary`, :meth:`command`) naming the binary
     and how to install it when it is missing.
     """
 
     def __init__(self, daemon: DaemonName, mesh: Mesh, work: Path, logs: Path, timers: RoutingTimers,
-                 hello_interval_s: float | None = None, olsrd_conf: Path | None = None) -> None:
+                 hello_interval_s: float | None = None, olsrd_conf: Path | None = None,
+                 babeld_smoothing_s: float = 0.0) -> None:
         self.name: DaemonName = daemon
         self.mesh = mesh
         self.work = work
         self.logs = logs
         self.timers = timers
         self.hello_interval_s = hello_interval_s
+        self.babeld_smoothing_s = babeld_smoothing_s
         if daemon == "olsrd":
             conf = olsrd_conf or (Path(timers.daemon_config) if timers.daemon_config else SHIPPED_CONF)
             try:
@@ -79,7 +83,7 @@ class RoutingDaemons:
             conf.write_text(self._conf_text, encoding="utf-8")
             return olsrd_command(conf)
         hello = self.hello_interval_s or self.timers.hello_interval_s
-        cmd = babeld_command(self.mesh, node, self.work, hello)
+        cmd = babeld_command(self.mesh, node, self.work, hello, self.babeld_smoothing_s)
         cmd[cmd.index("-L") + 1] = str(self.logs / f"babeld-{node}.log")  # its log with the others
         return cmd
 

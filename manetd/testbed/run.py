@@ -46,6 +46,7 @@ from manetd.sim.scenario import LoadedScenario
 from manetd.sim.trace import Trace
 from manetd.sim.tracemetrics import status_row, trace_metrics
 from manetd.telemetry.missionloss import MissionLoss, mission_loss
+from manetd.testbed.babel import babeld_smoothing_s
 from manetd.testbed.configgen import daemon_config, node_kind, write_config, write_team_key
 from manetd.testbed.linkemu import LinkEmulator
 from manetd.testbed.netns import Mesh, TestbedError
@@ -177,7 +178,8 @@ class TestbedRun:
         self.emu = LinkEmulator(self.mesh, mac_retries=scn.radio.mac_retries)
         self._apply_links()
         self.routingd = RoutingDaemons(self.daemon, self.mesh, self.work, self.logs, scn.routing,
-                                       self.opt.hello_interval_s, self.opt.olsrd_conf)
+                                       self.opt.hello_interval_s, self.opt.olsrd_conf,
+                                       babeld_smoothing_s(scn.radio))
         self.routing_binary = self.routingd.binary  # missing: the error names it and how to build it
         for n in self.ids:
             self.routing[n] = self._proc(f"{self.daemon}-{n}", n, self.routingd.command(n))

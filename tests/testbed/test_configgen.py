@@ -17,7 +17,7 @@ from manetd.net.beacons import load_team_key
 from manetd.sim.olsrconf import OlsrConfError, model_fields, routes_and_jsoninfo, templated
 from manetd.sim.routing import RoutingTimers
 from manetd.sim.scenario import load_scenario
-from manetd.testbed.babel import babeld_socket
+from manetd.testbed.babel import babeld_smoothing_s, babeld_socket
 from manetd.testbed.configgen import daemon_config, write_config, write_team_key
 from manetd.testbed.netns import Mesh, RunRecord
 from manetd.testbed.olsr import SHIPPED_CONF
@@ -134,3 +134,17 @@ def test_an_olsrd_conf_that_cannot_be_templated_is_an_error_naming_what(edit, pr
     with pytest.raises(OlsrConfError, match=problem):
         templated(text, "mesh0", RoutingTimers())
         routes_and_jsoninfo(text)
+
+
+@pytest.mark.parametrize(("name", "smoothing_s"), [("corridor", 0.0), ("testbed_short", 0.0),
+                                                   ("corridor_walls", 4.0), ("corridor_realistic", 4.0)])
+def test_babeld_smooths_metrics_where_links_fade(name: str, smoothing_s: float, tmp_path: Path) -> None:
+    # hard-edged disk links: no smoothing (a silent link is replaced within ~1 s); links
+    # with a transitional region: babeld's default, or every hello's fading flips routes
+    scn = load_scenario(SCENARIOS / f"{name}.yaml").scenario
+    assert babeld_smoothing_s(scn.radio) == smoothing_s
+    mesh = Mesh("mtx", list(scn.node_ids), RunRecord(tmp_path / "mtx.json"))
+    routing = RoutingDaemons("babeld", mesh, tmp_path, tmp_path, scn.routing,
+                             babeld_smoothing_s=babeld_smoothing_s(scn.radio))
+    cmd = routing.command(scn.agent.id)
+    assert cmd[cmd.index(f"smoothing-half-life {smoothing_s:g}") - 1] == "-C"
