@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test lint bench testbed clean sysdeps
+.PHONY: demo test lint bench testbed testbed-realistic clean sysdeps
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -36,6 +36,11 @@ bench: $(STAMP)
 testbed: $(STAMP) sysdeps
 	$(BIN)/python tools/testbed configs/scenarios/corridor.yaml --out report-testbed/babeld --daemon babeld --hello-interval 0.2
 	$(BIN)/python tools/testbed configs/scenarios/corridor.yaml --out report-testbed/olsrd --daemon olsrd
+
+# corridor_realistic (the shadowing radio per ordered pair) under babeld with the
+# scenario's timers, about 25 minutes; report in report-testbed/realistic-babeld.
+testbed-realistic: $(STAMP) sysdeps
+	$(BIN)/python tools/testbed configs/scenarios/corridor_realistic.yaml --out report-testbed/realistic-babeld --daemon babeld
 
 clean:
 	rm -rf $(VENV) report report-testbed .pytest_cache .mypy_cache .ruff_cache
