@@ -29,7 +29,7 @@ from __future__ import annotations
 import subprocess
 from collections.abc import Mapping, Sequence
 
-from manetd.config import DEFAULT_BEACON_PORT
+from manetd.daemon.config_sections import DEFAULT_BEACON_PORT
 from manetd.sim.radio import unicast_delivery
 from manetd.testbed.netns import Mesh, TestbedError, ns_cmd
 

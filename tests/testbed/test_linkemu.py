@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from manetd.config import DEFAULT_BEACON_PORT
+from manetd.daemon.config_sections import DEFAULT_BEACON_PORT
 from manetd.testbed.linkemu import LinkEmulator
 from manetd.testbed.netns import SUBNET_PREFIX, Mesh, existing_namespaces, ns_cmd
 

@@ -75,8 +75,8 @@ def test_delivery_is_deterministic_for_a_seed(tmp_path: Path,
     assert runs[0] != runs[2]
 
 
-BEHIND_WALL = {"r1": (36.0, -1.5), "agent": (52.0, 2.0)}
-"""r1 before the turn, the agent 16.4 m away past the corner: the corridor's inner
+BEHIND_WALL = {"r1": (39.0, -1.5), "agent": (52.0, 2.0)}
+"""r1 before the turn, the agent 13.5 m away past the corner: the corridor's inner
 wall between them (6 dB), in the transitional region for seed 1."""
 
 
