@@ -177,10 +177,10 @@ class AgentBehaviour:
         if was_waiting:
             hold -= _WAIT_HYSTERESIS * p.r_max_m
         q = lv.quality(pred, now_s)
-        weak_at = p.lq_hold + (_WAIT_HYSTERESIS if was_waiting else 0.0)
-        weak = q is not None and q < weak_at
+        hyst = _WAIT_HYSTERESIS if was_waiting else 0.0
+        weak = q is not None and q < p.lq_hold + hyst
         # a link measured weak farther up the path: a relay for this link mends nothing
-        up_weak = lv.upstream_quality(pred, now_s) < p.lq_path_hold + weak_at - p.lq_hold
+        up_weak = lv.upstream_quality(pred, now_s) < p.lq_path_hold + hyst
         if ((d <= hold and not weak and not up_weak)
                 or _hypot(bx - goal[0], by - goal[1]) <= _hypot(bx - px, by - py)
                 or not self._team_heard()):
