@@ -117,7 +117,29 @@ class _Changes:
             self._waiters.discard(ev)
 
 
-class NetlinkRouteSource:
+class PublishedRoutes:
+    """What every route source shows of its latest view: ``snapshot``, ``view`` and
+    ``routes`` over ``_last`` (the view), ``_changes`` (its followers) and ``stats``,
+    which the subclass sets."""
+
+    _last: RouteView
+    _changes: _Changes
+    stats: RouteSourceStats
+
+    def snapshot(self) -> dict[str, int]:
+        """Counters for the status socket."""
+        return {**dataclasses.asdict(self.stats), "destinations": len(self._last.next_hop)}
+
+    def view(self) -> RouteView:
+        """The latest routing view."""
+        return self._last
+
+    def routes(self) -> AsyncIterator[RouteView]:
+        """The current view, then each new one (a slow reader skips to the latest)."""
+        return self._changes.follow(self.view)
+
+
+class NetlinkRouteSource(PublishedRoutes):
     """The kernel routing table as a stream of :class:`RouteView`.
 
     Parameters
@@ -177,18 +199,6 @@ class NetlinkRouteSource:
             return
         await self.open()
         self._task = asyncio.get_running_loop().create_task(self.run(), name="netlink-routes")
-
-    def snapshot(self) -> dict[str, int]:
-        """Counters for the status socket."""
-        return {**dataclasses.asdict(self.stats), "destinations": len(self._last.next_hop)}
-
-    def view(self) -> RouteView:
-        """The latest routing view."""
-        return self._last
-
-    def routes(self) -> AsyncIterator[RouteView]:
-        """The current view, then each new one (a slow reader skips to the latest)."""
-        return self._changes.follow(self.view)
 
     async def resync(self) -> None:
         """Force a full re-dump on a new socket (also done by itself after ENOBUFS)."""

@@ -4,16 +4,14 @@ interface of :class:`manetd.net.netlink.NetlinkRouteSource` (``RouteSource``) ov
 
 from __future__ import annotations
 
-import dataclasses
-from collections.abc import AsyncIterator, Iterable, Mapping
+from collections.abc import Iterable, Mapping
 
 from manetd.mission.messages import NodeId
-from manetd.mission.routeview import RouteView
-from manetd.net.netlink import RouteSourceStats, ViewCallback, _Changes
+from manetd.net.netlink import PublishedRoutes, RouteSourceStats, ViewCallback, _Changes
 from manetd.net.routes import RTM_DELROUTE, RTM_NEWROUTE, RouteEntry, RouteEvent, RouteFilter, RouteTable
 
 
-class FakeRouteSource:
+class FakeRouteSource(PublishedRoutes):
     """A :class:`RouteSource` fed by hand with :class:`RouteEntry` lists (daemon tests, simulator).
 
     Use :mod:`manetd.testing.routeshapes` to build the entries babeld and olsrd really write.
@@ -39,15 +37,6 @@ class FakeRouteSource:
 
     async def start(self) -> None:
         await self.open()
-
-    def snapshot(self) -> dict[str, int]:
-        return {**dataclasses.asdict(self.stats), "destinations": len(self._last.next_hop)}
-
-    def view(self) -> RouteView:
-        return self._last
-
-    def routes(self) -> AsyncIterator[RouteView]:
-        return self._changes.follow(self.view)
 
     def set_routes(self, entries: Iterable[RouteEntry]) -> None:
         """Replace the whole table, as a re-dump does."""
