@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from manetd.sim.routing import RoutingTimers
+from manetd.sim.routing_timers import RoutingTimers
 from manetd.yamlconf import ConfigError
 from manetd.yamlstrict import quote
 

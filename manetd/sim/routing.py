@@ -35,15 +35,10 @@ What it reproduces, because the Brain reacts to it:
   a second and a change that comes within a second of the last run (a neighbour
   that expires, a TC) is dropped: the table follows at the first such hello after
   the second is over (``olsr_spf.c``, ``process_package.c``), or a hello interval
-  after it when none comes.
+  after it when none comes (:mod:`manetd.sim.spf_backoff`).
 
-The defaults of :class:`RoutingTimers` are ``configs/olsrd.conf``'s (the daemon
-the robots run): ``HelloInterval`` 1.0 s, ``HelloValidityTime`` 6.0 s
-(``neighbour_hold_s``), ``TcInterval`` 2.0 s, ``TcValidityTime`` 60.0 s
-(``topology_hold_s``), no hysteresis (one hello detects a link), etx_ff's fixed
-32-bucket window (``LinkQualityAging`` applies to the other LQ algorithms only)
-and fisheye off; the metric defaults to ``hop_count``, which every shipped scenario
-that predates ``etx`` uses (a test checks the defaults against the file).
+The metric and timers are :class:`~manetd.sim.routing_timers.RoutingTimers`
+(defaults: ``configs/olsrd.conf``'s).
 
 Sans-IO: :meth:`LinkStateRouting.step` takes the time and the radio's delivery
 matrix; randomness comes from the generator passed in. With ``hop_count`` the
@@ -54,8 +49,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
-from typing import Literal
 
 import numpy as np
 import numpy.typing as npt
@@ -63,10 +56,11 @@ import numpy.typing as npt
 from manetd.geometry import FloatArray
 from manetd.mission.messages import NodeId
 from manetd.mission.routeview import RouteView
-from manetd.sim.etx import LQ_BUCKET_S, QUICKSTART_BUCKETS, EtxFF
+from manetd.sim.etx import LQ_BUCKET_S, EtxFF
 from manetd.sim.etx_kernel import shortest_paths
 from manetd.sim.hop_kernel import hop_paths
-from manetd.yamlconf import ConfigError
+from manetd.sim.routing_timers import RoutingTimers
+from manetd.sim.spf_backoff import SpfBackoff
 
 IntArray = npt.NDArray[np.int64]
 BoolArray = npt.NDArray[np.bool_]
@@ -74,58 +68,6 @@ BoolArray = npt.NDArray[np.bool_]
 
 FISHEYE_TTL = (2, 8, 2, 16, 2, 8, 2, 255)
 """olsrd's TC TTLs in turn with ``LinkQualityFishEye 1`` (``lq_packet.c``)."""
-SPF_BACKOFF_S = 1.0
-"""olsrd's SPF backoff (s, fixed in ``olsr_spf.c``): after a route computation, the
-changes of the next second are dropped (the default of ``spf_backoff_s``)."""
-
-
-@dataclass(frozen=True)
-class RoutingTimers:
-    """Metric and timers of the routing model (s). Defaults: ``configs/olsrd.conf``."""
-
-    hello_interval_s: float = field(default=1.0, metadata={"gt": 0.0, "le": 60.0, "unit": "s"})
-    """olsrd ``HelloInterval``."""
-    hello_jitter_s: float = field(default=0.1, metadata={"ge": 0.0, "le": 60.0, "unit": "s"})
-    """Each interval is drawn uniformly in ``interval +- jitter`` (both HELLO and TC)."""
-    hellos_to_detect: int = field(default=1, metadata={"ge": 1, "le": 100})
-    """Consecutive hellos before a link counts (1: olsrd without hysteresis)."""
-    neighbour_hold_s: float = field(default=6.0, metadata={"gt": 0.0, "le": 600.0, "unit": "s"})
-    """olsrd ``HelloValidityTime``."""
-    tc_interval_s: float = field(default=2.0, metadata={"gt": 0.0, "le": 60.0, "unit": "s"})
-    """olsrd ``TcInterval``."""
-    topology_hold_s: float = field(default=60.0, metadata={"gt": 0.0, "le": 600.0, "unit": "s"})
-    """olsrd ``TcValidityTime``."""
-    metric: Literal["hop_count", "etx"] = "hop_count"
-    """Path cost: hop count, or etx_ff's ETX (olsrd ``LinkQualityLevel 2``)."""
-    lq_window: int = field(default=32, metadata={"ge": QUICKSTART_BUCKETS, "le": 256})
-    """etx: one-second buckets in the LQ window (etx_ff's ``LQ_FF_WINDOW``)."""
-    spf_backoff_s: float = field(default=SPF_BACKOFF_S, metadata={"ge": 0.0, "le": 10.0, "unit": "s"})
-    """etx: olsrd's SPF backoff (fixed at 1 s in olsrd, so no olsrd.conf key): routes
-    are computed at most once in this time, and a change within it waits for the next
-    hello (see the module docstring). 0: every change at once."""
-    lq_fisheye: bool = False
-    """etx: TC TTLs cycle as with olsrd's ``LinkQualityFishEye 1`` (the shipped file
-    has it off: 0)."""
-    daemon: Literal["olsrd", "babeld"] = "olsrd"
-    """The routing daemon the scenario stands for: the one the testbed runs in each
-    namespace (olsrd from ``configs/olsrd.conf`` with these timers, or babeld with
-    ``hello_interval_s``); the model itself is olsrd's."""
-    daemon_config: str = ""
-    """An olsrd configuration (path relative to the scenario file; resolved when it is
-    loaded): the timers, the metric (``LinkQualityLevel``) and the fisheye are that
-    file's (:func:`manetd.sim.olsrconf.model_fields`), and the testbed runs olsrd from
-    it. Empty: the keys above."""
-
-    def validate(self) -> None:
-        if self.hello_jitter_s >= self.hello_interval_s:
-            raise ConfigError("", "hello_jitter_s", "must be below hello_interval_s",
-                              "use a jitter of about a tenth of the interval")
-        if self.neighbour_hold_s <= self.hello_interval_s:
-            raise ConfigError("", "neighbour_hold_s", "must exceed hello_interval_s, or every "
-                              "neighbour expires between two hellos", "use 3 x hello_interval_s")
-        if self.topology_hold_s <= self.tc_interval_s:
-            raise ConfigError("", "topology_hold_s", "must exceed tc_interval_s",
-                              "use 3 x tc_interval_s")
 
 
 class LinkStateRouting:
@@ -188,8 +130,7 @@ class LinkStateRouting:
             self._seq = np.zeros(n, dtype=np.int64)  # each node's packet counter
             self._ttl_index = np.zeros(n, dtype=np.int64)
             self._next_lq = self._next_hello.copy()  # the LQ timer starts with the daemon
-            self._spf_ready = np.full(n, -math.inf)  # [m]: m's SPF backoff ends at (s)
-            self._spf_missed = np.zeros(n, dtype=bool)  # [m]: a change was dropped since m's last SPF
+            self._spf = SpfBackoff(n, t.spf_backoff_s, t.hello_interval_s)
 
     # --- queries -----------------------------------------------------------------
     def route_view(self, node: NodeId) -> RouteView:
@@ -230,97 +171,95 @@ class LinkStateRouting:
         if now_s < self._next_event:
             return  # nothing sent, nothing expires: every table stays as it is
         self._now = now_s
-        t = self.timers
-        rng = self._rng
         n = self.n
         etx = self.etx
         dirty = np.zeros(n, dtype=bool)
         hello_change = np.zeros(n, dtype=bool)  # etx: heard a hello that olsrd counts as a change
         due = (self._next_hello <= now_s).nonzero()[0]
         for s in due.tolist():
-            got = rng.random(n) < q[s]
-            got[s] = False
-            rx = got.nonzero()[0]
-            if rx.size:
-                fresh = now_s - self._heard_last[rx, s] <= t.neighbour_hold_s
-                if etx is not None:
-                    self._seq[s] += 1
-                    etx.count(rx[fresh], s, int(self._seq[s]), now_s)
-                    etx.create(rx[~fresh], s, now_s)
-                self._heard_count[rx, s] = np.where(fresh, self._heard_count[rx, s] + 1, 1)
-                self._heard_last[rx, s] = now_s
-                # s lists j in its hello if s heard j within the hold time
-                listed = now_s - self._heard_last[s, rx] <= t.neighbour_hold_s
-                self._sym[rx, s] = listed
-                if etx is not None:
-                    etx.heard_hello(rx, s, listed)
-                    # s lists a symmetric neighbour besides the receiver: its 2-hop costs
-                    others = np.count_nonzero(self.neighbours[s]) - self.neighbours[s, rx]
-                    hello_change[rx[self.neighbours[rx, s] & (others > 0)]] = True
-            elif etx is not None:
-                self._seq[s] += 1
-            self._next_hello[s] += t.hello_interval_s + rng.uniform(-t.hello_jitter_s,
-                                                                     t.hello_jitter_s)
-            if self._next_hello[s] <= now_s:  # a long step: do not send a burst
-                self._next_hello[s] = now_s + t.hello_interval_s
-            self.hellos_sent += 1
+            self._send_hello(s, now_s, q, hello_change)
         if due.size or now_s >= self._next_expiry:
-            nb = ((self._heard_count >= t.hellos_to_detect)
-                  & (now_s - self._heard_last <= t.neighbour_hold_s) & self._sym)
-            dirty |= np.logical_or.reduce(nb != self.neighbours, axis=1)
-            self.neighbours = nb
-            # until the next hello, neighbours change only when one expires
-            last = self._heard_last[nb]
-            self._next_expiry = (float(np.minimum.reduce(last)) + t.neighbour_hold_s + 1e-9
-                                 if last.size else math.inf)
+            self._sense_neighbours(now_s, dirty)
         if etx is not None:
             self._lq_timers(now_s, etx, dirty)
+        t = self.timers
         for o in (self._next_tc <= now_s).nonzero()[0].tolist():
             self._flood_tc(o, now_s, dirty)
-            self._next_tc[o] += t.tc_interval_s + rng.uniform(-t.hello_jitter_s, t.hello_jitter_s)
+            self._next_tc[o] += t.tc_interval_s + self._rng.uniform(-t.hello_jitter_s, t.hello_jitter_s)
             if self._next_tc[o] <= now_s:
                 self._next_tc[o] = now_s + t.tc_interval_s
             self.tcs_sent += 1
-        expired = self._topo_exp < now_s
-        if np.count_nonzero(expired):
-            mm, oo = np.nonzero(expired)
-            self._topo[mm, oo, :] = False
-            if etx is not None:
-                self._topo_cost[mm, oo, :] = math.inf
-            self._topo_exp[mm, oo] = math.inf
-            dirty[mm] = True
+        self._expire_topology(now_s, dirty)
         recompute = self._recompute
         if etx is not None:
             recompute = self._recompute_etx
-            dirty = self._spf_backoff(now_s, dirty, hello_change)
+            dirty = self._spf.runs(now_s, dirty, hello_change)
         for m in dirty.nonzero()[0].tolist():
             recompute(m)
         least = np.minimum.reduce
         self._next_event = min(float(least(self._next_hello)), float(least(self._next_tc)),
                                float(least(self._topo_exp, axis=None)) + 1e-9, self._next_expiry,
-                               float(least(self._next_lq)), self._spf_due())
+                               float(least(self._next_lq)),
+                               self._spf.due() if etx is not None else math.inf)
 
-    def _spf_backoff(self, now_s: float, dirty: BoolArray, hello_change: BoolArray) -> BoolArray:
-        """The nodes whose tables are recomputed now, of those with a change
-        (``dirty``) or a hello that counts as one (``hello_change``), under olsrd's
-        SPF backoff (``spf_backoff_s``); starts the backoff of every node that ran its
-        computation (olsrd runs it whether or not anything changed)."""
-        ready = self._spf_ready <= now_s
-        overdue = self._spf_missed & (self._spf_ready + self.timers.hello_interval_s <= now_s)
-        runs = ready & (dirty | hello_change | overdue)
-        self._spf_missed |= dirty & ~ready
-        self._spf_ready[runs] = now_s + self.timers.spf_backoff_s
-        out = runs & (dirty | self._spf_missed)
-        self._spf_missed[runs] = False
-        return out
+    def _send_hello(self, s: int, now_s: float, q: FloatArray, hello_change: BoolArray) -> None:
+        """Node ``s`` broadcasts its hello at ``now_s`` (s): who hears it (delivery
+        ratios ``q``) counts it, learns whether ``s`` lists them (symmetric), and
+        (etx) counts the packet and marks in ``hello_change`` a hello that carries
+        2-hop costs; then ``s``'s next hello is drawn."""
+        t = self.timers
+        rng = self._rng
+        etx = self.etx
+        got = rng.random(self.n) < q[s]
+        got[s] = False
+        rx = got.nonzero()[0]
+        if rx.size:
+            fresh = now_s - self._heard_last[rx, s] <= t.neighbour_hold_s
+            if etx is not None:
+                self._seq[s] += 1
+                etx.count(rx[fresh], s, int(self._seq[s]), now_s)
+                etx.create(rx[~fresh], s, now_s)
+            self._heard_count[rx, s] = np.where(fresh, self._heard_count[rx, s] + 1, 1)
+            self._heard_last[rx, s] = now_s
+            # s lists j in its hello if s heard j within the hold time
+            listed = now_s - self._heard_last[s, rx] <= t.neighbour_hold_s
+            self._sym[rx, s] = listed
+            if etx is not None:
+                etx.heard_hello(rx, s, listed)
+                # s lists a symmetric neighbour besides the receiver: its 2-hop costs
+                others = np.count_nonzero(self.neighbours[s]) - self.neighbours[s, rx]
+                hello_change[rx[self.neighbours[rx, s] & (others > 0)]] = True
+        elif etx is not None:
+            self._seq[s] += 1
+        self._next_hello[s] += t.hello_interval_s + rng.uniform(-t.hello_jitter_s, t.hello_jitter_s)
+        if self._next_hello[s] <= now_s:  # a long step: do not send a burst
+            self._next_hello[s] = now_s + t.hello_interval_s
+        self.hellos_sent += 1
 
-    def _spf_due(self) -> float:
-        """When a dropped change is computed at the latest (s; inf: none dropped): a
-        hello interval after the backoff, when no hello came (a node that lost its
-        neighbours; olsrd's link timers and LQ changes would trigger it about then)."""
-        if self.etx is None or not self._spf_missed.any():
-            return math.inf
-        return float(np.min(self._spf_ready[self._spf_missed])) + self.timers.hello_interval_s
+    def _sense_neighbours(self, now_s: float, dirty: BoolArray) -> None:
+        """Every node's symmetric neighbours at ``now_s`` (s) from the hellos it heard;
+        a node whose set changed is marked in ``dirty``."""
+        t = self.timers
+        nb = ((self._heard_count >= t.hellos_to_detect)
+              & (now_s - self._heard_last <= t.neighbour_hold_s) & self._sym)
+        dirty |= np.logical_or.reduce(nb != self.neighbours, axis=1)
+        self.neighbours = nb
+        # until the next hello, neighbours change only when one expires
+        last = self._heard_last[nb]
+        self._next_expiry = (float(np.minimum.reduce(last)) + t.neighbour_hold_s + 1e-9
+                             if last.size else math.inf)
+
+    def _expire_topology(self, now_s: float, dirty: BoolArray) -> None:
+        """Drop the TC entries whose hold time is over at ``now_s`` (s); their holders
+        are marked in ``dirty``."""
+        expired = self._topo_exp < now_s
+        if np.count_nonzero(expired):
+            mm, oo = np.nonzero(expired)
+            self._topo[mm, oo, :] = False
+            if self.etx is not None:
+                self._topo_cost[mm, oo, :] = math.inf
+            self._topo_exp[mm, oo] = math.inf
+            dirty[mm] = True
 
     def _lq_timers(self, now_s: float, etx: EtxFF, dirty: BoolArray) -> None:
         """Every node's one-second etx_ff timer that is due: LQ, hysteresis, costs."""
@@ -447,8 +386,7 @@ class LinkStateRouting:
             e.cost[m, :] = math.inf
             self._topo_cost[m] = math.inf
             self._seq[m] = 0  # its packet sequence numbers start again
-            self._spf_ready[m] = -math.inf
-            self._spf_missed[m] = False
+            self._spf.reset(m)
             self._next_lq[m] = self._next_hello[m]
         self._next_event = -math.inf
         self._next_expiry = -math.inf

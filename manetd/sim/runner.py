@@ -32,12 +32,10 @@ tick: a killed node's Brain is not stepped (it neither sends nor hears; its whee
 link's delivery ratio.
 
 The pose a node's Brain gets (and maps its scan with) is the scenario's
-``odometry.pose_source``: the true pose, dead reckoning
-(:class:`~manetd.sim.odometry.Odometry`) or, with ``ekf``, the line-feature EKF of
-:class:`~manetd.sim.localization.NodeLocalizer` (predicted every tick from the noisy
-wheel speeds after the world moved, corrected by every laser scan before the scan is
-mapped), which also keeps dead reckoning beside it and the error figures of both
-(:meth:`Simulation.localization_metrics`, ``metrics.json`` key ``localization``).
+``odometry.pose_source``: the true pose, dead reckoning or the line-feature EKF
+(:class:`~manetd.sim.pose_sources.PoseSources`; the EKF's error figures are
+``metrics.json`` key ``localization``). The run is built by :mod:`manetd.sim.build`
+(random streams, radio, Brains) and measured by :mod:`manetd.sim.run_metrics`.
 """
 
 from __future__ import annotations
@@ -45,8 +43,6 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
-from itertools import starmap
 from typing import Any
 
 import numpy as np
@@ -54,22 +50,27 @@ import numpy as np
 from manetd.control.guard import guard_velocity, laser_state
 from manetd.control.unicycle import point_velocity_to_wheels
 from manetd.geometry import Obstacle, Pose
-from manetd.loc.params import LocParams
-from manetd.mission.brain import Brain
 from manetd.mission.contract import BrainInputs, Decider
 from manetd.mission.linkquality import NO_LINK_OBS, LinkObservation
 from manetd.mission.messages import NodeId
 from manetd.net.linkviews import olsr_observation
+from manetd.sim.build import (
+    LASER_STREAM,
+    RADIO_STREAM,
+    ControllerFactory,
+    brain_factory,
+    make_radio,
+    seed_streams,
+)
 from manetd.sim.faults import Fault, FaultSchedule, Wait, fault_target
 from manetd.sim.laser import LaserModel
-from manetd.sim.localization import NodeLocalizer
 from manetd.sim.obstacles import sim_obstacle_memory
-from manetd.sim.odometry import Odometry
-from manetd.sim.radio import DiskRadio, LogDistanceRadio, RadioModel, ShadowingRadio, links
+from manetd.sim.pose_sources import PoseSources
+from manetd.sim.radio import links
 from manetd.sim.routing import LinkStateRouting
-from manetd.sim.scenario import LoadedScenario, RadioSpec
-from manetd.sim.trace import Trace, heading_reversals_per_min
-from manetd.sim.tracemetrics import Tally
+from manetd.sim.run_metrics import Accumulators, run_metrics
+from manetd.sim.scenario import LoadedScenario
+from manetd.sim.trace import Trace
 from manetd.sim.traffic import MessageBus, Telemetry
 from manetd.sim.world import World
 
@@ -88,46 +89,6 @@ it however the process ended) puts zero speed on the wire."""
 LINK_POLL_S = 1.0
 """The routing model's link figures reach the Brains this often (s), as the daemon's
 ``LinkReader`` polls olsrd's jsoninfo."""
-
-
-ControllerFactory = Callable[[str, str, str, str, Any, Sequence[tuple[float, float]]], Decider]
-"""``(node_id, kind, base_id, agent_id, params, waypoints) -> controller``."""
-
-
-LASER_STREAM = 3
-"""Index of the laser's noise stream in :func:`seed_streams`."""
-RADIO_STREAM = 5
-"""Index of the radio's shadowing stream in :func:`seed_streams`."""
-
-
-def seed_streams(seed: int) -> list[np.random.Generator]:
-    """A run's random streams for ``seed``: bus, routing, telemetry, laser
-    (:data:`LASER_STREAM`), odometry, radio (:data:`RADIO_STREAM`); the testbed draws
-    its laser and radio from the same ones, so a seed gives both the same shadowing.
-    Spawn keys are positional: adding a stream leaves the others' draws unchanged."""
-    return [np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(6)]
-
-
-def make_radio(spec: RadioSpec, walls: np.ndarray[Any, np.dtype[np.float64]],
-               rng: np.random.Generator) -> RadioModel:
-    """The radio model a scenario asks for; ``rng`` draws its shadowing (if any)."""
-    if spec.model == "disk":
-        return DiskRadio(spec.r_max_m, spec.loss_probability, spec.mac_retries, spec.min_quality)
-    if spec.model == "shadowing":
-        return ShadowingRadio(spec.r_max_m, walls, rng, spec.path_loss_exponent,
-                              spec.wall_loss_db, spec.sigma_db, spec.d_corr_m, spec.fading_m,
-                              spec.mac_retries, spec.min_quality)
-    return LogDistanceRadio(spec.r_max_m, walls, spec.path_loss_exponent, spec.wall_loss_db,
-                            spec.fade_db, spec.mac_retries, spec.min_quality)
-
-
-@dataclass
-class Accumulators(Tally):
-    """Running figures the metrics are made of (:class:`Tally`), each node's help
-    requests and the agent's distance (m) every tick."""
-
-    help_requests: dict[str, int] = field(default_factory=dict)
-    agent_distance_m: list[float] = field(default_factory=list)
 
 
 class Simulation:
@@ -167,13 +128,7 @@ class Simulation:
         self.telemetry = Telemetry(self.agent_i, self.base_i, scn.traffic.telemetry_rate_hz, rngs[2],
                                    scn.radio.min_quality, scn.radio.mac_retries,
                                    scn.traffic.hop_limit)
-        known_walls = tuple(tuple(w) for w in walls.tolist())  # the map every node knows
-
-        def brain(node_id: str, kind: str, base_id: str, agent_id: str, params: Any,
-                  waypoints: Sequence[tuple[float, float]]) -> Decider:
-            return _brain(node_id, kind, base_id, agent_id, params, waypoints, known_walls)
-
-        self._factory = controller_factory if controller_factory is not None else brain
+        self._factory = controller_factory if controller_factory is not None else brain_factory(walls)
         self.controllers = [self._new_controller(i) for i in range(len(self.ids))]
         self.faults = FaultSchedule(scn.faults)
         self.faults_done: list[dict[str, Any]] = []
@@ -188,25 +143,26 @@ class Simulation:
         self._sensing = [k != "base" for k in self.kinds]
         self._scanners = [i for i in range(len(self.ids)) if self._sensing[i] and self._mobile[i]]
         """The nodes whose laser the Brain reads (mobile, not the base)."""
-        self.odometry = None
-        d = scn.body.drive
-        if scn.odometry.pose_source == "odometry":
-            self.odometry = [Odometry(p, d.wheel_radius_m, d.axle_m, scn.odometry.wheel_noise, rngs[4],
-                                      scn.odometry.sigma_dist_1m_m, scn.odometry.sigma_scale,
-                                      scn.odometry.sigma_wheel_mismatch)
-                             for p in poses.values()]
-        self.localizers: dict[int, NodeLocalizer] = {}
-        """EKF and dead reckoning of each mobile sensing node (``pose_source: ekf``)."""
-        if scn.odometry.pose_source == "ekf":
-            params = loaded.loc_params if loaded.loc_params is not None else LocParams()
-            loc_rngs = np.random.SeedSequence([self.seed, 8]).spawn(len(self.ids))
-            for i, p in enumerate(poses.values()):
-                if self._sensing[i] and self._mobile[i]:
-                    self.localizers[i] = NodeLocalizer(
-                        loaded.world_map, p, params, d.wheel_radius_m, d.axle_m,
-                        scn.odometry.wheel_noise, np.random.default_rng(loc_rngs[i]),
-                        scn.odometry.sigma_dist_1m_m, scn.odometry.sigma_scale,
-                        scn.odometry.sigma_wheel_mismatch)
+        self.pose_sources = PoseSources(loaded, self.seed, self.world, self._scanners, rngs[4])
+        self.odometry = self.pose_sources.odometry
+        self.localizers = self.pose_sources.localizers
+        self._init_sensing()
+        self.trace = Trace(self.ids, self.kinds)
+        self._next_trace_s = 0.0
+        self.acc = Accumulators()
+        self.roles: list[int] = [0 for _ in self.ids]
+        self.on_path: list[bool] = [False for _ in self.ids]
+        self.now_s = 0.0
+        self.tick = 0
+        self.wall_time_s = 0.0
+        self._warm = False
+        self.stage_s: dict[str, float] = dict.fromkeys(STAGES, 0.0)
+        """Wall time (s) spent in each stage of :meth:`step` so far."""
+
+    def _init_sensing(self) -> None:
+        """What each node senses: its laser's schedule, the obstacles of its latest
+        scan, the memory of its recent scans, its routing model's link figures."""
+        scn = self.scenario
         self._obstacles: list[Sequence[Obstacle]] = [() for _ in self.ids]
         self._link_obs: list[Mapping[NodeId, LinkObservation]] = [NO_LINK_OBS for _ in self.ids]
         self._next_link_poll_s = -math.inf
@@ -221,20 +177,8 @@ class Simulation:
         self._next_scan = [0.0 for _ in self.ids]
         self._scan_s: list[float | None] = [None for _ in self.ids]
         """When each node's latest scan was taken (s; None: none yet)."""
-        self.trace = Trace(self.ids, self.kinds)
-        self._next_trace_s = 0.0
-        self._next_loc_track_s = 0.0
-        self.acc = Accumulators()
-        self.roles: list[int] = [0 for _ in self.ids]
-        self.on_path: list[bool] = [False for _ in self.ids]
-        self.now_s = 0.0
-        self.tick = 0
-        self.wall_time_s = 0.0
-        self._warm = False
         self.scans = 0
         """Laser scans cast so far."""
-        self.stage_s: dict[str, float] = dict.fromkeys(STAGES, 0.0)
-        """Wall time (s) spent in each stage of :meth:`step` so far."""
 
     # ------------------------------------------------------------------------------
     def warm_up(self, progress: Callable[[float, float], None] | None = None) -> None:
@@ -256,14 +200,12 @@ class Simulation:
         clock = time.perf_counter
         st = self.stage_s
         t0 = clock()
-        scn = self.scenario
-        dt = scn.tick_s
+        dt = self.scenario.tick_s
         now = self.tick * dt
         self.now_s = now
-        world = self.world
         if self.faults.pending or self.faults_done:
             self._apply_faults(now)
-        q = self.radio.quality(world.xy)
+        q = self.radio.quality(self.world.xy)
         if self._mesh_keep < 1.0:
             q = q * self._mesh_keep
         t1 = clock()
@@ -275,12 +217,29 @@ class Simulation:
         st["radio"] += t1 - t0
         st["routing"] += t2 - t1
         st["traffic"] += t3 - t2
-        drive = scn.body.drive
-        laser_period = scn.laser.period_s
-        routes = self.routing
-        bus = self.bus
-        guard = scn.control
-        sensing = self._sensing
+        poses = self._sense(now)
+        self._poll_links(now)
+        self._step_nodes(now, poses)
+        t4 = clock()
+        self.bus.deliver()
+        self._measure(now, q)
+        t5 = clock()
+        self.world.step(dt)
+        self.pose_sources.moved(self.mobile_idx, dt)
+        t_loc = clock()
+        self.pose_sources.track(self.tick, dt)
+        self.tick += 1
+        t6 = clock()
+        st["metrics"] += t5 - t4
+        st["physics"] += t_loc - t5
+        st["localization"] += t6 - t_loc
+
+    def _sense(self, now: float) -> list[Pose]:
+        """The laser scans due at ``now`` (s): cast, taken by the EKF, mapped to
+        obstacles; returns the pose every node believes it has after the EKF took them."""
+        clock = time.perf_counter
+        st = self.stage_s
+        world = self.world
         due = [i for i in self._scanners if now + 1e-9 >= self._next_scan[i]]
         if due:
             ta = clock()
@@ -289,27 +248,42 @@ class Simulation:
             self.scans += len(due)
             if self.localizers:
                 ta = clock()
-                for k, i in enumerate(due):
-                    loc = self.localizers.get(i)
-                    if loc is not None:
-                        loc.scan(scans[k], world.laser.angles_rad)
+                self.pose_sources.take_scans(due, scans, world.laser.angles_rad)
                 st["localization"] += clock() - ta
-        poses = self._poses()  # after the EKF took the scans: what each node believes
+        poses = self.pose_sources.poses()  # after the EKF took the scans: what each node believes
         if due:
             ta = clock()
             # each robot maps its scan with its own pose estimate, its blind sector
             # filled from its recent scans, as the daemon does (all scans in one pass)
             found = self._memory.obstacles(due, scans, world.laser.angles_rad,
                                            [poses[i] for i in due], now)
+            laser_period = self.scenario.laser.period_s
             for k, i in enumerate(due):
                 self._next_scan[i] = now + laser_period
                 self._scan_s[i] = now
                 self._obstacles[i] = found[k]
             st["obstacles"] += clock() - ta
+        return poses
+
+    def _poll_links(self, now: float) -> None:
+        """Every node's link figures from the routing model, every :data:`LINK_POLL_S`."""
         if now + 1e-9 >= self._next_link_poll_s:
             self._next_link_poll_s = now + LINK_POLL_S
+            routes = self.routing
             self._link_obs = [{n: olsr_observation(*f) for n, f in routes.link_quality(nid).items()}
                               or NO_LINK_OBS for nid in self.ids]
+
+    def _step_nodes(self, now: float, poses: Sequence[Pose]) -> None:
+        """Step every live node's Brain at ``now`` (s) with what it believes and
+        hears; its outbox goes on the air, its guarded velocity to its wheels."""
+        clock = time.perf_counter
+        st = self.stage_s
+        world = self.world
+        drive = self.scenario.body.drive
+        routes = self.routing
+        bus = self.bus
+        guard = self.scenario.control
+        sensing = self._sensing
         for i, ctl in enumerate(self.controllers):
             nid = self.ids[i]
             pose = poses[i]
@@ -335,30 +309,6 @@ class Simulation:
                 world.set_wheels(nid, left, right)
                 self._last_command_s[i] = now
             st["traffic"] += clock() - tb
-        t4 = clock()
-        bus.deliver()
-        self._measure(now, q)
-        t5 = clock()
-        world.step(dt)
-        if self.odometry is not None:
-            for i in self.mobile_idx:
-                left, right = world.wheels[i].tolist()
-                self.odometry[i].update(left, right, dt)
-        t_loc = clock()
-        if self.localizers:
-            keep = self.tick * dt + dt + 1e-9 >= self._next_loc_track_s
-            if keep:
-                self._next_loc_track_s = (self.tick + 1) * dt + scn.trace_period_s
-            for i, loc in self.localizers.items():
-                left, right = world.wheels[i].tolist()
-                loc.odometry(left, right, dt)
-                x, y, th = world.state[i].tolist()
-                loc.sample((self.tick + 1) * dt, Pose(x, y, th), keep)
-        self.tick += 1
-        t6 = clock()
-        st["metrics"] += t5 - t4
-        st["physics"] += t_loc - t5
-        st["localization"] += t6 - t_loc
 
     def _new_controller(self, i: int) -> Decider:
         """A fresh decision core for node ``i`` (at the start, and when its daemon
@@ -407,20 +357,6 @@ class Simulation:
                 self._mesh_keep = 1.0
             self.faults_done.append(rec)
 
-    def _pose_of(self, i: int) -> Pose:
-        """The pose node ``i`` believes it has: the EKF's, odometry or the true pose."""
-        return self._poses()[i]
-
-    def _poses(self) -> list[Pose]:
-        """The pose every node believes it has (:meth:`_pose_of`), in roster order."""
-        if self.odometry is not None:
-            poses = [odo.pose for odo in self.odometry]
-        else:
-            poses = list(starmap(Pose, self.world.state.tolist()))
-        for i, loc in self.localizers.items():
-            poses[i] = loc.pose
-        return poses
-
     def _measure(self, now: float, q: np.ndarray[Any, np.dtype[np.float64]]) -> None:
         acc = self.acc
         w = self.world
@@ -452,64 +388,6 @@ class Simulation:
         return self.metrics()
 
     def metrics(self) -> dict[str, Any]:
-        """The ``metrics.json`` contract (see README "Scenario files")."""
-        acc = self.acc
-        tel = self.telemetry
-        sim_time = self.tick * self.scenario.tick_s
-        agent = self.world.pose(self.ids[self.agent_i])
-        sx, sy = self.scenario.agent.start[:2]
-        back = math.hypot(agent.x_m - sx, agent.y_m - sy)
-        wall = self.wall_time_s
-        return {
-            "scenario": self.scenario.name,
-            "seed": self.seed,
-            "max_agent_distance_m": acc.max_agent_distance_m,
-            "packets_sent": tel.sent,
-            "packets_lost": tel.lost,
-            "loss_ratio": tel.lost / tel.sent if tel.sent else 0.0,
-            "longest_outage_s": tel.longest_outage_s(),
-            "connected_fraction": acc.connected_fraction,
-            "collisions": self.world.collisions,
-            "min_clearance_m": acc.min_clearance_m,
-            "help_requests": sum(acc.help_requests.values()),
-            "sim_time_s": sim_time,
-            "wall_time_s": wall,
-            "realtime_factor": sim_time / wall if wall > 0 else math.inf,
-            # beyond the contract
-            "agent_final_distance_to_start_m": back,
-            "agent_back_at_start": back <= 1.0,
-            "outbound_end": getattr(self.controllers[self.agent_i], "outbound_end", None),
-            "heading_reversals_max_per_min": self.heading_reversals_max_per_min(),
-            "route_fraction": acc.route_fraction,
-            "packets_lost_by_reason": tel.lost_by_reason(),
-            "telemetry_radio_hops": tel.radio_hops,
-            "routing_table_changes": self.routing.table_changes,
-            "messages": dataclass_dict(self.bus.counters),
-            **({"faults": list(self.faults_done)} if self.faults_done or self.faults.pending else {}),
-            **({"localization": self.localization_metrics()} if self.localizers else {}),
-        }
-
-    def heading_reversals_max_per_min(self) -> float:
-        """Heading chatter of the worst moving node (:func:`~manetd.sim.trace.heading_reversals_per_min`
-        of the trace's true headings, worst minute)."""
-        tr = self.trace.arrays()
-        per_node = heading_reversals_per_min(np.asarray(tr["t_s"], dtype=np.float64),
-                                             np.asarray(tr["pose"][:, self.mobile_idx, 2], dtype=np.float64))
-        return float(per_node.max()) if per_node.size else 0.0
-
-    def localization_metrics(self) -> dict[str, dict[str, Any]]:
-        """Per-node EKF and dead-reckoning figures (``metrics.json`` key
-        ``localization``; see :meth:`manetd.sim.localization.NodeLocalizer.figures`)."""
-        return {self.ids[i]: loc.figures() for i, loc in self.localizers.items()}
-
-
-def dataclass_dict(obj: object) -> dict[str, Any]:
-    return {k: v for k, v in vars(obj).items() if not k.startswith("_")}
-
-
-def _brain(node_id: str, kind: str, base_id: str, agent_id: str, params: Any,
-           waypoints: Sequence[tuple[float, float]], walls: Sequence[Any] = ()) -> Decider:
-    if kind not in ("base", "agent", "robot"):
-        raise ValueError(f"unknown node kind {kind!r}")
-    return Brain(node_id, kind, base_id, agent_id, params, waypoints, walls)  # type: ignore[arg-type]
-
+        """The ``metrics.json`` contract (see README "Scenario files";
+        :func:`~manetd.sim.run_metrics.run_metrics`)."""
+        return run_metrics(self)

@@ -25,7 +25,7 @@ from manetd.loc.params import LocParams
 from manetd.mission.waypoints import WaypointRoute
 from manetd.sim.faults import Fault, check_fault_nodes
 from manetd.sim.olsrconf import with_daemon_config
-from manetd.sim.routing import RoutingTimers
+from manetd.sim.routing_timers import RoutingTimers
 from manetd.sim.scenario_params import checked_brain_params, loc_params
 from manetd.sim.world import BodyGeometry
 from manetd.worldmap import WorldMap, load_map

@@ -14,7 +14,8 @@ from collections.abc import Callable
 
 import numpy as np
 
-from manetd.sim.routing import LinkStateRouting, RoutingTimers
+from manetd.sim.routing import LinkStateRouting
+from manetd.sim.routing_timers import RoutingTimers
 
 NODES = ("base", "relay", "agent")
 

@@ -20,7 +20,7 @@ from typing import Any, Literal
 
 from manetd.net.routes import RT_TABLE_MAIN
 from manetd.sim.olsrconf import OlsrConfError, routes_and_jsoninfo, templated
-from manetd.sim.routing import RoutingTimers
+from manetd.sim.routing_timers import RoutingTimers
 from manetd.testbed.babel import BABEL_PROTO, babeld_command, babeld_path, babeld_socket
 from manetd.testbed.netns import MESH_IF, Mesh, TestbedError, sh
 from manetd.testbed.olsr import INSTALL_HINT, SHIPPED_CONF, olsrd_command, olsrd_path

@@ -11,7 +11,7 @@ import random
 import time
 from pathlib import Path
 
-from manetd.sim.routing import RoutingTimers
+from manetd.sim.routing_timers import RoutingTimers
 from manetd.sim.switchtime import NODES, switch_times
 from manetd.testbed.linkemu import LinkEmulator
 from manetd.testbed.netns import Mesh

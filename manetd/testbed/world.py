@@ -18,9 +18,9 @@ from manetd.geometry import FloatArray
 from manetd.hw.fake_khepera import FakeKhepera, KheperaHooks
 from manetd.hw.fake_urg import FakeUrg, ScanSource
 from manetd.mission.messages import NodeId
+from manetd.sim.build import LASER_STREAM, RADIO_STREAM, make_radio, seed_streams
 from manetd.sim.laser import LaserModel
 from manetd.sim.radio import RadioModel, pair_delivery
-from manetd.sim.runner import LASER_STREAM, RADIO_STREAM, make_radio, seed_streams
 from manetd.sim.scenario import LoadedScenario
 from manetd.sim.world import World
 

@@ -29,7 +29,7 @@ from tables import Table
 
 from manetd.sim import babelconf
 from manetd.sim.olsrconf import model_fields
-from manetd.sim.routing import RoutingTimers
+from manetd.sim.routing_timers import RoutingTimers
 from manetd.sim.scenario import load_scenario
 from manetd.sim.switchtime import model_switch_times
 from manetd.testbed.netns import TestbedError

@@ -25,7 +25,7 @@ from manetd.net.linkviews import parse_olsrd_links
 from manetd.net.netlink import NetlinkRouteSource, dump_routes
 from manetd.net.routes import RouteFilter, roster_by_address
 from manetd.sim.olsrconf import routes_and_jsoninfo, templated
-from manetd.sim.routing import RoutingTimers
+from manetd.sim.routing_timers import RoutingTimers
 from manetd.testbed import netns
 from manetd.testbed.linkemu import LinkEmulator
 from manetd.testbed.netns import MESH_IF, Mesh, existing_namespaces, ns_cmd

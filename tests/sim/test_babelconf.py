@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from manetd.sim.babelconf import HELLO_SLACK, MISSES_TO_SWITCH, BabelConfError, model_fields
-from manetd.sim.routing import RoutingTimers
+from manetd.sim.routing_timers import RoutingTimers
 from manetd.sim.switchtime import model_switch_times
 
 SHIPPED = (Path(__file__).resolve().parents[2] / "configs" / "babeld.conf").read_text()

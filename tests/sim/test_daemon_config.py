@@ -12,7 +12,7 @@ from typing import Any
 import pytest
 
 from manetd.sim.olsrconf import OlsrConfError, model_fields
-from manetd.sim.routing import SPF_BACKOFF_S, RoutingTimers
+from manetd.sim.routing_timers import SPF_BACKOFF_S, RoutingTimers
 from manetd.sim.scenario import load_scenario
 from manetd.sim.switchtime import model_switch_times
 from manetd.yamlconf import ConfigError

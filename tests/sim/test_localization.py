@@ -103,7 +103,7 @@ def test_brain_pose_is_the_ekf_estimate(write_scenario: Any,
     loc = sim.localizers[i]
     for _ in range(20):
         sim.step()
-        assert sim._pose_of(i) == loc.ekf.pose
+        assert sim.pose_sources.poses()[i] == loc.ekf.pose
     x, y, th = sim.world.state[i].tolist()
     assert loc.ekf.pose != Pose(x, y, th)  # an estimate: noisy odometry, noisy laser
 

@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 from manetd.sim.radio import DiskRadio
-from manetd.sim.routing import LinkStateRouting, RoutingTimers
+from manetd.sim.routing import LinkStateRouting
+from manetd.sim.routing_timers import RoutingTimers
 
 TIMERS = RoutingTimers(hello_interval_s=1.0, hello_jitter_s=0.0, hellos_to_detect=2,
                        neighbour_hold_s=3.0, tc_interval_s=2.0, topology_hold_s=6.0)

@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 
 from manetd.sim.radio import ShadowingRadio
-from manetd.sim.routing import SPF_BACKOFF_S, LinkStateRouting, RoutingTimers
+from manetd.sim.routing import LinkStateRouting
+from manetd.sim.routing_timers import SPF_BACKOFF_S, RoutingTimers
 from manetd.sim.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -15,7 +15,7 @@ from manetd.daemon.wiring import brain
 from manetd.mission.brain import Brain
 from manetd.net.beacons import load_team_key
 from manetd.sim.olsrconf import OlsrConfError, model_fields, routes_and_jsoninfo, templated
-from manetd.sim.routing import RoutingTimers
+from manetd.sim.routing_timers import RoutingTimers
 from manetd.sim.scenario import load_scenario
 from manetd.testbed.babel import babeld_smoothing_s, babeld_socket
 from manetd.testbed.configgen import daemon_config, write_config, write_team_key
