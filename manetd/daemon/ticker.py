@@ -1,9 +1,10 @@
 """Fixed-rate loop on deadlines from the event loop's clock: no drift, overruns counted.
 
 A :class:`Ticker` wakes at ``t0 + k * period_s`` (``t0`` = the loop time at
-:meth:`Ticker.start`), so a late wake-up never shifts later deadlines. When a tick's
-work runs past the next deadline, that is an overrun; deadlines it ran past beyond
-that are skipped (no burst of catch-up ticks) and counted.
+:meth:`Ticker.start`; the schedule is :class:`manetd.fixedrate.FixedRate`), so a
+late wake-up never shifts later deadlines. When a tick's work runs past the next
+deadline, that is an overrun; deadlines it ran past beyond that are skipped (no
+burst of catch-up ticks) and counted.
 
 :class:`PeriodStats` keeps the lateness of the most recent wake-ups (the *period
 error*: wake time minus deadline, s) in a fixed-size ring and reports p50/p99, the
@@ -21,6 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from manetd.fixedrate import FixedRate
 from manetd.geometry import FloatArray
 
 
@@ -121,7 +123,7 @@ class Ticker:
     ``clock`` is the loop's clock (``loop.time``); ``period_s`` the period (s).
     """
 
-    __slots__ = ("_clock", "_k", "_t0", "finish_s", "period_s", "stats")
+    __slots__ = ("_clock", "_rate", "finish_s", "period_s", "stats")
 
     def __init__(self, period_s: float, clock: Callable[[], float], window: int = 1024,
                  finish_s: float = 0.0) -> None:
@@ -132,24 +134,22 @@ class Ticker:
         self.period_s = period_s
         self.finish_s = finish_s
         self._clock = clock
-        self._t0 = 0.0
-        self._k = 0
+        self._rate = FixedRate(period_s, 0.0)
         self.stats = PeriodStats(period_s, window)
 
     def start(self, t0_s: float | None = None) -> None:
         """Set the schedule's origin (default: now); the first tick is due at ``t0_s``."""
-        self._t0 = self._clock() if t0_s is None else t0_s
-        self._k = 0
+        self._rate = FixedRate(self.period_s, self._clock() if t0_s is None else t0_s)
 
     @property
     def origin_s(self) -> float:
         """Loop time (s) of the schedule's first deadline."""
-        return self._t0
+        return self._rate.origin
 
     @property
     def next_deadline_s(self) -> float:
         """Loop time (s) at which the next tick is due."""
-        return self._t0 + self._k * self.period_s
+        return self._rate.deadline()
 
     def advance(self, now_s: float) -> tuple[float, int]:
         """Pick the deadline to wait for at ``now_s`` (s).
@@ -159,16 +159,21 @@ class Ticker:
         tick runs at once, due at the latest deadline already past, and the schedule
         keeps its origin: no drift). Returns ``(deadline_s, skipped)``.
         """
-        deadline = self.next_deadline_s
+        deadline = self._rate.deadline()
         skipped = 0
         if now_s > deadline and self.stats.ticks > 0:
             self.stats.overruns += 1
-            skipped = int((now_s - deadline) // self.period_s)
+            skipped = self._rate.skip_late(now_s)
             if skipped:
-                self._k += skipped
-                deadline = self.next_deadline_s
+                deadline = self._rate.deadline()
                 self.stats.skipped += skipped
         return deadline, skipped
+
+    def record(self, deadline_s: float, woke_s: float) -> None:
+        """The tick due at ``deadline_s`` woke at ``woke_s`` (loop time, s): its
+        lateness goes into :attr:`stats`, the next deadline is the one after."""
+        self.stats.record(deadline_s, woke_s)
+        self._rate.next_after()
 
     async def wait(self) -> float:
         """Sleep until the next deadline; record the lateness; return the loop time (s).
@@ -188,6 +193,5 @@ class Ticker:
             if 0.0 < rest <= self.finish_s:
                 time.sleep(rest)
         now = self._clock()
-        self.stats.record(deadline, now)
-        self._k += 1
+        self.record(deadline, now)
         return now

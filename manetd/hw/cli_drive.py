@@ -17,6 +17,7 @@ import math
 import sys
 import time
 
+from manetd.fixedrate import FixedRate
 from manetd.hw.cli_port import port_or_fake
 from manetd.hw.khepera import KheperaDriver, saturate
 from manetd.hw.khepera_codec import KheperaError
@@ -89,8 +90,7 @@ def run(args: argparse.Namespace) -> int:
         left, right = args.speed
         _say_clamp(left, right, d.config.max_wheel_speed_mps)
         t0 = time.monotonic()
-        period = 1.0 / args.rate
-        nxt = t0
+        samples = FixedRate(1.0 / args.rate, t0)
         while True:
             now = time.monotonic()
             done = now - t0 >= args.seconds
@@ -102,7 +102,7 @@ def run(args: argparse.Namespace) -> int:
             print(json.dumps(s) if args.json else _text(s), flush=True)
             if done:
                 break
-            nxt += period
+            nxt = samples.next_after()
             time.sleep(max(0.0, min(nxt, t0 + args.seconds) - time.monotonic()))
         return 0
     except KheperaError as exc:

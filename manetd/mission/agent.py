@@ -15,6 +15,7 @@ import math
 from typing import TYPE_CHECKING, Literal
 
 from manetd.control.tasks import Task, distance_task, goal_task
+from manetd.fixedrate import FixedRate
 from manetd.mission.messages import LQ_SCALE, Beacon, NodeId, PathMsg
 from manetd.mission.role import ASKABLE_ROLES, Role
 from manetd.mission.routeview import RouteView
@@ -52,6 +53,7 @@ class AgentBehaviour:
         """Times the agent lost its route to the base for ``agent_reconnect_timeout_s``
         on its outbound leg."""
         self._first_step_s: float | None = None  # the agent's first step (s): its outbound time limit
+        self._path_rate = FixedRate(brain.params.path_period_s, -math.inf)
         self._next_path_s = -math.inf
         self._path_seq = 0
         self._last_pred: NodeId | None = None
@@ -114,7 +116,7 @@ class AgentBehaviour:
         self._halt_since_s = None
         b.role = Role.AGENT
         if now_s + _SLACK >= self._next_path_s:
-            self._next_path_s = b.next_deadline(self._next_path_s, now_s, p.path_period_s)
+            self._next_path_s = self._path_rate.fired(now_s, _SLACK)
             self._path_seq += 1
             me = b.node_id
             b.send(out, hop, PathMsg(me, me, self._path_seq, now_s, (me,)))

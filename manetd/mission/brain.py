@@ -33,6 +33,7 @@ from typing import Literal, NamedTuple
 from manetd.control.avoidance import AvoidanceParams, nsb_with_avoidance_stack
 from manetd.control.tasks import Task
 from manetd.control.unicycle import saturate
+from manetd.fixedrate import FixedRate
 from manetd.geometry import Obstacle, Pose
 from manetd.mission.agent import AgentBehaviour, OutboundEnd
 from manetd.mission.help import HelpRequester, HelpResponder
@@ -175,6 +176,7 @@ class Brain:
         self.relay = RelayBehaviour(self)
         self.stuck = StuckWatch(params)
         self._sent: dict[type, int] = {}
+        self._beacon_rate = FixedRate(params.beacon_period_s, -math.inf)
         self._next_beacon_s = -math.inf
         self._beacon_seq = 0
         self._now_s = 0.0
@@ -228,13 +230,6 @@ class Brain:
     def bypasses(self) -> int:
         """Times the node stepped aside after being held still by avoidance."""
         return self.stuck.bypasses
-
-    @staticmethod
-    def next_deadline(prev_s: float, now_s: float, period_s: float) -> float:
-        """The next deadline (s) of a period ``period_s`` after ``prev_s``, or one
-        period from ``now_s`` if that one is past or too far."""
-        nxt = prev_s + period_s
-        return nxt if nxt + _SLACK > now_s and nxt - now_s <= period_s else now_s + period_s
 
     # --------------------------------------------------------------------- step
 
@@ -316,7 +311,7 @@ class Brain:
     def _beacon(self, now_s: float, pose: Pose, vx: float, vy: float, on_path: bool,
                 out: list[Outgoing]) -> None:
         """Send this tick's beacon (velocity (vx, vy), m/s) and set the next deadline."""
-        self._next_beacon_s = self.next_deadline(self._next_beacon_s, now_s, self.params.beacon_period_s)
+        self._next_beacon_s = self._beacon_rate.fired(now_s, _SLACK)
         lq_ids, lq_rx = self.links.estimates(now_s)
         route_q = 1.0 if self.kind == "base" else self.lv.route_quality(self.hop_base, now_s)
         self.send(out, None, Beacon(self.node_id, now_s, pose.x_m, pose.y_m, pose.theta_rad, vx, vy,

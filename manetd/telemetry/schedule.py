@@ -9,24 +9,29 @@ packet; such re-anchorings are counted in :attr:`RateSchedule.resyncs`.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from manetd.fixedrate import FixedRate
 
 
-@dataclass(slots=True)
 class RateSchedule:
-    """Deadlines (ns, on a monotonic clock) for a rate of ``1e9 / period_ns`` Hz."""
+    """Deadlines (ns, on a monotonic clock) for a rate of ``1e9 / period_ns`` Hz from
+    ``start_ns`` (a :class:`manetd.fixedrate.FixedRate` in ns), re-anchored when more
+    than ``max_lag_ns`` behind."""
 
-    period_ns: int
-    start_ns: int
-    max_lag_ns: int = 1_000_000_000
-    resyncs: int = 0
-    _base_index: int = field(default=0, repr=False)
+    __slots__ = ("_rate", "max_lag_ns", "resyncs")
 
-    def __post_init__(self) -> None:
-        if self.period_ns <= 0:
-            raise ValueError(f"period_ns {self.period_ns} must be > 0")
-        if self.max_lag_ns < self.period_ns:
-            raise ValueError(f"max_lag_ns {self.max_lag_ns} must be >= period_ns {self.period_ns}")
+    def __init__(self, period_ns: int, start_ns: int, max_lag_ns: int = 1_000_000_000) -> None:
+        if period_ns <= 0:
+            raise ValueError(f"period_ns {period_ns} must be > 0")
+        if max_lag_ns < period_ns:
+            raise ValueError(f"max_lag_ns {max_lag_ns} must be >= period_ns {period_ns}")
+        self._rate = FixedRate(period_ns, start_ns)
+        self.max_lag_ns = max_lag_ns
+        self.resyncs = 0
+        """Times the schedule was re-anchored at the current time."""
+
+    @property
+    def period_ns(self) -> int:
+        return self._rate.period
 
     @classmethod
     def for_rate(cls, rate_hz: float, start_ns: int, max_lag_s: float = 1.0) -> RateSchedule:
@@ -39,7 +44,7 @@ class RateSchedule:
 
     def deadline_ns(self, index: int) -> int:
         """When packet ``index`` (0-based) is due (ns)."""
-        return self.start_ns + (index - self._base_index) * self.period_ns
+        return self._rate.deadline(index)
 
     def wait_ns(self, index: int, now_ns: int) -> int:
         """How long (ns) to wait before sending packet ``index`` at ``now_ns``; 0 = send now.
@@ -49,8 +54,7 @@ class RateSchedule:
         """
         due = self.deadline_ns(index)
         if now_ns - due > self.max_lag_ns:
-            self.start_ns = now_ns
-            self._base_index = index
+            self._rate.reanchor(now_ns, index)
             self.resyncs += 1
             return 0
         return max(0, due - now_ns)

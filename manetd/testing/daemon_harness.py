@@ -39,6 +39,7 @@ from typing import Any
 import yaml
 
 from manetd.daemon.status_query import query_status
+from manetd.fixedrate import FixedRate
 from manetd.geometry import Pose
 from manetd.keys import KEY_BYTES
 from manetd.mission.messages import Beacon
@@ -100,8 +101,7 @@ class FakePeers:
 
     def _run(self) -> None:
         socks = [p[1] for p in self._peers]
-        t0 = time.monotonic()
-        k = 0
+        rate = FixedRate(self.period_s, time.monotonic())
         while not self._stop.is_set():
             now = time.monotonic()
             for node, s, codec, (x, y), role in self._peers:
@@ -109,8 +109,7 @@ class FakePeers:
                 with contextlib.suppress(OSError):
                     s.sendto(codec.encode(msg), self.target)
                     self.sent += 1
-            k += 1
-            deadline = t0 + k * self.period_s
+            deadline = rate.next_after()
             while True:
                 left = deadline - time.monotonic()
                 if left <= 0:

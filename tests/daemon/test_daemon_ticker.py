@@ -28,9 +28,8 @@ def test_deadlines_stay_on_the_grid_whatever_the_lateness() -> None:
         assert skipped == 0
         assert deadline == pytest.approx(100.0 + k * 0.05, abs=1e-9)
         clock.t = deadline + 0.004 * (k % 7)  # late by up to 24 ms, never a full period
-        tk.stats.record(deadline, clock.t)
+        tk.record(deadline, clock.t)  # what wait() does on waking
         woke.append(clock.t)
-        tk._k += 1  # what wait() does after recording
         clock.t += 0.01  # work
     # no drift: 200 ticks span 199 periods (+ the last lateness)
     assert woke[-1] - 100.0 == pytest.approx(199 * 0.05 + 0.004 * (199 % 7), abs=1e-9)
@@ -42,19 +41,16 @@ def test_overrun_and_skipped_deadlines() -> None:
     tk = Ticker(0.1, clock)
     tk.start()
     d0, _ = tk.advance(0.0)
-    tk.stats.record(d0, 0.0)
-    tk._k += 1
+    tk.record(d0, 0.0)
     # the tick's work ends at 0.13: past the next deadline (0.1), not the one after
     d1, skipped = tk.advance(0.13)
     assert (d1, skipped, tk.stats.overruns) == (pytest.approx(0.1), 0, 1)
-    tk.stats.record(d1, 0.13)
-    tk._k += 1
+    tk.record(d1, 0.13)
     # the next tick's work ends at 0.55: deadlines 0.2 .. 0.5 passed; run now, due 0.5
     d2, skipped = tk.advance(0.55)
     assert skipped == 3 and d2 == pytest.approx(0.5)
     assert tk.stats.overruns == 2 and tk.stats.skipped == 3
-    tk.stats.record(d2, 0.55)
-    tk._k += 1
+    tk.record(d2, 0.55)
     d3, skipped = tk.advance(0.56)
     assert skipped == 0 and d3 == pytest.approx(0.6)  # back on the original grid
 
