@@ -80,8 +80,11 @@ class FixedRate(Generic[T]):
         and at most a period away, else the schedule moves to one period after
         ``now`` (a loop that fell a period behind, or whose clock went back). Returns
         the new next deadline."""
-        d = self.next_after()
-        if d + slack > now and d - now <= self.period:
+        self.index = k = self.index + 1
+        period = self.period
+        d = self.origin + (k - self._base) * period  # deadline(), inline: the Brain's tick
+        if d + slack > now and d - now <= period:
             return d
-        self.reanchor(now + self.period)
-        return self.origin
+        self.origin = d = now + period  # reanchor(), inline
+        self._base = k
+        return d
