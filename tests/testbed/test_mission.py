@@ -11,7 +11,9 @@ agent's route's, the base's team view shows every
 robot where it is, and every datagram the outsider sent was counted by reason
 where it landed, none of it in the base's loss count. babeld runs the three-node test
 here and the full corridor in ``make testbed``. Each run takes about three to four
-minutes of real time."""
+minutes of real time; the fault run (:func:`fault_mission`) goes on in a thread beside
+the short mission (each in its own namespaces, with its own processes), so the two
+take the time of one."""
 
 from __future__ import annotations
 
@@ -21,7 +23,8 @@ import signal
 import sys
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -74,8 +77,52 @@ class ShortMission:
     """Send time (ns) and stored hop count of each row the logger stored from the agent."""
 
 
+@dataclass(frozen=True)
+class FaultMission:
+    """What the fault test asks of its run (``testbed_short_faults``)."""
+
+    run: Any
+    """The TestbedRun, finished; closed after the module's last test."""
+    finished: bool
+    done: dict[str, dict[str, Any]]
+    """Each fault's record by action."""
+    relayed: list[str]
+    """The robot each process fault hit."""
+    alive_before_stop: dict[str, bool]
+    relay_routes: dict[str, str]
+    """The routes of the robot whose routing daemon was restarted, at the end."""
+    metrics: dict[str, Any]
+    report: Path
+
+
+def run_fault_mission(run: Any, out: Path) -> FaultMission:
+    """Start ``run``, run its mission, stop it and write its report under ``out``."""
+    run.start()
+    finished = run.run_mission()
+    relayed = [f["node"] for f in run.acc.faults_done if f["node"] is not None]
+    done = {f["action"]: f for f in run.acc.faults_done}
+    alive_before_stop = {p.name: p.alive for p in run._procs()}
+    relay_routes = run.mesh_routes(relayed[0]) if relayed else {}  # the restarted olsrd's, at the end
+    m = run.finish()
+    report = run.write_report(m, out / "report", plots=False)  # kept for a failure's post-mortem
+    return FaultMission(run=run, finished=finished, done=done, relayed=relayed,
+                        alive_before_stop=alive_before_stop, relay_routes=relay_routes,
+                        metrics=m, report=report)
+
+
 @pytest.fixture(scope="module")
-def short_mission(make_module_run: Callable[..., Any],
+def fault_mission(make_module_run: Callable[..., Any],
+                  tmp_path_factory: pytest.TempPathFactory) -> Iterator[Future[FaultMission]]:
+    """The fault run (:func:`run_fault_mission`) in a thread of its own: started before
+    the short mission (which asks for this fixture), it runs at the same time; its
+    test waits for the result. Torn down after the module: the thread has ended."""
+    run = make_module_run("testbed_short_faults", daemon=DAEMON)
+    with ThreadPoolExecutor(1, thread_name_prefix="fault-mission") as pool:
+        yield pool.submit(run_fault_mission, run, tmp_path_factory.mktemp("faults"))
+
+
+@pytest.fixture(scope="module")
+def short_mission(make_module_run: Callable[..., Any], fault_mission: Future[FaultMission],
                   tmp_path_factory: pytest.TempPathFactory) -> ShortMission:
     run = make_module_run("testbed_short", daemon=DAEMON)
     tmp = tmp_path_factory.mktemp("short")
@@ -235,27 +282,20 @@ def test_an_outsider_replaying_forging_and_flooding_is_counted_and_changes_nothi
     assert not filled, f"the outsider filled losses: {filled[:10]}"
 
 
-def test_faults_on_a_relay_no_crash_mission_finishes(make_run: Callable[..., Any],
-                                                    tmp_path: Path) -> None:
+def test_faults_on_a_relay_no_crash_mission_finishes(fault_mission: Future[FaultMission]) -> None:
     # testbed_short_faults.yaml: the same mission with the faults the simulator runs
     # too (tests/sim/test_faults.py). From ~87 s a support robot relays the agent's
     # traffic (the direct link is gone): each process fault waits for, and hits, the
     # robot on the path at that moment. Its olsrd restarted, the relay's routes come
     # back and the mission goes on through it.
-    run = make_run("testbed_short_faults", daemon=DAEMON)
-    run.start()
-    finished = run.run_mission()
-    relayed = [f["node"] for f in run.acc.faults_done if f["node"] is not None]
-    done = {f["action"]: f for f in run.acc.faults_done}
+    fm = fault_mission.result()
+    run, finished, relayed, done = fm.run, fm.finished, fm.relayed, fm.done
     assert set(done) == {"restart_routing", "kill_manetd", "mesh_loss", "mesh_loss_clear"}, done
     # every link in range really dropped >= 20 % of frames while the fault lasted
     assert done["mesh_loss"]["min_loss_percent_in_range"] >= 20
-    alive_before_stop = {p.name: p.alive for p in run._procs()}
-    relay_routes = run.mesh_routes(relayed[0])  # the restarted olsrd's, at the end
-    m = run.finish()
-    report = run.write_report(m, tmp_path / "report", plots=False)  # kept for a failure's post-mortem
-    print(report, json.dumps({k: m[k] for k in ("max_agent_distance_m", "mission_finished",
-                                                "loss_ratio", "faults", "crashes", "sim_time_s")}))
+    alive_before_stop, relay_routes, m = fm.alive_before_stop, fm.relay_routes, fm.metrics
+    print(fm.report, json.dumps({k: m[k] for k in ("max_agent_distance_m", "mission_finished",
+                                                   "loss_ratio", "faults", "crashes", "sim_time_s")}))
     assert finished, "the agent never reached its last waypoint"
     assert all(alive_before_stop.values()), alive_before_stop
     assert not m["crashes"], m["crashes"]
