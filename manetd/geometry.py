@@ -126,39 +126,19 @@ def raycast_circles(
     return np.asarray(t.min(axis=1), dtype=np.float64)
 
 
-def segments_crossed(
-    ax: float, ay: float, bx: float, by: float, segs: FloatArray
-) -> int:
-    """How many segments of ``segs`` (n, 4) the segment ``a-b`` crosses (walls between
-    two radios)."""
-    if segs.shape[0] == 0:
-        return 0
-    rx, ry = bx - ax, by - ay
-    x1, y1 = segs[:, 0], segs[:, 1]
-    ex, ey = segs[:, 2] - x1, segs[:, 3] - y1
+def crosses(ax: float, ay: float, rx: float, ry: float,
+            x1: float, y1: float, ex: float, ey: float) -> bool:
+    """Whether the segment from ``(ax, ay)`` along ``(rx, ry)`` crosses the wall from
+    ``(x1, y1)`` along ``(ex, ey)`` (m): their interiors meet. Touching an end of
+    either does not count (a link through the vertex of a corner crosses neither of
+    its walls there, a link ending on a wall does not cross it); parallel ones never
+    cross. The one wall test of the link prior
+    (:meth:`manetd.mission.linkprior.LinkPrior.walls_crossed`) and the radio
+    (:func:`manetd.sim.radio_kernel.walls_crossed`, compiled)."""
+    den = rx * ey - ry * ex
+    if abs(den) <= 1e-12:
+        return False
     wx, wy = x1 - ax, y1 - ay
-    den = rx * ey - ry * ex
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = (wx * ey - wy * ex) / den
-        u = (wx * ry - wy * rx) / den
-    hit = (np.abs(den) > 1e-12) & (t > 0.0) & (t < 1.0) & (u >= 0.0) & (u <= 1.0)
-    return int(np.count_nonzero(hit))
-
-
-def segments_crossed_many(
-    a: FloatArray, b: FloatArray, segs: FloatArray
-) -> npt.NDArray[np.int64]:
-    """Vectorised :func:`segments_crossed` for k links: ``a``, ``b`` of shape (k, 2)."""
-    if segs.shape[0] == 0 or a.shape[0] == 0:
-        return np.zeros(a.shape[0], dtype=np.int64)
-    rx = (b[:, 0] - a[:, 0])[:, None]
-    ry = (b[:, 1] - a[:, 1])[:, None]
-    x1, y1 = segs[None, :, 0], segs[None, :, 1]
-    ex, ey = segs[None, :, 2] - x1, segs[None, :, 3] - y1
-    wx, wy = x1 - a[:, 0:1], y1 - a[:, 1:2]
-    den = rx * ey - ry * ex
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = (wx * ey - wy * ex) / den
-        u = (wx * ry - wy * rx) / den
-    hit = (np.abs(den) > 1e-12) & (t > 0.0) & (t < 1.0) & (u >= 0.0) & (u <= 1.0)
-    return np.asarray(hit.sum(axis=1), dtype=np.int64)
+    t = (wx * ey - wy * ex) / den  # along the segment
+    u = (wx * ry - wy * rx) / den  # along the wall
+    return 0.0 < t < 1.0 and 0.0 < u < 1.0

@@ -29,7 +29,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
-from manetd.geometry import closest_point_on_segment
+from manetd.geometry import closest_point_on_segment, crosses
 
 Segment = tuple[float, float, float, float]
 Point = tuple[float, float]
@@ -106,10 +106,10 @@ class LinkPrior:
     # ------------------------------------------------------------------ queries
 
     def walls_crossed(self, ax: float, ay: float, bx: float, by: float) -> int:
-        """Walls the segment a-b crosses (touching an end of it or of a wall does not
-        count: a line through a corner's vertex crosses one wall, not both), for ends
-        rounded to a grid of ``CACHE_CELL_M`` (cached: nodes move a few cm a tick, so
-        the same pairs come back tick after tick)."""
+        """Walls the segment a-b crosses (:func:`manetd.geometry.crosses`: touching an
+        end of it or of a wall does not count), for ends rounded to a grid of
+        ``CACHE_CELL_M`` (cached: nodes move a few cm a tick, so the same pairs come
+        back tick after tick)."""
         if not self.walls:
             return 0
         key = (round(ax * _CELLS_PER_M), round(ay * _CELLS_PER_M),
@@ -131,14 +131,7 @@ class LinkPrior:
         for (x1, y1, x2, y2), (wx0, wx1, wy0, wy1) in zip(self.walls, self._boxes, strict=True):
             if wx1 < lo_x or wx0 > hi_x or wy1 < lo_y or wy0 > hi_y:
                 continue
-            ex, ey = x2 - x1, y2 - y1
-            den = rx * ey - ry * ex
-            if abs(den) <= 1e-12:
-                continue
-            wx, wy = x1 - ax, y1 - ay
-            t = (wx * ey - wy * ex) / den
-            u = (wx * ry - wy * rx) / den
-            if 0.0 < t < 1.0 and 0.0 < u < 1.0:  # through a wall end: at most the next wall
+            if crosses(ax, ay, rx, ry, x1, y1, x2 - x1, y2 - y1):
                 n += 1
         return n
 

@@ -2,10 +2,9 @@
 
 :func:`pair_margins` fills ``out[i, j]`` (dB) with ``10 n log10(r_max / d_ij) -
 wall_loss_db x (walls the segment i-j crosses)``, symmetric, ``+inf`` on the diagonal
-(and for two nodes at the same place). A wall is crossed when the segment's interior
-meets it: the line parameters ``t`` along the link in (0, 1) and ``u`` along the
-wall in [0, 1], parallel walls never (``manetd.geometry.segments_crossed_many``, the
-numpy form, is the test oracle). Plain numpy costs a few microseconds a call however
+(and for two nodes at the same place). A wall is crossed as
+:func:`manetd.geometry.crosses` says (the link prior's test, compiled here): the
+interiors of link and wall meet. Plain numpy costs a few microseconds a call however
 small the arrays; the radio needs a dozen calls for six nodes every tick.
 """
 
@@ -13,8 +12,10 @@ from __future__ import annotations
 
 import math
 
-from manetd.geometry import FloatArray
+from manetd.geometry import FloatArray, crosses
 from manetd.sim.jit import compiled
+
+_crosses = compiled(crosses)
 
 
 @compiled
@@ -24,14 +25,7 @@ def walls_crossed(ax: float, ay: float, rx: float, ry: float, walls: FloatArray)
     k = 0
     for w in range(walls.shape[0]):
         x1, y1 = walls[w, 0], walls[w, 1]
-        ex, ey = walls[w, 2] - x1, walls[w, 3] - y1
-        den = rx * ey - ry * ex
-        if abs(den) <= 1e-12:
-            continue
-        wx, wy = x1 - ax, y1 - ay
-        t = (wx * ey - wy * ex) / den
-        u = (wx * ry - wy * rx) / den
-        if 0.0 < t < 1.0 and 0.0 <= u <= 1.0:
+        if _crosses(ax, ay, rx, ry, x1, y1, walls[w, 2] - x1, walls[w, 3] - y1):
             k += 1
     return k
 

@@ -85,10 +85,16 @@ def test_the_corridor_turn_hides_the_base() -> None:
     assert DiskRadio(25.0).quality(xy)[1, 2] == 1.0  # the disk ignores the wall
 
 
-def test_margin_kernel_matches_the_numpy_wall_count(monkeypatch: pytest.MonkeyPatch) -> None:
+def _walls_crossed_oracle(a: np.ndarray, b: np.ndarray, walls: np.ndarray) -> int:
+    """The walls the link a-b crosses, one :func:`manetd.geometry.crosses` a wall."""
+    from manetd.geometry import crosses
+    return sum(crosses(a[0], a[1], b[0] - a[0], b[1] - a[1], x1, y1, x2 - x1, y2 - y1)
+               for x1, y1, x2, y2 in walls.tolist())
+
+
+def test_margin_kernel_counts_every_wall_between_every_pair(monkeypatch: pytest.MonkeyPatch) -> None:
     """The compiled margin kernel (and its plain Python form, what runs without numba)
-    counts the walls between every pair as geometry.segments_crossed_many does."""
-    from manetd.geometry import segments_crossed_many
+    charges every pair the walls between them, as the wall test counts them one by one."""
     from manetd.sim import radio_kernel
     from manetd.sim.jit import plain
     from manetd.sim.radio import path_margin_db
@@ -97,16 +103,41 @@ def test_margin_kernel_matches_the_numpy_wall_count(monkeypatch: pytest.MonkeyPa
     xy = rng.uniform(0.0, 40.0, (9, 2))
     walls = rng.uniform(0.0, 40.0, (14, 4))
     n = xy.shape[0]
-    iu, ju = np.triu_indices(n, 1)
-    d = np.hypot(*(xy[iu] - xy[ju]).T)
     oracle = np.full((n, n), np.inf)
-    oracle[iu, ju] = 30.0 * np.log10(25.0 / d) - 6.0 * segments_crossed_many(xy[iu], xy[ju], walls)
-    oracle[ju, iu] = oracle[iu, ju]
-    assert segments_crossed_many(xy[iu], xy[ju], walls).max() >= 2  # walls do get in the way
+    crossed = 0
+    for i in range(n):
+        for j in range(n):
+            if i != j:
+                k = _walls_crossed_oracle(xy[i], xy[j], walls)
+                crossed = max(crossed, k)
+                oracle[i, j] = 30.0 * np.log10(25.0 / np.hypot(*(xy[i] - xy[j]))) - 6.0 * k
+    assert crossed >= 2  # walls do get in the way
     got = path_margin_db(xy, 25.0, 3.0, walls, 6.0)
     assert np.allclose(got, oracle, rtol=0.0, atol=1e-9)
-    for name in ("pair_margins", "walls_crossed"):
+    for name in ("pair_margins", "walls_crossed", "_crosses"):
         monkeypatch.setattr(radio_kernel, name, plain(getattr(radio_kernel, name)))
     out = np.empty((n, n))
     radio_kernel.pair_margins(xy, 25.0, 3.0, walls, 6.0, out)
     assert np.allclose(out, oracle, rtol=0.0, atol=1e-9)
+
+
+def test_the_radio_and_the_link_prior_count_a_wall_end_alike() -> None:
+    """One wall test for the simulator's radio and the Brain's link prior: a link
+    through the vertex of an L of two walls crosses neither there, one that ends on a
+    wall does not cross it, one through a wall's middle does."""
+    from manetd.mission.linkprior import LinkPrior
+    from manetd.sim.radio_kernel import walls_crossed
+
+    walls = np.array([[0.0, 0.0, 10.0, 0.0], [0.0, 0.0, 0.0, 10.0]])  # an L, vertex (0, 0)
+    prior = LinkPrior([tuple(w) for w in walls.tolist()], wall_loss_db=6.0)
+    cases = {  # (a, b) -> walls crossed
+        ((-2.0, 2.0), (2.0, -2.0)): 0,  # through the vertex
+        ((-3.0, -1.0), (3.0, 1.0)): 0,  # through the vertex, from outside the L
+        ((5.0, 3.0), (5.0, 0.0)): 0,  # ends on the wall
+        ((10.0, 3.0), (10.0, -3.0)): 0,  # through the wall's far end
+        ((5.0, 3.0), (5.0, -3.0)): 1,  # through its middle
+        ((-1.0, 2.0), (2.0, -1.0)): 2,  # through both walls, past the vertex
+    }
+    for (a, b), want in cases.items():
+        assert walls_crossed(a[0], a[1], b[0] - a[0], b[1] - a[1], walls) == want, (a, b)
+        assert prior.walls_crossed(*a, *b) == want, (a, b)
