@@ -80,8 +80,9 @@ class RouteSourceStats:
     """Other socket errors that forced a reconnect."""
 
 
-class _Changes:
-    """Latest-value broadcast of views to any number of ``routes()`` iterators."""
+class ViewBroadcast:
+    """Latest-value broadcast of views to any number of ``routes()`` iterators (and
+    to ``on_change``)."""
 
     def __init__(self, on_change: ViewCallback | None) -> None:
         self._on_change = on_change
@@ -118,13 +119,15 @@ class _Changes:
 
 
 class PublishedRoutes:
-    """What every route source shows of its latest view: ``snapshot``, ``view`` and
-    ``routes`` over ``_last`` (the view), ``_changes`` (its followers) and ``stats``,
-    which the subclass sets."""
+    """What every route source shows of its latest view over its ``table``:
+    ``snapshot``, ``view`` and ``routes``; :meth:`_publish` after the table changed
+    tells the followers (and ``on_change``)."""
 
-    _last: RouteView
-    _changes: _Changes
-    stats: RouteSourceStats
+    def __init__(self, table: RouteTable, on_change: ViewCallback | None) -> None:
+        self._table = table
+        self._last: RouteView = table.view()
+        self._changes = ViewBroadcast(on_change)
+        self.stats = RouteSourceStats()
 
     def snapshot(self) -> dict[str, int]:
         """Counters for the status socket."""
@@ -137,6 +140,19 @@ class PublishedRoutes:
     def routes(self) -> AsyncIterator[RouteView]:
         """The current view, then each new one (a slow reader skips to the latest)."""
         return self._changes.follow(self.view)
+
+    def _publish(self) -> None:
+        """The table's view becomes the latest; a changed one goes to the followers
+        (when :meth:`_live`)."""
+        view = self._table.view()
+        if view != self._last:
+            self._last = view
+            if self._live():
+                self._changes.publish(view)
+
+    def _live(self) -> bool:
+        """Whether a new view is broadcast now (always, unless the source says not)."""
+        return True
 
 
 class NetlinkRouteSource(PublishedRoutes):
@@ -164,17 +180,14 @@ class NetlinkRouteSource(PublishedRoutes):
     def __init__(self, roster: Mapping[str, NodeId], flt: RouteFilter, *, self_id: NodeId | None = None,
                  on_change: ViewCallback | None = None, netns: str | None = None,
                  rcvbuf_bytes: int = 1 << 20, retry_s: float = 1.0) -> None:
-        self._table = RouteTable(roster, flt, self_id=self_id)
+        super().__init__(RouteTable(roster, flt, self_id=self_id), on_change)
         self._netns = netns
         self._rcvbuf = rcvbuf_bytes
         self._retry_s = retry_s
-        self._changes = _Changes(on_change)
         self._ipr: Any = None
         self._task: asyncio.Task[None] | None = None
-        self._last: RouteView = self._table.view()
         self._closed = False
         self._running = False
-        self.stats = RouteSourceStats()
 
     # -- public API --------------------------------------------------------------
 
@@ -264,12 +277,6 @@ class NetlinkRouteSource(PublishedRoutes):
         self.stats.dumps += 1
         self._table.reset(entries)
         self._publish()
-
-    def _publish(self) -> None:
-        view = self._table.view()
-        if view != self._last:
-            self._last = view
-            self._changes.publish(view)
 
     async def _follow(self) -> None:
         failures = 0

@@ -7,7 +7,7 @@ from __future__ import annotations
 from collections.abc import Iterable, Mapping
 
 from manetd.mission.messages import NodeId
-from manetd.net.netlink import PublishedRoutes, RouteSourceStats, ViewCallback, _Changes
+from manetd.net.netlink import PublishedRoutes, ViewCallback
 from manetd.net.routes import RTM_DELROUTE, RTM_NEWROUTE, RouteEntry, RouteEvent, RouteFilter, RouteTable
 
 
@@ -19,13 +19,11 @@ class FakeRouteSource(PublishedRoutes):
 
     def __init__(self, roster: Mapping[str, NodeId], flt: RouteFilter, entries: Iterable[RouteEntry] = (),
                  *, self_id: NodeId | None = None, on_change: ViewCallback | None = None) -> None:
-        self._table = RouteTable(roster, flt, self_id=self_id)
-        self._table.reset(entries)
-        self._last = self._table.view()
-        self._changes = _Changes(on_change)
+        table = RouteTable(roster, flt, self_id=self_id)
+        table.reset(entries)
+        super().__init__(table, on_change)
         self._started = False
         self._closed = False
-        self.stats = RouteSourceStats()
 
     async def open(self) -> None:
         if not self._started:
@@ -56,12 +54,10 @@ class FakeRouteSource(PublishedRoutes):
         if self._table.apply(RouteEvent(RTM_DELROUTE, entry)):
             self._publish()
 
-    def _publish(self) -> None:
-        view = self._table.view()
-        if view != self._last:
-            self._last = view
-            if self._started and not self._closed:
-                self._changes.publish(view)
+    def _live(self) -> bool:
+        """Views are broadcast between :meth:`open` and :meth:`close` (the table may
+        be filled before)."""
+        return self._started and not self._closed
 
     async def close(self) -> None:
         if self._closed:
