@@ -28,7 +28,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
               "per neighbour: routing daemon's link figures, beacon quality, distance"),
     "laser": ("manetd.hw.cli_laser", "bring-up: print a URG laser's VV/PP and scans"),
     "drive": ("manetd.hw.cli_drive", "bring-up: drive a Khepera III's wheels and print sensors"),
-    "stop-wheels": ("manetd.hw.wheelstop", "zero wheel speed on a Khepera III whose daemon is gone"),
+    "stop-wheels": ("manetd.daemon.stop_wheels_cli", "zero wheel speed on a robot whose daemon is gone"),
 }
 
 

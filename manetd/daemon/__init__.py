@@ -6,7 +6,8 @@ commands that configure, start and query it.
   the parts' protocols; :mod:`~manetd.daemon.snapshot`: the status snapshot;
 - :mod:`~manetd.daemon.wiring`: the real parts built from a configuration (the wheels and
   the laser: :mod:`~manetd.daemon.devices`);
-- :mod:`~manetd.daemon.backends`: the device backend table (config and wiring);
+- :mod:`~manetd.daemon.backends`: the device backend table (config, wiring and
+  ``manetd stop-wheels``, :mod:`~manetd.daemon.stop_wheels_cli`);
 - :mod:`~manetd.daemon.config`: the configuration file (its sections:
   :mod:`~manetd.daemon.config_sections`); ``config_cli``:
   ``manetd check-config``;

@@ -14,7 +14,8 @@ checks that the device is there). A fake device on a pty (:mod:`manetd.hw.fakes`
 the testbed's) is named as the real one, ``urg``/``khepera3``; the simulator drives
 the core without devices.
 
-To add a backend: write its factory, add its line here; nothing else names it.
+To add a backend: write its factory, add its line here (a base backend its wheel
+stop too, :data:`WHEEL_STOPS`); nothing else names it.
 """
 
 from __future__ import annotations
@@ -39,6 +40,13 @@ BACKENDS: dict[DeviceKind, dict[str, str]] = {
     "base": {"khepera3": "manetd.daemon.wiring:khepera_wheels"},
     "laser": {"urg": "manetd.daemon.wiring:urg_laser"},
 }
+
+WHEEL_STOPS: dict[str, str] = {"khepera3": "manetd.hw.wheelstop:stop_wheels"}
+"""Each base backend's wheel stop for a robot whose daemon is gone (``manetd
+stop-wheels``, systemd's ``ExecStopPost=``): ``"module:function"``, the function
+``(url, baudrate, timeout_s, tries) -> the try answered``, raising on no answer."""
+
+WheelStop = Callable[[str, int, float, int], int]
 
 
 class BackendError(ValueError):
@@ -71,11 +79,18 @@ def load_laser(name: str) -> Callable[[DaemonConfig], Laser]:
     return factory
 
 
-def _load(kind: DeviceKind, name: str) -> Any:
-    target = BACKENDS[kind].get(name)
+def load_wheel_stop(name: str) -> WheelStop:
+    """The wheel stop registered for base backend ``name``."""
+    stop: WheelStop = _load("base", name, WHEEL_STOPS)
+    return stop
+
+
+def _load(kind: DeviceKind, name: str, table: dict[str, str] | None = None) -> Any:
+    table = BACKENDS[kind] if table is None else table
+    target = table.get(name)
     if target is None:
         raise BackendError(f"hardware.{kind}.backend: unknown backend {name!r} "
-                           f"(known: {', '.join(BACKENDS[kind])})")
+                           f"(known: {', '.join(table)})")
     module_name, _, attr = target.partition(":")
     try:
         module = importlib.import_module(module_name)

@@ -103,3 +103,12 @@ def test_a_backend_that_cannot_be_imported_is_a_problem_naming_it(tmp_path: Path
     assert problem is not None and "'k9' cannot be loaded" in problem and "no_such_module" in problem
     with pytest.raises(backends.BackendError, match="names no factory"):
         build_parts(_cfg(tmp_path, "broken", "khepera3"))
+
+
+def test_every_base_backend_registers_a_wheel_stop_that_loads() -> None:
+    # stop-wheels (systemd's ExecStopPost=) must stop every robot the daemon can drive
+    assert set(backends.WHEEL_STOPS) == set(backends.BACKENDS["base"])
+    from manetd.hw.wheelstop import stop_wheels
+    assert backends.load_wheel_stop("khepera3") is stop_wheels
+    with pytest.raises(backends.BackendError, match=r"unknown backend 'roomba'.*known: khepera3"):
+        backends.load_wheel_stop("roomba")

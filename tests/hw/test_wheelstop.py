@@ -49,6 +49,10 @@ def test_stop_wheels_exit_status_says_what_happened(tmp_path: Path) -> None:
     base = tmp_path / "base.yaml"
     base.write_text("hardware: {base: {backend: none}}\n")
     assert run("--config", str(base)).returncode == 0  # no wheels: nothing to stop
+    other = tmp_path / "other.yaml"
+    other.write_text("hardware: {base: {backend: sim}}\n")
+    unknown = run("--config", str(other))  # not in the backend table: named, with the choices
+    assert unknown.returncode == 2 and "unknown backend 'sim'" in unknown.stderr
     gone = run(str(tmp_path / "ttyS9"), "--tries", "1")
     assert gone.returncode == 1 and "cannot open" in gone.stderr
     bad = tmp_path / "bad.yaml"
