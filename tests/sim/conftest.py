@@ -9,6 +9,9 @@ from typing import Any
 import pytest
 import yaml
 
+from manetd.sim.runner import Simulation
+from manetd.sim.scenario import load_scenario
+
 ROOT = Path(__file__).resolve().parents[2]
 SCENARIOS = ROOT / "configs" / "scenarios"
 
@@ -41,3 +44,12 @@ def corridor_data() -> dict[str, Any]:
     data: dict[str, Any] = yaml.safe_load((SCENARIOS / "corridor.yaml").read_text())
     data["map"] = "corridor.yaml"
     return data
+
+
+@pytest.fixture(scope="session")
+def corridor_run() -> tuple[Simulation, dict[str, Any]]:
+    """The shipped corridor (seed 1, its four support robots) run once to its duration,
+    and its metrics: the tests that ask of that one mission share it (the walls and the
+    heading chatter in test_clearance.py, the full team in test_team_size.py)."""
+    sim = Simulation(load_scenario(SCENARIOS / "corridor.yaml"), seed=1)
+    return sim, sim.run()

@@ -3,15 +3,12 @@ heading chatter, and the chatter figure itself."""
 
 from __future__ import annotations
 
-from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from manetd.sim.runner import Simulation
-from manetd.sim.scenario import load_scenario
 from manetd.sim.trace import heading_reversals_per_min
-
-SCENARIOS = Path(__file__).resolve().parents[2] / "configs" / "scenarios"
 
 
 def test_heading_reversals_count_flips_not_turns() -> None:
@@ -26,13 +23,13 @@ def test_heading_reversals_count_flips_not_turns() -> None:
     assert got[1] == 0.0 and got[2] == 0.0
 
 
-def test_corridor_keeps_off_the_walls_without_heading_chatter() -> None:
-    """The shipped corridor, seed 1: a robot pressed against the inner wall past the
-    turn with the wall behind it (in the laser's blind sector) came to 0.056 m of it
-    and flipped its heading by 20 degrees on every tick (187 reversals in its worst
-    minute) while it saw only the wall's pieces at the blind sector's edges."""
-    sim = Simulation(load_scenario(SCENARIOS / "corridor.yaml"), seed=1)
-    m = sim.run()
+def test_corridor_keeps_off_the_walls_without_heading_chatter(
+        corridor_run: tuple[Simulation, dict[str, Any]]) -> None:
+    """The shipped corridor, seed 1 (:func:`corridor_run`): a robot pressed against the
+    inner wall past the turn with the wall behind it (in the laser's blind sector) came
+    to 0.056 m of it and flipped its heading by 20 degrees on every tick (187 reversals
+    in its worst minute) while it saw only the wall's pieces at the blind sector's edges."""
+    sim, m = corridor_run
     assert m["collisions"] == 0
     assert m["min_clearance_m"] >= 0.10
     tr = sim.trace.arrays()

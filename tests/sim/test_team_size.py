@@ -23,17 +23,20 @@ EXPECTED = {0: ("link_lost", 24.0), 1: ("no_relay", 40.0), 2: ("no_relay", 58.0)
 
 @pytest.mark.slow
 @pytest.mark.parametrize("team", sorted(EXPECTED))
-def test_the_agent_comes_back_whatever_the_team_size(team: int) -> None:
+def test_the_agent_comes_back_whatever_the_team_size(team: int, request: pytest.FixtureRequest) -> None:
     loaded = load_scenario(SCENARIOS / "corridor.yaml")
-    scn = dataclasses.replace(loaded.scenario, robots=loaded.scenario.robots[:team])
-    sim = Simulation(dataclasses.replace(loaded, scenario=scn))
-    agent = sim.controllers[sim.agent_i]
-    assert isinstance(agent, Brain)
-    sim.warm_up()
-    n = round(scn.duration_s / scn.tick_s)
-    while sim.tick < n and not agent.route.done:  # home: the rest would be standing still
-        sim.step()
-    m = sim.metrics()
+    if team == len(loaded.scenario.robots):  # the shipped team: the corridor run other tests share
+        m = request.getfixturevalue("corridor_run")[1]  # (to its duration: home, then standing)
+    else:
+        scn = dataclasses.replace(loaded.scenario, robots=loaded.scenario.robots[:team])
+        sim = Simulation(dataclasses.replace(loaded, scenario=scn))
+        agent = sim.controllers[sim.agent_i]
+        assert isinstance(agent, Brain)
+        sim.warm_up()
+        n = round(scn.duration_s / scn.tick_s)
+        while sim.tick < n and not agent.route.done:  # home: the rest would be standing still
+            sim.step()
+        m = sim.metrics()
     end, reach = EXPECTED[team]
     print(f"team {team}: reach {m['max_agent_distance_m']:.1f} m, {m['outbound_end']}, back at "
           f"{m['agent_final_distance_to_start_m']:.2f} m from the start after {m['sim_time_s']:.0f} s")
