@@ -130,8 +130,11 @@ def spoofer() -> Iterator[socket.socket]:
         s.close()
 
 
-async def pump(nodes: list[Node], seconds: float, before_each: Callable[[], None] | None = None) -> None:
-    """Every live node beacons each period for ``seconds`` (x_m: a running count)."""
+async def pump(nodes: list[Node], seconds: float, before_each: Callable[[], None] | None = None,
+               until: Callable[[], bool] | None = None) -> None:
+    """Every live node beacons each period for ``seconds`` (x_m: a running count), or
+    until ``until()`` holds: a condition that, once true, stays true (what the test
+    asserts of the whole window is then already settled)."""
     loop = asyncio.get_running_loop()
     end = loop.time() + seconds
     k = 0
@@ -142,6 +145,8 @@ async def pump(nodes: list[Node], seconds: float, before_each: Callable[[], None
             if n.parts is not None:
                 n.step(loop.time(), float(k))
         k += 1
+        if until is not None and until():
+            return
         await asyncio.sleep(PERIOD_S)
 
 
@@ -168,15 +173,23 @@ async def test_a_node_restarted_with_any_clock_is_accepted_within_2_s(
     r1.got.clear()
     await r1.start(restart)
     t_restart = loop.time()
-    await pump([r1, r2], ACCEPT_WITHIN_S + 0.5)
+
+    def late_from_r1() -> list[Message]:
+        """r1's beacons r2 took from 0.3 s after it first accepted the restarted r1."""
+        in_r2 = r2.heard(t_restart)
+        return [] if in_r2 is None else [m for t, m in r2.got if t >= in_r2 + 0.3
+                                         and isinstance(m, Beacon) and m.sender == "r1"]
+
+    # the window ends early once both accepted each other and r2 took 10 later beacons
+    await pump([r1, r2], ACCEPT_WITHIN_S + 0.5,
+               until=lambda: r1.heard(t_restart) is not None and len(late_from_r1()) >= 10)
     in_r2, in_r1 = r2.heard(t_restart), r1.heard(t_restart)
     assert in_r2 is not None and in_r2 - t_restart <= ACCEPT_WITHIN_S, \
         f"r2 did not accept the restarted r1 within {ACCEPT_WITHIN_S} s: {r2.rejected()}"
     assert in_r1 is not None and in_r1 - t_restart <= ACCEPT_WITHIN_S, \
         f"the restarted r1 did not accept r2 within {ACCEPT_WITHIN_S} s: {r1.rejected()}"
     # and it stays accepted: every later beacon of the restarted r1 reaches r2
-    late = [m for t, m in r2.got if t >= in_r2 + 0.3 and isinstance(m, Beacon) and m.sender == "r1"]
-    assert len(late) >= 10
+    assert len(late_from_r1()) >= 10
 
 
 def _record(r1: Node, n: int) -> list[bytes]:
@@ -203,17 +216,24 @@ async def test_a_restarted_receiver_never_accepts_a_recorded_beacon(
     r2.got.clear()
     await r2.start()
     t = loop.time()
-    replay = iter(recorded * 3)
+    replays = recorded * 3
+    replay = iter(replays)
+    sent: list[bytes] = []
 
     def replay_some() -> None:
         for d in [next(replay, None) for _ in range(5)]:
             if d is not None:
                 spoofer.sendto(d, (ADDRS["r2"], port))
+                sent.append(d)
 
-    await pump([r1, r2], 3.0, before_each=replay_some)
+    # 5 replays a period, every one sent (30 periods: 3 s on an idle machine, longer
+    # when the cores are busy) and taken by r2, which heard r1 again if it beacons
+    await pump([r1, r2], 15.0, before_each=replay_some,
+               until=lambda: len(sent) == len(replays) and r2.rejected_total() >= len(replays)
+               and (not sender_alive or r2.heard(t) is not None))
     stale = [m for _, m in r2.got if isinstance(m, Beacon) and m.x_m >= RECORDED_X]
     assert stale == [], f"{len(stale)} recorded beacons accepted after the restart"
-    assert r2.rejected_total() >= 150
+    assert r2.rejected_total() >= len(replays) == 150
     if sender_alive:  # the genuine sender is not locked out by the replays
         heard = r2.heard(t)
         assert heard is not None and heard - t <= ACCEPT_WITHIN_S
@@ -251,7 +271,10 @@ async def test_no_single_signed_datagram_locks_a_sender_out(
     spoofer.sendto(forged, (ADDRS["r2"], port))
     await asyncio.sleep(0.05)
     t = loop.time()
-    await pump([r1, r2], ACCEPT_WITHIN_S + 0.5)
+    # the window ends early once the forged datagram was refused (counted: it can no
+    # longer be adopted) and r1 was heard again
+    await pump([r1, r2], ACCEPT_WITHIN_S + 0.5,
+               until=lambda: r2.rejected_total() > before and r2.heard(t) is not None)
     assert not any(isinstance(m, Beacon) and m.time_s == 777.0 for _, m in r2.got), \
         "a counter beyond the sender's was adopted"
     assert r2.rejected_total() > before  # refused, and counted
