@@ -36,7 +36,7 @@ from manetd.daemon.config_sections import DEFAULT_BEACON_PORT
 from manetd.recording.reader import read_recording
 from manetd.telemetry.store import PacketStore
 from manetd.testbed.procs import ManagedProcess
-from manetd.testbed.run import TELEMETRY_PORT
+from manetd.testbed.run_start import TELEMETRY_PORT
 
 pytestmark = pytest.mark.netns
 
