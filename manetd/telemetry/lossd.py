@@ -37,7 +37,8 @@ from manetd.keys import KeyFileError, load_key
 from manetd.telemetry.clocksync import clock_synced, parse_sync_choice
 from manetd.telemetry.ingest import Ingest
 from manetd.telemetry.sender import DEFAULT_KEY_FILE, DEFAULT_PORT
-from manetd.telemetry.store import PacketStore, StoreError
+from manetd.telemetry.store import PacketStore
+from manetd.telemetry.store_errors import StoreError
 from manetd.telemetry.wire import TelemetryCodec
 
 # Linux socket options (asm-generic values; not all are exported by the socket module).

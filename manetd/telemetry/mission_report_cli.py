@@ -70,7 +70,7 @@ def run(args: argparse.Namespace) -> int:
             _say(f"--map: {exc}")
             return 1
     from manetd.telemetry.analysis import AnalysisError
-    from manetd.telemetry.store import StoreError
+    from manetd.telemetry.store_errors import StoreError
 
     plots = not args.no_plots and plots_available("manetd report")
     try:

@@ -51,17 +51,14 @@ from manetd.telemetry.analysis import (
     loss_series,
     summarise,
 )
-from manetd.telemetry.store import PacketStore, RunRows, StoreError
+from manetd.telemetry.loss_plots import plot_loss, plot_loss_by_distance, plot_loss_by_hops
+from manetd.telemetry.store import PacketStore, RunRows
+from manetd.telemetry.store_errors import StoreError
 from manetd.telemetry.wire import parse_run_id, run_id_hex
 
 SUMMARY_FIELDS = [f.name for f in dataclasses.fields(RunSummary)]
 CSV_FIELDS = [*SUMMARY_FIELDS, "problem"]
 """``summary.csv`` columns: the summary's, then what was wrong with the run (or empty)."""
-MAX_PLOT_BARS = 2000
-"""Bars of the loss PNG at most: a longer run is drawn in bins of several seconds
-(matplotlib takes minutes for millions of bars; the CSV keeps every second)."""
-
-
 def summarise_run(store: PacketStore, rows: RunRows, clocks: bool | None) -> RunSummary:
     """The summary of one run read from ``store``."""
     return summarise(rows.run_id, rows.seq, rows.send_ns, rows.recv_ns, rows.flags,
@@ -83,87 +80,6 @@ def format_summary(s: RunSummary) -> str:
     else:
         lines.append("  one-way latency: not quoted (clocks not known to be synced)")
     return "\n".join(lines)
-
-
-def plot_loss(series: LossSeries, summary: RunSummary, path: Path) -> None:
-    """PNG of packets lost per second against time (s) since the run's start."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    from matplotlib import pyplot as plt
-
-    n = len(series.t_s)
-    width = max(1, -(-n // MAX_PLOT_BARS))  # seconds per bar
-    bars = -(-n // width)
-    lost = np.zeros(bars * width, dtype=np.float64)
-    lost[:n] = series.lost
-    per_s = lost.reshape(bars, width).mean(axis=1)
-    fig, ax = plt.subplots(figsize=(8, 3.2), dpi=100)
-    try:
-        ax.stairs(per_s, np.arange(bars + 1) * width, fill=True, color="tab:red", label="lost")
-        ax.set_xlabel("time (s)")
-        ax.set_ylabel("packets lost per second" + (f"\n(mean over {width} s)" if width > 1 else ""))
-        ax.set_xlim(0, max(1, n))
-        ax.set_ylim(0, max(1, int(series.sent.max()) if n else 1))
-        ax.set_title(f"run {run_id_hex(summary.run_id)}: {summary.lost} of {summary.sent} lost "
-                     f"({summary.loss_ratio:.2%})")
-        ax.grid(True, alpha=0.3)
-        fig.tight_layout()
-        fig.savefig(path)
-    finally:
-        plt.close(fig)
-
-
-def plot_loss_by_distance(bins: DistanceBins, summary: RunSummary, base_xy_m: tuple[float, float],
-                          path: Path) -> None:
-    """PNG of the loss ratio (%) in each distance bin, with the packets sent in it."""
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(8, 3.6), dpi=100)
-    ax = fig.subplots()
-    ratio = bins.loss_ratio * 100.0
-    width = float(bins.edges_m[1] - bins.edges_m[0])
-    ax.bar(bins.edges_m[:-1], np.nan_to_num(ratio), width=width, align="edge", color="tab:red",
-           edgecolor="white", lw=0.5, label="lost (%)")
-    ax.set_xlabel(f"agent's distance from the base at ({base_xy_m[0]:g}, {base_xy_m[1]:g}) (m)")
-    ax.set_ylabel("packets lost (%)", color="tab:red")
-    ax.set_xlim(0.0, float(bins.edges_m[-1]))
-    ax.set_ylim(0.0, max(1.0, float(np.nanmax(ratio)) * 1.15) if np.isfinite(ratio).any() else 1.0)
-    ax.grid(True, alpha=0.3)
-    ax2 = ax.twinx()
-    ax2.step(bins.edges_m, np.append(bins.sent, bins.sent[-1]), where="post", color="tab:gray",
-             lw=1.0, label="sent")
-    ax2.set_ylabel("packets sent in the bin", color="tab:gray")
-    ax2.set_ylim(0.0, max(1.0, float(bins.sent.max()) * 1.15))
-    ax.set_title(f"run {run_id_hex(summary.run_id)}: loss against distance from the base "
-                 f"({width:g} m bins; {bins.with_pose} of {summary.received} received with a pose)",
-                 fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path)
-
-
-def plot_loss_by_hops(bins: HopBins, summary: RunSummary, path: Path) -> None:
-    """PNG of the loss ratio (%) at each hop count, with the packets sent at it."""
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(6, 3.6), dpi=100)
-    ax = fig.subplots()
-    ratio = bins.loss_ratio * 100.0
-    ax.bar(bins.hops, np.nan_to_num(ratio), width=0.6, color="tab:red", label="lost (%)")
-    ax.set_xlabel("hops of the agent's route to the base (from the IP TTL)")
-    ax.set_ylabel("packets lost (%)", color="tab:red")
-    ax.set_xticks(bins.hops)
-    ax.set_xlim(0.4, float(bins.hops[-1]) + 0.6)
-    ax.set_ylim(0.0, max(1.0, float(np.nanmax(ratio)) * 1.15) if np.isfinite(ratio).any() else 1.0)
-    ax.grid(True, axis="y", alpha=0.3)
-    ax2 = ax.twinx()
-    ax2.plot(bins.hops, bins.sent, "o", color="tab:gray", label="sent")
-    ax2.set_ylabel("packets sent at that hop count", color="tab:gray")
-    ax2.set_ylim(0.0, max(1.0, float(bins.sent.max()) * 1.15))
-    ax.set_title(f"run {run_id_hex(summary.run_id)}: loss against hop count "
-                 f"({bins.with_hops} of {summary.received} received with a hop count)", fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path)
 
 
 def format_hops(bins: HopBins) -> str:
@@ -241,36 +157,11 @@ def report(db: str, out: Path, run: int | None = None, clocks: bool | None = Non
                                  f"{', '.join(run_id_hex(r) for r in run_ids) or 'none'})")
             run_ids = [run]
         for rid in run_ids:
-            stem = run_id_hex(rid)
-            try:
-                write_packets_csv(store, rid, out / f"{stem}-packets.csv")
-                rows = store.run_rows(rid)
-                s = summarise_run(store, rows, clocks)
-            except (AnalysisError, StoreError) as exc:
-                problem = f"bad run, no summary: {exc}"
-                warn(f"run {stem}: {problem}")
-                (out / f"{stem}-summary.json").write_text(json.dumps(
-                    {"run_id": stem, "rows": infos[rid].rows, "problem": problem}, indent=2) + "\n")
-                table.append({"run_id": stem, "rows": infos[rid].rows, "problem": problem})
-                continue
-            problem = _write_series(rows, s, out / stem, plot)
-            if problem:
-                warn(f"run {stem}: {problem}")
-            far = _write_distance(store, rows, s, out / stem, plot, base_xy_m, distance_bin_m)
-            if far:
-                warn(f"run {stem}: {far}")
-            hops, hop_text = _write_hops(store, rows, s, out / stem, plot)
-            if hops and store.has_hops:
-                warn(f"run {stem}: {hops}")
-            if hop_tables is not None:
-                hop_tables[rid] = hop_text
-            d = dataclasses.asdict(s)
-            (out / f"{stem}-summary.json").write_text(
-                json.dumps({**d, "run_id": stem, "problem": problem or None,
-                            "base_xy_m": list(base_xy_m), "distance_problem": far or None,
-                            "hops_problem": hops or None}, indent=2) + "\n")
-            table.append({**d, "run_id": stem, "problem": problem})
-            summaries.append(s)
+            row, s = _report_run(store, rid, infos[rid].rows, out, clocks, plot, warn,
+                                 base_xy_m, distance_bin_m, hop_tables)
+            table.append(row)
+            if s is not None:
+                summaries.append(s)
         rejects = store.reject_counts()
     with (out / "summary.csv").open("w", newline="") as f:
         w = csv.writer(f)
@@ -279,6 +170,42 @@ def report(db: str, out: Path, run: int | None = None, clocks: bool | None = Non
             w.writerow(["" if row.get(k) is None else row[k] for k in CSV_FIELDS])
     (out / "rejects.json").write_text(json.dumps(rejects, indent=2) + "\n")
     return summaries
+
+
+def _report_run(store: PacketStore, rid: int, stored_rows: int, out: Path, clocks: bool | None,
+                plot: bool, warn: Callable[[str], None], base_xy_m: tuple[float, float],
+                distance_bin_m: float, hop_tables: dict[int, str] | None,
+                ) -> tuple[dict[str, object], RunSummary | None]:
+    """Run ``rid``'s files (``stored_rows`` rows in the database) in ``out``: its
+    ``summary.csv`` row and its summary (None for a bad run); see :func:`report`."""
+    stem = run_id_hex(rid)
+    try:
+        write_packets_csv(store, rid, out / f"{stem}-packets.csv")
+        rows = store.run_rows(rid)
+        s = summarise_run(store, rows, clocks)
+    except (AnalysisError, StoreError) as exc:
+        problem = f"bad run, no summary: {exc}"
+        warn(f"run {stem}: {problem}")
+        (out / f"{stem}-summary.json").write_text(json.dumps(
+            {"run_id": stem, "rows": stored_rows, "problem": problem}, indent=2) + "\n")
+        return {"run_id": stem, "rows": stored_rows, "problem": problem}, None
+    problem = _write_series(rows, s, out / stem, plot)
+    if problem:
+        warn(f"run {stem}: {problem}")
+    far = _write_distance(store, rows, s, out / stem, plot, base_xy_m, distance_bin_m)
+    if far:
+        warn(f"run {stem}: {far}")
+    hops, hop_text = _write_hops(store, rows, s, out / stem, plot)
+    if hops and store.has_hops:
+        warn(f"run {stem}: {hops}")
+    if hop_tables is not None:
+        hop_tables[rid] = hop_text
+    d = dataclasses.asdict(s)
+    (out / f"{stem}-summary.json").write_text(
+        json.dumps({**d, "run_id": stem, "problem": problem or None,
+                    "base_xy_m": list(base_xy_m), "distance_problem": far or None,
+                    "hops_problem": hops or None}, indent=2) + "\n")
+    return {**d, "run_id": stem, "problem": problem}, s
 
 
 def _write_series(rows: RunRows, s: RunSummary, stem: Path, plot: bool) -> str:

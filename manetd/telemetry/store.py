@@ -9,8 +9,9 @@ when the process dies are not in the database; their sequence numbers then count
 lost, exactly like packets that arrived while the logger was down.
 
 Any SQLite failure while writing (locked by another writer, read-only file or file
-system, disk full, ``max_bytes`` reached, I/O error) raises :class:`StoreError` with
-a message naming the database and the likely fix; the rows not written stay
+system, disk full, ``max_bytes`` reached, I/O error) raises
+:class:`~manetd.telemetry.store_errors.StoreError` with a message naming the
+database and the likely fix (:func:`~manetd.telemetry.store_errors.explain`); the rows not written stay
 buffered (:attr:`PacketStore.pending`) so the caller can say how many were not
 written.
 
@@ -28,7 +29,6 @@ says whether hop counts can be there at all).
 
 from __future__ import annotations
 
-import os
 import socket
 import sqlite3
 from collections.abc import Iterator
@@ -40,6 +40,7 @@ import numpy as np
 import numpy.typing as npt
 
 from manetd.telemetry.analysis import IntArray
+from manetd.telemetry.store_errors import StoreError, explain
 from manetd.telemetry.wire import FLAG_CLOCK_SYNCED, FLAG_POSE, TelemetryPacket
 
 SCHEMA_VERSION: Final = 2
@@ -86,10 +87,6 @@ _UPSERT_REJECT = ("INSERT INTO rejects(session_id, reason, count, last_src) VALU
 Row = tuple[int, int, int, int, int, int, float | None, float | None, float | None, int, str, int | None]
 
 
-class StoreError(Exception):
-    """The database cannot be opened, read or written; the message says why and what to do."""
-
-
 def to_sql_id(run_id: int) -> int:
     """Unsigned 64-bit run id -> the signed value SQLite stores."""
     return run_id - 2**64 if run_id >= 2**63 else run_id
@@ -98,44 +95,6 @@ def to_sql_id(run_id: int) -> int:
 def from_sql_id(value: int) -> int:
     """Inverse of :func:`to_sql_id`."""
     return value + 2**64 if value < 0 else value
-
-
-def _read_only_fs(path: str) -> bool:
-    """True when the file system holding ``path`` (or its directory) is mounted read-only."""
-    for candidate in (path, os.path.dirname(os.path.abspath(path))):
-        try:
-            return bool(os.statvfs(candidate).f_flag & os.ST_RDONLY)
-        except OSError:
-            continue
-    return False
-
-
-def explain(path: str, action: str, exc: sqlite3.Error) -> StoreError:
-    """A :class:`StoreError` for ``exc`` raised while doing ``action`` on ``path``."""
-    name = getattr(exc, "sqlite_errorname", "")
-    text = str(exc)
-    if _read_only_fs(path) and not name.startswith(("SQLITE_BUSY", "SQLITE_LOCKED")):
-        why = "the file system holding the database is mounted read-only"
-        fix = "remount it read-write or use a --db on a writable file system"
-    elif name.startswith(("SQLITE_BUSY", "SQLITE_LOCKED")) or "locked" in text:
-        why = "the database is locked by another writer (another manet-lossd on the same file?)"
-        fix = "stop the other writer or use another --db"
-    elif name.startswith("SQLITE_READONLY") or "readonly" in text:
-        why = "the database is read-only"
-        fix = "check the file's and directory's permissions and that the file system is writable"
-    elif name.startswith("SQLITE_FULL") or "full" in text:
-        why = "the disk is full (or the --max-db-bytes limit is reached)"
-        fix = "free space, raise --max-db-bytes, or use another --db"
-    elif name.startswith("SQLITE_CANTOPEN"):
-        why = "the database file cannot be opened"
-        fix = "check that the directory exists and is writable"
-    elif name.startswith(("SQLITE_NOTADB", "SQLITE_CORRUPT")):
-        why = "the file is not a usable SQLite database"
-        fix = "choose another --db"
-    else:
-        why = "SQLite error"
-        fix = "check the file system"
-    return StoreError(f"{path}: cannot {action}: {why} [{name or type(exc).__name__}: {text}] (fix: {fix})")
 
 
 @dataclass(frozen=True, slots=True)

@@ -16,7 +16,8 @@ from hypothesis import given, seed, settings
 from hypothesis import strategies as st
 
 from manetd.telemetry.analysis import MAX_SERIES_S, AnalysisError, loss_series, summarise
-from manetd.telemetry.report import MAX_PLOT_BARS, main
+from manetd.telemetry.loss_plots import MAX_PLOT_BARS
+from manetd.telemetry.report import main
 from manetd.telemetry.seqtrack import RunTracker
 from manetd.telemetry.store import PacketStore
 from manetd.telemetry.wire import MAX_SEQ, TelemetryPacket, run_id_hex

@@ -11,7 +11,8 @@ import pytest
 
 from manetd.geometry import Pose
 from manetd.telemetry.ingest import Ingest
-from manetd.telemetry.store import PacketStore, StoreError, from_sql_id, to_sql_id
+from manetd.telemetry.store import PacketStore, from_sql_id, to_sql_id
+from manetd.telemetry.store_errors import StoreError
 from manetd.telemetry.wire import TelemetryPacket
 
 from .conftest import CODEC
