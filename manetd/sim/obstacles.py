@@ -2,7 +2,8 @@
 a tick in one call (:func:`sim_obstacle_memory`).
 
 With numba (the ``sim`` extra) the stage runs as the loop kernels of
-:mod:`manetd.sim.obstacle_kernel`, the same arithmetic as the daemon's numpy code;
+:mod:`manetd.sim.memory_kernel` and :mod:`manetd.sim.obstacle_kernel`, the same
+arithmetic as the daemon's numpy code;
 without it, that numpy code itself (:class:`manetd.hw.obstacle_memory.ObstacleMemory`).
 Either way the robots get the obstacles the daemon would extract.
 """
@@ -17,7 +18,8 @@ from manetd.geometry import FloatArray, Obstacle, Pose
 from manetd.hw.obstacle_memory import IntArray, MemoryParams, ObstacleMemory
 from manetd.hw.obstacles import GAP_M, TOL_M, URG_MIN_RANGE_M, obstacles_by_scan
 from manetd.sim.jit import is_compiled
-from manetd.sim.obstacle_kernel import extract_obstacles, fill_memory, opening_starts
+from manetd.sim.memory_kernel import fill_memory, opening_starts
+from manetd.sim.obstacle_kernel import extract_obstacles
 
 
 class CompiledObstacleMemory(ObstacleMemory):

@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 from manetd.geometry import FloatArray, Pose, raycast
 from manetd.hw.obstacle_memory import MemoryParams, ObstacleMemory
 from manetd.hw.obstacles import _by_scan_then
-from manetd.sim import obstacle_kernel
+from manetd.sim import memory_kernel, obstacle_kernel
 from manetd.sim import obstacles as sim_obstacles
 from manetd.sim.jit import is_compiled, plain
 from manetd.sim.laser import urg_angles_rad
@@ -52,7 +52,7 @@ def same_memory(a: ObstacleMemory, b: ObstacleMemory) -> bool:
 
 @pytest.fixture
 def compiled_only() -> None:
-    if not is_compiled(obstacle_kernel.fill_memory):
+    if not is_compiled(memory_kernel.fill_memory):
         pytest.fail("numba (the sim extra) is not installed: the simulator's obstacle stage runs as numpy")
 
 
@@ -98,7 +98,7 @@ def test_random_scans_give_the_daemons_obstacles(seq: list[list[list[float]]], a
                                                  travel_m: float) -> None:
     """Dense random returns: many runs (fitted all at once, capped, the rest fitted
     after), dropouts, a mount off the robot's origin, memory forgotten by travel."""
-    if not is_compiled(obstacle_kernel.fill_memory):
+    if not is_compiled(memory_kernel.fill_memory):
         pytest.fail("numba (the sim extra) is not installed")
     params = MemoryParams(max_travel_m=travel_m, bin_rad=0.2)
     ref = ObstacleMemory(3, 1.8, params, mount)
@@ -130,12 +130,15 @@ def test_the_plain_kernels_are_the_same_algorithm(monkeypatch: pytest.MonkeyPatc
     """Without compilation (``NUMBA_DISABLE_JIT``, debugging) the kernels give the same
     obstacles to rounding (Python's ``math.hypot`` rounds differently from the C
     library's in the last bit)."""
-    for name in ("fill_memory", "opening_starts", "extract_obstacles", "_stable_order", "_fit_each_run",
-                 "_fit_all_runs", "_fit", "_counts"):
-        fn = plain(getattr(obstacle_kernel, name))
-        monkeypatch.setattr(obstacle_kernel, name, fn)
-        if hasattr(sim_obstacles, name):
-            monkeypatch.setattr(sim_obstacles, name, fn)
+    kernels = {memory_kernel: ("fill_memory", "opening_starts", "_filled"),
+               obstacle_kernel: ("extract_obstacles", "_stable_order", "_fit_each_run", "_fit_all_runs",
+                                 "_fit", "_counts")}
+    for module, names in kernels.items():
+        for name in names:
+            fn = plain(getattr(module, name))
+            monkeypatch.setattr(module, name, fn)
+            if hasattr(sim_obstacles, name):
+                monkeypatch.setattr(sim_obstacles, name, fn)
     rng = np.random.default_rng(5)
     ref = ObstacleMemory(2, REACH_M)
     slow = CompiledObstacleMemory(2, REACH_M)
