@@ -10,6 +10,10 @@ string that names a ``manetd`` module (``"manetd.daemon.run_cli"``,
 ``"manetd.daemon.wiring:khepera_wheels"``: the command and backend tables import
 them by name), but for logger names and programs run as another process
 (``python -m manetd.cli``: the testbed starts the daemon so).
+
+And the sizes: no module of ``manetd/`` over :data:`MAX_MODULE_LINES` lines, no
+function over :data:`MAX_FUNCTION_LINES` lines but those :data:`LONG_FUNCTIONS` lists,
+each with why (an entry that is no longer long, or no longer there, fails too).
 """
 
 from __future__ import annotations
@@ -32,6 +36,32 @@ Edges = dict[tuple[str, str], list[str]]
 """(from node, to node) -> examples 'importing module -> imported module'."""
 
 _NAMED_MODULE = re.compile(r"manetd(\.\w+)+(:\w+)?")
+
+MAX_MODULE_LINES = 400
+MAX_FUNCTION_LINES = 60
+"""From ``def`` to the function's last line, its docstring included."""
+LONG_FUNCTIONS = {
+    "control/nsb.py:nsb": "the NSB hot path: the tick's priority stack in closed forms over "
+                          "plain floats, one frame (tick bench: tick / reference)",
+    "control/avoidance.py:_avoid": "the NSB hot path: the avoidance tasks of the stack with their "
+                                   "Jacobians, inline (tick bench)",
+    "hw/obstacles.py:scans_to_obstacles": "the laser's obstacle extraction, each step one vector pass "
+                                          "over every scan, that sim/obstacle_kernel.py's "
+                                          "extract_obstacles mirrors step for step, bit for bit",
+    "hw/obstacle_memory.py:ObstacleMemory.fill": "the blind-sector memory, one vector pass a step, "
+                                                 "that sim/memory_kernel.py's fill_memory mirrors "
+                                                 "step for step, bit for bit",
+    "sim/obstacle_kernel.py:extract_obstacles": "a compiled loop kernel: scans_to_obstacles as one "
+                                                "loop nest (the simulator's obstacle stage)",
+    "sim/memory_kernel.py:fill_memory": "a compiled loop kernel: ObstacleMemory.fill as one loop "
+                                        "nest (the simulator's obstacle stage)",
+    "sim/lines_kernel.py:_kernel": "a compiled loop kernel: loc/lines.py's split-and-merge of one "
+                                   "scan as one loop nest (the simulator's EKF)",
+}
+"""``path:qualified name`` -> why it may be longer than :data:`MAX_FUNCTION_LINES`: the
+hot paths, where a call costs what the tick bench or the simulator's stage timings
+show, and the compiled kernels, each the loop form of one numpy function that the
+tests compare it with, so that splitting one means splitting both alike."""
 
 
 def modules(package: Path) -> dict[str, Path]:
@@ -163,6 +193,40 @@ def layer_problems(edges: Edges, layers: Mapping[str, int]) -> list[str]:
     return problems
 
 
+def _function_lines(node: ast.AST, where: str, out: dict[str, int]) -> None:
+    """Lines of every function under ``node`` into ``out`` (``where`` + qualified name)."""
+    for child in ast.iter_child_nodes(node):
+        if isinstance(child, ast.FunctionDef | ast.AsyncFunctionDef | ast.ClassDef):
+            name = f"{where}{child.name}"
+            if not isinstance(child, ast.ClassDef):
+                out[name] = (child.end_lineno or child.lineno) - child.lineno + 1
+            _function_lines(child, f"{name}.", out)
+
+
+def sizes(package: Path) -> tuple[dict[str, int], dict[str, int]]:
+    """Lines of every module (``path``) and of every function (``path:qualified name``,
+    nested ones too) of ``package``."""
+    mods: dict[str, int] = {}
+    funcs: dict[str, int] = {}
+    for path in sorted(package.rglob("*.py")):
+        rel = path.relative_to(package).as_posix()
+        text = path.read_text()
+        mods[rel] = len(text.splitlines())
+        _function_lines(ast.parse(text, str(path)), f"{rel}:", funcs)
+    return mods, funcs
+
+
+def size_problems(package: Path, long_ok: Mapping[str, str]) -> list[str]:
+    """Every module and function too long, and every exemption no longer needed."""
+    mods, funcs = sizes(package)
+    out = [f"{m}: {n} lines (at most {MAX_MODULE_LINES})" for m, n in mods.items() if n > MAX_MODULE_LINES]
+    out += [f"{f}: {n} lines (at most {MAX_FUNCTION_LINES})" for f, n in funcs.items()
+            if n > MAX_FUNCTION_LINES and f not in long_ok]
+    out += [f"{f}: listed as long, but {'has ' + str(funcs[f]) + ' lines' if f in funcs else 'is gone'}"
+            for f in long_ok if funcs.get(f, 0) <= MAX_FUNCTION_LINES]
+    return out
+
+
 def _write(root: Path, files: Mapping[str, str]) -> Path:
     for rel, text in files.items():
         path = root / "manetd" / rel
@@ -200,7 +264,26 @@ def test_the_command_table_and_the_backend_table_are_edges() -> None:
     assert "manetd.cli -> manetd.sim.cli" in edges[("cli", "sim")]
 
 
+def test_no_module_or_function_is_too_long_but_the_listed_hot_paths() -> None:
+    problems = size_problems(PACKAGE, LONG_FUNCTIONS)
+    assert not problems, "\n".join(problems)
+
+
 # -- the checker, on made-up packages ---------------------------------------------
+
+
+def test_a_long_module_a_long_function_and_a_stale_exemption_are_named(tmp_path: Path) -> None:
+    body = "".join(f"    x{i} = {i}\n" for i in range(60))
+    method = "class C:\n    def long(self) -> None:\n" + body.replace("    ", "        ")
+    package = _write(tmp_path, {"__init__.py": "", "low/__init__.py": "", "low/a.py": method,
+                                "low/b.py": "X = 1\n" * 401,
+                                "low/c.py": "def ok() -> None:\n" + body.split("\n", 1)[1]})
+    assert size_problems(package, {"low/c.py:ok": "fast", "low/d.py:gone": "fast"}) == [
+        "low/b.py: 401 lines (at most 400)",
+        "low/a.py:C.long: 61 lines (at most 60)",
+        "low/c.py:ok: listed as long, but has 60 lines",
+        "low/d.py:gone: listed as long, but is gone",
+    ]
 
 
 LAYERS = {"top": 1, "low": 2, "high": 3, "cli": 4}
