@@ -1,21 +1,15 @@
 """What a babeld configuration says to the routing model (a pure function of its text):
-:func:`model_fields`, the timers of the link-state model that stands for babeld 1.12
-with ``type wireless`` links and no metric smoothing (as the testbed runs it).
+:func:`model_fields`, the timers of the model that stands for babeld 1.12 with
+``type wireless`` links and no metric smoothing (as the testbed runs it): ``metric:
+babel`` (:mod:`manetd.sim.babel_routing`).
 
-babeld has no neighbour validity time. It keeps a 16-hello reachability register per
-neighbour; a hello counts as missed 0.7 hello intervals after it was due
-(:data:`HELLO_SLACK`), seen at its neighbour check, which runs every 1.5 hello
-intervals (:data:`CHECK_WAIT`: half that on average). A loss-free wireless link costs
-256, 341, 512, 1024 after 0, 1, 2, 3 hellos missed, and a route is replaced only by a
-strictly cheaper one: a dead direct link costs more than a loss-free two-hop path
-(512) at the third miss (:data:`MISSES_TO_SWITCH`). The two-hop route is not feasible
-yet (the relay's metric for it, 256, is not below what this node advertised), so babeld
-takes it only once the destination's sequence number has risen, about 1.3 hello
-intervals later (:data:`SEQNO_WAIT`, measured with 1 s hellos in the testbed). The
-model's neighbour hold is the sum: ``(3 + 0.7 + 0.75 + 1.3) x hello-interval``. Routes
-(the model's TCs) are sent every ``update-interval`` and held
-``max(6 x update-interval, 15 s)`` (babeld's route hold). On loss-free links the metric
-is a hop count (256 a hop).
+babeld has no neighbour validity time: its link costs follow its 16-hello registers
+and route selection decides when a silent link is left (:mod:`manetd.sim.babel`,
+:mod:`manetd.sim.babel_routes`). The model's ``neighbour_hold_s`` is the longest a
+neighbour entry lives with no hello, ``(16 + 0.7) x hello-interval`` (its register
+empties); routes (the model's TCs) are sent every ``update-interval`` and held
+``max(6 x update-interval, 15 s)`` (babeld's route hold). Hellos and updates come
+``roughly`` an interval apart: within +-25 % (``hello_jitter_s``).
 
 Only the ``interface`` line's (else the ``default`` line's) ``hello-interval`` and
 ``update-interval`` are read; babeld's defaults (4 s hellos on wireless links, updates
@@ -28,15 +22,12 @@ from __future__ import annotations
 import re
 from typing import Any
 
-HELLO_SLACK = 0.7
-"""Hello intervals after a hello was due before babeld counts it as missed."""
-MISSES_TO_SWITCH = 3
-"""Hellos missed before a dead loss-free direct link costs more than a two-hop path."""
-CHECK_WAIT = 0.75
-"""Mean wait (hello intervals) for babeld's neighbour check, every 1.5 intervals."""
-SEQNO_WAIT = 1.3
-"""Hello intervals from the third miss until the two-hop route is feasible and taken
-(median of ten cuts in the testbed with 1 s hellos: 0.1-1.7 s)."""
+from manetd.sim.babel import HELLO_SLACK
+
+REGISTER_HELLOS = 16
+"""Hellos in babeld's reachability register: a neighbour silent for as many is dropped."""
+JITTER = 0.25
+"""babeld's ``roughly``: intervals drawn within +-25 %."""
 DEFAULT_HELLO_S = 4.0
 """babeld's hello interval on a wireless interface when the file gives none (s)."""
 ROUTE_HOLD_MIN_S = 15.0
@@ -78,7 +69,7 @@ def model_fields(text: str) -> dict[str, Any]:
 
     hello = timer("hello-interval") or DEFAULT_HELLO_S
     update = timer("update-interval") or 4.0 * hello
-    return {"hello_interval_s": hello, "hello_jitter_s": 0.1 * hello,
-            "neighbour_hold_s": (MISSES_TO_SWITCH + HELLO_SLACK + CHECK_WAIT + SEQNO_WAIT) * hello,
+    return {"hello_interval_s": hello, "hello_jitter_s": JITTER * hello,
+            "neighbour_hold_s": (REGISTER_HELLOS + HELLO_SLACK) * hello,
             "tc_interval_s": update, "topology_hold_s": max(6.0 * update, ROUTE_HOLD_MIN_S),
-            "metric": "hop_count", "hellos_to_detect": 1, "daemon": "babeld"}
+            "metric": "babel", "hellos_to_detect": 1, "daemon": "babeld"}

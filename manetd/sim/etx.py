@@ -127,6 +127,16 @@ class EtxFF:
                             self.total, self.size, self.active, self.last_packet_s, self.lq,
                             self.nlq, self.smooth_lq, self.smooth_nlq, self.cost))
 
+    def forget(self, m: int) -> None:
+        """Node ``m`` restarted: none of its link entries is left."""
+        for a in (self.lq, self.nlq, self.smooth_lq, self.smooth_nlq, self.size, self.active):
+            a[m, :] = 0
+        self.received[m] = 0
+        self.total[m] = 0
+        self.last_seq[m, :] = -1
+        self.last_packet_s[m, :] = -math.inf
+        self.cost[m, :] = math.inf
+
     def drop(self, exists: BoolArray) -> None:
         """Forget the cost of link entries no longer in ``exists`` (N, N)."""
         self.cost[~exists] = math.inf

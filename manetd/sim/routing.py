@@ -36,6 +36,8 @@ What it reproduces, because the Brain reacts to it:
   that expires, a TC) is dropped: the table follows at the first such hello after
   the second is over (``olsr_spf.c``, ``process_package.c``), or a hello interval
   after it when none comes (:mod:`manetd.sim.spf_backoff`).
+- ``babel``: babeld's link costs and route selection, in
+  :class:`manetd.sim.babel_routing.BabelRouting`.
 
 The metric and timers are :class:`~manetd.sim.routing_timers.RoutingTimers`
 (defaults: ``configs/olsrd.conf``'s).
@@ -123,10 +125,10 @@ class LinkStateRouting:
         """[m, d]: ETX of m's route to d (metric ``etx``; inf without a route)."""
         self._next_lq = np.full(n, math.inf)
         self._now = -math.inf  # time of the last step that did something
+        self._topo_cost = np.full((n, n, n) if t.metric != "hop_count" else (0, 0, 0), math.inf)
+        """[m, o, x]: cost of "o links to x" in the TC m holds from o (inf: none; etx, babel)."""
         if t.metric == "etx":
             self.etx = EtxFF(n, t.lq_window)
-            # [m, o, x]: cost of "o links to x" in the TC m holds from o (inf: none)
-            self._topo_cost = np.full((n, n, n), math.inf)
             self._seq = np.zeros(n, dtype=np.int64)  # each node's packet counter
             self._ttl_index = np.zeros(n, dtype=np.int64)
             self._next_lq = self._next_hello.copy()  # the LQ timer starts with the daemon
@@ -256,7 +258,7 @@ class LinkStateRouting:
         if np.count_nonzero(expired):
             mm, oo = np.nonzero(expired)
             self._topo[mm, oo, :] = False
-            if self.etx is not None:
+            if self._topo_cost.size:
                 self._topo_cost[mm, oo, :] = math.inf
             self._topo_exp[mm, oo] = math.inf
             dirty[mm] = True
@@ -280,11 +282,11 @@ class LinkStateRouting:
         n = self.n
         etx = self.etx
         adv = self.neighbours[o].copy()
-        cost = None
+        cost = self._tc_costs(o)
+        if cost is not None:
+            adv &= np.isfinite(cost)  # broken links are not advertised
         ttl = n
         if etx is not None:
-            cost = np.where(adv, etx.cost[o], math.inf)
-            adv &= np.isfinite(cost)  # broken links are not advertised
             if self.timers.lq_fisheye:
                 ttl = FISHEYE_TTL[int(self._ttl_index[o]) % len(FISHEYE_TTL)]
                 self._ttl_index[o] += 1
@@ -321,6 +323,10 @@ class LinkStateRouting:
             self._topo_cost[rx, o, :] = cost
         self._topo_exp[rx, o] = now_s + self.timers.topology_hold_s
         dirty[rx[differs]] = True
+
+    def _tc_costs(self, o: int) -> FloatArray | None:
+        """The link costs ``o``'s TC carries (N,; inf: not listed), None by hop count."""
+        return None if self.etx is None else np.where(self.neighbours[o], self.etx.cost[o], math.inf)
 
     def _store(self, m: int, nh: IntArray, hops: IntArray) -> None:
         if not np.array_equal(nh, self.next_hop[m]):
@@ -376,14 +382,7 @@ class LinkStateRouting:
         self._next_tc[m] = now_s + self._rng.uniform(0.0, t.tc_interval_s)
         self.path_cost[m] = math.inf
         if self.etx is not None:  # its link entries and the TCs it held go too
-            e = self.etx
-            for a in (e.lq, e.nlq, e.smooth_lq, e.smooth_nlq, e.size, e.active):
-                a[m, :] = 0
-            e.received[m] = 0
-            e.total[m] = 0
-            e.last_seq[m, :] = -1
-            e.last_packet_s[m, :] = -math.inf
-            e.cost[m, :] = math.inf
+            self.etx.forget(m)
             self._topo_cost[m] = math.inf
             self._seq[m] = 0  # its packet sequence numbers start again
             self._spf.reset(m)

@@ -39,8 +39,10 @@ class RoutingTimers:
     """olsrd ``TcInterval``."""
     topology_hold_s: float = field(default=60.0, metadata={"gt": 0.0, "le": 600.0, "unit": "s"})
     """olsrd ``TcValidityTime``."""
-    metric: Literal["hop_count", "etx"] = "hop_count"
-    """Path cost: hop count, or etx_ff's ETX (olsrd ``LinkQualityLevel 2``)."""
+    metric: Literal["hop_count", "etx", "babel"] = "hop_count"
+    """Path cost: hop count, etx_ff's ETX (olsrd ``LinkQualityLevel 2``), or babeld's
+    wireless link costs and route selection (:mod:`manetd.sim.babel_routing`; no
+    neighbour hold: a link's cost follows its last 16 hellos)."""
     lq_window: int = field(default=32, metadata={"ge": QUICKSTART_BUCKETS, "le": 256})
     """etx: one-second buckets in the LQ window (etx_ff's ``LQ_FF_WINDOW``)."""
     spf_backoff_s: float = field(default=SPF_BACKOFF_S, metadata={"ge": 0.0, "le": 10.0, "unit": "s"})
@@ -53,7 +55,7 @@ class RoutingTimers:
     daemon: Literal["olsrd", "babeld"] = "olsrd"
     """The routing daemon the scenario stands for: the one the testbed runs in each
     namespace (olsrd from ``configs/olsrd.conf`` with these timers, or babeld with
-    ``hello_interval_s``); the model itself is olsrd's."""
+    ``hello_interval_s``); the model is olsrd's unless ``metric`` is ``babel``."""
     daemon_config: str = ""
     """An olsrd configuration (path relative to the scenario file; resolved when it is
     loaded): the timers, the metric (``LinkQualityLevel``) and the fisheye are that

@@ -54,6 +54,7 @@ from manetd.mission.contract import BrainInputs, Decider
 from manetd.mission.linkquality import NO_LINK_OBS, LinkObservation
 from manetd.mission.messages import NodeId
 from manetd.net.linkviews import olsr_observation
+from manetd.sim.babel_routing import routing_model
 from manetd.sim.build import (
     LASER_STREAM,
     RADIO_STREAM,
@@ -67,7 +68,6 @@ from manetd.sim.laser import LaserModel
 from manetd.sim.obstacles import sim_obstacle_memory
 from manetd.sim.pose_sources import PoseSources
 from manetd.sim.radio import links
-from manetd.sim.routing import LinkStateRouting
 from manetd.sim.run_metrics import Accumulators, run_metrics
 from manetd.sim.scenario import LoadedScenario
 from manetd.sim.trace import Trace
@@ -123,7 +123,7 @@ class Simulation:
         self.world = World(walls, poses, mobile, scn.body, laser)
         self.radio = make_radio(scn.radio, walls, rngs[RADIO_STREAM])
         self.min_quality = scn.radio.min_quality
-        self.routing = LinkStateRouting(self.ids, scn.routing, rngs[1], start_s=-scn.warmup_s)
+        self.routing = routing_model(self.ids, scn.routing, rngs[1], start_s=-scn.warmup_s)
         self.bus = MessageBus(self.ids, rngs[0], scn.radio.min_quality, scn.radio.mac_retries)
         self.telemetry = Telemetry(self.agent_i, self.base_i, scn.traffic.telemetry_rate_hz, rngs[2],
                                    scn.radio.min_quality, scn.radio.mac_retries,

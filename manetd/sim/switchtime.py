@@ -14,7 +14,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from manetd.sim.routing import LinkStateRouting
+from manetd.sim.babel_routing import routing_model
 from manetd.sim.routing_timers import RoutingTimers
 
 NODES = ("base", "relay", "agent")
@@ -62,7 +62,7 @@ def model_switch_times(timers: RoutingTimers, cuts: int, seed: int = 1, warmup_s
     link delivering all frames but the cut one; each cut comes ``rest_s`` plus a random
     wait of up to a hello interval (seeded) after the direct route is back."""
     rng = np.random.default_rng(seed)
-    model = LinkStateRouting(NODES, timers, rng)
+    model = routing_model(NODES, timers, rng)
     q = np.ones((3, 3))
     np.fill_diagonal(q, 0.0)
     clock = [0.0]

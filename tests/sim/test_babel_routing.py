@@ -1,0 +1,118 @@
+"""The routing model standing for babeld (metric: babel): a cut link is left when its
+cost, from its last 16 hellos, passes the two-hop path's and that path is feasible; a
+link cut soon after a repair is left sooner (its register and the feasibility distance
+still hold the last cut); babeld's route selection rules; a restarted babeld recovers."""
+
+from __future__ import annotations
+
+import math
+import statistics
+from pathlib import Path
+
+import numpy as np
+
+from manetd.sim.babel import HELLO_SLACK
+from manetd.sim.babel_routes import SEQNO_WAIT, BabelRoutes
+from manetd.sim.babel_routing import BabelRouting, routing_model
+from manetd.sim.babelconf import JITTER, model_fields
+from manetd.sim.routing import LinkStateRouting
+from manetd.sim.routing_timers import RoutingTimers
+from manetd.sim.switchtime import model_switch_times
+
+SHIPPED = RoutingTimers(**model_fields(
+    (Path(__file__).resolve().parents[2] / "configs" / "babeld.conf").read_text()))
+INF = math.inf
+
+
+def test_a_settled_link_is_left_after_the_third_miss_and_a_new_seqno() -> None:
+    """40 s after the repair the register is full and the feasibility distance is a
+    loss-free hop: the two-hop route (512) is cheaper only at the third miss (1024), and
+    feasible only once the sequence number asked for then has come."""
+    times = model_switch_times(SHIPPED, 10, rest_s=40.0)
+    interval = SHIPPED.hello_interval_s
+    # the last hello before the cut may be up to 1.25 intervals before it
+    earliest = (3 + HELLO_SLACK - (1 + JITTER)) * interval + SEQNO_WAIT * interval
+    assert min(times) >= earliest - 0.02, times
+    assert 4.5 <= statistics.median(times) <= 6.0, times
+
+
+def test_a_link_cut_soon_after_a_repair_is_left_sooner() -> None:
+    """No rest: the register still holds the last cut's misses (the cost passes 512 a
+    miss or two sooner) and the last advertisement was of the two-hop route (512), so
+    the relay's route (256 from the relay) is feasible at once: babeld switched after
+    2.70 s in the median in the testbed, 5.65 s after a 40 s rest."""
+    settled = statistics.median(model_switch_times(SHIPPED, 10, rest_s=40.0))
+    recent = model_switch_times(SHIPPED, 10, rest_s=0.0)
+    assert statistics.median(recent) < settled - 1.5, (recent, settled)
+    assert min(recent) < (3 + HELLO_SLACK) * SHIPPED.hello_interval_s - 1.0, recent
+
+
+def test_the_model_for_babel_is_babelrouting() -> None:
+    rng = np.random.default_rng(0)
+    assert type(routing_model(["a", "b"], SHIPPED, rng)) is BabelRouting
+    assert type(routing_model(["a", "b"], RoutingTimers(), rng)) is LinkStateRouting
+
+
+def line_view() -> tuple[np.ndarray, np.ndarray]:
+    """Node 0 with neighbours 1 (cost 256) and 2 (cost 300); 1 and 2 reach 3."""
+    own = np.array([INF, 256.0, 300.0, INF])
+    topo = np.full((4, 4), INF)
+    for a, b, c in ((1, 3, 256.0), (2, 3, 256.0), (1, 0, 256.0), (2, 0, 300.0), (3, 1, 256.0),
+                    (3, 2, 256.0)):
+        topo[a, b] = c
+    return own, topo
+
+
+def test_a_cheaper_route_replaces_the_installed_one_only_when_feasible() -> None:
+    routes = BabelRoutes(4, seqno_wait_s=1.3)
+    own, topo = line_view()
+    nh, hops = routes.select(0, own, topo, np.full(4, -1), 0.0)
+    assert nh.tolist() == [-1, 1, 2, 1] and hops[3] == 2
+    assert routes.fd_metric[0, 3] == 512  # a new route is advertised at once
+    # the route through 2 (300 + 256) is cheaper now, and 2 advertises 256 < 512: feasible
+    own[1] = 400.0
+    nh, _ = routes.select(0, own, topo, nh, 1.0)
+    assert nh[3] == 2 and routes.metric[0, 3] == 556
+    # as if 0 had last advertised 3 at 256: 1's route (400 + 256, 1 advertising 256) is
+    # infeasible, so the dearer installed one stays, and a new sequence number is asked
+    routes.fd_metric[0, 3] = 256.0
+    own[2] = 2000.0
+    nh, _ = routes.select(0, own, topo, nh, 2.0)
+    assert nh[3] == 2 and routes.metric[0, 3] == 2256
+    assert routes.request_due[3] == 2.0 + 1.3  # 2256 >= 656 + 512
+    assert routes.arrivals(3.2).size == 0
+    assert 3 in routes.arrivals(3.3).tolist()
+    nh, _ = routes.select(0, own, topo, nh, 3.3)
+    assert nh[3] == 1 and routes.metric[0, 3] == 656
+
+
+def test_an_equal_route_does_not_replace_the_installed_one() -> None:
+    routes = BabelRoutes(4, seqno_wait_s=1.0)
+    own, topo = line_view()
+    own[2] = 256.0
+    topo[2, 0] = 256.0
+    installed = np.array([-1, 1, 2, 2])
+    nh, _ = routes.select(0, own, topo, installed, 0.0)
+    assert nh[3] == 2  # 1 is as cheap (512): babeld keeps what it has
+
+
+def test_a_restarted_babeld_loses_its_routes_and_gets_them_back() -> None:
+    ids = ["base", "relay", "agent"]
+    rt = BabelRouting(ids, SHIPPED, np.random.default_rng(3))
+    q = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 1.0], [0.0, 1.0, 0.0]])  # a line
+    t = 0.0
+    while t < 60.0:
+        rt.step(t, q)
+        t += 0.05
+    assert rt.route_view("agent").first_hop("base") == "relay"
+    assert rt.path_cost[2, 0] == 512
+    rt.restart("relay", t)
+    assert rt.route_view("relay").first_hop("base") is None
+    back = None
+    while t < 120.0:
+        rt.step(t, q)
+        if back is None and rt.route_view("agent").first_hop("base") == "relay" \
+                and rt.route_view("relay").first_hop("base") == "base":
+            back = t
+        t += 0.05
+    assert back is not None and rt.path_cost[2, 0] < 1024
