@@ -9,7 +9,8 @@ in real time with real babeld instead of the routing model:
 - :mod:`manetd.sim.radio`: ``quality(xy)`` -> per-pair delivery ratio, and
   ``pair_delivery`` for a link emulator;
 - :mod:`manetd.sim.routing`: the link-state daemon model (per-node RouteView; its
-  timers :mod:`manetd.sim.routing_timers`);
+  timers :mod:`manetd.sim.routing_timers`), olsrd's; babeld's on it in
+  :mod:`manetd.sim.babel_routing`;
 - :mod:`manetd.sim.traffic`: Brain messages over the radio, agent telemetry;
 - :mod:`manetd.sim.scenario`: scenario files; :mod:`manetd.sim.runner`: the loop
   (built by :mod:`manetd.sim.build`, poses from :mod:`manetd.sim.pose_sources`,
