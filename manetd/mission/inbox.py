@@ -41,6 +41,17 @@ _FLOAT_FIELDS: dict[type, tuple[str, ...]] = {
 """Float fields of each message type (checked for finiteness on receipt)."""
 
 
+_checked: dict[int, Beacon] = {}
+"""Beacons of this tick that passed the checks of :func:`take_inbox` that do not
+depend on the receiver (finite figures, :func:`beacon_problem`), by ``id``. Where one
+process runs many Brains (the simulator hands every receiver of a broadcast the same
+object) the first receiver checks a beacon for all: a frozen, slotted ``Beacon`` cannot
+change once checked, and the entry keeps the object alive, so its ``id`` stays its own.
+A daemon's one Brain gets a new object per beacon: no hits, one tick's worth kept."""
+_checked_at = [math.nan]
+"""The tick (``now_s``, s) :data:`_checked` holds: a new tick starts it afresh."""
+
+
 def _beacon_fault(b: Beacon, me: NodeId, limit_m: float) -> str:
     """Why the beacon receive path drops ``b`` (a drop counter's name)."""
     try:
@@ -85,6 +96,11 @@ def take_inbox(brain: Brain, inbox: Sequence[Message], now_s: float, px: float, 
     table = brain.table
     known = table.entries.get
     good: list[Beacon] = []
+    checked = _checked
+    if _checked_at[0] != now_s:
+        checked.clear()
+        _checked_at[0] = now_s
+    seen = checked.get
     for msg in inbox:
         if type(msg) is not Beacon and not isinstance(msg, Beacon):
             if type(msg) is PathMsg and msg.sender != me and _isfinite(msg.time_s):
@@ -96,9 +112,12 @@ def take_inbox(brain: Brain, inbox: Sequence[Message], now_s: float, px: float, 
             sender = msg.sender
             x = msg.x_m
             y = msg.y_m
-            ok = (sender != me and -lim <= x <= lim and -lim <= y <= lim
-                  and _isfinite(msg.time_s + msg.heading_rad + msg.vx_mps + msg.vy_mps)
-                  and beacon_problem(msg) is None)
+            ok = sender != me and -lim <= x <= lim and -lim <= y <= lim
+            if ok and seen(id(msg)) is not msg:
+                ok = (_isfinite(msg.time_s + msg.heading_rad + msg.vx_mps + msg.vy_mps)
+                      and beacon_problem(msg) is None)
+                if ok and type(msg) is Beacon:  # a subclass may compute its fields
+                    checked[id(msg)] = msg
         except (AttributeError, TypeError, ValueError, ArithmeticError):
             ok = False
         if not ok:

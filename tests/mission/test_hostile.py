@@ -136,3 +136,32 @@ def test_bad_pose_stops_and_sends_no_beacon() -> None:
     o = brain.step(0.0, BrainInputs(Pose(math.nan, 0.0, 0.0), RouteView({"base": "base"})))
     assert (o.vx_mps, o.vy_mps, o.outbox) == (0.0, 0.0, ())
     assert brain.dropped["bad_pose"] == 1
+
+
+def test_one_beacon_object_is_checked_once_per_tick_but_judged_by_each_receiver(monkeypatch: Any) -> None:
+    """The simulator hands every receiver of a broadcast the same Beacon: its figures
+    are checked once a tick, while each receiver still drops its own beacon and a
+    position beyond its own max_coordinate_m."""
+    import manetd.mission.inbox as inbox
+
+    calls: list[Beacon] = []
+    original = inbox.beacon_problem
+
+    def counted(b: Beacon) -> str | None:
+        calls.append(b)
+        return original(b)
+
+    monkeypatch.setattr(inbox, "beacon_problem", counted)
+    far = Beacon("r2", 0.0, 300.0, 1.0, 0.0, 0.0, 0.0, Role.OFF_PATH, False, None, None, None, None)
+    near = Beacon("r3", 0.0, 1.0, 1.0, 0.0, 0.0, 0.0, Role.OFF_PATH, False, None, None, None, None)
+    wide = [Brain(n, "robot", "base", "agent", BrainParams()) for n in ("r1", "r4", "r5")]
+    small = Brain("r6", "robot", "base", "agent", BrainParams(max_coordinate_m=100.0))
+    own = Brain("r3", "robot", "base", "agent", BrainParams())
+    routes = RouteView({})
+    for t in (0.0, 0.1):
+        for b in (*wide, small, own):
+            b.step(t, BrainInputs(Pose(0.0, 0.0, 0.0), routes, (far, near)))
+    assert len(calls) == 4  # far and near once each tick, not once per receiver
+    assert all(set(b.table.nodes()) == {"r2", "r3"} for b in wide)
+    assert small.table.nodes() == ["r3"] and small.dropped["non_finite"] == 2
+    assert own.table.nodes() == ["r2"] and own.dropped["own_message"] == 2
