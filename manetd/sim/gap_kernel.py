@@ -20,7 +20,8 @@ def body_gaps(points: FloatArray, own: IntArray, walls: FloatArray, centres: Flo
     """``out[j]`` = gap (m) from the edge of a body of ``radius_m`` at ``points[j]``
     to the nearest wall (rows ``x1, y1, x2, y2``) and to the nearest body of the same
     radius at ``centres`` other than ``centres[own[j]]`` (itself; -1: none);
-    ``inf`` when there is neither."""
+    ``inf`` when there is neither. ``points`` and ``centres`` are rows whose first two
+    columns are x, y (m): an (N, 2) array or the world's (N, 3) state."""
     for j in range(points.shape[0]):
         px, py = points[j, 0], points[j, 1]
         best = math.inf

@@ -15,7 +15,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from manetd.geometry import FloatArray
-from manetd.sim.laser_kernel import IntArray, cast_beams
+from manetd.sim.laser_kernel import IntArray, cast_beams, count_returns, finish_returns
 
 URG_FIRST_STEP = 44
 URG_LAST_STEP = 725
@@ -23,6 +23,7 @@ URG_FRONT_STEP = 384
 URG_STEPS_PER_TURN = 1024
 URG_MIN_RANGE_M = 0.02
 URG_MAX_RANGE_M = 5.6
+_NO_NOISE = np.zeros(0)
 
 
 def urg_angles_rad() -> FloatArray:
@@ -67,6 +68,8 @@ class LaserModel:
         # load the compiled kernel now (a fraction of a second), not in the first scan
         self._cast(np.zeros((0, 3)), np.zeros(0, dtype=np.intp), np.zeros((0, 4)), np.zeros((0, 2)),
                    0.0, 0.0, np.zeros((0, self._n)))
+        finish_returns(np.zeros((0, self._n)), _NO_NOISE, 0.0, 0.0)
+        count_returns(np.zeros((0, self._n)))
 
     def cast(self, x_m: float, y_m: float, theta_rad: float, walls: FloatArray,
              centres: FloatArray, radius_m: float) -> FloatArray:
@@ -116,12 +119,9 @@ class LaserModel:
 
     def _finish(self, best: FloatArray) -> FloatArray:
         """Noise and the range limits, in place; they only touch the beams with a
-        return (a scan in a corridor has few): inf stays inf."""
-        flat = best.reshape(-1)
-        hit = (flat < np.inf).nonzero()[0]
-        r = flat[hit]
-        if self.noise_m > 0.0:
-            r += self._rng.normal(0.0, self.noise_m, r.size)
-        r[(r < self.min_range_m) | (r > self.max_range_m)] = np.inf
-        flat[hit] = r
+        return (a scan in a corridor has few): inf stays inf. One draw per return, in
+        scan and beam order (:func:`manetd.sim.laser_kernel.finish_returns`)."""
+        noise = (self._rng.normal(0.0, self.noise_m, count_returns(best)) if self.noise_m > 0.0
+                 else _NO_NOISE)
+        finish_returns(best, noise, self.min_range_m, self.max_range_m)
         return best

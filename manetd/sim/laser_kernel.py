@@ -154,3 +154,31 @@ def cast_beams(sensors: FloatArray, own: IntArray, walls: FloatArray, centres: F
             qx, qy = centres[m, 0] - ox, centres[m, 1] - oy
             if m != own[k] and qx * qx + qy * qy < near:
                 _cast_circle(sensors, k, qx, qy, radius_m, cos_a, sin_a, uniform, a0, da, out)
+
+
+@compiled
+def count_returns(best: FloatArray) -> int:
+    """Beams of the scans ``best`` (S, beams) with a return (a finite range)."""
+    n = 0
+    for s in range(best.shape[0]):
+        for b in range(best.shape[1]):
+            if best[s, b] < math.inf:
+                n += 1
+    return n
+
+
+@compiled
+def finish_returns(best: FloatArray, noise_m: FloatArray, min_range_m: float, max_range_m: float) -> None:
+    """In place: each return of ``best`` (S, beams; scan after scan, beam after beam)
+    plus its draw of ``noise_m`` (one per return, in that order; empty: no noise), then
+    ``inf`` where it is shorter than ``min_range_m`` or longer than ``max_range_m`` (m)."""
+    k = 0
+    noisy = noise_m.size > 0
+    for s in range(best.shape[0]):
+        for b in range(best.shape[1]):
+            r = best[s, b]
+            if r < math.inf:
+                if noisy:
+                    r += noise_m[k]
+                    k += 1
+                best[s, b] = math.inf if r < min_range_m or r > max_range_m else r

@@ -14,14 +14,13 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
-import numpy.typing as npt
 
 from manetd.control.unicycle import DriveGeometry
 from manetd.geometry import FloatArray, Pose
 from manetd.mission.messages import NodeId
 from manetd.sim.gap_kernel import body_gaps
-from manetd.sim.kinematics import integrate_wheels
 from manetd.sim.laser import LaserModel
+from manetd.sim.motion_kernel import move_bodies
 
 
 @dataclass(frozen=True)
@@ -62,6 +61,7 @@ class World:
         self.ids: tuple[NodeId, ...] = tuple(poses)
         self.index: dict[NodeId, int] = {n: i for i, n in enumerate(self.ids)}
         self.body = body if body is not None else BodyGeometry()
+        self._wheel_max_radps = self.body.drive.wheel_max_radps
         self.laser = laser if laser is not None else LaserModel()
         self.state = np.array([[p.x_m, p.y_m, p.theta_rad] for p in poses.values()],
                               dtype=np.float64).reshape(-1, 3)
@@ -77,7 +77,9 @@ class World:
         self._all = np.arange(len(self.ids), dtype=np.intp)
         self._gaps_version = -1
         self._gaps: FloatArray = np.zeros(0)
-        self.clearances()  # loads the compiled kernel now, not in the first tick
+        self.clearances()  # loads the compiled kernels now, not in the first tick
+        move_bodies(self.state, self.wheels, self._all[:0], self._gaps, self.walls, self.body.radius_m,
+                    1.0, 1.0, 0.0, 0.0, self._touching)
 
     # --- state -------------------------------------------------------------------
     @property
@@ -97,46 +99,30 @@ class World:
     def set_wheels(self, node: NodeId, left_radps: float, right_radps: float) -> None:
         """Command a node's wheel speeds (rad/s), saturated at the wheel limit the way
         a motor controller does (both scaled, keeping the curvature)."""
-        lim = self.body.drive.wheel_max_radps
+        lim = self._wheel_max_radps
         m = max(abs(left_radps), abs(right_radps))
         s = lim / m if m > lim else 1.0
-        self.wheels[self.index[node]] = (left_radps * s, right_radps * s)
+        i = self.index[node]
+        w = self.wheels
+        w[i, 0] = left_radps * s  # two item writes: a third of one row write from a tuple
+        w[i, 1] = right_radps * s
 
     # --- physics -----------------------------------------------------------------
     def step(self, dt_s: float) -> None:
         """Move every mobile node for ``dt_s`` (s). A body whose new position would
         overlap a wall or another body stays where it was (its wheels slip) and, if
-        it was free before, counts one collision."""
+        it was free before, counts one collision (one loop kernel,
+        :func:`manetd.sim.motion_kernel.move_bodies`)."""
         b = self.body
         w = self.wheels
         moved = (self.mobile & ((w[:, 0] != 0.0) | (w[:, 1] != 0.0))).nonzero()[0]
         if moved.size == 0:
             return
-        gaps = self.clearances()
+        d = b.drive
         # no body moves farther than this in one step: two bodies close in at most twice it
-        reach = 2.0 * b.drive.wheel_radius_m * b.drive.wheel_max_radps * dt_s + 1e-6
-        wr, ax = b.drive.wheel_radius_m, b.drive.axle_m
-        rows = self.state.tolist()
-        wheels = w.tolist()
-        for i in moved.tolist():
-            left, right = wheels[i]
-            q = integrate_wheels(Pose(*rows[i]), left, right, wr, ax, dt_s)
-            rows[i] = [q.x_m, q.y_m, q.theta_rad]
-        new = np.array(rows, dtype=np.float64).reshape(-1, 3)
-        near = moved[gaps[moved] < reach]
-        free = moved
-        if near.size:
-            stuck = near[self._gaps_of(new[near, :2], near, new[:, :2]) < 0.0]
-            if stuck.size:
-                self.collisions += int(np.count_nonzero(~self._touching[stuck]))
-                self._touching[stuck] = True
-                # turning on the spot is always free for a round body
-                self.state[stuck, 2] = new[stuck, 2]
-                held = np.zeros(len(self.ids), dtype=bool)
-                held[stuck] = True
-                free = moved[~held[moved]]
-        self._touching[free] = False
-        self.state[free] = new[free]
+        reach = 2.0 * d.wheel_radius_m * d.wheel_max_radps * dt_s + 1e-6
+        self.collisions += move_bodies(self.state, w, moved, self.clearances(), self.walls, b.radius_m,
+                                       d.wheel_radius_m, d.axle_m, reach, dt_s, self._touching)
         self._version += 1
 
     def clearances(self) -> FloatArray:
@@ -148,14 +134,9 @@ class World:
         return self._gaps
 
     def _clearances(self) -> FloatArray:
-        return self._gaps_of(self.state[:, :2], self._all, self.state[:, :2])
-
-    def _gaps_of(self, points: FloatArray, own: npt.NDArray[np.intp], centres: FloatArray) -> FloatArray:
-        """Gap (m) from the edge of a body at each of ``points`` to the nearest wall and
-        to the nearest body at ``centres`` other than ``centres[own[j]]``."""
-        out = np.empty(points.shape[0])
-        body_gaps(np.ascontiguousarray(points), np.ascontiguousarray(own, dtype=np.intp), self.walls,
-                  np.ascontiguousarray(centres), self.body.radius_m, out)
+        out = np.empty(self.state.shape[0])
+        # the kernel reads columns x, y of the (N, 3) state itself: no copies
+        body_gaps(self.state, self._all, self.walls, self.state, self.body.radius_m, out)
         return out
 
     # --- sensors -----------------------------------------------------------------

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from manetd.geometry import Pose, raycast, raycast_circles
-from manetd.sim import gap_kernel, laser_kernel
+from manetd.sim import gap_kernel, laser_kernel, motion_kernel
+from manetd.sim import world as world_mod
 from manetd.sim.jit import plain
 from manetd.sim.kinematics import integrate_wheels
 from manetd.sim.laser import LaserModel, urg_angles_rad
@@ -118,6 +119,40 @@ def test_bodies_do_not_pass_through_each_other() -> None:
         w.step(0.1)
     assert w.distance("a", "b") >= 0.12 - 1e-9
     assert w.collisions == 2
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+def test_free_bodies_move_exactly_as_the_kinematics_say(compiled: bool,
+                                                        monkeypatch: pytest.MonkeyPatch) -> None:
+    """The physics step's loop kernel gives every free body the pose of
+    integrate_wheels to the bit (straight runs, arcs, headings wrapped past +-pi),
+    compiled and as plain Python; a body in contact only turns."""
+    if not compiled:
+        monkeypatch.setattr(motion_kernel, "wrap_angle", plain(motion_kernel.wrap_angle))
+        monkeypatch.setattr(world_mod, "move_bodies", plain(motion_kernel.move_bodies))
+    rng = np.random.default_rng(11)
+    start = {f"n{k}": Pose(-4.0 + 0.9 * k, 3.0 * math.sin(k), math.pi - 0.05 * k) for k in range(9)}
+    start["wall"] = Pose(4.8, 0.0, 0.0)  # driven into the wall
+    w = World(BOX, start, mobile=list(start)[1:])  # n0 stays put
+    drive = w.body.drive
+    for _ in range(40):
+        cmd = {n: tuple(rng.uniform(-5.0, 5.0, 2)) if rng.random() < 0.8 else (3.0, 3.0) for n in start}
+        cmd["wall"] = (5.0, 5.2)
+        before = {n: w.pose(n) for n in start}
+        for n, (left, right) in cmd.items():
+            w.set_wheels(n, float(left), float(right))
+        w.step(0.1)
+        for i, n in enumerate(start):
+            left, right = w.wheels[i].tolist()
+            want = integrate_wheels(before[n], left, right, drive.wheel_radius_m, drive.axle_m, 0.1)
+            if n == "n0":
+                assert w.pose(n) == before[n]
+            elif not w._touching[i]:
+                assert w.pose(n) == want
+            else:
+                assert (w.pose(n).x_m, w.pose(n).y_m, w.pose(n).theta_rad) == (
+                    before[n].x_m, before[n].y_m, want.theta_rad)
+    assert w.collisions == 1 and w._touching[-1]
 
 
 def test_static_nodes_ignore_wheel_commands_and_limits_hold() -> None:
@@ -230,3 +265,28 @@ def _point_segment(p: np.ndarray, seg: np.ndarray) -> float:
     a, b = seg[:2], seg[2:]
     t = min(1.0, max(0.0, float(np.dot(p - a, b - a) / np.dot(b - a, b - a))))
     return float(np.hypot(*(p - a - t * (b - a))))
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+def test_range_noise_is_one_draw_per_return_then_the_range_limits(compiled: bool,
+                                                                  monkeypatch: pytest.MonkeyPatch) -> None:
+    """A seed's scans stay the seed's: one normal draw per return, scan after scan in
+    beam order, added before the range limits (a return pushed out of range reads inf);
+    beams without a return draw nothing. The same as plain Python."""
+    import manetd.sim.laser as laser_mod
+    if not compiled:
+        for name in ("count_returns", "finish_returns"):
+            monkeypatch.setattr(laser_mod, name, plain(getattr(laser_kernel, name)))
+    model = LaserModel(noise_m=0.05, rng=np.random.default_rng(3))
+    sensors = np.array([[0.0, 0.0, 0.0], [2.0, 1.0, 1.0]])
+    centres = np.array([[0.3, 0.0], [3.0, 1.0]])
+    raw = np.full((2, model.angles_rad.size), np.inf)
+    laser_kernel.cast_beams(sensors, np.array([-1, -1], dtype=np.intp), BOX, centres, 0.06, math.inf,
+                            model._cos, model._sin, True, model._a0, model._da, raw)
+    got = model.cast_near(sensors, np.array([-1, -1], dtype=np.intp), BOX, centres, 0.06)
+    hit = np.isfinite(raw)
+    want = raw.copy()
+    want[hit] += np.random.default_rng(3).normal(0.0, 0.05, int(hit.sum()))
+    want[(want < model.min_range_m) | (want > model.max_range_m)] = np.inf
+    assert np.array_equal(got, want)
+    assert np.isinf(got[hit]).any() and np.isfinite(got).sum() > 500  # the range limit at work
