@@ -207,10 +207,13 @@ class ObstacleMemory:
             raise ValueError(f"obstacle memory: {ns} scans, {rob.size} robots and {len(poses)} poses")
         if ns == 0:
             return rr, sec, rob, np.zeros((0, 3))
-        if int(rob.min()) < 0 or int(rob.max()) >= self.n_robots:
+        ids = rob.tolist()  # a few robots: Python's min and max beat numpy's reductions
+        if min(ids) < 0 or max(ids) >= self.n_robots:
             raise ValueError(f"obstacle memory: robot index outside 0..{self.n_robots - 1}")
         pz = np.array([(p.x_m, p.y_m, p.theta_rad) for p in poses], dtype=np.float64)
-        if not np.isfinite(pz).all():
+        # a finite sum means finite poses (an infinite one may be an overflow: look
+        # closer); Python's sum of a few floats beats numpy's reductions
+        if not math.isfinite(sum(pz.ravel().tolist())) and not np.isfinite(pz).all():
             raise ValueError("obstacle memory: a pose is not finite")
         return rr, sec, rob, pz
 

@@ -132,7 +132,8 @@ def test_the_plain_kernels_are_the_same_algorithm(monkeypatch: pytest.MonkeyPatc
     library's in the last bit)."""
     kernels = {memory_kernel: ("fill_memory", "opening_starts", "_filled"),
                obstacle_kernel: ("extract_obstacles", "_stable_order", "_fit_each_run", "_fit_all_runs",
-                                 "_fit", "_counts")}
+                                 "_fit", "_counts"),
+               sim_obstacles: ("memory_obstacles",)}
     for module, names in kernels.items():
         for name in names:
             fn = plain(getattr(module, name))
