@@ -49,7 +49,7 @@ from manetd.hw.khepera_codec import (
 )
 from manetd.hw.khepera_config import KheperaConfig
 from manetd.hw.odometry import EncoderOdometry
-from manetd.hw.porterror import open_error
+from manetd.hw.porterror import open_port
 from manetd.loglimit import LogLimiter
 
 _log = logging.getLogger(__name__)
@@ -114,12 +114,8 @@ class KheperaDriver:
         the encoder reference; start the watchdog thread. Returns (version, revision)."""
         with self._lock:
             self._close_port()
-            try:
-                self._port = serial.serial_for_url(self.url, baudrate=self.config.baudrate,
-                                                   timeout=self.config.command_timeout_s,
-                                                   write_timeout=self.config.command_timeout_s)
-            except (serial.SerialException, OSError, ValueError) as exc:
-                raise KheperaError(open_error(self.url, exc)) from exc
+            self._port = open_port(self.url, self.config.baudrate, self.config.command_timeout_s,
+                                   self.config.command_timeout_s, KheperaError)
             self._closed = False
             atexit.register(self.close)
             self.firmware = parse_version(self.transact(b"B\n", "B"))

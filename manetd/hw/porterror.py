@@ -1,4 +1,5 @@
-"""One message for a serial port that would not open, naming the port once.
+"""Opening a serial port (:func:`open_port`), with one message when it would not
+open (:func:`open_error`), naming the port once.
 
 pyserial's ``SerialException`` repeats the path (``could not open port /dev/urg:
 [Errno 2] No such file or directory: '/dev/urg'``); prefixed with the driver's own
@@ -9,6 +10,21 @@ pyserial's ``SerialException`` repeats the path (``could not open port /dev/urg:
 from __future__ import annotations
 
 import os
+from typing import Any
+
+import serial
+
+
+def open_port(url: str, baudrate: int, timeout_s: float, write_timeout_s: float,
+              error: type[Exception]) -> Any:
+    """The pyserial port ``url`` (anything :func:`serial.serial_for_url` opens) at
+    ``baudrate``, read and write timeouts in s; ``error`` (the driver's exception)
+    with :func:`open_error`'s message when it will not open."""
+    try:
+        return serial.serial_for_url(url, baudrate=baudrate, timeout=timeout_s,
+                                     write_timeout=write_timeout_s)
+    except (serial.SerialException, OSError, ValueError) as exc:
+        raise error(open_error(url, exc)) from exc
 
 
 def open_error(url: str, exc: BaseException) -> str:

@@ -28,7 +28,7 @@ import numpy as np
 import serial
 
 from manetd.hw import scip, scip_commands, scip_scans
-from manetd.hw.porterror import open_error
+from manetd.hw.porterror import open_port
 from manetd.hw.scip import FloatArray
 from manetd.hw.urg_config import UrgConfig
 from manetd.hw.urg_records import Scan, UrgInfo, UrgStats
@@ -70,12 +70,8 @@ class UrgDriver:
     def open(self) -> None:
         """Open the port (no traffic yet)."""
         self._close_port()
-        try:
-            self._port = serial.serial_for_url(self.url, baudrate=self.config.baudrate,
-                                               timeout=self.config.read_timeout_s,
-                                               write_timeout=self.config.command_timeout_s)
-        except (serial.SerialException, OSError, ValueError) as exc:
-            raise UrgError(open_error(self.url, exc)) from exc
+        self._port = open_port(self.url, self.config.baudrate, self.config.read_timeout_s,
+                               self.config.command_timeout_s, UrgError)
         self._framer.clear()
         self._pending.clear()
 

@@ -18,7 +18,7 @@ import time
 
 import serial
 
-from manetd.hw.porterror import open_error
+from manetd.hw.porterror import open_port
 
 STOP_LINE = b"D,l0,l0\n"
 """Zero speed on both wheels (``manetd.hw.khepera_codec.set_speed_command(0, 0)``)."""
@@ -36,11 +36,7 @@ def stop_wheels(url: str, baudrate: int = DEFAULT_BAUDRATE, timeout_s: float = 0
                 tries: int = 3) -> int:
     """Send :data:`STOP_LINE` on ``url`` until the robot answers ``d``; returns the try
     that was answered (1 ..). Raises :class:`WheelStopError`."""
-    try:
-        port = serial.serial_for_url(url, baudrate=baudrate, timeout=timeout_s,
-                                     write_timeout=timeout_s)
-    except (serial.SerialException, OSError, ValueError) as exc:
-        raise WheelStopError(open_error(url, exc)) from exc
+    port = open_port(url, baudrate, timeout_s, timeout_s, WheelStopError)
     why = "no answer"
     try:
         for attempt in range(1, tries + 1):
