@@ -88,6 +88,24 @@ def _top_direction(ga: float, gb: float, gc: float, hd: float, h: float) -> tupl
     return x / n, y / n
 
 
+def _grow(rows: list[tuple[float, float]], J: tuple[tuple[float, float], ...], s12: float, ga: float,
+          gb: float, gc: float) -> tuple[float, float, float, float, float, float, float]:
+    """Add the rows ``J`` to the stack's ``rows``: the new ``s12 = s_1 s_2``, Gram matrix
+    ``(ga, gb, gc)``, ``hd``, ``h`` (as :func:`_top_direction` takes them) and top
+    eigenvalue ``lmax``."""
+    for row in J:
+        jx, jy = row
+        for qx, qy in rows:
+            s12 = _hypot(s12, qx * jy - qy * jx)
+        rows.append(row)
+        ga += jx * jx
+        gb += jx * jy
+        gc += jy * jy
+    hd = 0.5 * (ga - gc)
+    h = _hypot(hd, gb)
+    return s12, ga, gb, gc, hd, h, 0.5 * (ga + gc) + h
+
+
 def task_velocity(task: Task, rcond: float = RCOND) -> tuple[float, float]:
     """v_i = J_i^+ e_i (m/s) of one task alone, closed form (see module doc)."""
     J = task.J
@@ -234,18 +252,7 @@ def nsb(tasks: Sequence[Task], rcond: float = RCOND) -> tuple[float, float]:
         if i == n_tasks:
             return vx, vy
         rows = []
-        ga = gb = gc = s12 = 0.0
-        for row in J:
-            jx, jy = row
-            for qx, qy in rows:
-                s12 = _hypot(s12, qx * jy - qy * jx)
-            rows.append(row)
-            ga += jx * jx
-            gb += jx * jy
-            gc += jy * jy
-        hd = 0.5 * (ga - gc)
-        h = _hypot(hd, gb)
-        lmax = 0.5 * (ga + gc) + h
+        s12, ga, gb, gc, hd, h, lmax = _grow(rows, J, 0.0, 0.0, 0.0, 0.0)
         if lmax == 0.0:
             continue
         if s12 > rcond * lmax:
@@ -275,17 +282,7 @@ def nsb(tasks: Sequence[Task], rcond: float = RCOND) -> tuple[float, float]:
         vy += uy - k * ny
         if i == n_tasks:
             break
-        for row in J:
-            jx, jy = row
-            for qx, qy in rows:
-                s12 = _hypot(s12, qx * jy - qy * jx)
-            rows.append(row)
-            ga += jx * jx
-            gb += jx * jy
-            gc += jy * jy
-        hd = 0.5 * (ga - gc)
-        h = _hypot(hd, gb)
-        lmax = 0.5 * (ga + gc) + h
+        s12, ga, gb, gc, hd, h, lmax = _grow(rows, J, s12, ga, gb, gc)
         if s12 > rcond * lmax:
             break  # the stack fills R^2: N = 0
         # unit top eigenvector of the Gram matrix, the cancellation-free form
