@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from manetd.sim.trace import heading_reversals_per_min
-from manetd.sim.tracemetrics import Tally
+from manetd.sim.tracemetrics import BACK_AT_START_M, Tally
 
 if TYPE_CHECKING:
     from manetd.sim.runner import Simulation
@@ -55,7 +55,7 @@ def run_metrics(sim: Simulation) -> dict[str, Any]:
         "realtime_factor": sim_time / wall if wall > 0 else math.inf,
         # beyond the contract
         "agent_final_distance_to_start_m": back,
-        "agent_back_at_start": back <= 1.0,
+        "agent_back_at_start": back <= BACK_AT_START_M,
         "outbound_end": getattr(sim.controllers[sim.agent_i], "outbound_end", None),
         "heading_reversals_max_per_min": heading_reversals_max_per_min(sim),
         "route_fraction": acc.route_fraction,

@@ -30,6 +30,10 @@ from manetd.sim.trace import heading_reversals_per_min, unpack_links
 
 IntArray = npt.NDArray[np.int64]
 
+BACK_AT_START_M = 1.0
+"""An agent this close (m) to its start at the end of a run is ``agent_back_at_start``
+(every driver's metrics)."""
+
 
 def joined(neighbours: Sequence[Sequence[int]], a: int, b: int) -> bool:
     """Whether nodes ``a`` and ``b`` are joined by links over any number of hops
@@ -135,7 +139,8 @@ def trace_metrics(tr: Mapping[str, npt.NDArray[Any]], base_i: int, agent_i: int,
     ``max_agent_distance_m`` (m), ``connected_fraction`` (ticks whose links join agent
     and base), ``route_fraction`` (ticks the agent has a route to the base),
     ``heading_reversals_max_per_min`` (worst moving node); with ``agent_start`` (m)
-    also ``agent_final_distance_to_start_m`` and ``agent_back_at_start`` (<= 1 m)."""
+    also ``agent_final_distance_to_start_m`` and ``agent_back_at_start``
+    (:data:`BACK_AT_START_M`)."""
     t = np.asarray(tr["t_s"], dtype=np.float64)
     pose = np.asarray(tr["pose"], dtype=np.float64)
     n = len(tr["ids"])
@@ -155,5 +160,5 @@ def trace_metrics(tr: Mapping[str, npt.NDArray[Any]], base_i: int, agent_i: int,
     if agent_start is not None and ticks:
         back = float(np.hypot(pose[-1, agent_i, 0] - agent_start[0], pose[-1, agent_i, 1] - agent_start[1]))
         out["agent_final_distance_to_start_m"] = back
-        out["agent_back_at_start"] = back <= 1.0
+        out["agent_back_at_start"] = back <= BACK_AT_START_M
     return out

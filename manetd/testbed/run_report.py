@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from manetd.sim.tracemetrics import trace_metrics
+from manetd.sim.tracemetrics import BACK_AT_START_M, trace_metrics
 from manetd.telemetry.missionloss import mission_loss
 from manetd.testbed.status_poller import help_requests_made
 
@@ -76,7 +76,7 @@ def testbed_metrics(run: TestbedRun, mission_s: float, finished: bool,
         "mission_finished_at_s": run.finished_at_s,
         "route_points_reached": f"{run.route_points_reached}/{len(scn.agent.finish_points())}",
         "agent_final_distance_to_start_m": back,
-        "agent_back_at_start": back <= 1.0,
+        "agent_back_at_start": back <= BACK_AT_START_M,
         # the Brain's, in the status under "brain" (the top level has none)
         "outbound_end": (((poller.latest(run.agent) or {}).get("brain") or {}).get("outbound_end")
                          if poller is not None else None),
