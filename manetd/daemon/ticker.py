@@ -146,11 +146,6 @@ class Ticker:
         """Loop time (s) of the schedule's first deadline."""
         return self._rate.origin
 
-    @property
-    def next_deadline_s(self) -> float:
-        """Loop time (s) at which the next tick is due."""
-        return self._rate.deadline()
-
     def advance(self, now_s: float) -> tuple[float, int]:
         """Pick the deadline to wait for at ``now_s`` (s).
 
