@@ -88,6 +88,19 @@ def _top_direction(ga: float, gb: float, gc: float, hd: float, h: float) -> tupl
     return x / n, y / n
 
 
+def _gram2(a11: float, a12: float, a21: float, a22: float
+           ) -> tuple[float, float, float, float, float, float, float]:
+    """Of the 2x2 Jacobian ``[[a11, a12], [a21, a22]]``: its determinant, its Gram
+    matrix ``(ga, gb, gc)``, ``hd``, ``h`` (as :func:`_top_direction` takes them) and top
+    eigenvalue ``lmax``."""
+    ga = a11 * a11 + a21 * a21
+    gb = a11 * a12 + a21 * a22
+    gc = a12 * a12 + a22 * a22
+    hd = 0.5 * (ga - gc)
+    h = _hypot(hd, gb)
+    return a11 * a22 - a12 * a21, ga, gb, gc, hd, h, 0.5 * (ga + gc) + h
+
+
 def _grow(rows: list[tuple[float, float]], J: tuple[tuple[float, float], ...], s12: float, ga: float,
           gb: float, gc: float) -> tuple[float, float, float, float, float, float, float]:
     """Add the rows ``J`` to the stack's ``rows``: the new ``s12 = s_1 s_2``, Gram matrix
@@ -121,13 +134,7 @@ def task_velocity(task: Task, rcond: float = RCOND) -> tuple[float, float]:
     if m == 2:
         (a11, a12), (a21, a22) = J
         e1, e2 = e
-        det = a11 * a22 - a12 * a21
-        ga = a11 * a11 + a21 * a21
-        gb = a11 * a12 + a21 * a22
-        gc = a12 * a12 + a22 * a22
-        hd = 0.5 * (ga - gc)
-        h = _hypot(hd, gb)
-        lmax = 0.5 * (ga + gc) + h
+        det, ga, gb, gc, hd, h, lmax = _gram2(a11, a12, a21, a22)
         if abs(det) > rcond * lmax:
             return (a22 * e1 - a12 * e2) / det, (a11 * e2 - a21 * e1) / det
         if lmax == 0.0:
@@ -225,13 +232,7 @@ def nsb(tasks: Sequence[Task], rcond: float = RCOND) -> tuple[float, float]:
         if m == 2:
             (a11, a12), (a21, a22) = J
             e1, e2 = task.e
-            det = a11 * a22 - a12 * a21
-            ga = a11 * a11 + a21 * a21
-            gb = a11 * a12 + a21 * a22
-            gc = a12 * a12 + a22 * a22
-            hd = 0.5 * (ga - gc)
-            h = _hypot(hd, gb)
-            lmax = 0.5 * (ga + gc) + h
+            det, ga, gb, gc, hd, h, lmax = _gram2(a11, a12, a21, a22)
             if abs(det) > rcond * lmax:
                 # a full-rank first task fills R^2: later tasks get nothing
                 return (a22 * e1 - a12 * e2) / det, (a11 * e2 - a21 * e1) / det
