@@ -247,8 +247,11 @@ class LinkReader:
     def _read_radio(self) -> tuple[list[tuple[str, Any]], dict[str, str]]:
         """Stations (MAC, signal dBm) and the neighbour table (MAC -> IP), blocking: a
         worker thread's. LookupError when the interface has no nl80211 stations to give."""
-        from pyroute2 import IW, IPRoute
-        from pyroute2.netlink.exceptions import NetlinkError
+        from manetd.net.pyroute2_parts import pyroute2_module
+
+        IPRoute = pyroute2_module("iproute.linux").IPRoute
+        IW = pyroute2_module("iwutil").IW
+        NetlinkError = pyroute2_module("netlink.exceptions").NetlinkError
 
         if self._ipr is None:
             self._ipr = IPRoute()

@@ -233,12 +233,14 @@ class NetlinkRouteSource(PublishedRoutes):
     # -- internals ---------------------------------------------------------------
 
     async def _open(self) -> Any:
-        from pyroute2 import AsyncIPRoute  # imported lazily: loads only when netlink is used
+        # imported lazily (loads only when netlink is used), without the package's
+        # __init__ (manetd.net.pyroute2_parts: half of pyroute2's memory)
+        from manetd.net.pyroute2_parts import pyroute2_module
 
+        AsyncIPRoute = pyroute2_module("iproute.linux").AsyncIPRoute
         fileno: int | None = None
         if self._netns is not None:
-            from pyroute2 import netns as pr_netns
-
+            pr_netns = pyroute2_module("netns")
             sock = await asyncio.to_thread(pr_netns.create_socket, self._netns, socket.AF_NETLINK,
                                            socket.SOCK_DGRAM, NETLINK_ROUTE)
             fileno = sock.detach()
