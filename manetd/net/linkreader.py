@@ -12,8 +12,9 @@ good view is kept until then), with the reason counted in :attr:`LinkReader.erro
 - babeld: its local interface, a Unix socket path (``local-path``) or ``HOST:PORT``
   (``local-port``: babeld listens on ``[::1]``), kept open: ``dump`` per poll.
 - radio: nl80211 station info (pyroute2 ``IW``) and the kernel's neighbour table
-  (IP -> MAC) of ``interface``, in a worker thread; an interface that is not
-  wireless turns this off (``signal: not wireless`` in the snapshot).
+  (IP -> MAC) of ``interface`` (:mod:`manetd.net.rtnl_socket`), in a worker thread;
+  an interface that is not wireless turns this off (``signal: not wireless`` in the
+  snapshot).
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
+import socket
 from collections import Counter
 from collections.abc import Mapping
 from typing import Any, Literal
@@ -248,18 +250,18 @@ class LinkReader:
         """Stations (MAC, signal dBm) and the neighbour table (MAC -> IP), blocking: a
         worker thread's. LookupError when the interface has no nl80211 stations to give."""
         from manetd.net.pyroute2_parts import pyroute2_module
+        from manetd.net.rtnl_socket import NetlinkError, RouteSocket
 
-        IPRoute = pyroute2_module("iproute.linux").IPRoute
         IW = pyroute2_module("iwutil").IW
-        NetlinkError = pyroute2_module("netlink.exceptions").NetlinkError
 
         if self._ipr is None:
-            self._ipr = IPRoute()
+            self._ipr = RouteSocket()
         if self._ifindex is None:
-            found = self._ipr.link_lookup(ifname=self._interface)
-            if not found:
-                raise LookupError(f"no interface {self._interface}")
-            self._ifindex = int(found[0])
+            assert self._interface is not None
+            try:
+                self._ifindex = socket.if_nametoindex(self._interface)
+            except OSError:
+                raise LookupError(f"no interface {self._interface}") from None
         try:
             if self._iw is None:
                 self._iw = IW()
@@ -271,7 +273,7 @@ class LinkReader:
         except (NetlinkError, OSError) as exc:  # no nl80211 family, or not a wireless interface
             raise LookupError(f"nl80211: {exc}") from None
         neighbours = {str(n.get_attr("NDA_LLADDR")): str(n.get_attr("NDA_DST"))
-                      for n in self._ipr.get_neighbours(ifindex=self._ifindex)
+                      for n in self._ipr.neighbours(self._ifindex)
                       if n.get_attr("NDA_LLADDR") and n.get_attr("NDA_DST")}
         return stations, neighbours
 

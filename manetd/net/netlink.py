@@ -20,8 +20,9 @@ during the dump are applied after it, in order, which converges on the kernel's
 state). On a receive-buffer overflow (ENOBUFS: events were dropped) or any socket
 error it closes the socket, opens a new one, and does a full re-dump that replaces
 the whole table, so no stale route survives. Everything runs on the event loop
-without blocking it: pyroute2's AsyncIPRoute is asynchronous, and the socket of a
-named network namespace (tests, testbed) is opened in a worker thread.
+without blocking it: the rtnetlink socket (pyroute2's, :mod:`manetd.net.rtnl_socket`) is
+asynchronous, and the socket of a named network namespace (tests, testbed) is opened
+in a worker thread.
 """
 
 from __future__ import annotations
@@ -233,18 +234,17 @@ class NetlinkRouteSource(PublishedRoutes):
     # -- internals ---------------------------------------------------------------
 
     async def _open(self) -> Any:
-        # imported lazily (loads only when netlink is used), without the package's
-        # __init__ (manetd.net.pyroute2_parts: half of pyroute2's memory)
+        # imported lazily: pyroute2 loads only when netlink is used
         from manetd.net.pyroute2_parts import pyroute2_module
+        from manetd.net.rtnl_socket import AsyncRouteSocket
 
-        AsyncIPRoute = pyroute2_module("iproute.linux").AsyncIPRoute
         fileno: int | None = None
         if self._netns is not None:
             pr_netns = pyroute2_module("netns")
             sock = await asyncio.to_thread(pr_netns.create_socket, self._netns, socket.AF_NETLINK,
                                            socket.SOCK_DGRAM, NETLINK_ROUTE)
             fileno = sock.detach()
-        ipr = AsyncIPRoute(fileno=fileno, rcvbuf=self._rcvbuf)
+        ipr = AsyncRouteSocket(fileno=fileno, rcvbuf=self._rcvbuf)
         try:
             await ipr.bind(groups=RTMGRP_IPV4_ROUTE | RTMGRP_IPV6_ROUTE)
         except BaseException:
@@ -265,7 +265,7 @@ class NetlinkRouteSource(PublishedRoutes):
         ipr = await self._open()
         entries: list[RouteEntry] = []
         try:
-            async for msg in await ipr.route("dump", family=socket.AF_UNSPEC):
+            async for msg in await ipr.dump_routes():
                 entry = entry_from_netlink(msg)
                 if entry is not None:
                     entries.append(entry)
@@ -324,7 +324,7 @@ async def dump_routes(*, netns: str | None = None) -> list[RouteEntry]:
     ipr = await src._open()
     try:
         out = []
-        async for msg in await ipr.route("dump", family=socket.AF_UNSPEC):
+        async for msg in await ipr.dump_routes():
             entry = entry_from_netlink(msg)
             if entry is not None:
                 out.append(entry)

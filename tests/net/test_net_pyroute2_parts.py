@@ -1,5 +1,6 @@
-"""pyroute2 for the daemon without the package's ``__init__`` (``manetd.net.pyroute2_parts``):
-each case in a fresh interpreter, since what matters is what a process has imported."""
+"""pyroute2 for the daemon without the package's ``__init__`` (``manetd.net.pyroute2_parts``)
+and without its IPRoute API (``manetd.net.rtnl_socket``): each case in a fresh
+interpreter, since what matters is what a process has imported."""
 
 from __future__ import annotations
 
@@ -7,8 +8,16 @@ import json
 import subprocess
 import sys
 
-UNUSED = ["pyroute2.ndb", "pyroute2.ipdb", "pyroute2.conntrack", "pyroute2.ethtool", "sqlite3"]
-"""What pyroute2's ``__init__`` loads and the daemon never uses."""
+import pytest
+
+from manetd.net.rtnl_socket import RouteSocket
+
+from .conftest import Netns
+
+UNUSED = ["pyroute2.ndb", "pyroute2.ipdb", "pyroute2.conntrack", "pyroute2.ethtool", "sqlite3",
+          "pyroute2.iproute", "pyroute2.netlink.rtnl.ifinfmsg", "pyroute2.netlink.rtnl.tcmsg",
+          "unittest"]
+"""What pyroute2's ``__init__`` and its IPRoute API load and the daemon never uses."""
 
 
 def _run(code: str) -> dict[str, object]:
@@ -68,3 +77,19 @@ print(json.dumps({"same": pyroute2_module("iproute.linux").AsyncIPRoute is pyrou
                   "iw": pyroute2_module("iwutil").IW is pyroute2.IW}))
 """)
     assert out == {"same": True, "iw": True}
+
+
+@pytest.mark.netns
+def test_the_neighbour_table_of_one_interface_is_what_ip_neigh_shows(netns: Netns) -> None:
+    netns.ip("neigh", "add", "10.99.0.2", "lladdr", "02:00:00:00:00:02", "dev", "v0", "nud", "permanent")
+    netns.ip("-6", "neigh", "add", "fd99::5", "lladdr", "02:00:00:00:00:05", "dev", "v0", "nud", "permanent")
+    netns.ip("neigh", "add", "10.98.0.7", "lladdr", "02:00:00:00:00:07", "dev", "v1", "nud", "permanent")
+    sock = RouteSocket(netns=netns.name)
+    try:
+        v0 = int(json.loads(netns.ip("-j", "link", "show", "v0").stdout)[0]["ifindex"])
+        got = {(str(n.get_attr("NDA_DST")), str(n.get_attr("NDA_LLADDR"))) for n in sock.neighbours(v0)
+               if n.get_attr("NDA_LLADDR")}
+    finally:
+        sock.close()
+    assert ("10.99.0.2", "02:00:00:00:00:02") in got and ("fd99::5", "02:00:00:00:00:05") in got
+    assert all(dst != "10.98.0.7" for dst, _ in got)  # v1's entry is not v0's
