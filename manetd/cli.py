@@ -54,6 +54,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return 2
     name = args_list[0]
+    if name == "run":  # before the daemon's imports (its memory: manetd.daemon.keepout)
+        from manetd.daemon.keepout import keep_out
+
+        keep_out()
     module = importlib.import_module(SUBCOMMANDS[name][0])
     module.add_arguments(subs[name])
     args = parser.parse_args(args_list)

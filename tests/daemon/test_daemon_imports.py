@@ -1,7 +1,8 @@
 """What a running ``manetd run`` has imported: its resident memory is mostly the
 modules it loads (README "Running on a robot": memory), so what it does not use
-must not load. The modules come from the daemon process itself (``python -X
-importtime`` through ``PYTHONPROFILEIMPORTTIME``, every import on its stderr)."""
+must not load. The modules come from the daemon process itself (``python -v``
+through ``PYTHONVERBOSE``: every module loaded, on its stderr; an import refused
+has no line)."""
 
 from __future__ import annotations
 
@@ -24,14 +25,18 @@ UNUSED = {
     "matplotlib": "plots",
     "numba": "the simulator's compiled kernels (~115 MB)",
     "hypothesis": "tests",
+    "ssl": "asyncio's TLS (manetd.daemon.keepout)",
+    "_hashlib": "OpenSSL's hashes (manetd.daemon.keepout)",
+    "pyroute2.iproute": "pyroute2's IPRoute API (manetd.net.rtnl_socket)",
+    "unittest": "pyroute2's IPRoute mock",
 }
 """Module -> what it belongs to; none of them (nor their submodules) is the daemon's."""
 
-_IMPORT = re.compile(r"^import time:\s+\d+ \|\s+\d+ \|\s*(\S+)\s*$", re.MULTILINE)
+_IMPORT = re.compile(r"^import '([\w.]+)' # ", re.MULTILINE)
 
 
 def test_the_running_daemon_loads_no_module_it_does_not_use(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setenv("PYTHONPROFILEIMPORTTIME", "1")
+    monkeypatch.setenv("PYTHONVERBOSE", "1")
     r = DaemonRehearsal()
     try:
         r.start()
@@ -47,8 +52,7 @@ def test_the_running_daemon_loads_no_module_it_does_not_use(monkeypatch: pytest.
         r.close()
     assert links["signal"].startswith("not wireless"), links
     loaded = set(_IMPORT.findall(log))
-    # the log does list the daemon's imports, those after start-up too (pyroute2's nl80211:
-    # the radio poll's; a module imported by importlib.import_module has no line of its own)
-    assert {"numpy", "asyncio", "manetd.daemon.core", "mcap", "pyroute2.netlink.nl80211"} <= loaded
+    # the log does list the daemon's imports, those after start-up too (the radio poll's)
+    assert {"numpy", "asyncio", "manetd.daemon.core", "mcap", "pyroute2.iwutil"} <= loaded
     found = {m: why for m, why in UNUSED.items() if any(n == m or n.startswith(m + ".") for n in loaded)}
     assert found == {}
