@@ -62,6 +62,22 @@ class LoopStats:
         }
 
 
+def percentiles(values: FloatArray, qs: tuple[float, ...]) -> list[float]:
+    """``np.percentile(values, qs)`` (its default, linear interpolation; the same
+    figures) without it: its ``np.unique`` imports ``numpy.ma`` on the first call,
+    1.1 MB of a daemon's memory when a status request first asks for the loop's
+    statistics."""
+    s = np.sort(values)
+    out = []
+    for q in qs:
+        x = (len(s) - 1) * (q / 100.0)
+        lo = int(x)
+        hi = min(lo + 1, len(s) - 1)
+        t, a, b = x - lo, float(s[lo]), float(s[hi])
+        out.append(b - (b - a) * (1.0 - t) if t >= 0.5 else a + (b - a) * t)  # numpy's _lerp
+    return out
+
+
 class PeriodStats:
     """Ring of the last ``window`` wake-up latenesses (s) and tick times (s)."""
 
@@ -101,7 +117,7 @@ class PeriodStats:
         if n == 0:
             return LoopStats(self.period_s, 0, self.overruns, self.skipped, 0.0, 0.0, 0.0, 0.0, self.window)
         errs = self._errors[:n]
-        p50, p99 = (float(v) for v in np.percentile(errs, [50.0, 99.0]))
+        p50, p99 = percentiles(errs, (50.0, 99.0))
         times = self._times[:n]
         span = float(times.max() - times.min())
         rate = (n - 1) / span if n > 1 and span > 0.0 else 0.0

@@ -29,6 +29,7 @@ UNUSED = {
     "_hashlib": "OpenSSL's hashes (manetd.daemon.keepout)",
     "pyroute2.iproute": "pyroute2's IPRoute API (manetd.net.rtnl_socket)",
     "unittest": "pyroute2's IPRoute mock",
+    "numpy.ma": "np.percentile's np.unique (the loop statistics: manetd.daemon.ticker.percentiles)",
 }
 """Module -> what it belongs to; none of them (nor their submodules) is the daemon's."""
 

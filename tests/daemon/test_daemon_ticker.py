@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import asyncio
+import subprocess
+import sys
 
 import numpy as np
 import pytest
 
-from manetd.daemon.ticker import PeriodStats, Ticker
+from manetd.daemon.ticker import PeriodStats, Ticker, percentiles
 
 
 class Clock:
@@ -69,6 +71,20 @@ def test_period_stats_ring_keeps_the_latest_window() -> None:
     assert snap.period_error_max_s == pytest.approx(recent.max())
     assert snap.rate_hz == pytest.approx(20.0, rel=0.01)
     assert snap.ticks == 250 and snap.window == 100
+
+
+def test_percentiles_are_numpys_without_loading_numpy_ma() -> None:
+    rng = np.random.default_rng(2)
+    for n in (1, 2, 3, 99, 100, 101, 1200):
+        for _ in range(20):
+            errs = rng.exponential(0.001, n)
+            assert percentiles(errs, (50.0, 99.0)) == [float(v) for v in np.percentile(errs, [50.0, 99.0])]
+    # np.percentile imports numpy.ma (1.1 MB) on its first call; the loop's statistics do not
+    code = ("import sys; from manetd.daemon.ticker import PeriodStats; st = PeriodStats(0.05); "
+            "[st.record(k * 0.05, k * 0.05 + 1e-4 * (k % 7)) for k in range(300)]; st.snapshot(); "
+            "print('numpy.ma' in sys.modules)")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert res.returncode == 0 and res.stdout.strip() == "False", res.stderr
 
 
 def test_empty_stats_and_bad_periods() -> None:
