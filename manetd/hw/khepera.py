@@ -57,6 +57,28 @@ _log = logging.getLogger(__name__)
 T = TypeVar("T")
 
 
+def _read_line(port: serial.SerialBase, pending: bytearray) -> bytes:
+    """``port.read_until(b"\\n", MAX_REPLY_BYTES)``: a line with its ``\\n``, or what came
+    before the port's timeout or the size limit, but read as the bytes arrive rather
+    than one ``read(1)`` (a ``select`` and a ``read``) a byte: a third of the driver's
+    time. Bytes read past the line stay in ``pending`` (never more than the limit)
+    for the next call: one request's lines; the next request starts from an empty
+    input buffer anyway."""
+    deadline = None if port.timeout is None else time.monotonic() + port.timeout
+    while True:
+        end = pending.find(b"\n", 0, MAX_REPLY_BYTES)
+        if end < 0 and len(pending) < MAX_REPLY_BYTES:
+            chunk = port.read(max(1, min(port.in_waiting, MAX_REPLY_BYTES - len(pending))))
+            pending += chunk
+            if chunk and (deadline is None or time.monotonic() < deadline):
+                continue
+            end = pending.find(b"\n", 0, MAX_REPLY_BYTES)
+        n = end + 1 if end >= 0 else len(pending)
+        line = bytes(pending[:n])
+        del pending[:n]
+        return line
+
+
 @dataclass
 class KheperaStats:
     commands: int = 0
@@ -148,8 +170,9 @@ class KheperaDriver:
                 port.write(request)
                 deadline = self.clock() + self.config.command_timeout_s
                 skipped = 0
+                pending = bytearray()
                 while True:
-                    raw = port.read_until(b"\n", MAX_REPLY_BYTES)
+                    raw = _read_line(port, pending)
                     line = raw.rstrip(b"\r\n")
                     if raw.endswith(b"\n"):
                         if line == b"$":
