@@ -61,6 +61,7 @@ from manetd.mission.routeview import RouteView
 from manetd.sim.etx import LQ_BUCKET_S, EtxFF
 from manetd.sim.etx_kernel import shortest_paths
 from manetd.sim.hop_kernel import hop_paths
+from manetd.sim.olsr_kernel import expire_topology, hear_hello, least, sense_neighbours, store_tc, tc_hop
 from manetd.sim.routing_timers import RoutingTimers
 from manetd.sim.spf_backoff import SpfBackoff
 
@@ -68,6 +69,8 @@ IntArray = npt.NDArray[np.int64]
 BoolArray = npt.NDArray[np.bool_]
 
 
+_NO_COST = np.zeros(0)
+"""The costs of a hop-count TC (none)."""
 FISHEYE_TTL = (2, 8, 2, 16, 2, 8, 2, 255)
 """olsrd's TC TTLs in turn with ``LinkQualityFishEye 1`` (``lq_packet.c``)."""
 
@@ -103,6 +106,8 @@ class LinkStateRouting:
         self._sym = np.zeros((n, n), dtype=bool)  # [j, i]: i's last hello listed j
         self.neighbours: BoolArray = np.zeros((n, n), dtype=bool)
         """[j, i]: j counts i as a symmetric one-hop neighbour."""
+        self._fresh = np.zeros(n, dtype=bool)  # a hello's receivers: heard its sender lately
+        self._listed = np.zeros(n, dtype=bool)  # a hello's receivers: its sender lists them
         self._topo = np.zeros((n, n, n), dtype=bool)  # [m, o, x]: m holds "o links to x"
         self._topo_exp = np.full((n, n), math.inf)  # [m, o]: m's entry for o expires (inf: none)
         self.next_hop: IntArray = np.full((n, n), -1, dtype=np.int64)
@@ -198,10 +203,8 @@ class LinkStateRouting:
             dirty = self._spf.runs(now_s, dirty, hello_change)
         for m in dirty.nonzero()[0].tolist():
             recompute(m)
-        least = np.minimum.reduce
-        self._next_event = min(float(least(self._next_hello)), float(least(self._next_tc)),
-                               float(least(self._topo_exp, axis=None)) + 1e-9, self._next_expiry,
-                               float(least(self._next_lq)),
+        self._next_event = min(least(self._next_hello), least(self._next_tc),
+                               least(self._topo_exp) + 1e-9, self._next_expiry, least(self._next_lq),
                                self._spf.due() if etx is not None else math.inf)
 
     def _send_hello(self, s: int, now_s: float, q: FloatArray, hello_change: BoolArray) -> None:
@@ -212,21 +215,16 @@ class LinkStateRouting:
         t = self.timers
         rng = self._rng
         etx = self.etx
-        got = rng.random(self.n) < q[s]
-        got[s] = False
-        rx = got.nonzero()[0]
+        fresh, listed = self._fresh, self._listed
+        # who hears it, their counts and times, whether s lists them: one loop kernel
+        rx = hear_hello(s, rng.random(self.n), q[s], now_s, t.neighbour_hold_s, self._heard_last,
+                        self._heard_count, self._sym, fresh, listed)
         if rx.size:
-            fresh = now_s - self._heard_last[rx, s] <= t.neighbour_hold_s
             if etx is not None:
+                fresh, listed = fresh[:rx.size], listed[:rx.size]
                 self._seq[s] += 1
                 etx.count(rx[fresh], s, int(self._seq[s]), now_s)
                 etx.create(rx[~fresh], s, now_s)
-            self._heard_count[rx, s] = np.where(fresh, self._heard_count[rx, s] + 1, 1)
-            self._heard_last[rx, s] = now_s
-            # s lists j in its hello if s heard j within the hold time
-            listed = now_s - self._heard_last[s, rx] <= t.neighbour_hold_s
-            self._sym[rx, s] = listed
-            if etx is not None:
                 etx.heard_hello(rx, s, listed)
                 # s lists a symmetric neighbour besides the receiver: its 2-hop costs
                 others = np.count_nonzero(self.neighbours[s]) - self.neighbours[s, rx]
@@ -242,26 +240,15 @@ class LinkStateRouting:
         """Every node's symmetric neighbours at ``now_s`` (s) from the hellos it heard;
         a node whose set changed is marked in ``dirty``."""
         t = self.timers
-        nb = ((self._heard_count >= t.hellos_to_detect)
-              & (now_s - self._heard_last <= t.neighbour_hold_s) & self._sym)
-        dirty |= np.logical_or.reduce(nb != self.neighbours, axis=1)
-        self.neighbours = nb
         # until the next hello, neighbours change only when one expires
-        last = self._heard_last[nb]
-        self._next_expiry = (float(np.minimum.reduce(last)) + t.neighbour_hold_s + 1e-9
-                             if last.size else math.inf)
+        self._next_expiry = sense_neighbours(now_s, t.hellos_to_detect, t.neighbour_hold_s,
+                                             self._heard_last, self._heard_count, self._sym,
+                                             self.neighbours, dirty)
 
     def _expire_topology(self, now_s: float, dirty: BoolArray) -> None:
         """Drop the TC entries whose hold time is over at ``now_s`` (s); their holders
         are marked in ``dirty``."""
-        expired = self._topo_exp < now_s
-        if np.count_nonzero(expired):
-            mm, oo = np.nonzero(expired)
-            self._topo[mm, oo, :] = False
-            if self._topo_cost.size:
-                self._topo_cost[mm, oo, :] = math.inf
-            self._topo_exp[mm, oo] = math.inf
-            dirty[mm] = True
+        expire_topology(now_s, self._topo_exp, self._topo, self._topo_cost, dirty)
 
     def _lq_timers(self, now_s: float, etx: EtxFF, dirty: BoolArray) -> None:
         """Every node's one-second etx_ff timer that is due: LQ, hysteresis, costs."""
@@ -293,36 +280,28 @@ class LinkStateRouting:
             alive = self._link_entries()
         got = np.zeros(n, dtype=bool)
         got[o] = True
-        frontier = np.array([o])
+        frontier = np.array([o], dtype=np.int64)
         rng = self._rng
-        accepts = self.neighbours.T  # [f, k]: k accepts messages from its neighbour f
         hop = 0
         while frontier.size and hop < ttl:
             hop += 1
             # every node of the frontier rebroadcasts once; each copy is its own frame
-            air = rng.random((frontier.size, n)) < self._q[frontier]
+            draws = rng.random((frontier.size, n))
             if etx is not None:
+                air = draws < self._q[frontier]
                 for k, f in enumerate(frontier.tolist()):
                     self._seq[f] += 1
                     rx = (air[k] & alive[:, f]).nonzero()[0]
                     rx = rx[rx != f]
                     etx.count(rx, f, int(self._seq[f]), now_s)
-            heard = air & accepts[frontier]
-            new = np.logical_or.reduce(heard, axis=0) & ~got
-            got |= new
-            frontier = new.nonzero()[0]
+            frontier = tc_hop(draws, frontier, self._q, self.neighbours, got)
         got[o] = False
         rx = got.nonzero()[0]
         self.tc_receptions += rx.size
         if rx.size == 0:
             return
-        differs = np.logical_or.reduce(self._topo[rx, o, :] != adv, axis=1)
-        self._topo[rx, o, :] = adv
-        if cost is not None:
-            differs |= np.logical_or.reduce(self._topo_cost[rx, o, :] != cost, axis=1)
-            self._topo_cost[rx, o, :] = cost
-        self._topo_exp[rx, o] = now_s + self.timers.topology_hold_s
-        dirty[rx[differs]] = True
+        store_tc(rx, o, adv, _NO_COST if cost is None else cost, self._topo, self._topo_cost, self._topo_exp,
+                 now_s + self.timers.topology_hold_s, dirty)
 
     def _tc_costs(self, o: int) -> FloatArray | None:
         """The link costs ``o``'s TC carries (N,; inf: not listed), None by hop count."""

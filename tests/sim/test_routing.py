@@ -2,8 +2,15 @@
 
 from __future__ import annotations
 
-import numpy as np
+import dataclasses
+import math
 
+import numpy as np
+import pytest
+
+from manetd.sim import olsr_kernel
+from manetd.sim import routing as routing_mod
+from manetd.sim.jit import plain
 from manetd.sim.radio import DiskRadio
 from manetd.sim.routing import LinkStateRouting
 from manetd.sim.routing_timers import RoutingTimers
@@ -175,3 +182,26 @@ def test_hop_paths_kernel_equals_the_level_search_compiled_and_plain() -> None:
             assert np.array_equal(hops, want[1]), trial
         reached += int((want[1] > 1).sum())
     assert reached > 500  # many multi-hop routes were compared, not only direct ones
+
+
+@pytest.mark.parametrize("metric", ["hop_count", "etx"])
+def test_the_plain_olsrd_kernels_are_the_same_model(metric: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Without numba the routing model runs its kernels as plain Python: the same
+    draws, tables, neighbours and topology as compiled, over lossy links that come
+    and go (a team walking apart and back)."""
+    timers = dataclasses.replace(TIMERS, hello_jitter_s=0.1, metric=metric)
+    ids = [f"n{k}" for k in range(9)]
+
+    def run() -> tuple[np.ndarray, ...]:
+        rt = LinkStateRouting(ids, timers, np.random.default_rng(8))
+        for k in range(600):
+            xy = chain(9, 10.0 + 15.0 * abs(math.sin(k / 150.0)))
+            rt.step(0.1 * k, DiskRadio(25.0, loss_probability=0.2).quality(xy))
+        return rt.next_hop, rt.hops, rt.neighbours, rt._topo, rt._topo_exp, np.array([rt.table_changes])
+
+    compiled = run()
+    for name in ("hear_hello", "sense_neighbours", "tc_hop", "store_tc", "expire_topology", "least"):
+        monkeypatch.setattr(routing_mod, name, plain(getattr(olsr_kernel, name)))
+    for a, b in zip(compiled, run(), strict=True):
+        assert np.array_equal(a, b)
+    assert compiled[-1][0] > 20  # the tables did change along the way
