@@ -16,7 +16,7 @@ import numpy.typing as npt
 FloatArray = npt.NDArray[np.float64]
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(frozen=True, slots=True, init=False)
 class Pose:
     """Planar pose in the world frame: position (m) and heading (rad, (-pi, pi],
     counter-clockwise from +x, REP 103)."""
@@ -24,6 +24,18 @@ class Pose:
     x_m: float
     y_m: float
     theta_rad: float
+
+    def __init__(self, x_m: float, y_m: float, theta_rad: float) -> None:
+        # every node's pose is made every tick: the slot descriptors store the fields
+        # directly, a quarter of the frozen dataclass's object.__setattr__ per field
+        _set_x(self, x_m)
+        _set_y(self, y_m)
+        _set_theta(self, theta_rad)
+
+
+_set_x = Pose.__dict__["x_m"].__set__
+_set_y = Pose.__dict__["y_m"].__set__
+_set_theta = Pose.__dict__["theta_rad"].__set__
 
 
 class Obstacle(NamedTuple):

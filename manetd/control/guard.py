@@ -20,6 +20,9 @@ import math
 from dataclasses import dataclass, field
 from typing import Literal, NamedTuple
 
+_isfinite = math.isfinite
+_new_tuple = tuple.__new__
+
 BlindPolicy = Literal["stop", "creep"]
 LaserState = Literal["fresh", "stale", "missing"]
 
@@ -59,11 +62,11 @@ def guard_velocity(vx_mps: float, vy_mps: float, sees: bool, guard: BlindGuard) 
     """The velocity ``(vx_mps, vy_mps)`` (m/s) a node may drive: zero if it is not
     finite; if the node does not ``sees`` (a laser without a fresh scan), stopped or
     capped at the creep speed as ``guard`` says. A node without a laser sees."""
-    non_finite = not (math.isfinite(vx_mps) and math.isfinite(vy_mps))
+    non_finite = not (_isfinite(vx_mps) and _isfinite(vy_mps))
     if non_finite:
         vx_mps = vy_mps = 0.0
-    if sees:
-        return GuardedVelocity(vx_mps, vy_mps, non_finite, False)
+    if sees:  # every tick of every node: the tuple without the named tuple's __new__ frame
+        return _new_tuple(GuardedVelocity, (vx_mps, vy_mps, non_finite, False))
     if guard.blind == "stop":
         return GuardedVelocity(0.0, 0.0, non_finite, True)
     speed = math.hypot(vx_mps, vy_mps)

@@ -34,14 +34,9 @@ import numpy.typing as npt
 
 from manetd.geometry import FloatArray
 from manetd.mission.messages import NodeId
-from manetd.sim.radio_kernel import pair_margins
+from manetd.sim.radio_kernel import disk_quality, pair_margins
 
 IntArray = npt.NDArray[np.intp]
-
-
-def _pair_distances(xy: FloatArray) -> FloatArray:
-    d = np.hypot(xy[:, 0:1] - xy[None, :, 0], xy[:, 1:2] - xy[None, :, 1])
-    return np.asarray(d, dtype=np.float64)
 
 
 def path_margin_db(xy: FloatArray, r_max_m: float, path_loss_exponent: float,
@@ -66,10 +61,11 @@ class DiskRadio:
     min_quality: float = 0.05
 
     def quality(self, xy: FloatArray) -> FloatArray:
-        """Delivery ratio matrix (N, N) of one broadcast frame."""
-        d = _pair_distances(xy)
-        q = np.where(d <= self.r_max_m, 1.0 - self.loss_probability, 0.0)
-        np.fill_diagonal(q, 0.0)
+        """Delivery ratio matrix (N, N) of one broadcast frame (one loop kernel,
+        :func:`manetd.sim.radio_kernel.disk_quality`)."""
+        n = xy.shape[0]
+        q = np.empty((n, n))
+        disk_quality(np.ascontiguousarray(xy, dtype=np.float64), self.r_max_m, 1.0 - self.loss_probability, q)
         return q
 
 

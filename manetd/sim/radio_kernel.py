@@ -49,3 +49,18 @@ def pair_margins(xy: FloatArray, r_max_m: float, path_loss_exponent: float,
                     m -= wall_loss_db * walls_crossed(xy[i, 0], xy[i, 1], rx, ry, walls)
             out[i, j] = m
             out[j, i] = m
+
+
+@compiled
+def disk_quality(xy: FloatArray, r_max_m: float, inside: float, out: FloatArray) -> None:
+    """``out`` (N, N): ``inside`` for every pair of ``xy`` (N, 2, m) at most ``r_max_m``
+    apart, else 0; 0 on the diagonal (the disk radio; the distance is numpy's
+    ``hypot``, the same function)."""
+    n = xy.shape[0]
+    for i in range(n):
+        out[i, i] = 0.0
+        for j in range(i + 1, n):
+            d = math.hypot(xy[i, 0] - xy[j, 0], xy[i, 1] - xy[j, 1])
+            v = inside if d <= r_max_m else 0.0
+            out[i, j] = v
+            out[j, i] = v

@@ -74,6 +74,8 @@ from manetd.sim.trace import Trace
 from manetd.sim.traffic import MessageBus, Telemetry
 from manetd.sim.world import World
 
+_new_tuple = tuple.__new__
+
 STAGES = ("radio", "routing", "traffic", "laser", "obstacles", "brain", "metrics", "physics",
           "localization")
 """Stages of a tick timed in :attr:`Simulation.stage_s`: radio matrix, routing model,
@@ -295,8 +297,10 @@ class Simulation:
             # as the daemon: a blind node gets no obstacles and does not drive blind
             sees = not sensing[i] or laser_state(now, self._scan_s[i], guard.laser_stale_s) == "fresh"
             ta = clock()
-            out = ctl.step(now, BrainInputs(pose, routes.route_view(nid), bus.take(i),
-                                            self._obstacles[i] if sees else (), self._link_obs[i]))
+            # BrainInputs(...) without the named tuple's Python-level __new__ frame
+            out = ctl.step(now, _new_tuple(BrainInputs, (pose, routes.route_view(nid), bus.take(i),
+                                                         self._obstacles[i] if sees else (),
+                                                         self._link_obs[i])))
             tb = clock()
             st["brain"] += tb - ta
             bus.send(i, out.outbox)
