@@ -7,14 +7,10 @@ State ``(x, y, theta)`` of the robot in the world frame, covariance ``P`` (3x3).
   increment, ``P <- F P F^T + G Q G^T`` with ``Q`` from
   :func:`manetd.loc.odometry.delta_covariance`.
 - :meth:`LineEkf.update`: extract lines from the scan (:mod:`manetd.loc.lines`),
-  predict every map wall ``(alpha_w, r_w)`` in the laser frame::
-
-      alpha = alpha_w - theta_s,  r = r_w - (x_s cos alpha_w + y_s sin alpha_w)
-
-  (``x_s, y_s, theta_s``: laser pose in the world; a negative ``r`` flips the line),
-  pair each extracted line with the wall of smallest Mahalanobis distance
-  ``d^2 = v^T S^-1 v`` below the chi-square gate whose extent the segment overlaps,
-  and apply all pairs in one update (Joseph form). A scan with no pair leaves the
+  pair each with the map wall of smallest Mahalanobis distance below the chi-square
+  gate whose extent the segment overlaps (:mod:`manetd.loc.matching`), and apply
+  all pairs in one update (information form, the same as the Kalman form for a
+  batch). A scan with no pair leaves the
   estimate to odometry; :meth:`LineEkf.health` says so. A scan taken at rest (less
   travel and turn since the last fused scan than ``params.still`` says) is paired
   but fused only while the covariance is above ``params.still``'s floor (see
@@ -35,18 +31,17 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-import numpy.typing as npt
 
 from manetd.geometry import FloatArray, Pose, wrap_angle
 from manetd.loc.errors import LocInputError
 from manetd.loc.health import HealthMonitor, LocHealth, ScanFigures
-from manetd.loc.lines import LineSet, extract_lines
+from manetd.loc.lines import LineExtractor, LineSet
 from manetd.loc.maplines import MapLines, map_lines
-from manetd.loc.odometry import OdometryDelta, delta_covariance, delta_from_wheels
+from manetd.loc.matching import Matcher, Pair, associate
+from manetd.loc.odometry import OdometryDelta, delta_covariance_terms, delta_from_wheels
 from manetd.loc.params import LocParams
+from manetd.loc.smallmat import inverse_sym3, largest_eigenvalue_2x2
 from manetd.worldmap import WorldMap
-
-_TWO_PI = 2.0 * math.pi
 
 
 @dataclass(frozen=True)
@@ -87,20 +82,28 @@ class LineEkf:
 
     ``initial`` is the starting pose; ``initial_cov`` (3x3) its covariance, by default
     diagonal from ``params.initial_sigma_xy_m`` and ``params.initial_sigma_theta_rad``.
-    ``extractor(ranges_m, angles_rad)`` turns a scan into lines: by default
-    :func:`manetd.loc.lines.extract_lines` with the params (the simulator may pass
-    a compiled equivalent, :class:`manetd.sim.lines_kernel.LineKernel`).
+    ``extractor(ranges_m, angles_rad)`` turns a scan into lines: by default a
+    :class:`manetd.loc.lines.LineExtractor` with the params; ``matcher`` pairs them
+    with the walls: by default :func:`manetd.loc.matching.associate` (the simulator
+    passes compiled equivalents of both, :mod:`manetd.sim.lines_kernel` and
+    :mod:`manetd.sim.matching_kernel`).
     """
 
     def __init__(self, world_map: WorldMap, initial: Pose, params: LocParams | None = None,
                  initial_cov: FloatArray | None = None,
-                 extractor: Callable[[object, object], LineSet] | None = None) -> None:
+                 extractor: Callable[[object, object], LineSet] | None = None,
+                 matcher: Matcher | None = None) -> None:
         self.params = params if params is not None else LocParams()
-        self._extract = extractor if extractor is not None else self._numpy_lines
+        self._match = matcher if matcher is not None else associate
+        self._extract = extractor if extractor is not None else LineExtractor(
+            self.params.laser, self.params.lines)
         self.map_lines: MapLines = map_lines(world_map)
+        self._wall_index: list[int] = self.map_lines.wall_index.tolist()
         self._health = HealthMonitor(self.params.health)
-        self._x = np.zeros(3)
-        self._P = np.zeros((3, 3))
+        # state as plain floats: the 3-vector and 3x3 algebra costs less than numpy's
+        # calls (bench loc, "extraction + update")
+        self._x = [0.0, 0.0, 0.0]
+        self._P = [[0.0] * 3 for _ in range(3)]
         self.last_report: UpdateReport | None = None
         self.reset(initial, initial_cov)
 
@@ -109,12 +112,12 @@ class LineEkf:
     @property
     def pose(self) -> Pose:
         """Estimated pose (m, m, rad)."""
-        return Pose(float(self._x[0]), float(self._x[1]), float(self._x[2]))
+        return Pose(self._x[0], self._x[1], self._x[2])
 
     @property
     def covariance(self) -> FloatArray:
         """Covariance (3x3) of ``(x, y, theta)``: m^2, m rad, rad^2 (a copy)."""
-        return self._P.copy()
+        return np.array(self._P)
 
     def reset(self, pose: Pose, cov: FloatArray | None = None) -> None:
         """Restart from ``pose`` with covariance ``cov`` (default from the params)."""
@@ -130,14 +133,14 @@ class LineEkf:
             p = 0.5 * (p + p.T)
             if np.linalg.eigvalsh(p)[0] <= 0.0:
                 raise LocInputError("initial covariance must be positive definite")
-        self._x = np.array([vals[0], vals[1], wrap_angle(vals[2])])
-        self._P = p
+        self._x = [vals[0], vals[1], wrap_angle(vals[2])]
+        self._P = p.tolist()
         self._fused_at: tuple[float, float, float] | None = None  # the first scan is fused
         self._health.restart()
 
     def health(self) -> LocHealth:
         """Health figures and verdict (see :mod:`manetd.loc.health`)."""
-        return self._health.health(self._P)
+        return self._health.health(np.array(self._P))
 
     # -- prediction -------------------------------------------------------------------
 
@@ -166,17 +169,24 @@ class LineEkf:
         self._predict(d)
 
     def _predict(self, d: OdometryDelta, axle_m: float | None = None) -> None:
-        th = self._x[2]
+        x, y, th = self._x
         c, s = math.cos(th), math.sin(th)
-        self._x[0] += c * d.dx_m - s * d.dy_m
-        self._x[1] += s * d.dx_m + c * d.dy_m
-        self._x[2] = wrap_angle(th + d.dtheta_rad)
-        F = np.array([[1.0, 0.0, -s * d.dx_m - c * d.dy_m],
-                      [0.0, 1.0, c * d.dx_m - s * d.dy_m],
-                      [0.0, 0.0, 1.0]])
-        G = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-        P = F @ self._P @ F.T + G @ delta_covariance(d, self.params.odometry, axle_m) @ G.T
-        self._P = 0.5 * (P + P.T)
+        self._x = [x + c * d.dx_m - s * d.dy_m, y + s * d.dx_m + c * d.dy_m,
+                   wrap_angle(th + d.dtheta_rad)]
+        # P <- F P F^T + G Q G^T, F = I + f e_theta^T, G = rotation by theta in (x, y)
+        f0, f1 = -s * d.dx_m - c * d.dy_m, c * d.dx_m - s * d.dy_m
+        (p00, p01, p02), (_, p11, p12), (_, _, p22) = self._P
+        a0, a1 = p02 + f0 * p22, p12 + f1 * p22  # (F P)[i][2]
+        q00, q01, q02, q11, q12, q22 = delta_covariance_terms(d, self.params.odometry, axle_m)
+        g00 = c * c * q00 - 2.0 * c * s * q01 + s * s * q11
+        g01 = c * s * (q00 - q11) + (c * c - s * s) * q01
+        g11 = s * s * q00 + 2.0 * c * s * q01 + c * c * q11
+        g02, g12 = c * q02 - s * q12, s * q02 + c * q12
+        n00 = p00 + 2.0 * f0 * p02 + f0 * f0 * p22 + g00
+        n01 = p01 + f0 * p12 + f1 * p02 + f0 * f1 * p22 + g01
+        n11 = p11 + 2.0 * f1 * p12 + f1 * f1 * p22 + g11
+        n02, n12, n22 = a0 + g02, a1 + g12, p22 + q22
+        self._P = [[n00, n01, n02], [n01, n11, n12], [n02, n12, n22]]
 
     # -- update -----------------------------------------------------------------------
 
@@ -192,38 +202,39 @@ class LineEkf:
             raise
         return self.update_lines(lines)
 
-    def _numpy_lines(self, ranges_m: object, angles_rad: object) -> LineSet:
-        return extract_lines(ranges_m, angles_rad, self.params.laser, self.params.lines)
-
     def update_lines(self, lines: LineSet) -> UpdateReport:
         """Correct the estimate with lines already extracted from a scan."""
         k = len(lines)
-        pred = self._predicted()
-        best, nis = self._associate(lines, *pred)
-        obs = np.flatnonzero(best >= 0)
-        walls = best[obs]
+        found = self._match(lines, self.map_lines, self._x, self._P, self.params)
+        best, nis, pairs = found.best, found.nis, found.pairs
+        matched = [i for i in range(k) if best[i] >= 0]
         corr_m = corr_rad = 0.0
-        fused = bool(obs.shape[0]) and self._fuse_now()
+        fused = bool(matched) and self._fuse_now()
         if fused:
-            corr_m, corr_rad = self._correct(lines, obs, walls, *pred)
-            self._fused_at = (float(self._x[0]), float(self._x[1]), float(self._x[2]))
-        length = lines.length_m
-        long_mask = length >= self.params.health.long_line_m
-        matched_nis = nis[obs]
-        info_all, info_matched = self._direction_info(lines, best >= 0)
+            corr_m, corr_rad = self._correct(pairs)
+            self._fused_at = (self._x[0], self._x[1], self._x[2])
+        matched_nis = [nis[i] for i in matched]
+        info_all, info_matched = self._direction_info(lines, best)
+        long_m = self.params.health.long_line_m
+        long_length = long_matched = 0.0
+        for (x1, y1, x2, y2), b in zip(lines.ends.tolist(), best, strict=True):
+            length = math.hypot(x2 - x1, y2 - y1)
+            if length >= long_m:
+                long_length += length
+                long_matched += length if b >= 0 else 0.0
         figures = ScanFigures(
-            lines=k, matched=int(obs.shape[0]), nis_sum=float(matched_nis.sum()),
+            lines=k, matched=len(matched), nis_sum=math.fsum(matched_nis),
             info_all=info_all, info_matched=info_matched,
-            long_length_m=float(length[long_mask].sum()),
-            long_matched_length_m=float(length[long_mask & (best >= 0)].sum()))
+            long_length_m=long_length, long_matched_length_m=long_matched)
         self._health.record(figures, lines.invalid_returns)
+        wall_index = self._wall_index
         report = UpdateReport(
-            lines=k, matched=int(obs.shape[0]), rejected=k - int(obs.shape[0]),
+            lines=k, matched=len(matched), rejected=k - len(matched),
             valid_returns=lines.valid_returns, invalid_returns=lines.invalid_returns,
-            mean_nis=float(matched_nis.mean()) if obs.shape[0] else math.nan,
-            max_nis=float(matched_nis.max()) if obs.shape[0] else math.nan,
+            mean_nis=math.fsum(matched_nis) / len(matched) if matched else math.nan,
+            max_nis=max(matched_nis) if matched else math.nan,
             correction_m=corr_m, correction_rad=corr_rad,
-            walls=tuple(self.map_lines.wall_index[walls].tolist()), fused=fused)
+            walls=tuple(wall_index[best[i]] for i in matched), fused=fused)
         self.last_report = report
         return report
 
@@ -235,144 +246,73 @@ class LineEkf:
         if self._fused_at is None:
             return True
         x0, y0, th0 = self._fused_at
-        x, y, th = self._x.tolist()
+        x, y, th = self._x
         if (math.hypot(x - x0, y - y0) >= st.min_travel_m
                 or abs(wrap_angle(th - th0)) >= st.min_turn_rad):
             return True
         return bool(self._largest_position_variance() > st.sigma_xy_m ** 2
-                    or self._P[2, 2] > st.sigma_theta_rad ** 2)
+                    or self._P[2][2] > st.sigma_theta_rad ** 2)
 
     def _largest_position_variance(self) -> float:
         """Largest eigenvalue (m^2) of the position covariance (closed form, 2 x 2)."""
-        p = self._P
-        tr, det = p[0, 0] + p[1, 1], p[0, 0] * p[1, 1] - p[0, 1] * p[1, 0]
-        return float(0.5 * tr + math.sqrt(max(0.25 * tr * tr - det, 0.0)))
+        (p00, p01, _), (_, p11, _), _ = self._P
+        return largest_eigenvalue_2x2(p00, p01, p11)
 
     def _direction_info(self, lines: LineSet,
-                        matched: npt.NDArray[np.bool_]) -> tuple[tuple[float, float, float],
-                                                                 tuple[float, float, float]]:
+                        best: list[int]) -> tuple[tuple[float, float, float],
+                                                  tuple[float, float, float]]:
         """Position information ``sum n n^T / var(r)`` as ``(xx, xy, yy)`` (1/m^2) over
         all and over the matched lines whose direction is known to
         ``health.weak_max_sigma_alpha_rad``, ``n`` the world normal of each line
         (health rule 6)."""
-        phi = lines.alpha_rad + (float(self._x[2]) + self.params.laser.mount_theta_rad)
-        c, s = np.cos(phi), np.sin(phi)
-        w = 1.0 / (lines.cov[:, 1, 1] + self.params.matching.map_sigma_r_m ** 2)
-        # lines of uncertain direction (short, far) do not say which way they constrain
-        w = np.where(lines.cov[:, 0, 0] <= self.params.health.weak_max_sigma_alpha_rad ** 2,
-                     w, 0.0)
-        terms = np.stack((w * c * c, w * c * s, w * s * s))
-        a = terms.sum(axis=1).tolist()
-        m = terms[:, matched].sum(axis=1).tolist()
-        return (a[0], a[1], a[2]), (m[0], m[1], m[2])
+        turn = self._x[2] + self.params.laser.mount_theta_rad
+        map_var_r = self.params.matching.map_sigma_r_m ** 2
+        max_var_a = self.params.health.weak_max_sigma_alpha_rad ** 2
+        axx = axy = ayy = mxx = mxy = myy = 0.0
+        for alpha, ((var_a, _), (_, var_r)), b in zip(lines.alpha_rad.tolist(),
+                                                      lines.cov.tolist(), best, strict=True):
+            # lines of uncertain direction (short, far) do not say which way they constrain
+            if var_a > max_var_a:
+                continue
+            c, s = math.cos(alpha + turn), math.sin(alpha + turn)
+            w = 1.0 / (var_r + map_var_r)
+            txx, txy, tyy = w * c * c, w * c * s, w * s * s
+            axx, axy, ayy = axx + txx, axy + txy, ayy + tyy
+            if b >= 0:
+                mxx, mxy, myy = mxx + txx, mxy + txy, myy + tyy
+        return (axx, axy, ayy), (mxx, mxy, myy)
 
-    def _sensor_pose(self) -> tuple[float, float, float, float, float]:
-        """Laser pose ``x_s, y_s, theta_s`` in the world and ``d x_s / d theta``,
-        ``d y_s / d theta``."""
-        lz = self.params.laser
-        x, y, th = self._x.tolist()
-        c, s = math.cos(th), math.sin(th)
-        xs = x + c * lz.mount_x_m - s * lz.mount_y_m
-        ys = y + s * lz.mount_x_m + c * lz.mount_y_m
-        return xs, ys, th + lz.mount_theta_rad, -s * lz.mount_x_m - c * lz.mount_y_m, \
-            c * lz.mount_x_m - s * lz.mount_y_m
+    def _correct(self, pairs: list[Pair]) -> tuple[float, float]:
+        """One batch update with all pairs, in information form (the same as the
+        Kalman form for a batch; 3 x 3 algebra, plain floats)::
 
-    def _predicted(self) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """Every map line in the laser frame: ``alpha`` (w,) rad, ``r`` (w,) m and the row
-        ``d r / d (x, y, theta)`` (w, 3) of the Jacobian; the alpha row is always
-        ``(0, 0, -1)``."""
-        ml = self.map_lines
-        xs, ys, ths, dxs, dys = self._sensor_pose()
-        ca, sa = ml.cos_alpha, ml.sin_alpha
-        r = ml.r_m - (xs * ca + ys * sa)
-        flip = r < 0.0
-        sign = np.where(flip, -1.0, 1.0)
-        alpha = ml.alpha_rad - ths + np.where(flip, math.pi, 0.0)
-        alpha = np.mod(alpha + math.pi, _TWO_PI) - math.pi
-        hr = np.empty((r.shape[0], 3))
-        hr[:, 0] = -sign * ca
-        hr[:, 1] = -sign * sa
-        hr[:, 2] = -sign * (ca * dxs + sa * dys)
-        return alpha, np.abs(r), hr
+            P+ = (P^-1 + sum H_i^T R_i^-1 H_i)^-1,  dx = P+ sum H_i^T R_i^-1 v_i
+        """
+        y00, y01, y02, y11, y12, y22 = inverse_sym3(self._P)
+        z0 = z1 = z2 = 0.0
+        for p in pairs:
+            h0, h1, h2 = p.h
+            det = p.raa * p.rrr - p.rar * p.rar
+            # R^-1 = [[ia, ib], [ib, ir]]; H rows e = (0, 0, -1) and h
+            ia, ib, ir = p.rrr / det, -p.rar / det, p.raa / det
+            y00 += ir * h0 * h0
+            y01 += ir * h0 * h1
+            y11 += ir * h1 * h1
+            y02 += ir * h0 * h2 - ib * h0
+            y12 += ir * h1 * h2 - ib * h1
+            y22 += ir * h2 * h2 - 2.0 * ib * h2 + ia
+            # H^T R^-1 v = e (ia va + ib vr) + h (ib va + ir vr)
+            zh = ib * p.va + ir * p.vr
+            z0 += zh * h0
+            z1 += zh * h1
+            z2 += zh * h2 - (ia * p.va + ib * p.vr)
+        n00, n01, n02, n11, n12, n22 = inverse_sym3(
+            [[y00, y01, y02], [y01, y11, y12], [y02, y12, y22]])
+        dx = n00 * z0 + n01 * z1 + n02 * z2
+        dy = n01 * z0 + n11 * z1 + n12 * z2
+        dth = n02 * z0 + n12 * z1 + n22 * z2
+        x, y, th = self._x
+        self._x = [x + dx, y + dy, wrap_angle(th + dth)]
+        self._P = [[n00, n01, n02], [n01, n11, n12], [n02, n12, n22]]
+        return math.hypot(dx, dy), abs(dth)
 
-    def _measurement_cov(self, lines: LineSet) -> FloatArray:
-        """(k, 2, 2) covariance of each line plus the map's own error."""
-        m = self.params.matching
-        R = lines.cov.copy()
-        R[:, 0, 0] += m.map_sigma_alpha_rad ** 2
-        R[:, 1, 1] += m.map_sigma_r_m ** 2
-        return R
-
-    def _associate(self, lines: LineSet, alpha_p: FloatArray, r_p: FloatArray,
-                   hr: FloatArray) -> tuple[npt.NDArray[np.int64], FloatArray]:
-        """Best wall row for each line (-1: none within the gate) and its NIS."""
-        k, m = len(lines), len(self.map_lines)
-        if k == 0 or m == 0:
-            return np.full(k, -1, dtype=np.int64), np.full(k, math.nan)
-        P = self._P
-        va = lines.alpha_rad[:, None] - alpha_p[None, :]
-        va = np.mod(va + math.pi, _TWO_PI) - math.pi
-        vr = lines.r_m[:, None] - r_p[None, :]
-        R = self._measurement_cov(lines)
-        # S = H P H^T + R with H = [[0, 0, -1], hr]
-        a = P[2, 2] + R[:, 0, 0][:, None]
-        b = -(hr @ P[:, 2])[None, :] + R[:, 0, 1][:, None]
-        d = ((hr @ P) * hr).sum(axis=1)[None, :] + R[:, 1, 1][:, None]
-        det = a * d - b * b
-        with np.errstate(divide="ignore", invalid="ignore"):
-            d2 = (d * va * va - 2.0 * b * va * vr + a * vr * vr) / det
-        ok = (det > 0.0) & (d2 < self.params.matching.gate_chi2) & self._overlaps(lines)
-        d2m = np.where(ok, d2, np.inf)
-        best = np.argmin(d2m, axis=1)
-        nis = d2m[np.arange(k), best]
-        found = np.isfinite(nis)
-        return np.where(found, best, -1).astype(np.int64), np.where(found, nis, math.nan)
-
-    def _overlaps(self, lines: LineSet) -> npt.NDArray[np.bool_]:
-        """(k, w): whether each extracted segment, placed in the world with the current
-        estimate, overlaps each wall's extent by at least half its length."""
-        ml = self.map_lines
-        xs, ys, ths, _, _ = self._sensor_pose()
-        c, s = math.cos(ths), math.sin(ths)
-        e = lines.ends
-        ux, uy = ml.direction[:, 0], ml.direction[:, 1]
-        # along-wall coordinate t = (p_world - start) . u, p_world = sensor + Rot p
-        base = (xs - ml.start[:, 0]) * ux + (ys - ml.start[:, 1]) * uy  # (m,)
-        gx, gy = c * ux + s * uy, -s * ux + c * uy  # u in the laser frame, (m,)
-        t1 = base[None, :] + e[:, 0:1] * gx[None, :] + e[:, 1:2] * gy[None, :]
-        t2 = base[None, :] + e[:, 2:3] * gx[None, :] + e[:, 3:4] * gy[None, :]
-        lo, hi = np.minimum(t1, t2), np.maximum(t1, t2)
-        big = self._largest_position_variance()
-        margin = self.params.matching.overlap_margin_m + 3.0 * math.sqrt(max(big, 0.0))
-        inter = np.minimum(hi, ml.length_m[None, :] + margin) - np.maximum(lo, -margin)
-        return np.asarray(inter >= 0.5 * (hi - lo))
-
-    def _correct(self, lines: LineSet, obs: npt.NDArray[np.int64],
-                 walls: npt.NDArray[np.int64], alpha_p: FloatArray, r_p: FloatArray,
-                 hr: FloatArray) -> tuple[float, float]:
-        """One batch update with the pairs (line ``obs[i]``, wall row ``walls[i]``)."""
-        n = obs.shape[0]
-        v = np.empty(2 * n)
-        v[0::2] = np.mod(lines.alpha_rad[obs] - alpha_p[walls] + math.pi, _TWO_PI) - math.pi
-        v[1::2] = lines.r_m[obs] - r_p[walls]
-        H = np.zeros((2 * n, 3))
-        H[0::2, 2] = -1.0
-        H[1::2] = hr[walls]
-        Rb = self._measurement_cov(lines)[obs]
-        R = np.zeros((2 * n, 2 * n))
-        i = np.arange(n)
-        R[2 * i, 2 * i] = Rb[:, 0, 0]
-        R[2 * i, 2 * i + 1] = Rb[:, 0, 1]
-        R[2 * i + 1, 2 * i] = Rb[:, 1, 0]
-        R[2 * i + 1, 2 * i + 1] = Rb[:, 1, 1]
-        P = self._P
-        PHt = P @ H.T
-        S = H @ PHt + R
-        K = np.linalg.solve(S, PHt.T).T
-        dx = K @ v
-        self._x += dx
-        self._x[2] = wrap_angle(float(self._x[2]))
-        IKH = np.eye(3) - K @ H
-        P = IKH @ P @ IKH.T + K @ R @ K.T
-        self._P = 0.5 * (P + P.T)
-        return math.hypot(float(dx[0]), float(dx[1])), abs(float(dx[2]))

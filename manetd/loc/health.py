@@ -36,10 +36,9 @@ import math
 from collections import deque
 from dataclasses import asdict, dataclass
 
-import numpy as np
-
 from manetd.geometry import FloatArray
 from manetd.loc.params import HealthLimits
+from manetd.loc.smallmat import largest_eigenvalue_2x2, smallest_eigen_2x2
 
 
 @dataclass(frozen=True)
@@ -128,15 +127,23 @@ class HealthMonitor:
 
     def _evaluate_window(self) -> None:
         lim = self._limits
-        win = list(self._window)
+        win = self._window
         n = len(win)
-        matched = sum(f.matched for f in win)
-        long_length = sum(f.long_length_m for f in win)
-        long_matched = sum(f.long_matched_length_m for f in win)
+        matched = 0
+        nis = long_length = long_matched = 0.0
+        ia0 = ia1 = ia2 = im0 = im1 = im2 = 0.0
+        for f in win:  # one pass, plain floats (bench loc, "extraction + update")
+            matched += f.matched
+            nis += f.nis_sum
+            long_length += f.long_length_m
+            long_matched += f.long_matched_length_m
+            a, m = f.info_all, f.info_matched
+            ia0, ia1, ia2 = ia0 + a[0], ia1 + a[1], ia2 + a[2]
+            im0, im1, im2 = im0 + m[0], im1 + m[1], im2 + m[2]
         self._matched_lines = matched / n if n else 0.0
-        self._mean_nis = sum(f.nis_sum for f in win) / matched if matched else math.nan
+        self._mean_nis = nis / matched if matched else math.nan
         self._unmatched = 1.0 - long_matched / long_length if long_length > 0.0 else math.nan
-        self._weak = self._weak_unmatched(win)
+        self._weak = self._weak_unmatched((ia0, ia1, ia2), (im0, im1, im2)) if n else math.nan
         if matched and self._mean_nis > lim.max_mean_nis:
             soft = (f"innovations too large: mean NIS {self._mean_nis:.1f} > "
                     f"{lim.max_mean_nis:.1f}")
@@ -154,7 +161,8 @@ class HealthMonitor:
     def health(self, covariance: FloatArray) -> LocHealth:
         """Health for the filter's current ``covariance`` (3x3)."""
         lim = self._limits
-        pos_sigma = math.sqrt(max(float(np.linalg.eigvalsh(covariance[:2, :2])[-1]), 0.0))
+        (p00, p01), (_, p11) = covariance[:2, :2].tolist()
+        pos_sigma = math.sqrt(max(largest_eigenvalue_2x2(p00, p01, p11), 0.0))
         head_sigma = math.sqrt(max(float(covariance[2, 2]), 0.0))
         odometry_only = self.scans == 0 or self.scans_since_match >= lim.max_scans_unmatched
         if self.scans == 0:
@@ -180,15 +188,13 @@ class HealthMonitor:
             scans_since_match=self.scans_since_match,
             invalid_returns=self.invalid_returns, bad_inputs=self.bad_inputs)
 
-    def _weak_unmatched(self, win: list[ScanFigures]) -> float:
-        """Rule 6's unmatched share (nan when too little line is seen across)."""
-        if not win:
-            return math.nan
-        ia = np.array([f.info_all for f in win]).sum(axis=0)
-        im = np.array([f.info_matched for f in win]).sum(axis=0)
-        w, v = np.linalg.eigh(np.array([[im[0], im[1]], [im[1], im[2]]]))
-        u = v[:, 0]
-        across_all = float(u[0] * u[0] * ia[0] + 2.0 * u[0] * u[1] * ia[1] + u[1] * u[1] * ia[2])
+    def _weak_unmatched(self, ia: tuple[float, float, float],
+                        im: tuple[float, float, float]) -> float:
+        """Rule 6's unmatched share (nan when too little line is seen across) from the
+        window's information ``(xx, xy, yy)`` (1/m^2) of all and of the matched lines."""
+        w, (u0, u1) = smallest_eigen_2x2(im[0], im[1], im[2])
+        across_all = u0 * u0 * ia[0] + 2.0 * u0 * u1 * ia[1] + u1 * u1 * ia[2]
         if across_all * self._limits.min_weak_sigma_m ** 2 < 1.0:
             return math.nan
-        return max(0.0, 1.0 - float(w[0]) / across_all)
+        return max(0.0, 1.0 - w / across_all)
+

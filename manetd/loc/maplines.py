@@ -27,7 +27,12 @@ class MapLines:
     """For ``w`` walls: ``alpha_rad`` (w,), ``r_m`` (w,), ``start`` (w, 2) first end
     point (m), ``direction`` (w, 2) unit vector along the wall, ``length_m`` (w,),
     ``cos_alpha`` / ``sin_alpha`` (w,); row ``i`` is
-    ``wall_index[i]`` of the map (zero-length walls are left out)."""
+    ``wall_index[i]`` of the map (zero-length walls are left out). For the filter's
+    matching: ``normals`` (w, 2) ``cos_alpha, sin_alpha``; ``features`` (w, 5) ``cos,
+    sin, cos^2, 2 cos sin, sin^2`` of alpha; ``along`` (3, w) the rows
+    ``ux, uy, -(start . u)`` (a point's along-wall coordinate from the first end is
+    ``(x, y, 1) . along``); ``packed`` (w, 8) the rows ``alpha_rad, r_m, cos_alpha,
+    sin_alpha, along..., length_m`` of each wall in one array (for compiled loops)."""
 
     alpha_rad: FloatArray = field(repr=False)
     r_m: FloatArray = field(repr=False)
@@ -37,10 +42,22 @@ class MapLines:
     wall_index: npt.NDArray[np.int64] = field(repr=False)
     cos_alpha: FloatArray = field(init=False, repr=False)
     sin_alpha: FloatArray = field(init=False, repr=False)
+    normals: FloatArray = field(init=False, repr=False)
+    features: FloatArray = field(init=False, repr=False)
+    along: FloatArray = field(init=False, repr=False)
+    packed: FloatArray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "cos_alpha", np.cos(self.alpha_rad))
-        object.__setattr__(self, "sin_alpha", np.sin(self.alpha_rad))
+        c, s = np.cos(self.alpha_rad), np.sin(self.alpha_rad)
+        object.__setattr__(self, "cos_alpha", c)
+        object.__setattr__(self, "sin_alpha", s)
+        object.__setattr__(self, "normals", np.stack((c, s), axis=1))
+        object.__setattr__(self, "features", np.stack((c, s, c * c, 2.0 * c * s, s * s), axis=1))
+        u = self.direction
+        object.__setattr__(self, "along",
+                           np.stack((u[:, 0], u[:, 1], -(self.start * u).sum(axis=1))))
+        object.__setattr__(self, "packed", np.ascontiguousarray(np.concatenate(
+            (np.stack((self.alpha_rad, self.r_m, c, s)), self.along, self.length_m[None, :])).T))
 
     def __len__(self) -> int:
         return int(self.r_m.shape[0])

@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from manetd.geometry import FloatArray, Pose, wrap_angle
+from manetd.loc.smallmat import inverse_sym3
 
 
 @dataclass(frozen=True)
@@ -41,13 +42,15 @@ class PoseErrorStats:
     def add(self, truth: Pose, estimate: Pose, covariance: FloatArray | None = None) -> float:
         """Record one sample; returns the position error (m). With ``covariance``
         (3x3) the normalised estimation error squared is recorded too."""
-        e = np.array([estimate.x_m - truth.x_m, estimate.y_m - truth.y_m,
-                      wrap_angle(estimate.theta_rad - truth.theta_rad)])
-        pos = math.hypot(float(e[0]), float(e[1]))
+        ex, ey = estimate.x_m - truth.x_m, estimate.y_m - truth.y_m
+        eth = wrap_angle(estimate.theta_rad - truth.theta_rad)
+        pos = math.hypot(ex, ey)
         self._pos.append(pos)
-        self._head.append(float(e[2]))
+        self._head.append(eth)
         if covariance is not None:
-            self._nees.append(float(e @ np.linalg.solve(covariance, e)))
+            i00, i01, i02, i11, i12, i22 = inverse_sym3(np.asarray(covariance).tolist())
+            self._nees.append(ex * (i00 * ex + 2.0 * (i01 * ey + i02 * eth))
+                              + ey * (i11 * ey + 2.0 * i12 * eth) + i22 * eth * eth)
         return pos
 
     @property

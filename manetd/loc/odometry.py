@@ -32,6 +32,7 @@ import numpy as np
 
 from manetd.geometry import FloatArray, Pose, wrap_angle
 from manetd.loc.params import OdometryNoise
+from manetd.loc.smallmat import Sym3
 
 _FLOOR_VAR = 1e-12  # keeps the increment covariance positive definite at rest
 
@@ -107,24 +108,33 @@ def _variances(s: float, dtheta: float, noise: OdometryNoise,
     return var_s, var_th, wcov, noise.sigma_lateral_1m_m ** 2 * a
 
 
+def delta_covariance_terms(delta: OdometryDelta, noise: OdometryNoise,
+                           axle_m: float | None = None) -> Sym3:
+    """:func:`delta_covariance` as plain floats (the filter's prediction adds it to
+    its covariance without numpy: bench ``loc``, "odometry prediction")."""
+    s, phi = _signed_distance(delta)
+    var_s, var_th, cov_sth, var_lat = _variances(
+        s, delta.dtheta_rad, noise, noise.axle_m if axle_m is None else axle_m)
+    c, sn = math.cos(phi), math.sin(phi)
+    # (dx, dy) = s (cos phi, sin phi) + lat (-sin phi, cos phi), phi = dtheta / 2 + ...;
+    # Jacobians j_s = (c, sn, 0), j_th = (-s sn / 2, s c / 2, 1), j_lat = (-sn, c, 0)
+    t0, t1 = -0.5 * s * sn, 0.5 * s * c
+    q00 = var_s * c * c + var_th * t0 * t0 + 2.0 * cov_sth * c * t0 + var_lat * sn * sn
+    q01 = (var_s * c * sn + var_th * t0 * t1 + cov_sth * (c * t1 + sn * t0)
+           - var_lat * sn * c)
+    q11 = var_s * sn * sn + var_th * t1 * t1 + 2.0 * cov_sth * sn * t1 + var_lat * c * c
+    q02 = var_th * t0 + cov_sth * c
+    q12 = var_th * t1 + cov_sth * sn
+    return (q00 + _FLOOR_VAR, q01, q02, q11 + _FLOOR_VAR, q12, var_th + _FLOOR_VAR)
+
+
 def delta_covariance(delta: OdometryDelta, noise: OdometryNoise,
                      axle_m: float | None = None) -> FloatArray:
     """Covariance (3x3, units m^2, m rad, rad^2) of ``(dx, dy, dtheta)`` of one
     increment under the model of this module; ``axle_m`` (m) for the ``wheel_frac``
     part, default ``noise.axle_m``."""
-    s, phi = _signed_distance(delta)
-    var_s, var_th, cov_sth, var_lat = _variances(
-        s, delta.dtheta_rad, noise, noise.axle_m if axle_m is None else axle_m)
-    c, sn = math.cos(phi), math.sin(phi)
-    # (dx, dy) = s (cos phi, sin phi) + lat (-sin phi, cos phi), phi = dtheta / 2 + ...
-    j_s = np.array([c, sn, 0.0])
-    j_th = np.array([-0.5 * s * sn, 0.5 * s * c, 1.0])
-    j_lat = np.array([-sn, c, 0.0])
-    q = (var_s * np.outer(j_s, j_s) + var_th * np.outer(j_th, j_th)
-         + cov_sth * (np.outer(j_s, j_th) + np.outer(j_th, j_s))
-         + var_lat * np.outer(j_lat, j_lat))
-    q[np.diag_indices(3)] += _FLOOR_VAR
-    return q
+    q00, q01, q02, q11, q12, q22 = delta_covariance_terms(delta, noise, axle_m)
+    return np.array([[q00, q01, q02], [q01, q11, q12], [q02, q12, q22]])
 
 
 def sample_noisy_delta(delta: OdometryDelta, noise: OdometryNoise,

@@ -18,17 +18,20 @@ from collections.abc import Callable
 from manetd.geometry import FloatArray, Pose
 from manetd.loc.ekf import LineEkf, UpdateReport
 from manetd.loc.lines import LineSet
+from manetd.loc.matching import Matcher
 from manetd.loc.params import LocParams
 from manetd.worldmap import WorldMap
 
 
 class WheelEkf:
     """:class:`LineEkf` on ``world_map`` from ``initial``, fed by wheel travel on an
-    axle of ``axle_m`` (m) and laser scans (``extractor``: as :class:`LineEkf`'s)."""
+    axle of ``axle_m`` (m) and laser scans (``extractor``, ``matcher``: as
+    :class:`LineEkf`'s)."""
 
     def __init__(self, world_map: WorldMap, initial: Pose, params: LocParams, axle_m: float,
-                 extractor: Callable[[object, object], LineSet] | None = None) -> None:
-        self.ekf = LineEkf(world_map, initial, params, extractor=extractor)
+                 extractor: Callable[[object, object], LineSet] | None = None,
+                 matcher: Matcher | None = None) -> None:
+        self.ekf = LineEkf(world_map, initial, params, extractor=extractor, matcher=matcher)
         self.axle_m = axle_m
         self._travel: tuple[float, float] | None = None
         self.updates = 0

@@ -5,6 +5,7 @@ tests' laser model and with the simulator's (5 mm at any range, as corridor_ekf.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -13,6 +14,7 @@ import pytest
 from manetd.geometry import Pose
 from manetd.loc.ekf import LineEkf
 from manetd.loc.errors import LocInputError
+from manetd.loc.health import LocHealth
 from manetd.loc.lines import LineSet, extract_lines
 from manetd.loc.odometry import relative_delta, sample_noisy_delta
 from manetd.loc.params import LocParams
@@ -34,12 +36,24 @@ PARAMS = {
 
 
 def same_lines(got: LineSet, want: LineSet) -> None:
+    """The same pieces (points per line), and values within rounding: the kernel sums
+    the point moments by prefix sums, numpy per piece (1e-10 rad and m near zero)."""
     assert len(got) == len(want)
-    for name in ("alpha_rad", "r_m", "cov", "ends"):
+    for name, atol in (("alpha_rad", 1e-10), ("r_m", 1e-10), ("cov", 1e-15), ("ends", 1e-10)):
         np.testing.assert_allclose(getattr(got, name), getattr(want, name), rtol=1e-9,
-                                   atol=1e-12, err_msg=name)
+                                   atol=atol, err_msg=name)
     assert np.array_equal(got.n_points, want.n_points)
     assert (got.valid_returns, got.invalid_returns) == (want.valid_returns, want.invalid_returns)
+
+
+def same_health(got: LocHealth, want: LocHealth) -> None:
+    """Equal verdicts and counts, figures within rounding (the lines' 1e-10)."""
+    for f in dataclasses.fields(LocHealth):
+        a, b = getattr(got, f.name), getattr(want, f.name)
+        if isinstance(b, float):
+            assert a == pytest.approx(b, rel=1e-7, abs=1e-12, nan_ok=True), f.name
+        else:
+            assert a == b, f.name
 
 
 @pytest.fixture
@@ -84,7 +98,7 @@ def test_the_ekf_on_the_kernel_makes_the_same_matches_and_state(laser: str) -> N
         np.testing.assert_allclose(fast.covariance, ref.covariance, rtol=1e-7, atol=1e-15)
         np.testing.assert_allclose([fast.pose.x_m, fast.pose.y_m, fast.pose.theta_rad],
                                    [ref.pose.x_m, ref.pose.y_m, ref.pose.theta_rad], atol=1e-9)
-        assert fast.health() == ref.health()
+        same_health(fast.health(), ref.health())
         fused += a.fused
     assert fused > 100
 
