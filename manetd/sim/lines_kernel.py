@@ -3,18 +3,16 @@ for the simulator's EKF.
 
 The robot path is the numpy code of :mod:`manetd.loc.lines` (the daemon needs no
 compiler); this is the same split-and-merge with the same thresholds and formulas,
-one loop per step instead of a dozen numpy calls for every piece of the scan (the
-calls, not the few hundred returns, made about half of an EKF step: bench ``loc``,
-"of which line extraction"). :func:`extract_lines` takes and returns what
-:func:`manetd.loc.lines.extract_lines` does, and the simulator hands its
-:class:`~manetd.loc.lines.LineSet` to :meth:`manetd.loc.ekf.LineEkf.update_lines`.
-``tests/sim/test_lines_kernel.py`` checks that both give the same lines (and the EKF
-the same matches and state) over the localization tests' corridor.
+one loop per step instead of a few numpy calls for every piece of the scan (bench
+``loc``, "the simulator's compiled extraction"). :class:`LineKernel` takes and
+returns what :func:`manetd.loc.lines.extract_lines` does and is an ``extractor`` of
+:class:`manetd.loc.ekf.LineEkf`. ``tests/loc/test_lines_kernel.py`` checks that both
+give the same lines (and the EKF the same matches and state) over the localization
+tests' corridor.
 
-Not bit for bit: numpy's fits sum products in another order (a matrix product, its
-``arctan2``), so values agree to about 1e-12; a piece then differs only if a return
-lies exactly on a tolerance, which those tests never saw.
-"""
+Not bit for bit: the kernel sums the points' moments by prefix sums, numpy piece by
+piece, so values agree to about 1e-10 (m, rad); a piece then differs only if a
+return lies exactly on a tolerance, which those tests never saw."""
 
 from __future__ import annotations
 
@@ -23,7 +21,7 @@ import math
 import numpy as np
 
 from manetd.geometry import FloatArray
-from manetd.loc.lines import LineSet, check_scan, empty_lines
+from manetd.loc.lines import LineSet, ScanBeams, empty_lines
 from manetd.loc.params import LaserModel, LineExtraction
 from manetd.sim.jit import compiled, is_compiled
 
@@ -79,13 +77,15 @@ def _end_is_off(x: FloatArray, y: FloatArray, ux: FloatArray, uy: FloatArray,
 
 
 @compiled
-def _kernel(r_all: FloatArray, ux_all: FloatArray, uy_all: FloatArray, min_range_m: float,
-            max_range_m: float, sigma_range_m: float,
-            sigma_range_frac: float, break_gap_m: float, break_gap_frac: float,
-            split_dist_m: float, split_sigmas: float, min_points: int, min_length_m: float,
-            end_sigma_m: float, end_sigma_frac: float) -> tuple[FloatArray, int]:
+def _kernel(r_all: FloatArray, ux_all: FloatArray, uy_all: FloatArray,
+            q: FloatArray) -> tuple[FloatArray, int]:
     """Lines (k, ``_COLUMNS``) of the returns ``r_all`` (m) along beams ``(ux, uy)``
-    and the number of valid returns (``manetd.loc.lines.valid_mask``)."""
+    and the number of valid returns (finite, within ``min_range_m..max_range_m``);
+    ``q`` holds the laser model and extraction settings in :meth:`LineKernel.settings`'s
+    order."""
+    min_range_m, max_range_m, sigma_range_m, sigma_range_frac = q[0], q[1], q[2], q[3]
+    break_gap_m, break_gap_frac, split_dist_m, split_sigmas = q[4], q[5], q[6], q[7]
+    min_points, min_length_m, end_sigma_m, end_sigma_frac = int(q[8]), q[9], q[10], q[11]
     n_all = r_all.shape[0]
     r = np.empty(n_all)
     ux = np.empty(n_all)
@@ -242,22 +242,22 @@ def _kernel(r_all: FloatArray, ux_all: FloatArray, uy_all: FloatArray, min_range
 class LineKernel:
     """:func:`manetd.loc.lines.extract_lines` with ``laser`` and ``cfg``, compiled;
     a drop-in for :class:`manetd.loc.ekf.LineEkf`'s ``extractor``. The beam
-    directions of the last angle array are kept (a laser's are the same every scan)."""
+    directions of the last angle array are kept (:class:`~manetd.loc.lines.ScanBeams`)."""
 
     def __init__(self, laser: LaserModel, cfg: LineExtraction) -> None:
         self.laser = laser
         self.cfg = cfg
-        self._angles = np.zeros(0)
-        self._ux = self._uy = np.zeros(0)
+        self.beams = ScanBeams()
+        self.settings = np.array((
+            laser.min_range_m, laser.max_range_m, laser.sigma_range_m, laser.sigma_range_frac,
+            cfg.break_gap_m, cfg.break_gap_frac, cfg.split_dist_m, cfg.split_sigmas,
+            cfg.min_points, cfg.min_length_m, cfg.end_sigma_m, cfg.end_sigma_frac))
+        """The kernel's ``q``: the laser model and extraction settings as one array
+        (a compiled function's call costs about a microsecond an argument)."""
 
     def __call__(self, ranges_m: object, angles_rad: object) -> LineSet:
-        lz, cfg = self.laser, self.cfg
-        r_all = self._checked(ranges_m, angles_rad)
-        out, n_valid = _kernel(r_all, self._ux, self._uy, lz.min_range_m, lz.max_range_m,
-                               lz.sigma_range_m, lz.sigma_range_frac, cfg.break_gap_m,
-                               cfg.break_gap_frac, cfg.split_dist_m, cfg.split_sigmas,
-                               cfg.min_points, cfg.min_length_m, cfg.end_sigma_m,
-                               cfg.end_sigma_frac)
+        r_all = self.beams.ranges(ranges_m, angles_rad)
+        out, n_valid = _kernel(r_all, self.beams.ux, self.beams.uy, self.settings)
         n_invalid = int(r_all.shape[0] - n_valid)
         k = out.shape[0]
         if k == 0:
@@ -268,24 +268,6 @@ class LineKernel:
         cov[:, 1, 1] = out[:, 4]
         return LineSet(out[:, 0].copy(), out[:, 1].copy(), cov, out[:, 5:9].copy(),
                        out[:, 9].astype(np.int64), n_valid, n_invalid)
-
-
-    def _checked(self, ranges_m: object, angles_rad: object) -> FloatArray:
-        """The ranges as float64 after :func:`manetd.loc.lines.check_scan`, whose angle
-        checks run only when the angles differ from the last scan's."""
-        a0 = self._angles
-        if a0.shape[0]:
-            try:
-                r = np.asarray(ranges_m, dtype=np.float64)
-                a = np.asarray(angles_rad, dtype=np.float64)
-            except (TypeError, ValueError):
-                r = a = np.zeros(0)  # check_scan names the problem
-            if r.ndim == 1 and r.shape == a0.shape == a.shape and np.array_equal(a, a0):
-                return r
-        r, a = check_scan(ranges_m, angles_rad)
-        self._angles = a.copy()
-        self._ux, self._uy = np.cos(a), np.sin(a)
-        return r
 
 
 def line_extractor(laser: LaserModel, cfg: LineExtraction) -> LineKernel | None:

@@ -31,6 +31,7 @@ from manetd.loc.metrics import PoseErrorStats
 from manetd.loc.params import LocParams
 from manetd.loc.wheelekf import WheelEkf
 from manetd.sim.lines_kernel import line_extractor
+from manetd.sim.matching_kernel import line_matcher
 from manetd.sim.odometry import Odometry, WheelCalibration
 from manetd.worldmap import WorldMap
 
@@ -68,9 +69,10 @@ class NodeLocalizer:
                  rng: np.random.Generator, sigma_dist_1m_m: float = 0.0,
                  sigma_scale: float = 0.0, sigma_wheel_mismatch: float = 0.0) -> None:
         self.filter = WheelEkf(world_map, start, params, axle_m,
-                               line_extractor(params.laser, params.lines))
+                               line_extractor(params.laser, params.lines), line_matcher())
         """The filter, fed as the daemon feeds it (:mod:`manetd.loc.wheelekf`), its
-        line extraction compiled when numba is there (:mod:`manetd.sim.lines_kernel`)."""
+        line extraction and matching compiled when numba is there
+        (:mod:`manetd.sim.lines_kernel`, :mod:`manetd.sim.matching_kernel`)."""
         self.ekf = self.filter.ekf
         self.odometer = Odometry(start, wheel_radius_m, axle_m, wheel_noise, rng, sigma_dist_1m_m,
                                  sigma_scale, sigma_wheel_mismatch)
