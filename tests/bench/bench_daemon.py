@@ -6,18 +6,29 @@ one-hop neighbours (fake peers over loopback UDP), localization by the line-feat
 EKF (``localization.mode: ekf`` on a map of the fake URG's square room round the
 initial pose: every scan extracted, matched and fused) and recording on (the
 harness's default), while a busy loop keeps the
-other core (CPU 1; the fakes and peers run there too) fully loaded. Measured over
+other core (CPU 1; the fakes and peers run there too) fully loaded; the daemon
+runs with the environment the unit sets (``Environment=`` of
+``systemd/manetd@.service``). Measured over
 ``BENCH_DAEMON_S`` seconds (default 60) after a short warm-up: resident memory
 (peak and final), CPU time of the daemon per wall second, and the lateness of
 control ticks after their deadlines (p50/p99/max), overruns.
+
+A second table splits the resident memory by what the daemon imports: one child
+process imports the daemon's modules step by step, in the daemon's order (the
+unit's environment, ``manetd.daemon.keepout`` first as ``manetd run``), reading its
+RSS (``/proc/self/smaps_rollup``) after each step; what the running daemon holds
+beyond them is its data.
 """
 
 from __future__ import annotations
 
+import json
 import os
+import shlex
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import yaml
 from tables import Table
@@ -28,6 +39,57 @@ ROOM_HALF_M = 2.0
 """Half-width (m) of the fake URG's room (:func:`manetd.hw.fake_urg.room_scene`)."""
 
 NEIGHBOURS = ["base", "agent", "p0", "p1", "p2"]
+
+UNIT = Path(__file__).resolve().parents[2] / "systemd" / "manetd@.service"
+
+IMPORT_STEPS: list[tuple[str, list[str]]] = [
+    ("the command line (manetd.cli, argparse)", ["manetd.cli"]),
+    ("asyncio", ["asyncio"]),
+    ("numpy", ["numpy"]),
+    ("the configuration (PyYAML; control, loc, mission parameters)", ["manetd.daemon.run_cli"]),
+    ("the daemon (the Brain, drivers with pyserial, beacons with msgpack)",
+     ["manetd.daemon.core", "manetd.daemon.sdnotify", "manetd.daemon.wiring", "manetd.net.beacons",
+      "manetd.net.beacons_verify", "manetd.net.link", "manetd.net.routes", "manetd.hw.obstacle_memory",
+      "manetd.worldmap"]),
+    ("recording, team view (mcap, zstandard, lz4)", ["manetd.daemon.recorder", "manetd.daemon.view_sender"]),
+    ("pyroute2 (route socket, nl80211)", ["manetd.net.netlink", "manetd.net.rtnl_socket", "pyroute2:iwutil"]),
+]
+"""What ``manetd run`` imports, in its order: (step, modules; ``pyroute2:NAME`` through
+:func:`manetd.net.pyroute2_parts.pyroute2_module`, as the daemon does)."""
+
+_IMPORT_RSS = r"""
+import importlib, json, sys
+def rss_mb():
+    with open("/proc/self/smaps_rollup") as f:
+        return next(int(line.split()[1]) for line in f if line.startswith("Rss:")) / 1024
+out = [["the interpreter and site", rss_mb()]]
+from manetd.daemon.keepout import keep_out
+keep_out()
+from manetd.net.pyroute2_parts import pyroute2_module
+for step, modules in json.loads(sys.argv[1]):
+    for m in modules:
+        pyroute2_module(m[9:]) if m.startswith("pyroute2:") else importlib.import_module(m)
+    out.append([step, rss_mb()])
+print(json.dumps(out))
+"""
+
+
+def unit_environment() -> dict[str, str]:
+    """The ``Environment=`` settings of the daemon's unit (``systemd/manetd@.service``)."""
+    env: dict[str, str] = {}
+    for line in UNIT.read_text().splitlines():
+        if line.startswith("Environment="):
+            env.update(kv.split("=", 1) for kv in shlex.split(line.partition("=")[2]))
+    return env
+
+
+def rss_by_import(env: dict[str, str]) -> list[tuple[str, float]]:
+    """(step, RSS in MB after it) of a child importing :data:`IMPORT_STEPS` in order."""
+    res = subprocess.run([sys.executable, "-c", _IMPORT_RSS, json.dumps(IMPORT_STEPS)],
+                         capture_output=True, text=True, timeout=120, env={**os.environ, **env})
+    if res.returncode != 0:
+        raise RuntimeError(f"the import steps failed: {res.stderr.strip()[-500:]}")
+    return [(step, float(mb)) for step, mb in json.loads(res.stdout)]
 
 
 def _proc_cpu_s(pid: int) -> float:
@@ -65,8 +127,10 @@ def run() -> list[Table]:
     cpus = sorted(os.sched_getaffinity(0))
     daemon_cpu, other_cpu = (cpus[0], cpus[1]) if len(cpus) > 1 else (cpus[0], cpus[0])
     saved = os.sched_getaffinity(0)
+    unit_env = unit_environment()
     t = Table(f"daemon at steady state ({duration_s:g} s, 20 Hz control, 10 Hz laser, "
-              f"10 Hz beacons, {len(NEIGHBOURS)} neighbours, CPU {other_cpu} busy)")
+              f"10 Hz beacons, {len(NEIGHBOURS)} neighbours, CPU {other_cpu} busy; "
+              f"{' '.join(f'{k}={v}' for k, v in unit_env.items())})")
     busy = subprocess.Popen([sys.executable, "-c", "while True: pass"],
                             preexec_fn=lambda: os.sched_setaffinity(0, {other_cpu}))
     try:
@@ -82,7 +146,13 @@ def run() -> list[Table]:
         with DaemonRehearsal(overrides=overrides, watchdog_usec=2_000_000, cpu=daemon_cpu,
                              nice=-10, rt_priority=10) as r:
             _room_ekf(r)
-            r.start()
+            saved_env = dict(os.environ)
+            os.environ.update(unit_env)  # the child takes the environment at start
+            try:
+                r.start()
+            finally:
+                os.environ.clear()
+                os.environ.update(saved_env)
             assert r.proc is not None
             pid = r.proc.pid
             with r.peers(NEIGHBOURS, rate_hz=10.0) as peers:
@@ -130,4 +200,16 @@ def run() -> list[Table]:
           ekf1["refused_scans"] == ekf0["refused_scans"])
     t.add("laser / healthy / exit status", f"{st1['laser']} / {st1['healthy']} / {rc}", "",
           "fresh / True / 0", st1["laser"] == "fresh" and st1["healthy"] and rc == 0)
-    return [t]
+    return [t, _import_table(rss_by_import(unit_env), rss)]
+
+
+def _import_table(steps: list[tuple[str, float]], running_mb: float) -> Table:
+    t = Table("daemon RSS by import (one process importing the daemon's modules in its order)")
+    previous = 0.0
+    for step, mb in steps:
+        t.add(f"+ {step}" if previous else step, mb - previous, "MB", "", None, ".1f")
+        previous = mb
+    t.add("all imports", previous, "MB", "", None, ".1f")
+    t.add("the running daemon beyond them (data, threads, buffers)", running_mb - previous, "MB", "",
+          None, ".1f")
+    return t
