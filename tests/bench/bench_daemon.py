@@ -8,7 +8,8 @@ initial pose: every scan extracted, matched and fused) and recording on (the
 harness's default), while a busy loop keeps the
 other core (CPU 1; the fakes and peers run there too) fully loaded; the daemon
 runs with the environment the unit sets (``Environment=`` of
-``systemd/manetd@.service``). Measured over
+``systemd/manetd@.service``) and keeps its pose state file on a tmpfs as the unit
+does (/run/manetd), when the machine has one. Measured over
 ``BENCH_DAEMON_S`` seconds (default 60) after a short warm-up: resident memory
 (peak and final), CPU time of the daemon per wall second, and the lateness of
 control ticks after their deadlines (p50/p99/max), overruns.
@@ -22,11 +23,13 @@ beyond them is its data.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import shlex
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -109,6 +112,29 @@ def _proc_mem_mb(pid: int) -> tuple[float, float]:
     return vals["VmRSS"], vals["VmHWM"]
 
 
+def _tmpfs() -> str | None:
+    """A tmpfs mount to keep the pose state file in, as the unit does (its
+    RuntimeDirectory, /run/manetd, is a tmpfs on a robot), or None."""
+    with open("/proc/mounts") as f:
+        mounts = {fields[1]: fields[2] for fields in (line.split() for line in f) if len(fields) > 2}
+    for path in ("/run", "/dev/shm"):
+        if mounts.get(path) == "tmpfs" and os.access(path, os.W_OK):
+            return path
+    return None
+
+
+def _state_file_on_tmpfs(r: DaemonRehearsal, stack: contextlib.ExitStack) -> str:
+    """Keep ``r``'s pose state file (written up to 20 times a second) on a tmpfs;
+    returns where it is (on ext4 each write took 181 us of CPU, on tmpfs 57 us)."""
+    where = _tmpfs()
+    if where is None:
+        return "state file on the harness's disk"
+    folder = stack.enter_context(tempfile.TemporaryDirectory(prefix="mnd-bench-", dir=where))
+    r.config["hardware"]["base"]["state_file"] = str(Path(folder) / "pose-state.json")
+    r.config_path.write_text(yaml.safe_dump(r.config, sort_keys=False))
+    return f"state file on tmpfs ({where})"
+
+
 def _room_ekf(r: DaemonRehearsal) -> None:
     """Localize ``r``'s daemon with the EKF on a map of the fake URG's room, the
     walls ``ROOM_HALF_M`` from the initial pose (the room has no post on the map)."""
@@ -143,9 +169,11 @@ def run() -> list[Table]:
         }
         # scheduling as systemd/manetd@.service sets it (Nice=-10, SCHED_FIFO 10 on the
         # loop's thread, reset on fork); both need root, else the table says so
-        with DaemonRehearsal(overrides=overrides, watchdog_usec=2_000_000, cpu=daemon_cpu,
-                             nice=-10, rt_priority=10) as r:
+        with contextlib.ExitStack() as stack, DaemonRehearsal(
+                overrides=overrides, watchdog_usec=2_000_000, cpu=daemon_cpu, nice=-10,
+                rt_priority=10) as r:
             _room_ekf(r)
+            state_file = _state_file_on_tmpfs(r, stack)
             saved_env = dict(os.environ)
             os.environ.update(unit_env)  # the child takes the environment at start
             try:
@@ -185,6 +213,7 @@ def run() -> list[Table]:
           loop["period_error_p99_s"] <= 2e-3, ".3f")
     t.add("period error max", loop["period_error_max_s"] * 1e3, "ms", "", None, ".3f")
     t.add("loop thread scheduling (unit: fifo, Nice=-10)", f"{sched}, nice {nice}")
+    t.add("pose state file (unit: /run/manetd, a tmpfs)", state_file)
     t.add("overruns / skipped", f"{loop['overruns']} / {loop['skipped']}")
     t.add("beacons accepted by the daemon", link["accepted"], "", "", None, "d")
     t.add("datagrams the daemon sent to peers", received, "", "", None, "d")
