@@ -80,6 +80,10 @@ class FakePeers:
         self._verifiers: dict[socket.socket, tuple[BeaconCodec, BeaconVerifier]] = {}
         roles = roles or {}
         team = [*peers, daemon]
+        # before the sockets: close() reads them after a failed bind
+        self._stop = threading.Event()
+        self._got = threading.Condition()
+        self._thread = threading.Thread(target=self._run, name="fake-peers", daemon=True)
         try:
             for node, (addr, pos) in peers.items():
                 s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -91,9 +95,6 @@ class FakePeers:
         except OSError:
             self.close()
             raise
-        self._stop = threading.Event()
-        self._got = threading.Condition()
-        self._thread = threading.Thread(target=self._run, name="fake-peers", daemon=True)
 
     def start(self) -> FakePeers:
         self._thread.start()

@@ -20,7 +20,7 @@ import pytest
 from manetd.daemon.status import StatusError
 from manetd.daemon.status_query import query_status
 from manetd.geometry import Pose, wrap_angle
-from manetd.testing.daemon_harness import DAEMON_ADDRESS, DaemonRehearsal
+from manetd.testing.daemon_harness import DAEMON_ADDRESS, DaemonRehearsal, FakePeers
 
 CONFIGS = Path(__file__).resolve().parents[2] / "configs"
 
@@ -260,3 +260,10 @@ def test_run_refuses_simulated_devices(tmp_path: Path) -> None:
     assert p.returncode == 2
     # refused as any unknown backend, naming the key and what it may be
     assert "hardware.laser.backend: 'sim' is not one of ['urg', 'none']" in p.stderr, p.stderr
+
+
+def test_fake_peers_whose_address_cannot_be_bound_say_so() -> None:
+    # 10.255.255.7 is no address of this host: the bind's OSError reaches the caller
+    # (it was masked by an AttributeError from close(), which ran before the thread existed)
+    with pytest.raises(OSError, match="assign requested address"):
+        FakePeers(os.urandom(32), {"base": ("10.255.255.7", (0.0, 0.0))}, ("127.0.0.1", 9))
