@@ -33,6 +33,8 @@ from typing import Any
 import numpy as np
 from tables import Table
 
+from manetd.sim.babel_routing import routing_model
+from manetd.sim.build import make_radio
 from manetd.sim.runner import Simulation
 from manetd.sim.scenario import AgentSpec, LoadedScenario, RobotSpec, load_scenario
 from manetd.worldmap import WorldMap
@@ -76,6 +78,13 @@ def team(n: int, layout: str, scan_period_s: float = 0.1) -> LoadedScenario:
 PARTS = ("radio", "routing", "brain")
 """The parts timed in CPU time (thread time) on their own: the radio model, the routing
 model, every ``Brain.step``; the rest of the loop is the remainder."""
+DOMINANT = {"brain": "every Brain.step: its beacon receive path, n x neighbours in range",
+            "routing": "the routing model: hellos and TC floods",
+            "radio": "the radio model's N x N matrix",
+            "rest": "laser, obstacles, traffic and physics, per node"}
+"""What each part's cost is made of, for the row that names the dominant term."""
+LARGE = (100, 200, 400)
+"""Team sizes (spread layout) at which the radio and routing models are timed alone."""
 
 
 @dataclass(frozen=True)
@@ -182,6 +191,9 @@ def by_robots(layout: str) -> list[Table]:
         s.add(f"{name}: exponent; {1e3 * ys[0]:.2f} / {1e3 * ys[-1]:.1f} ms CPU per simulated s at "
               f"{COUNTS[0]} / {COUNTS[-1]} robots ({100 * ys[-1] / costs[-1].cpu_s:.0f} %)",
               exponent(ns, ys), "", target, met, fmt=".2f")
+    top = max((*PARTS, "rest"), key=lambda k: costs[-1].parts[k])
+    s.add(f"dominant term at {COUNTS[-1]} robots: {top} ({DOMINANT[top]})",
+          100 * costs[-1].parts[top] / costs[-1].cpu_s, "%", fmt=".0f")
     last = costs[-1].stages
     for name in sorted(last, key=lambda k: -last[k])[:4]:
         s.add(f"stage {name}: share of the loop's wall time at {COUNTS[-1]} robots",
@@ -206,6 +218,58 @@ def by_scan_rate(n: int = 20) -> Table:
           exponent(rates, [c.stages["laser"] + c.stages["obstacles"] for c in costs]), fmt=".2f")
     t.add("cost of one scan (linear fit: CPU per simulated s per Hz per robot)", 1e6 * slope / n, "us",
           fmt=".0f")
+    return t
+
+
+def radio_routing_alone(duration_s: float = 2.0) -> Table:
+    """The radio and routing models alone (no Brains, nodes still) at :data:`LARGE`
+    spread teams: how their cost grows past the teams above, and the function that
+    spends most of it at the largest."""
+    t = Table(f"sim scaling: the radio and routing models alone, spread layout, {LARGE[0]}-{LARGE[-1]} "
+              f"robots ({duration_s:g} s simulated after the warm-up; CPU time per simulated s)")
+    costs: list[tuple[float, float, float]] = []
+    prof = cProfile.Profile()
+    for n in LARGE:
+        loaded = team(n, "spread")
+        scn = loaded.scenario
+        xy = np.array([s.start[:2] for s in scn.robots], dtype=np.float64)
+        radio = make_radio(scn.radio, loaded.world_map.walls, np.random.default_rng(1))
+        routing = routing_model(tuple(r.id for r in scn.robots), scn.routing, np.random.default_rng(1),
+                                start_s=-scn.warmup_s)
+        ticks = round(scn.warmup_s / scn.tick_s)
+        for k in range(ticks):  # warm-up: links and TCs in place
+            routing.step(-scn.warmup_s + k * scn.tick_s, radio.quality(xy))
+        r_cpu = 0.0
+        tc0 = routing.tc_receptions
+        c0 = time.process_time()
+        if n == LARGE[-1]:
+            prof.enable()
+        for k in range(round(duration_s / scn.tick_s)):
+            c = time.process_time()
+            q = radio.quality(xy)
+            r_cpu += time.process_time() - c
+            routing.step(k * scn.tick_s, q)
+        prof.disable()
+        costs.append((r_cpu / duration_s, (time.process_time() - c0 - r_cpu) / duration_s,
+                      (routing.tc_receptions - tc0) / duration_s))
+        t.add(f"{n} robots: radio / routing (TC receptions a second: {costs[-1][2]:.0f}; routing per "
+              f"TC reception {1e6 * costs[-1][1] / max(1.0, costs[-1][2]):.1f} us)",
+              f"{1e3 * costs[-1][0]:.2f} / {1e3 * costs[-1][1]:.1f}", "ms")
+    ns = [float(n) for n in LARGE]
+    nlogn = exponent(ns, [n * math.log(n) for n in ns])
+    t.add(f"radio: fitted exponent over {LARGE[0]}-{LARGE[-1]} (n log n: {nlogn:.2f})",
+          exponent(ns, [c[0] for c in costs]), fmt=".2f")
+    t.add(f"routing: fitted exponent over {LARGE[0]}-{LARGE[-1]} (n log n: {nlogn:.2f})",
+          exponent(ns, [c[1] for c in costs]), fmt=".2f")
+    t.add("TC receptions a second: fitted exponent (every TC reaches every node: n^2 the protocol's own)",
+          exponent(ns, [max(1.0, c[2]) for c in costs]), fmt=".2f")
+    t.add("routing per TC reception: fitted exponent (each rebroadcast draws a frame for all n nodes)",
+          exponent(ns, [c[1] / max(1.0, c[2]) for c in costs]), fmt=".2f")
+    stats = pstats.Stats(prof).stats  # type: ignore[attr-defined]
+    total = sum(v[2] for v in stats.values())
+    (path, line, name), v = max(stats.items(), key=lambda kv: kv[1][2])
+    t.add(f"largest own time at {LARGE[-1]} robots: {name} ({Path(path).name}:{line})",
+          100.0 * v[2] / total, "%", fmt=".0f")
     return t
 
 
@@ -235,4 +299,4 @@ def profile(n: int = COUNTS[-1], layout: str = "packed", duration_s: float = 2.0
 
 def run() -> list[Table]:
     measure(team(COUNTS[0], "packed"), 1.0)  # the compiled kernels load before any clock
-    return [*by_robots("spread"), *by_robots("packed"), by_scan_rate(), profile()]
+    return [*by_robots("spread"), *by_robots("packed"), by_scan_rate(), profile(), radio_routing_alone()]
