@@ -63,6 +63,7 @@ from manetd.sim.build import (
     make_radio,
     seed_streams,
 )
+from manetd.sim.collector import few_collections
 from manetd.sim.faults import Fault, FaultSchedule, Wait, fault_target
 from manetd.sim.laser import LaserModel
 from manetd.sim.obstacles import sim_obstacle_memory
@@ -384,10 +385,11 @@ class Simulation:
         self.warm_up(progress)
         scn = self.scenario
         n = round(scn.duration_s / scn.tick_s)
-        while self.tick < n:
-            self.step()
-            if progress is not None:
-                progress(self.tick * scn.tick_s, scn.duration_s)
+        with few_collections():
+            while self.tick < n:
+                self.step()
+                if progress is not None:
+                    progress(self.tick * scn.tick_s, scn.duration_s)
         self.wall_time_s = time.perf_counter() - t0
         return self.metrics()
 
@@ -395,3 +397,4 @@ class Simulation:
         """The ``metrics.json`` contract (see README "Scenario files";
         :func:`~manetd.sim.run_metrics.run_metrics`)."""
         return run_metrics(self)
+
