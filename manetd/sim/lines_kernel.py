@@ -32,6 +32,8 @@ _OUTLIERS = 1
 _MAX_END_DROP = 4
 _COLUMNS = 10
 """Per line: alpha, r, cov (aa, ar, rr), end points x1, y1, x2, y2, points."""
+_COV_COLUMNS = [2, 3, 3, 4]
+"""The columns of the covariance (aa, ar, ra, rr)."""
 
 
 @compiled
@@ -262,12 +264,8 @@ class LineKernel:
         k = out.shape[0]
         if k == 0:
             return empty_lines(n_valid, n_invalid)
-        cov = np.empty((k, 2, 2))
-        cov[:, 0, 0] = out[:, 2]
-        cov[:, 0, 1] = cov[:, 1, 0] = out[:, 3]
-        cov[:, 1, 1] = out[:, 4]
-        return LineSet(out[:, 0].copy(), out[:, 1].copy(), cov, out[:, 5:9].copy(),
-                       out[:, 9].astype(np.int64), n_valid, n_invalid)
+        return LineSet(out[:, 0], out[:, 1], out[:, _COV_COLUMNS].reshape(k, 2, 2),
+                       out[:, 5:9], out[:, 9].astype(np.int64), n_valid, n_invalid)
 
 
 def line_extractor(laser: LaserModel, cfg: LineExtraction) -> LineKernel | None:
