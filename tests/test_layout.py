@@ -57,6 +57,9 @@ LONG_FUNCTIONS = {
                                         "nest (the simulator's obstacle stage)",
     "sim/lines_kernel.py:_kernel": "a compiled loop kernel: loc/lines.py's split-and-merge of one "
                                    "scan as one loop nest (the simulator's EKF)",
+    "sim/matching_kernel.py:_kernel": "a compiled loop kernel: loc/matching.py's pairing of a scan's "
+                                      "lines with the map's walls as one loop nest (the "
+                                      "simulator's EKF)",
 }
 """``path:qualified name`` -> why it may be longer than :data:`MAX_FUNCTION_LINES`: the
 hot paths, where a call costs what the tick bench or the simulator's stage timings

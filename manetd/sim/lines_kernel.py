@@ -26,7 +26,7 @@ from manetd.loc.params import LaserModel, LineExtraction
 from manetd.sim.jit import compiled, is_compiled
 
 _MIN_COS = 0.3
-"""As ``manetd.loc.lines._Points``: the floor of a return's noise across a line."""
+"""As ``manetd.loc.scanpoints.ScanPoints``: the floor of a return's noise across a line."""
 _END_SIGMAS = 2.0
 _OUTLIERS = 1
 _MAX_END_DROP = 4
