@@ -27,6 +27,7 @@ mesh:
 
 beacons:
   port: 7070
+  delivery: broadcast          # or unicast
   key_file: /etc/manetd/team.key   # make it once per team: manetd keygen /etc/manetd/team.key
 
 telemetry:

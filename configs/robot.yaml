@@ -33,6 +33,7 @@ mesh:
 
 beacons:
   port: 7070
+  delivery: broadcast          # or unicast
   # The team key: the same secret on every node, root:manetd, mode 640, never committed.
   # Make it once per team (then copy the file to every node): manetd keygen /etc/manetd/team.key
   key_file: /etc/manetd/team.key

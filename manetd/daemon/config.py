@@ -15,8 +15,9 @@ names the file, the key and the fix. Sections (see ``configs/robot.yaml``):
     daemon's link figures (olsrd jsoninfo, babeld's local interface) and the radio's
     signal levels are read.
 ``beacons``
-    UDP ``port``, ``key_file`` (the team key), datagram and rate limits. Beacons go
-    by unicast to each one-hop neighbour's roster address at ``port``.
+    UDP ``port``, ``key_file`` (the team key), datagram and rate limits, and the
+    beacons' ``delivery``: ``unicast`` to each one-hop neighbour's roster address at
+    ``port``, or ``broadcast`` on the mesh interface to every node in radio range.
 ``control``
     the control loop's ``rate_hz``, what to do without a fresh laser scan.
 ``drive``
@@ -62,6 +63,7 @@ from pathlib import Path
 from manetd.control.unicycle import DriveGeometry
 from manetd.daemon.backends import NO_DEVICE
 from manetd.daemon.config_sections import (
+    BROADCAST_BIND,
     BeaconSection,
     ControlSection,
     HardwareSection,
@@ -125,6 +127,9 @@ class DaemonConfig:
                 if name not in self.team.roster:
                     raise ConfigError("", f"mesh.routing.static_routes.{dest}",
                                       f"{quote(name)} is not in team.roster", "use roster names")
+        if self.beacons.delivery == "broadcast" and ipaddress.ip_address(self.own_address).version != 4:
+            raise ConfigError("", "beacons.delivery", f"broadcast needs an IPv4 roster address, "
+                              f"{nid} has {self.own_address}", "use delivery: unicast")
         if self.beacons.bind_address:
             own = ipaddress.ip_address(self.team.roster[nid])
             if ipaddress.ip_address(self.beacons.bind_address).version != own.version:
@@ -156,6 +161,14 @@ class DaemonConfig:
     def own_address(self) -> str:
         """This node's mesh address from the roster."""
         return self.team.roster[self.node.id]
+
+    @property
+    def beacon_bind(self) -> tuple[str, int]:
+        """(address, port) the beacon socket binds: ``beacons.bind_address``, else
+        ``0.0.0.0`` with ``delivery: broadcast`` (a socket bound to a unicast address
+        hears no broadcast), else the roster address."""
+        b = self.beacons
+        return (b.bind_address or (BROADCAST_BIND if b.delivery == "broadcast" else self.own_address), b.port)
 
     @property
     def mobile(self) -> bool:

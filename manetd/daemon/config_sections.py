@@ -143,14 +143,32 @@ class MeshSection:
     link_quality: LinkQualitySection = field(default_factory=LinkQualitySection)
 
 
+BeaconDelivery = Literal["unicast", "broadcast"]
+BROADCAST_BIND = "0.0.0.0"
+"""What a beacon socket that hears broadcasts binds: a socket bound to a unicast
+address gets no broadcast (Linux)."""
+
+
 @dataclass(frozen=True)
 class BeaconSection:
-    """UDP messaging with one-hop neighbours (beacons, path and help messages)."""
+    """UDP messaging with one-hop neighbours (beacons, path and help messages).
+
+    ``delivery``: how beacons go out. ``unicast``: one datagram to each one-hop
+    neighbour of the routing table, at its roster address (a radio's MAC retries each).
+    ``broadcast``: one IPv4 limited broadcast (255.255.255.255) on ``mesh.interface``,
+    sent once and heard by every node in radio range, routed to or not, as olsrd's and
+    babeld's hellos and the simulator's beacons are; the socket then binds
+    ``0.0.0.0`` on ``port`` (on the interface), and the node's own broadcasts, which
+    come back to it, are dropped (counted as ``own_echoes``). Path and help messages
+    and the freshness exchange stay unicast either way.
+    """
 
     port: int = field(default=DEFAULT_BEACON_PORT, metadata={"ge": 1, "le": 65535})
     key_file: str = "/etc/manetd/team.key"
     bind_address: str = ""
-    """Local address to bind (empty: this node's roster address)."""
+    """Local address to bind (empty: this node's roster address; ``0.0.0.0`` with
+    ``delivery: broadcast``)."""
+    delivery: BeaconDelivery = "unicast"
     max_datagram_bytes: int = field(default=512, metadata={"ge": 64, "le": 65507})
     max_rate_per_source_hz: float = field(
         default=100.0, metadata={"gt": 0.0, "unit": "Hz", "doc": "datagrams/s accepted from one source"})
@@ -159,10 +177,16 @@ class BeaconSection:
     def validate(self) -> None:
         if self.bind_address:
             try:
-                ipaddress.ip_address(self.bind_address)
+                bound = ipaddress.ip_address(self.bind_address)
             except ValueError as exc:
                 raise ConfigError("", "bind_address", f"{quote(self.bind_address)} is not an IP address",
                                   "leave it empty to bind the roster address") from exc
+            if self.delivery == "broadcast" and bound.version == 4 and str(bound) != BROADCAST_BIND:
+                raise ConfigError("", "bind_address", f"{quote(self.bind_address)} with delivery: "
+                                  "broadcast: a socket bound to a unicast address hears no broadcast",
+                                  f"leave it empty (broadcast binds {BROADCAST_BIND}) or set "
+                                  "delivery: unicast")
+
 
 
 @dataclass(frozen=True)

@@ -8,8 +8,9 @@
 - :func:`link_figures`: a :class:`manetd.net.linkreader.LinkReader` of the routing
   daemon's and the radio's link figures (``mesh.link_quality``), the Brain's ``link_obs``;
 - routes from :class:`manetd.net.netlink.NetlinkRouteSource`, messages through
-  :class:`manetd.net.link.UdpLink` (beacons unicast to each one-hop neighbour's
-  roster address; path and help messages to the node the Brain names).
+  :class:`manetd.net.link.UdpLink` (:func:`message_link`: beacons by broadcast on the
+  mesh interface or unicast to each one-hop neighbour's roster address,
+  ``beacons.delivery``; path and help messages to the node the Brain names).
 
 :func:`build_parts` joins them, the devices through the backend table
 (:mod:`manetd.daemon.backends`: :func:`khepera_wheels`, :func:`urg_laser`). Devices
@@ -20,8 +21,9 @@ are named by pyserial URL, so a fake device on a pseudo-terminal
 from __future__ import annotations
 
 import dataclasses
+import ipaddress
 from collections.abc import Mapping, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -36,6 +38,9 @@ from manetd.mission.brain import Brain
 from manetd.mission.messages import NodeId
 from manetd.mission.routeview import RouteView
 from manetd.net.linkreader import LinkReader
+
+if TYPE_CHECKING:
+    from manetd.net.link import UdpLink
 
 
 class StaticRoutes:
@@ -123,25 +128,33 @@ def brain(cfg: DaemonConfig) -> Brain:
                  waypoints=cfg.waypoints, walls=walls)
 
 
+def message_link(cfg: DaemonConfig, key: bytes) -> UdpLink:
+    """The signed message link of ``cfg`` (``beacons``, ``mesh.interface``) with team key
+    ``key``: beacons by unicast or broadcast (``beacons.delivery``); opens nothing."""
+    from manetd.net.beacons import BeaconCodec
+    from manetd.net.beacons_verify import BeaconVerifier
+    from manetd.net.link import UdpLink
+    from manetd.net.routes import roster_by_address
+
+    b, roster = cfg.beacons, cfg.team.roster
+    codec = BeaconCodec(key, cfg.node.id, max_datagram_bytes=b.max_datagram_bytes)
+    verifier = BeaconVerifier(key, roster, self_id=cfg.node.id, source_addresses=roster_by_address(roster),
+                              rate_hz=b.max_rate_per_source_hz, burst=b.max_rate_per_source_hz,
+                              max_datagram_bytes=b.max_datagram_bytes)
+    own = str(ipaddress.ip_address(cfg.own_address))  # as the kernel writes a datagram's source
+    return UdpLink(codec, verifier, roster, b.port, cfg.beacon_bind, inbox_max=b.inbox_max,
+                   interface=cfg.mesh.interface, broadcast=own if b.delivery == "broadcast" else None)
+
+
 def build_parts(cfg: DaemonConfig) -> Parts:
     """The parts ``cfg`` names. Reads the team key (:class:`TeamKeyError` if unusable);
     opens nothing (the daemon opens the parts in order)."""
-    from manetd.net.beacons import BeaconCodec, load_team_key
-    from manetd.net.beacons_verify import BeaconVerifier
-    from manetd.net.link import UdpLink
+    from manetd.net.beacons import load_team_key
     from manetd.net.routes import RouteFilter, roster_by_address
 
     key = load_team_key(cfg.beacons.key_file)
-    roster = cfg.team.roster
-    by_address = roster_by_address(roster)
-    codec = BeaconCodec(key, cfg.node.id, max_datagram_bytes=cfg.beacons.max_datagram_bytes)
-    verifier = BeaconVerifier(key, roster, self_id=cfg.node.id, source_addresses=by_address,
-                              rate_hz=cfg.beacons.max_rate_per_source_hz,
-                              burst=cfg.beacons.max_rate_per_source_hz,
-                              max_datagram_bytes=cfg.beacons.max_datagram_bytes)
-    bind = (cfg.beacons.bind_address or cfg.own_address, cfg.beacons.port)
-    link = UdpLink(codec, verifier, roster, cfg.beacons.port, bind, inbox_max=cfg.beacons.inbox_max,
-                   interface=cfg.mesh.interface)
+    by_address = roster_by_address(cfg.team.roster)
+    link = message_link(cfg, key)
 
     routing = cfg.mesh.routing
     routes: Any

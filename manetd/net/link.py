@@ -4,16 +4,19 @@
 ``close``/``snapshot``, ``drain``, ``send``, ``rejected``) on top of one
 :class:`~manetd.net.transport.MessageEndpoint`:
 
-- ``send(None, msg, routes)``: to every one-hop neighbour of ``routes`` (beacons;
-  by unicast: the simulator's "every one-hop neighbour" is every node in radio range,
-  one try per frame, which a link-layer broadcast on the mesh interface would match,
-  see README "Running on a robot");
+- ``send(None, msg, routes)``: beacons. With ``broadcast`` one IPv4 limited
+  broadcast (:data:`LIMITED_BROADCAST`) on the mesh ``interface``: every node in radio
+  range hears it, one try per frame, whether the routing table lists it or not, as the
+  simulator's ``MessageBus`` delivers beacons and olsrd and babeld send their hellos;
+  the node's own broadcasts come back to it and are dropped (``own_echoes``). Without,
+  one unicast to each one-hop neighbour of ``routes`` (README "Running on a robot");
 - ``send(dest, msg, routes)``: to ``dest`` only (path and help messages: the Brain
   names the node, which is a one-hop neighbour or its first hop);
 - addresses from the roster (node id -> address) at one UDP ``port``;
 - received messages wait in a bounded inbox (oldest dropped, counted as
   ``inbox_overflow``) until ``drain()``;
-- the verifier's challenges and answers go to the node's roster address at ``port``.
+- the verifier's challenges and answers go to the node's roster address at ``port``
+  (unicast, as directed messages, either way).
 """
 
 from __future__ import annotations
@@ -32,6 +35,10 @@ from manetd.net.beacons_verify import BeaconVerifier
 from manetd.net.transport import Address, MessageEndpoint, open_endpoint
 
 log = logging.getLogger(__name__)
+
+LIMITED_BROADCAST = "255.255.255.255"
+"""Where broadcast beacons go: the limited broadcast, out of the socket's interface
+(SO_BINDTODEVICE) whatever the interface's prefix (a /32 too), never forwarded."""
 
 
 _BIND_HINTS = {
@@ -64,11 +71,20 @@ class UdpLink:
         local (address, port) to bind; ``("::", port)`` for every address.
     inbox_max:
         messages kept between two :meth:`drain` calls.
+    interface:
+        the mesh interface the socket is bound to (SO_BINDTODEVICE), None: any.
+    broadcast:
+        this node's own address: beacons go by broadcast on ``interface`` (which must be
+        set; bind ``0.0.0.0`` to hear the others'), and datagrams from this address at
+        its own port (its own broadcasts) are dropped as own echoes. None: beacons by unicast.
     """
 
     def __init__(self, codec: BeaconCodec, verifier: BeaconVerifier, addresses: Mapping[NodeId, str],
                  port: int, bind: tuple[str, int], *, inbox_max: int = 256,
-                 interface: str | None = None) -> None:
+                 interface: str | None = None, broadcast: str | None = None) -> None:
+        if broadcast is not None and interface is None:
+            raise ValueError("broadcast beacons need the mesh interface to send them on")
+        self.broadcast = broadcast
         self.codec = codec
         self.verifier = verifier
         self.addresses = dict(addresses)
@@ -90,7 +106,9 @@ class UdpLink:
             try:
                 self._endpoint = await open_endpoint(self.codec, self.verifier, self._received,
                                                      self.bind, interface=self.interface,
-                                                     peer_address=self._address)
+                                                     peer_address=self._address,
+                                                     broadcast=self.broadcast is not None,
+                                                     own_host=self.broadcast)
             except OSError as exc:
                 raise OSError(exc.errno, bind_failure(self.bind, self.interface, exc)) from exc
             self.arrived = asyncio.Event()
@@ -130,7 +148,11 @@ class UdpLink:
         return out
 
     def send(self, dest: NodeId | None, msg: Message, routes: RouteView) -> None:
-        """To ``dest``, or to every one-hop neighbour of ``routes`` when None. Never blocks."""
+        """To ``dest``, or when None by broadcast (see ``broadcast``) or to every one-hop
+        neighbour of ``routes``. Never blocks."""
+        if dest is None and self.broadcast is not None:
+            self._send_to(msg, [(LIMITED_BROADCAST, self.port)])
+            return
         targets = sorted(routes.neighbours) if dest is None else [dest]
         addrs: list[Address] = []
         for node in targets:
@@ -140,8 +162,10 @@ class UdpLink:
                 log.debug("no address for %s: %s not sent", node, type(msg).__name__)
             else:
                 addrs.append((addr, self.port))
-        if not addrs:
-            return
+        if addrs:
+            self._send_to(msg, addrs)
+
+    def _send_to(self, msg: Message, addrs: list[Address]) -> None:
         sent = 0 if self._endpoint is None else self._endpoint.send_many(msg, addrs)
         if sent < len(addrs):
             self.dropped["send_failed"] += len(addrs) - sent
@@ -156,4 +180,5 @@ class UdpLink:
         return {"accepted": self.verifier.accepted, "rejected": dict(self.verifier.rejected),
                 "freshness": dict(self.verifier.freshness),
                 "dropped": dict(self.dropped), "sent": ep.stats.sent if ep else 0,
-                "send_errors": ep.stats.send_errors if ep else 0, "inbox": len(self._inbox)}
+                "send_errors": ep.stats.send_errors if ep else 0,
+                "own_echoes": ep.stats.own_echoes if ep else 0, "inbox": len(self._inbox)}

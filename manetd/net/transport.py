@@ -4,7 +4,10 @@
 :meth:`BeaconVerifier.decode <manetd.net.beacons_verify.BeaconVerifier.decode>` with the
 loop's clock, passes an accepted message to ``on_message``, and sends the freshness
 messages the verifier queued (challenges and answers, to the node's address from
-``peer_address``, else back to the datagram's source). Sending encodes with
+``peer_address``, else back to the datagram's source). A datagram from ``own_host`` at
+the socket's own port (this node's own broadcast, which the kernel loops back) is
+dropped first, counted in
+:attr:`TransportStats.own_echoes`. Sending encodes with
 :class:`~manetd.net.beacons.BeaconCodec`. No decisions here: who gets what is the
 Brain's and the daemon's business.
 
@@ -41,11 +44,13 @@ PeerAddress = Callable[[NodeId], Address | None]
 
 @dataclass
 class TransportStats:
-    """Datagrams sent, send failures (socket errors and unencodable messages), ICMP errors received."""
+    """Datagrams sent, send failures (socket errors and unencodable messages), ICMP errors
+    received, own broadcasts that came back (dropped unread)."""
 
     sent: int = 0
     send_errors: int = 0
     errors_received: int = 0
+    own_echoes: int = 0
 
 
 class MessageEndpoint(asyncio.DatagramProtocol):
@@ -53,12 +58,16 @@ class MessageEndpoint(asyncio.DatagramProtocol):
 
     ``clock`` gives the receive time (s) passed to the verifier (default: the loop's clock);
     ``peer_address`` where the verifier's freshness messages go (default: back to the
-    source of the datagram that caused them).
+    source of the datagram that caused them); ``own_host`` this node's address as its
+    broadcasts come back to it, from the socket's port (None: nothing dropped as own).
     """
 
     def __init__(self, codec: BeaconCodec, verifier: BeaconVerifier, on_message: MessageHandler,
-                 clock: Callable[[], float] | None = None, peer_address: PeerAddress | None = None) -> None:
+                 clock: Callable[[], float] | None = None, peer_address: PeerAddress | None = None,
+                 own_host: str | None = None) -> None:
         self.codec = codec
+        self._own_host = own_host
+        self._own: Address | None = None
         self.verifier = verifier
         self.on_message = on_message
         self._clock = clock
@@ -74,9 +83,15 @@ class MessageEndpoint(asyncio.DatagramProtocol):
         self.transport = typing.cast(asyncio.DatagramTransport, transport)
         sock = transport.get_extra_info("socket")  # asyncio's TransportSocket wrapper
         self._v6 = sock is not None and sock.family == socket.AF_INET6
+        if self._own_host is not None and sock is not None:
+            self._own = (self._own_host, sock.getsockname()[1])
         self._closed = asyncio.get_running_loop().create_future()
 
     def datagram_received(self, data: bytes, addr: Address) -> None:
+        own = self._own
+        if own is not None and addr[1] == own[1] and addr[0] == own[0]:
+            self.stats.own_echoes += 1  # our broadcast, looped back: not an error
+            return
         if len(data) > self.verifier.max_datagram_bytes:
             self.verifier.reject("oversized", addr, f"{len(data)} bytes")
             return
@@ -157,12 +172,15 @@ class MessageEndpoint(asyncio.DatagramProtocol):
 async def open_endpoint(codec: BeaconCodec, verifier: BeaconVerifier, on_message: MessageHandler,
                         local_addr: tuple[str, int], *, clock: Callable[[], float] | None = None,
                         interface: str | None = None,
-                        peer_address: PeerAddress | None = None) -> MessageEndpoint:
+                        peer_address: PeerAddress | None = None, broadcast: bool = False,
+                        own_host: str | None = None) -> MessageEndpoint:
     """Bind a UDP socket at ``local_addr`` and return its :class:`MessageEndpoint`.
 
     ``local_addr`` ``("::", port)`` takes IPv4 and IPv6 (dual stack); ``interface``
     (a name, e.g. ``"wlan0"``) restricts the socket to the mesh interface (SO_BINDTODEVICE,
     needs CAP_NET_RAW on older kernels: leave None under the hardened unit).
+    ``broadcast`` allows sending to a broadcast address (SO_BROADCAST; to hear
+    broadcasts, bind ``0.0.0.0``); ``own_host``: see :class:`MessageEndpoint`.
     """
     host, port = local_addr
     family = socket.AF_INET6 if ":" in host else socket.AF_INET
@@ -172,11 +190,13 @@ async def open_endpoint(codec: BeaconCodec, verifier: BeaconVerifier, on_message
             sock.setsockopt(socket.IPPROTO_IPV6, socket.IPV6_V6ONLY, 0)
         if interface is not None:
             sock.setsockopt(socket.SOL_SOCKET, socket.SO_BINDTODEVICE, interface.encode())
+        if broadcast:
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_BROADCAST, 1)
         sock.bind((host, port))
         sock.setblocking(False)
         loop = asyncio.get_running_loop()
         _, proto = await loop.create_datagram_endpoint(
-            lambda: MessageEndpoint(codec, verifier, on_message, clock, peer_address), sock=sock)
+            lambda: MessageEndpoint(codec, verifier, on_message, clock, peer_address, own_host), sock=sock)
     except OSError as exc:
         sock.close()
         if exc.errno == errno.EADDRINUSE:

@@ -3,7 +3,8 @@ per node (:class:`manetd.daemon.config.DaemonConfig` as YAML), from a scenario.
 
 Every node runs ``manetd``: the base without laser and wheels, the support robots
 and the agent with the fake URG and fake Khepera III the world serves on ptys.
-Routes come from the kernel table the run's routing daemon writes on ``mesh0``
+Beacons go by broadcast on ``mesh0`` (:data:`BEACON_DELIVERY`). Routes come from the
+kernel table the run's routing daemon writes on ``mesh0``
 (:meth:`manetd.testbed.routingd.RoutingDaemons.mesh_section`: olsrd's ``RtProto``
 and ``RtTable`` and jsoninfo, or babeld's protocol 42 and local socket); drive
 geometry, speeds, the blind guard (``control``), the localization (the EKF when the
@@ -26,6 +27,10 @@ from manetd.sim.scenario import LoadedScenario
 from manetd.sim.scenario_params import brain_section
 from manetd.testbed.babel import BABEL_PROTO
 from manetd.testbed.netns import MESH_IF
+
+BEACON_DELIVERY = "broadcast"
+"""How the daemons send beacons (``beacons.delivery``): as the shipped configurations,
+heard by every node in radio range, one try per frame, as the simulator's."""
 
 
 def write_team_key(path: Path) -> Path:
@@ -70,7 +75,7 @@ def daemon_config(loaded: LoadedScenario, node: str, roster: dict[str, str], key
                  **(dict(mesh_routing) if mesh_routing is not None else
                     {"routing": {"source": "netlink", "daemon": "babeld", "protocol": BABEL_PROTO},
                      "link_quality": {"source": "none"}})},
-        "beacons": {"port": DEFAULT_BEACON_PORT, "key_file": str(key_file)},
+        "beacons": {"port": DEFAULT_BEACON_PORT, "key_file": str(key_file), "delivery": BEACON_DELIVERY},
         "control": {"rate_hz": control_rate_hz, **asdict(scn.control)},  # the blind guard
         "drive": drive,
         "status": {"socket": str(status_socket)},

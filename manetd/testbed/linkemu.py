@@ -4,13 +4,13 @@ Every frame crossing the bridge from node a's port to node b's port is dropped w
 a probability that follows the radio model's broadcast delivery ratio ``q(a, b)``, as
 the simulator's traffic (:mod:`manetd.sim.traffic`) treats frames:
 
-- **one try** (drop ``1 - q``): link-layer broadcast and multicast frames (olsrd's
-  broadcasts, babeld's multicast hellos and updates, ARP requests) and the daemons'
-  datagrams to the beacon port. The simulator's beacons are broadcasts, read by the
-  Brain's link quality as olsrd and babeld read their hellos; the daemon sends them by
-  UDP unicast to each neighbour (``manetd/net/link.py``), so the port says which
-  frames they are. Path and help messages share that port and get one try here where
-  the simulator retries them (they are repeated every control tick).
+- **one try** (drop ``1 - q``): link-layer broadcast and multicast frames (the
+  daemons' beacons with ``beacons.delivery: broadcast``, olsrd's broadcasts, babeld's
+  multicast hellos and updates, ARP requests) and the daemons' datagrams to the beacon
+  port (beacons with ``delivery: unicast``, ``manetd/net/link.py``). The simulator's
+  beacons are broadcasts, read by the Brain's link quality as olsrd and babeld read
+  their hellos. Path and help messages share that port and get one try here where the
+  simulator retries them (they are repeated every control tick).
 - **MAC-retried** (drop ``(1 - q)^(1 + mac_retries)``,
   :func:`manetd.sim.radio.unicast_delivery`): every other unicast frame, above all
   the telemetry hop by hop, as a Wi-Fi MAC retries unicast and the simulator models.
@@ -20,8 +20,10 @@ mod 100 < k drop``) and two verdict maps from ``iifname . oifname`` to the pair'
 chain, one per kind of frame; every ordered pair of nodes is in both maps (``accept``
 at 0 %, ``drop`` with no link), so a frame takes one map lookup. One transaction
 replaces both maps at each update that changed a step, so a frame never sees half a
-change. Flooded frames are filtered per output port, since the bridge runs the
-forward hook once per copy. Ports of no node (an outsider) are not filtered.
+change. Flooded frames (a broadcast beacon) are filtered per output port, since the
+bridge runs the forward hook once per copy: each receiver loses its own pair's share
+(``tests/testbed/test_broadcast_beacons.py`` counts it). Ports of no node (an
+outsider) are not filtered.
 """
 
 from __future__ import annotations

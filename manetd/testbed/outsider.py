@@ -11,7 +11,8 @@ It records the beacons and telemetry datagrams it hears (UDP to ``--beacon-port`
 the logger), then, each period, sends every victim daemon:
 
 - ``replay``: a beacon recorded at least ``--replay-age-s`` before, to the node it was
-  for, from its sender's address (a raw socket writes the source);
+  for (a broadcast one: to any node but its sender), from its sender's address (a raw
+  socket writes the source);
 - ``forged``: a beacon signed with a key of its own, from a team member's address;
 - ``flood``: random bytes (16 to 600) from its own address;
 
@@ -43,6 +44,8 @@ from manetd.net.beacons import BeaconCodec
 from manetd.telemetry.wire import MIN_SIZE, TelemetryCodec, TelemetryPacket
 
 ETH_P_IP = 0x0800
+BROADCAST = "255.255.255.255"
+"""Where broadcast beacons go (``beacons.delivery: broadcast``)."""
 PACKET_OUTGOING = 4
 OWN_KEY = bytes(range(90, 122))
 """The outsider's own key: not the team's, not the telemetry's."""
@@ -116,7 +119,7 @@ class Outsider:
             if pkt is None:
                 continue
             src, dst, dport, payload = pkt
-            if dport == self.beacon_port and dst in self.victims:
+            if dport == self.beacon_port and (dst in self.victims or dst == BROADCAST):
                 self.heard.beacons.append((now, src, dst, payload))
                 if src not in self.members:
                     self.members.append(src)
@@ -140,7 +143,8 @@ class Outsider:
         beacons = list(self.heard.beacons)
         old = self._old([b[0] for b in beacons])
         for dst in self.victims:
-            mine = [i for i in old if beacons[i][2] == dst]
+            mine = [i for i in old if beacons[i][2] == dst or (beacons[i][2] == BROADCAST
+                                                                 and beacons[i][1] != dst)]
             if mine:
                 _, src, _, payload = beacons[self.rnd.choice(mine)]
                 self._spoof(src, dst, self.beacon_port, payload, "replay")

@@ -6,4 +6,6 @@ that nothing outside this package does):
 - :mod:`~manetd.testing.fake_routes`: ``FakeRouteSource``, a route source fed by hand;
 - :mod:`~manetd.testing.async_devices`: ``AsyncUrg``, ``AsyncKhepera``, the drivers
   from an asyncio loop.
+- :mod:`~manetd.testing.beacon_node`: one node's message link as ``manetd run`` builds
+  it, beaconing and counting whom it hears (namespace tests).
 """

@@ -50,6 +50,31 @@ async def test_the_daemon_binds_its_beacon_socket_to_mesh_interface(tmp_path: Pa
         await link.close()
 
 
+async def test_broadcast_beacons_bind_every_address_on_the_interface(tmp_path: Path) -> None:
+    # a socket bound to the roster (unicast) address would hear no broadcast: 0.0.0.0 at
+    # the beacon port, on mesh.interface, allowed to broadcast, its own address noted
+    key = tmp_path / "team.key"
+    key.write_bytes(bytes(range(32)))
+    key.chmod(0o600)
+    port = free_udp_port("0.0.0.0")
+    data = config_data(tmp_path, beacons={"key_file": str(key), "port": port, "delivery": "broadcast"})
+    cfg = build(DaemonConfig, data, "test.yaml")
+    assert cfg.beacon_bind == ("0.0.0.0", port)
+    link = build_parts(cfg).link
+    assert isinstance(link, UdpLink) and link.broadcast == "127.0.0.3"
+    await link.open()
+    try:
+        assert _bound_device(link) == b"lo" and link.local_address == ("0.0.0.0", port)
+        assert link._endpoint is not None and link._endpoint.transport is not None
+        sock = link._endpoint.transport.get_extra_info("socket")
+        assert sock.getsockopt(socket.SOL_SOCKET, socket.SO_BROADCAST) == 1
+    finally:
+        await link.close()
+    unicast = build(DaemonConfig, config_data(tmp_path, beacons={"key_file": str(key)}), "test.yaml")
+    assert unicast.beacon_bind == ("127.0.0.3", 7070)
+    assert build_parts(unicast).link.broadcast is None  # type: ignore[attr-defined]
+
+
 @pytest.mark.parametrize(("bind", "interface", "says"), [
     (("127.0.0.1", 0), "nosuchif0", "cannot bind the beacon socket to UDP 127.0.0.1:0 on interface "
                                     "nosuchif0: No such device (no such interface (mesh.interface))"),

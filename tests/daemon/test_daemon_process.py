@@ -224,6 +224,7 @@ def test_base_runs_without_devices_and_beacons_to_its_neighbours(tmp_path: Path)
     cfg = cfg.replace("/etc/manetd/team.key", str(key)).replace("port: 7070", f"port: {port}")
     cfg = cfg.replace("/run/manetd/status.sock", str(tmp_path / "s.sock"))
     cfg = cfg.replace("interface: wlan0", "interface: lo")  # the beacon socket binds to it
+    cfg = cfg.replace("delivery: broadcast", "delivery: unicast")  # loopback has no broadcast
     cfg = cfg.replace("    source: netlink\n", "    source: static\n    static_routes: {r1: r1, agent: r1}\n")
     path = tmp_path / "base.yaml"
     path.write_text(cfg)

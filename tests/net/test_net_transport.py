@@ -121,6 +121,30 @@ async def test_bad_datagrams_are_counted_and_the_endpoint_keeps_working() -> Non
     assert not a.send(beacon("r1"), dest)  # closed
 
 
+async def test_own_broadcasts_coming_back_are_dropped_unread_and_counted() -> None:
+    # the kernel loops a node's broadcasts back to it, from its address and port: dropped
+    # before the verifier (no own_message, no MAC computed), counted apart from errors;
+    # the same address from another port is a datagram like any other
+    inbox = Inbox()
+    ep = await open_endpoint(BeaconCodec(KEY, "r1"), BeaconVerifier(KEY, TEAM, self_id="r1"), inbox,
+                             ("127.0.0.1", 0), own_host="127.0.0.1")
+    raw = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        me = ep.local_address[:2]
+        for _ in range(3):
+            assert ep.send(beacon("r1"), me)
+        raw.sendto(b"\1" * 64, me)
+        for _ in range(100):
+            if ep.verifier.rejected:
+                break
+            await asyncio.sleep(0.01)
+        assert ep.stats.own_echoes == 3 and ep.stats.send_errors == 0
+        assert ep.verifier.rejected == {"bad_mac": 1} and inbox.queue.empty()
+    finally:
+        raw.close()
+        await ep.close()
+
+
 async def test_port_in_use_is_a_clear_error() -> None:
     a, b, _, _ = await pair("127.0.0.1")
     try:
