@@ -298,9 +298,8 @@ class Simulation:
             # as the daemon: a blind node gets no obstacles and does not drive blind
             sees = not sensing[i] or laser_state(now, self._scan_s[i], guard.laser_stale_s) == "fresh"
             ta = clock()
-            # BrainInputs(...) without the named tuple's Python-level __new__ frame
-            out = ctl.step(now, _new_tuple(BrainInputs, (pose, routes.route_view(nid), bus.take(i),
-                                                         self._obstacles[i] if sees else (),
+            obstacles = self._obstacles[i] if sees else ()  # BrainInputs(...) below without its __new__
+            out = ctl.step(now, _new_tuple(BrainInputs, (pose, routes.route_view(nid), bus.take(i), obstacles,
                                                          self._link_obs[i])))
             tb = clock()
             st["brain"] += tb - ta
@@ -367,7 +366,8 @@ class Simulation:
         w = self.world
         d = w.distance(self.ids[self.agent_i], self.ids[self.base_i])
         acc.agent_distance_m.append(d)
-        gap = float(np.minimum.reduce(w.clearances()[self.mobile_idx])) if self.mobile_idx else None
+        gaps = w.clearances().tolist()  # a few nodes: Python's min beats a numpy gather and reduce
+        gap = min([gaps[i] for i in self.mobile_idx]) if self.mobile_idx else None
         acc.add(d, self.bus.connected(self.agent_i, self.base_i),
                 bool(self.routing.next_hop[self.agent_i, self.base_i] >= 0), gap)
         if now + 1e-9 >= self._next_trace_s:

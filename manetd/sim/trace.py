@@ -19,64 +19,78 @@ Arrays (T = recorded ticks, N = nodes in roster order, P = N (N - 1) / 2 pairs):
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import numpy.typing as npt
 
 from manetd.geometry import FloatArray
+from manetd.sim.trace_kernel import record_row
+
+GROW_TICKS = 4096
+"""Rows the trace's arrays grow by at least when full."""
 
 
-@dataclass
 class Trace:
-    """Recorded ticks; append with :meth:`record`, arrays via :meth:`arrays`."""
+    """Recorded ticks; append with :meth:`record`, arrays via :meth:`arrays`. The ticks
+    go into arrays that grow by an eighth (at least :data:`GROW_TICKS` rows) when full."""
 
-    ids: tuple[str, ...]
-    kinds: tuple[str, ...]
-    _t: list[float] = field(default_factory=list)
-    _pose: list[npt.NDArray[np.float32]] = field(default_factory=list)
-    _role: list[npt.NDArray[np.int8]] = field(default_factory=list)
-    _on_path: list[npt.NDArray[np.bool_]] = field(default_factory=list)
-    _links: list[npt.NDArray[np.uint8]] = field(default_factory=list)
-    _hb: list[npt.NDArray[np.int16]] = field(default_factory=list)
-    _ha: list[npt.NDArray[np.int16]] = field(default_factory=list)
-    _hops: list[npt.NDArray[np.int16]] = field(default_factory=list)
-
-    def __post_init__(self) -> None:
+    def __init__(self, ids: Sequence[str], kinds: Sequence[str]) -> None:
+        self.ids = tuple(ids)
+        self.kinds = tuple(kinds)
         n = len(self.ids)
-        self._iu = np.triu_indices(n, 1)
+        iu, ju = np.triu_indices(n, 1)
+        self._iu = iu.astype(np.int64)
+        self._ju = ju.astype(np.int64)
+        self._t: list[float] = []
+        self._cap = 0
+        self._pose = np.zeros((0, n, 3), dtype=np.float32)
+        self._role = np.zeros((0, n), dtype=np.int8)
+        self._on_path = np.zeros((0, n), dtype=bool)
+        self._links = np.zeros((0, (iu.size + 7) // 8), dtype=np.uint8)
+        self._hb = np.zeros((0, n), dtype=np.int16)
+        self._ha = np.zeros((0, n), dtype=np.int16)
+        self._hops = np.zeros((0, n), dtype=np.int16)
+
+    def _grow(self) -> None:
+        k = len(self._t)
+        self._cap = k + max(GROW_TICKS, k // 8)
+        for name in ("_pose", "_role", "_on_path", "_links", "_hb", "_ha", "_hops"):
+            old = getattr(self, name)
+            new = np.zeros((self._cap, *old.shape[1:]), dtype=old.dtype)
+            new[:k] = old[:k]
+            setattr(self, name, new)
 
     def record(self, t_s: float, state: FloatArray, roles: Sequence[int], on_path: Sequence[bool],
                link: npt.NDArray[np.bool_], hop_to_base: npt.NDArray[np.int64],
                hop_to_agent: npt.NDArray[np.int64], hops_to_base: npt.NDArray[np.int64]) -> None:
         """Append one tick: true states (N, 3), roles, path flags, the link matrix
-        (N, N) and the routing columns."""
+        (N, N) and the routing columns (one loop kernel,
+        :func:`manetd.sim.trace_kernel.record_row`)."""
+        k = len(self._t)
+        if k == self._cap:
+            self._grow()
+        record_row(k, np.asarray(state, dtype=np.float64), np.asarray(roles, dtype=np.int8),
+                   np.asarray(on_path, dtype=bool), np.asarray(link, dtype=bool), self._iu, self._ju,
+                   np.asarray(hop_to_base, dtype=np.int64), np.asarray(hop_to_agent, dtype=np.int64),
+                   np.asarray(hops_to_base, dtype=np.int64), self._pose, self._role, self._on_path,
+                   self._links, self._hb, self._ha, self._hops)
         self._t.append(t_s)
-        self._pose.append(state.astype(np.float32))
-        self._role.append(np.asarray(roles, dtype=np.int8))
-        self._on_path.append(np.asarray(on_path, dtype=bool))
-        self._links.append(np.packbits(link[self._iu]))
-        self._hb.append(hop_to_base.astype(np.int16))
-        self._ha.append(hop_to_agent.astype(np.int16))
-        self._hops.append(hops_to_base.astype(np.int16))
 
     def __len__(self) -> int:
         return len(self._t)
 
     def arrays(self) -> dict[str, npt.NDArray[np.generic]]:
-        n = len(self.ids)
-        npairs = n * (n - 1) // 2
-        empty_links = np.zeros((0, (npairs + 7) // 8), dtype=np.uint8)
+        k = len(self._t)
         return {
             "t_s": np.asarray(self._t, dtype=np.float64),
-            "pose": np.asarray(self._pose, dtype=np.float32).reshape(-1, n, 3),
-            "role": np.asarray(self._role, dtype=np.int8).reshape(-1, n),
-            "on_path": np.asarray(self._on_path, dtype=bool).reshape(-1, n),
-            "links": np.asarray(self._links, dtype=np.uint8) if self._links else empty_links,
-            "hop_to_base": np.asarray(self._hb, dtype=np.int16).reshape(-1, n),
-            "hop_to_agent": np.asarray(self._ha, dtype=np.int16).reshape(-1, n),
-            "hops_to_base": np.asarray(self._hops, dtype=np.int16).reshape(-1, n),
+            "pose": self._pose[:k].copy(),
+            "role": self._role[:k].copy(),
+            "on_path": self._on_path[:k].copy(),
+            "links": self._links[:k].copy(),
+            "hop_to_base": self._hb[:k].copy(),
+            "hop_to_agent": self._ha[:k].copy(),
+            "hops_to_base": self._hops[:k].copy(),
             "ids": np.asarray(self.ids, dtype=str),
             "kinds": np.asarray(self.kinds, dtype=str),
         }

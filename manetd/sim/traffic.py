@@ -63,7 +63,9 @@ class MessageBus:
 
     def begin_tick(self, q: FloatArray) -> None:
         """Take the tick's delivery matrix ``q`` (N, N): who is in range of whom."""
-        same = self._q.shape == q.shape and np.array_equal(self._q, q)
+        # the same bytes: the same matrix (a cheaper test than np.array_equal's; a NaN or
+        # -0.0 that it would call different gives the same lists below)
+        same = self._q.shape == q.shape and self._q.tobytes() == q.tobytes()
         self._q = q
         if same:  # the disk radio's matrix changes only when a link does
             return
