@@ -319,7 +319,8 @@ def distance_hops_figure(tr: Mapping[str, npt.NDArray[Any]], title: str,
 
 def roles_figure(tr: Mapping[str, npt.NDArray[Any]], title: str, max_nodes: int = 24) -> Any:
     """One axis per node (the base left out): its role against time, the y axis
-    listing the roles its kind can take (and any other it took, never hidden)."""
+    listing the roles its kind can take (and any other it took, never hidden; -1, a
+    testbed node with no fresh status, is ``unknown``)."""
     ids = [str(x) for x in tr["ids"]]
     kinds = [str(x) for x in tr["kinds"]]
     t = tr["t_s"]
@@ -339,7 +340,7 @@ def roles_figure(tr: Mapping[str, npt.NDArray[Any]], title: str, max_nodes: int 
         y = np.array([index[int(v)] for v in tr["role"][:, i]], dtype=float)
         a.step(t, y, where="post", color=col[i], lw=1.5)
         a.set_yticks(range(len(lv)))
-        a.set_yticklabels([Role(v).name for v in lv], fontsize=7)
+        a.set_yticklabels([Role(v).name if v >= 0 else "unknown" for v in lv], fontsize=7)
         a.set_ylim(-0.6, len(lv) - 0.4)
         a.grid(True, axis="y", alpha=0.3)
         a.set_ylabel(ids[i], rotation=0, ha="right", va="center", fontsize=9, labelpad=12)

@@ -77,6 +77,21 @@ def test_roles_axes_list_only_what_the_node_can_be_and_labels_do_not_overprint(
     assert Role.AGENT_WAITING in set(tr["role"][:, ai].tolist())
 
 
+def test_roles_of_a_testbed_node_with_no_status_show_as_unknown(run: tuple[Arrays, Any]) -> None:
+    # the testbed's trace has -1 where a node had no fresh status (tracemetrics.status_row)
+    tr, _ = run
+    tr = dict(tr)
+    role = tr["role"].copy()
+    ai = _agent(tr)
+    role[:10, ai] = -1
+    tr["role"] = role
+    fig = roles_figure(tr, "t")
+    a = fig.axes[2]
+    names = [t.get_text() for t in a.get_yticklabels()]
+    assert names == [r.name for r in ROLES_BY_KIND["agent"]] + ["unknown"]
+    assert list(a.get_lines()[0].get_ydata())[:10] == [len(names) - 1] * 10
+
+
 def test_trajectories_show_links_base_r_max_and_the_travelled_area(run: tuple[Arrays, Any]) -> None:
     from matplotlib.patches import Circle
     from mpl_toolkits.axes_grid1.anchored_artists import AnchoredSizeBar
