@@ -2,7 +2,7 @@
 """``make bench``: run every ``tests/bench/bench_*.py`` and print its tables.
 
 Each bench module defines ``run() -> list[Table]`` (see ``tests/bench/tables.py``).
-Pass module names to run only some: ``python tools/bench.py control sim``.
+Pass module names to run only some: ``python tools/bench.py tick sim``.
 Targets are compared against a reference measured in the same run where the
 issue asks for a ratio; a missed target is flagged in the table, not fatal.
 """
