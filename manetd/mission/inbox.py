@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import sys
 from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
@@ -31,6 +32,7 @@ if TYPE_CHECKING:
     from manetd.mission.brain import Brain, Outgoing
 
 _isfinite = math.isfinite
+_refs = sys.getrefcount
 _HANDLED = (Beacon, PathMsg, HelpRequest, HelpOffer, HelpAssign, HelpRelease)
 _NOT_BEACONS = (PathMsg, HelpRequest, HelpOffer, HelpAssign, HelpRelease)
 """The messages :func:`receive` handles (beacons take the receive path of
@@ -47,9 +49,15 @@ depend on the receiver (finite figures, :func:`beacon_problem`), by ``id``. Wher
 process runs many Brains (the simulator hands every receiver of a broadcast the same
 object) the first receiver checks a beacon for all: a frozen, slotted ``Beacon`` cannot
 change once checked, and the entry keeps the object alive, so its ``id`` stays its own.
-A daemon's one Brain gets a new object per beacon: no hits, one tick's worth kept."""
+A daemon's one Brain gets a new object per beacon, held by nothing else: it neither
+looks up nor keeps it (:data:`_OWN_REFS`)."""
 _checked_at = [math.nan]
 """The tick (``now_s``, s) :data:`_checked` holds: a new tick starts it afresh."""
+_OWN_REFS = 3
+"""References to a beacon in the receive loop when no one else holds it (the inbox, the
+loop, the count's own argument): a beacon held more widely (the simulator's other
+receivers' inboxes) is looked up in and kept in :data:`_checked`; one that is not (a
+daemon's, decoded for it alone) skips both, which would only cost it time."""
 
 
 def _beacon_fault(b: Beacon, me: NodeId, limit_m: float) -> str:
@@ -113,10 +121,10 @@ def take_inbox(brain: Brain, inbox: Sequence[Message], now_s: float, px: float, 
             x = msg.x_m
             y = msg.y_m
             ok = sender != me and -lim <= x <= lim and -lim <= y <= lim
-            if ok and seen(id(msg)) is not msg:
+            if ok and (_refs(msg) <= _OWN_REFS or seen(id(msg)) is not msg):
                 ok = (_isfinite(msg.time_s + msg.heading_rad + msg.vx_mps + msg.vy_mps)
                       and beacon_problem(msg) is None)
-                if ok and type(msg) is Beacon:  # a subclass may compute its fields
+                if ok and _refs(msg) > _OWN_REFS and type(msg) is Beacon:  # a subclass may compute
                     checked[id(msg)] = msg
         except (AttributeError, TypeError, ValueError, ArithmeticError):
             ok = False

@@ -144,11 +144,11 @@ def test_one_beacon_object_is_checked_once_per_tick_but_judged_by_each_receiver(
     position beyond its own max_coordinate_m."""
     import manetd.mission.inbox as inbox
 
-    calls: list[Beacon] = []
+    calls: list[str] = []  # senders only: a reference kept here would count as a sharer
     original = inbox.beacon_problem
 
     def counted(b: Beacon) -> str | None:
-        calls.append(b)
+        calls.append(b.sender)
         return original(b)
 
     monkeypatch.setattr(inbox, "beacon_problem", counted)
@@ -165,3 +165,11 @@ def test_one_beacon_object_is_checked_once_per_tick_but_judged_by_each_receiver(
     assert all(set(b.table.nodes()) == {"r2", "r3"} for b in wide)
     assert small.table.nodes() == ["r3"] and small.dropped["non_finite"] == 2
     assert own.table.nodes() == ["r2"] and own.dropped["own_message"] == 2
+    # a daemon's beacons, decoded for its one Brain and held by nothing else, are
+    # checked each time and not kept
+    calls.clear()
+    for t in (0.2, 0.3):
+        wide[0].step(t, BrainInputs(Pose(0.0, 0.0, 0.0), routes, tuple(
+            Beacon("r7", t, 1.0, 1.0, 0.0, 0.0, 0.0, Role.OFF_PATH, False, None, None, None, None)
+            for _ in range(2))))
+    assert len(calls) == 4 and not inbox._checked
