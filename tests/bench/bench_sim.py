@@ -1,5 +1,6 @@
 """The simulator's speed: realtime factor (simulated time / wall time) of the shipped
-corridor mission, disk and realistic radio (shadowing, ETX routing; target >= 100 each),
+corridor mission, disk radio (target >= 200) and realistic radio (shadowing, ETX
+routing; target >= 100),
 of the corridor with every robot localized by the line-feature EKF (``corridor_ekf``:
 the laser cast to its full range, each scan extracted, matched and fused; target
 >= 100, the demo's bar for running the whole pipeline) and of the 50-robot scenario
@@ -69,7 +70,7 @@ def stages(title: str, sim: Simulation) -> Table:
 def run() -> list[Table]:
     t = Table("sim: realtime factor (simulated time / wall time, same machine, same run)")
     runs = {}
-    for name, target, fmt in (("corridor", 100.0, ".0f"), ("corridor_realistic", 100.0, ".0f"),
+    for name, target, fmt in (("corridor", 200.0, ".0f"), ("corridor_realistic", 100.0, ".0f"),
                               ("corridor_ekf", 100.0, ".0f"), ("swarm50", 20.0, ".1f")):
         sim = Simulation(scenario(name))
         cpu0 = time.process_time()
