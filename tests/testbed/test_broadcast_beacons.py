@@ -152,7 +152,11 @@ def test_each_receiver_hears_broadcast_beacons_at_its_own_pairs_ratio(bench: Ben
     for r in ("b", "c", "d"):
         assert binomial_ok(heard[r], n, q[("a", r)]), (r, heard[r], q[("a", r)])
     assert heard["e"] == 0
-    assert {r: got[r]["paths"] for r in NODES if r != "a"} == {"b": {"a": 5}, "c": {}, "d": {}, "e": {}}
+    # addressed to b alone; the emulator gives frames to the beacon port one try (its
+    # docstring), so at b's 0.9 each of the 5 arrives with 0.9 (none with 1e-5)
+    paths = {r: got[r]["paths"] for r in NODES if r != "a"}
+    assert {r for r, p in paths.items() if p} == {"b"} and set(paths["b"]) == {"a"}, paths
+    assert 1 <= paths["b"]["a"] <= 5, paths
     link = got["a"]["link"]
     # one datagram per beacon, whoever hears it; its own came back and were dropped unread
     warmup = link["own_echoes"] - n
