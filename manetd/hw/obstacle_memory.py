@@ -227,17 +227,16 @@ class ObstacleMemory:
         (S, n + b) ranges whose first n columns are ``ranges_m`` unchanged and whose b
         pseudo-beams hold the closest remembered point in each (``nan`` where none),
         and their (n + b,) angles, continuing the scan's order round the blind sector.
+
+        The rules' steps: the robots' travel (:meth:`_travel`), the remembered points
+        put in the pseudo-beams (:meth:`_recall`, rules 1-3), the scans' returns near
+        the edges of the view remembered (:meth:`_edge_points`, rule 4).
         """
         rr, sec, rob, pz = self._checked(robots, ranges_m, angles_rad, poses)
         ns, nb = rr.shape[0], sec.n_bins
         if ns == 0:
             return np.zeros((0, sec.n_beams + nb)), sec.all_angles
-        # travel: path length of the poses given (a robot's first pose starts it)
-        last = self._last_xy[rob]
-        moved = np.hypot(pz[:, 0] - last[:, 0], pz[:, 1] - last[:, 1])
-        self._odometer[rob] += moved * self._has_pose[rob]
-        self._last_xy[rob] = pz[:, :2]
-        self._has_pose[rob] = True
+        self._travel(rob, pz)
         m = self.mount
         sx, sy, sth = pz[:, 0], pz[:, 1], pz[:, 2]  # sensor pose, world frame
         if m.x_m != 0.0 or m.y_m != 0.0:
@@ -246,11 +245,34 @@ class ObstacleMemory:
             sy = sy + s * m.x_m + c * m.y_m
         if m.theta_rad != 0.0:
             sth = sth + m.theta_rad
-
         out = np.full((ns, sec.n_beams + nb), np.nan)
         out[:, :sec.n_beams] = rr
+        keep_owner, keep_pts = self._recall(rob, sec, sx, sy, sth, now_s, out)
+        new = self._edge_points(rr, sec, sx, sy, sth, rob, now_s)
+        if new is not None:
+            keep_owner = np.concatenate((keep_owner, new[0]))
+            keep_pts = np.concatenate((keep_pts, new[1]))
+        self._owner, self._pts = keep_owner, keep_pts
+        return out, sec.all_angles
+
+    def _travel(self, rob: IntArray, pz: FloatArray) -> None:
+        """Add to robots ``rob``'s odometers the path to their poses ``pz`` (rows ``x, y,
+        theta``) from the last ones given (a robot's first pose starts it, m)."""
+        last = self._last_xy[rob]
+        moved = np.hypot(pz[:, 0] - last[:, 0], pz[:, 1] - last[:, 1])
+        self._odometer[rob] += moved * self._has_pose[rob]
+        self._last_xy[rob] = pz[:, :2]
+        self._has_pose[rob] = True
+
+    def _recall(self, rob: IntArray, sec: _Sector, sx: FloatArray, sy: FloatArray, sth: FloatArray,
+                now_s: float, out: FloatArray) -> tuple[IntArray, FloatArray]:
+        """Put the closest remembered point of each pseudo-beam into ``out``'s blind
+        sector (rules 1-3) for the scans of robots ``rob`` with sensor poses ``sx, sy``
+        (m), ``sth`` (rad). Returns the memory that is kept: the points of the robots
+        that did not scan, then those put into ``out``."""
+        nb = sec.n_bins
         row_of = np.full(self.n_robots, -1, dtype=np.intp)
-        row_of[rob] = np.arange(ns)
+        row_of[rob] = np.arange(rob.size)
         owner, pts = self._owner, self._pts
         row = row_of[owner]
         mine = row >= 0
@@ -262,44 +284,48 @@ class ObstacleMemory:
             others = ~mine
             keep_owner, keep_pts = owner[others], pts[others]
             r, p = row[mine], pts[mine]
-        if nb and n_mine:
-            dx = p[:, 0] - sx[r]
-            dy = p[:, 1] - sy[r]
-            dist = np.hypot(dx, dy)
-            rel = np.mod(sec.sign * (np.arctan2(dy, dx) - sth[r] - sec.last), _TWO_PI)
-            pr = self.params
-            ok = (rel > 0.0) & (rel < sec.width) & (dist < self.reach_m) & (dist >= self.min_range_m)
-            ok &= now_s - p[:, 2] <= pr.max_age_s
-            ok &= self._odometer[rob[r]] - p[:, 3] <= pr.max_travel_m
-            if np.count_nonzero(ok):
-                r, p, dist = r[ok], p[ok], dist[ok]
-                b = np.minimum((rel[ok] / sec.bin).astype(np.intp), nb - 1)
-                key = r * nb + b
-                # by pseudo-beam, closest first (dist / reach < 1: one float sort, no lexsort)
-                order = (key + dist * (1.0 / self.reach_m)).argsort()
-                k = key[order]
-                first = np.ones(k.size, dtype=bool)
-                first[1:] = k[1:] != k[:-1]
-                sel = order[first]
-                out[r[sel], sec.n_beams + b[sel]] = dist[sel]
-                keep_owner = np.concatenate((keep_owner, rob[r[sel]]))
-                keep_pts = np.concatenate((keep_pts, p[sel]))
-        # remember the current scans' returns near the edges of the view (within the reach)
+        if not (nb and n_mine):
+            return keep_owner, keep_pts
+        dx = p[:, 0] - sx[r]
+        dy = p[:, 1] - sy[r]
+        dist = np.hypot(dx, dy)
+        rel = np.mod(sec.sign * (np.arctan2(dy, dx) - sth[r] - sec.last), _TWO_PI)
+        pr = self.params
+        ok = (rel > 0.0) & (rel < sec.width) & (dist < self.reach_m) & (dist >= self.min_range_m)
+        ok &= now_s - p[:, 2] <= pr.max_age_s
+        ok &= self._odometer[rob[r]] - p[:, 3] <= pr.max_travel_m
+        if not np.count_nonzero(ok):
+            return keep_owner, keep_pts
+        r, p, dist = r[ok], p[ok], dist[ok]
+        b = np.minimum((rel[ok] / sec.bin).astype(np.intp), nb - 1)
+        key = r * nb + b
+        # by pseudo-beam, closest first (dist / reach < 1: one float sort, no lexsort)
+        order = (key + dist * (1.0 / self.reach_m)).argsort()
+        k = key[order]
+        first = np.ones(k.size, dtype=bool)
+        first[1:] = k[1:] != k[:-1]
+        sel = order[first]
+        out[r[sel], sec.n_beams + b[sel]] = dist[sel]
+        return np.concatenate((keep_owner, rob[r[sel]])), np.concatenate((keep_pts, p[sel]))
+
+    def _edge_points(self, rr: FloatArray, sec: _Sector, sx: FloatArray, sy: FloatArray,
+                     sth: FloatArray, rob: IntArray, now_s: float) -> tuple[IntArray, FloatArray] | None:
+        """The returns of the scans ``rr`` to remember (rule 4: near the edges of the
+        view, within the reach) as their owners and rows ``x, y`` (m, world frame),
+        ``t_seen`` (s), odometer (m); None when there is none."""
         sub = rr[:, sec.kept]
         valid = (sub >= self.min_range_m) & (sub < self.reach_m)  # nan compares False
         si, bi = valid.nonzero()
-        if si.size:
-            rv = sub[si, bi]
-            bearing = sec.kept_angles[bi] + sth[si]
-            new = np.empty((si.size, 4))
-            new[:, 0] = sx[si] + rv * np.cos(bearing)
-            new[:, 1] = sy[si] + rv * np.sin(bearing)
-            new[:, 2] = now_s
-            new[:, 3] = self._odometer[rob[si]]
-            keep_owner = np.concatenate((keep_owner, rob[si]))
-            keep_pts = np.concatenate((keep_pts, new))
-        self._owner, self._pts = keep_owner, keep_pts
-        return out, sec.all_angles
+        if not si.size:
+            return None
+        rv = sub[si, bi]
+        bearing = sec.kept_angles[bi] + sth[si]
+        new = np.empty((si.size, 4))
+        new[:, 0] = sx[si] + rv * np.cos(bearing)
+        new[:, 1] = sy[si] + rv * np.sin(bearing)
+        new[:, 2] = now_s
+        new[:, 3] = self._odometer[rob[si]]
+        return rob[si], new
 
     def obstacles(self, robots: Sequence[int] | IntArray, ranges_m: FloatArray, angles_rad: FloatArray,
                   poses: Sequence[Pose], now_s: float, *, max_obstacles: int = 16

@@ -3,8 +3,9 @@
 :func:`scan_to_obstacles` keeps the valid returns of a scan (finite, inside the
 sensor's range), puts them in the world frame, splits them into runs of
 neighbouring returns (a gap wider than ``gap_m`` starts a new run), simplifies each
-run into a polyline by iterative end-point fit (every return lies within ``tol_m``
-of its segment; the segment ends are measured returns) and returns the
+run into a polyline by iterative end-point fit (:mod:`manetd.hw.endpoint_fit`: every
+return lies within ``tol_m`` of its segment; the segment ends are measured returns)
+and returns the
 ``max_obstacles`` segments or points closest to the robot. A wall seen across the
 whole field of view becomes a few segments, so the Brain's tick stays cheap
 whatever the scan holds.
@@ -24,7 +25,6 @@ robot's pose in the world frame.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from itertools import repeat
 
@@ -32,6 +32,7 @@ import numpy as np
 import numpy.typing as npt
 
 from manetd.geometry import FloatArray, Obstacle, Pose
+from manetd.hw.endpoint_fit import fit_runs
 
 #: URG-04LX maximum range (m): PP ``DMAX`` 5600 mm.
 URG_MAX_RANGE_M = 5.6
@@ -50,10 +51,6 @@ TOL_M = 0.05
 IntArray = npt.NDArray[np.intp]
 
 _new_tuple = tuple.__new__
-
-_FEW_RUNS = 4
-"""Up to this many runs are fitted one by one; more, all at once (fewer array calls)."""
-
 
 def scan_to_obstacles(
     ranges_m: FloatArray,
@@ -122,7 +119,37 @@ def scans_to_obstacles(
     ``s`` taken at ``poses[s]``, every scan with the same beam ``angles_rad`` (n,), or
     each with its own (``angles_rad`` (S, n), row ``s`` in scan ``s``'s beam order), and
     the same sensor ``mount``. Returns one list per scan, equal to what
-    :func:`scan_to_obstacles` returns for that scan alone."""
+    :func:`scan_to_obstacles` returns for that scan alone.
+
+    The steps: the valid returns in the world frame (:func:`_world_returns`), their
+    runs (:func:`_runs`), the segments of the runs that may be among a scan's closest
+    (:func:`_closest_segments`), and those segments ordered and capped."""
+    rr, a, own_angles = _checked_scans(ranges_m, angles_rad, len(poses))
+    ns = rr.shape[0]
+    out: list[list[Obstacle]] = [[] for _ in range(ns)]
+    if max_obstacles <= 0 or ns == 0:
+        return out
+    m = mount if mount is not None else Pose(0.0, 0.0, 0.0)
+    returns = _world_returns(rr, a, own_angles, poses, m, min_range_m, max_range_m)
+    if returns is None:
+        return out
+    xw, yw, scan, dist, pz = returns
+    starts, ends = _runs(xw, yw, scan, gap_m, ns > 1)
+    segs, seg_scan, d = _closest_segments(xw, yw, scan, dist, starts, ends, pz, tol_m, gap_m,
+                                          max_obstacles)
+    o = _by_scan_then(seg_scan, d, ns == 1)
+    cnt = np.bincount(seg_scan, minlength=ns)
+    if int(np.maximum.reduce(cnt)) > max_obstacles:
+        o = o[np.arange(o.size) - (cnt.cumsum() - cnt)[seg_scan[o]] < max_obstacles]
+    return obstacles_by_scan(segs[o], np.minimum(cnt, max_obstacles).tolist())
+
+
+def _checked_scans(ranges_m: FloatArray, angles_rad: FloatArray,
+                   n_poses: int) -> tuple[FloatArray, FloatArray, bool]:
+    """:func:`scans_to_obstacles`' scans checked against their beam angles and their
+    ``n_poses`` poses (``ValueError`` naming what is wrong): the ranges (S, n), the
+    angles flat ((n,), or (S * n,) with the scans' own angles) and whether each scan
+    has its own."""
     rr = np.asarray(ranges_m, dtype=np.float64)
     a = np.asarray(angles_rad, dtype=np.float64)
     own_angles = a.ndim == 2  # each scan its own beam angles
@@ -131,26 +158,31 @@ def scans_to_obstacles(
     a = a.reshape(-1) if own_angles else a.ravel()
     if rr.ndim != 2 or (not own_angles and rr.shape[1] != a.shape[0]):
         raise ValueError(f"ranges_m has shape {rr.shape} but angles_rad {a.shape[0]} values")
-    ns = rr.shape[0]
-    if len(poses) != ns:
-        raise ValueError(f"ranges_m has {ns} scans but poses {len(poses)}")
-    out: list[list[Obstacle]] = [[] for _ in range(ns)]
-    if max_obstacles <= 0 or ns == 0:
-        return out
+    if n_poses != rr.shape[0]:
+        raise ValueError(f"ranges_m has {rr.shape[0]} scans but poses {n_poses}")
+    return rr, a, own_angles
+
+
+def _world_returns(rr: FloatArray, a: FloatArray, own_angles: bool, poses: Sequence[Pose], m: Pose,
+                   min_range_m: float, max_range_m: float
+                   ) -> tuple[FloatArray, FloatArray, IntArray, FloatArray, FloatArray] | None:
+    """The valid returns of the scans ``rr`` (finite beam angle, ``min_range_m <= r <
+    max_range_m``), scan by scan in beam order, seen from sensor mount ``m``: their
+    world ``x, y`` (m), their scan, their distance from the robot (m), and the poses
+    as rows ``x, y, theta``; None when there is none."""
     # nan compares False: no need to test finiteness of the ranges
     valid = rr >= min_range_m
     valid &= rr < max_range_m
     if np.count_nonzero(np.isfinite(a)) < a.size:
         valid &= np.isfinite(a).reshape(rr.shape) if own_angles else np.isfinite(a)
-    # the valid returns, scan by scan in beam order: everything below works on them
+    # the valid returns, scan by scan in beam order: everything after works on them
     # only (a scan holds a few hundred at most within an obstacle range of metres)
     flat = valid.reshape(-1).nonzero()[0]  # (a 1-D nonzero is several times cheaper)
     if flat.size == 0:
-        return out
+        return None
     n_beams = rr.shape[1]
     scan = flat // n_beams
     beam = flat - scan * n_beams
-    m = mount if mount is not None else Pose(0.0, 0.0, 0.0)
     pz = np.array([(p.x_m, p.y_m, p.theta_rad) for p in poses], dtype=np.float64)
     sx, sy = pz[:, 0], pz[:, 1]  # sensor position (world frame)
     if m.x_m != 0.0 or m.y_m != 0.0:
@@ -166,27 +198,43 @@ def scans_to_obstacles(
     yw = np.sin(bearing)
     yw *= rv
     yw += sy[scan]
+    # sensor at the robot's origin: the range is the distance
+    dist = rv if m.x_m == 0.0 and m.y_m == 0.0 else np.hypot(xw - pz[:, 0][scan], yw - pz[:, 1][scan])
+    return xw, yw, scan, dist, pz
 
-    # Runs: consecutive valid returns of a scan (no invalid beam between them is
-    # fine: a missing return does not make an opening) closer than gap_m.
+
+def _runs(xw: FloatArray, yw: FloatArray, scan: IntArray, gap_m: float,
+          many_scans: bool) -> tuple[IntArray, IntArray]:
+    """Runs: consecutive valid returns ``xw, yw`` (m) of a scan (no invalid beam
+    between them is fine: a missing return does not make an opening) closer than
+    ``gap_m`` (m). Returns the first and the last (inclusive) return of each."""
     ddx = xw[1:] - xw[:-1]
     ddy = yw[1:] - yw[:-1]
     ddx *= ddx
     ddy *= ddy
     ddx += ddy
     brk = ddx > gap_m * gap_m
-    if ns > 1:  # a new scan starts a run
+    if many_scans:  # a new scan starts a run
         brk |= scan[1:] != scan[:-1]
     starts = np.concatenate(([True], brk)).nonzero()[0]
     ends = np.concatenate((starts[1:] - 1, [scan.size - 1]))  # inclusive
-    # sensor at the robot's origin: the range is the distance
-    dist = rv if m.x_m == 0.0 and m.y_m == 0.0 else np.hypot(xw - pz[:, 0][scan], yw - pz[:, 1][scan])
+    return starts, ends
+
+
+def _closest_segments(xw: FloatArray, yw: FloatArray, scan: IntArray, dist: FloatArray,
+                      starts: IntArray, ends: IntArray, pz: FloatArray, tol_m: float, gap_m: float,
+                      max_obstacles: int) -> tuple[FloatArray, IntArray, FloatArray]:
+    """The segments of the runs ``starts..ends`` that may be among their scan's
+    ``max_obstacles`` closest to its robot (at ``pz``'s rows ``x, y, theta``), each
+    return ``dist`` (m) from it: segments (k, 4), their scans, their distances (m).
+
+    A segment of a run lies within sqrt(tol^2 + (gap/2)^2) of the run's returns, so
+    it is no closer than run_min - slack: each scan's max_obstacles closest runs are
+    fitted first, then only the runs whose bound beats that scan's
+    max_obstacles-th closest segment so far (the capped result is exact)."""
+    ns = pz.shape[0]
     run_min = np.minimum.reduceat(dist, starts)
     run_scan = scan[starts]
-    # A segment of a run lies within sqrt(tol^2 + (gap/2)^2) of the run's returns, so
-    # it is no closer than run_min - slack: each scan's max_obstacles closest runs are
-    # fitted first, then only the runs whose bound beats that scan's
-    # max_obstacles-th closest segment so far (the capped result is exact).
     per_scan = np.bincount(run_scan, minlength=ns)
     if int(np.maximum.reduce(per_scan)) <= max_obstacles:
         sel, rest = np.arange(starts.size), starts[:0]
@@ -196,7 +244,7 @@ def scans_to_obstacles(
         first = rank < max_obstacles
         sel, rest = order[first], order[~first]
     px, py = pz[:, 0], pz[:, 1]
-    segs, seg_scan = _fit_runs(xw, yw, scan, starts[sel], ends[sel], tol_m)
+    segs, seg_scan = fit_runs(xw, yw, scan, starts[sel], ends[sel], tol_m)
     d = _segment_distances(px[seg_scan], py[seg_scan], segs)
     if rest.size:
         o = _by_scan_then(seg_scan, d, ns == 1)
@@ -207,15 +255,11 @@ def scans_to_obstacles(
         kth[full] = d[o[first_i[full] + max_obstacles - 1]]
         more = rest[run_min[rest] - (tol_m + 0.5 * gap_m) < kth[run_scan[rest]]]
         if more.size:
-            segs2, scan2 = _fit_runs(xw, yw, scan, starts[more], ends[more], tol_m)
+            segs2, scan2 = fit_runs(xw, yw, scan, starts[more], ends[more], tol_m)
             segs = np.concatenate((segs, segs2))
             seg_scan = np.concatenate((seg_scan, scan2))
             d = np.concatenate((d, _segment_distances(px[scan2], py[scan2], segs2)))
-    o = _by_scan_then(seg_scan, d, ns == 1)
-    cnt = np.bincount(seg_scan, minlength=ns)
-    if int(np.maximum.reduce(cnt)) > max_obstacles:
-        o = o[np.arange(o.size) - (cnt.cumsum() - cnt)[seg_scan[o]] < max_obstacles]
-    return obstacles_by_scan(segs[o], np.minimum(cnt, max_obstacles).tolist())
+    return segs, seg_scan, d
 
 
 def obstacles_by_scan(rows: FloatArray, counts: list[int]) -> list[list[Obstacle]]:
@@ -262,106 +306,3 @@ def _segment_distances(px: FloatArray, py: FloatArray, segs: FloatArray) -> Floa
     ll = np.maximum(ex * ex + ey * ey, 1e-300)  # w . e = 0 on a point: t = 0
     t = np.minimum(np.maximum((wx * ex + wy * ey) / ll, 0.0), 1.0)
     return np.asarray(np.hypot(wx - t * ex, wy - t * ey), dtype=np.float64)
-
-
-def _fit_runs(x: FloatArray, y: FloatArray, scan: IntArray, first: IntArray,
-              last: IntArray, tol_m: float) -> tuple[FloatArray, IntArray]:
-    """Iterative end-point fit of the runs ``first[j]..last[j]`` (inclusive indices
-    into ``x, y``) into segments, all runs at once: each pass measures every interior
-    return of every open piece against its chord, keeps the pieces whose returns lie
-    within ``tol_m`` of it and splits the others at their farthest return (the first
-    one, on a tie). A single return becomes a point obstacle.
-
-    Returns the segments (k, 4), rows ``x1, y1, x2, y2`` (m), and the scan of each
-    (``scan``: the scan of each return)."""
-    if first.size <= _FEW_RUNS:
-        a_all, b_all = _fit_each_run(x, y, first.tolist(), last.tolist(), tol_m)
-    else:
-        a_all, b_all = _fit_all_runs(x, y, first, last, tol_m)
-    segs = np.empty((a_all.size, 4))
-    segs[:, 0] = x[a_all]
-    segs[:, 1] = y[a_all]
-    segs[:, 2] = x[b_all]
-    segs[:, 3] = y[b_all]
-    return segs, scan[a_all]
-
-
-def _fit_each_run(x: FloatArray, y: FloatArray, first: list[int], last: list[int],
-                  tol_m: float) -> tuple[IntArray, IntArray]:
-    """End-point fit run by run (cheaper than :func:`_fit_all_runs` for a few runs):
-    the end indices of every piece."""
-    out_a: list[int] = []
-    out_b: list[int] = []
-    for i0, i1 in zip(first, last, strict=True):
-        stack = [(i0, i1)]
-        while stack:
-            a, b = stack.pop()
-            if b - a < 2:
-                out_a.append(a)
-                out_b.append(b)
-                continue
-            dx, dy = float(x[b] - x[a]), float(y[b] - y[a])
-            px = x[a + 1:b] - x[a]
-            py = y[a + 1:b] - y[a]
-            if dx == 0.0 and dy == 0.0:  # a chord of no length: the distance to its end
-                dev = np.hypot(px, py)
-                lim = tol_m
-            else:  # |(P - A) x (B - A)| = distance to the chord * its length
-                dev = np.abs(px * dy - py * dx)
-                lim = tol_m * math.hypot(dx, dy)
-            k = int(dev.argmax())
-            if dev[k] <= lim:
-                out_a.append(a)
-                out_b.append(b)
-            else:
-                stack.append((a + 1 + k, b))
-                stack.append((a, a + 1 + k))
-    return np.array(out_a, dtype=np.intp), np.array(out_b, dtype=np.intp)
-
-
-def _fit_all_runs(x: FloatArray, y: FloatArray, first: IntArray, last: IntArray,
-                  tol_m: float) -> tuple[IntArray, IntArray]:
-    """End-point fit of all runs at once, one pass per level of splitting: the end
-    indices of every piece."""
-    done_a: list[IntArray] = []
-    done_b: list[IntArray] = []
-    pa, pb = first, last
-    while pa.size:
-        short = pb - pa < 2
-        if np.count_nonzero(short):
-            done_a.append(pa[short])
-            done_b.append(pb[short])
-            pa, pb = pa[~short], pb[~short]
-            if not pa.size:
-                break
-        cnt = pb - pa - 1  # interior returns of each piece (>= 1)
-        off = cnt.cumsum() - cnt
-        pid = np.arange(pa.size).repeat(cnt)
-        pts = np.arange(pid.size) + (pa + 1 - off).repeat(cnt)  # interior returns
-        xa, ya = x[pa], y[pa]
-        dx, dy = x[pb] - xa, y[pb] - ya
-        length = np.hypot(dx, dy)
-        # |(P - A) x (B - A)| = distance to the chord * its length: the farthest
-        # return of a piece is the largest cross product, no division per return
-        cross = np.abs(x[pts] * dy[pid] - y[pts] * dx[pid] - (xa * dy - ya * dx)[pid])
-        zero = length <= 0.0
-        if np.count_nonzero(zero):  # a chord of no length: the distance to its end point
-            z = zero[pid]
-            cross[z] = np.hypot(x[pts[z]] - xa[pid[z]], y[pts[z]] - ya[pid[z]])
-            length[zero] = 1.0
-        worst = np.maximum.reduceat(cross, off)
-        fit = worst <= tol_m * length
-        done_a.append(pa[fit])
-        done_b.append(pb[fit])
-        split = ~fit
-        if not np.count_nonzero(split):
-            break
-        # the farthest return of each piece to split: the first reaching its maximum
-        hit = ((cross == worst[pid]) & split[pid]).nonzero()[0]
-        hp = pid[hit]
-        lead = np.ones(hp.size, dtype=bool)
-        lead[1:] = hp[1:] != hp[:-1]
-        at = pts[hit[lead]]
-        pa = np.concatenate((pa[split], at))
-        pb = np.concatenate((at, pb[split]))
-    return np.concatenate(done_a), np.concatenate(done_b)
