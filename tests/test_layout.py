@@ -45,26 +45,11 @@ LONG_FUNCTIONS = {
                           "plain floats, one frame (tick bench: tick / reference)",
     "control/avoidance.py:_avoid": "the NSB hot path: the avoidance tasks of the stack with their "
                                    "Jacobians, inline (tick bench)",
-    "hw/obstacles.py:scans_to_obstacles": "the laser's obstacle extraction, each step one vector pass "
-                                          "over every scan, that sim/obstacle_kernel.py's "
-                                          "extract_obstacles mirrors step for step, bit for bit",
-    "hw/obstacle_memory.py:ObstacleMemory.fill": "the blind-sector memory, one vector pass a step, "
-                                                 "that sim/memory_kernel.py's fill_memory mirrors "
-                                                 "step for step, bit for bit",
-    "sim/obstacle_kernel.py:extract_obstacles": "a compiled loop kernel: scans_to_obstacles as one "
-                                                "loop nest (the simulator's obstacle stage)",
-    "sim/memory_kernel.py:fill_memory": "a compiled loop kernel: ObstacleMemory.fill as one loop "
-                                        "nest (the simulator's obstacle stage)",
-    "sim/lines_kernel.py:_kernel": "a compiled loop kernel: loc/lines.py's split-and-merge of one "
-                                   "scan as one loop nest (the simulator's EKF)",
-    "sim/matching_kernel.py:_kernel": "a compiled loop kernel: loc/matching.py's pairing of a scan's "
-                                      "lines with the map's walls as one loop nest (the "
-                                      "simulator's EKF)",
 }
 """``path:qualified name`` -> why it may be longer than :data:`MAX_FUNCTION_LINES`: the
-hot paths, where a call costs what the tick bench or the simulator's stage timings
-show, and the compiled kernels, each the loop form of one numpy function that the
-tests compare it with, so that splitting one means splitting both alike."""
+NSB hot path, where a call costs what the tick bench shows. (The compiled kernels
+are split into compiled steps like the numpy code they mirror: see
+:mod:`manetd.sim.jit`.)"""
 
 
 def modules(package: Path) -> dict[str, Path]:

@@ -7,6 +7,11 @@ a handful of items (a laser beam against the few walls and bodies in its range) 
 not fit numpy, whose cost per call is a few microseconds however small the arrays;
 compiled, the simulator's ray casting takes ~10 us a tick instead of ~200 us.
 
+A kernel is split into compiled steps like the numpy code it mirrors: a call from
+one compiled function to another is a native call, and where the calls show in a
+kernel's timing (the line extraction's, a few for every piece of a scan) its steps
+are :func:`inlined`.
+
 Compiled code is cached next to the module (``cache=True``), so only the first run
 on a machine compiles (about a second). ``NUMBA_DISABLE_JIT=1`` runs the plain
 Python code (for debugging; the tests run both and compare them).
@@ -28,6 +33,17 @@ def compiled(fn: F) -> F:
     except ImportError:
         return fn
     return cast(F, numba.njit(cache=True, nogil=True)(fn))
+
+
+def inlined(fn: F) -> F:
+    """:func:`compiled`, and copied into every compiled function that calls it
+    (numba's ``inline="always"``): a loop kernel's step with many array arguments,
+    called in its loops, costs no call (each array argument is several machine words)."""
+    try:
+        import numba
+    except ImportError:
+        return fn
+    return cast(F, numba.njit(cache=True, nogil=True, inline="always")(fn))
 
 
 def plain(fn: F) -> F:

@@ -27,6 +27,8 @@ from manetd.sim.jit import compiled, is_compiled
 
 _COLUMNS = 7
 """Per line: best wall row (-1: none), NIS, va, vr, h (3)."""
+_ALPHA, _R_ABS, _SIGN, _HP2, _HPH, _GX, _GY, _BASE = range(8)
+"""The columns of :func:`_predicted_walls`."""
 
 
 @compiled
@@ -36,74 +38,89 @@ def _kernel(la: FloatArray, lr: FloatArray, cov: FloatArray, ends: FloatArray,
     (:attr:`~manetd.loc.maplines.MapLines.packed`), ``q`` the laser pose ``xs, ys,
     ths`` and its motion per heading ``dxs, dys``, the covariance entries ``p00, p01,
     p02, p11, p12, p22``, the map's variances ``var_a, var_r``, the gate and the
-    extent margin (m)."""
-    xs, ys, ths, dxs, dys = q[0], q[1], q[2], q[3], q[4]
-    p00, p01, p02, p11, p12, p22 = q[5], q[6], q[7], q[8], q[9], q[10]
-    map_var_a, map_var_r, gate, margin = q[11], q[12], q[13], q[14]
-    wa, wr, wc, ws = walls[:, 0], walls[:, 1], walls[:, 2], walls[:, 3]
-    length = walls[:, 7]
-    k, w = la.shape[0], walls.shape[0]
+    extent margin (m). Each wall is predicted once (:func:`_predicted_walls`), then
+    each line paired with its best wall (:func:`_best_wall`)."""
+    dxs, dys = q[3], q[4]
+    pred = _predicted_walls(walls, q)
+    k = la.shape[0]
     out = np.empty((k, _COLUMNS))
-    c, s = math.cos(ths), math.sin(ths)
-    # per wall: predicted alpha, |r|, sign, (h P)[2] / -sign, h P h^T, extent axes
-    alpha = np.empty(w)
-    r_abs = np.empty(w)
-    sign = np.empty(w)
-    hp2 = np.empty(w)
-    hph = np.empty(w)
-    gx = np.empty(w)
-    gy = np.empty(w)
-    base = np.empty(w)
-    q0, q1 = p02 + dxs * p22, p12 + dys * p22
-    f2 = p00 + 2.0 * dxs * p02 + dxs * dxs * p22
-    f3 = p01 + dxs * p12 + dys * p02 + dxs * dys * p22
-    f4 = p11 + 2.0 * dys * p12 + dys * dys * p22
-    for j in range(w):
-        cj, sj = wc[j], ws[j]
-        r_signed = wr[j] - (cj * xs + sj * ys)
-        sg = math.copysign(1.0, r_signed)
-        sign[j] = sg
-        r_abs[j] = abs(r_signed)
-        alpha[j] = (wa[j] - (ths - 0.5 * math.pi)) - (0.5 * math.pi) * sg
-        hp2[j] = cj * q0 + sj * q1
-        hph[j] = cj * cj * f2 + 2.0 * cj * sj * f3 + sj * sj * f4
-        ux, uy = walls[j, 4], walls[j, 5]
-        gx[j] = c * ux + s * uy
-        gy[j] = -s * ux + c * uy
-        base[j] = xs * ux + ys * uy + walls[j, 6]
     for i in range(k):
-        raa = cov[i, 0, 0] + map_var_a
-        rar = cov[i, 0, 1]
-        rrr = cov[i, 1, 1] + map_var_r
-        a = p22 + raa
-        best, best_d2, best_va, best_vr = -1, math.inf, 0.0, 0.0
-        for j in range(w):
-            va = la[i] - alpha[j]
-            va -= TWO_PI * np.rint(va * (1.0 / TWO_PI))
-            vr = lr[i] - r_abs[j]
-            b = rar + sign[j] * hp2[j]
-            d = hph[j] + rrr
-            det = a * d - b * b
-            if not det > 0.0:
-                continue
-            d2 = (va * (d * va - 2.0 * b * vr) + a * vr * vr) / det
-            if not (d2 < gate and d2 < best_d2):
-                continue
-            t1 = base[j] + ends[i, 0] * gx[j] + ends[i, 1] * gy[j]
-            t2 = base[j] + ends[i, 2] * gx[j] + ends[i, 3] * gy[j]
-            lo, hi = min(t1, t2), max(t1, t2)
-            if min(hi, length[j] + margin) - max(lo, -margin) >= 0.5 * (hi - lo):
-                best, best_d2, best_va, best_vr = j, d2, va, vr
+        best, best_d2, best_va, best_vr = _best_wall(la[i], lr[i], cov[i], ends[i], walls, pred, q)
         out[i, 0] = best
         out[i, 1] = best_d2
         out[i, 2] = best_va
         out[i, 3] = best_vr
         if best >= 0:
-            sg = sign[best]
-            out[i, 4] = -sg * wc[best]
-            out[i, 5] = -sg * ws[best]
-            out[i, 6] = -sg * (wc[best] * dxs + ws[best] * dys)
+            sg = pred[best, _SIGN]
+            wc, ws = walls[best, 2], walls[best, 3]
+            out[i, 4] = -sg * wc
+            out[i, 5] = -sg * ws
+            out[i, 6] = -sg * (wc * dxs + ws * dys)
     return out
+
+
+@compiled
+def _predicted_walls(walls: FloatArray, q: FloatArray) -> FloatArray:
+    """Per wall (w, 8), as seen from the laser pose in ``q`` (:func:`_kernel`): the
+    predicted alpha (rad), |r| (m) and the sign of r, (h P)[2] / -sign, h P h^T, and
+    the wall's extent axis in the laser frame (gx, gy) with its offset (m)."""
+    xs, ys, ths, dxs, dys = q[0], q[1], q[2], q[3], q[4]
+    p00, p01, p02, p11, p12, p22 = q[5], q[6], q[7], q[8], q[9], q[10]
+    w = walls.shape[0]
+    pred = np.empty((w, 8))
+    c, s = math.cos(ths), math.sin(ths)
+    q0, q1 = p02 + dxs * p22, p12 + dys * p22
+    f2 = p00 + 2.0 * dxs * p02 + dxs * dxs * p22
+    f3 = p01 + dxs * p12 + dys * p02 + dxs * dys * p22
+    f4 = p11 + 2.0 * dys * p12 + dys * dys * p22
+    for j in range(w):
+        cj, sj = walls[j, 2], walls[j, 3]
+        r_signed = walls[j, 1] - (cj * xs + sj * ys)
+        sg = math.copysign(1.0, r_signed)
+        pred[j, _SIGN] = sg
+        pred[j, _R_ABS] = abs(r_signed)
+        pred[j, _ALPHA] = (walls[j, 0] - (ths - 0.5 * math.pi)) - (0.5 * math.pi) * sg
+        pred[j, _HP2] = cj * q0 + sj * q1
+        pred[j, _HPH] = cj * cj * f2 + 2.0 * cj * sj * f3 + sj * sj * f4
+        ux, uy = walls[j, 4], walls[j, 5]
+        pred[j, _GX] = c * ux + s * uy
+        pred[j, _GY] = -s * ux + c * uy
+        pred[j, _BASE] = xs * ux + ys * uy + walls[j, 6]
+    return pred
+
+
+@compiled
+def _best_wall(la: float, lr: float, cov: FloatArray, ends: FloatArray, walls: FloatArray,
+               pred: FloatArray, q: FloatArray) -> tuple[int, float, float, float]:
+    """The wall (row, -1: none) a line ``la`` (rad), ``lr`` (m) with covariance
+    ``cov`` and end points ``ends`` pairs with: the smallest NIS in the gate whose
+    extent overlaps the line's by half; its NIS and innovations ``va`` (rad), ``vr``
+    (m)."""
+    p22, map_var_a, map_var_r, gate, margin = q[10], q[11], q[12], q[13], q[14]
+    raa = cov[0, 0] + map_var_a
+    rar = cov[0, 1]
+    rrr = cov[1, 1] + map_var_r
+    a = p22 + raa
+    best, best_d2, best_va, best_vr = -1, math.inf, 0.0, 0.0
+    for j in range(walls.shape[0]):
+        va = la - pred[j, _ALPHA]
+        va -= TWO_PI * np.rint(va * (1.0 / TWO_PI))
+        vr = lr - pred[j, _R_ABS]
+        b = rar + pred[j, _SIGN] * pred[j, _HP2]
+        d = pred[j, _HPH] + rrr
+        det = a * d - b * b
+        if not det > 0.0:
+            continue
+        d2 = (va * (d * va - 2.0 * b * vr) + a * vr * vr) / det
+        if not (d2 < gate and d2 < best_d2):
+            continue
+        gx, gy, base = pred[j, _GX], pred[j, _GY], pred[j, _BASE]
+        t1 = base + ends[0] * gx + ends[1] * gy
+        t2 = base + ends[2] * gx + ends[3] * gy
+        lo, hi = min(t1, t2), max(t1, t2)
+        if min(hi, walls[j, 7] + margin) - max(lo, -margin) >= 0.5 * (hi - lo):
+            best, best_d2, best_va, best_vr = j, d2, va, vr
+    return best, best_d2, best_va, best_vr
 
 
 def match_lines(lines: LineSet, walls: MapLines, x: list[float], P: list[list[float]],

@@ -12,10 +12,8 @@ same memory, bit for bit, over a corridor run and random scans.
 
 Two places cannot be bit for bit in principle, and never differed in those tests:
 items of the same sort key (numpy's ``argsort`` does not say which comes first; here
-the earlier one), and the end-point fit of a run by run (``_fit_each_run``), whose
-tolerance uses Python's ``math.hypot`` (a different rounding from the C library's, to
-the last bit, about once in 200 calls: a split then differs only if a return lies
-exactly on the tolerance).
+the earlier one), and the end-point fit of a run by run
+(:mod:`manetd.sim.endpoint_fit_kernel`, whose docstring says why).
 """
 
 from __future__ import annotations
@@ -26,11 +24,10 @@ import numpy as np
 import numpy.typing as npt
 
 from manetd.geometry import FloatArray
+from manetd.sim.endpoint_fit_kernel import fit_segments
 from manetd.sim.jit import compiled
 
 IntArray = npt.NDArray[np.intp]
-_FEW_RUNS = 4
-"""As :data:`manetd.hw.obstacles._FEW_RUNS`: up to this many runs are fitted one by one."""
 
 
 @compiled
@@ -66,132 +63,6 @@ def _stable_order(scan: IntArray, value: FloatArray, one_scan: bool) -> IntArray
 
 
 @compiled
-def _fit_each_run(x: FloatArray, y: FloatArray, first: IntArray, last: IntArray, tol_m: float,
-                  out_a: IntArray, out_b: IntArray) -> int:
-    """:func:`manetd.hw.obstacles._fit_each_run`: the pieces' ends into ``out_a``,
-    ``out_b``; returns how many."""
-    k_out = 0
-    stack = np.empty((x.size + 2, 2), dtype=np.intp)
-    for j in range(first.size):
-        stack[0, 0], stack[0, 1] = first[j], last[j]
-        top = 1
-        while top:
-            top -= 1
-            a, b = stack[top, 0], stack[top, 1]
-            if b - a < 2:
-                out_a[k_out], out_b[k_out] = a, b
-                k_out += 1
-                continue
-            dx, dy = x[b] - x[a], y[b] - y[a]
-            zero = dx == 0.0 and dy == 0.0
-            lim = tol_m if zero else tol_m * math.hypot(dx, dy)
-            worst = -1.0
-            k = 0
-            for i in range(a + 1, b):
-                px, py = x[i] - x[a], y[i] - y[a]
-                dev = math.hypot(px, py) if zero else abs(px * dy - py * dx)
-                if dev > worst:
-                    worst, k = dev, i
-            if worst <= lim:
-                out_a[k_out], out_b[k_out] = a, b
-                k_out += 1
-            else:
-                stack[top, 0], stack[top, 1] = k, b
-                stack[top + 1, 0], stack[top + 1, 1] = a, k
-                top += 2
-    return k_out
-
-
-@compiled
-def _fit_all_runs(x: FloatArray, y: FloatArray, first: IntArray, last: IntArray, tol_m: float,
-                  out_a: IntArray, out_b: IntArray) -> int:
-    """:func:`manetd.hw.obstacles._fit_all_runs` (one pass per level of splitting, the
-    pieces in its order): the pieces' ends into ``out_a``, ``out_b``; returns how many."""
-    k_out = 0
-    pa, pb = first.copy(), last.copy()
-    while pa.size:
-        n_long = 0
-        for j in range(pa.size):
-            if pb[j] - pa[j] < 2:
-                out_a[k_out], out_b[k_out] = pa[j], pb[j]
-                k_out += 1
-            else:
-                pa[n_long], pb[n_long] = pa[j], pb[j]
-                n_long += 1
-        if not n_long:
-            break
-        at = np.empty(n_long, dtype=np.intp)
-        split = np.zeros(n_long, dtype=np.bool_)
-        n_split = 0
-        for j in range(n_long):
-            a, b = pa[j], pb[j]
-            xa, ya = x[a], y[a]
-            dx, dy = x[b] - xa, y[b] - ya
-            length = math.hypot(dx, dy)
-            zero = length <= 0.0
-            if zero:
-                length = 1.0
-            c0 = xa * dy - ya * dx
-            worst = -1.0
-            k = a + 1
-            for i in range(a + 1, b):
-                cross = math.hypot(x[i] - xa, y[i] - ya) if zero else abs(x[i] * dy - y[i] * dx - c0)
-                if cross > worst:
-                    worst, k = cross, i
-            if worst <= tol_m * length:
-                out_a[k_out], out_b[k_out] = a, b
-                k_out += 1
-            else:
-                split[j] = True
-                at[n_split] = k
-                n_split += 1
-        if not n_split:
-            break
-        na = np.empty(2 * n_split, dtype=np.intp)
-        nb = np.empty(2 * n_split, dtype=np.intp)
-        q = 0
-        for j in range(n_long):
-            if split[j]:
-                na[q], nb[q] = pa[j], at[q]
-                na[n_split + q], nb[n_split + q] = at[q], pb[j]
-                q += 1
-        pa, pb = na, nb
-    return k_out
-
-
-@compiled
-def _fit(x: FloatArray, y: FloatArray, scan: IntArray, first: IntArray, last: IntArray, tol_m: float,
-         px: FloatArray, py: FloatArray) -> tuple[FloatArray, IntArray, FloatArray]:
-    """:func:`manetd.hw.obstacles._fit_runs` and then the distance of each segment
-    from its scan's robot at ``(px, py)`` (:func:`manetd.hw.obstacles._segment_distances`):
-    segments (k, 4), their scans, their distances (m)."""
-    cap = 0
-    for j in range(first.size):
-        cap += last[j] - first[j] + 1
-    out_a = np.empty(cap, dtype=np.intp)
-    out_b = np.empty(cap, dtype=np.intp)
-    if first.size <= _FEW_RUNS:
-        k = _fit_each_run(x, y, first, last, tol_m, out_a, out_b)
-    else:
-        k = _fit_all_runs(x, y, first, last, tol_m, out_a, out_b)
-    segs = np.empty((k, 4))
-    seg_scan = np.empty(k, dtype=np.intp)
-    d = np.empty(k)
-    for j in range(k):
-        a, b = out_a[j], out_b[j]
-        x1, y1 = x[a], y[a]
-        segs[j, 0], segs[j, 1], segs[j, 2], segs[j, 3] = x1, y1, x[b], y[b]
-        s = scan[a]
-        seg_scan[j] = s
-        ex, ey = x[b] - x1, y[b] - y1
-        wx, wy = px[s] - x1, py[s] - y1
-        ll = max(ex * ex + ey * ey, 1e-300)
-        t = min(max((wx * ex + wy * ey) / ll, 0.0), 1.0)
-        d[j] = math.hypot(wx - t * ex, wy - t * ey)
-    return segs, seg_scan, d
-
-
-@compiled
 def _counts(scan: IntArray, ns: int) -> IntArray:
     """Items of each of ``ns`` scans (``np.bincount``)."""
     cnt = np.zeros(ns, dtype=np.intp)
@@ -220,6 +91,37 @@ def extract_obstacles(filled: FloatArray, angles: FloatArray, start: IntArray, p
     before it (:func:`opening_starts`), taken at poses ``pz`` (rows ``x, y, theta``).
     Returns the obstacles as rows ``x1, y1, x2, y2`` (m), scan by scan, closest first,
     and how many each scan has."""
+    ns = filled.shape[0]
+    xw, yw, dist, scan, n = _world_returns(filled, angles, start, pz, max_range_m, min_range_m, mount)
+    counts = np.zeros(ns, dtype=np.intp)
+    if max_obstacles <= 0 or n == 0:
+        return np.empty((0, 4)), counts
+    starts, ends, run_min = _runs(xw, yw, dist, scan, n, gap_m)
+    run_scan = scan[starts]
+    sel_first, sel_last, n_sel, rest, n_rest = _first_runs(starts, ends, run_min, run_scan, ns,
+                                                           max_obstacles)
+    px = np.empty(ns)
+    py = np.empty(ns)
+    for s in range(ns):
+        px[s], py[s] = pz[s, 0], pz[s, 1]
+    segs, seg_scan, d = fit_segments(xw, yw, scan, sel_first[:n_sel], sel_last[:n_sel], tol_m, px, py)
+    if n_rest:  # then the runs that may still beat a scan's max_obstacles-th segment
+        n_more = _nearer_runs(seg_scan, d, starts, ends, run_min, run_scan, rest[:n_rest], ns,
+                              max_obstacles, tol_m + 0.5 * gap_m, sel_first, sel_last)
+        if n_more:
+            segs2, scan2, d2 = fit_segments(xw, yw, scan, sel_first[:n_more], sel_last[:n_more], tol_m,
+                                            px, py)
+            segs, seg_scan, d = _joined(segs, seg_scan, d, segs2, scan2, d2)
+    return _capped(segs, seg_scan, d, max_obstacles, counts), counts
+
+
+@compiled
+def _world_returns(filled: FloatArray, angles: FloatArray, start: IntArray, pz: FloatArray,
+                   max_range_m: float, min_range_m: float, mount: FloatArray
+                   ) -> tuple[FloatArray, FloatArray, FloatArray, IntArray, int]:
+    """:func:`manetd.hw.obstacles._world_returns` of the scans ``filled``, scan ``s``
+    read from beam ``start[s]``: the world ``x, y`` (m), the distance from the robot
+    (m) and the scan of each valid return, in the first ``n`` items, and ``n``."""
     ns, m = filled.shape
     total = ns * m
     xw = np.empty(total)
@@ -248,10 +150,14 @@ def extract_obstacles(filled: FloatArray, angles: FloatArray, start: IntArray, p
                 dist[n] = v if not off_origin else math.hypot(xw[n] - pz[s, 0], yw[n] - pz[s, 1])
                 scan[n] = s
                 n += 1
-    counts = np.zeros(ns, dtype=np.intp)
-    if max_obstacles <= 0 or n == 0:
-        return np.empty((0, 4)), counts
-    # runs of neighbouring returns
+    return xw, yw, dist, scan, n
+
+
+@compiled
+def _runs(xw: FloatArray, yw: FloatArray, dist: FloatArray, scan: IntArray, n: int,
+          gap_m: float) -> tuple[IntArray, IntArray, FloatArray]:
+    """:func:`manetd.hw.obstacles._runs` of the first ``n`` returns, and each run's
+    smallest distance from the robot (m)."""
     gap2 = gap_m * gap_m
     run_at = np.empty(n, dtype=np.intp)
     n_runs = 1
@@ -272,69 +178,92 @@ def extract_obstacles(filled: FloatArray, angles: FloatArray, start: IntArray, p
         for i in range(starts[j] + 1, e + 1):
             lo = min(lo, dist[i])
         run_min[j] = lo
-    run_scan = scan[starts]
+    return starts, ends, run_min
+
+
+@compiled
+def _first_runs(starts: IntArray, ends: IntArray, run_min: FloatArray, run_scan: IntArray, ns: int,
+                max_obstacles: int) -> tuple[IntArray, IntArray, int, IntArray, int]:
+    """The runs :func:`manetd.hw.obstacles._closest_segments` fits first, each scan's
+    ``max_obstacles`` closest (their first and last returns, and how many), and the
+    others (their indices, and how many)."""
+    n_runs = starts.size
     per_scan = _counts(run_scan, ns)
-    one = ns == 1
     most = 0
     for s in range(ns):
         most = max(most, per_scan[s])
-    sel_first = np.empty(n_runs, dtype=np.intp)  # the runs fitted first, and the rest
+    sel_first = np.empty(n_runs, dtype=np.intp)
     sel_last = np.empty(n_runs, dtype=np.intp)
     rest = np.empty(n_runs, dtype=np.intp)
     n_sel = n_rest = 0
     if most <= max_obstacles:
         for j in range(n_runs):
             sel_first[j], sel_last[j] = starts[j], ends[j]
-        n_sel = n_runs
-    else:  # each scan's max_obstacles closest runs first
-        order = _stable_order(run_scan, run_min, one)
-        before = _starts_of(per_scan)
-        for q in range(n_runs):
-            j = order[q]
-            if q - before[run_scan[j]] < max_obstacles:
-                sel_first[n_sel], sel_last[n_sel] = starts[j], ends[j]
-                n_sel += 1
-            else:
-                rest[n_rest] = j
-                n_rest += 1
-    px = np.empty(ns)
-    py = np.empty(ns)
+        return sel_first, sel_last, n_runs, rest, 0
+    order = _stable_order(run_scan, run_min, ns == 1)
+    before = _starts_of(per_scan)
+    for q in range(n_runs):
+        j = order[q]
+        if q - before[run_scan[j]] < max_obstacles:
+            sel_first[n_sel], sel_last[n_sel] = starts[j], ends[j]
+            n_sel += 1
+        else:
+            rest[n_rest] = j
+            n_rest += 1
+    return sel_first, sel_last, n_sel, rest, n_rest
+
+
+@compiled
+def _nearer_runs(seg_scan: IntArray, d: FloatArray, starts: IntArray, ends: IntArray,
+                 run_min: FloatArray, run_scan: IntArray, rest: IntArray, ns: int, max_obstacles: int,
+                 slack: float, out_first: IntArray, out_last: IntArray) -> int:
+    """Of the runs ``rest``, those whose bound ``run_min - slack`` (m) beats their
+    scan's ``max_obstacles``-th closest segment so far (distances ``d``, m), their
+    first and last returns into ``out_first``, ``out_last``; returns how many."""
+    o = _stable_order(seg_scan, d, ns == 1)
+    cnt = _counts(seg_scan, ns)
+    first_i = _starts_of(cnt)
+    kth = np.empty(ns)
     for s in range(ns):
-        px[s], py[s] = pz[s, 0], pz[s, 1]
-    segs, seg_scan, d = _fit(xw, yw, scan, sel_first[:n_sel], sel_last[:n_sel], tol_m, px, py)
-    if n_rest:  # then the runs that may still beat a scan's max_obstacles-th segment
-        o = _stable_order(seg_scan, d, one)
-        cnt = _counts(seg_scan, ns)
-        first_i = _starts_of(cnt)
-        kth = np.empty(ns)
-        for s in range(ns):
-            kth[s] = d[o[first_i[s] + max_obstacles - 1]] if cnt[s] >= max_obstacles else math.inf
-        slack = tol_m + 0.5 * gap_m
-        n_more = 0
-        for q in range(n_rest):
-            j = rest[q]
-            if run_min[j] - slack < kth[run_scan[j]]:
-                sel_first[n_more], sel_last[n_more] = starts[j], ends[j]
-                n_more += 1
-        if n_more:
-            segs2, scan2, d2 = _fit(xw, yw, scan, sel_first[:n_more], sel_last[:n_more], tol_m, px, py)
-            n1, n2 = d.size, d2.size
-            all_segs = np.empty((n1 + n2, 4))
-            all_scan = np.empty(n1 + n2, dtype=np.intp)
-            all_d = np.empty(n1 + n2)
-            for j in range(n1 + n2):
-                src, sj = (segs, j) if j < n1 else (segs2, j - n1)
-                for c in range(4):
-                    all_segs[j, c] = src[sj, c]
-                all_scan[j] = seg_scan[j] if j < n1 else scan2[j - n1]
-                all_d[j] = d[j] if j < n1 else d2[j - n1]
-            segs, seg_scan, d = all_segs, all_scan, all_d
-    o = _stable_order(seg_scan, d, one)
+        kth[s] = d[o[first_i[s] + max_obstacles - 1]] if cnt[s] >= max_obstacles else math.inf
+    n_more = 0
+    for j in rest:
+        if run_min[j] - slack < kth[run_scan[j]]:
+            out_first[n_more], out_last[n_more] = starts[j], ends[j]
+            n_more += 1
+    return n_more
+
+
+@compiled
+def _joined(segs: FloatArray, seg_scan: IntArray, d: FloatArray, segs2: FloatArray, scan2: IntArray,
+            d2: FloatArray) -> tuple[FloatArray, IntArray, FloatArray]:
+    """Two fits' segments, scans and distances, the first's first (``np.concatenate``)."""
+    n1, n2 = d.size, d2.size
+    all_segs = np.empty((n1 + n2, 4))
+    all_scan = np.empty(n1 + n2, dtype=np.intp)
+    all_d = np.empty(n1 + n2)
+    for j in range(n1 + n2):
+        src, sj = (segs, j) if j < n1 else (segs2, j - n1)
+        for c in range(4):
+            all_segs[j, c] = src[sj, c]
+        all_scan[j] = seg_scan[j] if j < n1 else scan2[j - n1]
+        all_d[j] = d[j] if j < n1 else d2[j - n1]
+    return all_segs, all_scan, all_d
+
+
+@compiled
+def _capped(segs: FloatArray, seg_scan: IntArray, d: FloatArray, max_obstacles: int,
+            counts: IntArray) -> FloatArray:
+    """The end of :func:`manetd.hw.obstacles.scans_to_obstacles`: the segments' rows
+    scan by scan, closest first, at most ``max_obstacles`` each; each scan's number
+    into ``counts``."""
+    ns = counts.size
+    o = _stable_order(seg_scan, d, ns == 1)
     cnt = _counts(seg_scan, ns)
     before = _starts_of(cnt)
     rows = np.empty((o.size, 4))
     k = 0
-    for q in range(o.size):  # scan by scan, closest first, at most max_obstacles each
+    for q in range(o.size):
         j = o[q]
         if q - before[seg_scan[j]] < max_obstacles:
             for c in range(4):
@@ -342,4 +271,4 @@ def extract_obstacles(filled: FloatArray, angles: FloatArray, start: IntArray, p
             k += 1
     for s in range(ns):
         counts[s] = min(cnt[s], max_obstacles)
-    return rows[:k], counts
+    return rows[:k]

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Callable
 
 import numpy as np
 import pytest
@@ -16,10 +17,11 @@ from manetd.loc.ekf import LineEkf
 from manetd.loc.errors import LocInputError
 from manetd.loc.health import LocHealth
 from manetd.loc.lines import LineSet, extract_lines
+from manetd.loc.matching import Matcher
 from manetd.loc.odometry import relative_delta, sample_noisy_delta
 from manetd.loc.params import LocParams
 from manetd.sim import lines_kernel
-from manetd.sim.jit import is_compiled, plain
+from manetd.sim.jit import plain
 from manetd.sim.lines_kernel import LineKernel, line_extractor
 from manetd.yamlconf import build
 
@@ -56,10 +58,34 @@ def same_health(got: LocHealth, want: LocHealth) -> None:
             assert a == b, f.name
 
 
-@pytest.fixture
-def compiled_only() -> None:
-    if not is_compiled(lines_kernel._kernel):
-        pytest.fail("numba (the sim extra) is not installed: the simulator's EKF extracts with numpy")
+def filters_agree_along_the_path(laser: str, seed: int,
+                                 extractor: Callable[[object, object], LineSet] | None = None,
+                                 matcher: Matcher | None = None) -> int:
+    """Drive an EKF with the simulator's ``extractor`` or ``matcher`` and the robot
+    path's along the first half of :data:`PATH` with the laser model ``PARAMS[laser]``,
+    the same noisy odometry and a scan every second step (random ``seed``), asserting
+    after each update the same lines, matches and fusion, and the same state and
+    health within rounding; returns how many lines were fused."""
+    params = PARAMS[laser]
+    rng = np.random.default_rng(seed)
+    ref = LineEkf(WORLD, PATH[0], params)
+    fast = LineEkf(WORLD, PATH[0], params, extractor=extractor, matcher=matcher)
+    fused = 0
+    for i in range(1, len(PATH) // 2):
+        d = sample_noisy_delta(relative_delta(PATH[i - 1], PATH[i]), params.odometry, rng)
+        for f in (fast, ref):
+            f.predict_delta(d.dx_m, d.dy_m, d.dtheta_rad)
+        if i % 2:
+            continue
+        ranges = simrun.scan(WORLD, PATH[i], rng, params)
+        a, b = fast.update(ranges, URG_ANGLES), ref.update(ranges, URG_ANGLES)
+        assert (a.lines, a.matched, a.walls, a.fused) == (b.lines, b.matched, b.walls, b.fused)
+        np.testing.assert_allclose(fast.covariance, ref.covariance, rtol=1e-7, atol=1e-15)
+        np.testing.assert_allclose([fast.pose.x_m, fast.pose.y_m, fast.pose.theta_rad],
+                                   [ref.pose.x_m, ref.pose.y_m, ref.pose.theta_rad], atol=1e-9)
+        same_health(fast.health(), ref.health())
+        fused += a.fused
+    return fused
 
 
 @pytest.mark.usefixtures("compiled_only")
@@ -81,26 +107,8 @@ def test_the_kernel_gives_the_robots_lines_on_every_scan_of_the_path(laser: str)
 @pytest.mark.usefixtures("compiled_only")
 @pytest.mark.parametrize("laser", sorted(PARAMS))
 def test_the_ekf_on_the_kernel_makes_the_same_matches_and_state(laser: str) -> None:
-    params = PARAMS[laser]
-    rng = np.random.default_rng(5)
-    ref = LineEkf(WORLD, PATH[0], params)
-    fast = LineEkf(WORLD, PATH[0], params, extractor=LineKernel(params.laser, params.lines))
-    fused = 0
-    for i in range(1, len(PATH) // 2):
-        d = sample_noisy_delta(relative_delta(PATH[i - 1], PATH[i]), params.odometry, rng)
-        for f in (fast, ref):
-            f.predict_delta(d.dx_m, d.dy_m, d.dtheta_rad)
-        if i % 2:
-            continue
-        ranges = simrun.scan(WORLD, PATH[i], rng, params)
-        a, b = fast.update(ranges, URG_ANGLES), ref.update(ranges, URG_ANGLES)
-        assert (a.lines, a.matched, a.walls, a.fused) == (b.lines, b.matched, b.walls, b.fused)
-        np.testing.assert_allclose(fast.covariance, ref.covariance, rtol=1e-7, atol=1e-15)
-        np.testing.assert_allclose([fast.pose.x_m, fast.pose.y_m, fast.pose.theta_rad],
-                                   [ref.pose.x_m, ref.pose.y_m, ref.pose.theta_rad], atol=1e-9)
-        same_health(fast.health(), ref.health())
-        fused += a.fused
-    assert fused > 100
+    kernel = LineKernel(PARAMS[laser].laser, PARAMS[laser].lines)
+    assert filters_agree_along_the_path(laser, 5, extractor=kernel) > 100
 
 
 def test_a_malformed_scan_is_refused_as_by_the_robot_path() -> None:
@@ -123,8 +131,9 @@ def test_a_malformed_scan_is_refused_as_by_the_robot_path() -> None:
 
 def test_the_plain_kernel_is_the_same_algorithm(monkeypatch: pytest.MonkeyPatch) -> None:
     """Without compilation (``NUMBA_DISABLE_JIT``, debugging) the same lines."""
-    for name in ("_kernel", "_line", "_fits", "_end_is_off"):
-        monkeypatch.setattr(lines_kernel, name, plain(getattr(lines_kernel, name)))
+    for name, fn in list(vars(lines_kernel).items()):  # every compiled function
+        if callable(fn) and plain(fn) is not fn:
+            monkeypatch.setattr(lines_kernel, name, plain(fn))
     params = PARAMS["sim_laser"]
     rng = np.random.default_rng(7)
     kernel = LineKernel(params.laser, params.lines)

@@ -12,19 +12,17 @@ import numpy as np
 import pytest
 
 from manetd.geometry import Pose
-from manetd.loc.ekf import LineEkf
 from manetd.loc.lines import extract_lines
 from manetd.loc.maplines import map_lines
 from manetd.loc.matching import Association, associate
-from manetd.loc.odometry import relative_delta, sample_noisy_delta
 from manetd.sim import matching_kernel
-from manetd.sim.jit import is_compiled, plain
+from manetd.sim.jit import plain
 from manetd.sim.matching_kernel import line_matcher, match_lines
 from manetd.worldmap import WorldMap
 
 from . import simrun
 from .simrun import URG_ANGLES
-from .test_lines_kernel import PARAMS, PATH, WORLD, same_health
+from .test_lines_kernel import PARAMS, PATH, WORLD, filters_agree_along_the_path
 
 WALLS = map_lines(WORLD)
 
@@ -37,12 +35,6 @@ def same_pairs(got: Association, want: Association) -> None:
         np.testing.assert_allclose([a.va, a.vr, *a.h, a.raa, a.rar, a.rrr],
                                    [b.va, b.vr, *b.h, b.raa, b.rar, b.rrr],
                                    rtol=1e-9, atol=1e-12)
-
-
-@pytest.fixture
-def compiled_only() -> None:
-    if not is_compiled(matching_kernel._kernel):
-        pytest.fail("numba (the sim extra) is not installed: the simulator's EKF pairs with numpy")
 
 
 @pytest.mark.usefixtures("compiled_only")
@@ -71,29 +63,15 @@ def test_the_kernel_makes_the_robots_pairs(laser: str) -> None:
 @pytest.mark.usefixtures("compiled_only")
 @pytest.mark.parametrize("laser", sorted(PARAMS))
 def test_the_ekf_on_the_kernel_keeps_the_same_state(laser: str) -> None:
-    params = PARAMS[laser]
-    rng = np.random.default_rng(19)
-    ref = LineEkf(WORLD, PATH[0], params)
-    fast = LineEkf(WORLD, PATH[0], params, matcher=match_lines)
-    for i in range(1, len(PATH) // 2):
-        d = sample_noisy_delta(relative_delta(PATH[i - 1], PATH[i]), params.odometry, rng)
-        for f in (fast, ref):
-            f.predict_delta(d.dx_m, d.dy_m, d.dtheta_rad)
-        if i % 2:
-            continue
-        ranges = simrun.scan(WORLD, PATH[i], rng, params)
-        a, b = fast.update(ranges, URG_ANGLES), ref.update(ranges, URG_ANGLES)
-        assert (a.lines, a.matched, a.walls, a.fused) == (b.lines, b.matched, b.walls, b.fused)
-        np.testing.assert_allclose(fast.covariance, ref.covariance, rtol=1e-7, atol=1e-15)
-        np.testing.assert_allclose([fast.pose.x_m, fast.pose.y_m, fast.pose.theta_rad],
-                                   [ref.pose.x_m, ref.pose.y_m, ref.pose.theta_rad], atol=1e-9)
-        same_health(fast.health(), ref.health())
+    assert filters_agree_along_the_path(laser, 19, matcher=match_lines) > 100
 
 
 def test_the_plain_kernel_is_the_same_algorithm(monkeypatch: pytest.MonkeyPatch) -> None:
     """Without compilation (``NUMBA_DISABLE_JIT``, debugging) the same pairs; no lines
     or no walls pair nothing."""
-    monkeypatch.setattr(matching_kernel, "_kernel", plain(matching_kernel._kernel))
+    for name, fn in list(vars(matching_kernel).items()):  # every compiled function
+        if callable(fn) and plain(fn) is not fn:
+            monkeypatch.setattr(matching_kernel, name, plain(fn))
     params = PARAMS["sim_laser"]
     rng = np.random.default_rng(23)
     x, P = [PATH[0].x_m, PATH[0].y_m, PATH[0].theta_rad], np.diag([1e-4, 1e-4, 1e-4]).tolist()

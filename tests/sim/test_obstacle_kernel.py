@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 from manetd.geometry import FloatArray, Pose, raycast
 from manetd.hw.obstacle_memory import MemoryParams, ObstacleMemory
 from manetd.hw.obstacles import _by_scan_then
-from manetd.sim import memory_kernel, obstacle_kernel
+from manetd.sim import endpoint_fit_kernel, memory_kernel, obstacle_kernel
 from manetd.sim import obstacles as sim_obstacles
 from manetd.sim.jit import is_compiled, plain
 from manetd.sim.laser import urg_angles_rad
@@ -130,16 +130,10 @@ def test_the_plain_kernels_are_the_same_algorithm(monkeypatch: pytest.MonkeyPatc
     """Without compilation (``NUMBA_DISABLE_JIT``, debugging) the kernels give the same
     obstacles to rounding (Python's ``math.hypot`` rounds differently from the C
     library's in the last bit)."""
-    kernels = {memory_kernel: ("fill_memory", "opening_starts", "_filled"),
-               obstacle_kernel: ("extract_obstacles", "_stable_order", "_fit_each_run", "_fit_all_runs",
-                                 "_fit", "_counts"),
-               sim_obstacles: ("memory_obstacles",)}
-    for module, names in kernels.items():
-        for name in names:
-            fn = plain(getattr(module, name))
-            monkeypatch.setattr(module, name, fn)
-            if hasattr(sim_obstacles, name):
-                monkeypatch.setattr(sim_obstacles, name, fn)
+    for module in (memory_kernel, obstacle_kernel, endpoint_fit_kernel, sim_obstacles):
+        for name, fn in list(vars(module).items()):  # every compiled function, imported ones too
+            if callable(fn) and plain(fn) is not fn:
+                monkeypatch.setattr(module, name, plain(fn))
     rng = np.random.default_rng(5)
     ref = ObstacleMemory(2, REACH_M)
     slow = CompiledObstacleMemory(2, REACH_M)
