@@ -26,7 +26,6 @@ from manetd.loc.lines import LineSet, ScanBeams, empty_lines
 from manetd.loc.params import LaserModel, LineExtraction
 from manetd.sim.jit import compiled, inlined, is_compiled
 
-IntArray = npt.NDArray[np.int64]
 _MIN_COS = 0.3
 """As ``manetd.loc.scanpoints.ScanPoints``: the floor of a return's noise across a line."""
 _END_SIGMAS = 2.0
@@ -36,6 +35,7 @@ _COLUMNS = 10
 """Per line: alpha, r, cov (aa, ar, rr), end points x1, y1, x2, y2, points."""
 _COV_COLUMNS = [2, 3, 3, 4]
 """The columns of the covariance (aa, ar, ra, rr)."""
+IntArray = npt.NDArray[np.int64]
 
 
 @compiled
