@@ -18,8 +18,13 @@ it is the plain distance and relays stand at midpoints.
 midpoint when it sees both, else the map corner (a wall end) that sees both ends
 and is nearest to the farther of them, set back ``corner_offset_m`` into the free
 side of the corner; the midpoint when no corner sees both (two relays are needed,
-and the first goes where it can). :meth:`LinkPrior.via` is the way there: round the
-corner point rather than into the wall.
+and the first goes where it can). Whatever the rule picks, a relay point is a free
+point of the map a robot can reach (:meth:`LinkPrior.free_point`): one that falls in
+or behind a wall, in a door recess or outside the corridor (a midpoint whose link cuts
+a turn's inner corner) moves along the bisector to the nearest free point. That holds
+with walls that cost a link nothing too (a disk radio): the walls still stand in a
+robot's way. :meth:`LinkPrior.via` is the way there: round the corner point rather
+than into the wall (with the map's walls, whatever they cost a link).
 
 Units: m, dB. Walls are segments ``(x1, y1, x2, y2)``.
 """
@@ -27,7 +32,7 @@ Units: m, dB. Walls are segments ``(x1, y1, x2, y2)``.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 
 from manetd.geometry import closest_point_on_segment, crosses
 
@@ -75,7 +80,12 @@ class LinkPrior:
     los_margin_m:
         How far a relay's planned lines of sight should pass from a corner's wall end (m).
     clearance_m:
-        How far a relay point off the midpoint stands at least from every wall (m).
+        How far a relay point stands at least from every wall (m).
+
+    With ``wall_loss_db`` 0 the walls cost a link nothing (:attr:`walls` is empty:
+    effective distance is distance, relays stand at midpoints), but they still bound
+    where a robot can stand and go (:attr:`map_walls`: :meth:`free_point`,
+    :meth:`via`).
     """
 
     def __init__(self, walls: Sequence[Segment] = (), wall_loss_db: float = 6.0,
@@ -85,16 +95,21 @@ class LinkPrior:
                 and los_margin_m >= 0.0 and clearance_m >= 0.0):
             raise ValueError("LinkPrior: wall_loss_db >= 0 dB, path_loss_exponent > 0, "
                              "corner_offset_m, los_margin_m and clearance_m >= 0 m needed")
-        # walls that cost nothing do not change a link: none to consider
-        self.walls: tuple[Segment, ...] = () if wall_loss_db == 0.0 else tuple(
+        self.map_walls: tuple[Segment, ...] = tuple(
             (float(a), float(b), float(c), float(d)) for a, b, c, d in walls)
-        self._boxes = tuple((min(a, c), max(a, c), min(b, d), max(b, d)) for a, b, c, d in self.walls)
+        """The map's walls, where robots can stand and go (m)."""
+        # walls that cost nothing do not change a link: none to consider
+        self.walls: tuple[Segment, ...] = () if wall_loss_db == 0.0 else self.map_walls
+        """The walls that cost a link ``wall_loss_db`` each (m)."""
+        self._map_boxes = _boxes(self.map_walls)
+        self._boxes = self._map_boxes if self.walls else ()
         self.wall_factor = 10.0 ** (wall_loss_db / (10.0 * path_loss_exponent))
         """``d_eff / d`` per wall crossed."""
         self.corner_offset_m = corner_offset_m
         self.los_margin_m = los_margin_m
         self.clearance_m = clearance_m
         self._cache: dict[tuple[int, int, int, int], int] = {}
+        self._map_cache: dict[tuple[int, int, int, int], int] = self._cache if self.walls else {}
         self._relay_cache: dict[tuple[int, int, int, int, int], Point] = {}
         self.corners = self._corners()
         """Wall ends with the unit vector into their free side: ``(x, y, ux, uy)``."""
@@ -109,35 +124,31 @@ class LinkPrior:
         """Walls the segment a-b crosses (:func:`manetd.geometry.crosses`: touching an
         end of it or of a wall does not count), for ends rounded to a grid of
         ``CACHE_CELL_M`` (cached: nodes move a few cm a tick, so the same pairs come
-        back tick after tick)."""
+        back tick after tick); 0 with walls that cost nothing."""
         if not self.walls:
             return 0
-        key = (round(ax * _CELLS_PER_M), round(ay * _CELLS_PER_M),
-               round(bx * _CELLS_PER_M), round(by * _CELLS_PER_M))
-        n = self._cache.get(key)
-        if n is None:
-            if len(self._cache) >= CACHE_SIZE:
-                self._cache.clear()
-            s = 1.0 / _CELLS_PER_M
-            n = self._count(key[0] * s, key[1] * s, key[2] * s, key[3] * s)
-            self._cache[key] = n
-        return n
+        return _crossed(self._cache, self.walls, self._boxes, ax, ay, bx, by)
 
-    def _count(self, ax: float, ay: float, bx: float, by: float) -> int:
-        lo_x, hi_x = (ax, bx) if ax <= bx else (bx, ax)
-        lo_y, hi_y = (ay, by) if ay <= by else (by, ay)
-        rx, ry = bx - ax, by - ay
-        n = 0
-        for (x1, y1, x2, y2), (wx0, wx1, wy0, wy1) in zip(self.walls, self._boxes, strict=True):
-            if wx1 < lo_x or wx0 > hi_x or wy1 < lo_y or wy0 > hi_y:
-                continue
-            if crosses(ax, ay, rx, ry, x1, y1, x2 - x1, y2 - y1):
-                n += 1
-        return n
+    def map_walls_crossed(self, ax: float, ay: float, bx: float, by: float) -> int:
+        """:meth:`walls_crossed` over the map's walls, whatever they cost a link."""
+        if not self.map_walls:
+            return 0
+        return _crossed(self._map_cache, self.map_walls, self._map_boxes, ax, ay, bx, by)
 
     def sees(self, a: Point, b: Point) -> bool:
-        """True if no wall stands between ``a`` and ``b``."""
+        """True if no wall that costs a link stands between ``a`` and ``b``."""
         return self.walls_crossed(a[0], a[1], b[0], b[1]) == 0
+
+    def in_sight(self, a: Point, b: Point) -> bool:
+        """True if no wall of the map stands between ``a`` and ``b``."""
+        return self.map_walls_crossed(a[0], a[1], b[0], b[1]) == 0
+
+    def free_point(self, p: Point, a: Point, b: Point) -> bool:
+        """True if a robot can stand at ``p`` (m) for the link a-b: at least
+        ``clearance_m`` from every wall of the map (not in a wall, nor in a door
+        recess shallower than twice that), and in sight of ``a`` or ``b`` (on their side
+        of the walls, not behind a corner or outside the corridor)."""
+        return self.clear_of_walls(p) and (self.in_sight(p, a) or self.in_sight(p, b))
 
     def effective_distance(self, a: Point, b: Point) -> float:
         """The free-space distance (m) with the path loss of the link a-b (module
@@ -154,12 +165,15 @@ class LinkPrior:
         :meth:`_bisector_point` picks (the midpoint itself when it sees both ends with
         ``los_margin_m`` to spare); else, of the corner points that see both ends, the
         one whose longer link is shortest in effective distance; the midpoint when
-        none does. With ``share`` other than 1/2, the line perpendicular to a-b at
-        ``a + share (b - a)`` and that point replace the bisector and the midpoint
-        (a link measured weaker than the other gets the shorter length). Cached on a
-        ``RELAY_CELL_M`` grid of the ends and the share."""
+        none does. With walls that cost nothing, the midpoint. With ``share`` other
+        than 1/2, the line perpendicular to a-b at ``a + share (b - a)`` and that point
+        replace the bisector and the midpoint (a link measured weaker than the other
+        gets the shorter length). A point a robot cannot stand at
+        (:meth:`free_point`) moves to the nearest free point of the bisector
+        (:meth:`_free_on_bisector`). Cached on a ``RELAY_CELL_M`` grid of the ends and
+        the share."""
         mid = share_point(a, b, share)
-        if not self.walls:
+        if not self.map_walls:
             return mid
         key = (round(a[0] / RELAY_CELL_M), round(a[1] / RELAY_CELL_M),
                round(b[0] / RELAY_CELL_M), round(b[1] / RELAY_CELL_M), round(share * 100.0))
@@ -168,7 +182,7 @@ class LinkPrior:
             return hit
         if len(self._relay_cache) >= CACHE_SIZE:
             self._relay_cache.clear()
-        best = self._bisector_point(a, b, mid)
+        best = self._bisector_point(a, b, mid) if self.walls else mid
         if best is None:
             best, best_d = mid, math.inf
             for c in self.corner_points:
@@ -177,8 +191,19 @@ class LinkPrior:
                 d = max(self.effective_distance(c, a), self.effective_distance(c, b))
                 if d < best_d:
                     best, best_d = c, d
+        if not self.free_point(best, a, b):
+            best = self._free_on_bisector(a, b, mid)
         self._relay_cache[key] = best
         return best
+
+    def _free_on_bisector(self, a: Point, b: Point, mid: Point) -> Point:
+        """The free point (:meth:`free_point`, m) of the bisector of a-b through
+        ``mid`` nearest to it, in steps of ``BISECTOR_STEP_M`` up to ``min(|ab|,
+        BISECTOR_SEARCH_M)``; ``mid`` if there is none."""
+        for _, x in _bisector_walk(a, b, mid):
+            if self.free_point(x, a, b):
+                return x
+        return mid
 
     def _bisector_point(self, a: Point, b: Point, mid: Point) -> Point | None:
         """The relay point (m) on the perpendicular bisector of a-b, searched outwards
@@ -195,33 +220,26 @@ class LinkPrior:
         at its corner. Past the band, the nearest point that sees both ends at all.
         Points closer than ``clearance_m`` to a wall are never taken (but the midpoint,
         where the chain's plain bisector rule puts the relay anyway)."""
-        dx, dy = b[0] - a[0], b[1] - a[1]
-        length = _hypot(dx, dy)
-        if length <= 1e-9:
+        if _hypot(b[0] - a[0], b[1] - a[1]) <= 1e-9:
             return mid
-        nx, ny = -dy / length, dx / length
         want = self.los_margin_m
-        soft = BISECTOR_SOFT * length
+        soft = BISECTOR_SOFT * _hypot(b[0] - a[0], b[1] - a[1])
         best: Point | None = None
         best_m = -1.0
-        steps = int(min(length, BISECTOR_SEARCH_M) / BISECTOR_STEP_M)
-        for k in range(steps + 1):
-            off = k * BISECTOR_STEP_M
+        for off, x in _bisector_walk(a, b, mid):
             if off > soft and best is not None:
                 break
-            for sgn in (1.0, -1.0) if k else (1.0,):
-                x = (mid[0] + sgn * off * nx, mid[1] + sgn * off * ny)
-                if k and not self.clear_of_walls(x):
-                    continue
-                m = min(self.sight_margin(x, a), self.sight_margin(x, b))
-                if m < 0.0:
-                    continue
-                if m >= want:
-                    return x
-                if off > soft:
-                    return x  # past the band: the nearest in sight of both
-                if m > best_m:
-                    best, best_m = x, m
+            if off and not self.clear_of_walls(x):
+                continue
+            m = min(self.sight_margin(x, a), self.sight_margin(x, b))
+            if m < 0.0:
+                continue
+            if m >= want:
+                return x
+            if off > soft:
+                return x  # past the band: the nearest in sight of both
+            if m > best_m:
+                best, best_m = x, m
         return best
 
     def sight_margin(self, a: Point, b: Point) -> float:
@@ -253,10 +271,10 @@ class LinkPrior:
         return math.sqrt(best2)
 
     def clear_of_walls(self, p: Point) -> bool:
-        """True if ``p`` (m) is at least ``clearance_m`` from every wall."""
+        """True if ``p`` (m) is at least ``clearance_m`` from every wall of the map."""
         px, py = p
         m2 = self.clearance_m * self.clearance_m
-        for x1, y1, x2, y2 in self.walls:
+        for x1, y1, x2, y2 in self.map_walls:
             cx, cy = closest_point_on_segment(px, py, x1, y1, x2, y2)
             if (cx - px) ** 2 + (cy - py) ** 2 < m2:
                 return False
@@ -264,17 +282,18 @@ class LinkPrior:
 
     def via(self, p: Point, target: Point) -> Point:
         """Where a node at ``p`` should head for ``target`` (m): the target itself when
-        no wall is in the way, else the corner point that sees both and makes the
-        shortest way round (a goal behind a convex corner is a trap for a purely local
-        controller: avoidance holds the node against the wall)."""
-        if not self.walls or self.sees(p, target):
+        no wall of the map is in the way, else the corner point that sees both and
+        makes the shortest way round (a goal behind a convex corner is a trap for a
+        purely local controller: avoidance holds the node against the wall, or slides
+        it along the wall into a door recess)."""
+        if not self.map_walls or self.in_sight(p, target):
             return target
         best = target
         best_d = math.inf
         for c in self.corner_points:
             d = _hypot(c[0] - p[0], c[1] - p[1]) + _hypot(target[0] - c[0], target[1] - c[1])
-            if d < best_d and _hypot(c[0] - p[0], c[1] - p[1]) > 0.1 and self.sees(p, c) \
-                    and self.sees(c, target):
+            if d < best_d and _hypot(c[0] - p[0], c[1] - p[1]) > 0.1 and self.in_sight(p, c) \
+                    and self.in_sight(c, target):
                 best, best_d = c, d
         return best
 
@@ -284,7 +303,7 @@ class LinkPrior:
         """Every wall end, with the direction that leads away from the walls meeting
         there (the free side of a convex corner, or past a lone wall end)."""
         ends: dict[tuple[float, float], list[tuple[float, float]]] = {}
-        for x1, y1, x2, y2 in self.walls:
+        for x1, y1, x2, y2 in self.map_walls:
             length = _hypot(x2 - x1, y2 - y1)
             if length <= 0.0:
                 continue
@@ -300,3 +319,58 @@ class LinkPrior:
                 continue
             out.append((x, y, sx / norm, sy / norm))
         return tuple(out)
+
+
+_Box = tuple[float, float, float, float]
+
+
+def _boxes(walls: Sequence[Segment]) -> tuple[_Box, ...]:
+    """Each wall's bounding box ``(x0, x1, y0, y1)`` (m)."""
+    return tuple((min(a, c), max(a, c), min(b, d), max(b, d)) for a, b, c, d in walls)
+
+
+def _crossed(cache: dict[tuple[int, int, int, int], int], walls: Sequence[Segment],
+             boxes: Sequence[_Box], ax: float, ay: float, bx: float, by: float) -> int:
+    """Walls the segment a-b crosses, ends rounded to ``CACHE_CELL_M``, remembered in
+    ``cache`` (:meth:`LinkPrior.walls_crossed`)."""
+    key = (round(ax * _CELLS_PER_M), round(ay * _CELLS_PER_M),
+           round(bx * _CELLS_PER_M), round(by * _CELLS_PER_M))
+    n = cache.get(key)
+    if n is None:
+        if len(cache) >= CACHE_SIZE:
+            cache.clear()
+        s = 1.0 / _CELLS_PER_M
+        n = _count(walls, boxes, key[0] * s, key[1] * s, key[2] * s, key[3] * s)
+        cache[key] = n
+    return n
+
+
+def _count(walls: Sequence[Segment], boxes: Sequence[_Box], ax: float, ay: float, bx: float,
+           by: float) -> int:
+    """Walls the segment a-b (m) crosses."""
+    lo_x, hi_x = (ax, bx) if ax <= bx else (bx, ax)
+    lo_y, hi_y = (ay, by) if ay <= by else (by, ay)
+    rx, ry = bx - ax, by - ay
+    n = 0
+    for (x1, y1, x2, y2), (wx0, wx1, wy0, wy1) in zip(walls, boxes, strict=True):
+        if wx1 < lo_x or wx0 > hi_x or wy1 < lo_y or wy0 > hi_y:
+            continue
+        if crosses(ax, ay, rx, ry, x1, y1, x2 - x1, y2 - y1):
+            n += 1
+    return n
+
+
+def _bisector_walk(a: Point, b: Point, mid: Point) -> Iterator[tuple[float, Point]]:
+    """Points (m) of the line through ``mid`` perpendicular to a-b, outwards from
+    ``mid`` (first) in steps of ``BISECTOR_STEP_M`` on both sides, up to ``min(|ab|,
+    BISECTOR_SEARCH_M)``, each with its offset from ``mid`` (m)."""
+    dx, dy = b[0] - a[0], b[1] - a[1]
+    length = _hypot(dx, dy)
+    yield 0.0, mid
+    if length <= 1e-9:
+        return
+    nx, ny = -dy / length, dx / length
+    for k in range(1, int(min(length, BISECTOR_SEARCH_M) / BISECTOR_STEP_M) + 1):
+        off = k * BISECTOR_STEP_M
+        yield off, (mid[0] + off * nx, mid[1] + off * ny)
+        yield off, (mid[0] - off * nx, mid[1] - off * ny)
