@@ -31,10 +31,15 @@ def test_each_wall_crossed_costs_its_loss_under_the_path_loss_exponent() -> None
     assert 30.0 * math.log10(PRIOR.effective_distance(a, b) / d) == pytest.approx(6.0, rel=1e-3)
 
 
-def test_a_disk_radio_prior_ignores_walls() -> None:
+def test_a_disk_radio_prior_ignores_walls_for_links_not_for_placement() -> None:
     disk = LinkPrior(L_WALLS, wall_loss_db=0.0)
-    assert disk.effective_distance((10.0, 0.0), (20.0, 10.0)) == pytest.approx(math.hypot(10, 10))
-    assert disk.relay_point((10.0, 0.0), (20.0, 10.0)) == (15.0, 5.0)
+    a, b = (10.0, 0.0), (20.0, 10.0)
+    assert disk.effective_distance(a, b) == pytest.approx(math.hypot(10, 10))
+    # the midpoint (15, 5) is behind the inner wall: the relay stands on the bisector,
+    # in the corridor, clearance_m off the walls
+    p = disk.relay_point(a, b)
+    assert p[1] < 2.0 and disk.clear_of_walls(p)
+    assert disk.free_point(p, a, b) and math.dist(p, a) == pytest.approx(math.dist(p, b), abs=1e-9)
 
 
 def test_a_line_through_a_corner_vertex_crosses_at_most_one_wall() -> None:
