@@ -273,8 +273,11 @@ class LinkPrior:
     def clear_of_walls(self, p: Point) -> bool:
         """True if ``p`` (m) is at least ``clearance_m`` from every wall of the map."""
         px, py = p
-        m2 = self.clearance_m * self.clearance_m
-        for x1, y1, x2, y2 in self.map_walls:
+        c = self.clearance_m
+        m2 = c * c
+        for (x1, y1, x2, y2), (x0, x1b, y0, y1b) in zip(self.map_walls, self._map_boxes, strict=True):
+            if px < x0 - c or px > x1b + c or py < y0 - c or py > y1b + c:
+                continue  # the wall's box, widened by the clearance, is away from p
             cx, cy = closest_point_on_segment(px, py, x1, y1, x2, y2)
             if (cx - px) ** 2 + (cy - py) ** 2 < m2:
                 return False
