@@ -18,7 +18,7 @@ sysdeps:
 	@tools/install-sysdeps
 
 demo: $(STAMP)
-	$(BIN)/manetd sim configs/scenarios/corridor.yaml --out report
+	$(BIN)/manetd sim configs/scenarios/corridor_ekf.yaml --out report
 
 test: $(STAMP) sysdeps
 	$(BIN)/pytest -q

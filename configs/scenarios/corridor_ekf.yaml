@@ -2,7 +2,8 @@
 # every robot and the agent localize themselves on the map from their wheel odometry
 # and laser; the Brain gets the EKF's pose. Otherwise as corridor.yaml, on the same
 # corridor with door recesses (the bare corridor's parallel walls say nothing about the
-# position along it).
+# position along it). `make demo` runs this scenario; corridor.yaml is the same
+# mission on true poses (odometry.pose_source: true, the default).
 # The seed paper's corridor mission (Mehta, Arrichiello): the agent walks ~100 m
 # (Euclidean) away from the base, round a turn that hides the base, and back; four
 # support robots keep it connected. Units: m, s, rad, m/s.
