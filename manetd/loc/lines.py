@@ -189,10 +189,10 @@ def extract_lines(ranges_m: object, angles_rad: object, laser: LaserModel,
 def line_set(points: ScanPoints, n_valid: int, n_invalid: int) -> LineSet:
     """Every line of one scan's valid ``points`` (``n_valid`` of them; ``n_invalid``
     returns skipped)."""
-    rows = [row for piece in points.split_and_merge()
-            if (row := points.refined_line(*piece)) is not None]
-    if not rows:
+    pieces = points.split_and_merge()
+    flat = points.refined_lines(pieces) if pieces else []
+    if not flat:
         return empty_lines(n_valid, n_invalid)
-    out = np.array(rows)
+    out = np.fromiter(flat, np.float64, len(flat)).reshape(-1, 11)
     return LineSet(out[:, 0], out[:, 1], out[:, 2:6].reshape(-1, 2, 2), out[:, 6:10],
                    out[:, 10].astype(np.int64), n_valid, n_invalid)

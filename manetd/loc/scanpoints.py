@@ -32,6 +32,8 @@ _RANGE = 13
 Moments = list[float]
 """A piece's sums of ``x, y, 1, x^2, x y, y^2, v, v ux^2, v ux uy, v uy^2`` over its
 points (m, m^2; ``v`` the range variance, m^2)."""
+Piece = tuple[int, int, Moments]
+"""A piece of the scan: its first and last point (inclusive) and its moments."""
 
 
 class ScanPoints:
@@ -69,6 +71,8 @@ class ScanPoints:
         self.tested: dict[tuple[int, int], bool] = {}
         self._k2 = cfg.split_sigmas ** 2
         self._floor2 = cfg.split_dist_m ** 2
+        self._end_k2 = self.END_SIGMAS ** 2
+        self._min_cos2 = self.MIN_COS ** 2
 
     def column(self, i: int) -> list[float]:
         """Point ``i``'s column: moments, chord terms, range (added to or taken from
@@ -113,8 +117,12 @@ class ScanPoints:
         the two halves of a split) rather than one a piece: numpy's calls, not the
         points, are the cost. The verdicts are kept for the merge step."""
         g0, g1 = pieces[0][0], pieces[-1][1]
-        forms = np.array([self._forms(m) for _, _, m in pieces])
-        excess = forms.reshape(-1, _MOMENTS) @ self.moment_rows[:, g0:g1 + 1]
+        flat: list[float] = []
+        for _, _, m in pieces:
+            flat += self._forms(m)
+        # fromiter of a flat list: np.array of nested tuples costs ~2 us more a call
+        forms = np.fromiter(flat, np.float64, len(flat)).reshape(-1, _MOMENTS)
+        excess = forms @ self.moment_rows[:, g0:g1 + 1]
         off = np.minimum(excess[0::2], excess[1::2]) > 0.0
         verdicts = []
         for row, (lo, hi, _) in zip(off, pieces, strict=True):
@@ -225,35 +233,42 @@ class ScanPoints:
         proj = col[_X] * ca + col[_Y] * sa
         d = proj - rr
         cosb = proj / col[_RANGE]
-        return d * d > self.END_SIGMAS ** 2 * col[_V] * (cosb * cosb + self.MIN_COS ** 2)
+        return d * d > self._end_k2 * col[_V] * (cosb * cosb + self._min_cos2)
 
-    def refined_line(self, lo: int, hi: int, m: Moments) -> list[float] | None:
-        """The line of the piece ``lo..hi`` (moments ``m``) after its end refinement,
-        as ``alpha, r, cov (aa, ar, ra, rr), x1, y1, x2, y2, n`` (module docstring);
-        None when fewer than ``min_points`` or shorter than ``min_length_m`` remain.
+    def refined_lines(self, pieces: list[Piece]) -> list[float]:
+        """The line of each piece ``lo..hi`` (moments ``m``) after its end refinement,
+        as ``alpha, r, cov (aa, ar, ra, rr), x1, y1, x2, y2, n`` (module docstring),
+        one after the other in one list (for one ``fromiter``); none for a piece of
+        fewer than ``min_points`` or shorter than ``min_length_m`` after it.
 
-        The piece's end points are dropped (always the first and last: split points
+        A piece's end points are dropped (always the first and last: split points
         are shared with the neighbouring piece), then, while an end lies off the
         refitted line (a corner's other wall or a mixed pixel), up to
-        ``MAX_END_DROP`` points at each end."""
-        trimmed = self._trimmed(lo, hi, m)
-        if trimmed is None:
-            return None
-        return self._fitted(*trimmed)
+        ``2 MAX_END_DROP`` points at its ends. The end columns of every piece and
+        their neighbours come in one fetch (bench ``loc``: a fetch is a few numpy
+        calls, the refinement of a line a few dozen float operations)."""
+        ends = self.rows[:, [i for lo, hi, _ in pieces for i in (lo, lo + 1, hi - 1, hi)]]
+        cols = ends.T.tolist()
+        out: list[float] = []
+        for j, (lo, hi, m) in enumerate(pieces):
+            trimmed = self._trimmed(lo, hi, m, cols[4 * j:4 * j + 4])
+            if trimmed is not None and (row := self._fitted(*trimmed)) is not None:
+                out += row
+        return out
 
-    def _trimmed(self, lo: int, hi: int, m: Moments
+    def _trimmed(self, lo: int, hi: int, m: Moments, cols: list[list[float]]
                  ) -> tuple[Moments, list[float], list[float]] | None:
-        """The piece ``lo..hi`` (moments ``m``) after :meth:`refined_line`'s end
-        refinement: its moments and its first and last points' columns; None when
-        fewer than ``min_points`` remain."""
+        """The piece ``lo..hi`` (moments ``m``; ``cols``: the columns of its points
+        ``lo, lo + 1, hi - 1, hi``) after :meth:`refined_lines`' end refinement: its
+        moments and its first and last points' columns; None when fewer than
+        ``min_points`` remain."""
         min_pts = self.cfg.min_points
+        end, first, last, end2 = cols
         if hi - lo + 1 >= min_pts + 2:
-            # the end columns and their neighbours in one fetch
-            end, first, last, end2 = self.rows[:, [lo, lo + 1, hi - 1, hi]].T.tolist()
             m = [a - b - c for a, b, c in zip(m, end, end2, strict=False)]
             lo, hi = lo + 1, hi - 1
         else:
-            first, last = self.column(lo), self.column(hi)
+            first, last = end, end2
         for _ in range(2 * self.MAX_END_DROP):
             if hi - lo + 1 <= min_pts:
                 break
