@@ -288,7 +288,7 @@ class ScanPoints:
         return m, first, last
 
     def _fitted(self, m: Moments, first: list[float], last: list[float]) -> list[float] | None:
-        """The row of :meth:`refined_line` for the trimmed piece of moments ``m`` and end
+        """The row of :meth:`refined_lines` for the trimmed piece of moments ``m`` and end
         columns ``first``, ``last``; None when shorter than ``min_length_m``."""
         cfg = self.cfg
         n = m[_ONE]
