@@ -8,9 +8,17 @@ advertised for ``d``: the sequence number and the lowest metric advertised with 
 when a sequence number it asked for arrives). A route through neighbour ``b`` whose
 advertised metric (``refmetric``) is below that distance, or that carries a newer
 sequence number, is feasible; a one-hop route to ``d`` itself (refmetric 0) always is.
-The installed route stays while no feasible route is strictly cheaper (babeld with no
-metric smoothing), however its metric rises; it is dropped when its metric is
-infinite and no feasible route is left.
+The installed route stays while no feasible route beats it, however its metric rises;
+it is dropped when its metric is infinite and no feasible route is left. Without metric
+smoothing (``smoothing_half_life_s`` 0) a route beats it when strictly cheaper. With
+smoothing, each node keeps every route's smoothed metric (babeld's
+``route_smoothed_metric``: the metric's exponential average with that half-life, over
+the piecewise-constant metric), and a route beats the installed one only when it is
+better in both (babeld's ``consider_route``, its "strong ordering": metric no higher,
+smoothed metric lower). A route that appears (none through that neighbour before)
+starts at a smoothed metric of at least ``INFINITY / 2`` (``update_route``), so it
+replaces a working route only after several half-lives (about 6 for a one-hop
+difference: 24 s at babeld's default 4 s), and replaces a lost one at once.
 
 When the cheapest route is infeasible and the installed one costs at least
 :data:`REQUEST_MARGIN` more (or is lost), ``m`` asks for a new sequence number of
@@ -51,11 +59,18 @@ class BabelRoutes:
         Number of nodes.
     seqno_wait_s:
         Time from a sequence number request to the new number at every node (s).
+    smoothing_half_life_s:
+        babeld's ``smoothing-half-life`` (s); 0: no smoothing.
     """
 
-    def __init__(self, n: int, seqno_wait_s: float) -> None:
+    def __init__(self, n: int, seqno_wait_s: float, smoothing_half_life_s: float = 0.0) -> None:
         self.n = n
         self.seqno_wait_s = seqno_wait_s
+        self.half_life_s = smoothing_half_life_s
+        self.smoothed = np.full((n, n, n), math.inf)
+        """[m, d, b]: m's smoothed metric of its route to d through neighbour b (inf: none)."""
+        self._via = np.full((n, n, n), math.inf)  # [m, d, b]: that route's metric since ...
+        self._via_s = np.zeros((n, n, n))  # ... this time (s)
         self.seqno = np.zeros(n, dtype=np.int64)
         """[d]: d's sequence number as every node knows it."""
         self.fd_seqno = np.full((n, n), -1, dtype=np.int64)
@@ -113,6 +128,8 @@ class BabelRoutes:
         and hop counts (-1 without a route); :attr:`metric` holds the metrics."""
         n = self.n
         paths = _Paths(m, own, topo)
+        if self.half_life_s > 0.0:
+            self._smooth(m, paths, now_s)
         best_metric, best_hops = paths.best
         out_nh = np.full(n, -1, dtype=np.int64)
         out_hops = np.full(n, -1, dtype=np.int64)
@@ -133,12 +150,41 @@ class BabelRoutes:
         self.advertise(m, np.array(new_routes, dtype=np.int64))
         return out_nh, out_hops
 
+    def _smooth(self, m: int, paths: _Paths, now_s: float) -> None:
+        """Bring ``m``'s smoothed metrics up to ``now_s`` (s) over the metrics they had
+        since the last call, then take the routes' metrics now (see the module docstring)."""
+        via = np.full((self.n, self.n), math.inf)
+        for b in paths.neighbours:
+            via[:, b] = paths.through(b)[0]
+        old, sm = self._via[m], self.smoothed[m]
+        held = np.isfinite(old) & np.isfinite(sm)
+        decay = np.exp2(-(now_s - self._via_s[m]) / self.half_life_s)
+        base = np.where(held, old, 0.0)
+        gap = np.where(held, sm, 0.0) - base
+        sm = np.where(held, base + gap * decay, sm)
+        new_route = ~np.isfinite(old) & np.isfinite(via)
+        sm = np.where(new_route, np.maximum(via, INFINITY // 2), sm)
+        self.smoothed[m] = np.where(np.isfinite(via), sm, math.inf)
+        self._via[m] = via
+        self._via_s[m] = now_s
+
+    def _beats(self, m: int, d: int, b: int, mu_b: float, h0: int, mu0: float) -> bool:
+        """Whether the route to ``d`` through ``b`` (metric ``mu_b``) may replace the
+        installed one through ``h0`` (``mu0``; inf: lost): strictly cheaper without
+        smoothing, else no dearer and lower in smoothed metric."""
+        if math.isinf(mu0):
+            return True
+        if self.half_life_s <= 0.0:
+            return mu_b < mu0
+        return mu_b <= mu0 and bool(self.smoothed[m, d, b] < self.smoothed[m, d, h0])
+
     def _choose(self, m: int, d: int, h0: int, paths: _Paths, now_s: float) -> int:
         """``m``'s first hop to ``d`` (-1: none) with ``h0`` installed (-1: none):
-        the cheapest route if it beats the installed one and is feasible, else the
-        cheapest feasible one that beats it, else the installed one while its metric
-        is finite; asks for a new sequence number when the cheapest is infeasible and
-        the installed one costs :data:`REQUEST_MARGIN` more, or is lost."""
+        the cheapest route if it is feasible and beats the installed one
+        (:meth:`_beats`), else the cheapest feasible one that beats it, else the
+        installed one while its metric is finite; asks for a new sequence number when
+        the cheapest is infeasible and the installed one costs :data:`REQUEST_MARGIN`
+        more, or is lost."""
         best = int(paths.first_hop[d])
         mu_best = float(paths.best[0][d])
         if best >= 0 and best == h0:
@@ -148,14 +194,16 @@ class BabelRoutes:
             if h0 >= 0 and math.isinf(mu0):
                 self._request(m, d, now_s)  # the installed route is lost, none left
             return h0 if math.isfinite(mu0) else -1
-        if self.feasible(m, d, best, mu_best - paths.own[best]):
+        best_feasible = self.feasible(m, d, best, mu_best - paths.own[best])
+        if best_feasible and self._beats(m, d, best, mu_best, h0, mu0):
             return best
-        if math.isinf(mu0) or mu0 >= mu_best + REQUEST_MARGIN:
+        if not best_feasible and (math.isinf(mu0) or mu0 >= mu_best + REQUEST_MARGIN):
             self._request(m, d, now_s)
         choice, choice_mu = (h0 if math.isfinite(mu0) else -1), mu0
         for b in paths.neighbours:
             mu_b = float(paths.through(b)[0][d])
-            if b not in (best, h0) and mu_b < choice_mu and self.feasible(m, d, b, mu_b - paths.own[b]):
+            if (b not in (best, h0) and mu_b < choice_mu and self.feasible(m, d, b, mu_b - paths.own[b])
+                    and self._beats(m, d, b, mu_b, h0, mu0)):
                 choice, choice_mu = b, mu_b
         return choice
 
@@ -165,6 +213,8 @@ class BabelRoutes:
         self.fd_metric[m] = math.inf
         self.metric[m] = math.inf
         self.requested[m] = False
+        self.smoothed[m] = math.inf
+        self._via[m] = math.inf
 
 
 class _Paths:

@@ -45,7 +45,8 @@ class BabelRouting(LinkStateRouting):
         super().__init__(ids, timers, rng, start_s)
         n = self.n
         self.babel = BabelLinks(n, timers.hello_interval_s)
-        self.routes = BabelRoutes(n, SEQNO_WAIT * timers.hello_interval_s)
+        self.routes = BabelRoutes(n, SEQNO_WAIT * timers.hello_interval_s,
+                                  timers.smoothing_half_life_s or 0.0)
         self._next_check = self._next_hello + CHECK_FACTOR * timers.hello_interval_s
         self._changed = np.zeros(n, dtype=bool)  # link costs changed since the last sensing
         self._arrived = np.zeros(0, dtype=np.int64)  # sequence numbers risen at this step

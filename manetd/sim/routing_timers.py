@@ -52,6 +52,11 @@ class RoutingTimers:
     lq_fisheye: bool = False
     """etx: TC TTLs cycle as with olsrd's ``LinkQualityFishEye 1`` (the shipped file
     has it off: 0)."""
+    smoothing_half_life_s: float | None = field(default=None, metadata={"ge": 0.0, "le": 600.0, "unit": "s"})
+    """babel: babeld's ``smoothing-half-life`` (whole seconds; 0: no metric smoothing),
+    the one the testbed gives babeld and the model's route selection follows. None
+    (the default): :func:`manetd.sim.babelconf.smoothing_for_radio` of the scenario's
+    radio, resolved when the scenario is loaded."""
     daemon: Literal["olsrd", "babeld"] = "olsrd"
     """The routing daemon the scenario stands for: the one the testbed runs in each
     namespace (olsrd from ``configs/olsrd.conf`` with these timers, or babeld with
@@ -69,6 +74,10 @@ class RoutingTimers:
         if self.neighbour_hold_s <= self.hello_interval_s:
             raise ConfigError("", "neighbour_hold_s", "must exceed hello_interval_s, or every "
                               "neighbour expires between two hellos", "use 3 x hello_interval_s")
+        hl = self.smoothing_half_life_s
+        if hl is not None and hl != int(hl):
+            raise ConfigError("", "smoothing_half_life_s", f"{hl} s is not a whole number of seconds",
+                              "babeld takes whole seconds: use 0, 1, 2, 4, ...")
         if self.topology_hold_s <= self.tc_interval_s:
             raise ConfigError("", "topology_hold_s", "must exceed tc_interval_s",
                               "use 3 x tc_interval_s")

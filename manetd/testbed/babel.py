@@ -5,7 +5,6 @@ from __future__ import annotations
 import shutil
 from pathlib import Path
 
-from manetd.sim.scenario import RadioSpec
 from manetd.testbed.netns import MESH_IF, Mesh, TestbedError
 
 BABEL_PROTO = 42
@@ -26,32 +25,12 @@ def babeld_socket(run_dir: Path, node: str) -> Path:
     return run_dir / f"babeld-{node}.sock"
 
 
-BABELD_SMOOTHING_S = 4.0
-"""babeld's own ``smoothing-half-life`` (s), its default."""
-
-
-def babeld_smoothing_s(radio: RadioSpec) -> float:
-    """The ``smoothing-half-life`` (s) for the links of a scenario's ``radio``.
-
-    Hard edges (the disk radio without frame loss: a link delivers every frame or
-    none): 0, no metric smoothing, so a route whose link stopped carrying hellos
-    is replaced as soon as its cost rises (about 1 s with 0.2 s hellos instead of 2 s;
-    measured in ``tests/testbed``); there is no flapping edge to damp. Links with a
-    transitional region (the log-distance and shadowing radios, a lossy disk): babeld's
-    default, since every hello's fading moves the costs of near-equal routes and
-    without smoothing babeld switches between them at each one (``corridor_realistic``
-    with 0: the agent's first hop changed 40 times in its first 320 s, 8 times in the
-    simulator's olsrd model, which has etx_ff's hysteresis).
-    """
-    hard_edges = radio.model == "disk" and radio.loss_probability == 0.0
-    return 0.0 if hard_edges else BABELD_SMOOTHING_S
-
-
 def babeld_command(mesh: Mesh, node: str, run_dir: Path, hello_s: float,
                    smoothing_s: float = 0.0) -> list[str]:
     """The babeld command line for ``node``: own /32 only, wireless link costs, the
     local interface on :func:`babeld_socket`, hellos every ``hello_s`` (s), metric
-    smoothing with half-life ``smoothing_s`` (s, :func:`babeld_smoothing_s`).
+    smoothing with half-life ``smoothing_s`` (s, the scenario's
+    ``routing.smoothing_half_life_s``).
     """
     addr = mesh.address(node)
     base = run_dir / f"babeld-{node}"

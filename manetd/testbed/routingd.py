@@ -35,24 +35,22 @@ class RoutingDaemons:
 
     ``hello_interval_s`` overrides the scenario's ``timers.hello_interval_s``;
     ``olsrd_conf``: the olsrd configuration to template (default: the scenario's
-    ``routing.daemon_config``, else the shipped one); ``babeld_smoothing_s``: babeld's
-    ``smoothing-half-life`` (s; :func:`manetd.testbed.babel.babeld_smoothing_s` of the
-    scenario's radio).
+    ``routing.daemon_config``, else the shipped one). babeld's ``smoothing-half-life``
+    is ``timers.smoothing_half_life_s`` (the model's; 0 when unset).
     Raises :class:`TestbedError` saying what is wrong with an olsrd configuration
     that cannot be templated, and (:attr:`binary`, :meth:`command`) naming the binary
     and how to install it when it is missing.
     """
 
     def __init__(self, daemon: DaemonName, mesh: Mesh, work: Path, logs: Path, timers: RoutingTimers,
-                 hello_interval_s: float | None = None, olsrd_conf: Path | None = None,
-                 babeld_smoothing_s: float = 0.0) -> None:
+                 hello_interval_s: float | None = None, olsrd_conf: Path | None = None) -> None:
         self.name: DaemonName = daemon
         self.mesh = mesh
         self.work = work
         self.logs = logs
         self.timers = timers
         self.hello_interval_s = hello_interval_s
-        self.babeld_smoothing_s = babeld_smoothing_s
+        self.babeld_smoothing_s = timers.smoothing_half_life_s or 0.0
         if daemon == "olsrd":
             conf = olsrd_conf or (Path(timers.daemon_config) if timers.daemon_config else SHIPPED_CONF)
             try:

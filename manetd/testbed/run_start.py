@@ -17,7 +17,6 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from manetd.geometry import Pose
-from manetd.testbed.babel import babeld_smoothing_s
 from manetd.testbed.configgen import daemon_config, write_config, write_team_key
 from manetd.testbed.linkemu import LinkEmulator
 from manetd.testbed.netns import Mesh, TestbedError
@@ -41,8 +40,7 @@ def start_run(run: TestbedRun) -> None:
     run.emu = LinkEmulator(run.mesh, mac_retries=scn.radio.mac_retries)
     run.apply_links()
     run.routingd = RoutingDaemons(run.daemon, run.mesh, run.work, run.logs, scn.routing,
-                                  run.opt.hello_interval_s, run.opt.olsrd_conf,
-                                  babeld_smoothing_s(scn.radio))
+                                  run.opt.hello_interval_s, run.opt.olsrd_conf)
     run.routing_binary = run.routingd.binary  # missing: the error names it and how to build it
     for n in run.ids:
         run.routing[n] = run.process(f"{run.daemon}-{n}", n, run.routingd.command(n))

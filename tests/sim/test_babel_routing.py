@@ -116,3 +116,67 @@ def test_a_restarted_babeld_loses_its_routes_and_gets_them_back() -> None:
             back = t
         t += 0.05
     assert back is not None and rt.path_cost[2, 0] < 1024
+
+
+def settled_then_a_cheaper_neighbour(half_life_s: float) -> tuple[BabelRoutes, np.ndarray, np.ndarray,
+                                                                  np.ndarray]:
+    """Node 0 routes to 3 through 1 (700 + 256) for 100 s; at t = 0 neighbour 2
+    appears, whose route (300 + 256) is cheaper and feasible (2 advertises 256 < 956)."""
+    routes = BabelRoutes(4, seqno_wait_s=1.0, smoothing_half_life_s=half_life_s)
+    own, topo = line_view()
+    own[1], own[2] = 700.0, INF
+    nh = np.full(4, -1)
+    for t in (-100.0, -50.0, -1.0):
+        nh, _ = routes.select(0, own, topo, nh, t)
+    assert nh[3] == 1 and routes.metric[0, 3] == 956
+    own[2] = 300.0
+    return routes, own, topo, nh
+
+
+def test_without_smoothing_a_cheaper_new_route_is_taken_at_once() -> None:
+    routes, own, topo, nh = settled_then_a_cheaper_neighbour(0.0)
+    nh, _ = routes.select(0, own, topo, nh, 0.0)
+    assert nh[3] == 2
+
+
+def test_with_smoothing_a_new_route_waits_until_its_smoothed_metric_is_lower() -> None:
+    """babeld starts a new route's smoothed metric at INFINITY / 2 and switches only when
+    both metrics are lower: 556 + (32767 - 556) x 2^(-t / 4) falls below the installed
+    route's settled 956 after 4 log2(32211 / 400) = 25.3 s."""
+    routes, own, topo, nh = settled_then_a_cheaper_neighbour(4.0)
+    for t in (0.0, 4.0, 12.0, 24.5):
+        nh, _ = routes.select(0, own, topo, nh, t)
+        assert nh[3] == 1, t
+        assert routes.smoothed[0, 3, 2] == 556 + (32767 - 556) * 2 ** (-t / 4.0)
+    nh, _ = routes.select(0, own, topo, nh, 26.0)
+    assert nh[3] == 2 and routes.metric[0, 3] == 556
+
+
+def test_with_smoothing_a_lost_route_is_replaced_at_once() -> None:
+    routes, own, topo, nh = settled_then_a_cheaper_neighbour(4.0)
+    nh, _ = routes.select(0, own, topo, nh, 0.0)
+    assert nh[3] == 1
+    own[1] = INF  # the link to 1 is gone: its routes are infinite
+    nh, _ = routes.select(0, own, topo, nh, 1.0)
+    assert nh[3] == 2
+    assert math.isinf(routes.smoothed[0, 3, 1])
+
+
+def test_with_smoothing_a_route_that_got_dearer_is_left_when_its_average_passes() -> None:
+    """Both routes settled (through 1: 512, through 2: 556); 1's link cost jumps to
+    1024 (route 1280): babeld leaves it only when its smoothed metric, 512 + 768 x
+    (1 - 2^(-t / 4)), passes 556: after 4 log2(768 / 724) = 0.34 s, at the next look."""
+    routes = BabelRoutes(4, seqno_wait_s=1.0, smoothing_half_life_s=4.0)
+    own, topo = line_view()
+    nh = np.full(4, -1)
+    for t in (-100.0, -50.0, -1.0):
+        nh, _ = routes.select(0, own, topo, nh, t)
+    assert nh[3] == 1
+    routes.fd_metric[0, 3] = 300.0  # 2's route (2 advertises 256) stays feasible
+    own[1] = 1024.0
+    nh, _ = routes.select(0, own, topo, nh, 0.0)
+    assert nh[3] == 1  # its smoothed metric is still 512
+    nh, _ = routes.select(0, own, topo, nh, 0.2)
+    assert nh[3] == 1  # 512 + 768 x (1 - 2^-0.05) = 538 < 556
+    nh, _ = routes.select(0, own, topo, nh, 0.5)
+    assert nh[3] == 2

@@ -9,6 +9,7 @@ import pytest
 
 from manetd.sim.babelconf import BabelConfError, model_fields
 from manetd.sim.routing_timers import RoutingTimers
+from manetd.yamlconf import ConfigError
 
 SHIPPED = (Path(__file__).resolve().parents[2] / "configs" / "babeld.conf").read_text()
 
@@ -38,3 +39,17 @@ def test_the_default_line_and_babelds_defaults() -> None:
 def test_what_the_model_cannot_read_is_refused_naming_the_key(text: str, named: str) -> None:
     with pytest.raises(BabelConfError, match=named):
         model_fields(text)
+
+
+def test_the_smoothing_half_life_is_the_files_or_left_to_the_scenario() -> None:
+    f = model_fields("smoothing-half-life 2\ninterface wlan0 hello-interval 1\n")
+    assert f["smoothing_half_life_s"] == 2.0
+    assert model_fields("smoothing-half-life 0\n")["smoothing_half_life_s"] == 0.0
+    assert "smoothing_half_life_s" not in model_fields(SHIPPED)  # then the radio's rule
+    with pytest.raises(BabelConfError, match="smoothing-half-life -1 s is out of"):
+        model_fields("smoothing-half-life -1\n")
+
+
+def test_a_half_life_babeld_cannot_take_is_refused_naming_the_key() -> None:
+    with pytest.raises(ConfigError, match="smoothing_half_life_s"):
+        RoutingTimers(metric="babel", smoothing_half_life_s=2.5).validate()

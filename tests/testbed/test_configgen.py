@@ -17,7 +17,7 @@ from manetd.net.beacons import load_team_key
 from manetd.sim.olsrconf import OlsrConfError, model_fields, routes_and_jsoninfo, templated
 from manetd.sim.routing_timers import RoutingTimers
 from manetd.sim.scenario import load_scenario
-from manetd.testbed.babel import babeld_smoothing_s, babeld_socket
+from manetd.testbed.babel import babeld_socket
 from manetd.testbed.configgen import daemon_config, write_config, write_team_key
 from manetd.testbed.netns import Mesh, RunRecord
 from manetd.testbed.olsr import SHIPPED_CONF
@@ -142,9 +142,8 @@ def test_babeld_smooths_metrics_where_links_fade(name: str, smoothing_s: float, 
     # hard-edged disk links: no smoothing (a silent link is replaced within ~1 s); links
     # with a transitional region: babeld's default, or every hello's fading flips routes
     scn = load_scenario(SCENARIOS / f"{name}.yaml").scenario
-    assert babeld_smoothing_s(scn.radio) == smoothing_s
+    assert scn.routing.smoothing_half_life_s == smoothing_s  # the model's too
     mesh = Mesh("mtx", list(scn.node_ids), RunRecord(tmp_path / "mtx.json"))
-    routing = RoutingDaemons("babeld", mesh, tmp_path, tmp_path, scn.routing,
-                             babeld_smoothing_s=babeld_smoothing_s(scn.radio))
+    routing = RoutingDaemons("babeld", mesh, tmp_path, tmp_path, scn.routing)
     cmd = routing.command(scn.agent.id)
     assert cmd[cmd.index(f"smoothing-half-life {smoothing_s:g}") - 1] == "-C"
