@@ -8,11 +8,15 @@ hellos, updates and per-node views, with babeld's link costs and route selection
   a silent link's cost rises hello by hello, from where its recent history left it.
 - Updates: every ``tc_interval_s`` (babeld's ``update-interval``) a node floods its
   link costs (the model's TC, relayed by every node as babeld's routes are), held
-  ``topology_hold_s``; each node runs Dijkstra on its view, and babeld's feasibility
-  rules decide which route it installs (:class:`manetd.sim.babel_routes.BabelRoutes`):
-  a strictly cheaper feasible route replaces the installed one at once, an infeasible
-  one after the sequence number it asks for arrives (``SEQNO_WAIT`` hello
-  intervals). Each update also refreshes the sender's feasibility distances.
+  ``topology_hold_s``; the neighbours that hear it also take the entries it holds of
+  the others where theirs are older or gone (babeld's update carries all its routes,
+  so a node learns a route through a neighbour from that neighbour's update alone);
+  each node runs Dijkstra on its view, and babeld's feasibility rules decide which
+  route it installs (:class:`manetd.sim.babel_routes.BabelRoutes`): a feasible route
+  that beats the installed one (cheaper; with metric smoothing, lower in smoothed
+  metric too) replaces it at once, an infeasible one after the sequence number it
+  asks for arrives (``SEQNO_WAIT`` hello intervals). Each update also refreshes the
+  sender's feasibility distances.
 
 Costs are babeld's metric units (256 a loss-free hop): :attr:`path_cost` holds the
 installed routes' metrics.
@@ -92,9 +96,36 @@ class BabelRouting(LinkStateRouting):
         return np.where(self.neighbours[o], self.babel.cost[o], math.inf)
 
     def _flood_tc(self, o: int, now_s: float, dirty: BoolArray) -> None:
-        """``o``'s update: its link costs to every node, and its feasibility distances."""
+        """``o``'s update: its link costs to every node, and its feasibility distances;
+        the neighbours that hear it (one try) also take what ``o`` knows of the others
+        (:meth:`_take_view`)."""
         super()._flood_tc(o, now_s, dirty)
         self.routes.advertise(o, np.arange(self.n))
+        got = self._rng.random(self.n) < self._q[o]
+        got[o] = False
+        for j in got.nonzero()[0].tolist():
+            self._take_view(j, o, dirty)
+
+    def _take_view(self, j: int, o: int, dirty: BoolArray) -> None:
+        """``j`` takes ``o``'s entries that are fresher than its own (they expire later,
+        or ``j`` has none). babeld's update carries every route of its sender, so a node
+        that hears a neighbour's update has a route through it to everything that
+        neighbour reaches, however long it was cut off; the flooded TC alone would leave
+        it without one until every node on the path had flooded again (a link-state
+        node needs every link of the path)."""
+        exp_o, exp_j = self._topo_exp[o], self._topo_exp[j]
+        take = np.isfinite(exp_o) & (~np.isfinite(exp_j) | (exp_o > exp_j))
+        take[j] = False
+        if not take.any():
+            return
+        rows = take.nonzero()[0]
+        changed = (not np.array_equal(self._topo_cost[j, rows], self._topo_cost[o, rows])
+                   or not np.array_equal(self._topo[j, rows], self._topo[o, rows]))
+        self._topo[j, rows] = self._topo[o, rows]
+        self._topo_cost[j, rows] = self._topo_cost[o, rows]
+        self._topo_exp[j, rows] = exp_o[rows]
+        if changed:
+            dirty[j] = True
 
     def _relays(self, frontier: IntArray, now_s: float) -> BoolArray:
         """Every node passes on what it hears (babeld re-advertises its routes)."""

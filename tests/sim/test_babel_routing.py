@@ -180,3 +180,33 @@ def test_with_smoothing_a_route_that_got_dearer_is_left_when_its_average_passes(
     assert nh[3] == 1  # 512 + 768 x (1 - 2^-0.05) = 538 < 556
     nh, _ = routes.select(0, own, topo, nh, 0.5)
     assert nh[3] == 2
+
+
+def test_a_node_cut_off_past_the_route_hold_gets_its_route_from_one_neighbours_update() -> None:
+    """base - r1 - r2 - agent, every link delivering 60 % of frames; the agent is cut
+    from r2 for 60 s (its routes and the others' links expire: 24 s hold). babeld's
+    update carries all its sender's routes, so the agent has a route again once it
+    hears r2's (one frame in 0.6, every 4 s); waiting for base's and r1's own updates
+    to cross three and two lossy hops took 6.8-54 s (median 14 s) over these seeds."""
+    ids = ["base", "r1", "r2", "agent"]
+    q = np.zeros((4, 4))
+    for a in range(3):
+        q[a, a + 1] = q[a + 1, a] = 0.6
+    cut = q.copy()
+    cut[2, 3] = cut[3, 2] = 0.0
+    waits = []
+    for seed in range(10):
+        rt = BabelRouting(ids, SHIPPED, np.random.default_rng(seed))
+        t = 0.0
+        for until, links in ((60.0, q), (120.0, cut)):
+            while t < until:
+                rt.step(t, links)
+                t += 0.05
+        assert rt.route_view("agent").first_hop("base") is None
+        t0 = t
+        while rt.route_view("agent").first_hop("base") != "r2" and t < t0 + 120.0:
+            rt.step(t, q)
+            t += 0.05
+        waits.append(t - t0)
+    assert statistics.median(waits) < 10.0, waits
+    assert max(waits) < 20.0, waits
