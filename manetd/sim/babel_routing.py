@@ -33,6 +33,7 @@ from manetd.geometry import FloatArray
 from manetd.mission.messages import NodeId
 from manetd.sim.babel import CHECK_FACTOR, BabelLinks, roughly
 from manetd.sim.babel_routes import SEQNO_WAIT, BabelRoutes
+from manetd.sim.babelconf import Radio, with_smoothing
 from manetd.sim.routing import BoolArray, IntArray, LinkStateRouting
 from manetd.sim.routing_timers import RoutingTimers
 
@@ -154,8 +155,12 @@ class BabelRouting(LinkStateRouting):
 
 
 def routing_model(ids: Sequence[NodeId], timers: RoutingTimers, rng: np.random.Generator,
-                  start_s: float = 0.0) -> LinkStateRouting:
+                  start_s: float = 0.0, radio: Radio | None = None) -> LinkStateRouting:
     """The model that stands for ``timers``' daemon: :class:`BabelRouting` with
-    ``metric: babel``, else olsrd's :class:`~manetd.sim.routing.LinkStateRouting`."""
+    ``metric: babel``, else olsrd's :class:`~manetd.sim.routing.LinkStateRouting`.
+    With the scenario's ``radio``, an unset metric smoothing is the radio's
+    (:func:`~manetd.sim.babelconf.with_smoothing`, as the testbed's babeld runs)."""
+    if radio is not None:
+        timers = with_smoothing(timers, radio)
     cls = BabelRouting if timers.metric == "babel" else LinkStateRouting
     return cls(ids, timers, rng, start_s)

@@ -2,7 +2,8 @@
 :func:`model_fields`, the timers and metric smoothing of the model that stands for
 babeld 1.12 with ``type wireless`` links: ``metric: babel``
 (:mod:`manetd.sim.babel_routing`); and :func:`smoothing_for_radio`, the
-``smoothing-half-life`` the testbed gives babeld for a scenario's radio.
+``smoothing-half-life`` the testbed gives babeld for a scenario's radio where the
+scenario sets none (:func:`with_smoothing`, which the simulator applies too).
 
 babeld has no neighbour validity time: its link costs follow its 16-hello registers
 and route selection decides when a silent link is left (:mod:`manetd.sim.babel`,
@@ -17,16 +18,18 @@ Only the ``interface`` line's (else the ``default`` line's) ``hello-interval`` a
 hellos on wireless links, updates every 4 hello intervals) apply to the timers it does
 not give. Without a ``smoothing-half-life`` line the fields leave the half-life unset
 (the model then smooths as the testbed's babeld does: not at all when the timers are
-built directly, the radio's :func:`smoothing_for_radio` in a scenario). Errors are
+used as they are, the radio's :func:`smoothing_for_radio` in a scenario run). Errors are
 :class:`BabelConfError` naming the key.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import re
-from typing import Any
+from typing import Any, Protocol
 
 from manetd.sim.babel import HELLO_SLACK
+from manetd.sim.routing_timers import RoutingTimers
 
 REGISTER_HELLOS = 16
 """Hellos in babeld's reachability register: a neighbour silent for as many is dropped."""
@@ -56,6 +59,25 @@ def smoothing_for_radio(model: str, loss_probability: float) -> float:
     """
     hard_edges = model == "disk" and loss_probability == 0.0
     return 0.0 if hard_edges else DEFAULT_SMOOTHING_S
+
+
+class Radio(Protocol):
+    """What :func:`with_smoothing` reads of a scenario's radio (``RadioSpec``)."""
+
+    @property
+    def model(self) -> str: ...
+    @property
+    def loss_probability(self) -> float: ...
+
+
+def with_smoothing(timers: RoutingTimers, radio: Radio) -> RoutingTimers:
+    """``timers`` with its ``smoothing_half_life_s`` set, when unset, for ``radio``
+    (:func:`smoothing_for_radio`): what the testbed gives babeld and the simulator's
+    model for babeld runs with."""
+    if timers.smoothing_half_life_s is not None:
+        return timers
+    half_life = smoothing_for_radio(radio.model, radio.loss_probability)
+    return dataclasses.replace(timers, smoothing_half_life_s=half_life)
 
 
 class BabelConfError(ValueError):

@@ -56,7 +56,7 @@ class RoutingTimers:
     """babel: babeld's ``smoothing-half-life`` (whole seconds; 0: no metric smoothing),
     the one the testbed gives babeld and the model's route selection follows. None
     (the default): :func:`manetd.sim.babelconf.smoothing_for_radio` of the scenario's
-    radio, resolved when the scenario is loaded."""
+    radio in a run (:func:`manetd.sim.babelconf.with_smoothing`), else 0."""
     daemon: Literal["olsrd", "babeld"] = "olsrd"
     """The routing daemon the scenario stands for: the one the testbed runs in each
     namespace (olsrd from ``configs/olsrd.conf`` with these timers, or babeld with

@@ -126,7 +126,7 @@ class Simulation:
         self.world = World(walls, poses, mobile, scn.body, laser)
         self.radio = make_radio(scn.radio, walls, rngs[RADIO_STREAM])
         self.min_quality = scn.radio.min_quality
-        self.routing = routing_model(self.ids, scn.routing, rngs[1], start_s=-scn.warmup_s)
+        self.routing = routing_model(self.ids, scn.routing, rngs[1], start_s=-scn.warmup_s, radio=scn.radio)
         self.bus = MessageBus(self.ids, rngs[0], scn.radio.min_quality, scn.radio.mac_retries)
         self.telemetry = Telemetry(self.agent_i, self.base_i, scn.traffic.telemetry_rate_hz, rngs[2],
                                    scn.radio.min_quality, scn.radio.mac_retries,

@@ -23,7 +23,6 @@ from manetd.geometry import Pose
 from manetd.hw.obstacles import OBSTACLE_RANGE_M, URG_MAX_RANGE_M
 from manetd.loc.params import LocParams
 from manetd.mission.waypoints import WaypointRoute
-from manetd.sim.babelconf import smoothing_for_radio
 from manetd.sim.faults import Fault, check_fault_nodes
 from manetd.sim.olsrconf import with_daemon_config
 from manetd.sim.routing_timers import RoutingTimers
@@ -316,10 +315,6 @@ def parse_scenario(data: Any, source: str, base_dir: Path) -> LoadedScenario:
     scn = build(Scenario, data, source)
     if scn.routing.daemon_config:
         scn = dataclasses.replace(scn, routing=with_daemon_config(scn.routing, data, source, base_dir))
-    if scn.routing.smoothing_half_life_s is None:  # babeld's, as the testbed runs it for this radio
-        half_life = smoothing_for_radio(scn.radio.model, scn.radio.loss_probability)
-        routing = dataclasses.replace(scn.routing, smoothing_half_life_s=half_life)
-        scn = dataclasses.replace(scn, routing=routing)
     map_path = (base_dir / scn.map).resolve()
     try:
         wmap = load_map(map_path)

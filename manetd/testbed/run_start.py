@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from manetd.geometry import Pose
+from manetd.sim.babelconf import with_smoothing
 from manetd.testbed.configgen import daemon_config, write_config, write_team_key
 from manetd.testbed.linkemu import LinkEmulator
 from manetd.testbed.netns import Mesh, TestbedError
@@ -39,7 +40,8 @@ def start_run(run: TestbedRun) -> None:
     run.world = TestbedWorld(run.loaded, run.work / "dev", seed=run.seed)
     run.emu = LinkEmulator(run.mesh, mac_retries=scn.radio.mac_retries)
     run.apply_links()
-    run.routingd = RoutingDaemons(run.daemon, run.mesh, run.work, run.logs, scn.routing,
+    timers = with_smoothing(scn.routing, scn.radio)  # as the model's
+    run.routingd = RoutingDaemons(run.daemon, run.mesh, run.work, run.logs, timers,
                                   run.opt.hello_interval_s, run.opt.olsrd_conf)
     run.routing_binary = run.routingd.binary  # missing: the error names it and how to build it
     for n in run.ids:

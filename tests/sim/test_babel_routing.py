@@ -5,6 +5,7 @@ still hold the last cut); babeld's route selection rules; a restarted babeld rec
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import statistics
 from pathlib import Path
@@ -17,6 +18,8 @@ from manetd.sim.babel_routing import BabelRouting, routing_model
 from manetd.sim.babelconf import JITTER, model_fields
 from manetd.sim.routing import LinkStateRouting
 from manetd.sim.routing_timers import RoutingTimers
+from manetd.sim.runner import Simulation
+from manetd.sim.scenario import load_scenario
 from manetd.sim.switchtime import model_switch_times
 
 SHIPPED = RoutingTimers(**model_fields(
@@ -210,3 +213,19 @@ def test_a_node_cut_off_past_the_route_hold_gets_its_route_from_one_neighbours_u
         waits.append(t - t0)
     assert statistics.median(waits) < 10.0, waits
     assert max(waits) < 20.0, waits
+
+
+def test_the_simulators_model_smooths_as_the_testbeds_babeld_for_the_radio() -> None:
+    """Unset in the scenario, the half-life is the radio's (what the testbed gives
+    babeld): 4 s on corridor_realistic's fading links, 0 on the corridor's hard disk."""
+    scenarios = Path(__file__).resolve().parents[2] / "configs" / "scenarios"
+    for name, half_life in (("corridor_realistic", 4.0), ("corridor", 0.0)):
+        loaded = load_scenario(scenarios / f"{name}.yaml")
+        scn = dataclasses.replace(loaded.scenario, routing=SHIPPED)
+        sim = Simulation(dataclasses.replace(loaded, scenario=scn))
+        assert isinstance(sim.routing, BabelRouting)
+        assert sim.routing.routes.half_life_s == half_life, name
+    given = dataclasses.replace(SHIPPED, smoothing_half_life_s=2.0)  # the scenario's own
+    scn = dataclasses.replace(loaded.scenario, routing=given)
+    sim = Simulation(dataclasses.replace(loaded, scenario=scn))
+    assert isinstance(sim.routing, BabelRouting) and sim.routing.routes.half_life_s == 2.0

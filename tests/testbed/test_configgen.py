@@ -14,6 +14,7 @@ from manetd.daemon.config import load_config
 from manetd.daemon.wiring import brain
 from manetd.mission.brain import Brain
 from manetd.net.beacons import load_team_key
+from manetd.sim.babelconf import with_smoothing
 from manetd.sim.olsrconf import OlsrConfError, model_fields, routes_and_jsoninfo, templated
 from manetd.sim.routing_timers import RoutingTimers
 from manetd.sim.scenario import load_scenario
@@ -142,8 +143,9 @@ def test_babeld_smooths_metrics_where_links_fade(name: str, smoothing_s: float, 
     # hard-edged disk links: no smoothing (a silent link is replaced within ~1 s); links
     # with a transitional region: babeld's default, or every hello's fading flips routes
     scn = load_scenario(SCENARIOS / f"{name}.yaml").scenario
-    assert scn.routing.smoothing_half_life_s == smoothing_s  # the model's too
+    timers = with_smoothing(scn.routing, scn.radio)  # the model's too
+    assert timers.smoothing_half_life_s == smoothing_s
     mesh = Mesh("mtx", list(scn.node_ids), RunRecord(tmp_path / "mtx.json"))
-    routing = RoutingDaemons("babeld", mesh, tmp_path, tmp_path, scn.routing)
+    routing = RoutingDaemons("babeld", mesh, tmp_path, tmp_path, timers)
     cmd = routing.command(scn.agent.id)
     assert cmd[cmd.index(f"smoothing-half-life {smoothing_s:g}") - 1] == "-C"
