@@ -18,7 +18,7 @@ import sys
 import time
 
 from manetd.fixedrate import FixedRate
-from manetd.hw.cli_port import port_or_fake
+from manetd.hw.cli_port import run_on_port
 from manetd.hw.khepera import KheperaDriver, saturate
 from manetd.hw.khepera_codec import KheperaError
 
@@ -76,12 +76,20 @@ def run(args: argparse.Namespace) -> int:
         return 2
     from manetd.hw.fake_khepera import FakeKhepera
 
-    chosen = port_or_fake(args.port, args.fake, FakeKhepera, "manetd drive")
-    if chosen is None:
-        return 2
-    port, fake = chosen
-    d = KheperaDriver(port)
-    interrupted = False
+    status = run_on_port(args.port, args.fake, FakeKhepera, KheperaDriver,
+                         lambda d: _drive(d, args), "manetd drive")
+    if status == _INTERRUPTED:  # said once the driver has closed (zero speed first)
+        print("manetd drive: interrupted: wheels stopped (speed 0 sent), port closed",
+              file=sys.stderr, flush=True)
+    return status
+
+
+_INTERRUPTED = 130
+"""Exit status on Ctrl-C."""
+
+
+def _drive(d: KheperaDriver, args: argparse.Namespace) -> int:
+    """Drive ``args.speed`` for ``args.seconds``, printing samples; the exit status."""
     try:
         fw = d.connect()
         if not args.json:
@@ -109,15 +117,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"manetd drive: {exc}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
-        interrupted = True
-        return 130
-    finally:
-        d.close()  # zero speed first, also on Ctrl-C
-        if fake is not None:
-            fake.close()
-        if interrupted:
-            print("manetd drive: interrupted: wheels stopped (speed 0 sent), port closed",
-                  file=sys.stderr, flush=True)
+        return _INTERRUPTED
 
 
 def _say_clamp(left_mps: float, right_mps: float, max_mps: float) -> None:

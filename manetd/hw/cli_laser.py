@@ -17,7 +17,7 @@ import time
 
 import numpy as np
 
-from manetd.hw.cli_port import port_or_fake
+from manetd.hw.cli_port import run_on_port
 from manetd.hw.scip import RANGE_ERROR_CODES
 from manetd.hw.urg import UrgDriver, UrgError
 from manetd.hw.urg_records import Scan
@@ -60,11 +60,12 @@ def run(args: argparse.Namespace) -> int:
         return 2
     from manetd.hw.fake_urg import FakeUrg
 
-    chosen = port_or_fake(args.port, args.fake, FakeUrg, "manetd laser")
-    if chosen is None:
-        return 2
-    port, fake = chosen
-    d = UrgDriver(port)
+    return run_on_port(args.port, args.fake, FakeUrg, UrgDriver, lambda d: _print_scans(d, args),
+                       "manetd laser")
+
+
+def _print_scans(d: UrgDriver, args: argparse.Namespace) -> int:
+    """Print the sensor's fields, then ``args.scans`` scans; the exit status."""
     try:
         info = d.connect()
         if args.json:
@@ -98,7 +99,3 @@ def run(args: argparse.Namespace) -> int:
     except UrgError as exc:
         print(f"manetd laser: {exc}", file=sys.stderr)
         return 1
-    finally:
-        d.close()
-        if fake is not None:
-            fake.close()

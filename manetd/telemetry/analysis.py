@@ -74,14 +74,28 @@ class RunSummary:
 
 
 @dataclass(frozen=True, slots=True)
-class LossSeries:
+class LossCounts:
+    """Packets sent, received and lost per bin (the bins: a subclass's)."""
+
+    sent: IntArray
+    received: IntArray
+    lost: IntArray
+
+    @property
+    def loss_ratio(self) -> npt.NDArray[np.float64]:
+        """Lost / sent per bin (NaN where nothing was sent)."""
+        out = np.full(self.sent.shape, np.nan)
+        some = self.sent > 0
+        out[some] = self.lost[some] / self.sent[some]
+        return out
+
+
+@dataclass(frozen=True, slots=True)
+class LossSeries(LossCounts):
     """Per-second counts by send time: bin ``i`` covers ``[t_s[i], t_s[i] + 1)`` s
     from the estimated send time of sequence number 0."""
 
     t_s: IntArray
-    sent: IntArray
-    received: IntArray
-    lost: IntArray
 
 
 @dataclass(frozen=True, slots=True)
@@ -255,7 +269,7 @@ MAX_DISTANCE_BINS = 10_000
 
 
 @dataclass(frozen=True, slots=True)
-class DistanceBins:
+class DistanceBins(LossCounts):
     """Packets by the agent's distance from the base (m) when each was sent: bin ``i``
     covers ``[edges_m[i], edges_m[i + 1])``. ``with_pose``: received packets whose own
     pose placed them; every other packet (lost, or sent without a pose) is placed
@@ -264,23 +278,7 @@ class DistanceBins:
     theirs)."""
 
     edges_m: npt.NDArray[np.float64]
-    sent: IntArray
-    received: IntArray
-    lost: IntArray
     with_pose: int
-
-    @property
-    def loss_ratio(self) -> npt.NDArray[np.float64]:
-        """Lost / sent per bin (NaN where nothing was sent)."""
-        return _ratio(self.lost, self.sent)
-
-
-def _ratio(lost: IntArray, sent: IntArray) -> npt.NDArray[np.float64]:
-    """Lost / sent per bin (NaN where nothing was sent)."""
-    out = np.full(sent.shape, np.nan)
-    some = sent > 0
-    out[some] = lost[some] / sent[some]
-    return out
 
 
 def _check_placeable(d: _Distinct, axis: str) -> IntArray:
@@ -333,7 +331,7 @@ def loss_by_distance(seq: IntArray, send_ns: IntArray, flags: IntArray,
 
 
 @dataclass(frozen=True, slots=True)
-class HopBins:
+class HopBins(LossCounts):
     """Packets by the hop count of the route they were sent along: entry ``i`` is
     ``hops[i]`` hops (1 = the agent's own link to the base). ``with_hops``: received
     packets whose own TTL gave the hop count; every other packet (lost, or received
@@ -341,15 +339,7 @@ class HopBins:
     before it that has one (before the first one: at its)."""
 
     hops: IntArray
-    sent: IntArray
-    received: IntArray
-    lost: IntArray
     with_hops: int
-
-    @property
-    def loss_ratio(self) -> npt.NDArray[np.float64]:
-        """Lost / sent per hop count (NaN where nothing was sent)."""
-        return _ratio(self.lost, self.sent)
 
 
 def loss_by_hops(seq: IntArray, send_ns: IntArray, hops: IntArray) -> HopBins:

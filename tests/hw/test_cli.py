@@ -59,6 +59,53 @@ def test_drive_rejects_bad_speed(capsys: pytest.CaptureFixture[str]) -> None:
     assert "LEFT,RIGHT" in capsys.readouterr().err
 
 
+def test_drive_ctrl_c_stops_the_wheels_then_says_so(capsys: pytest.CaptureFixture[str],
+                                                   monkeypatch: pytest.MonkeyPatch) -> None:
+    import manetd.hw.cli_drive as cli_drive
+
+    calls = []
+    real_sample = cli_drive._sample
+
+    def sample_then_ctrl_c(d: object, t: float) -> dict[str, object]:
+        calls.append(t)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        return real_sample(d, t)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(cli_drive, "_sample", sample_then_ctrl_c)
+    with FakeKhepera() as f:
+        assert main(["drive", f.port, "--speed", "0.1,0.1", "--seconds", "5", "--rate", "20"]) == 130
+        cmds = f.speed_commands()
+    assert any(c.left_units == 21872 for c in cmds) and cmds[-1].is_stop
+    assert "interrupted: wheels stopped (speed 0 sent), port closed" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("command", ["drive", "laser"])
+def test_no_port_and_no_fake_is_a_usage_error(command: str, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main([command]) == 2
+    assert f"manetd {command}: give a PORT (or --fake)" in capsys.readouterr().err
+
+
+def test_laser_closes_its_fake_when_the_scans_raise(monkeypatch: pytest.MonkeyPatch) -> None:
+    import manetd.hw.cli_laser as cli_laser
+    import manetd.hw.fake_urg as fake_urg
+
+    made: list[FakeUrg] = []
+
+    class Recorded(FakeUrg):
+        def __init__(self) -> None:
+            super().__init__()
+            made.append(self)
+
+    def ctrl_c(d: UrgDriver, args: object) -> int:
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(fake_urg, "FakeUrg", Recorded)
+    monkeypatch.setattr(cli_laser, "_print_scans", ctrl_c)
+    assert main(["laser", "--fake"]) == 130
+    assert len(made) == 1 and not Path(made[0].port).exists()
+
+
 def test_fakes_runner_serves_a_port(tmp_path: Path) -> None:
     proc = subprocess.Popen([sys.executable, "-m", "manetd.hw.fakes", "urg", "--link-dir",
                              str(tmp_path)], stdout=subprocess.PIPE, text=True)
