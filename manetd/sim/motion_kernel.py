@@ -1,9 +1,10 @@
 """The world's physics step as one loop kernel (compiled by :mod:`manetd.sim.jit`).
 
 :func:`move_bodies` is :meth:`manetd.sim.world.World.step` after its first test: every
-mobile body with a wheel command moves along its arc (:func:`manetd.sim.kinematics.integrate_wheels`,
-the same arithmetic in the same order, so the same poses to the bit), and one that would
-then overlap a wall or another body stays where it was, turning only. Done as a few
+mobile body with a wheel command moves along its arc (:func:`manetd.sim.kinematics.integrate_wheels`:
+the same compiled :func:`~manetd.sim.kinematics.arc_step`, so the same poses to the bit),
+and one that would then overlap a wall or another body stays where it was, turning
+only. Done as a few
 dozen numpy calls and a Python loop per body, this was about 40 us a tick for the
 corridor's five robots; as one loop, a few.
 """
@@ -17,6 +18,7 @@ import numpy.typing as npt
 
 from manetd.geometry import FloatArray
 from manetd.sim.jit import compiled
+from manetd.sim.kinematics import arc_step
 from manetd.sim.laser_kernel import IntArray, segment_distance
 
 BoolArray = npt.NDArray[np.bool_]
@@ -63,14 +65,7 @@ def move_bodies(state: FloatArray, wheels: FloatArray, moved: IntArray, gaps: Fl
         v = 0.5 * wheel_radius_m * (right + left)
         w = wheel_radius_m * (right - left) / axle_m
         th = state[i, 2]
-        dth = w * dt_s
-        if abs(dth) < 1e-9:
-            dx = v * dt_s * math.cos(th + 0.5 * dth)
-            dy = v * dt_s * math.sin(th + 0.5 * dth)
-        else:
-            rad = v / w
-            dx = rad * (math.sin(th + dth) - math.sin(th))
-            dy = -rad * (math.cos(th + dth) - math.cos(th))
+        dx, dy, dth = arc_step(th, v, w, dt_s)
         new[i, 0] = state[i, 0] + dx
         new[i, 1] = state[i, 1] + dy
         new[i, 2] = wrap_angle(th + dth)

@@ -129,6 +129,7 @@ def test_free_bodies_move_exactly_as_the_kinematics_say(compiled: bool,
     compiled and as plain Python; a body in contact only turns."""
     if not compiled:
         monkeypatch.setattr(motion_kernel, "wrap_angle", plain(motion_kernel.wrap_angle))
+        monkeypatch.setattr(motion_kernel, "arc_step", plain(motion_kernel.arc_step))
         monkeypatch.setattr(world_mod, "move_bodies", plain(motion_kernel.move_bodies))
     rng = np.random.default_rng(11)
     start = {f"n{k}": Pose(-4.0 + 0.9 * k, 3.0 * math.sin(k), math.pi - 0.05 * k) for k in range(9)}
