@@ -59,6 +59,8 @@ class AgentBehaviour:
         self._last_pred: NodeId | None = None
         self._halt_since_s: float | None = None
         self._ready_since_s: float | None = None
+        self._unready_since_s: float | None = None
+        """Since when (s) no relay is ready after one was (``relay_ready_grace_s``)."""
         self._going_on: NodeId | None = None
         """The predecessor whose stretched link the agent lets break (a relay is ready)."""
         self._handover_since_s: float | None = None
@@ -121,6 +123,8 @@ class AgentBehaviour:
             me = b.node_id
             b.send(out, hop, PathMsg(me, me, self._path_seq, now_s, (me,)))
         goal = self.route_target(px, py)
+        if goal is not None:
+            goal = self._keep_sight(now_s, px, py, hop, goal)
         if goal is not None and self.must_wait(now_s, px, py, hop, goal, routes, was_waiting):
             b.role = Role.AGENT_WAITING
             b.target = None
@@ -131,6 +135,34 @@ class AgentBehaviour:
         b.target = goal
         if goal is not None:
             tasks.append(goal_task(px, py, goal[0], goal[1], p.goal_gain_per_s))
+
+    def _keep_sight(self, now_s: float, px: float, py: float, hop: NodeId,
+                    goal: tuple[float, float]) -> tuple[float, float]:
+        """Where to head for ``goal`` (m) from (px, py): ``goal`` itself, unless
+        ``wait_lookahead_m`` ahead a corner of the known map would hide the first hop
+        ``hop`` (or leave the line of sight less than ``relay_sight_guard_m`` from it);
+        then the nearest point that far ahead and at most ``agent_sight_offset_m`` aside
+        that keeps the hop in sight (:meth:`LinkPrior.keep_sight`). Taking a turn's
+        outer line, the link grows until the routing daemon's link-quality metric moves
+        the route to a relay, where a wall would cut it at once and the daemon would
+        hold the dead neighbour for its ``HelloValidityTime``."""
+        b = self.brain
+        p = b.params
+        prior = b.prior
+        if not prior.walls or not b.aware or p.agent_sight_offset_m <= 0.0:
+            return goal
+        c = b.table.fresh(hop, now_s)
+        gd = _hypot(goal[0] - px, goal[1] - py)
+        if c is None or gd <= 0.0:
+            return goal
+        there = (c.x_m, c.y_m)
+        k = min(p.wait_lookahead_m, gd) / gd
+        ahead = (px + k * (goal[0] - px), py + k * (goal[1] - py))
+        guard = p.relay_sight_guard_m
+        if prior.sight_margin(ahead, there) >= guard or not prior.sees((px, py), there):
+            return goal
+        aside = prior.keep_sight((px, py), ahead, there, guard, p.agent_sight_offset_m)
+        return goal if aside is None else aside
 
     def _back_off(self, now_s: float, px: float, py: float, hop: NodeId, tasks: list[Task]) -> None:
         """Waiting does not mend a link that measures below ``agent_backoff_lq`` (to
@@ -153,9 +185,11 @@ class AgentBehaviour:
                   routes: RouteView, was_waiting: bool) -> bool:
         """True if the agent must stand still rather than stretch its link to ``pred``.
 
-        The link is stretched when ``pred`` (fresh beacon) is farther than
-        ``hold_fraction * r_max_m`` (less ``_WAIT_HYSTERESIS * r_max_m`` when
-        ``was_waiting``) and the next waypoint ``goal`` (m) is farther still; or when
+        The link is stretched when ``pred`` (fresh beacon) is farther than its hold
+        (:meth:`BrainParams.hold_m`: ``stretch_fraction * r_max_m`` on a link measured
+        ``lq_stretch`` or better, else ``hold_fraction * r_max_m``; less
+        ``_WAIT_HYSTERESIS * r_max_m`` when ``was_waiting``) and the next waypoint
+        ``goal`` (m) is farther still; or when
         it, or a link up its path, measures weak. The agent then waits for the chain
         to close up, unless a relay is ready (:meth:`_wait_for_relay`). An agent that
         never heard a support robot has no chain to wait for.
@@ -175,11 +209,11 @@ class AgentBehaviour:
         if b.prior.walls and gd > 0.0:  # the link a little farther on: before a corner
             k = min(p.wait_lookahead_m, gd) / gd
             d = max(d, lv.length((px + k * (goal[0] - px), py + k * (goal[1] - py)), there))
-        hold = p.hold_fraction * p.r_max_m
-        if was_waiting:
-            hold -= _WAIT_HYSTERESIS * p.r_max_m
         q = lv.quality(pred, now_s)
         hyst = _WAIT_HYSTERESIS if was_waiting else 0.0
+        hold = p.hold_m(q, hyst)
+        if was_waiting:
+            hold -= _WAIT_HYSTERESIS * p.r_max_m
         weak = q is not None and q < p.lq_hold + hyst
         # a link measured weak farther up the path: a relay for this link mends nothing
         up_weak = lv.upstream_quality(pred, now_s) < p.lq_path_hold + hyst
@@ -210,7 +244,15 @@ class AgentBehaviour:
         """
         b = self.brain
         p = b.params
-        if self._relay_near(now_s, here, there, pred, routes):
+        near = self._relay_near(now_s, here, there, pred, routes)
+        if near:
+            self._unready_since_s = None
+        elif self._ready_since_s is not None and b.aware:
+            # a lapse shorter than the grace keeps the time: a measured link flickers
+            if self._unready_since_s is None:
+                self._unready_since_s = now_s
+            near = now_s - self._unready_since_s < p.relay_ready_grace_s
+        if near:
             if self._ready_since_s is None:
                 self._ready_since_s = now_s
             if self._going_on == pred or now_s - self._ready_since_s >= p.relay_ready_s:
@@ -228,6 +270,7 @@ class AgentBehaviour:
                 return now_s - self._handover_since_s < p.handover_pause_s
         else:
             self._ready_since_s = None
+            self._unready_since_s = None
             self._going_on = None
         if self._wait_since_s is None:
             self._wait_since_s = now_s
@@ -267,20 +310,26 @@ class AgentBehaviour:
         ``here`` and its predecessor ``pred`` at ``there`` (m): both links within
         ``reach`` (effective distance) and, where measured, of quality ``lq_ready`` or
         better: the agent's own measure of its link to the robot, and the robot's
-        report of the predecessor's beacons (one direction, squared)."""
+        report of the predecessor's beacons (one direction, squared). A link longer
+        than twice ``reach`` has no robot within reach of both ends: there, with both
+        of its links measured, one within ``ready_midpoint_slack_m`` of half the
+        link's length from each end (about its middle) is ready too."""
         b = self.brain
+        p = b.params
         lv = b.lv
-        if lv.length(here, xy) > reach or lv.length(xy, there) > reach:
-            return False
-        lq = b.params.lq_ready
+        lq = p.lq_ready
         q = lv.quality(c.sender, now_s)
         if q is not None and q < lq:
             return False
+        measured = False
         if b.aware and pred in c.lq_ids:
             rx = c.lq_rx[c.lq_ids.index(pred)] / LQ_SCALE
             if rx * rx < lq:
                 return False
-        return True
+            measured = q is not None
+        if measured:
+            reach = max(reach, 0.5 * lv.length(here, there) + p.ready_midpoint_slack_m)
+        return lv.length(here, xy) <= reach and lv.length(xy, there) <= reach
 
     def _team_heard(self) -> bool:
         """True once a support robot was heard: without a team there is no chain to

@@ -45,6 +45,7 @@ CACHE_CELL_M = 0.1
 CACHE_SIZE = 4096
 """Pairs of cells remembered (then the cache starts afresh)."""
 _CELLS_PER_M = 1.0 / CACHE_CELL_M
+KEEP_SIGHT_STEP_M = 0.25  # the step (m) of LinkPrior.keep_sight's search aside
 RELAY_CELL_M = 0.25
 """Grid (m) of the ends for the cache of :meth:`LinkPrior.relay_point`."""
 BISECTOR_STEP_M = 0.2
@@ -269,6 +270,26 @@ class LinkPrior:
                 if q2 < best2:
                     best2 = q2
         return math.sqrt(best2)
+
+    def keep_sight(self, p: Point, ahead: Point, other: Point, margin_m: float,
+                   max_offset_m: float) -> Point | None:
+        """Where a node at ``p`` heading for ``ahead`` (m) keeps ``other`` in sight: the
+        point nearest ``ahead`` on the perpendicular to p-ahead through it, at most
+        ``max_offset_m`` aside in steps of ``KEEP_SIGHT_STEP_M``, that sees ``other``
+        with ``margin_m`` to spare (:meth:`sight_margin`), stands clear of the walls and
+        is in sight of ``p``; None when no such point is there."""
+        dx, dy = ahead[0] - p[0], ahead[1] - p[1]
+        length = _hypot(dx, dy)
+        if length <= 0.0:
+            return None
+        nx, ny = -dy / length, dx / length
+        for i in range(int(max_offset_m / KEEP_SIGHT_STEP_M + 1e-9) + 1):
+            for s in ((0.0,) if i == 0 else (i * KEEP_SIGHT_STEP_M, -i * KEEP_SIGHT_STEP_M)):
+                q = (ahead[0] + s * nx, ahead[1] + s * ny)
+                if (self.sight_margin(q, other) >= margin_m and self.clear_of_walls(q)
+                        and self.sees(p, q)):
+                    return q
+        return None
 
     def clear_of_walls(self, p: Point) -> bool:
         """True if ``p`` (m) is at least ``clearance_m`` from every wall of the map."""

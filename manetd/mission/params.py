@@ -61,10 +61,27 @@ class BrainParams:
     hold_fraction: float = field(
         default=0.85, metadata={"gt": 0.0, "lt": 1.0,
                                 "doc": "a relay keeps its link to its predecessor below this * r_max_m; "
-                                       "the agent waits there unless a relay is ready in between"})
+                                       "the agent waits there unless a relay is ready in between "
+                                       "(a link measured lq_stretch or better: stretch_fraction)"})
     relay_ready_s: float = field(
         default=5.0, metadata=_pos("a robot this long within help_release_fraction * r_max_m of both "
                                    "ends of the agent's stretched link lets the agent go on", "s"))
+    lq_stretch: float = field(
+        default=0.9, metadata=_quality(
+            "with link_awareness quality, a link measured at this quality or better holds at "
+            "stretch_fraction * r_max_m instead of hold_fraction * r_max_m (the distance is "
+            "only the prior where the link is not measured good)"))
+    stretch_fraction: float = field(
+        default=1.0, metadata={"gt": 0.0, "unit": "r_max_m",
+                               "doc": "the hold of a link measured at lq_stretch or better (at least "
+                                      "hold_fraction; equal to it: never stretch, as a disk radio "
+                                      "gives no warning of the break)"})
+    relay_ready_grace_s: float = field(
+        default=2.0, metadata={"ge": 0.0, "unit": "s",
+                               "doc": "with link_awareness quality, a relay that stops being ready "
+                                      "for less than this keeps its "
+                                      "ready time (a link measured about lq_ready flickers across it "
+                                      "from beacon to beacon)"})
     agent_wait_timeout_s: float = field(
         default=180.0, metadata=_pos("the agent waits at most this long at the hold for a relay, then "
                                      "ends its outbound leg and comes back (no_relay)", "s"))
@@ -159,6 +176,11 @@ class BrainParams:
         default=10.0, metadata=_pos("an agent going on past a ready relay stops this long at most "
                                     "where its link is measured below lq_hold, so that the routing "
                                     "daemon moves the route to the relay before the link breaks", "s"))
+    ready_midpoint_slack_m: float = field(
+        default=1.0, metadata=_pos("on an agent's link longer than twice the ready reach, a robot with "
+                                   "both links measured at least lq_ready within this of half the "
+                                   "link's length from each end is a ready relay (no robot is within "
+                                   "the reach of both ends there)", "m"))
     lq_path_hold: float = field(
         default=0.5, metadata=_quality(
             "the agent also waits while a link farther up its path measures below this "
@@ -185,6 +207,12 @@ class BrainParams:
     wait_lookahead_m: float = field(
         default=1.0, metadata=_pos("the agent judges its link also this far ahead on its way: it stops "
                                    "before a corner hides its predecessor, not after", "m"))
+    agent_sight_offset_m: float = field(
+        default=1.5, metadata={"ge": 0.0, "unit": "m",
+                               "doc": "with link_awareness quality and a map, the agent steps up to this "
+                                      "far aside from its way to keep its first hop in sight round a "
+                                      "corner (the link then fades with distance and ETX hands it over, "
+                                      "where a wall would cut it at once); 0: never"})
     off_path_policy: OffPathPolicy = "agent_link"
     lq_window: int = field(
         default=32, metadata={"gt": 0, "le": 64, "unit": "beacons",
@@ -204,6 +232,14 @@ class BrainParams:
     max_coordinate_m: float = field(
         default=1.0e6, metadata=_pos("positions farther from the origin are rejected as bad", "m"))
 
+    def hold_m(self, quality: float | None, margin: float = 0.0) -> float:
+        """The hold (m, effective distance) of a link measured at ``quality`` (None:
+        not measured): ``stretch_fraction * r_max_m`` at ``lq_stretch + margin`` or
+        better, else ``hold_fraction * r_max_m``."""
+        if quality is not None and quality >= self.lq_stretch + margin:
+            return self.stretch_fraction * self.r_max_m
+        return self.hold_fraction * self.r_max_m
+
     def validate(self) -> None:
         """Cross-field checks; raise :class:`ConfigError` naming the key."""
         if self.help_release_fraction >= self.help_fraction:
@@ -216,6 +252,10 @@ class BrainParams:
                               f"must be above help_fraction ({self.help_fraction}), got "
                               f"{self.hold_fraction}: help must be asked before the chain holds",
                               "raise hold_fraction or lower help_fraction")
+        if self.stretch_fraction < self.hold_fraction:
+            raise ConfigError("BrainParams", "stretch_fraction",
+                              f"must be at least hold_fraction ({self.hold_fraction}), got "
+                              f"{self.stretch_fraction}", "raise stretch_fraction")
         if self.lq_min_beacons > self.lq_window:
             raise ConfigError("BrainParams", "lq_min_beacons",
                               f"must be at most lq_window ({self.lq_window}), got {self.lq_min_beacons}",

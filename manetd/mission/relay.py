@@ -161,7 +161,8 @@ class RelayBehaviour:
 
     def hold_task(self, px: float, py: float, pred: XY, tasks: list[Task], pred_id: NodeId | None = None,
                   now_s: float = 0.0, succ_q: float | None = None) -> None:
-        """Farther than ``hold_fraction * r_max_m`` from the predecessor at ``pred`` (m)
+        """Farther than the hold (:meth:`BrainParams.hold_m` of the link's measured
+        quality) from the predecessor at ``pred`` (m)
         (effective distance: through the map's walls), or on a link to it
         (``pred_id``) measured below ``lq_hold``: back towards it, above everything
         else but avoidance. A relay that follows the agent would otherwise stretch its
@@ -175,12 +176,12 @@ class RelayBehaviour:
         weaken the weaker link, and :meth:`balance` places the relay between them."""
         b = self.brain
         p = b.params
-        hold = p.hold_fraction * p.r_max_m
+        q = b.lv.quality(pred_id, now_s)
+        hold = p.hold_m(q)
         d = _hypot(px - pred[0], py - pred[1])
         de = b.lv.length((px, py), pred)
         at_hold = hold * d / max(de, 1e-9)  # the Euclidean length whose d_eff is the hold
         want, name = (at_hold, "hold") if de > hold else (math.inf, "")
-        q = b.lv.quality(pred_id, now_s)
         if q is not None and q < p.lq_hold and (succ_q is None or succ_q > q):
             closer = max(d - 1.0, 0.5 * at_hold)
             if closer < want:

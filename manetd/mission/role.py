@@ -25,9 +25,10 @@ class Role(enum.IntEnum):
     OFF_PATH = 7
     """Support robot not on the path: staying connected and ready."""
     AGENT_WAITING = 8
-    """Agent with a route to the base whose link to its predecessor is stretched to
-    ``hold_fraction * r_max_m``: stopped until the chain closes up or a relay is ready
-    in between (then it goes on and the link hands over to the relay)."""
+    """Agent with a route to the base whose link to its predecessor is stretched to its
+    hold (:meth:`~manetd.mission.params.BrainParams.hold_m`) or measured weak, here or up
+    its path: stopped until the chain closes up or a relay is ready in between (then it
+    goes on and the link hands over to the relay)."""
 
 
 ROLES_BY_KIND: dict[str, tuple[Role, ...]] = {

@@ -17,7 +17,7 @@ from manetd.sim.scenario import load_scenario
 
 from .test_linkprior import L_WALLS
 
-P = BrainParams(r_max_m=20.0, relay_ready_s=1.0)
+P = BrainParams(r_max_m=20.0, relay_ready_s=1.0, stretch_fraction=0.85)  # holds by distance
 HOLD = 0.85 * 20.0
 ROUTES = RouteView({"base": "r1", "r1": "r1", "h": "h"})
 
@@ -124,17 +124,20 @@ def test_a_waiting_agent_on_a_good_link_gets_its_helper_up_the_path() -> None:
     assert reqs and all(m.b == "base" for m in reqs), reqs
 
 
-def relay_lets_agent_go(params: BrainParams, helper_hears_r1: int) -> bool:
-    """The agent waits beyond the hold; a free robot h stands at the link's midpoint and
-    reports ``helper_hears_r1`` % of r1's beacons. Does the agent go on?"""
+def relay_lets_agent_go(params: BrainParams, helper_hears_r1: int, x: float = HOLD + 1.0,
+                        helper_x: float | None = None, flicker_s: float = 0.0) -> bool:
+    """The agent at ``x`` waits beyond the hold; a free robot h stands at ``helper_x``
+    (the link's midpoint by default) and reports ``helper_hears_r1`` % of r1's beacons
+    (every other ``flicker_s`` only, 50 % in between). Does the agent go on?"""
     b = Brain("agent", "agent", "base", "agent", params, waypoints=[(60.0, 0.0)])
-    x = HOLD + 1.0
+    hx = x / 2 if helper_x is None else helper_x
     out = None
     for k in range(60):
         t = round(k * 0.1, 9)
+        hears = helper_hears_r1 if not flicker_s or int(t / flicker_s) % 2 == 0 else 50
         inbox = (bcn("r1", t, 0.0, 0.0, k, reports={"agent": 100}),
-                 bcn("h", t, x / 2, 0.5, k, Role.OFF_PATH, False,
-                     reports={"agent": 100, "r1": helper_hears_r1}))
+                 bcn("h", t, hx, 0.5, k, Role.OFF_PATH, False,
+                     reports={"agent": 100, "r1": hears}))
         out = b.step(t, BrainInputs(Pose(x, 0.0, 0.0), ROUTES, inbox))
     assert out is not None
     return out.role is Role.AGENT
@@ -146,9 +149,45 @@ def test_a_relay_is_ready_only_on_links_measured_good() -> None:
     assert relay_lets_agent_go(dataclasses.replace(P, link_awareness="distance"), 50)
 
 
+def test_a_relay_whose_measure_flickers_about_lq_ready_becomes_ready() -> None:
+    # ready for 0.6 s, then 0.6 s not (its report of r1 dips to 50 %), over and over:
+    # never the 1 s of relay_ready_s in a row, but the lapses are shorter than the grace
+    assert P.relay_ready_s > 0.6 and P.relay_ready_grace_s > 0.6
+    assert relay_lets_agent_go(P, 100, flicker_s=0.6)
+    assert not relay_lets_agent_go(dataclasses.replace(P, relay_ready_grace_s=0.0), 100,
+                                   flicker_s=0.6)
+
+
+def test_a_relay_about_the_middle_of_a_link_too_long_for_the_reach_is_ready() -> None:
+    # 26 m: no robot is within the 12 m reach (0.6 * r_max) of both ends. One at the
+    # middle with both links measured good lets the agent go on; it waited for good before
+    reach = P.help_release_fraction * P.r_max_m
+    assert 2 * reach < 26.0
+    assert relay_lets_agent_go(P, 100, x=26.0)
+    assert not relay_lets_agent_go(P, 50, x=26.0)  # its link to r1 measured poor
+    assert not relay_lets_agent_go(P, 100, x=26.0, helper_x=8.0)  # 18 m from the agent
+    # distance awareness measures nothing: the reach alone decides, as before
+    assert not relay_lets_agent_go(dataclasses.replace(P, link_awareness="distance"), 100, x=26.0)
+
+
+def test_a_link_measured_good_stretches_past_the_distance_hold() -> None:
+    stretchy = dataclasses.replace(P, stretch_fraction=1.0)  # the shadowing scenarios' hold
+    # 18 m (the hold is 17), every beacon heard both ways: the measure has the say
+    assert run_agent(stretchy, HOLD + 1.0, 1)[-1].role is Role.AGENT
+    # held by distance (a disk radio): it waits; measured 0.8 < lq_stretch: it waits
+    assert run_agent(P, HOLD + 1.0, 1)[-1].role is Role.AGENT_WAITING
+    assert run_agent(stretchy, HOLD + 1.0, 5, seconds=4.0)[-1].role is Role.AGENT_WAITING
+    # past the stretched hold too (21 m > 1.0 * r_max): the distance bounds it
+    assert run_agent(stretchy, 21.0, 1)[-1].role is Role.AGENT_WAITING
+    assert stretchy.hold_m(0.95) == 20.0 and stretchy.hold_m(0.85) == HOLD
+    assert stretchy.hold_m(None) == HOLD  # not measured: the prior
+
+
 def test_the_scenario_radio_sets_the_brains_link_prior() -> None:
     root = "configs/scenarios/"
-    assert load_scenario(root + "corridor.yaml").brain_params.prior_wall_loss_db == 0.0  # disk
+    disk = load_scenario(root + "corridor.yaml").brain_params
+    assert disk.prior_wall_loss_db == 0.0 and disk.stretch_fraction == disk.hold_fraction
+    assert load_scenario(root + "corridor_realistic.yaml").brain_params.stretch_fraction == 1.0
     walls = load_scenario(root + "corridor_walls.yaml")
     assert walls.brain_params.prior_wall_loss_db == walls.scenario.radio.wall_loss_db == 6.0
     assert walls.brain_params.prior_path_loss_exponent == walls.scenario.radio.path_loss_exponent
@@ -272,3 +311,16 @@ def test_a_node_beacons_the_weakest_measured_link_of_its_route() -> None:
     assert route_lq_of_r1(2, 80, hop="r2") == 50
     # no route to the base: 0
     assert route_lq_of_r1(1, 80, hop="none") == 0
+
+
+def test_the_agent_takes_the_outer_line_of_a_turn_to_keep_its_first_hop_in_sight() -> None:
+    # r1 back in the first leg of the L; the agent turning up the second leg. Straight
+    # on, a metre ahead, the line to r1 grazes the inner corner (18, 2): the wall would
+    # cut a good link at once. Aside towards the outer wall r1 stays in sight.
+    kw = dict(walls=tuple(L_WALLS), y=1.0, pred_xy=(6.0, 0.0), goal=(20.0, 14.0), seconds=1.0)
+    out = run_agent(P, 19.5, 1, **kw)[-1]  # type: ignore[arg-type]
+    assert out.role is Role.AGENT and out.target is not None and out.target[0] > 20.0
+    assert out.vx_mps > abs(out.vy_mps) * 0.5  # heading out towards the outer line
+    straight = run_agent(dataclasses.replace(P, agent_sight_offset_m=0.0), 19.5, 1,
+                         **kw)[-1]  # type: ignore[arg-type]
+    assert straight.target == (20.0, 14.0) and straight.vx_mps < 0.1 * straight.vy_mps

@@ -116,3 +116,19 @@ def test_a_node_heads_round_the_corner_not_into_the_wall() -> None:
 def test_bad_prior_parameters_are_refused() -> None:
     with pytest.raises(ValueError, match="path_loss_exponent"):
         LinkPrior(L_WALLS, path_loss_exponent=0.0)
+
+
+def test_keep_sight_steps_to_the_outer_line_of_a_turn_while_one_exists() -> None:
+    pred, here = (6.0, 0.0), (19.5, 1.0)
+    ahead = (19.54, 2.0)  # 1 m on towards the second leg: the line to pred grazes (18, 2)
+    assert PRIOR.sight_margin(ahead, pred) < 0.3
+    aside = PRIOR.keep_sight(here, ahead, pred, 0.3, 1.5)
+    assert aside is not None and aside[0] > ahead[0]  # towards the outer wall
+    assert PRIOR.sight_margin(aside, pred) >= 0.3 and PRIOR.clear_of_walls(aside)
+    assert math.dist(aside, ahead) <= 1.5 + 1e-9
+    # the nearest such point: a quarter step less aside does not keep the margin
+    nearer = (ahead[0] + (aside[0] - ahead[0]) - 0.25, aside[1])
+    assert PRIOR.sight_margin(nearer, pred) < 0.3
+    # in sight with the margin to spare: straight on; far up the second leg: no point
+    assert PRIOR.keep_sight((10.0, 0.0), (11.0, 0.0), pred, 0.3, 1.5) == (11.0, 0.0)
+    assert PRIOR.keep_sight((20.0, 3.0), (20.0, 4.0), pred, 0.3, 1.5) is None

@@ -22,6 +22,9 @@ def test_builds_from_yaml_data_with_overrides() -> None:
     ({"beacon_period": 0.1}, "mission.beacon_period", "unknown key"),
     ({"help_release_fraction": 0.8}, "mission.help_release_fraction", "below help_fraction"),
     ({"robot_d_safe_m": 2.0}, "mission.robot_d_safe_m", "below robot_threshold_m"),
+    ({"stretch_fraction": 0.8}, "mission.stretch_fraction", "at least hold_fraction"),
+    ({"agent_sight_offset_m": -1}, "mission.agent_sight_offset_m", ">= 0"),
+    ({"relay_ready_grace_s": float("nan")}, "mission.relay_ready_grace_s", ""),
 ])
 def test_bad_values_name_file_and_key(data: dict[str, object], key: str, words: str) -> None:
     with pytest.raises(ConfigError) as err:

@@ -94,9 +94,14 @@ def test_goes_on_once_a_relay_has_been_ready_in_between_for_relay_ready_s() -> N
         t = round(t + 0.1, 9)
         x += 0.02
         assert tick(b, t, x, WITH_HELPER, 0.0, (x / 2.0, 0.5)).role is Role.AGENT
-    # the relay leaves (out of reach of the predecessor): the agent waits again
-    t = round(t + 0.1, 9)
-    assert tick(b, t, x, WITH_HELPER, 0.0, (x, 3.0)).role is Role.AGENT_WAITING
+    # the relay leaves (out of reach of the predecessor): the agent goes on through the
+    # grace (a lapse as short as a flicker of the measure), then waits again
+    gone = round(t + 0.1, 9)
+    t = gone
+    while tick(b, t, x, WITH_HELPER, 0.0, (x, 3.0)).role is Role.AGENT:
+        t = round(t + 0.1, 9)
+    assert P.relay_ready_grace_s - 0.15 <= t - gone <= P.relay_ready_grace_s + 0.15
+    assert tick(b, round(t + 0.1, 9), x, WITH_HELPER, 0.0, (x, 3.0)).role is Role.AGENT_WAITING
 
 
 def test_an_on_path_robot_is_no_relay_for_the_agent() -> None:
