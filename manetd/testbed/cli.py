@@ -18,11 +18,15 @@ import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 from manetd.cli_common import add_version, plots_available
 from manetd.testbed.netns import TestbedError, cleanup_leftovers
 from manetd.testbed.teardown import install_signal_teardown
 from manetd.yamlconf import ConfigError
+
+if TYPE_CHECKING:
+    from manetd.testbed.run import TestbedRun
 
 HELP_DESCRIPTION = """\
 Run a scenario in network namespaces on this machine (needs root): every node is a
@@ -104,7 +108,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         run.start()
         run.run_mission()
         metrics = run.finish()
-        run.write_report(metrics, out, plots=not args.no_plots and plots_available("testbed"))
+        _write_report(run, metrics, out, not args.no_plots and plots_available("testbed"))
     except KeyboardInterrupt:
         print("testbed: interrupted, tearing down", file=sys.stderr)
         _keep_logs(run, out)
@@ -123,6 +127,18 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"CRASH: {c}")
     print(f"report: {out}/ (metrics.json, trace.npz, telemetry.npz, plots, loss/, logs/)")
     return 0 if not metrics["crashes"] else 1
+
+
+def _write_report(run: TestbedRun, metrics: dict[str, Any], out: Path, plots: bool) -> None:
+    """The run's report into ``out``. Whatever it trips on (an exception of any kind),
+    the mission's data outlives it, kept beside ``out``: TestbedError saying where."""
+    try:
+        run.write_report(metrics, out, plots=plots)
+    except Exception as exc:
+        kept = run.keep_data(out.with_name(out.name + ".failed-logs"), metrics)
+        raise TestbedError(f"report failed ({type(exc).__name__}: {exc}); the run's metrics, logs, "
+                           f"recordings and database are in {kept} (manetd report {kept}/recordings "
+                           f"--loss-db {kept}/loss.sqlite --out DIR rebuilds the recorded part)") from exc
 
 
 def _keep_logs(run: object, out: Path) -> None:

@@ -358,6 +358,18 @@ class TestbedRun:
             shutil.copy2(p, dest / p.name)
         return dest
 
+    def keep_data(self, dest: Path, metrics: dict[str, Any]) -> Path:
+        """Everything a report is made from into ``dest`` (a report that failed): the
+        logs and configurations (:meth:`copy_logs`), every daemon's recordings, the
+        logger's database and ``metrics``' JSON."""
+        self.copy_logs(dest)
+        if (self.work / "recordings").is_dir():
+            shutil.copytree(self.work / "recordings", dest / "recordings", dirs_exist_ok=True)
+        for p in self.work.glob("loss.sqlite*"):
+            shutil.copy2(p, dest / p.name)
+        (dest / "metrics.json").write_text(json.dumps(metrics, indent=1, default=str), encoding="utf-8")
+        return dest
+
     def close(self) -> list[str]:
         """Stop everything and remove namespaces, links, ptys and the work directory.
         Returns what could not be removed. Idempotent."""
