@@ -98,4 +98,8 @@ brain:
   neighbour_timeout_s: 1.0
   path_timeout_s: 1.0
   help_fraction: 0.75
+  # a link measured lq_stretch (0.9) or better holds at stretch_fraction * r_max_m (default
+  # 1.0), not hold_fraction * r_max_m: on a radio that delivers ~100 % up to an abrupt
+  # break (a disk: see `manetd links` as a robot drives away) keep the distance hold:
+  # stretch_fraction: 0.85
   off_path_policy: between_first_hops

@@ -54,7 +54,7 @@ BISECTOR_SEARCH_M = 20.0
 """How far (m) from the midpoint that search goes, at most."""
 BISECTOR_SOFT = 0.3
 """Fraction of a link's length a relay point may stand off its midpoint for a wider
-line of sight (both links then ``sqrt(1 + 0.3**2)``, 4 %, longer)."""
+line of sight (both links then ``sqrt(0.25 + 0.3**2)`` = 0.58 of it, 17 % longer)."""
 
 
 def share_point(a: Point, b: Point, share: float) -> Point:
@@ -212,8 +212,8 @@ class LinkPrior:
         BISECTOR_SEARCH_M)``; None if no point there sees both ends.
 
         Every point of the bisector is equally far from both ends, and one
-        ``BISECTOR_SOFT`` of the link's length off the midpoint makes both links only
-        4 % longer. Within that band the relay takes the point nearest the midpoint
+        ``BISECTOR_SOFT`` of the link's length off the midpoint makes both links 17 %
+        longer. Within that band the relay takes the point nearest the midpoint
         whose lines of sight pass ``los_margin_m`` from every corner (else the one with
         the widest such margin): a relay standing a little to the side of a corner's
         line of sight opens the view of the node beyond it, which can then go farther

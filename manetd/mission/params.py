@@ -213,6 +213,10 @@ class BrainParams:
                                       "far aside from its way to keep its first hop in sight round a "
                                       "corner (the link then fades with distance and ETX hands it over, "
                                       "where a wall would cut it at once); 0: never"})
+    off_path_short_link_m: float = field(
+        default=3.0, metadata=_pos("with off_path_policy agent_link, an agent's link shorter than this "
+                                   "needs no relay and its middle is in the agent's way: off-path "
+                                   "robots take the next link up the chain", "m"))
     off_path_policy: OffPathPolicy = "agent_link"
     lq_window: int = field(
         default=32, metadata={"gt": 0, "le": 64, "unit": "beacons",

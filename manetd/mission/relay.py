@@ -333,4 +333,13 @@ class RelayBehaviour:
         if ab is None or ab.predecessor is None or ab.predecessor == b.node_id:
             return None
         pp = b.table.last_position(ab.predecessor)
-        return None if pp is None else (pp, (ab.x_m, ab.y_m))
+        if pp is None:
+            return None
+        if _hypot(pp[0] - ab.x_m, pp[1] - ab.y_m) < b.params.off_path_short_link_m:
+            # no relay is wanted on so short a link, and its middle is where the agent
+            # is (in its way home): the next link up the chain, if its far end is known
+            pb = b.table.fresh(ab.predecessor, now_s)
+            far = None if pb is None else b.table.last_position(pb.hop_to_base)
+            if far is not None and pb is not None and pb.hop_to_base != b.node_id:
+                return far, pp
+        return pp, (ab.x_m, ab.y_m)

@@ -6,6 +6,7 @@ through a wall count as longer. ``link_awareness: distance`` keeps the paper's r
 from __future__ import annotations
 
 import dataclasses
+import math
 
 from manetd.geometry import Pose
 from manetd.mission.brain import Brain, BrainInputs, BrainOutputs
@@ -324,3 +325,27 @@ def test_the_agent_takes_the_outer_line_of_a_turn_to_keep_its_first_hop_in_sight
     straight = run_agent(dataclasses.replace(P, agent_sight_offset_m=0.0), 19.5, 1,
                          **kw)[-1]  # type: ignore[arg-type]
     assert straight.target == (20.0, 14.0) and straight.vx_mps < 0.1 * straight.vy_mps
+
+
+def test_off_path_robots_leave_a_short_agent_link_for_the_next_one_up_the_chain() -> None:
+    # the agent on its way home 1 m from r1, r1 21 m from the base: a free robot at the
+    # middle of the agent's link would stand in the agent's way (and no relay is wanted
+    # there); it takes r1's link to the base instead
+    def target(agent_x: float) -> tuple[float, float] | None:
+        b = Brain("h", "robot", "base", "agent", P)
+        routes = RouteView({"base": "r1", "r1": "r1", "agent": "agent"})
+        out = None
+        for k in range(20):
+            t = round(k * 0.1, 9)
+            agent = Beacon("agent", t, agent_x, 0.0, 0.0, 0.0, 0.0, Role.AGENT, True, "r1", None,
+                           "r1", None, k % BEACON_SEQ_MODULUS)
+            inbox = (bcn("base", t, 0.0, 0.0, k, Role.BASE, False), agent,
+                     bcn("r1", t, 21.0, 0.0, k))
+            out = b.step(t, BrainInputs(Pose(20.0, 1.0, 0.0), routes, inbox))
+        assert out is not None and out.role is Role.OFF_PATH
+        return out.target
+
+    far = target(26.0)  # a 5 m link: its middle
+    assert far is not None and math.isclose(far[0], 23.5, abs_tol=0.5)
+    near = target(22.0)  # 1 m: the middle of r1's link to the base
+    assert near is not None and math.isclose(near[0], 10.5, abs_tol=0.5)
