@@ -107,8 +107,9 @@ def test_check_config_process_refuses_every_hostile_file_with_one_line_each(tmp_
 
 def test_alias_bomb_is_refused_in_milliseconds(tmp_path: Path) -> None:
     path = tmp_path / "robot.yaml"
-    path.write_text(ROBOT.replace("  id: r1", "  id: " + _alias_bomb(9, 9)))
-    assert path.stat().st_size < 4000
+    bomb = _alias_bomb(9, 9)
+    path.write_text(ROBOT.replace("  id: r1", "  id: " + bomb))
+    assert len(bomb) < 1000  # under a kilobyte as written: 9 ** 9 strings expanded
     t0 = time.perf_counter()
     with pytest.raises(ConfigError, match="aliases expand"):
         load_config(path)
