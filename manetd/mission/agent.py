@@ -38,6 +38,17 @@ _SLACK = 1e-9
 """Tolerance (s) on periodic deadlines, against float drift of the caller's clock."""
 
 
+def _ahead(px: float, py: float, goal: tuple[float, float],
+           dist_m: float) -> tuple[float, float] | None:
+    """The point ``dist_m`` (m) on from (px, py) towards ``goal`` (the goal itself when
+    nearer); None when standing on the goal."""
+    gd = _hypot(goal[0] - px, goal[1] - py)
+    if gd <= 0.0:
+        return None
+    k = min(dist_m, gd) / gd
+    return (px + k * (goal[0] - px), py + k * (goal[1] - py))
+
+
 class AgentBehaviour:
     """The agent's decisions and agent-only state; ``brain``: the shared state
     (role, predecessor, target, tables) it reads and sets."""
@@ -152,12 +163,10 @@ class AgentBehaviour:
         if not prior.walls or not b.aware or p.agent_sight_offset_m <= 0.0:
             return goal
         c = b.table.fresh(hop, now_s)
-        gd = _hypot(goal[0] - px, goal[1] - py)
-        if c is None or gd <= 0.0:
+        ahead = _ahead(px, py, goal, p.wait_lookahead_m)
+        if c is None or ahead is None:
             return goal
         there = (c.x_m, c.y_m)
-        k = min(p.wait_lookahead_m, gd) / gd
-        ahead = (px + k * (goal[0] - px), py + k * (goal[1] - py))
         guard = p.relay_sight_guard_m
         if prior.sight_margin(ahead, there) >= guard or not prior.sees((px, py), there):
             return goal
@@ -205,10 +214,9 @@ class AgentBehaviour:
         bx, by = c.x_m, c.y_m
         here, there = (px, py), (bx, by)
         d = lv.length(here, there)
-        gd = _hypot(goal[0] - px, goal[1] - py)
-        if b.prior.walls and gd > 0.0:  # the link a little farther on: before a corner
-            k = min(p.wait_lookahead_m, gd) / gd
-            d = max(d, lv.length((px + k * (goal[0] - px), py + k * (goal[1] - py)), there))
+        ahead = _ahead(px, py, goal, p.wait_lookahead_m) if b.prior.walls else None
+        if ahead is not None:  # the link a little farther on: before a corner
+            d = max(d, lv.length(ahead, there))
         q = lv.quality(pred, now_s)
         hyst = _WAIT_HYSTERESIS if was_waiting else 0.0
         hold = p.hold_m(q, hyst)

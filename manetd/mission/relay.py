@@ -339,7 +339,8 @@ class RelayBehaviour:
             # no relay is wanted on so short a link, and its middle is where the agent
             # is (in its way home): the next link up the chain, if its far end is known
             pb = b.table.fresh(ab.predecessor, now_s)
-            far = None if pb is None else b.table.last_position(pb.hop_to_base)
-            if far is not None and pb is not None and pb.hop_to_base != b.node_id:
-                return far, pp
+            if pb is not None and pb.hop_to_base != b.node_id:
+                far = b.table.last_position(pb.hop_to_base)
+                if far is not None:
+                    return far, pp
         return pp, (ab.x_m, ab.y_m)

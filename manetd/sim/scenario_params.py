@@ -33,7 +33,9 @@ def brain_section(scn: Scenario) -> dict[str, Any]:
     data.setdefault("prior_wall_loss_db", 0.0 if r.model == "disk" else r.wall_loss_db)
     data.setdefault("prior_path_loss_exponent", r.path_loss_exponent)
     if r.model == "disk":  # no transitional region: a link measures good up to its break
-        data.setdefault("stretch_fraction", data.get("hold_fraction", 0.85))
+        from manetd.mission.params import BrainParams
+
+        data.setdefault("stretch_fraction", data.get("hold_fraction", BrainParams.hold_fraction))
     return data
 
 
